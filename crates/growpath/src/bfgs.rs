@@ -1,1 +1,253 @@
-//! TODO
+//! BFGS quasi-Newton minimisation (Fletcher), as the paper uses it (section 4): the search direction
+//! from the inverse-Hessian approximation, a line search along it, and the stop rule (11)
+//! `(J^{i-1} - J^i) / J^{i-1} <= epsilon`, `J^i` the value at the `i`-th line-search minimum.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::cost::CostValue;
+use crate::line_search::{golden_section, strong_wolfe, LineSearchOutcome};
+
+/// A function to minimise, with the parts of the cost it reports.
+pub trait Objective {
+    /// The value at `x` (the line searches call this).
+    fn value(&mut self, x: &[f64]) -> f64;
+    /// The value, its parts and the gradient at `x`.
+    fn value_and_gradient(&mut self, x: &[f64], gradient: &mut [f64]) -> CostValue;
+}
+
+/// Which line search BFGS uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LineSearchMethod {
+    /// Bracketing and golden-section search on values only (the paper).
+    GoldenSection,
+    /// Strong Wolfe conditions with cubic interpolation, on values and slopes.
+    StrongWolfe,
+}
+
+/// Settings of one BFGS run.
+#[derive(Clone, Copy, Debug)]
+pub struct BfgsOptions {
+    pub line_search: LineSearchMethod,
+    /// `epsilon` of the stop rule (11).
+    pub relative_decrease: f64,
+    pub max_line_searches: usize,
+    /// Evaluation budget of one line search.
+    pub max_line_search_evaluations: usize,
+}
+
+impl Default for BfgsOptions {
+    fn default() -> Self {
+        BfgsOptions { line_search: LineSearchMethod::StrongWolfe, relative_decrease: 1e-12, max_line_searches: 2000, max_line_search_evaluations: 60 }
+    }
+}
+
+/// The state after one line search (one row of the paper's Fig. 4).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LineSearchRecord {
+    /// `J`, `J_d` and `J_o` at the line-search minimum.
+    pub cost: CostValue,
+    /// `|grad J|` there.
+    pub gradient_norm: f64,
+    /// `J^{i-1} - J^i`.
+    pub decrease: f64,
+    /// Accepted step along the search direction.
+    pub step: f64,
+    /// Cost evaluations this line search used (value-only and gradient evaluations).
+    pub evaluations: usize,
+}
+
+/// How a BFGS run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BfgsStatus {
+    /// The stop rule (11) held.
+    Converged,
+    /// The gradient vanished exactly.
+    ZeroGradient,
+    /// The line search found no decrease, even along steepest descent.
+    LineSearchFailed,
+    /// The line-search budget ran out.
+    MaxLineSearches,
+}
+
+impl BfgsStatus {
+    pub fn converged(self) -> bool {
+        matches!(self, BfgsStatus::Converged | BfgsStatus::ZeroGradient)
+    }
+    pub fn message(self) -> &'static str {
+        match self {
+            BfgsStatus::Converged => "relative decrease of J below the tolerance (stop rule (11))",
+            BfgsStatus::ZeroGradient => "the gradient vanished",
+            BfgsStatus::LineSearchFailed => "the line search found no decrease along the BFGS or steepest-descent direction",
+            BfgsStatus::MaxLineSearches => "the line-search budget ran out before the stop rule held",
+        }
+    }
+}
+
+/// Result of one BFGS run, with its own diagnostics.
+#[derive(Clone, Debug)]
+pub struct BfgsResult {
+    pub x: Vec<f64>,
+    pub cost: CostValue,
+    pub status: BfgsStatus,
+    pub history: Vec<LineSearchRecord>,
+    /// All cost evaluations of the run, including the first.
+    pub evaluations: usize,
+}
+
+/// Minimises `objective` from `x0` by BFGS.
+pub fn minimize(objective: &mut impl Objective, x0: &[f64], options: &BfgsOptions) -> BfgsResult {
+    let dim = x0.len();
+    let mut x = DVector::from_column_slice(x0);
+    let mut gradient = DVector::zeros(dim);
+    let mut cost = objective.value_and_gradient(x.as_slice(), gradient.as_mut_slice());
+    let mut evaluations = 1;
+    let mut inverse_hessian = DMatrix::<f64>::identity(dim, dim);
+    let mut fresh_hessian = true;
+    let mut history = Vec::new();
+    let mut trial = DVector::zeros(dim);
+    let mut trial_gradient = DVector::zeros(dim);
+    let status = loop {
+        if gradient.iter().all(|g| *g == 0.0) {
+            break BfgsStatus::ZeroGradient;
+        }
+        if history.len() >= options.max_line_searches {
+            break BfgsStatus::MaxLineSearches;
+        }
+        let mut direction = -(&inverse_hessian * &gradient);
+        let mut slope = direction.dot(&gradient);
+        if !(slope < 0.0) {
+            inverse_hessian.fill_with_identity();
+            fresh_hessian = true;
+            direction = -gradient.clone();
+            slope = direction.dot(&gradient);
+        }
+        // The first step of a fresh approximation is scaled to move about one unit.
+        let initial_step = if fresh_hessian { (1.0 / direction.norm()).min(1.0) } else { 1.0 };
+        let (outcome, last_cost) = search(objective, options, &x, &direction, cost.total, slope, initial_step, &mut trial, &mut trial_gradient);
+        evaluations += outcome.evaluations;
+        if !outcome.success || !(outcome.value < cost.total) {
+            if fresh_hessian {
+                break BfgsStatus::LineSearchFailed;
+            }
+            inverse_hessian.fill_with_identity();
+            fresh_hessian = true;
+            continue;
+        }
+        let step = &direction * outcome.step;
+        let new_x = &x + &step;
+        let new_cost = match last_cost {
+            // The strong-Wolfe search ended on the accepted point: its gradient is in `trial_gradient`.
+            Some(cost) if outcome.accepted_last => cost,
+            _ => {
+                evaluations += 1;
+                objective.value_and_gradient(new_x.as_slice(), trial_gradient.as_mut_slice())
+            }
+        };
+        let change = &trial_gradient - &gradient;
+        update_inverse_hessian(&mut inverse_hessian, &step, &change, fresh_hessian);
+        fresh_hessian = false;
+        let decrease = cost.total - new_cost.total;
+        history.push(LineSearchRecord { cost: new_cost, gradient_norm: trial_gradient.norm(), decrease, step: outcome.step, evaluations: outcome.evaluations });
+        let previous = cost.total;
+        x = new_x;
+        gradient.copy_from(&trial_gradient);
+        cost = new_cost;
+        if decrease / previous.abs() <= options.relative_decrease {
+            break BfgsStatus::Converged;
+        }
+    };
+    BfgsResult { x: x.as_slice().to_vec(), cost, status, history, evaluations }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn search(
+    objective: &mut impl Objective,
+    options: &BfgsOptions,
+    x: &DVector<f64>,
+    direction: &DVector<f64>,
+    value: f64,
+    slope: f64,
+    initial_step: f64,
+    trial: &mut DVector<f64>,
+    trial_gradient: &mut DVector<f64>,
+) -> (LineSearchOutcome, Option<CostValue>) {
+    let budget = options.max_line_search_evaluations;
+    match options.line_search {
+        LineSearchMethod::GoldenSection => {
+            let phi = |alpha: f64| {
+                trial.copy_from(x);
+                trial.axpy(alpha, direction, 1.0);
+                objective.value(trial.as_slice())
+            };
+            (golden_section(phi, value, initial_step, 1e-8, budget), None)
+        }
+        LineSearchMethod::StrongWolfe => {
+            let mut last_cost = None;
+            let phi = |alpha: f64| {
+                trial.copy_from(x);
+                trial.axpy(alpha, direction, 1.0);
+                let cost = objective.value_and_gradient(trial.as_slice(), trial_gradient.as_mut_slice());
+                last_cost = Some(cost);
+                (cost.total, trial_gradient.dot(direction))
+            };
+            let outcome = strong_wolfe(phi, value, slope, initial_step, 1e-4, 0.9, budget);
+            (outcome, last_cost)
+        }
+    }
+}
+
+/// The BFGS update of the inverse Hessian (Nocedal & Wright, eq. (6.17)), with the first
+/// approximation scaled by `y·s / y·y` (eq. (6.20)); skipped when the curvature `y·s` is not positive.
+fn update_inverse_hessian(h: &mut DMatrix<f64>, step: &DVector<f64>, change: &DVector<f64>, first: bool) {
+    let curvature = change.dot(step);
+    if !(curvature > 1e-300) {
+        return;
+    }
+    if first {
+        *h *= curvature / change.dot(change);
+    }
+    let rho = 1.0 / curvature;
+    let h_y = &*h * change;
+    let y_h_y = change.dot(&h_y);
+    // H+ = H - rho (s (Hy)^T + (Hy) s^T) + (rho^2 y^T H y + rho) s s^T
+    h.ger(-rho, step, &h_y, 1.0);
+    h.ger(-rho, &h_y, step, 1.0);
+    h.ger(rho * rho * y_h_y + rho, step, step, 1.0);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Rosenbrock function in `n` dimensions.
+    struct Rosenbrock;
+
+    impl Objective for Rosenbrock {
+        fn value(&mut self, x: &[f64]) -> f64 {
+            x.windows(2).map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2)).sum()
+        }
+        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> CostValue {
+            g.iter_mut().for_each(|v| *v = 0.0);
+            for i in 0..x.len() - 1 {
+                let r = x[i + 1] - x[i] * x[i];
+                g[i] += -400.0 * x[i] * r - 2.0 * (1.0 - x[i]);
+                g[i + 1] += 200.0 * r;
+            }
+            let v = self.value(x);
+            CostValue { total: v, dynamic: v, obstacle: 0.0 }
+        }
+    }
+
+    #[test]
+    fn both_line_searches_minimise_rosenbrock() {
+        for line_search in [LineSearchMethod::StrongWolfe, LineSearchMethod::GoldenSection] {
+            let options = BfgsOptions { line_search, relative_decrease: 1e-14, max_line_searches: 500, max_line_search_evaluations: 80 };
+            let result = minimize(&mut Rosenbrock, &[-1.2, 1.0, -0.5, 0.8], &options);
+            assert!(result.status.converged(), "{line_search:?}: {:?}", result.status);
+            for xi in &result.x {
+                assert!((xi - 1.0).abs() < 1e-4, "{line_search:?}: {:?}", result.x);
+            }
+            assert!(result.history.windows(2).all(|w| w[1].cost.total <= w[0].cost.total));
+        }
+    }
+}
