@@ -1,5 +1,249 @@
-use pyo3::prelude::*;
+//! `Planner`: one planning problem (eq. (10)) with the optimiser and the global search.
 
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
-    Ok(())
+use growpath::bfgs::BfgsStatus;
+use growpath::convex::ConvexBody;
+use growpath::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostValue, CostWorkspace};
+use growpath::global_search::global_search_with_progress;
+use growpath::penalty::{solve_path_from, Method, OptimizerOptions, PathSolution};
+use growpath::problem::{ActuatorLimits, Obstacle, PlanningProblem};
+use growpath::spline::{initial_guess, BoundaryState};
+use nalgebra::{Isometry3, Matrix4, Point3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::robot::PyRobot;
+
+/// A boundary state as (position, velocity, acceleration).
+type StateSpec = (Vec<f64>, Vec<f64>, Vec<f64>);
+/// An obstacle as (name, vertices in its frame, 4x4 pose of its frame in the base frame, seed).
+type ObstacleSpec = (String, Vec<[f64; 3]>, [[f64; 4]; 4], [f64; 3]);
+
+pub(crate) fn isometry(m: [[f64; 4]; 4]) -> PyResult<Isometry3<f64>> {
+    let h = Matrix4::from_fn(|r, c| m[r][c]);
+    nalgebra::try_convert::<Matrix4<f64>, Isometry3<f64>>(h).ok_or_else(|| PyValueError::new_err("pose: not a rigid transform (4x4 with a rotation block)"))
+}
+
+fn state(spec: StateSpec) -> BoundaryState {
+    BoundaryState { position: spec.0, velocity: spec.1, acceleration: spec.2 }
+}
+
+/// The planning problem of one robot among obstacles, ready to be solved.
+#[pyclass(name = "Planner", module = "growpath._core", frozen)]
+pub struct PyPlanner {
+    problem: PlanningProblem,
+}
+
+fn options_from(method: &str, relative_decrease: f64, obstacle_tolerance: f64, penalty_factor: f64, initial_penalty_ratio: f64, max_bfgs_runs: usize, max_line_searches: usize) -> PyResult<OptimizerOptions> {
+    let method = match method {
+        "fast" => Method::Fast,
+        "paper" => Method::Paper,
+        other => return Err(PyValueError::new_err(format!("method must be 'fast' or 'paper', got {other:?}"))),
+    };
+    Ok(OptimizerOptions { method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, ..OptimizerOptions::default() })
+}
+
+fn cost_dict<'py>(py: Python<'py>, cost: &CostValue) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("J", cost.total)?;
+    d.set_item("J_d", cost.dynamic)?;
+    d.set_item("J_o", cost.obstacle)?;
+    Ok(d)
+}
+
+fn status_name(status: BfgsStatus) -> &'static str {
+    match status {
+        BfgsStatus::Converged => "converged",
+        BfgsStatus::ZeroGradient => "zero_gradient",
+        BfgsStatus::LineSearchFailed => "line_search_failed",
+        BfgsStatus::MaxLineSearches => "max_line_searches",
+    }
+}
+
+impl PyPlanner {
+    fn solution_dict<'py>(&self, py: Python<'py>, solution: &PathSolution) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("free", solution.free.clone().into_pyarray(py))?;
+        d.set_item("cost", cost_dict(py, &solution.cost)?)?;
+        d.set_item("initial_cost", cost_dict(py, &solution.initial_cost)?)?;
+        d.set_item("converged", solution.converged)?;
+        d.set_item("message", &solution.message)?;
+        let runs = pyo3::types::PyList::empty(py);
+        for run in &solution.runs {
+            let r = PyDict::new(py);
+            r.set_item("obstacle_weight", run.obstacle_weight)?;
+            r.set_item("status", status_name(run.bfgs.status))?;
+            r.set_item("converged", run.bfgs.status.converged())?;
+            r.set_item("message", run.bfgs.status.message())?;
+            r.set_item("evaluations", run.bfgs.evaluations)?;
+            let h = &run.bfgs.history;
+            let column = |f: &dyn Fn(&growpath::bfgs::LineSearchRecord) -> f64| h.iter().map(f).collect::<Vec<f64>>().into_pyarray(py);
+            let history = PyDict::new(py);
+            history.set_item("J", column(&|r| r.cost.total))?;
+            history.set_item("J_d", column(&|r| r.cost.dynamic))?;
+            history.set_item("J_o", column(&|r| r.cost.obstacle))?;
+            history.set_item("gradient_norm", column(&|r| r.gradient_norm))?;
+            history.set_item("decrease", column(&|r| r.decrease))?;
+            history.set_item("step", column(&|r| r.step))?;
+            history.set_item("evaluations", h.iter().map(|r| r.evaluations as u64).collect::<Vec<u64>>().into_pyarray(py))?;
+            r.set_item("history", history)?;
+            runs.append(r)?;
+        }
+        d.set_item("runs", runs)?;
+        Ok(d)
+    }
+
+    fn check_free(&self, free: &[f64]) -> PyResult<()> {
+        if free.len() != self.problem.free_len() {
+            return Err(PyValueError::new_err(format!("expected {} free coefficients, got {}", self.problem.free_len(), free.len())));
+        }
+        Ok(())
+    }
+}
+
+#[pymethods]
+impl PyPlanner {
+    #[new]
+    #[pyo3(signature = (robot, obstacles, start, goal, torque_limit, velocity_limit, jerk_limit, time, knot_intervals, samples))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(robot: &PyRobot, obstacles: Vec<ObstacleSpec>, start: StateSpec, goal: StateSpec, torque_limit: Vec<f64>, velocity_limit: Vec<f64>, jerk_limit: Vec<f64>, time: f64, knot_intervals: usize, samples: usize) -> PyResult<Self> {
+        let n = robot.model.dof();
+        for (what, len) in [("start", start.0.len()), ("start", start.1.len()), ("start", start.2.len()), ("goal", goal.0.len()), ("goal", goal.1.len()), ("goal", goal.2.len()), ("torque_limit", torque_limit.len()), ("velocity_limit", velocity_limit.len()), ("jerk_limit", jerk_limit.len())] {
+            if len != n {
+                return Err(PyValueError::new_err(format!("{what}: expected {n} values per vector, got {len}")));
+            }
+        }
+        if !(time > 0.0 && time.is_finite()) || knot_intervals < growpath::spline::MIN_KNOT_INTERVALS || samples < 1 {
+            return Err(PyValueError::new_err(format!("need time > 0, knot_intervals >= {}, samples >= 1", growpath::spline::MIN_KNOT_INTERVALS)));
+        }
+        let obstacles = obstacles
+            .into_iter()
+            .map(|(name, vertices, pose, seed)| {
+                let body = ConvexBody::from_vertices(vertices.into_iter().map(Point3::from).collect(), Point3::from(seed)).map_err(|e| PyValueError::new_err(format!("obstacle {name:?}: {e}")))?;
+                Ok(Obstacle { name, body, pose: isometry(pose)? })
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        let limits = ActuatorLimits { torque: torque_limit, velocity: velocity_limit, jerk: jerk_limit };
+        Ok(PyPlanner { problem: PlanningProblem::new(robot.model.clone(), obstacles, state(start), state(goal), limits, time, knot_intervals, samples) })
+    }
+
+    /// Number of free coefficients, n (k - 1).
+    #[getter]
+    fn free_len(&self) -> usize {
+        self.problem.free_len()
+    }
+
+    /// The paper's initial guess: free coefficients of the quintic-polynomial path.
+    fn initial_guess<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        initial_guess(self.problem.space(), &self.problem.start, &self.problem.goal, self.problem.samples()).into_pyarray(py)
+    }
+
+    /// The full coefficient matrix n x (k + 5) (column c holds C_{c-2}) of free coefficients.
+    fn coefficients<'py>(&self, py: Python<'py>, free: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let free = free.as_slice()?;
+        self.check_free(free)?;
+        let full = self.problem.space().expand(free, &self.problem.start, &self.problem.goal);
+        let rows: Vec<Vec<f64>> = full.row_iter().map(|r| r.iter().copied().collect()).collect();
+        Ok(PyArray2::from_vec2(py, &rows)?)
+    }
+
+    /// J, J_d and J_o of eq. (10) at `free` with obstacle weight `w_o`.
+    fn evaluate<'py>(&self, py: Python<'py>, free: PyReadonlyArray1<'py, f64>, obstacle_weight: f64) -> PyResult<Bound<'py, PyDict>> {
+        let free = free.as_slice()?;
+        self.check_free(free)?;
+        let mut ws = CostWorkspace::new(&self.problem);
+        cost_dict(py, &evaluate(&self.problem, free, obstacle_weight, &mut ws))
+    }
+
+    /// (cost dict, gradient): the exact gradient, or with `finite_difference_step` the paper's
+    /// central differences with that relative step.
+    #[pyo3(signature = (free, obstacle_weight, finite_difference_step=None))]
+    fn gradient<'py>(&self, py: Python<'py>, free: PyReadonlyArray1<'py, f64>, obstacle_weight: f64, finite_difference_step: Option<f64>) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyArray1<f64>>)> {
+        let free = free.as_slice()?;
+        self.check_free(free)?;
+        let mut ws = CostWorkspace::new(&self.problem);
+        let mut g = vec![0.0; free.len()];
+        let cost = match finite_difference_step {
+            None => evaluate_with_gradient(&self.problem, free, obstacle_weight, &mut ws, &mut g),
+            Some(step) => finite_difference_gradient(&self.problem, free, obstacle_weight, step, &mut ws, &mut g),
+        };
+        Ok((cost_dict(py, &cost)?, g.into_pyarray(py)))
+    }
+
+    /// The trajectory at the l + 1 samples: dict of arrays t (l+1,), q, qd, qdd, jerk, tau (l+1, n).
+    fn sample<'py>(&self, py: Python<'py>, free: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyDict>> {
+        let free = free.as_slice()?;
+        self.check_free(free)?;
+        let mut ws = CostWorkspace::new(&self.problem);
+        let traj = sample_trajectory(&self.problem, free, &mut ws);
+        let d = PyDict::new(py);
+        d.set_item("t", traj.time.into_pyarray(py))?;
+        for (key, rows) in [("q", &traj.position), ("qd", &traj.velocity), ("qdd", &traj.acceleration), ("jerk", &traj.jerk), ("tau", &traj.torque)] {
+            d.set_item(key, PyArray2::from_vec2(py, rows)?)?;
+        }
+        Ok(d)
+    }
+
+    /// Optimises one path from `start` (free coefficients; default the paper's initial guess).
+    #[pyo3(signature = (method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, start=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn solve<'py>(&self, py: Python<'py>, method: &str, relative_decrease: f64, obstacle_tolerance: f64, penalty_factor: f64, initial_penalty_ratio: f64, max_bfgs_runs: usize, max_line_searches: usize, start: Option<Vec<f64>>) -> PyResult<Bound<'py, PyDict>> {
+        let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches)?;
+        let start = start.unwrap_or_else(|| initial_guess(self.problem.space(), &self.problem.start, &self.problem.goal, self.problem.samples()));
+        self.check_free(&start)?;
+        let solution = py.detach(|| solve_path_from(&self.problem, &start, &options));
+        self.solution_dict(py, &solution)
+    }
+
+    /// The global search: solves every combination (one seed index per obstacle into
+    /// `seed_candidates`, obstacle frames) on `threads` threads (0: all cores), calling
+    /// `on_solved(index)` as each finishes. Returns (list of solution dicts, index of the best or None).
+    #[pyo3(signature = (seed_candidates, combinations, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, threads=0, on_solved=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn global_search<'py>(
+        &self,
+        py: Python<'py>,
+        seed_candidates: Vec<Vec<[f64; 3]>>,
+        combinations: Vec<Vec<usize>>,
+        method: &str,
+        relative_decrease: f64,
+        obstacle_tolerance: f64,
+        penalty_factor: f64,
+        initial_penalty_ratio: f64,
+        max_bfgs_runs: usize,
+        max_line_searches: usize,
+        threads: usize,
+        on_solved: Option<Py<PyAny>>,
+    ) -> PyResult<(Vec<Bound<'py, PyDict>>, Option<usize>)> {
+        let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches)?;
+        let obstacles = self.problem.obstacles.len();
+        if seed_candidates.len() != obstacles {
+            return Err(PyValueError::new_err(format!("seed_candidates: expected one list per obstacle ({obstacles}), got {}", seed_candidates.len())));
+        }
+        for (c, combination) in combinations.iter().enumerate() {
+            if combination.len() != obstacles || combination.iter().zip(&seed_candidates).any(|(&i, s)| i >= s.len()) {
+                return Err(PyValueError::new_err(format!("combination {c}: {combination:?} does not pick one valid seed index per obstacle")));
+            }
+        }
+        let candidates: Vec<Vec<Point3<f64>>> = seed_candidates.iter().map(|c| c.iter().map(|p| Point3::from(*p)).collect()).collect();
+        let callback = |index: usize| {
+            if let Some(f) = &on_solved {
+                Python::attach(|py| {
+                    if let Err(e) = f.call1(py, (index,)) {
+                        e.print(py);
+                    }
+                });
+            }
+        };
+        let result = py
+            .detach(|| global_search_with_progress(&self.problem, &candidates, &combinations, &options, threads, &callback))
+            .map_err(|e| PyValueError::new_err(format!("seed candidates: {e}")))?;
+        let paths = result.paths.iter().map(|p| self.solution_dict(py, &p.solution)).collect::<PyResult<Vec<_>>>()?;
+        Ok((paths, result.best))
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyPlanner>()
 }

@@ -115,5 +115,13 @@ impl PyRobot {
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyRobot>()
+    m.add_class::<PyRobot>()?;
+    m.add_function(wrap_pyfunction!(validate_convex_body, m)?)
+}
+
+/// Checks that `vertices` are the vertex set of a convex polytope with `seed` strictly inside;
+/// raises ValueError with the reason otherwise.
+#[pyfunction]
+pub fn validate_convex_body(vertices: Vec<[f64; 3]>, seed: [f64; 3]) -> PyResult<()> {
+    ConvexBody::from_vertices(vertices.into_iter().map(Point3::from).collect(), Point3::from(seed)).map(|_| ()).map_err(|e| PyValueError::new_err(e.to_string()))
 }

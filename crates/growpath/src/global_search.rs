@@ -38,6 +38,18 @@ pub fn all_combinations(candidates_per_obstacle: &[usize]) -> Vec<Vec<usize>> {
 /// Solves `problem` for each combination of obstacle seed points (`seed_candidates[j]` lists the
 /// candidates of obstacle `j` in its local frame) on `threads` threads (0: all cores).
 pub fn global_search(problem: &PlanningProblem, seed_candidates: &[Vec<Point3<f64>>], combinations: &[Vec<usize>], options: &OptimizerOptions, threads: usize) -> Result<GlobalSearchResult, ConvexError> {
+    global_search_with_progress(problem, seed_candidates, combinations, options, threads, &|_| {})
+}
+
+/// `global_search`, calling `on_solved(index)` as each combination finishes (from its thread).
+pub fn global_search_with_progress(
+    problem: &PlanningProblem,
+    seed_candidates: &[Vec<Point3<f64>>],
+    combinations: &[Vec<usize>],
+    options: &OptimizerOptions,
+    threads: usize,
+    on_solved: &(dyn Fn(usize) + Sync),
+) -> Result<GlobalSearchResult, ConvexError> {
     let problems = combinations
         .iter()
         .map(|combination| {
@@ -46,7 +58,15 @@ pub fn global_search(problem: &PlanningProblem, seed_candidates: &[Vec<Point3<f6
         })
         .collect::<Result<Vec<_>, _>>()?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool for the global search");
-    let solutions: Vec<PathSolution> = pool.install(|| problems.par_iter().map(|p| solve_path(p, options)).collect());
+    let solutions: Vec<PathSolution> = pool.install(|| problems
+        .par_iter()
+        .enumerate()
+        .map(|(index, p)| {
+            let solution = solve_path(p, options);
+            on_solved(index);
+            solution
+        })
+        .collect());
     let paths: Vec<CombinationResult> = combinations.iter().cloned().zip(solutions).map(|(combination, solution)| CombinationResult { combination, solution }).collect();
     let best = paths
         .iter()
