@@ -1,0 +1,276 @@
+//! Inverse dynamics and its derivatives checked against independent properties: finite differences
+//! of `rnea`, symmetry and definiteness of `M`, the gradient of the potential energy, the power
+//! balance of the kinetic energy, and forward kinematics against a direct product of matrices.
+
+use growpath::dynamics::{rnea, rnea_derivatives, DynamicsData};
+use growpath::kinematics::{forward_kinematics, KinematicsData};
+use growpath::model::{Inertia, Joint, JointType, Link, RobotModel};
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Matrix4, Translation3, Unit, UnitQuaternion, Vector3};
+
+/// A small deterministic generator (SplitMix64).
+struct Rng(u64);
+
+impl Rng {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+    }
+    fn vector(&mut self, lo: f64, hi: f64) -> Vector3<f64> {
+        Vector3::new(self.uniform(lo, hi), self.uniform(lo, hi), self.uniform(lo, hi))
+    }
+    fn unit_vector(&mut self) -> Unit<Vector3<f64>> {
+        loop {
+            let v = self.vector(-1.0, 1.0);
+            if v.norm() > 0.1 && v.norm() < 1.0 {
+                return Unit::new_normalize(v);
+            }
+        }
+    }
+    fn rotation(&mut self) -> UnitQuaternion<f64> {
+        let axis = self.unit_vector();
+        UnitQuaternion::from_axis_angle(&axis, self.uniform(-3.0, 3.0))
+    }
+    fn state(&mut self, n: usize, range: f64) -> Vec<f64> {
+        (0..n).map(|_| self.uniform(-range, range)).collect()
+    }
+}
+
+/// The arm of Park (1997), section 5, without collision bodies (as `model::park3r`).
+fn park3r_chain() -> RobotModel {
+    let revolute = |name: &str, origin: Vector3<f64>, axis: Vector3<f64>| Joint {
+        name: name.to_string(),
+        joint_type: JointType::Revolute,
+        placement: Isometry3::translation(origin.x, origin.y, origin.z),
+        axis: Unit::new_normalize(axis),
+        lower: f64::NEG_INFINITY,
+        upper: f64::INFINITY,
+    };
+    let box_link = |name: &str, mass: f64, size: Vector3<f64>, centre: Vector3<f64>| Link {
+        name: name.to_string(),
+        inertia: Inertia::homogeneous_box(mass, size, centre),
+        bodies: vec![],
+    };
+    RobotModel {
+        name: "park3r".to_string(),
+        joints: vec![
+            revolute("joint1", Vector3::zeros(), Vector3::z()),
+            revolute("joint2", Vector3::new(0.0, 0.0, 0.5), -Vector3::y()),
+            revolute("joint3", Vector3::new(0.5, 0.0, 0.0), -Vector3::y()),
+        ],
+        links: vec![
+            box_link("link1", 50.0, Vector3::new(0.1, 0.1, 0.5), Vector3::new(0.0, 0.0, 0.25)),
+            box_link("link2", 30.0, Vector3::new(0.5, 0.1, 0.1), Vector3::new(0.25, 0.0, 0.0)),
+            box_link("link3", 20.0, Vector3::new(0.5, 0.1, 0.1), Vector3::new(0.25, 0.0, 0.0)),
+        ],
+        gravity: Vector3::new(0.0, 0.0, -9.81),
+    }
+}
+
+/// A random physically valid rotational inertia (principal moments obey the triangle inequality).
+fn random_rotational_inertia(rng: &mut Rng) -> Matrix3<f64> {
+    let (a, b, c) = (rng.uniform(0.01, 0.5), rng.uniform(0.01, 0.5), rng.uniform(0.01, 0.5));
+    let principal = Matrix3::from_diagonal(&Vector3::new(b + c, a + c, a + b));
+    let r = rng.rotation().to_rotation_matrix().into_inner();
+    r * principal * r.transpose()
+}
+
+/// A 7-joint chain with mixed revolute and prismatic joints and random placements, axes, inertias.
+fn random_chain(rng: &mut Rng) -> RobotModel {
+    let types = [JointType::Revolute, JointType::Prismatic, JointType::Revolute, JointType::Revolute, JointType::Prismatic, JointType::Revolute, JointType::Revolute];
+    let mut joints = Vec::new();
+    let mut links = Vec::new();
+    for (i, &joint_type) in types.iter().enumerate() {
+        let placement = Isometry3::from_parts(Translation3::from(rng.vector(-0.4, 0.4)), rng.rotation());
+        joints.push(Joint { name: format!("joint{}", i + 1), joint_type, placement, axis: rng.unit_vector(), lower: f64::NEG_INFINITY, upper: f64::INFINITY });
+        let inertia = Inertia { mass: rng.uniform(0.5, 5.0), com: rng.vector(-0.3, 0.3), rotational: random_rotational_inertia(rng) };
+        links.push(Link { name: format!("link{}", i + 1), inertia, bodies: vec![] });
+    }
+    RobotModel { name: "random7".to_string(), joints, links, gravity: Vector3::new(0.3, -0.5, -9.81) }
+}
+
+fn models() -> Vec<RobotModel> {
+    let mut rng = Rng(7);
+    vec![park3r_chain(), random_chain(&mut rng), random_chain(&mut rng)]
+}
+
+fn tau_at(model: &RobotModel, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
+    let mut data = DynamicsData::new(model);
+    rnea(model, &mut data, q, qd, qdd).clone()
+}
+
+/// Central finite difference of `tau` along coordinate `k` of the argument `which` (0: q, 1: qd, 2: qdd).
+fn finite_difference_column(model: &RobotModel, state: &[Vec<f64>; 3], which: usize, k: usize, h: f64) -> DVector<f64> {
+    let shifted = |sign: f64| {
+        let mut s = state.clone();
+        s[which][k] += sign * h;
+        tau_at(model, &s[0], &s[1], &s[2])
+    };
+    (shifted(1.0) - shifted(-1.0)) / (2.0 * h)
+}
+
+fn relative_error(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+    (a - b).norm() / b.norm().max(1.0)
+}
+
+#[test]
+fn derivatives_match_central_finite_differences() {
+    let mut rng = Rng(11);
+    let mut worst = 0.0f64;
+    for model in models() {
+        let n = model.dof();
+        let mut data = DynamicsData::new(&model);
+        for _ in 0..20 {
+            let state = [rng.state(n, 3.0), rng.state(n, 3.0), rng.state(n, 3.0)];
+            rnea_derivatives(&model, &mut data, &state[0], &state[1], &state[2]);
+            let tau = tau_at(&model, &state[0], &state[1], &state[2]);
+            assert!((&data.tau - &tau).norm() <= 1e-12 * tau.norm().max(1.0), "{}: rnea_derivatives tau differs from rnea", model.name);
+            for (which, analytic) in [(0, &data.dtau_dq), (1, &data.dtau_dqd), (2, &data.dtau_dqdd)] {
+                let numeric = DMatrix::from_columns(&(0..n).map(|k| finite_difference_column(&model, &state, which, k, 1e-6)).collect::<Vec<_>>());
+                let error = relative_error(analytic, &numeric);
+                worst = worst.max(error);
+                assert!(error < 1e-7, "{}: derivative {which} off by {error:e}\nanalytic {analytic}\nnumeric {numeric}", model.name);
+            }
+        }
+    }
+    println!("worst relative error vs central differences: {worst:e}");
+}
+
+#[test]
+fn mass_matrix_is_symmetric_positive_definite() {
+    let mut rng = Rng(13);
+    for model in models() {
+        let n = model.dof();
+        let mut data = DynamicsData::new(&model);
+        for _ in 0..50 {
+            let (q, qd, qdd) = (rng.state(n, 3.0), rng.state(n, 3.0), rng.state(n, 3.0));
+            rnea_derivatives(&model, &mut data, &q, &qd, &qdd);
+            let m = &data.dtau_dqdd;
+            assert!((m - m.transpose()).norm() <= 1e-12 * m.norm(), "{}: M is not symmetric", model.name);
+            assert!(m.clone().cholesky().is_some(), "{}: M is not positive definite\n{m}", model.name);
+        }
+    }
+}
+
+/// Potential energy `U = -sum_i m_i g · c_i` with `c_i` the world centre of mass of link `i`.
+fn potential_energy(model: &RobotModel, q: &[f64]) -> f64 {
+    let mut kinematics = KinematicsData::new(model);
+    forward_kinematics(model, &mut kinematics, q);
+    model.links.iter().zip(&kinematics.link_poses).map(|(link, pose)| -link.inertia.mass * model.gravity.dot(&(pose * nalgebra::Point3::from(link.inertia.com)).coords)).sum()
+}
+
+#[test]
+fn static_torques_are_the_gradient_of_potential_energy() {
+    let mut rng = Rng(17);
+    for model in models() {
+        let n = model.dof();
+        let zeros = vec![0.0; n];
+        for _ in 0..20 {
+            let q = rng.state(n, 3.0);
+            let tau = tau_at(&model, &q, &zeros, &zeros);
+            let h = 1e-6;
+            let gradient = DVector::from_fn(n, |k, _| {
+                let (mut plus, mut minus) = (q.clone(), q.clone());
+                plus[k] += h;
+                minus[k] -= h;
+                (potential_energy(&model, &plus) - potential_energy(&model, &minus)) / (2.0 * h)
+            });
+            assert!((&tau - &gradient).norm() < 1e-7 * tau.norm().max(1.0), "{}: G(q) {tau} vs dU/dq {gradient}", model.name);
+        }
+    }
+}
+
+/// Power balance without gravity: `d/dt (qd' M qd / 2) = qd' (tau - G)` along `q(t) = q + qd t + qdd t^2 / 2`;
+/// checks the velocity terms independently of the derivative code.
+#[test]
+fn kinetic_energy_rate_equals_power_of_non_gravity_torques() {
+    let mut rng = Rng(19);
+    for model in models() {
+        let n = model.dof();
+        let mut data = DynamicsData::new(&model);
+        let zeros = vec![0.0; n];
+        for _ in 0..20 {
+            let (q, qd, qdd) = (rng.state(n, 3.0), rng.state(n, 3.0), rng.state(n, 3.0));
+            let mut kinetic_energy = |t: f64| {
+                let qt: Vec<f64> = (0..n).map(|i| q[i] + qd[i] * t + 0.5 * qdd[i] * t * t).collect();
+                let qdt = DVector::from_fn(n, |i, _| qd[i] + qdd[i] * t);
+                rnea_derivatives(&model, &mut data, &qt, &zeros, &zeros);
+                0.5 * qdt.dot(&(&data.dtau_dqdd * &qdt))
+            };
+            let h = 1e-5;
+            let rate = (kinetic_energy(h) - kinetic_energy(-h)) / (2.0 * h);
+            let power = DVector::from_column_slice(&qd).dot(&(tau_at(&model, &q, &qd, &qdd) - tau_at(&model, &q, &zeros, &zeros)));
+            assert!((rate - power).abs() < 1e-6 * power.abs().max(1.0), "{}: dT/dt {rate} vs power {power}", model.name);
+        }
+    }
+}
+
+/// Homogeneous matrix of a joint's motion, by Rodrigues' formula.
+fn motion_matrix(joint: &Joint, q: f64) -> Matrix4<f64> {
+    let a = joint.axis.into_inner();
+    let mut m = Matrix4::identity();
+    match joint.joint_type {
+        JointType::Revolute => {
+            let k = a.cross_matrix();
+            let r = Matrix3::identity() + k * q.sin() + k * k * (1.0 - q.cos());
+            m.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+        }
+        JointType::Prismatic => m.fixed_view_mut::<3, 1>(0, 3).copy_from(&(a * q)),
+    }
+    m
+}
+
+#[test]
+fn link_poses_are_the_product_of_placements_and_motions() {
+    let mut rng = Rng(23);
+    for model in models() {
+        let n = model.dof();
+        let mut kinematics = KinematicsData::new(&model);
+        for _ in 0..20 {
+            let q = rng.state(n, 3.0);
+            forward_kinematics(&model, &mut kinematics, &q);
+            let mut product = Matrix4::identity();
+            for (i, joint) in model.joints.iter().enumerate() {
+                product = product * joint.placement.to_homogeneous() * motion_matrix(joint, q[i]);
+                let error = (kinematics.link_poses[i].to_homogeneous() - product).norm();
+                assert!(error < 1e-12, "{}: pose of link {i} off by {error:e}", model.name);
+            }
+        }
+    }
+}
+
+#[test]
+fn joint_twists_match_finite_differences_of_link_poses() {
+    let mut rng = Rng(29);
+    for model in models() {
+        let n = model.dof();
+        let (mut at, mut plus, mut minus) = (KinematicsData::new(&model), KinematicsData::new(&model), KinematicsData::new(&model));
+        for _ in 0..20 {
+            let q = rng.state(n, 3.0);
+            forward_kinematics(&model, &mut at, &q);
+            let h = 1e-6;
+            for j in 0..n {
+                let (mut qp, mut qm) = (q.clone(), q.clone());
+                qp[j] += h;
+                qm[j] -= h;
+                forward_kinematics(&model, &mut plus, &qp);
+                forward_kinematics(&model, &mut minus, &qm);
+                let (angular, linear) = at.joint_twists[j];
+                for i in 0..n {
+                    let (expected_angular, expected_origin_rate) = if i >= j { (angular, linear + angular.cross(&at.link_poses[i].translation.vector)) } else { (Vector3::zeros(), Vector3::zeros()) };
+                    let origin_rate = (plus.link_poses[i].translation.vector - minus.link_poses[i].translation.vector) / (2.0 * h);
+                    let rotation_rate = (plus.link_poses[i].rotation.to_rotation_matrix().into_inner() - minus.link_poses[i].rotation.to_rotation_matrix().into_inner()) / (2.0 * h);
+                    let omega_cross = rotation_rate * at.link_poses[i].rotation.to_rotation_matrix().into_inner().transpose();
+                    let omega = Vector3::new(omega_cross[(2, 1)], omega_cross[(0, 2)], omega_cross[(1, 0)]);
+                    assert!((origin_rate - expected_origin_rate).norm() < 1e-7, "{}: origin rate of link {i} under joint {j}", model.name);
+                    assert!((omega - expected_angular).norm() < 1e-7, "{}: angular rate of link {i} under joint {j}", model.name);
+                }
+            }
+        }
+    }
+}
