@@ -48,8 +48,6 @@ pub struct DynamicsData {
     link_forces: Vec<Force>,
     /// Force transmitted by joint `i`, `F_i = sum_{j >= i} f_j`.
     joint_forces: Vec<Force>,
-    /// Composite inertias `sum_{j >= i} I_j`.
-    composite_inertias: Vec<SpatialInertia>,
     /// Tangent scratch: the tangent link force of each link for one joint direction.
     tangent_forces: Vec<Force>,
 }
@@ -70,7 +68,6 @@ impl DynamicsData {
             momenta: vec![Force::zeros(); n],
             link_forces: vec![Force::zeros(); n],
             joint_forces: vec![Force::zeros(); n],
-            composite_inertias: vec![SpatialInertia::zeros(); n],
             tangent_forces: vec![Force::zeros(); n],
         }
     }
@@ -167,7 +164,6 @@ fn mass_matrix(data: &mut DynamicsData) {
     let mut composite = SpatialInertia::zeros();
     for k in (0..n).rev() {
         composite += data.inertias[k];
-        data.composite_inertias[k] = composite;
         let force = composite * data.axes[k];
         for i in 0..=k {
             let m_ik = data.axes[i].dot(&force);
@@ -177,41 +173,23 @@ fn mass_matrix(data: &mut DynamicsData) {
     }
 }
 
-/// Sums the tangent link forces of links `k..n` inward and writes `S_i · (tangent joint force)`
-/// into `column`; joints `i < k` see the tangent force of joint `k` plus `upstream_extra`.
-fn write_tangent_torques(data: &mut DynamicsData, k: usize, upstream_extra: &Force, column: ColumnOf) {
-    let n = data.axes.len();
+/// Sums the tangent link forces of links `k..n` inward and writes `S_i · (tangent joint force)` into
+/// column `k` of `out`; joints `i < k` see the tangent force of joint `k` plus `upstream_extra`.
+fn write_tangent_torques(axes: &[Motion], tangent_forces: &[Force], k: usize, upstream_extra: &Force, out: &mut DMatrix<f64>) {
     let mut joint_force = Force::zeros();
-    for i in (k..n).rev() {
-        joint_force += data.tangent_forces[i];
-        let value = data.axes[i].dot(&joint_force);
-        column.matrix(data)[(i, k)] = value;
+    for i in (k..axes.len()).rev() {
+        joint_force += tangent_forces[i];
+        out[(i, k)] = axes[i].dot(&joint_force);
     }
     let upstream = joint_force + upstream_extra;
-    for i in 0..k {
-        let value = data.axes[i].dot(&upstream);
-        column.matrix(data)[(i, k)] = value;
-    }
-}
-
-/// Which derivative matrix a tangent column goes to.
-#[derive(Clone, Copy)]
-enum ColumnOf {
-    Positions,
-    Velocities,
-}
-
-impl ColumnOf {
-    fn matrix(self, data: &mut DynamicsData) -> &mut DMatrix<f64> {
-        match self {
-            ColumnOf::Positions => &mut data.dtau_dq,
-            ColumnOf::Velocities => &mut data.dtau_dqd,
-        }
+    for (i, axis) in axes.iter().enumerate().take(k) {
+        out[(i, k)] = axis.dot(&upstream);
     }
 }
 
 /// `d tau / d qd_k`: `dv_i = S_k`, `da_k = v_k × S_k`, `da_i = da_{i-1} + (S_k × S_i) qd_i` for `i > k`,
 /// `df_i = I_i da_i + S_k ×* I_i v_i + v_i ×* I_i S_k`.
+#[allow(clippy::needless_range_loop)] // `i` indexes several per-link arrays
 fn velocity_derivatives(data: &mut DynamicsData, qd: &[f64]) {
     let n = data.axes.len();
     for k in 0..n {
@@ -225,7 +203,7 @@ fn velocity_derivatives(data: &mut DynamicsData, qd: &[f64]) {
             data.tangent_forces[i] =
                 inertia * d_acceleration + cross_force(&axis_k, &data.momenta[i]) + cross_force(&data.velocities[i], &(inertia * axis_k));
         }
-        write_tangent_torques(data, k, &Force::zeros(), ColumnOf::Velocities);
+        write_tangent_torques(&data.axes, &data.tangent_forces, k, &Force::zeros(), &mut data.dtau_dqd);
     }
 }
 
@@ -234,6 +212,7 @@ fn velocity_derivatives(data: &mut DynamicsData, qd: &[f64]) {
 /// link force is `df_i = S_k ×* f_i + g_i` with `g_i = I_i e_i + w ×* I_i v_i + v_i ×* I_i w`, and
 /// `dtau_i = S_i · sum_{j >= i} g_j` for `i >= k` (the rigid carry of `F_i` is orthogonal to the
 /// carried `S_i`), `dtau_i = S_i · (S_k ×* F_k + sum_{j >= k} g_j)` for `i < k`.
+#[allow(clippy::needless_range_loop)] // `i` indexes several per-link arrays
 fn position_derivatives(data: &mut DynamicsData, qd: &[f64]) {
     let n = data.axes.len();
     for k in 0..n {
@@ -248,7 +227,7 @@ fn position_derivatives(data: &mut DynamicsData, qd: &[f64]) {
             data.tangent_forces[i] = inertia * e + cross_force(&w, &data.momenta[i]) + cross_force(&data.velocities[i], &(inertia * w));
         }
         let carried_joint_force = cross_force(&axis_k, &data.joint_forces[k]);
-        write_tangent_torques(data, k, &carried_joint_force, ColumnOf::Positions);
+        write_tangent_torques(&data.axes, &data.tangent_forces, k, &carried_joint_force, &mut data.dtau_dq);
     }
 }
 
