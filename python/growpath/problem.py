@@ -512,7 +512,7 @@ class _Parser:
         return ProblemError(self.file, field, what, value)
 
     def table(self, value: Any, field: str, allowed: Sequence[str], required: Sequence[str] = ()):
-        where = f"[{field}]" if field else "the top level"
+        where = f"in [{field}]" if field else "at the top level"
         if not isinstance(value, Mapping):
             raise self.fail(field or "<document>", "must be a table", value)
         for key in value:
@@ -520,13 +520,13 @@ class _Parser:
                 name = f"{field}.{key}" if field else str(key)
                 raise self.fail(
                     name,
-                    f"unknown key {key!r} in {where} (allowed: {', '.join(allowed)})",
+                    f"unknown key {key!r} {where} (allowed: {', '.join(allowed)})",
                     value[key],
                 )
         for key in required:
             if key not in value:
                 name = f"{field}.{key}" if field else key
-                raise self.fail(name, f"required key {key!r} is missing from {where}", None)
+                raise self.fail(name, f"required key {key!r} is missing {where}", None)
         return value
 
     def number(self, value: Any, field: str) -> float:
@@ -586,7 +586,8 @@ class _Parser:
     def points(self, value: Any, field: str, minimum: int, what: str) -> np.ndarray:
         items = self.array(value, field, f"a list of [x, y, z] points ({what})")
         if len(items) < minimum:
-            raise self.fail(field, f"must have at least {minimum} points ({what}), not {len(items)}", value)
+            noun = "point" if minimum == 1 else "points"
+            raise self.fail(field, f"must have at least {minimum} {noun} ({what}), not {len(items)}", value)
         return _frozen_array([self.point(p, f"{field}[{i}]") for i, p in enumerate(items)])
 
     # ---- sections ------------------------------------------------------------------------
@@ -816,7 +817,7 @@ class _Parser:
                 )
             return combinations, tuple(f"combination {c + 1}" for c in range(len(combinations)))
 
-        items = self.array(spec, "search.combinations", 'must be "all" or a list of seed-index lists')
+        items = self.array(spec, "search.combinations", '"all" or a list of seed-index lists')
         if not items:
             raise self.fail("search.combinations", "must not be empty", spec)
         seen: dict[tuple[int, ...], int] = {}
