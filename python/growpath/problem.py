@@ -427,7 +427,7 @@ def load_problem(path: str | os.PathLike[str]) -> Problem:
 
 def paper_example() -> Problem:
     """The example of section 5 of the paper (the packaged ``problems/park1997.toml``)."""
-    resource = importlib.resources.files("growpath").joinpath("problems", _PAPER_EXAMPLE)
+    resource = importlib.resources.files("growpath") / "problems" / _PAPER_EXAMPLE
     with importlib.resources.as_file(resource) as path:
         return load_problem(path)
 
