@@ -1,7 +1,23 @@
 """growpath: the optimal geometric path of a robot arm amid obstacles, with the arm's dynamics
 in the cost (J. Park, "Global Search for Optimal Geometric Path amid Obstacles Considering
-Manipulator Dynamics", KSPE, c. 1997)."""
+Manipulator Dynamics", KSPE, c. 1997).
 
-from growpath import _core
+    import growpath
+    problem = growpath.load_problem("examples/park1997.toml")   # or growpath.paper_example()
+    result = growpath.global_search(problem)                     # every seed-point combination
+    print(result.best.label, result.best.J_d)                    # the global optimum among them
+    path = growpath.solve_seed(problem, (0, 0), method="paper")  # one combination, paper's optimiser
+"""
 
-__all__ = ["_core"]
+__version__ = "0.1.0"
+
+from growpath import _core  # noqa: E402
+from growpath.planner import BfgsRun, PathResult, SearchResult, Trajectory, build_planner, global_search, solve_seed  # noqa: E402
+from growpath.problem import Problem, ProblemError, load_problem, paper_example, problem_from_dict  # noqa: E402
+from growpath.results import load_results, write_results  # noqa: E402
+
+__all__ = [
+    "BfgsRun", "PathResult", "Problem", "ProblemError", "SearchResult", "Trajectory",
+    "build_planner", "global_search", "load_problem", "load_results", "paper_example",
+    "problem_from_dict", "solve_seed", "write_results", "_core",
+]

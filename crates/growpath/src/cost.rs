@@ -12,7 +12,6 @@
 
 use crate::dynamics::{rnea, rnea_derivatives, DynamicsData};
 use crate::growth::{growth_function_with_gradient, penetration_growth_distance};
-use crate::kinematics::{forward_kinematics, KinematicsData};
 use crate::problem::PlanningProblem;
 use crate::spline::SUPPORT;
 
@@ -45,7 +44,7 @@ impl SampleState {
 /// Reusable buffers of the cost evaluation for one problem (one per thread).
 #[derive(Clone, Debug)]
 pub struct CostWorkspace {
-    kinematics: KinematicsData,
+    /// Inverse dynamics, which also leaves the link poses and joint twists of the sample.
     dynamics: DynamicsData,
     /// Full coefficient rows, joint after joint, `k + 5` each.
     full: Vec<f64>,
@@ -61,7 +60,6 @@ impl CostWorkspace {
         let n = problem.dof();
         let full_len = n * problem.space().full_len();
         CostWorkspace {
-            kinematics: KinematicsData::new(&problem.model),
             dynamics: DynamicsData::new(&problem.model),
             full: vec![0.0; full_len],
             full_gradient: vec![0.0; full_len],
@@ -139,16 +137,14 @@ fn dynamic_integrand(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient
     value
 }
 
-/// `sum_j sum_i D^P(R_i, O_j)^2` at the state in `ws`; with `gradient`, adds its derivative with
-/// respect to `q`, scaled by `scale`, into `ws.sample_gradient.q`.
+/// `sum_j sum_i D^P(R_i, O_j)^2` at the state in `ws`, whose link poses the inverse dynamics of
+/// the same sample left in `ws.dynamics.kinematics` (so `dynamic_integrand` runs first); with
+/// `gradient`, adds its derivative with respect to `q`, scaled by `scale`, into `ws.sample_gradient.q`.
 fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Option<f64>) -> f64 {
-    if problem.obstacles.is_empty() {
-        return 0.0;
-    }
-    forward_kinematics(&problem.model, &mut ws.kinematics, &ws.state.q);
+    let kinematics = &ws.dynamics.kinematics;
     let mut value = 0.0;
     for (link_index, link) in problem.model.links.iter().enumerate() {
-        let link_pose = &ws.kinematics.link_poses[link_index];
+        let link_pose = &kinematics.link_poses[link_index];
         for body in &link.bodies {
             for obstacle in &problem.obstacles {
                 let depth = penetration_growth_distance(body, link_pose, &obstacle.body, &obstacle.pose);
@@ -161,7 +157,7 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
                     let growth = growth_function_with_gradient(body, link_pose, &obstacle.body, &obstacle.pose);
                     let factor = -2.0 * scale * depth * (body.half_diameter() + obstacle.body.half_diameter());
                     for joint in 0..=link_index {
-                        let (angular, linear) = &ws.kinematics.joint_twists[joint];
+                        let (angular, linear) = &kinematics.joint_twists[joint];
                         ws.sample_gradient.q[joint] += factor * (growth.grad_a.angular.dot(angular) + growth.grad_a.linear.dot(linear));
                     }
                 }

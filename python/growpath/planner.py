@@ -1,0 +1,204 @@
+"""The public planning API: solve one seed-point choice, or run the global search over all of them.
+
+    >>> import growpath
+    >>> problem = growpath.paper_example()
+    >>> result = growpath.global_search(problem)
+    >>> result.best.label, round(result.best.J_d, 3)
+    ('global', 0.214)
+
+All numerics run in the native core (``growpath._core``); this module turns a validated
+:class:`~growpath.problem.Problem` into the core's ``Planner`` and the core's answers into result
+objects that carry their own diagnostics, like scipy's ``OptimizeResult``.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from growpath import _core
+from growpath.problem import Problem
+
+__all__ = ["Trajectory", "BfgsRun", "PathResult", "SearchResult", "robot_model", "build_planner", "solve_seed", "global_search"]
+
+#: How the columns of a coefficient matrix map to the paper's B-spline indices.
+KNOT_CONVENTION = (
+    "uniform quintic B-splines on s in [0, k], s = k t / T; column c of joint i holds C_i,(c-2), the "
+    "coefficient of the B-spline centred at s = c - 2 with support (c - 5, c + 1); columns 0-2 and "
+    "k+2..k+4 follow from the boundary conditions, columns 3..k+1 are the free coefficients"
+)
+
+
+def _frozen(a) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A path at the l + 1 samples t_m = m T / l: arrays of shape (l+1,) for ``t`` and (l+1, n)
+    for positions ``q``, velocities ``qd``, accelerations ``qdd``, ``jerk`` and torques ``tau``."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    jerk: np.ndarray
+    tau: np.ndarray
+
+    @classmethod
+    def from_dict(cls, d) -> "Trajectory":
+        return cls(**{k: _frozen(d[k]) for k in ("t", "q", "qd", "qdd", "jerk", "tau")})
+
+
+@dataclass(frozen=True)
+class BfgsRun:
+    """One BFGS run of the penalty loop (12) and its history per line search (the paper's Fig. 4):
+    ``history`` maps "J", "J_d", "J_o", "gradient_norm", "decrease", "step", "evaluations" to arrays."""
+
+    obstacle_weight: float
+    status: str
+    converged: bool
+    message: str
+    evaluations: int
+    history: dict = field(repr=False)
+
+    @property
+    def line_searches(self) -> int:
+        return len(self.history["J"])
+
+    @classmethod
+    def from_dict(cls, d) -> "BfgsRun":
+        history = {k: _frozen(v) for k, v in d["history"].items()}
+        return cls(float(d["obstacle_weight"]), str(d["status"]), bool(d["converged"]), str(d["message"]), int(d["evaluations"]), history)
+
+
+@dataclass(frozen=True)
+class PathResult:
+    """The optimised path of one seed-point combination.
+
+    ``J_d`` and ``J_o`` are the dynamic index and the obstacle term at the solution; ``converged``
+    says whether the penalty loop reached ``J_o <= obstacle_tolerance`` with BFGS's stop rule met,
+    and ``message`` why it stopped. ``coefficients`` is the n x (k+5) B-spline coefficient matrix
+    (see :data:`KNOT_CONVENTION`), ``free`` the n (k-1) free coefficients, joint-major."""
+
+    label: str
+    combination: tuple[int, ...]
+    seeds: tuple[np.ndarray, ...]
+    J_d: float
+    J_o: float
+    converged: bool
+    message: str
+    runs: tuple[BfgsRun, ...]
+    free: np.ndarray = field(repr=False)
+    coefficients: np.ndarray = field(repr=False)
+    trajectory: Trajectory = field(repr=False)
+
+    @property
+    def bfgs_runs(self) -> int:
+        return len(self.runs)
+
+    @property
+    def line_searches(self) -> tuple[int, ...]:
+        return tuple(run.line_searches for run in self.runs)
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """All paths of a global search, in the order of the problem's combinations; ``best`` is the
+    converged path of least J_d (None if none converged)."""
+
+    problem: Problem
+    method: str
+    paths: tuple[PathResult, ...]
+    best_index: int | None
+    wall_time: float
+
+    @property
+    def best(self) -> PathResult | None:
+        return None if self.best_index is None else self.paths[self.best_index]
+
+    @property
+    def converged(self) -> bool:
+        return all(p.converged for p in self.paths)
+
+
+def robot_model(problem: Problem) -> "_core.Robot":
+    """The native robot model of a problem (built-in robots only for now)."""
+    if problem.robot == "park3r":
+        return _core.Robot.park3r()
+    raise ValueError(f"unknown built-in robot {problem.robot!r}")
+
+
+def build_planner(problem: Problem, combination: Sequence[int] | None = None) -> "_core.Planner":
+    """The native planner of a problem, with the obstacles' seed points of ``combination``
+    (default: the first combination)."""
+    combination = tuple(problem.combinations[0] if combination is None else combination)
+    obstacles = [
+        (o.name, o.vertices.tolist(), o.pose.tolist(), o.seeds[i].tolist())
+        for o, i in zip(problem.obstacles, combination)
+    ]
+    state = lambda s: (s.position.tolist(), s.velocity.tolist(), s.acceleration.tolist())  # noqa: E731
+    return _core.Planner(
+        robot_model(problem), obstacles, state(problem.start), state(problem.goal),
+        problem.limits.torque.tolist(), problem.limits.velocity.tolist(), problem.limits.jerk.tolist(),
+        problem.time, problem.knot_intervals, problem.samples,
+    )
+
+
+def _options(problem: Problem, method: str | None) -> dict:
+    o = problem.optimizer
+    return dict(
+        method=method or o.method, relative_decrease=o.relative_decrease, obstacle_tolerance=o.obstacle_tolerance,
+        penalty_factor=o.penalty_factor, initial_penalty_ratio=o.initial_penalty_ratio,
+        max_bfgs_runs=o.max_bfgs_runs, max_line_searches=o.max_line_searches,
+    )
+
+
+def _path_result(problem: Problem, planner, combination, solution: dict) -> PathResult:
+    combination = tuple(int(i) for i in combination)
+    label = problem.labels[problem.combinations.index(combination)] if combination in problem.combinations else str(combination)
+    free = _frozen(solution["free"])
+    return PathResult(
+        label=label,
+        combination=combination,
+        seeds=tuple(_frozen(p) for p in problem.seed_points(combination)),
+        J_d=float(solution["cost"]["J_d"]),
+        J_o=float(solution["cost"]["J_o"]),
+        converged=bool(solution["converged"]),
+        message=str(solution["message"]),
+        runs=tuple(BfgsRun.from_dict(r) for r in solution["runs"]),
+        free=free,
+        coefficients=_frozen(planner.coefficients(free)),
+        trajectory=Trajectory.from_dict(planner.sample(free)),
+    )
+
+
+def solve_seed(problem: Problem, combination: Sequence[int] | None = None, method: str | None = None) -> PathResult:
+    """Optimises the path for one choice of seed points (one index per obstacle into its seed
+    candidates; default the problem's first combination) from the paper's initial guess."""
+    combination = tuple(problem.combinations[0] if combination is None else combination)
+    planner = build_planner(problem, combination)
+    return _path_result(problem, planner, combination, planner.solve(**_options(problem, method)))
+
+
+def global_search(problem: Problem, method: str | None = None, threads: int | None = None,
+                  on_solved: Callable[[int], None] | None = None) -> SearchResult:
+    """Solves every combination of the problem in parallel (``threads``: default the problem's
+    setting, 0 = all cores) and ranks the converged paths by J_d. ``on_solved(index)`` is called as
+    each combination finishes. The result is the same, bit for bit, whatever the thread count."""
+    planner = build_planner(problem)
+    seeds = [o.seeds.tolist() for o in problem.obstacles]
+    combinations = [list(c) for c in problem.combinations]
+    threads = problem.optimizer.threads if threads is None else threads
+    began = _time.perf_counter()
+    solutions, best = planner.global_search(seeds, combinations, threads=threads, on_solved=on_solved, **_options(problem, method))
+    wall = _time.perf_counter() - began
+    paths = tuple(
+        _path_result(problem, build_planner(problem, c), c, s) for c, s in zip(problem.combinations, solutions)
+    )
+    return SearchResult(problem, method or problem.optimizer.method, paths, best, wall)
