@@ -31,6 +31,25 @@ impl std::fmt::Display for ConvexError {
 
 impl std::error::Error for ConvexError {}
 
+/// A parallelepiped `centre + sum_k t_k g_k`, `t_k in [-1, 1]` (a box when the generators are
+/// orthogonal), whose support function has a closed form: `h(m) = m·centre + sum_k |m·g_k|`.
+#[derive(Clone, Debug)]
+pub(crate) struct Parallelepiped {
+    /// Centre minus the seed point (local frame).
+    pub(crate) centre_rel: Vector3<f64>,
+    /// Half-edge generators.
+    pub(crate) gens: [Vector3<f64>; 3],
+}
+
+/// An edge of the polytope: its unit direction (local frame) and the outward unit normals of its
+/// two faces (for the Gauss-map test of edge-edge candidates).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct EdgeInfo {
+    pub(crate) dir: Vector3<f64>,
+    pub(crate) n1: Vector3<f64>,
+    pub(crate) n2: Vector3<f64>,
+}
+
 /// A convex polytope in its own (local) frame, with a seed point in its interior.
 ///
 /// Besides its vertices it stores what the growth distance needs: outward unit face normals and
@@ -43,27 +62,175 @@ pub struct ConvexBody {
     face_normals: Vec<Unit<Vector3<f64>>>,
     edge_directions: Vec<Unit<Vector3<f64>>>,
     half_diameter: f64,
+    /// `face_offsets[k] = max_x n_k·x` (local frame), so face k lies in `n_k·x = face_offsets[k]`.
+    face_offsets: Vec<f64>,
+    /// Face normals with antiparallel duplicates removed: the separating-axis candidates.
+    pub(crate) face_axes: Vec<Vector3<f64>>,
+    /// Every edge with its two face normals.
+    pub(crate) edges: Vec<EdgeInfo>,
+    /// Vertices minus the seed point.
+    pub(crate) rel_vertices: Vec<Vector3<f64>>,
+    /// Closed-form support when the body is a parallelepiped (boxes).
+    pub(crate) parallelepiped: Option<Parallelepiped>,
+    /// `min_k (face_offsets[k] - n_k·seed)`: radius of the largest ball about the seed inside.
+    pub(crate) inner_radius: f64,
+    /// `max_i |v_i - seed|`: radius of the smallest ball about the seed containing the body.
+    pub(crate) outer_radius: f64,
+    /// Length scale (bounding-box diagonal) for relative tolerances.
+    scale: f64,
 }
+
+/// Relative tolerance (times the body's scale) for "a point lies on a plane" in hull building.
+const PLANE_TOL: f64 = 1e-10;
+/// Relative tolerance (times the body's scale) for "the seed is strictly inside".
+const SEED_TOL: f64 = 1e-12;
 
 impl ConvexBody {
     /// A box with the given half extents, placed by `pose` in the local frame, and a seed point.
     ///
     /// Panics if the half extents are not positive or the seed is not strictly inside.
     pub fn cuboid(pose: &Isometry3<f64>, half_extents: &Vector3<f64>, seed: Point3<f64>) -> Self {
-        let _ = (pose, half_extents, seed);
-        todo!()
+        assert!(
+            half_extents.iter().all(|&h| h > 0.0 && h.is_finite()),
+            "ConvexBody::cuboid: half extents must be positive and finite, got {half_extents:?}"
+        );
+        let rot = pose.rotation.to_rotation_matrix();
+        let axes = [rot.matrix().column(0).into_owned(), rot.matrix().column(1).into_owned(), rot.matrix().column(2).into_owned()];
+        let centre = Point3::from(pose.translation.vector);
+        let gens = [axes[0] * half_extents.x, axes[1] * half_extents.y, axes[2] * half_extents.z];
+        let mut vertices = Vec::with_capacity(8);
+        for i in 0..8 {
+            let s = |b: usize| if i >> b & 1 == 1 { 1.0 } else { -1.0 };
+            vertices.push(centre + gens[0] * s(0) + gens[1] * s(1) + gens[2] * s(2));
+        }
+        let mut face_normals = Vec::with_capacity(6);
+        let mut face_offsets = Vec::with_capacity(6);
+        for k in 0..3 {
+            for sign in [1.0, -1.0] {
+                let n = axes[k] * sign;
+                face_normals.push(Unit::new_unchecked(n));
+                face_offsets.push(n.dot(&centre.coords) + half_extents[k]);
+            }
+        }
+        let mut edges = Vec::with_capacity(12);
+        for k in 0..3 {
+            let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+            for (si, sj) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+                edges.push(EdgeInfo { dir: axes[k], n1: axes[i] * si, n2: axes[j] * sj });
+            }
+        }
+        let half_diameter = half_extents.norm();
+        let scale = 2.0 * half_diameter;
+        let mut body = ConvexBody {
+            vertices,
+            seed,
+            face_normals,
+            edge_directions: axes.iter().map(|a| Unit::new_unchecked(*a)).collect(),
+            half_diameter,
+            face_offsets,
+            face_axes: axes.to_vec(),
+            edges,
+            rel_vertices: Vec::new(),
+            parallelepiped: Some(Parallelepiped { centre_rel: Vector3::zeros(), gens }),
+            inner_radius: 0.0,
+            outer_radius: 0.0,
+            scale,
+        };
+        body.set_seed(seed).expect("ConvexBody::cuboid: the seed point is not strictly inside the box");
+        body
     }
 
     /// The convex polytope with these vertices (local frame) and seed point.
+    ///
+    /// Every given vertex must be a vertex of the convex hull (not inside it, not in the interior
+    /// of one of its faces or edges, not a repeat), within a tolerance relative to the body's size.
     pub fn from_vertices(vertices: Vec<Point3<f64>>, seed: Point3<f64>) -> Result<Self, ConvexError> {
-        let _ = (vertices, seed);
-        todo!()
+        if vertices.len() < 4 || vertices.iter().any(|v| !v.coords.iter().all(|c| c.is_finite())) {
+            return Err(ConvexError::TooFewVertices(vertices.len()));
+        }
+        if !seed.coords.iter().all(|c| c.is_finite()) {
+            return Err(ConvexError::SeedNotInterior);
+        }
+        let hull = hull::Hull::build(&vertices)?;
+        let scale = hull.scale;
+        let on_tol = 10.0 * PLANE_TOL * scale;
+        // Every given vertex must be a genuine vertex: no repeats, and the faces through it must
+        // have normals of rank 3 (one face: inside a face; two: inside an edge; none: interior).
+        for i in 0..vertices.len() {
+            for j in 0..i {
+                if (vertices[i] - vertices[j]).norm() <= on_tol {
+                    return Err(ConvexError::NotConvex { index: i });
+                }
+            }
+            let through: Vec<&Vector3<f64>> =
+                hull.normals.iter().zip(&hull.offsets).filter(|(n, o)| (n.dot(&vertices[i].coords) - *o).abs() <= on_tol).map(|(n, _)| n).collect();
+            if !rank3(&through) {
+                return Err(ConvexError::NotConvex { index: i });
+            }
+        }
+        let mut face_axes: Vec<Vector3<f64>> = Vec::new();
+        for n in &hull.normals {
+            if !face_axes.iter().any(|a| a.dot(n).abs() > 1.0 - 1e-12) {
+                face_axes.push(*n);
+            }
+        }
+        let mut edge_directions: Vec<Unit<Vector3<f64>>> = Vec::new();
+        let mut edges = Vec::with_capacity(hull.edges.len());
+        for &(f1, f2) in &hull.edges {
+            let (n1, n2) = (hull.normals[f1], hull.normals[f2]);
+            let dir = n1.cross(&n2).normalize();
+            if !edge_directions.iter().any(|e| e.dot(&dir).abs() > 1.0 - 1e-12) {
+                edge_directions.push(Unit::new_unchecked(dir));
+            }
+            edges.push(EdgeInfo { dir, n1, n2 });
+        }
+        let mut half_diameter: f64 = 0.0;
+        for i in 0..vertices.len() {
+            for j in 0..i {
+                half_diameter = half_diameter.max((vertices[i] - vertices[j]).norm());
+            }
+        }
+        half_diameter *= 0.5;
+        let parallelepiped = detect_parallelepiped(&vertices, &hull.normals, &edge_directions, scale);
+        let mut body = ConvexBody {
+            vertices,
+            seed,
+            face_normals: hull.normals.iter().map(|n| Unit::new_unchecked(*n)).collect(),
+            edge_directions,
+            half_diameter,
+            face_offsets: hull.offsets.clone(),
+            face_axes,
+            edges,
+            rel_vertices: Vec::new(),
+            parallelepiped,
+            inner_radius: 0.0,
+            outer_radius: 0.0,
+            scale,
+        };
+        body.set_seed(seed)?;
+        Ok(body)
     }
 
     /// The same body with another seed point.
     pub fn with_seed(&self, seed: Point3<f64>) -> Result<Self, ConvexError> {
-        let _ = seed;
-        todo!()
+        let mut body = self.clone();
+        body.set_seed(seed)?;
+        Ok(body)
+    }
+
+    fn set_seed(&mut self, seed: Point3<f64>) -> Result<(), ConvexError> {
+        if !self.contains_in_interior(&seed) {
+            return Err(ConvexError::SeedNotInterior);
+        }
+        self.seed = seed;
+        self.rel_vertices = self.vertices.iter().map(|v| v - seed).collect();
+        self.inner_radius = self.face_normals.iter().zip(&self.face_offsets).map(|(n, o)| o - n.dot(&seed.coords)).fold(f64::INFINITY, f64::min);
+        self.outer_radius = self.rel_vertices.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        if let Some(p) = &mut self.parallelepiped {
+            let centre = self.vertices.iter().fold(Vector3::zeros(), |acc, v| acc + v.coords) / self.vertices.len() as f64;
+            p.centre_rel = centre - seed.coords;
+        }
+        Ok(())
     }
 
     pub fn vertices(&self) -> &[Point3<f64>] {
@@ -75,6 +242,10 @@ impl ConvexBody {
     pub fn face_normals(&self) -> &[Unit<Vector3<f64>>] {
         &self.face_normals
     }
+    /// Offsets of the faces: face `k` lies in the plane `face_normals()[k]·x = face_offsets()[k]`.
+    pub fn face_offsets(&self) -> &[f64] {
+        &self.face_offsets
+    }
     pub fn edge_directions(&self) -> &[Unit<Vector3<f64>>] {
         &self.edge_directions
     }
@@ -82,9 +253,251 @@ impl ConvexBody {
     pub fn half_diameter(&self) -> f64 {
         self.half_diameter
     }
-    /// Whether `p` (local frame) lies strictly inside the body.
+    /// Largest distance from the seed point to a vertex (radius of a ball about the seed that
+    /// contains the body).
+    pub fn max_vertex_distance_from_seed(&self) -> f64 {
+        self.outer_radius
+    }
+    /// Whether `p` (local frame) lies strictly inside the body (farther than a tiny tolerance,
+    /// relative to the body's size, from every face plane).
     pub fn contains_in_interior(&self, p: &Point3<f64>) -> bool {
-        let _ = p;
-        todo!()
+        let tol = SEED_TOL * self.scale;
+        p.coords.iter().all(|c| c.is_finite()) && self.face_normals.iter().zip(&self.face_offsets).all(|(n, o)| n.dot(&p.coords) < o - tol)
+    }
+
+    /// `max_x m·(x - seed)` (`want_max`) or `min_x m·(x - seed)`, over the body, local frame.
+    #[inline(always)]
+    pub(crate) fn extreme(&self, m: &Vector3<f64>, want_max: bool) -> f64 {
+        if let Some(p) = &self.parallelepiped {
+            let r = m.dot(&p.gens[0]).abs() + m.dot(&p.gens[1]).abs() + m.dot(&p.gens[2]).abs();
+            let c = m.dot(&p.centre_rel);
+            if want_max {
+                c + r
+            } else {
+                c - r
+            }
+        } else if want_max {
+            self.rel_vertices.iter().map(|v| m.dot(v)).fold(f64::NEG_INFINITY, f64::max)
+        } else {
+            self.rel_vertices.iter().map(|v| m.dot(v)).fold(f64::INFINITY, f64::min)
+        }
+    }
+
+    /// A point `x - seed` of the body attaining `extreme(m, want_max)`.
+    pub(crate) fn extreme_point(&self, m: &Vector3<f64>, want_max: bool) -> Vector3<f64> {
+        if let Some(p) = &self.parallelepiped {
+            let s = if want_max { 1.0 } else { -1.0 };
+            let mut x = p.centre_rel;
+            for g in &p.gens {
+                x += if s * m.dot(g) >= 0.0 { *g } else { -*g };
+            }
+            x
+        } else {
+            let mut best = self.rel_vertices[0];
+            let mut best_v = f64::NEG_INFINITY;
+            let s = if want_max { 1.0 } else { -1.0 };
+            for v in &self.rel_vertices {
+                let d = s * m.dot(v);
+                if d > best_v {
+                    best_v = d;
+                    best = *v;
+                }
+            }
+            best
+        }
+    }
+}
+
+/// Whether the vectors span three dimensions (with a tolerance on unit normals).
+fn rank3(ns: &[&Vector3<f64>]) -> bool {
+    let Some(n1) = ns.first() else { return false };
+    let Some(c) = ns.iter().map(|n| n1.cross(n)).find(|c| c.norm() > 1e-7) else { return false };
+    ns.iter().any(|n| c.dot(n).abs() > 1e-7 * c.norm())
+}
+
+/// The vertices as a parallelepiped `centre + sum ±g_k`, if they are one (8 vertices, 3 edge
+/// directions, 6 faces): then the support function has a closed form.
+fn detect_parallelepiped(vertices: &[Point3<f64>], normals: &[Vector3<f64>], edge_dirs: &[Unit<Vector3<f64>>], scale: f64) -> Option<Parallelepiped> {
+    if vertices.len() != 8 || normals.len() != 6 || edge_dirs.len() != 3 {
+        return None;
+    }
+    let centre = vertices.iter().fold(Vector3::zeros(), |acc, v| acc + v.coords) / 8.0;
+    let mut gens = [Vector3::zeros(); 3];
+    for k in 0..3 {
+        let u = edge_dirs[k].into_inner();
+        let w = edge_dirs[(k + 1) % 3].cross(&edge_dirs[(k + 2) % 3]);
+        let (lo, hi) = vertices.iter().map(|v| w.dot(&v.coords)).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), d| (l.min(d), h.max(d)));
+        gens[k] = u * ((hi - lo) / (2.0 * u.dot(&w)));
+    }
+    // Every vertex must be centre ± g0 ± g1 ± g2, and every sign pattern used.
+    let mut used = [false; 8];
+    for v in vertices {
+        let idx = (0..8).find(|&i| {
+            let s = |b: usize| if i >> b & 1 == 1 { 1.0 } else { -1.0 };
+            (centre + gens[0] * s(0) + gens[1] * s(1) + gens[2] * s(2) - v.coords).norm() <= 1e-12 * scale
+        })?;
+        if used[idx] {
+            return None;
+        }
+        used[idx] = true;
+    }
+    Some(Parallelepiped { centre_rel: centre, gens })
+}
+
+/// Incremental 3-d convex hull with coplanar triangles merged into faces.
+mod hull {
+    use super::{ConvexError, PLANE_TOL};
+    use nalgebra::{Point3, Vector3};
+    use std::collections::HashMap;
+
+    pub(super) struct Hull {
+        /// Outward unit normals of the (merged) faces.
+        pub normals: Vec<Vector3<f64>>,
+        pub offsets: Vec<f64>,
+        /// Pairs of faces sharing an edge.
+        pub edges: Vec<(usize, usize)>,
+        pub scale: f64,
+    }
+
+    struct Tri {
+        v: [usize; 3],
+        n: Vector3<f64>,
+        off: f64,
+        alive: bool,
+    }
+
+    fn tri(p: &[Point3<f64>], v: [usize; 3]) -> Tri {
+        let c = (p[v[1]] - p[v[0]]).cross(&(p[v[2]] - p[v[0]]));
+        let n = c / c.norm();
+        Tri { v, n, off: n.dot(&p[v[0]].coords), alive: true }
+    }
+
+    impl Hull {
+        pub fn build(p: &[Point3<f64>]) -> Result<Hull, ConvexError> {
+            let (mut lo, mut hi) = (p[0].coords, p[0].coords);
+            for q in p {
+                lo = lo.inf(&q.coords);
+                hi = hi.sup(&q.coords);
+            }
+            let scale = (hi - lo).norm();
+            if !(scale > 0.0) {
+                return Err(ConvexError::Degenerate);
+            }
+            let tol = PLANE_TOL * scale;
+            let ext = 1e-9 * scale;
+            // Initial tetrahedron: widest axis, farthest from its line, farthest from the plane.
+            let axis = (hi - lo).imax();
+            let i0 = (0..p.len()).min_by(|&a, &b| p[a][axis].total_cmp(&p[b][axis])).unwrap();
+            let i1 = (0..p.len()).max_by(|&a, &b| p[a][axis].total_cmp(&p[b][axis])).unwrap();
+            let u = (p[i1] - p[i0]).normalize();
+            let dl = |q: &Point3<f64>| {
+                let d = q - p[i0];
+                (d - u * u.dot(&d)).norm()
+            };
+            let i2 = (0..p.len()).max_by(|&a, &b| dl(&p[a]).total_cmp(&dl(&p[b]))).unwrap();
+            if dl(&p[i2]) <= ext {
+                return Err(ConvexError::Degenerate);
+            }
+            let nrm = (p[i1] - p[i0]).cross(&(p[i2] - p[i0])).normalize();
+            let dp = |q: &Point3<f64>| nrm.dot(&(q - p[i0]));
+            let i3 = (0..p.len()).max_by(|&a, &b| dp(&p[a]).abs().total_cmp(&dp(&p[b]).abs())).unwrap();
+            if dp(&p[i3]).abs() <= ext {
+                return Err(ConvexError::Degenerate);
+            }
+            let mut tris: Vec<Tri> = Vec::new();
+            if dp(&p[i3]) > 0.0 {
+                // i3 above the plane (i0, i1, i2) with normal nrm: orient the base downwards.
+                for v in [[i0, i2, i1], [i0, i1, i3], [i1, i2, i3], [i2, i0, i3]] {
+                    tris.push(tri(p, v));
+                }
+            } else {
+                for v in [[i0, i1, i2], [i0, i3, i1], [i1, i3, i2], [i2, i3, i0]] {
+                    tris.push(tri(p, v));
+                }
+            }
+            // Remaining points, farthest from the tetrahedron's centroid first.
+            let centroid = (p[i0].coords + p[i1].coords + p[i2].coords + p[i3].coords) / 4.0;
+            let mut order: Vec<usize> = (0..p.len()).filter(|&i| ![i0, i1, i2, i3].contains(&i)).collect();
+            order.sort_by(|&a, &b| (p[b].coords - centroid).norm().total_cmp(&(p[a].coords - centroid).norm()));
+            for &i in &order {
+                let q = &p[i];
+                let visible: Vec<usize> = (0..tris.len()).filter(|&t| tris[t].alive && tris[t].n.dot(&q.coords) - tris[t].off > tol).collect();
+                if visible.is_empty() {
+                    continue;
+                }
+                let mut vis_edges: HashMap<(usize, usize), ()> = HashMap::new();
+                for &t in &visible {
+                    let v = tris[t].v;
+                    for k in 0..3 {
+                        vis_edges.insert((v[k], v[(k + 1) % 3]), ());
+                    }
+                }
+                let mut horizon = Vec::new();
+                for &t in &visible {
+                    let v = tris[t].v;
+                    for k in 0..3 {
+                        let (a, b) = (v[k], v[(k + 1) % 3]);
+                        if !vis_edges.contains_key(&(b, a)) {
+                            horizon.push((a, b));
+                        }
+                    }
+                    tris[t].alive = false;
+                }
+                for (a, b) in horizon {
+                    tris.push(tri(p, [a, b, i]));
+                }
+            }
+            let tris: Vec<Tri> = tris.into_iter().filter(|t| t.alive).collect();
+            if tris.iter().any(|t| !t.n.iter().all(|c| c.is_finite())) {
+                return Err(ConvexError::Degenerate);
+            }
+            // Merge coplanar triangles into faces.
+            let mut group = vec![usize::MAX; tris.len()];
+            let mut sums: Vec<Vector3<f64>> = Vec::new();
+            let mut reps: Vec<(Vector3<f64>, f64)> = Vec::new();
+            for (t, tr) in tris.iter().enumerate() {
+                let g = reps.iter().position(|(n, o)| n.dot(&tr.n) > 1.0 - 1e-6 && tr.v.iter().all(|&k| (n.dot(&p[k].coords) - o).abs() <= 10.0 * tol));
+                let area = (p[tr.v[1]] - p[tr.v[0]]).cross(&(p[tr.v[2]] - p[tr.v[0]]));
+                match g {
+                    Some(g) => {
+                        group[t] = g;
+                        sums[g] += area;
+                    }
+                    None => {
+                        group[t] = reps.len();
+                        reps.push((tr.n, tr.off));
+                        sums.push(area);
+                    }
+                }
+            }
+            let normals: Vec<Vector3<f64>> = sums.iter().map(|s| s.normalize()).collect();
+            let mut offsets = vec![f64::NEG_INFINITY; normals.len()];
+            for (t, tr) in tris.iter().enumerate() {
+                for &k in &tr.v {
+                    let g = group[t];
+                    offsets[g] = offsets[g].max(normals[g].dot(&p[k].coords));
+                }
+            }
+            // Edges between different faces.
+            let mut owner: HashMap<(usize, usize), usize> = HashMap::new();
+            for (t, tr) in tris.iter().enumerate() {
+                for k in 0..3 {
+                    owner.insert((tr.v[k], tr.v[(k + 1) % 3]), t);
+                }
+            }
+            let mut edges: Vec<(usize, usize)> = Vec::new();
+            for (&(a, b), &t) in &owner {
+                let Some(&u) = owner.get(&(b, a)) else { return Err(ConvexError::Degenerate) };
+                let (g1, g2) = (group[t], group[u]);
+                if a < b && g1 != g2 {
+                    let key = (g1.min(g2), g1.max(g2));
+                    if !edges.contains(&key) {
+                        edges.push(key);
+                    }
+                }
+            }
+            edges.sort();
+            Ok(Hull { normals, offsets, edges, scale })
+        }
     }
 }

@@ -3,8 +3,24 @@
 //! `sigma*(A, B) = min { sigma : A(sigma) ∩ B(sigma) ≠ ∅ }`, each body grown about its own seed
 //! point; `sigma* < 1` exactly when the bodies overlap. The penetration growth distance is
 //! `D^P = (d_A + d_B) max(0, 1 - sigma*)` (the avoidance constraint (3) asks `sum D^P^2 = 0`).
+//!
+//! # Algorithm
+//! `sigma*` is the gauge of `K = (A - p_A) ⊕ (p_B - B)` at `Δ = p_B - p_A` (world seeds), so
+//! `sigma* = max_n n·Δ / (h_A(n) - n·p_A + h_B(-n) + n·p_B)`: every direction `n` gives a lower
+//! bound and the facet normals of `K` attain it. Those are among the face normals of `A`, of `B`
+//! and the cross products of an edge direction of `A` with one of `B`; each is tried with the sign
+//! that makes `n·Δ ≥ 0`. All work is done in `A`'s local frame (directions are rotated into `B`'s
+//! frame for its support function), without allocation. Candidates whose ratio cannot beat the
+//! current best (bounded with the in-radii about the seeds) are skipped before their support
+//! functions are evaluated; for general polytopes an edge-edge pair is only tried when the arcs of
+//! the two edges on the Gauss map cross (otherwise it is not a facet normal of `K`), with a
+//! tolerance that errs towards trying.
+//!
+//! The gradient differentiates the maximising candidate's ratio with its combinatorics fixed
+//! (support vertices fixed to the bodies, the direction rotating with `A`, with `B`, or being the
+//! cross product of the two rotating edge directions).
 
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Vector3};
 
 use crate::convex::ConvexBody;
 
@@ -17,6 +33,13 @@ pub struct PoseGradient {
     pub linear: Vector3<f64>,
 }
 
+impl std::ops::Mul<f64> for PoseGradient {
+    type Output = PoseGradient;
+    fn mul(self, s: f64) -> PoseGradient {
+        PoseGradient { angular: self.angular * s, linear: self.linear * s }
+    }
+}
+
 /// The growth function with its derivatives with respect to the poses of both bodies.
 #[derive(Clone, Copy, Debug)]
 pub struct Growth {
@@ -25,20 +48,216 @@ pub struct Growth {
     pub grad_b: PoseGradient,
 }
 
+/// The penetration growth distance with its derivatives with respect to the poses of both bodies.
+#[derive(Clone, Copy, Debug)]
+pub struct Penetration {
+    pub value: f64,
+    pub grad_a: PoseGradient,
+    pub grad_b: PoseGradient,
+}
+
+/// Which candidate direction attains `sigma*` (local-frame data, sign included).
+#[derive(Clone, Copy, Debug)]
+enum Winner {
+    /// `n = sign R_A f` for a face axis `f` of A.
+    FaceA(usize),
+    /// `n = sign R_B g` for a face axis `g` of B.
+    FaceB(usize),
+    /// `n = sign (R_A e_a) × (R_B e_b)`, `e_a` / `e_b` edge directions given in the local frames.
+    Edge(Vector3<f64>, Vector3<f64>),
+    /// Coincident seeds: `sigma* = 0`.
+    None,
+}
+
+struct Best {
+    sigma: f64,
+    sign: f64,
+    winner: Winner,
+}
+
+/// Squared cross-product norm below which an edge pair counts as parallel (unit edges).
+const PARALLEL_SQ: f64 = 1e-24;
+
+/// Whether the Gauss-map arcs of edge `(e, n1, n2)` of A and of edge `(f, m1, m2)` of `-B` (its
+/// normals already negated and rotated into A's frame) may cross. Errs towards `true`.
+#[inline]
+fn arcs_may_cross(n1: &Vector3<f64>, n2: &Vector3<f64>, m1: &Vector3<f64>, m2: &Vector3<f64>) -> bool {
+    // Gregorius (2013): arcs (n1, n2) and (m1, m2) intersect iff m1, m2 lie on opposite sides of
+    // the plane of n1, n2; n1, n2 on opposite sides of the plane of m1, m2; and they lie in the
+    // same hemisphere.
+    let tol = 1e-9;
+    let bxa = n2.cross(n1);
+    let dxc = m2.cross(m1);
+    let cba = m1.dot(&bxa);
+    let dba = m2.dot(&bxa);
+    let adc = n1.dot(&dxc);
+    let bdc = n2.dot(&dxc);
+    cba * dba <= tol && adc * bdc <= tol && cba * bdc >= -tol
+}
+
+#[inline(always)]
+fn eval_candidate(a: &ConvexBody, b: &ConvexBody, m: &Vector3<f64>, m_b: &Vector3<f64>, m_sq: f64, delta: &Vector3<f64>, gap_sum: f64, best: &mut Best) -> Option<f64> {
+    let num = m.dot(delta);
+    // The denominator is at least |m| (r_in,A + r_in,B): skip what cannot beat the best.
+    if num * num <= best.sigma * best.sigma * m_sq * gap_sum * gap_sum {
+        return None;
+    }
+    let (sigma, sign) = if num >= 0.0 {
+        (num / (a.extreme(m, true) - b.extreme(m_b, false)), 1.0)
+    } else {
+        (-num / (b.extreme(m_b, true) - a.extreme(m, false)), -1.0)
+    };
+    if sigma > best.sigma {
+        best.sigma = sigma;
+        best.sign = sign;
+        Some(sigma)
+    } else {
+        None
+    }
+}
+
+fn solve(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Best {
+    let ra: Matrix3<f64> = *pose_a.rotation.to_rotation_matrix().matrix();
+    let rb: Matrix3<f64> = *pose_b.rotation.to_rotation_matrix().matrix();
+    let rat = ra.transpose();
+    // B's local frame to A's local frame: x_A = r x_B + t.
+    let r = rat * rb;
+    let rt = r.transpose();
+    let t = rat * (pose_b.translation.vector - pose_a.translation.vector);
+    let delta = r * b.seed().coords + t - a.seed().coords;
+    let gap_sum = a.inner_radius + b.inner_radius;
+    let mut best = Best { sigma: 0.0, sign: 1.0, winner: Winner::None };
+    for (k, f) in a.face_axes.iter().enumerate() {
+        if eval_candidate(a, b, f, &(rt * f), 1.0, &delta, gap_sum, &mut best).is_some() {
+            best.winner = Winner::FaceA(k);
+        }
+    }
+    for (k, g) in b.face_axes.iter().enumerate() {
+        if eval_candidate(a, b, &(r * g), g, 1.0, &delta, gap_sum, &mut best).is_some() {
+            best.winner = Winner::FaceB(k);
+        }
+    }
+    let general = a.parallelepiped.is_none() || b.parallelepiped.is_none();
+    if !general {
+        // Parallelepipeds: all 3 x 3 edge-direction pairs (they are few).
+        for eb in b.edge_directions() {
+            let ebr = r * eb.as_ref();
+            for ea in a.edge_directions() {
+                let m = ea.cross(&ebr);
+                let m_sq = m.norm_squared();
+                if m_sq < PARALLEL_SQ {
+                    continue;
+                }
+                if eval_candidate(a, b, &m, &(rt * m), m_sq, &delta, gap_sum, &mut best).is_some() {
+                    best.winner = Winner::Edge(*ea.as_ref(), *eb.as_ref());
+                }
+            }
+        }
+    } else {
+        for eb in &b.edges {
+            let ebr = r * eb.dir;
+            let (m1, m2) = (-(r * eb.n1), -(r * eb.n2));
+            for ea in &a.edges {
+                if !arcs_may_cross(&ea.n1, &ea.n2, &m1, &m2) {
+                    continue;
+                }
+                let m = ea.dir.cross(&ebr);
+                let m_sq = m.norm_squared();
+                if m_sq < PARALLEL_SQ {
+                    continue;
+                }
+                if eval_candidate(a, b, &m, &(rt * m), m_sq, &delta, gap_sum, &mut best).is_some() {
+                    best.winner = Winner::Edge(ea.dir, eb.dir);
+                }
+            }
+        }
+    }
+    best
+}
+
 /// `sigma*` of bodies `a` and `b` placed in the world by `pose_a` and `pose_b`.
 pub fn growth_function(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
-    let _ = (a, pose_a, b, pose_b);
-    todo!()
+    solve(a, pose_a, b, pose_b).sigma
 }
 
 /// `sigma*` with its gradient with respect to both poses.
 pub fn growth_function_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Growth {
-    let _ = (a, pose_a, b, pose_b);
-    todo!()
+    let best = solve(a, pose_a, b, pose_b);
+    let ra: Matrix3<f64> = *pose_a.rotation.to_rotation_matrix().matrix();
+    let rb: Matrix3<f64> = *pose_b.rotation.to_rotation_matrix().matrix();
+    let s = best.sign;
+    // World direction n, and the rotational part of dn as linear maps of w_A and w_B:
+    // dn·g = w_A·ta(g) + w_B·tb(g).
+    let (n, ea, eb) = match best.winner {
+        Winner::None => return Growth { sigma: best.sigma, grad_a: PoseGradient::default(), grad_b: PoseGradient::default() },
+        Winner::FaceA(k) => (ra * a.face_axes[k] * s, None, None),
+        Winner::FaceB(k) => (rb * b.face_axes[k] * s, None, None),
+        Winner::Edge(ea, eb) => {
+            let (ea, eb) = (ra * ea * s, rb * eb);
+            (ea.cross(&eb), Some(ea), Some(eb))
+        }
+    };
+    let pa = pose_a * a.seed();
+    let pb = pose_b * b.seed();
+    let delta = pb - pa;
+    // Support points (relative to the seeds, world frame): a* maximises n·x over A, b* minimises.
+    let ua = ra * a.extreme_point(&(ra.transpose() * n), true);
+    let ub = rb * b.extreme_point(&(rb.transpose() * n), false);
+    let w = ua - ub;
+    let d = n.dot(&w);
+    let sigma = n.dot(&delta) / d;
+    let g = delta - w * sigma;
+    // dsigma = [dn·g + n·dΔ - sigma n·dw] / D, dΔ = v_B + w_B × p_B - v_A - w_A × p_A,
+    // dw = w_A × u_A - w_B × u_B.
+    let mut ang_a = -pa.coords.cross(&n) - ua.cross(&n) * sigma;
+    let mut ang_b = pb.coords.cross(&n) + ub.cross(&n) * sigma;
+    match (ea, eb) {
+        (Some(ea), Some(eb)) => {
+            // n = ea × eb: dn = (w_A × ea) × eb + ea × (w_B × eb).
+            ang_a += ea.cross(&eb.cross(&g));
+            ang_b += eb.cross(&g.cross(&ea));
+        }
+        _ => match best.winner {
+            Winner::FaceA(_) => ang_a += n.cross(&g),
+            _ => ang_b += n.cross(&g),
+        },
+    }
+    let inv = 1.0 / d;
+    Growth {
+        sigma,
+        grad_a: PoseGradient { angular: ang_a * inv, linear: -n * inv },
+        grad_b: PoseGradient { angular: ang_b * inv, linear: n * inv },
+    }
+}
+
+/// Whether the balls about the seeds containing the bodies are disjoint: then `sigma* > 1`
+/// (the grown bodies stay inside balls of radius `sigma r` about the seeds, which are disjoint
+/// for every `sigma <= 1`; indeed `sigma* >= |p_B - p_A| / (r_A + r_B) > 1`).
+#[inline]
+pub fn seed_balls_disjoint(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> bool {
+    let dist = ((pose_b * b.seed()) - (pose_a * a.seed())).norm();
+    dist > a.max_vertex_distance_from_seed() + b.max_vertex_distance_from_seed()
 }
 
 /// The penetration growth distance `D^P = (d_A + d_B) max(0, 1 - sigma*)`.
 pub fn penetration_growth_distance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
+    if seed_balls_disjoint(a, pose_a, b, pose_b) {
+        return 0.0;
+    }
     let sigma = growth_function(a, pose_a, b, pose_b);
     (a.half_diameter() + b.half_diameter()) * (1.0 - sigma).max(0.0)
+}
+
+/// `D^P` with its gradient with respect to both poses (zero where `sigma* >= 1`).
+pub fn penetration_growth_distance_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Penetration {
+    let zero = Penetration { value: 0.0, grad_a: PoseGradient::default(), grad_b: PoseGradient::default() };
+    if seed_balls_disjoint(a, pose_a, b, pose_b) {
+        return zero;
+    }
+    let g = growth_function_with_gradient(a, pose_a, b, pose_b);
+    if g.sigma >= 1.0 {
+        return zero;
+    }
+    let scale = a.half_diameter() + b.half_diameter();
+    Penetration { value: scale * (1.0 - g.sigma), grad_a: g.grad_a * (-scale), grad_b: g.grad_b * (-scale) }
 }
