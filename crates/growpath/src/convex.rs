@@ -48,6 +48,8 @@ pub(crate) struct EdgeInfo {
     pub(crate) dir: Vector3<f64>,
     pub(crate) n1: Vector3<f64>,
     pub(crate) n2: Vector3<f64>,
+    /// `n2 × n1`, the normal of the plane of the edge's Gauss-map arc.
+    pub(crate) arc_normal: Vector3<f64>,
 }
 
 /// A convex polytope in its own (local) frame, with a seed point in its interior.
@@ -116,7 +118,8 @@ impl ConvexBody {
         for k in 0..3 {
             let (i, j) = ((k + 1) % 3, (k + 2) % 3);
             for (si, sj) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
-                edges.push(EdgeInfo { dir: axes[k], n1: axes[i] * si, n2: axes[j] * sj });
+                let (n1, n2) = (axes[i] * si, axes[j] * sj);
+                edges.push(EdgeInfo { dir: axes[k], n1, n2, arc_normal: n2.cross(&n1) });
             }
         }
         let half_diameter = half_extents.norm();
@@ -182,7 +185,7 @@ impl ConvexBody {
             if !edge_directions.iter().any(|e| e.dot(&dir).abs() > 1.0 - 1e-12) {
                 edge_directions.push(Unit::new_unchecked(dir));
             }
-            edges.push(EdgeInfo { dir, n1, n2 });
+            edges.push(EdgeInfo { dir, n1, n2, arc_normal: n2.cross(&n1) });
         }
         let mut half_diameter: f64 = 0.0;
         for i in 0..vertices.len() {

@@ -78,21 +78,22 @@ struct Best {
 /// Squared cross-product norm below which an edge pair counts as parallel (unit edges).
 const PARALLEL_SQ: f64 = 1e-24;
 
-/// Whether the Gauss-map arcs of edge `(e, n1, n2)` of A and of edge `(f, m1, m2)` of `-B` (its
-/// normals already negated and rotated into A's frame) may cross. Errs towards `true`.
-#[inline]
-fn arcs_may_cross(n1: &Vector3<f64>, n2: &Vector3<f64>, m1: &Vector3<f64>, m2: &Vector3<f64>) -> bool {
-    // Gregorius (2013): arcs (n1, n2) and (m1, m2) intersect iff m1, m2 lie on opposite sides of
-    // the plane of n1, n2; n1, n2 on opposite sides of the plane of m1, m2; and they lie in the
-    // same hemisphere.
+/// Whether the Gauss-map arc `(n1, n2)` of an edge of A (with `bxa = n2 × n1`) and the arc
+/// `(m1, m2)` of an edge of `-B` (normals negated and rotated into A's frame, `dxc = m2 × m1`) may
+/// cross, i.e. whether the cross product of the edges may be a facet normal of `K`. After
+/// Gregorius (2013): `m1`, `m2` on opposite sides of the plane of `n1`, `n2`; `n1`, `n2` on
+/// opposite sides of the plane of `m1`, `m2`; both arcs in one hemisphere. Errs towards `true`.
+#[inline(always)]
+fn arcs_may_cross(n1: &Vector3<f64>, n2: &Vector3<f64>, bxa: &Vector3<f64>, m1: &Vector3<f64>, m2: &Vector3<f64>, dxc: &Vector3<f64>) -> bool {
     let tol = 1e-9;
-    let bxa = n2.cross(n1);
-    let dxc = m2.cross(m1);
-    let cba = m1.dot(&bxa);
-    let dba = m2.dot(&bxa);
-    let adc = n1.dot(&dxc);
-    let bdc = n2.dot(&dxc);
-    cba * dba <= tol && adc * bdc <= tol && cba * bdc >= -tol
+    let cba = m1.dot(bxa);
+    let dba = m2.dot(bxa);
+    if cba * dba > tol {
+        return false;
+    }
+    let adc = n1.dot(dxc);
+    let bdc = n2.dot(dxc);
+    adc * bdc <= tol && cba * bdc >= -tol
 }
 
 #[inline(always)]
@@ -157,8 +158,9 @@ fn solve(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isome
         for eb in &b.edges {
             let ebr = r * eb.dir;
             let (m1, m2) = (-(r * eb.n1), -(r * eb.n2));
+            let dxc = m2.cross(&m1);
             for ea in &a.edges {
-                if !arcs_may_cross(&ea.n1, &ea.n2, &m1, &m2) {
+                if !arcs_may_cross(&ea.n1, &ea.n2, &ea.arc_normal, &m1, &m2, &dxc) {
                     continue;
                 }
                 let m = ea.dir.cross(&ebr);
