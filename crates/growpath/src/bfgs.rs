@@ -33,11 +33,13 @@ pub struct BfgsOptions {
     pub max_line_searches: usize,
     /// Evaluation budget of one line search.
     pub max_line_search_evaluations: usize,
+    /// Curvature constant `c2` of the Wolfe conditions (smaller: closer to an exact line minimum).
+    pub wolfe_curvature: f64,
 }
 
 impl Default for BfgsOptions {
     fn default() -> Self {
-        BfgsOptions { line_search: LineSearchMethod::StrongWolfe, relative_decrease: 1e-12, max_line_searches: 2000, max_line_search_evaluations: 60 }
+        BfgsOptions { line_search: LineSearchMethod::StrongWolfe, relative_decrease: 1e-12, max_line_searches: 2000, max_line_search_evaluations: 60, wolfe_curvature: 0.9 }
     }
 }
 
@@ -190,7 +192,7 @@ fn search(
                 last_cost = Some(cost);
                 (cost.total, trial_gradient.dot(direction))
             };
-            let outcome = strong_wolfe(phi, value, slope, initial_step, 1e-4, 0.9, budget);
+            let outcome = strong_wolfe(phi, value, slope, initial_step, 1e-4, options.wolfe_curvature, budget);
             (outcome, last_cost)
         }
     }
@@ -241,7 +243,7 @@ mod tests {
     #[test]
     fn both_line_searches_minimise_rosenbrock() {
         for line_search in [LineSearchMethod::StrongWolfe, LineSearchMethod::GoldenSection] {
-            let options = BfgsOptions { line_search, relative_decrease: 1e-14, max_line_searches: 500, max_line_search_evaluations: 80 };
+            let options = BfgsOptions { line_search, relative_decrease: 1e-14, max_line_searches: 500, max_line_search_evaluations: 80, wolfe_curvature: 0.9 };
             let result = minimize(&mut Rosenbrock, &[-1.2, 1.0, -0.5, 0.8], &options);
             assert!(result.status.converged(), "{line_search:?}: {:?}", result.status);
             for xi in &result.x {

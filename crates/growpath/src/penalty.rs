@@ -9,7 +9,7 @@ use crate::spline::initial_guess;
 /// How the gradient and the line search are done.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
-    /// Exact gradient and strong-Wolfe line search.
+    /// Exact gradient and a strong-Wolfe line search close to the exact line minimum.
     Fast,
     /// The paper's procedure: central finite differences with step `1e-10 ||C||` and golden section.
     Paper,
@@ -121,6 +121,9 @@ pub fn solve_path_from(problem: &PlanningProblem, start: &[f64], options: &Optim
         },
         relative_decrease: options.relative_decrease,
         max_line_searches: options.max_line_searches,
+        // A near-exact line minimum, as the paper's golden section finds, so that both methods
+        // follow the same BFGS iterates into the same local optimum.
+        wolfe_curvature: 1e-3,
         max_line_search_evaluations: match options.method {
             Method::Fast => 40,
             Method::Paper => 200,
