@@ -4,23 +4,10 @@
 
 use growpath::convex::ConvexBody;
 use growpath::growth::{self, PoseGradient};
-use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion};
-use pyo3::exceptions::PyValueError;
+use nalgebra::Isometry3;
 use pyo3::prelude::*;
 
-fn body(vertices: Vec<[f64; 3]>, seed: [f64; 3], which: &str) -> PyResult<ConvexBody> {
-    ConvexBody::from_vertices(vertices.into_iter().map(Point3::from).collect(), Point3::from(seed)).map_err(|e| PyValueError::new_err(format!("body {which}: {e}")))
-}
-
-fn pose(m: [[f64; 4]; 4], which: &str) -> PyResult<Isometry3<f64>> {
-    let h = Matrix4::from_fn(|r, c| m[r][c]);
-    let r: Matrix3<f64> = h.fixed_view::<3, 3>(0, 0).into_owned();
-    if !h.iter().all(|x| x.is_finite()) || ((r.transpose() * r) - Matrix3::identity()).abs().max() > 1e-9 || (r.determinant() - 1.0).abs() > 1e-9 {
-        return Err(PyValueError::new_err(format!("pose {which}: the rotation block is not a rotation matrix")));
-    }
-    let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
-    Ok(Isometry3::from_parts(Translation3::new(h[(0, 3)], h[(1, 3)], h[(2, 3)]), rotation))
-}
+use crate::convert::{convex_body, pose};
 
 fn twist(g: &PoseGradient) -> [f64; 6] {
     [g.angular.x, g.angular.y, g.angular.z, g.linear.x, g.linear.y, g.linear.z]
@@ -29,7 +16,7 @@ fn twist(g: &PoseGradient) -> [f64; 6] {
 type Args = (ConvexBody, Isometry3<f64>, ConvexBody, Isometry3<f64>);
 
 fn args(vertices_a: Vec<[f64; 3]>, seed_a: [f64; 3], pose_a: [[f64; 4]; 4], vertices_b: Vec<[f64; 3]>, seed_b: [f64; 3], pose_b: [[f64; 4]; 4]) -> PyResult<Args> {
-    Ok((body(vertices_a, seed_a, "a")?, pose(pose_a, "a")?, body(vertices_b, seed_b, "b")?, pose(pose_b, "b")?))
+    Ok((convex_body(vertices_a, seed_a, "body a")?, pose(pose_a, "pose a")?, convex_body(vertices_b, seed_b, "body b")?, pose(pose_b, "pose b")?))
 }
 
 /// growth_function(vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b) -> sigma
@@ -79,7 +66,7 @@ fn penetration_growth_distance(vertices_a: Vec<[f64; 3]>, seed_a: [f64; 3], pose
 /// vertices or the seed do not make a valid body.
 #[pyfunction]
 fn convex_body_info(py: Python<'_>, vertices: Vec<[f64; 3]>, seed: [f64; 3]) -> PyResult<Py<PyAny>> {
-    let b = body(vertices, seed, "")?;
+    let b = convex_body(vertices, seed, "body")?;
     let d = pyo3::types::PyDict::new(py);
     d.set_item("face_normals", b.face_normals().iter().map(|n| [n.x, n.y, n.z]).collect::<Vec<_>>())?;
     d.set_item("face_offsets", b.face_offsets().to_vec())?;

@@ -3,6 +3,7 @@
 
 use pyo3::prelude::*;
 
+mod convert;
 mod dynamics;
 mod growth;
 mod planner;

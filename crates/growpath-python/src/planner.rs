@@ -1,29 +1,24 @@
 //! `Planner`: one planning problem (eq. (10)) with the optimiser and the global search.
 
 use growpath::bfgs::BfgsStatus;
-use growpath::convex::ConvexBody;
 use growpath::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostValue, CostWorkspace};
 use growpath::global_search::global_search_with_progress;
 use growpath::penalty::{solve_path_from, Method, OptimizerOptions, PathSolution};
 use growpath::problem::{ActuatorLimits, Obstacle, PlanningProblem};
 use growpath::spline::{initial_guess, BoundaryState};
-use nalgebra::{Isometry3, Matrix4, Point3};
+use nalgebra::Point3;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::convert::{convex_body, pose};
 use crate::robot::PyRobot;
 
 /// A boundary state as (position, velocity, acceleration).
 type StateSpec = (Vec<f64>, Vec<f64>, Vec<f64>);
 /// An obstacle as (name, vertices in its frame, 4x4 pose of its frame in the base frame, seed).
 type ObstacleSpec = (String, Vec<[f64; 3]>, [[f64; 4]; 4], [f64; 3]);
-
-pub(crate) fn isometry(m: [[f64; 4]; 4]) -> PyResult<Isometry3<f64>> {
-    let h = Matrix4::from_fn(|r, c| m[r][c]);
-    nalgebra::try_convert::<Matrix4<f64>, Isometry3<f64>>(h).ok_or_else(|| PyValueError::new_err("pose: not a rigid transform (4x4 with a rotation block)"))
-}
 
 fn state(spec: StateSpec) -> BoundaryState {
     BoundaryState { position: spec.0, velocity: spec.1, acceleration: spec.2 }
@@ -119,9 +114,9 @@ impl PyPlanner {
         }
         let obstacles = obstacles
             .into_iter()
-            .map(|(name, vertices, pose, seed)| {
-                let body = ConvexBody::from_vertices(vertices.into_iter().map(Point3::from).collect(), Point3::from(seed)).map_err(|e| PyValueError::new_err(format!("obstacle {name:?}: {e}")))?;
-                Ok(Obstacle { name, body, pose: isometry(pose)? })
+            .map(|(name, vertices, placement, seed)| {
+                let body = convex_body(vertices, seed, &format!("obstacle {name:?}"))?;
+                Ok(Obstacle { pose: pose(placement, &format!("obstacle {name:?} pose"))?, name, body })
             })
             .collect::<PyResult<Vec<_>>>()?;
         let limits = ActuatorLimits { torque: torque_limit, velocity: velocity_limit, jerk: jerk_limit };

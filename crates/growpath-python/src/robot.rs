@@ -2,9 +2,11 @@
 
 use growpath::convex::ConvexBody;
 use growpath::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
-use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Unit, Vector3};
+use nalgebra::{Matrix3, Point3, Unit, Vector3};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+
+use crate::convert::{convex_body, pose};
 
 /// A serial robot model (joints, links with mass properties and convex collision bodies).
 #[pyclass(name = "Robot", module = "growpath._core", frozen)]
@@ -15,16 +17,6 @@ pub struct PyRobot {
 
 /// Vertices and seed point of one convex collision body, in its link's frame.
 type BodySpec = (Vec<[f64; 3]>, [f64; 3]);
-
-fn isometry_from_matrix(m: [[f64; 4]; 4]) -> PyResult<Isometry3<f64>> {
-    let h = Matrix4::from_fn(|r, c| m[r][c]);
-    let r = h.fixed_view::<3, 3>(0, 0).into_owned();
-    if ((r.transpose() * r) - Matrix3::identity()).abs().max() > 1e-9 || (r.determinant() - 1.0).abs() > 1e-9 {
-        return Err(PyValueError::new_err("joint placement: the rotation block is not a rotation matrix"));
-    }
-    let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
-    Ok(Isometry3::from_parts(Translation3::new(h[(0, 3)], h[(1, 3)], h[(2, 3)]), rotation))
-}
 
 #[pymethods]
 impl PyRobot {
@@ -72,12 +64,10 @@ impl PyRobot {
             if !(axis.norm() > 1e-12) {
                 return Err(PyValueError::new_err(format!("joint {i}: the axis must be a non-zero vector")));
             }
-            joints.push(Joint { name: joint_names[i].clone(), joint_type, placement: isometry_from_matrix(placements[i])?, axis: Unit::new_normalize(axis), lower: lower[i], upper: upper[i] });
+            joints.push(Joint { name: joint_names[i].clone(), joint_type, placement: pose(placements[i], &format!("joint {i} placement"))?, axis: Unit::new_normalize(axis), lower: lower[i], upper: upper[i] });
             let mut link_bodies = Vec::new();
             for (b, (vertices, seed)) in bodies[i].iter().enumerate() {
-                let body = ConvexBody::from_vertices(vertices.iter().map(|v| Point3::from(*v)).collect(), Point3::from(*seed))
-                    .map_err(|e| PyValueError::new_err(format!("link {i}, body {b}: {e}")))?;
-                link_bodies.push(body);
+                link_bodies.push(convex_body(vertices.clone(), *seed, &format!("link {i}, body {b}"))?);
             }
             let inertia = Inertia { mass: masses[i], com: Vector3::from(coms[i]), rotational: Matrix3::from_fn(|r, c| inertias[i][r][c]) };
             links.push(Link { name: format!("link{}", i + 1), inertia, bodies: link_bodies });
