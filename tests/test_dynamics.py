@@ -1,7 +1,8 @@
 """Inverse dynamics, its derivatives and forward kinematics of growpath against Pinocchio.
 
-Both models are built twice, once with ``Robot.serial_chain`` and once as a ``pin.Model`` with
-unaligned revolute/prismatic joints, then compared on random states.
+The built-in park3r and a random 7-joint chain (built with ``Robot.serial_chain``) are compared
+on random states with ``pin.Model``s built from the same parameters, with unaligned
+revolute/prismatic joints.
 """
 
 import numpy as np
@@ -111,7 +112,9 @@ SPECS = {"park3r": park3r_spec(), "random7": random_chain_spec()}
 @pytest.fixture(params=list(SPECS), scope="module")
 def models(request):
     spec = SPECS[request.param]
-    return growpath_robot(spec, request.param), pinocchio_model(spec)
+    # park3r: the built-in model itself, against Pinocchio built from PAPER.md's Table 1.
+    robot = _core.Robot.park3r() if request.param == "park3r" else growpath_robot(spec, request.param)
+    return robot, pinocchio_model(spec)
 
 
 def random_states(n, seed=0):

@@ -4,7 +4,7 @@
 
 use growpath::dynamics::{rnea, rnea_derivatives, DynamicsData};
 use growpath::kinematics::{forward_kinematics, KinematicsData};
-use growpath::model::{Inertia, Joint, JointType, Link, RobotModel};
+use growpath::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Matrix4, Translation3, Unit, UnitQuaternion, Vector3};
 
 /// A small deterministic generator (SplitMix64).
@@ -41,37 +41,6 @@ impl Rng {
     }
 }
 
-/// The arm of Park (1997), section 5, without collision bodies (as `model::park3r`).
-fn park3r_chain() -> RobotModel {
-    let revolute = |name: &str, origin: Vector3<f64>, axis: Vector3<f64>| Joint {
-        name: name.to_string(),
-        joint_type: JointType::Revolute,
-        placement: Isometry3::translation(origin.x, origin.y, origin.z),
-        axis: Unit::new_normalize(axis),
-        lower: f64::NEG_INFINITY,
-        upper: f64::INFINITY,
-    };
-    let box_link = |name: &str, mass: f64, size: Vector3<f64>, centre: Vector3<f64>| Link {
-        name: name.to_string(),
-        inertia: Inertia::homogeneous_box(mass, size, centre),
-        bodies: vec![],
-    };
-    RobotModel {
-        name: "park3r".to_string(),
-        joints: vec![
-            revolute("joint1", Vector3::zeros(), Vector3::z()),
-            revolute("joint2", Vector3::new(0.0, 0.0, 0.5), -Vector3::y()),
-            revolute("joint3", Vector3::new(0.5, 0.0, 0.0), -Vector3::y()),
-        ],
-        links: vec![
-            box_link("link1", 50.0, Vector3::new(0.1, 0.1, 0.5), Vector3::new(0.0, 0.0, 0.25)),
-            box_link("link2", 30.0, Vector3::new(0.5, 0.1, 0.1), Vector3::new(0.25, 0.0, 0.0)),
-            box_link("link3", 20.0, Vector3::new(0.5, 0.1, 0.1), Vector3::new(0.25, 0.0, 0.0)),
-        ],
-        gravity: Vector3::new(0.0, 0.0, -9.81),
-    }
-}
-
 /// A random physically valid rotational inertia (principal moments obey the triangle inequality).
 fn random_rotational_inertia(rng: &mut Rng) -> Matrix3<f64> {
     let (a, b, c) = (rng.uniform(0.01, 0.5), rng.uniform(0.01, 0.5), rng.uniform(0.01, 0.5));
@@ -96,7 +65,7 @@ fn random_chain(rng: &mut Rng) -> RobotModel {
 
 fn models() -> Vec<RobotModel> {
     let mut rng = Rng(7);
-    vec![park3r_chain(), random_chain(&mut rng), random_chain(&mut rng)]
+    vec![park3r(), random_chain(&mut rng), random_chain(&mut rng)]
 }
 
 fn tau_at(model: &RobotModel, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
