@@ -37,15 +37,7 @@ def test_table_4_is_reproduced(searches, method):
     assert result.best.label == "global"
 
 
-@pytest.mark.parametrize("label", [
-    "global",
-    "local (1)",
-    pytest.param("local (2)", marks=pytest.mark.xfail(strict=True, reason=(
-        "known gap (issue 2 note): on this seed choice fast and paper reach two neighbouring local "
-        "optima of the penalised cost (J_d 0.3043 and 0.3026, 0.6% apart); the growth distance has "
-        "kinks where the active facet changes and the second BFGS run's iterates diverge there"))),
-    "local (3)",
-])
+@pytest.mark.parametrize("label", list(PAPER_J_D))
 def test_fast_and_paper_agree(searches, label):
     fast = next(p for p in searches["fast"].paths if p.label == label)
     paper = next(p for p in searches["paper"].paths if p.label == label)

@@ -35,11 +35,13 @@ pub struct BfgsOptions {
     pub max_line_search_evaluations: usize,
     /// Curvature constant `c2` of the Wolfe conditions (smaller: closer to an exact line minimum).
     pub wolfe_curvature: f64,
+    /// The golden-section search ends when its bracket is narrower than this times its right end.
+    pub golden_section_tolerance: f64,
 }
 
 impl Default for BfgsOptions {
     fn default() -> Self {
-        BfgsOptions { line_search: LineSearchMethod::StrongWolfe, relative_decrease: 1e-12, max_line_searches: 2000, max_line_search_evaluations: 60, wolfe_curvature: 0.9 }
+        BfgsOptions { line_search: LineSearchMethod::StrongWolfe, relative_decrease: 1e-12, max_line_searches: 2000, max_line_search_evaluations: 60, wolfe_curvature: 0.9, golden_section_tolerance: 1e-8 }
     }
 }
 
@@ -181,7 +183,7 @@ fn search(
                 trial.axpy(alpha, direction, 1.0);
                 objective.value(trial.as_slice())
             };
-            (golden_section(phi, value, initial_step, 1e-8, budget), None)
+            (golden_section(phi, value, initial_step, options.golden_section_tolerance, budget), None)
         }
         LineSearchMethod::StrongWolfe => {
             let mut last_cost = None;
@@ -243,7 +245,7 @@ mod tests {
     #[test]
     fn both_line_searches_minimise_rosenbrock() {
         for line_search in [LineSearchMethod::StrongWolfe, LineSearchMethod::GoldenSection] {
-            let options = BfgsOptions { line_search, relative_decrease: 1e-14, max_line_searches: 500, max_line_search_evaluations: 80, wolfe_curvature: 0.9 };
+            let options = BfgsOptions { line_search, relative_decrease: 1e-14, max_line_searches: 500, max_line_search_evaluations: 80, ..BfgsOptions::default() };
             let result = minimize(&mut Rosenbrock, &[-1.2, 1.0, -0.5, 0.8], &options);
             assert!(result.status.converged(), "{line_search:?}: {:?}", result.status);
             for xi in &result.x {

@@ -9,7 +9,7 @@ use crate::spline::initial_guess;
 /// How the gradient and the line search are done.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
-    /// Exact gradient and a strong-Wolfe line search close to the exact line minimum.
+    /// Exact gradient and a golden-section line search to a bracket of 1e-3.
     Fast,
     /// The paper's procedure: central finite differences with step `1e-10 ||C||` and golden section.
     Paper,
@@ -102,6 +102,26 @@ fn initial_obstacle_weight(initial: &CostValue, options: &OptimizerOptions) -> f
     (options.initial_penalty_ratio * initial.dynamic / reference).max(f64::MIN_POSITIVE)
 }
 
+/// BFGS settings of a method. Both search along each BFGS direction by golden section, which
+/// finds the line minimum (the paper's way); `fast` stops at a bracket of 1e-3 instead of 1e-8,
+/// which with its exact gradient needs far fewer evaluations. A line search that merely meets the
+/// Wolfe conditions was tried and leads, on the paper's example, to other local optima: the
+/// growth distance has kinks where a body's active facet changes.
+fn bfgs_options(options: &OptimizerOptions) -> BfgsOptions {
+    let (golden_section_tolerance, max_line_search_evaluations) = match options.method {
+        Method::Fast => (1e-3, 40),
+        Method::Paper => (1e-8, 200),
+    };
+    BfgsOptions {
+        line_search: LineSearchMethod::GoldenSection,
+        relative_decrease: options.relative_decrease,
+        max_line_searches: options.max_line_searches,
+        max_line_search_evaluations,
+        golden_section_tolerance,
+        ..BfgsOptions::default()
+    }
+}
+
 /// Optimises the path of one problem (one choice of seed points) from the paper's initial guess.
 pub fn solve_path(problem: &PlanningProblem, options: &OptimizerOptions) -> PathSolution {
     let start = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
@@ -114,21 +134,7 @@ pub fn solve_path_from(problem: &PlanningProblem, start: &[f64], options: &Optim
     let unweighted = evaluate(problem, start, 0.0, &mut objective.workspace);
     objective.obstacle_weight = initial_obstacle_weight(&unweighted, options);
     let initial_cost = CostValue { total: unweighted.dynamic + objective.obstacle_weight * unweighted.obstacle, ..unweighted };
-    let bfgs_options = BfgsOptions {
-        line_search: match options.method {
-            Method::Fast => LineSearchMethod::StrongWolfe,
-            Method::Paper => LineSearchMethod::GoldenSection,
-        },
-        relative_decrease: options.relative_decrease,
-        max_line_searches: options.max_line_searches,
-        // A near-exact line minimum, as the paper's golden section finds, so that both methods
-        // follow the same BFGS iterates into the same local optimum.
-        wolfe_curvature: 1e-3,
-        max_line_search_evaluations: match options.method {
-            Method::Fast => 40,
-            Method::Paper => 200,
-        },
-    };
+    let bfgs_options = bfgs_options(options);
     let mut x = start.to_vec();
     let mut runs = Vec::new();
     loop {
