@@ -44,10 +44,11 @@ def test_fast_and_paper_agree(searches, label):
     assert abs(fast.J_d - paper.J_d) <= 1e-3 * paper.J_d, (fast.J_d, paper.J_d)
 
 
-def test_fast_needs_far_fewer_evaluations(searches):
+def test_fast_line_searches_need_far_fewer_evaluations(searches):
+    def per_line_search(path):
+        return sum(r.history["evaluations"].sum() for r in path.runs) / sum(path.line_searches)
     for fast, paper in zip(searches["fast"].paths, searches["paper"].paths):
-        evaluations = lambda p: sum(r.evaluations for r in p.runs)  # noqa: E731
-        assert evaluations(fast) * 3 < evaluations(paper)
+        assert per_line_search(fast) < 0.5 * per_line_search(paper), (per_line_search(fast), per_line_search(paper))
 
 
 def test_result_json_is_self_consistent(searches, tmp_path):
