@@ -78,6 +78,10 @@ pub struct ConvexBody {
     pub(crate) inner_radius: f64,
     /// `max_i |v_i - seed|`: radius of the smallest ball about the seed containing the body.
     pub(crate) outer_radius: f64,
+    /// Centre (mean of the vertices, local frame) and radius of a ball containing the body,
+    /// independent of the seed: the broad phase of the growth distance.
+    pub(crate) ball_centre: Point3<f64>,
+    pub(crate) ball_radius: f64,
     /// Length scale (bounding-box diagonal) for relative tolerances.
     scale: f64,
 }
@@ -137,6 +141,8 @@ impl ConvexBody {
             parallelepiped: Some(Parallelepiped { centre_rel: Vector3::zeros(), gens }),
             inner_radius: 0.0,
             outer_radius: 0.0,
+            ball_centre: Point3::origin(),
+            ball_radius: 0.0,
             scale,
         };
         body.set_seed(seed).expect("ConvexBody::cuboid: the seed point is not strictly inside the box");
@@ -208,6 +214,8 @@ impl ConvexBody {
             parallelepiped,
             inner_radius: 0.0,
             outer_radius: 0.0,
+            ball_centre: Point3::origin(),
+            ball_radius: 0.0,
             scale,
         };
         body.set_seed(seed)?;
@@ -229,6 +237,8 @@ impl ConvexBody {
         self.rel_vertices = self.vertices.iter().map(|v| v - seed).collect();
         self.inner_radius = self.face_normals.iter().zip(&self.face_offsets).map(|(n, o)| o - n.dot(&seed.coords)).fold(f64::INFINITY, f64::min);
         self.outer_radius = self.rel_vertices.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        self.ball_centre = Point3::from(self.vertices.iter().fold(Vector3::zeros(), |acc, v| acc + v.coords) / self.vertices.len() as f64);
+        self.ball_radius = self.vertices.iter().map(|v| (v - self.ball_centre).norm()).fold(0.0, f64::max);
         if let Some(p) = &mut self.parallelepiped {
             let centre = self.vertices.iter().fold(Vector3::zeros(), |acc, v| acc + v.coords) / self.vertices.len() as f64;
             p.centre_rel = centre - seed.coords;

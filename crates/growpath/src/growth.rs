@@ -241,9 +241,19 @@ pub fn seed_balls_disjoint(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBo
     dist > a.max_vertex_distance_from_seed() + b.max_vertex_distance_from_seed()
 }
 
+/// Whether balls containing the bodies are disjoint, so the bodies are, and then `sigma* > 1`
+/// (for `sigma <= 1` each grown body lies inside the body itself, which is convex and contains
+/// its seed). The broad phase of `D^P`: it tries the balls about the vertex means (tight for
+/// boxes whatever the seed) and then the balls about the seeds.
+#[inline]
+pub fn bounding_balls_disjoint(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> bool {
+    let dist = ((pose_b * b.ball_centre) - (pose_a * a.ball_centre)).norm();
+    dist > a.ball_radius + b.ball_radius || seed_balls_disjoint(a, pose_a, b, pose_b)
+}
+
 /// The penetration growth distance `D^P = (d_A + d_B) max(0, 1 - sigma*)`.
 pub fn penetration_growth_distance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
-    if seed_balls_disjoint(a, pose_a, b, pose_b) {
+    if bounding_balls_disjoint(a, pose_a, b, pose_b) {
         return 0.0;
     }
     let sigma = growth_function(a, pose_a, b, pose_b);
@@ -253,7 +263,7 @@ pub fn penetration_growth_distance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &
 /// `D^P` with its gradient with respect to both poses (zero where `sigma* >= 1`).
 pub fn penetration_growth_distance_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Penetration {
     let zero = Penetration { value: 0.0, grad_a: PoseGradient::default(), grad_b: PoseGradient::default() };
-    if seed_balls_disjoint(a, pose_a, b, pose_b) {
+    if bounding_balls_disjoint(a, pose_a, b, pose_b) {
         return zero;
     }
     let g = growth_function_with_gradient(a, pose_a, b, pose_b);
