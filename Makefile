@@ -17,6 +17,7 @@ rust-test:
 
 python-test: install
 	$(BIN)/python -m pytest -q
+	$(BIN)/growpath bench --quick
 
 # The virtual environment with the test references (Pinocchio, Coal, scipy) and the package,
 # built from the crate by maturin in release mode.

@@ -2,6 +2,7 @@
 
     growpath solve FILE [--out DIR] [--method fast|paper] [--threads N]
     growpath demo [--out DIR] [--method fast|paper|both] [--threads N]
+    growpath bench [--quick]
 
 ``solve`` runs the global search of a problem file, shows progress, prints a table in the form
 of the paper's Table 4 (beside the reference numbers the file gives) and, with ``--out``, writes
@@ -122,7 +123,14 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--out", help="folder for results.json and best_trajectory.csv")
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
         sub.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
+    bench = commands.add_parser("bench", help="run the benchmark suite and print one table (growpath.bench)")
+    bench.add_argument("--quick", action="store_true", help="fewer repeats and smaller grids (CI)")
     args = parser.parse_args(argv)
+    if args.command == "bench":
+        from growpath.bench import run as run_bench
+
+        run_bench(quick=args.quick)
+        return 0
     try:
         if args.threads is not None and args.threads < 0:
             raise ProblemError("<command line>", "--threads", "must be an integer >= 0 (0 = all cores)", args.threads)

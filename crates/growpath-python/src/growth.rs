@@ -28,7 +28,7 @@ fn twist(g: &PoseGradient) -> [f64; 6] {
 
 type Args = (ConvexBody, Isometry3<f64>, ConvexBody, Isometry3<f64>);
 
-fn args(vertices_a: Vec<[f64; 3]>, seed_a: [f64; 3], pose_a: [[f64; 4]; 4], vertices_b: Vec<[f64; 3]>, seed_b: [f64; 3], pose_b: [[f64; 4]; 4]) -> PyResult<Args> {
+pub(crate) fn args(vertices_a: Vec<[f64; 3]>, seed_a: [f64; 3], pose_a: [[f64; 4]; 4], vertices_b: Vec<[f64; 3]>, seed_b: [f64; 3], pose_b: [[f64; 4]; 4]) -> PyResult<Args> {
     Ok((body(vertices_a, seed_a, "a")?, pose(pose_a, "a")?, body(vertices_b, seed_b, "b")?, pose(pose_b, "b")?))
 }
 

@@ -3,6 +3,7 @@
 
 use pyo3::prelude::*;
 
+mod bench;
 mod dynamics;
 mod growth;
 mod planner;
@@ -16,5 +17,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     growth::register(m)?;
     spline::register(m)?;
     planner::register(m)?;
+    bench::register(m)?;
     Ok(())
 }

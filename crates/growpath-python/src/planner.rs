@@ -32,7 +32,7 @@ fn state(spec: StateSpec) -> BoundaryState {
 /// The planning problem of one robot among obstacles, ready to be solved.
 #[pyclass(name = "Planner", module = "growpath._core", frozen)]
 pub struct PyPlanner {
-    problem: PlanningProblem,
+    pub(crate) problem: PlanningProblem,
 }
 
 fn options_from(method: &str, relative_decrease: f64, obstacle_tolerance: f64, penalty_factor: f64, initial_penalty_ratio: f64, max_bfgs_runs: usize, max_line_searches: usize) -> PyResult<OptimizerOptions> {

@@ -1,0 +1,419 @@
+"""``growpath bench``: the benchmark suite of issue 3, run in one process, printed as one table.
+
+Each comparison is measured side by side in the same run and reported as a ratio; every figure is
+a median over repeats. What takes microseconds is timed in Rust (``_core.bench_growth``,
+``_core.bench_cost``) so that Python's call overhead stays out; the references (scipy's HiGHS
+LP, a Python loop over Pinocchio) and the whole searches are timed here. No goal is asserted: the
+last column says whether the measured figure meets it.
+
+    1. growth distance (box pair, 30-vertex pair), value and value+gradient, vs the LP of the
+       paper's definition (HiGHS);
+    2. one evaluation of J and its gradient on the paper's example, exact vs the paper's
+       finite differences vs a Python loop over Pinocchio's RNEA derivatives;
+    3. the whole global search of the demo, fast vs paper, and the ``growpath demo`` process;
+    4. scaling of J+gradient with k, l, the number of obstacles (near and far) and of joints;
+    5. the parallel global search, 2 threads vs 1, bit-for-bit identical;
+    6. peak memory of the ``growpath demo --method fast`` process.
+
+``--quick`` (CI) uses fewer repeats, smaller scaling grids and only the first combination for the
+paper-mode search.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import statistics
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from growpath import _core
+from growpath.planner import build_planner, robot_model
+from growpath.problem import paper_example
+
+
+@dataclass
+class Row:
+    section: str
+    measure: str
+    ours: str
+    reference: str = ""
+    ratio: str = ""
+    goal: str = ""
+    met: str = ""
+
+
+def _verdict(ok: bool | None) -> str:
+    return "-" if ok is None else ("yes" if ok else "NO")
+
+
+def _us(ns: float) -> str:
+    return f"{ns / 1e3:.3g} us" if ns < 1e6 else f"{ns / 1e6:.3g} ms"
+
+
+def _median_time(f, repeats: int) -> float:
+    """Median wall time of ``f()`` in seconds."""
+    times = []
+    for _ in range(repeats):
+        began = time.perf_counter()
+        f()
+        times.append(time.perf_counter() - began)
+    return statistics.median(times)
+
+
+# ---------------------------------------------------------------------------------------------
+# 1. Growth distance
+
+
+def _box_vertices(half):
+    return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float) * half
+
+
+def _pose(rotation=None, translation=(0.0, 0.0, 0.0)):
+    h = np.eye(4)
+    if rotation is not None:
+        h[:3, :3] = rotation
+    h[:3, 3] = translation
+    return h
+
+
+def _rotation(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+def _sphere_points(n, radii, rng):
+    """``n`` points on an ellipsoid: every one is a vertex of their convex hull."""
+    p = rng.normal(size=(n, 3))
+    return p / np.linalg.norm(p, axis=1)[:, None] * radii
+
+
+def lp_sigma(va, sa, pa, vb, sb, pb):
+    """sigma* by the LP of the paper's definition (HiGHS): min sigma over the convex weights
+    l, m >= 0 with sum l = sum m = sigma and p_A + sum l_i (a_i - p_A) = p_B + sum m_j (b_j - p_B)."""
+    from scipy.optimize import linprog
+
+    world = lambda v, p: v @ p[:3, :3].T + p[:3, 3]  # noqa: E731
+    a, b = world(va, pa), world(vb, pb)
+    ps_a, ps_b = world(sa[None], pa)[0], world(sb[None], pb)[0]
+    na, nb = len(a), len(b)
+    c = np.zeros(1 + na + nb)
+    c[0] = 1.0
+    eq = np.zeros((5, 1 + na + nb))
+    eq[0:3, 1:1 + na] = (a - ps_a).T
+    eq[0:3, 1 + na:] = -(b - ps_b).T
+    eq[3, 0], eq[3, 1:1 + na] = -1.0, 1.0
+    eq[4, 0], eq[4, 1 + na:] = -1.0, 1.0
+    rhs = np.concatenate([ps_b - ps_a, [0.0, 0.0]])
+    res = linprog(c, A_eq=eq, b_eq=rhs, bounds=[(0, None)] * (1 + na + nb), method="highs")
+    return res.x[0]
+
+
+def growth_pairs():
+    """(name, body A, body B) with bodies as (vertices, seed, pose): the paper's link 3 against
+    its obstacle 1 where they overlap, and two 30-vertex polytopes that overlap."""
+    link = (_box_vertices([0.25, 0.05, 0.05]), np.zeros(3), _pose(_rotation([0, 1, 1], 0.4), [0.35, -0.35, 0.15]))
+    cube = (_box_vertices([0.15, 0.15, 0.15]), np.array([-0.1, -0.1, 0.1]), _pose(None, [0.4722, -0.4308, 0.09835]))
+    rng = np.random.default_rng(1997)
+    va, vb = _sphere_points(30, [0.3, 0.2, 0.15], rng), _sphere_points(30, [0.25, 0.25, 0.1], rng)
+    poly_a = (va, va.mean(axis=0), _pose(_rotation([1, 2, 3], 0.7), [0.0, 0.0, 0.0]))
+    poly_b = (vb, vb.mean(axis=0), _pose(_rotation([3, -1, 2], 1.1), [0.3, 0.2, 0.1]))
+    return [("box pair", link, cube), ("30-vertex pair", poly_a, poly_b)]
+
+
+def bench_growth(quick: bool) -> list[Row]:
+    rows = []
+    repeats, inner, lp_repeats = (5, 2000, 5) if quick else (21, 20000, 51)
+    for name, (va, sa, pa), (vb, sb, pb) in growth_pairs():
+        args = (va.tolist(), sa.tolist(), pa.tolist(), vb.tolist(), sb.tolist(), pb.tolist())
+        value_ns, sigma = _core.bench_growth(*args, what="value", repeats=repeats, inner=inner)
+        gradient_ns, _ = _core.bench_growth(*args, what="gradient", repeats=repeats, inner=inner)
+        lp = lp_sigma(va, sa, pa, vb, sb, pb)
+        lp_ns = 1e9 * _median_time(lambda: lp_sigma(va, sa, pa, vb, sb, pb), lp_repeats)
+        agree = abs(sigma - lp) <= 1e-7 * max(1.0, abs(lp))
+        box = name == "box pair"
+        for what, ns, limit in (("value", value_ns, 300.0), ("value+gradient", gradient_ns, 1000.0)):
+            ratio = lp_ns / ns
+            goal = f">= 1000x{', < ' + _us(limit) if box else ''}"
+            ok = ratio >= 1000 and (ns < limit if box else True) and agree
+            rows.append(Row("1 growth", f"{name}: {what} (sigma* {sigma:.6f}, LP {lp:.6f})", _us(ns), f"LP {_us(lp_ns)}", f"{ratio:.0f}x", goal, _verdict(ok)))
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# 2. One evaluation of J and its gradient
+
+
+def _park3r_pinocchio():
+    """The park3r arm as a Pinocchio model (as tests/test_dynamics.py builds it)."""
+    import pinocchio as pin
+
+    sizes = [(0.1, 0.1, 0.5), (0.5, 0.1, 0.1), (0.5, 0.1, 0.1)]
+    masses = [50.0, 30.0, 20.0]
+    origins = [(0, 0, 0), (0, 0, 0.5), (0.5, 0, 0)]
+    axes = [(0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (0.0, -1.0, 0.0)]
+    coms = [(0, 0, 0.25), (0.25, 0, 0), (0.25, 0, 0)]
+    model = pin.Model()
+    parent = 0
+    for i in range(3):
+        a2, b2, c2 = np.square(sizes[i])
+        rotational = np.diag([b2 + c2, a2 + c2, a2 + b2]) * masses[i] / 12.0
+        joint = pin.JointModelRevoluteUnaligned(np.array(axes[i]))
+        parent = model.addJoint(parent, joint, pin.SE3(np.eye(3), np.array(origins[i], float)), f"joint{i + 1}")
+        model.appendBodyToJoint(parent, pin.Inertia(masses[i], np.array(coms[i], float), rotational), pin.SE3.Identity())
+    model.gravity.linear = np.array([0.0, 0.0, -9.81])
+    return model
+
+
+def paper_point(planner):
+    """The initial guess (it collides, so the obstacle term is exercised) and w_o of the paper's
+    rule (w_o J_o = 100 J_d there)."""
+    free = np.asarray(planner.initial_guess())
+    cost = planner.evaluate(free, 0.0)
+    return free, 100.0 * cost["J_d"] / cost["J_o"]
+
+
+def pinocchio_loop(planner, free, problem):
+    """What a user would write instead, dynamics part only (no obstacles, no spline chain rule):
+    a Python loop over the samples with Pinocchio's RNEA derivatives and the gradient of F_d
+    with respect to the joint state. Returns a function that runs it once, or None."""
+    try:
+        import pinocchio as pin
+    except ImportError:
+        return None
+    model = _park3r_pinocchio()
+    data = model.createData()
+    s = planner.sample(free)
+    q, qd, qdd, jerk = (np.ascontiguousarray(s[k]) for k in ("q", "qd", "qdd", "jerk"))
+    lim = problem.limits
+    tau_c2, omega_c2, zeta_c2 = lim.torque ** 2, lim.velocity ** 2, lim.jerk ** 2
+    h = problem.time / problem.samples
+    weights = np.full(len(q), h)
+    weights[[0, -1]] = 0.5 * h
+
+    def run():
+        j_d = 0.0
+        grads = []
+        for m in range(len(q)):
+            dq, dqd, mass = pin.computeRNEADerivatives(model, data, q[m], qd[m], qdd[m])
+            tau = data.tau
+            j_d += weights[m] * (np.sum(tau ** 2 / tau_c2) + np.sum(qd[m] ** 2 / omega_c2) + np.sum(jerk[m] ** 2 / zeta_c2))
+            w = 2.0 * weights[m] * tau / tau_c2
+            grads.append((w @ dq, w @ dqd + 2.0 * weights[m] * qd[m] / omega_c2, w @ np.triu(mass) + w @ np.triu(mass, 1).T, 2.0 * weights[m] * jerk[m] / zeta_c2))
+        return j_d, grads
+
+    return run
+
+
+def bench_cost(quick: bool) -> list[Row]:
+    problem = paper_example()
+    planner = build_planner(problem)
+    free, weight = paper_point(planner)
+    repeats, inner = (5, 20) if quick else (21, 200)
+    value_ns, _ = _core.bench_cost(planner, free.tolist(), weight, what="value", repeats=repeats, inner=inner)
+    exact_ns, _ = _core.bench_cost(planner, free.tolist(), weight, what="gradient", repeats=repeats, inner=inner)
+    fd_ns, _ = _core.bench_cost(planner, free.tolist(), weight, what="finite_difference", repeats=max(3, repeats // 3), inner=max(1, inner // 20))
+    rows = [
+        Row("2 cost", "J only (n=3, k=20, l=100, 2 obstacles)", _us(value_ns)),
+        Row("2 cost", "J + exact gradient vs paper's finite differences", _us(exact_ns), f"FD {_us(fd_ns)}", f"{fd_ns / exact_ns:.0f}x", ">= 50x, < 50 us", _verdict(fd_ns / exact_ns >= 50 and exact_ns < 50e3)),
+    ]
+    run = pinocchio_loop(planner, free, problem)
+    if run is None:
+        rows.append(Row("2 cost", "J + gradient vs Python loop over Pinocchio", _us(exact_ns), "pinocchio not installed"))
+    else:
+        pin_ns = 1e9 * _median_time(run, 5 if quick else 21)
+        rows.append(Row("2 cost", "J + exact gradient vs Python loop over pin RNEA derivatives (dynamics only)", _us(exact_ns), f"pin {_us(pin_ns)}", f"{pin_ns / exact_ns:.0f}x", "", "-"))
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# 3, 5, 6. Global search, parallel speed-up, the demo process
+
+
+def _search(planner, problem, method, threads, combinations=None):
+    seeds = [o.seeds.tolist() for o in problem.obstacles]
+    combinations = [list(c) for c in (combinations or problem.combinations)]
+    o = problem.optimizer
+    return planner.global_search(seeds, combinations, method=method, relative_decrease=o.relative_decrease, obstacle_tolerance=o.obstacle_tolerance,
+                                 penalty_factor=o.penalty_factor, initial_penalty_ratio=o.initial_penalty_ratio, max_bfgs_runs=o.max_bfgs_runs,
+                                 max_line_searches=o.max_line_searches, threads=threads)
+
+
+def _timed_search(planner, problem, method, threads, repeats, combinations=None):
+    times, result = [], None
+    for _ in range(repeats):
+        began = time.perf_counter()
+        result = _search(planner, problem, method, threads, combinations)
+        times.append(time.perf_counter() - began)
+    return statistics.median(times), result
+
+
+def demo_process(repeats: int):
+    """Median wall time (s) and largest peak RSS (MB) of ``growpath demo --method fast`` as a
+    child process, start-up included (getrusage of that child, via wait4)."""
+    times, peaks = [], []
+    for _ in range(repeats):
+        began = time.perf_counter()
+        child = subprocess.Popen([sys.executable, "-m", "growpath.cli", "demo", "--method", "fast"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        _, status, usage = os.wait4(child.pid, 0)
+        times.append(time.perf_counter() - began)
+        child.returncode = os.waitstatus_to_exitcode(status)
+        if child.returncode != 0:
+            raise RuntimeError(f"growpath demo failed with status {child.returncode}")
+        peaks.append(usage.ru_maxrss / 1024.0)  # kB on Linux
+    return statistics.median(times), max(peaks)
+
+
+def bench_search(quick: bool) -> list[Row]:
+    problem = paper_example()
+    planner = build_planner(problem)
+    repeats = 1 if quick else 5
+    rows = []
+    fast_s, (fast_paths, fast_best) = _timed_search(planner, problem, "fast", 2, repeats)
+    paper_combinations = problem.combinations[:1] if quick else None
+    paper_s, (paper_paths, _) = _timed_search(planner, problem, "paper", 2, 1, paper_combinations)
+    fast_ref_s = fast_s if not quick else _timed_search(planner, problem, "fast", 2, 1, paper_combinations)[0]
+    what = "1 combination (quick)" if quick else f"{len(problem.combinations)} combinations"
+    labels = problem.labels[:len(paper_paths)]
+    diffs = [abs(f["cost"]["J_d"] - p["cost"]["J_d"]) / p["cost"]["J_d"] for f, p in zip(fast_paths, paper_paths)]
+    worst = max(zip(diffs, labels))
+    rows.append(Row("3 search", f"global search fast vs paper, {what}, 2 threads", f"{fast_ref_s:.3f} s", f"paper {paper_s:.3f} s", f"{paper_s / fast_ref_s:.1f}x", ">= 100x", _verdict(paper_s / fast_ref_s >= 100)))
+    rows.append(Row("3 search", "J_d* fast vs paper: " + ", ".join(f"{lab} {d:.1e}" for d, lab in zip(diffs, labels)), f"worst {worst[0]:.1e} ({worst[1]})", "", "", "<= 1e-3", _verdict(worst[0] <= 1e-3)))
+    rows.append(Row("3 search", "fast global search, 4 combinations, 2 threads (wall)", f"{fast_s:.3f} s", "", "", "< 0.3 s", _verdict(fast_s < 0.3)))
+    wall, peak = demo_process(1 if quick else 3)
+    rows.append(Row("3 search", "process `growpath demo --method fast`, start-up included", f"{wall:.2f} s", "", "", "< 1.5 s", _verdict(wall < 1.5)))
+    # 5. Parallel speed-up and identical results.
+    one_s, (one_paths, one_best) = _timed_search(planner, problem, "fast", 1, repeats)
+    two_s, (two_paths, two_best) = (fast_s, (fast_paths, fast_best))
+    identical = one_best == two_best and all(
+        np.array_equal(a["free"], b["free"]) and a["cost"] == b["cost"] for a, b in zip(one_paths, two_paths))
+    speedup = one_s / two_s
+    rows.append(Row("5 parallel", f"fast global search 2 threads vs 1 ({one_s:.3f} s); bit-for-bit identical: {identical}", f"{two_s:.3f} s", f"1 thread {one_s:.3f} s", f"{speedup:.2f}x", ">= 1.8x, identical", _verdict(speedup >= 1.8 and identical)))
+    # 6. Peak memory.
+    rows.append(Row("6 memory", "peak RSS of `growpath demo --method fast`", f"{peak:.0f} MB", "", "", "< 150 MB", _verdict(peak < 150)))
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# 4. Scaling
+
+
+def _exponent(xs, ys) -> float:
+    """Least-squares slope of log y against log x."""
+    return float(np.polyfit(np.log(xs), np.log(ys), 1)[0])
+
+
+def _box_obstacle(name, centre, side=0.3):
+    vertices = _box_vertices([side / 2] * 3)
+    return (name, vertices.tolist(), _pose(None, centre).tolist(), [0.0, 0.0, 0.0])
+
+
+def _planner(problem, robot=None, obstacles=None, k=None, l=None, n=None):
+    """A planner of the paper's example with some parts replaced."""
+    if obstacles is None:
+        obstacles = [(o.name, o.vertices.tolist(), o.pose.tolist(), o.seeds[0].tolist()) for o in problem.obstacles]
+    n = n or 3
+    lim = problem.limits
+    if n == 3:
+        start = (problem.start.position.tolist(), [0.0] * 3, [0.0] * 3)
+        goal = (problem.goal.position.tolist(), [0.0] * 3, [0.0] * 3)
+        limits = (lim.torque.tolist(), lim.velocity.tolist(), lim.jerk.tolist())
+    else:
+        start = ([-0.8] * n, [0.0] * n, [0.0] * n)
+        goal = ([0.8] * n, [0.0] * n, [0.0] * n)
+        limits = ([500.0] * n, [12.0] * n, [1000.0] * n)
+    return _core.Planner(robot or robot_model(problem), obstacles, start, goal, *limits, problem.time,
+                         k or problem.knot_intervals, l or problem.samples)
+
+
+def serial_chain(n: int):
+    """A synthetic n-joint arm: alternating z / -y revolute joints, 0.3 m box links."""
+    axes, placements, masses, coms, inertias, bodies = [], [], [], [], [], []
+    for i in range(n):
+        axes.append([0.0, 0.0, 1.0] if i % 2 == 0 else [0.0, -1.0, 0.0])
+        placements.append(_pose(None, [0.0, 0.0, 0.0] if i == 0 else [0.3, 0.0, 0.0]).tolist())
+        size = np.array([0.3, 0.08, 0.08])
+        m = 10.0
+        a2, b2, c2 = size ** 2
+        masses.append(m)
+        coms.append([0.15, 0.0, 0.0])
+        inertias.append((np.diag([b2 + c2, a2 + c2, a2 + b2]) * m / 12.0).tolist())
+        vertices = _box_vertices(size / 2) + [0.15, 0.0, 0.0]
+        bodies.append([(vertices.tolist(), [0.15, 0.0, 0.0])])
+    return _core.Robot.serial_chain(f"chain{n}", [f"joint{i + 1}" for i in range(n)], ["revolute"] * n, placements, axes,
+                                    [-np.inf] * n, [np.inf] * n, masses, coms, inertias, bodies, [0.0, 0.0, -9.81])
+
+
+def _time_gradient(planner, repeats, inner, weight=1e3):
+    free = np.asarray(planner.initial_guess()).tolist()
+    return _core.bench_cost(planner, free, weight, what="gradient", repeats=repeats, inner=inner)[0]
+
+
+def bench_scaling(quick: bool) -> list[Row]:
+    problem = paper_example()
+    repeats, inner = (3, 10) if quick else (11, 50)
+    rows = []
+
+    ks = [10, 20, 40] if quick else [10, 20, 40, 80]
+    t = [_time_gradient(_planner(problem, k=k), repeats, inner) for k in ks]
+    rows.append(Row("4 scaling", "J+grad vs k " + str(ks) + ": " + ", ".join(_us(x) for x in t), f"k^{_exponent(ks, t):.2f}", "", "", "(work per sample: ~k^0)", "-"))
+
+    ls = [50, 100, 200] if quick else [50, 100, 200, 400, 800]
+    t = [_time_gradient(_planner(problem, l=l), repeats, max(1, inner * 100 // l)) for l in ls]
+    e = _exponent(ls, t)
+    rows.append(Row("4 scaling", "J+grad vs l " + str(ls) + ": " + ", ".join(_us(x) for x in t), f"l^{e:.2f}", "", "", "linear (<= 1.1)", _verdict(e <= 1.1)))
+
+    counts = [1, 4, 16] if quick else [1, 2, 4, 8, 16, 32, 64]
+    rng = np.random.default_rng(7)
+    # Near obstacles: small cubes in the arm's workspace (the broad phase cannot reject them
+    # everywhere); far obstacles: 5 m and more away from the base.
+    near = [_box_obstacle(f"near{i}", [rng.uniform(-0.9, 0.9), rng.uniform(-0.9, 0.9), rng.uniform(0.0, 1.0)], 0.1) for i in range(max(counts))]
+    far = [_box_obstacle(f"far{i}", [5.0 + i, 3.0, 1.0]) for i in range(max(counts))]
+    base = _time_gradient(_planner(problem, obstacles=[]), repeats, inner)
+    t_near = [_time_gradient(_planner(problem, obstacles=near[:c]), repeats, inner) for c in counts]
+    t_far = [_time_gradient(_planner(problem, obstacles=far[:c]), repeats, inner) for c in counts]
+    e = _exponent(counts, [x - base for x in t_near]) if all(x > base for x in t_near) else float("nan")
+    rows.append(Row("4 scaling", f"J+grad vs near obstacles {counts} (no obstacle {_us(base)}): " + ", ".join(_us(x) for x in t_near),
+                    f"(t - t_0) ~ N^{e:.2f}", "", "", "linear (<= 1.1)", _verdict(e <= 1.1)))
+    per_far = (t_far[-1] - base) / counts[-1]
+    rows.append(Row("4 scaling", f"J+grad vs far obstacles {counts}: " + ", ".join(_us(x) for x in t_far),
+                    f"+{100 * per_far / base:.2f}% per far obstacle", "", "", "almost nothing (< 1%)", _verdict(per_far / base < 0.01)))
+
+    joints = [3, 6, 7]
+    t = [_time_gradient(_planner(problem, robot=serial_chain(n), obstacles=[], n=n), repeats, inner) for n in joints]
+    rows.append(Row("4 scaling", "J+grad vs joints (synthetic chains, no obstacle) " + str(joints) + ": " + ", ".join(_us(x) for x in t), f"n^{_exponent(joints, t):.2f}", "", "", "(O(n^2) derivatives)", "-"))
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def format_table(rows: list[Row]) -> str:
+    header = Row("section", "measure", "ours", "reference", "ratio", "goal", "met")
+    cols = [[getattr(r, f) for r in [header, *rows]] for f in ("section", "measure", "ours", "reference", "ratio", "goal", "met")]
+    widths = [max(len(x) for x in col) for col in cols]
+    lines = []
+    for i in range(len(rows) + 1):
+        lines.append(" | ".join(col[i].ljust(w) for col, w in zip(cols, widths)).rstrip())
+        if i == 0:
+            lines.append("-+-".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def run(quick: bool = False, stream=sys.stdout) -> list[Row]:
+    """Runs every benchmark and prints the table to ``stream``; returns the rows."""
+    began = time.perf_counter()
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    rows = []
+    for part in (bench_growth, bench_cost, bench_search, bench_scaling):
+        rows += part(quick)
+    rows.sort(key=lambda r: r.section)
+    print(format_table(rows), file=stream)
+    print(f"growpath bench{' --quick' if quick else ''}: {os.cpu_count()} CPUs, load average {load:.2f} at the start, "
+          f"{time.perf_counter() - began:.1f} s; medians over repeats", file=stream)
+    return rows
