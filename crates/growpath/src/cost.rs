@@ -14,6 +14,7 @@ use crate::dynamics::{rnea, rnea_derivatives, DynamicsData};
 use crate::growth::{growth_function_with_gradient, penetration_growth_distance};
 use crate::problem::PlanningProblem;
 use crate::spline::SUPPORT;
+use nalgebra::Point3;
 
 /// Value of the objective and its two parts.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -53,6 +54,12 @@ pub struct CostWorkspace {
     state: SampleState,
     /// Derivatives of one sample's contribution with respect to q, qd, qdd and jerk.
     sample_gradient: SampleState,
+    /// Broad phase of the obstacle term: world centre and radius of each obstacle's bounding
+    /// ball (fixed), of each link body's at the current sample (link-major), and whether an
+    /// obstacle's ball meets the ball around all the link bodies at the current sample.
+    obstacle_balls: Vec<(Point3<f64>, f64)>,
+    body_balls: Vec<(Point3<f64>, f64)>,
+    obstacle_near_arm: Vec<bool>,
 }
 
 impl CostWorkspace {
@@ -65,6 +72,9 @@ impl CostWorkspace {
             full_gradient: vec![0.0; full_len],
             state: SampleState::zeros(n),
             sample_gradient: SampleState::zeros(n),
+            obstacle_balls: problem.obstacles.iter().map(|o| (o.pose * o.body.ball_centre, o.body.ball_radius)).collect(),
+            body_balls: Vec::with_capacity(problem.model.links.iter().map(|l| l.bodies.len()).sum()),
+            obstacle_near_arm: vec![false; problem.obstacles.len()],
         }
     }
 
@@ -141,12 +151,24 @@ fn dynamic_integrand(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient
 /// the same sample left in `ws.dynamics.kinematics` (so `dynamic_integrand` runs first); with
 /// `gradient`, adds its derivative with respect to `q`, scaled by `scale`, into `ws.sample_gradient.q`.
 fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Option<f64>) -> f64 {
+    if problem.obstacles.is_empty() {
+        return 0.0;
+    }
+    broad_phase(problem, ws);
     let kinematics = &ws.dynamics.kinematics;
     let mut value = 0.0;
+    let mut body_index = 0;
     for (link_index, link) in problem.model.links.iter().enumerate() {
         let link_pose = &kinematics.link_poses[link_index];
         for body in &link.bodies {
-            for obstacle in &problem.obstacles {
+            let (body_centre, body_radius) = ws.body_balls[body_index];
+            body_index += 1;
+            for (obstacle_index, obstacle) in problem.obstacles.iter().enumerate() {
+                // Disjoint bounding balls: D^P = 0 exactly, as penetration_growth_distance would find.
+                let (obstacle_centre, obstacle_radius) = ws.obstacle_balls[obstacle_index];
+                if !ws.obstacle_near_arm[obstacle_index] || (body_centre - obstacle_centre).norm_squared() > (body_radius + obstacle_radius).powi(2) {
+                    continue;
+                }
                 let depth = penetration_growth_distance(body, link_pose, &obstacle.body, &obstacle.pose);
                 if depth <= 0.0 {
                     continue;
@@ -165,6 +187,23 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
         }
     }
     value
+}
+
+/// The bounding balls of the link bodies at the current sample, and which obstacles' balls meet
+/// the ball around all of them (about their mean centre): an obstacle far from every link then
+/// costs one distance test per sample.
+fn broad_phase(problem: &PlanningProblem, ws: &mut CostWorkspace) {
+    let kinematics = &ws.dynamics.kinematics;
+    ws.body_balls.clear();
+    for (link, pose) in problem.model.links.iter().zip(&kinematics.link_poses) {
+        ws.body_balls.extend(link.bodies.iter().map(|b| (pose * b.ball_centre, b.ball_radius)));
+    }
+    let count = ws.body_balls.len().max(1) as f64;
+    let centre = Point3::from(ws.body_balls.iter().fold(nalgebra::Vector3::zeros(), |acc, (c, _)| acc + c.coords) / count);
+    let radius = ws.body_balls.iter().map(|(c, r)| (c - centre).norm() + r).fold(0.0, f64::max);
+    for (near, (c, r)) in ws.obstacle_near_arm.iter_mut().zip(&ws.obstacle_balls) {
+        *near = (c - centre).norm_squared() <= (radius + r).powi(2);
+    }
 }
 
 /// One sample's part of `J_d` (trapezoid-weighted) and of `J_o`.
