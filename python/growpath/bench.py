@@ -269,6 +269,10 @@ def demo_process(repeats: int):
     return statistics.median(times), max(peaks)
 
 
+#: The demo process, measured first (see ``run``).
+_DEMO_PROCESS = {"wall": float("nan"), "peak": float("nan")}
+
+
 def bench_search(quick: bool) -> list[Row]:
     problem = paper_example()
     planner = build_planner(problem)
@@ -285,7 +289,7 @@ def bench_search(quick: bool) -> list[Row]:
     rows.append(Row("3 search", f"global search fast vs paper, {what}, 2 threads", f"{fast_ref_s:.3f} s", f"paper {paper_s:.3f} s", f"{paper_s / fast_ref_s:.1f}x", ">= 100x", _verdict(paper_s / fast_ref_s >= 100)))
     rows.append(Row("3 search", "J_d* fast vs paper: " + ", ".join(f"{lab} {d:.1e}" for d, lab in zip(diffs, labels)), f"worst {worst[0]:.1e} ({worst[1]})", "", "", "<= 1e-3", _verdict(worst[0] <= 1e-3)))
     rows.append(Row("3 search", "fast global search, 4 combinations, 2 threads (wall)", f"{fast_s:.3f} s", "", "", "< 0.3 s", _verdict(fast_s < 0.3)))
-    wall, peak = demo_process(1 if quick else 3)
+    wall, peak = _DEMO_PROCESS["wall"], _DEMO_PROCESS["peak"]
     rows.append(Row("3 search", "process `growpath demo --method fast`, start-up included", f"{wall:.2f} s", "", "", "< 1.5 s", _verdict(wall < 1.5)))
     # 5. Parallel speed-up and identical results.
     one_s, (one_paths, one_best) = _timed_search(planner, problem, "fast", 1, repeats)
@@ -409,6 +413,9 @@ def run(quick: bool = False, stream=sys.stdout) -> list[Row]:
     """Runs every benchmark and prints the table to ``stream``; returns the rows."""
     began = time.perf_counter()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    # The child's peak RSS counts the memory it had at fork, i.e. ours: measure it before scipy,
+    # Pinocchio and the benchmarks' data are loaded.
+    _DEMO_PROCESS["wall"], _DEMO_PROCESS["peak"] = demo_process(1 if quick else 3)
     rows = []
     for part in (bench_growth, bench_cost, bench_search, bench_scaling):
         rows += part(quick)
