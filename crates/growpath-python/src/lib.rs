@@ -3,6 +3,7 @@
 
 use pyo3::prelude::*;
 
+mod bench;
 mod convert;
 mod dynamics;
 mod growth;
@@ -17,5 +18,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     growth::register(m)?;
     spline::register(m)?;
     planner::register(m)?;
+    bench::register(m)?;
     Ok(())
 }
