@@ -22,4 +22,5 @@ pub mod line_search;
 pub mod model;
 pub mod penalty;
 pub mod problem;
+pub mod retiming;
 pub mod spline;
