@@ -2,6 +2,7 @@
 
     growpath solve FILE [--out DIR] [--method fast|paper] [--threads N]
     growpath demo [--out DIR] [--method fast|paper|both] [--threads N]
+    growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--grid N]   (see growpath.retime)
 
 ``solve`` runs the global search of a problem file, shows progress, prints a table in the form
 of the paper's Table 4 (beside the reference numbers the file gives) and, with ``--out``, writes
@@ -96,11 +97,17 @@ def _search(problem: Problem, method: str | None, threads: int | None) -> Search
         progress.finish()
 
 
-def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None) -> int:
+def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retime: bool = False) -> int:
     results = [_search(problem, m, threads) for m in methods]
     for result in results:
         print(table(result))
         print()
+    if retime:
+        from growpath.retime import retime_search
+
+        for result in results:
+            if (status := retime_search(result, out)) != 0:
+                return status
     if len(results) == 2:
         worst = max(abs(a.J_d - b.J_d) / abs(b.J_d) for a, b in zip(results[0].paths, results[1].paths))
         print(f"{results[0].method} vs {results[1].method}: largest relative difference of J_d* {worst:.2e}")
@@ -122,7 +129,13 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--out", help="folder for results.json and best_trajectory.csv")
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
         sub.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
+    solve.add_argument("--retime", action="store_true", help="also retime every path time-optimally under tau^c and omega^c")
+    from growpath.retime import add_retime_arguments, run_retime_command
+
+    add_retime_arguments(commands.add_parser("retime", help="time-optimal motion along every path of a results file"))
     args = parser.parse_args(argv)
+    if args.command == "retime":
+        return run_retime_command(args)
     try:
         if args.threads is not None and args.threads < 0:
             raise ProblemError("<command line>", "--threads", "must be an integer >= 0 (0 = all cores)", args.threads)
@@ -132,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             problem = paper_example()
             methods = ["fast", "paper"] if args.method in (None, "both") else [args.method]
-        return _run(problem, methods, args.out, args.threads)
+        return _run(problem, methods, args.out, args.threads, retime=getattr(args, "retime", False))
     except ProblemError as error:
         print(f"growpath: error: {error}", file=sys.stderr)
         return EXIT_INPUT_ERROR

@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 mod dynamics;
 mod growth;
 mod planner;
+mod retiming;
 mod robot;
 mod spline;
 
@@ -16,5 +17,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     growth::register(m)?;
     spline::register(m)?;
     planner::register(m)?;
+    retiming::register(m)?;
     Ok(())
 }

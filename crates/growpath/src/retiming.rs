@@ -333,12 +333,6 @@ enum Kind {
     Acceleration,
 }
 
-/// A stage row with the joint and kind of limit it comes from (`None`: the controllable set).
-#[derive(Clone, Copy, Debug)]
-struct Row {
-    plane: HalfPlane,
-    source: Option<(usize, Kind)>,
-}
 
 fn scaled(limits: &Option<Vec<f64>>, n: usize, factor: f64, what: &str) -> Result<Vec<f64>, RetimingError> {
     match limits {
@@ -364,7 +358,6 @@ struct Stages<'a> {
     stride: usize,
     delta: f64,
     torque: Vec<f64>,
-    velocity: Vec<f64>,
     acceleration: Vec<f64>,
     /// Largest `x` the velocity limits allow at each of `points`.
     velocity_x: Vec<f64>,
@@ -378,11 +371,11 @@ impl Stages<'_> {
     /// Rows `-limit <= a u + b x(theta) + c <= limit` for the limits at fine point `f`, a
     /// fraction `theta` into its stage's interval, where the state is `(u, x + 2 theta Delta u)`;
     /// the velocity limit there as `x(theta) <= x_v` (at `theta = 0` it is the box of `x`).
-    fn point_rows(&self, f: usize, theta: f64, rows: &mut Vec<Row>, skip: Option<(usize, Kind)>) {
+    fn point_rows(&self, f: usize, theta: f64, rows: &mut Vec<HalfPlane>, skip: Option<(usize, Kind)>) {
         let p = &self.points[f];
         let shift = 2.0 * theta * self.delta;
         if theta > 0.0 && self.velocity_x[f] < UNBOUNDED {
-            rows.push(Row { plane: HalfPlane::new(shift, 1.0, self.velocity_x[f]), source: None });
+            rows.push(HalfPlane::new(shift, 1.0, self.velocity_x[f]));
         }
         for j in 0..self.n() {
             let entries = [(Kind::Torque, self.torque[j], p.a[j], p.b[j], p.c[j]), (Kind::Acceleration, self.acceleration[j], p.q_s[j], p.q_ss[j], 0.0)];
@@ -391,21 +384,21 @@ impl Stages<'_> {
                     continue;
                 }
                 let (cu, cx) = (a + shift * b, b);
-                rows.push(Row { plane: HalfPlane::new(cu, cx, limit - c), source: Some((j, kind)) });
-                rows.push(Row { plane: HalfPlane::new(-cu, -cx, limit + c), source: Some((j, kind)) });
+                rows.push(HalfPlane::new(cu, cx, limit - c));
+                rows.push(HalfPlane::new(-cu, -cx, limit + c));
             }
         }
     }
 
     /// All rows of stage `i` given the next controllable set.
-    fn stage_rows(&self, i: usize, next: (f64, f64), skip: Option<(usize, Kind)>) -> Vec<Row> {
+    fn stage_rows(&self, i: usize, next: (f64, f64), skip: Option<(usize, Kind)>) -> Vec<HalfPlane> {
         let mut rows = Vec::with_capacity(8 * self.n() + 2);
         for m in 0..=self.stride {
             self.point_rows(i * self.stride + m, m as f64 / self.stride as f64, &mut rows, skip);
         }
         let shift = 2.0 * self.delta;
-        rows.push(Row { plane: HalfPlane::new(shift, 1.0, next.1), source: None });
-        rows.push(Row { plane: HalfPlane::new(-shift, -1.0, -next.0), source: None });
+        rows.push(HalfPlane::new(shift, 1.0, next.1));
+        rows.push(HalfPlane::new(-shift, -1.0, -next.0));
         rows
     }
 
@@ -414,11 +407,10 @@ impl Stages<'_> {
     }
 
     /// The controllable set of stage `i` from the rows, or `None` if empty.
-    fn controllable(&self, i: usize, rows: &[Row]) -> Option<(f64, f64)> {
-        let planes: Vec<HalfPlane> = rows.iter().map(|r| r.plane).collect();
+    fn controllable(&self, i: usize, rows: &[HalfPlane]) -> Option<(f64, f64)> {
         let (lower, upper) = self.x_box(i);
-        let hi = solve_lp2([0.0, 1.0], &planes, lower, upper)?;
-        let lo = solve_lp2([0.0, -1.0], &planes, lower, upper)?;
+        let hi = solve_lp2([0.0, 1.0], rows, lower, upper)?;
+        let lo = solve_lp2([0.0, -1.0], rows, lower, upper)?;
         Some((lo[1].max(0.0), hi[1].max(lo[1]).max(0.0)))
     }
 }
@@ -466,7 +458,7 @@ pub fn retime(path: &GeometricPath, limits: &RetimingLimits, options: &RetimingO
         .iter()
         .map(|p| (0..n).filter(|&j| velocity[j].is_finite() && p.q_s[j] != 0.0).map(|j| (velocity[j] / p.q_s[j]).powi(2)).fold(f64::INFINITY, f64::min))
         .collect();
-    let stages = Stages { path, points, stride, delta, torque, velocity, acceleration, velocity_x };
+    let stages = Stages { path, points, stride, delta, torque, acceleration, velocity_x };
 
     // Backward pass.
     let x_start = options.start_speed.powi(2);
@@ -501,7 +493,7 @@ pub fn retime(path: &GeometricPath, limits: &RetimingLimits, options: &RetimingO
         let rows = stages.stage_rows(i, (lower[i + 1], upper[i + 1]), None);
         let (mut lo, mut hi) = (-UNBOUNDED, UNBOUNDED);
         for r in &rows {
-            let (cu, cx, b) = (r.plane.a[0], r.plane.a[1], r.plane.b);
+            let (cu, cx, b) = (r.a[0], r.a[1], r.b);
             let rhs = b - cx * x[i];
             let norm = cu.hypot(cx);
             if cu.abs() <= 1e-14 * norm.max(1e-300) || cu == 0.0 {
@@ -552,9 +544,8 @@ pub fn retime(path: &GeometricPath, limits: &RetimingLimits, options: &RetimingO
 fn max_velocity(stages: &Stages, i: usize) -> f64 {
     let mut rows = Vec::new();
     stages.point_rows(i * stages.stride, 0.0, &mut rows, None);
-    let planes: Vec<HalfPlane> = rows.iter().map(|r| r.plane).collect();
     let (lower, upper) = stages.x_box(i);
-    match solve_lp2([0.0, 1.0], &planes, lower, upper) {
+    match solve_lp2([0.0, 1.0], &rows, lower, upper) {
         Some(z) if z[1] < 0.999 * UNBOUNDED => z[1].max(0.0).sqrt(),
         Some(_) => f64::INFINITY,
         None => 0.0,

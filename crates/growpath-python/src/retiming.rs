@@ -1,0 +1,129 @@
+//! Time-optimal retiming along a solved path (TOPP-RA, `growpath::retiming`) for Python.
+
+use growpath::retiming::{retime as retime_core, GeometricPath, RetimingLimits, RetimingOptions};
+use growpath::dynamics::DynamicsData;
+use growpath::spline::{SplineSpace, MIN_KNOT_INTERVALS};
+use nalgebra::DMatrix;
+use numpy::{IntoPyArray, PyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::robot::PyRobot;
+
+/// The geometric path of a full `n x (k + 5)` coefficient matrix over the motion time `time`.
+fn geometric_path(robot: &PyRobot, coefficients: Vec<Vec<f64>>, time: f64) -> PyResult<GeometricPath> {
+    let n = robot.model.dof();
+    if coefficients.len() != n {
+        return Err(PyValueError::new_err(format!("coefficients: expected {n} rows (one per joint), got {}", coefficients.len())));
+    }
+    let cols = coefficients[0].len();
+    if cols < MIN_KNOT_INTERVALS + 5 || coefficients.iter().any(|r| r.len() != cols) {
+        return Err(PyValueError::new_err(format!("coefficients: every row needs the same k + 5 >= {} entries", MIN_KNOT_INTERVALS + 5)));
+    }
+    if !(time > 0.0 && time.is_finite()) {
+        return Err(PyValueError::new_err(format!("time: must be positive, got {time}")));
+    }
+    let matrix = DMatrix::from_fn(n, cols, |r, c| coefficients[r][c]);
+    Ok(GeometricPath::new(robot.model.clone(), SplineSpace::new(cols - 5, time), matrix))
+}
+
+fn matrix<'py>(py: Python<'py>, rows: &[Vec<f64>]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    Ok(PyArray2::from_vec2(py, rows)?)
+}
+
+/// Retimes the path time-optimally. Returns a dict: `feasible`, `message`, and if feasible
+/// `total_time`, grid arrays `s, x, sd, sdd, t, controllable_lower, controllable_upper,
+/// max_velocity_curve`, and the trajectory samples `sample_t, sample_s, sample_sd, sample_sdd,
+/// q, qd, qdd, tau` (at `sample_times`, or `samples` evenly spaced instants); if infeasible
+/// `joint` (0-based or None), `s`, `t` (where, on the original path). Bad input raises ValueError.
+#[pyfunction]
+#[pyo3(signature = (robot, coefficients, time, torque=None, velocity=None, acceleration=None, grid=1000, start_speed=0.0, end_speed=0.0, safety_factor=1.0, checks_per_interval=9, samples=1001, sample_times=None))]
+#[allow(clippy::too_many_arguments)]
+fn retime<'py>(
+    py: Python<'py>,
+    robot: &PyRobot,
+    coefficients: Vec<Vec<f64>>,
+    time: f64,
+    torque: Option<Vec<f64>>,
+    velocity: Option<Vec<f64>>,
+    acceleration: Option<Vec<f64>>,
+    grid: usize,
+    start_speed: f64,
+    end_speed: f64,
+    safety_factor: f64,
+    checks_per_interval: usize,
+    samples: usize,
+    sample_times: Option<Vec<f64>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let path = geometric_path(robot, coefficients, time)?;
+    let limits = RetimingLimits { torque, velocity, acceleration };
+    let options = RetimingOptions { grid_intervals: grid, start_speed, end_speed, safety_factor, checks_per_interval };
+    let outcome = py.detach(|| retime_core(&path, &limits, &options));
+    let d = PyDict::new(py);
+    match outcome {
+        Err(e) if !e.infeasible => Err(PyValueError::new_err(e.message)),
+        Err(e) => {
+            d.set_item("feasible", false)?;
+            d.set_item("message", &e.message)?;
+            d.set_item("joint", e.joint)?;
+            d.set_item("s", e.s)?;
+            d.set_item("t", e.t)?;
+            Ok(d)
+        }
+        Ok(r) => {
+            let trajectory = py.detach(|| match &sample_times {
+                Some(times) => r.sample(&path, times),
+                None => r.sample_uniform(&path, samples),
+            });
+            d.set_item("feasible", true)?;
+            d.set_item("message", &r.message)?;
+            d.set_item("total_time", r.total_time)?;
+            for (key, v) in [
+                ("s", &r.s),
+                ("x", &r.x),
+                ("sd", &r.sd),
+                ("sdd", &r.sdd),
+                ("t", &r.t),
+                ("controllable_lower", &r.controllable_lower),
+                ("controllable_upper", &r.controllable_upper),
+                ("max_velocity_curve", &r.max_velocity_curve),
+                ("sample_t", &trajectory.t),
+                ("sample_s", &trajectory.s),
+                ("sample_sd", &trajectory.sd),
+                ("sample_sdd", &trajectory.sdd),
+            ] {
+                d.set_item(key, v.clone().into_pyarray(py))?;
+            }
+            for (key, rows) in [("q", &trajectory.q), ("qd", &trajectory.qd), ("qdd", &trajectory.qdd), ("tau", &trajectory.tau)] {
+                d.set_item(key, matrix(py, rows)?)?;
+            }
+            Ok(d)
+        }
+    }
+}
+
+/// The path and its torque coefficients at path parameters `s` (`[0, k]`): dict of (m, n) arrays
+/// `q, q_s, q_ss, q_sss, a, b, c` with `tau = a sddot + b sdot^2 + c`.
+#[pyfunction]
+fn path_dynamics<'py>(py: Python<'py>, robot: &PyRobot, coefficients: Vec<Vec<f64>>, time: f64, s: Vec<f64>) -> PyResult<Bound<'py, PyDict>> {
+    let path = geometric_path(robot, coefficients, time)?;
+    let mut data = DynamicsData::new(&path.model);
+    let points: Vec<_> = s.iter().map(|&s| path.point(&mut data, s)).collect();
+    let d = PyDict::new(py);
+    let column = |f: &dyn Fn(&growpath::retiming::PathPoint) -> Vec<f64>| points.iter().map(f).collect::<Vec<_>>();
+    d.set_item("q", matrix(py, &column(&|p| p.q.clone()))?)?;
+    d.set_item("q_s", matrix(py, &column(&|p| p.q_s.clone()))?)?;
+    d.set_item("q_ss", matrix(py, &column(&|p| p.q_ss.clone()))?)?;
+    d.set_item("q_sss", matrix(py, &column(&|p| p.q_sss.clone()))?)?;
+    d.set_item("a", matrix(py, &column(&|p| p.a.clone()))?)?;
+    d.set_item("b", matrix(py, &column(&|p| p.b.clone()))?)?;
+    d.set_item("c", matrix(py, &column(&|p| p.c.clone()))?)?;
+    Ok(d)
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(retime, m)?)?;
+    m.add_function(wrap_pyfunction!(path_dynamics, m)?)?;
+    Ok(())
+}

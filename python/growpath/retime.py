@@ -1,0 +1,343 @@
+"""Time-optimal motion along a solved path: the future work of Park (1997), section 6.
+
+    >>> import growpath
+    >>> from growpath.retime import retime
+    >>> problem = growpath.paper_example()
+    >>> best = growpath.global_search(problem).best
+    >>> r = retime(best, problem)              # the problem's tau^c and omega^c as limits
+    >>> round(r.total_time, 3), r.feasible
+    (0.404, True)
+
+With the geometric path q(s) of a solution fixed (its quintic B-spline, s in [0, k] the paper's
+path parameter), the time law s(t) is chosen to reach the end as fast as the limits allow:
+``|tau_i| <= torque_limit_i`` (full inverse dynamics along the path), ``|qd_i| <= velocity_limit_i``
+and optionally ``|qdd_i| <= acceleration_limit_i``, at rest (or a given path speed) at both ends.
+The numerics are the native core's (``growpath._core.retime``, Rust module ``retiming``):
+TOPP-RA (Pham & Pham 2018) with an exact 2-D LP; see that module for the method. Jerk limits are
+not supported (not convex in TOPP-RA; the scheme's joint acceleration jumps at the grid points).
+
+The limits are enforced at ``checks_per_interval`` points of each of the ``grid`` intervals; the
+returned samples are the exact piecewise motion, so the torques recomputed from them by
+``_core.rnea`` meet the limits densely to about 0.04 % (9 checks), or exactly with a
+``safety_factor`` slightly below 1.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from growpath import _core
+from growpath.planner import PathResult, robot_model
+from growpath.problem import Problem, problem_from_dict
+
+__all__ = ["RetimingError", "RetimedTrajectory", "retime", "retime_results", "retime_table", "write_retimed", "retime_figures"]
+
+
+class RetimingError(ValueError):
+    """No motion along the path meets the limits. ``joint`` (1-based, or None), ``s`` (path
+    parameter in [0, k]) and ``t`` (time of the original fixed-time path) say where, if known."""
+
+    def __init__(self, message: str, joint: int | None = None, s: float | None = None, t: float | None = None, label: str | None = None):
+        super().__init__(message if label is None else f"path {label!r}: {message}")
+        self.joint, self.s, self.t, self.label = joint, s, t, label
+
+
+def _frozen(a) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class RetimedTrajectory:
+    """The time-optimal motion along one path.
+
+    Grid (``grid + 1`` points): ``s``, ``sd`` (path speed), ``sdd`` (path acceleration, constant on
+    ``[s_i, s_i+1]``; the last entry repeats the last interval's), ``t_grid``, the controllable
+    set's upper speed ``sd_controllable`` and the maximum-velocity curve ``sd_max`` (the limits at
+    each s alone; inf where they do not bound the speed). Samples: ``t`` (m,), ``q``, ``qd``,
+    ``qdd``, ``tau`` (m, n), ``sample_s`` (m,). ``limits`` holds the torque, velocity and
+    acceleration limits used (inf = none)."""
+
+    label: str
+    J_d: float | None
+    feasible: bool
+    message: str
+    total_time: float
+    original_time: float
+    knot_intervals: int
+    limits: dict = field(repr=False)
+    s: np.ndarray = field(repr=False)
+    sd: np.ndarray = field(repr=False)
+    sdd: np.ndarray = field(repr=False)
+    t_grid: np.ndarray = field(repr=False)
+    sd_controllable: np.ndarray = field(repr=False)
+    sd_max: np.ndarray = field(repr=False)
+    t: np.ndarray = field(repr=False)
+    sample_s: np.ndarray = field(repr=False)
+    q: np.ndarray = field(repr=False)
+    qd: np.ndarray = field(repr=False)
+    qdd: np.ndarray = field(repr=False)
+    tau: np.ndarray = field(repr=False)
+
+    def to_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in ("label", "J_d", "feasible", "message", "total_time", "original_time", "knot_intervals")}
+        d["limits"] = {k: [None if not np.isfinite(x) else float(x) for x in v] for k, v in self.limits.items()}
+        d["grid"] = {k: _json_list(getattr(self, k)) for k in ("s", "sd", "sdd", "t_grid", "sd_controllable", "sd_max")}
+        d["trajectory"] = {"t": self.t.tolist(), "s": self.sample_s.tolist(), **{k: getattr(self, k).tolist() for k in ("q", "qd", "qdd", "tau")}}
+        return d
+
+    def csv(self) -> str:
+        """The sampled trajectory: t, s, then q, qd, qdd, tau for each joint."""
+        n = self.q.shape[1]
+        out = io.StringIO()
+        writer = csv.writer(out, lineterminator="\n")
+        writer.writerow(["t", "s"] + [f"{name}{i + 1}" for name in ("q", "qd", "qdd", "tau") for i in range(n)])
+        for m in range(len(self.t)):
+            writer.writerow([repr(float(self.t[m])), repr(float(self.sample_s[m]))] + [repr(float(v)) for a in (self.q, self.qd, self.qdd, self.tau) for v in a[m]])
+        return out.getvalue()
+
+
+def _json_list(a: np.ndarray) -> list:
+    return [None if not np.isfinite(x) else float(x) for x in np.asarray(a, dtype=float)]
+
+
+def _limit(value, default, n: int, name: str) -> list[float]:
+    if value is None:
+        value = default
+    if value is None:
+        return [float("inf")] * n
+    v = np.broadcast_to(np.asarray(value, dtype=float), (n,)) if np.ndim(value) == 0 else np.asarray(value, dtype=float)
+    if v.shape != (n,):
+        raise ValueError(f"{name}: expected a number or {n} values (one per joint), got {list(np.ravel(value))}")
+    return [float(x) for x in v]
+
+
+def _path_parts(path: PathResult | Mapping[str, Any]) -> tuple[np.ndarray, str, float | None]:
+    if isinstance(path, PathResult):
+        return np.asarray(path.coefficients, dtype=float), path.label, path.J_d
+    if isinstance(path, Mapping) and "coefficients" in path:
+        return np.asarray(path["coefficients"], dtype=float), str(path.get("label", "path")), (float(path["J_d"]) if path.get("J_d") is not None else None)
+    raise TypeError("path: expected a PathResult or a results-file path entry with 'coefficients'")
+
+
+def retime(path: PathResult | Mapping[str, Any], problem: Problem | Mapping[str, Any], torque_limit=None, velocity_limit=None,
+           acceleration_limit=None, grid: int = 1000, samples: int = 1001, start_speed: float = 0.0, end_speed: float = 0.0,
+           safety_factor: float = 1.0, checks_per_interval: int = 9, sample_times: Sequence[float] | None = None,
+           raise_on_infeasible: bool = True) -> RetimedTrajectory:
+    """The time-optimal motion along ``path`` (a :class:`PathResult` or an entry of a results
+    file's ``paths``) of ``problem`` (a :class:`Problem` or a results file's ``problem`` dict).
+
+    Limits: a number (every joint) or one value per joint, ``inf`` for none. ``torque_limit`` and
+    ``velocity_limit`` default to the problem's tau^c and omega^c, ``acceleration_limit`` to none.
+    ``start_speed``/``end_speed`` are path speeds sdot (s per second; the original motion runs at
+    sdot = k / T). Infeasible limits raise :class:`RetimingError` naming the joint and the place
+    (or, with ``raise_on_infeasible=False``, give a result with ``feasible=False``).
+    """
+    if not isinstance(problem, Problem):
+        problem = problem_from_dict(problem, source="<results problem>")
+    coefficients, label, J_d = _path_parts(path)
+    n = problem.dof
+    limits = {
+        "torque": _limit(torque_limit, problem.limits.torque, n, "torque_limit"),
+        "velocity": _limit(velocity_limit, problem.limits.velocity, n, "velocity_limit"),
+        "acceleration": _limit(acceleration_limit, None, n, "acceleration_limit"),
+    }
+    out = _core.retime(
+        robot_model(problem), coefficients.tolist(), float(problem.time), limits["torque"], limits["velocity"], limits["acceleration"],
+        grid=int(grid), start_speed=float(start_speed), end_speed=float(end_speed), safety_factor=float(safety_factor),
+        checks_per_interval=int(checks_per_interval), samples=int(samples), sample_times=None if sample_times is None else [float(t) for t in sample_times],
+    )
+    k = coefficients.shape[1] - 5
+    if not out["feasible"]:
+        joint = None if out["joint"] is None else int(out["joint"]) + 1
+        if raise_on_infeasible:
+            raise RetimingError(out["message"], joint, out["s"], out["t"], label)
+        empty = _frozen(np.zeros(0))
+        nothing = _frozen(np.zeros((0, n)))
+        return RetimedTrajectory(label, J_d, False, out["message"], float("inf"), float(problem.time), k, limits,
+                                 empty, empty, empty, empty, empty, empty, empty, empty, nothing, nothing, nothing, nothing)
+    return RetimedTrajectory(
+        label=label, J_d=J_d, feasible=True, message=out["message"], total_time=float(out["total_time"]),
+        original_time=float(problem.time), knot_intervals=k, limits=limits,
+        s=_frozen(out["s"]), sd=_frozen(out["sd"]), sdd=_frozen(out["sdd"]), t_grid=_frozen(out["t"]),
+        sd_controllable=_frozen(np.sqrt(np.minimum(out["controllable_upper"], 1e12))), sd_max=_frozen(out["max_velocity_curve"]),
+        t=_frozen(out["sample_t"]), sample_s=_frozen(out["sample_s"]), q=_frozen(out["q"]), qd=_frozen(out["qd"]),
+        qdd=_frozen(out["qdd"]), tau=_frozen(out["tau"]),
+    )
+
+
+def retime_results(results: Mapping[str, Any] | str | os.PathLike[str], **options) -> list[RetimedTrajectory]:
+    """Retimes every path of a results file (or its dict), in the file's order."""
+    if not isinstance(results, Mapping):
+        results = json.loads(Path(results).read_text())
+    problem = problem_from_dict(results["problem"], source="<results problem>")
+    return [retime(p, problem, **options) for p in results["paths"]]
+
+
+def retime_table(retimed: Sequence[RetimedTrajectory], best_label: str | None = None) -> str:
+    """path, J_d, minimum time, fastest?; with ``best_label`` (the path of least J_d), whether
+    that path is also the fastest."""
+    feasible = [r for r in retimed if r.feasible]
+    fastest = min(feasible, key=lambda r: r.total_time) if feasible else None
+    header = f"{'path':<12} {'J_d':>9} {'minimum time (s)':>17} {'vs T':>7} {'fastest?':>9}"
+    lines = [header, "-" * len(header)]
+    for r in retimed:
+        jd = f"{r.J_d:>9.4f}" if r.J_d is not None else f"{'-':>9}"
+        time_text = f"{r.total_time:>17.4f}" if r.feasible else f"{'infeasible':>17}"
+        ratio = f"{r.total_time / r.original_time:>7.3f}" if r.feasible else f"{'-':>7}"
+        mark = "yes" if r is fastest else "no"
+        lines.append(f"{r.label:<12} {jd} {time_text} {ratio} {mark:>9}")
+    if best_label is not None and fastest is not None:
+        verdict = "is" if fastest.label == best_label else f"is not (the fastest is {fastest.label!r})"
+        lines.append(f"the path of least J_d ({best_label!r}) {verdict} the fastest along its own geometry")
+    return "\n".join(lines)
+
+
+def _stem(label: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_") or "path"
+
+
+def retime_figures(r: RetimedTrajectory, out_dir: str | os.PathLike[str], stem: str | None = None) -> list[Path]:
+    """Two figures, PNG and SVG each: the path speed sdot(s) against the maximum-velocity curve
+    and the controllable set, and the joint torques against their limits over time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = stem or f"retime_{_stem(r.label)}"
+    written = []
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(r.s, np.where(np.isfinite(r.sd_max), r.sd_max, np.nan), color="tab:red", lw=1, label="maximum-velocity curve (limits at s)")
+    ax.plot(r.s, r.sd_controllable, color="tab:green", lw=1, ls="--", label="controllable set (upper)")
+    ax.plot(r.s, r.sd, color="tab:blue", lw=1.6, label=r"time-optimal $\dot s(s)$")
+    ax.axhline(r.knot_intervals / r.original_time, color="grey", lw=0.8, ls=":", label=f"original motion (T = {r.original_time:g} s)")
+    ax.set_ylim(0, 2.0 * float(np.max(r.sd)))
+    ax.set_xlim(0, r.knot_intervals)
+    ax.set_xlabel("path parameter s")
+    ax.set_ylabel(r"path speed $\dot s$ (1/s)")
+    ax.set_title(f"{r.label}: minimum time {r.total_time:.4f} s")
+    ax.legend(fontsize=8, loc="upper center")
+    fig.tight_layout()
+    for ext in ("png", "svg"):
+        target = out / f"{stem}_speed.{ext}"
+        fig.savefig(target, dpi=130)
+        written.append(target)
+    plt.close(fig)
+
+    n = r.tau.shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True)
+    for j, ax in enumerate(np.atleast_1d(axes)):
+        ax.plot(r.t, r.tau[:, j], color="tab:blue", lw=1.2)
+        limit = r.limits["torque"][j]
+        if np.isfinite(limit):
+            for sign in (1, -1):
+                ax.axhline(sign * limit, color="tab:red", lw=0.8, ls="--")
+        ax.set_ylabel(f"tau{j + 1} (N m)")
+    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
+    np.atleast_1d(axes)[0].set_title(f"{r.label}: joint torques (rnea) and limits")
+    fig.tight_layout()
+    for ext in ("png", "svg"):
+        target = out / f"{stem}_torque.{ext}"
+        fig.savefig(target, dpi=130)
+        written.append(target)
+    plt.close(fig)
+    return written
+
+
+def write_retimed(retimed: Sequence[RetimedTrajectory], out_dir: str | os.PathLike[str], figures: bool = True) -> list[Path]:
+    """``retimed.json`` (every path), ``retimed_<label>.csv`` per path and the figures."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = [out / "retimed.json"]
+    written[0].write_text(json.dumps({"paths": [r.to_dict() for r in retimed]}, indent=1))
+    for r in retimed:
+        if not r.feasible:
+            continue
+        target = out / f"retimed_{_stem(r.label)}.csv"
+        target.write_text(r.csv())
+        written.append(target)
+        if figures:
+            written += retime_figures(r, out)
+    return written
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line (wired into growpath.cli)
+
+
+def add_retime_arguments(parser) -> None:
+    """The options of ``growpath retime RESULT.json``."""
+    parser.add_argument("results", help="results.json written by 'growpath solve' or 'growpath demo'")
+    parser.add_argument("--out", help="folder for retimed.json, retimed_<path>.csv and the figures")
+    parser.add_argument("--torque-limit", help="comma-separated per-joint torque limits (default: the problem's tau^c)")
+    parser.add_argument("--velocity-limit", help="comma-separated per-joint velocity limits (default: the problem's omega^c)")
+    parser.add_argument("--acceleration-limit", help="comma-separated per-joint acceleration limits (default: none)")
+    parser.add_argument("--grid", type=int, default=1000, help="grid intervals (default 1000)")
+    parser.add_argument("--safety-factor", type=float, default=1.0, help="scale every limit by this factor in (0, 1]")
+    parser.add_argument("--no-figures", action="store_true", help="skip the figures")
+
+
+def _numbers(text: str | None, option: str):
+    if text is None:
+        return None
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise ValueError(f"{option}: expected comma-separated numbers, got {text!r}") from None
+
+
+def _report(retimed: list[RetimedTrajectory], best_label: str | None, out: str | None, figures: bool) -> None:
+    print(retime_table(retimed, best_label))
+    if out is not None:
+        written = write_retimed(retimed, out, figures=figures)
+        print(f"wrote {len(written)} files to {out} (retimed.json, CSV per path" + (", figures)" if figures else ")"))
+
+
+def run_retime_command(args) -> int:
+    """``growpath retime RESULT.json``: retime every path; one line and status 2 on bad input."""
+    import sys
+
+    try:
+        results = json.loads(Path(args.results).read_text())
+        if not isinstance(results, dict) or "problem" not in results or "paths" not in results:
+            raise ValueError(f"{args.results}: not a growpath results file (needs 'problem' and 'paths')")
+        options = dict(
+            torque_limit=_numbers(args.torque_limit, "--torque-limit"), velocity_limit=_numbers(args.velocity_limit, "--velocity-limit"),
+            acceleration_limit=_numbers(args.acceleration_limit, "--acceleration-limit"), grid=args.grid, safety_factor=args.safety_factor,
+        )
+        retimed = retime_results(results, **options)
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        text = " ".join(str(error).split()) if not isinstance(error, KeyError) else f"{args.results}: missing field {error}"
+        print(f"growpath: error: retime: {text}", file=sys.stderr)
+        return 2
+    best = results.get("best")
+    best_label = results["paths"][best]["label"] if isinstance(best, int) else None
+    _report(retimed, best_label, args.out, not args.no_figures)
+    return 0
+
+
+def retime_search(result, out: str | None) -> int:
+    """``growpath solve FILE --retime``: retime every path of a search with the problem's limits."""
+    import sys
+
+    try:
+        retimed = [retime(p, result.problem) for p in result.paths]
+    except ValueError as error:
+        print(f"growpath: error: retime: {' '.join(str(error).split())}", file=sys.stderr)
+        return 2
+    _report(retimed, result.best.label if result.best is not None else None, None if out is None else f"{out}/retimed", True)
+    return 0
