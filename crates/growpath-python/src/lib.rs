@@ -8,6 +8,7 @@ mod convert;
 mod dynamics;
 mod growth;
 mod planner;
+mod retiming;
 mod robot;
 mod spline;
 
@@ -19,5 +20,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     spline::register(m)?;
     planner::register(m)?;
     bench::register(m)?;
+    retiming::register(m)?;
     Ok(())
 }
