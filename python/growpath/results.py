@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from growpath import __version__
-from growpath.planner import KNOT_CONVENTION, PathResult, SearchResult
+from growpath.planner import KNOT_CONVENTION, BfgsRun, PathResult, SearchResult, Trajectory, _frozen
 
-__all__ = ["search_to_dict", "write_results", "load_results", "trajectory_csv"]
+__all__ = ["search_to_dict", "search_from_dict", "write_results", "load_results", "trajectory_csv"]
 
 
 def _path_to_dict(path: PathResult) -> dict:
@@ -98,3 +98,28 @@ def write_results(result: SearchResult, out_dir: str | os.PathLike[str]) -> dict
 def load_results(file: str | os.PathLike[str]) -> dict:
     """A results JSON file as a dict (arrays as nested lists)."""
     return json.loads(Path(file).read_text())
+
+
+def search_from_dict(data: dict) -> SearchResult:
+    """A :class:`SearchResult` rebuilt from a results dict (as :func:`load_results` returns it),
+    without solving anything: the inverse of :func:`search_to_dict` for what the dict holds."""
+    from growpath.problem import problem_from_dict
+
+    problem = problem_from_dict(data["problem"], source="<results>")
+    paths = tuple(
+        PathResult(
+            label=str(p["label"]),
+            combination=tuple(int(i) for i in p["combination"]),
+            seeds=tuple(_frozen(s) for s in p["seeds"]),
+            J_d=float(p["J_d"]),
+            J_o=float(p["J_o"]),
+            converged=bool(p["converged"]),
+            message=str(p["message"]),
+            runs=tuple(BfgsRun.from_dict(r) for r in p["runs"]),
+            free=_frozen(p["free_coefficients"]),
+            coefficients=_frozen(p["coefficients"]),
+            trajectory=Trajectory.from_dict(p["trajectory"]),
+        )
+        for p in data["paths"]
+    )
+    return SearchResult(problem, str(data["method"]), paths, data["best"], float(data.get("wall_time_s", 0.0)))

@@ -1,0 +1,246 @@
+"""The paper's Figs. 3-6 from a results dict (``growpath.load_results``), as PNG and SVG.
+
+    from growpath import figures, load_results
+    written = figures.write_figures(load_results("out/results.json"), "out")
+
+- Fig. 3 (``fig3_paths``): every optimal path in 3-D, one panel each: the obstacles, the arm's
+  collision boxes at several instants (lighter = earlier), the tip's trace and the obstacles'
+  seed points of that path; the global optimum's panel is marked.
+- Fig. 4 (``fig4_convergence``): the best path's convergence per line search: (a) |gradient|,
+  (b) decrease of J, (c) J_d, (d) J_o; the boundary between BFGS runs is marked.
+- Fig. 5 (``fig5_joints``): joint displacements against the path parameter s = k t / T, every path.
+- Fig. 6 (``fig6_dynamics``): torque, velocity, acceleration and jerk of the best path against time,
+  with the actuator limits tau^c, omega^c, zeta^c (the paper sets no acceleration limit).
+
+Only the data of the file is used (link poses by the native forward kinematics): nothing is
+re-solved. matplotlib runs on its Agg backend.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
+
+from growpath.scene import Scene  # noqa: E402
+
+__all__ = ["FIGURES", "DPI", "write_figures", "fig3_paths", "fig4_convergence", "fig5_joints", "fig6_dynamics"]
+
+#: Figure name -> size in inches; PNGs are written at :data:`DPI`.
+FIGURES = {
+    "fig3_paths": (11.0, 9.0),
+    "fig4_convergence": (10.0, 7.0),
+    "fig5_joints": (10.0, 7.5),
+    "fig6_dynamics": (11.0, 8.0),
+}
+DPI = 100
+
+PATH_COLOURS = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"]
+JOINT_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2"]
+
+
+def _path_order(scene: Scene) -> list[int]:
+    return list(range(len(scene.paths)))
+
+
+def _label(scene: Scene, i: int) -> str:
+    p = scene.paths[i]
+    mark = " \u2605" if i == scene.best else ""
+    conv = "" if p["converged"] else ", NOT converged"
+    return f"{p['label']}{mark}: $J_d$ = {p['J_d']:.4f}{conv}"
+
+
+def _draw_polytope(ax, vertices: np.ndarray, faces, facecolor, edgecolor, alpha, linewidth=0.6):
+    polys = [vertices[f] for f in faces]
+    collection = Poly3DCollection(polys, facecolors=facecolor, edgecolors=edgecolor, linewidths=linewidth, alpha=alpha)
+    ax.add_collection3d(collection)
+
+
+def _instants(samples: int, count: int = 6) -> list[int]:
+    return sorted(set(int(round(x)) for x in np.linspace(0, samples - 1, count)))
+
+
+def fig3_paths(scene: Scene, instants: int = 6):
+    """Fig. 3: the optimal paths in 3-D, one panel per path."""
+    n = len(scene.paths)
+    cols = 2 if n > 1 else 1
+    rows = (n + cols - 1) // cols
+    fig = plt.figure(figsize=FIGURES["fig3_paths"], dpi=DPI)
+    fig.subplots_adjust(left=0.0, right=0.97, bottom=0.05, top=0.93, wspace=0.02, hspace=0.1)
+    fig.suptitle(f"Fig. 3  Optimal paths amid the obstacles: the arm at {instants} instants (lighter = earlier), "
+                 "the tip's trace; \u2605 = global optimum")
+    everything = np.vstack([o.placed(P) for o, P in zip(scene.obstacles, scene.obstacle_poses)]
+                           + [b.placed(T) for i in range(n) for T_m in scene.body_poses(i)[::5] for b, T in zip(scene.bodies, T_m)])
+    lo, hi = everything.min(axis=0) - 0.02, everything.max(axis=0) + 0.02
+    for k, i in enumerate(_path_order(scene)):
+        ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
+        colour = PATH_COLOURS[i % len(PATH_COLOURS)]
+        for o, P in zip(scene.obstacles, scene.obstacle_poses):
+            _draw_polytope(ax, o.placed(P), o.faces, "#7f7f7f", "#404040", 0.35)
+        poses = scene.body_poses(i)
+        picks = _instants(poses.shape[0], instants)
+        for r, m in enumerate(picks):
+            shade = 0.15 + 0.55 * r / max(1, len(picks) - 1)
+            for b, body in enumerate(scene.bodies):
+                _draw_polytope(ax, body.placed(poses[m, b]), body.faces, colour, "#202020", shade, 0.4)
+        tip = scene.tip_trace(i)
+        ax.plot(tip[:, 0], tip[:, 1], tip[:, 2], color="black", lw=1.6, label="tip trace")
+        ax.scatter(*tip[0], color="black", marker="o", s=18)
+        ax.scatter(*tip[-1], color="black", marker="^", s=24)
+        seeds = np.array(scene.obstacle_seeds_world(i))
+        ax.scatter(seeds[:, 0], seeds[:, 1], seeds[:, 2], color="gold", edgecolor="black", s=40, marker="*", label="obstacle seed points", depthshade=False)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_zlim(lo[2], hi[2])
+        ax.set_box_aspect(tuple(hi - lo), zoom=1.0)  # equal scale on the three axes
+        ax.view_init(elev=22, azim=-28)
+        ax.set_xlabel("$X_B$ (m)")
+        ax.set_ylabel("$Y_B$ (m)")
+        ax.set_zlabel("$Z_B$ (m)")
+        ax.tick_params(labelsize=7)
+        title = _label(scene, i)
+        ax.set_title(title, fontsize=11, y=0.98, fontweight="bold" if i == scene.best else "normal",
+                     color="#b00000" if i == scene.best else "black")
+        if k == 0:
+            handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=9)
+    return fig
+
+
+def _history(path: dict, key: str) -> list[np.ndarray]:
+    return [np.asarray(r["history"][key], dtype=float) for r in path["runs"]]
+
+
+def fig4_convergence(scene: Scene, path: int | None = None):
+    """Fig. 4: convergence of one path (default the best) per line search."""
+    i = scene.best if path is None else path
+    if i is None:
+        i = 0
+    p = scene.paths[i]
+    fig, axes = plt.subplots(2, 2, figsize=FIGURES["fig4_convergence"], dpi=DPI, layout="constrained", sharex=True)
+    fig.suptitle(f"Fig. 4  Convergence of the {p['label']!r} path per line search ({len(p['runs'])} BFGS runs)")
+    panels = [
+        ("gradient_norm", "(a) |gradient of J|", True),
+        ("decrease", "(b) decrease of J per line search", True),
+        ("J_d", "(c) $J_d$", False),
+        ("J_o", "(d) $J_o$ (m$^2$)", True),
+    ]
+    for ax, (key, title, log) in zip(axes.flat, panels):
+        start = 1
+        for r, values in enumerate(_history(p, key)):
+            x = np.arange(start, start + len(values))
+            y = values.copy()
+            if log:
+                y = np.where(y > 0, y, np.nan)
+            weight = p["runs"][r]["obstacle_weight"]
+            ax.plot(x, y, marker=".", ms=3, lw=1, color=PATH_COLOURS[(r + 1) % len(PATH_COLOURS)],
+                    label=f"BFGS run {r + 1} ($w_o$ = {weight:.3g})")
+            if r > 0:
+                ax.axvline(start - 0.5, color="black", ls="--", lw=1)
+            start += len(values)
+        if log:
+            ax.set_yscale("log")
+        ax.set_title(title)
+        ax.grid(True, which="major", alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("line search (cumulative; dashed = start of the next BFGS run)")
+    axes[0, 0].legend(fontsize=8)
+    return fig
+
+
+def fig5_joints(scene: Scene):
+    """Fig. 5: joint displacements against s = k t / T for every path."""
+    n = scene.problem.dof
+    k, T = scene.problem.knot_intervals, scene.problem.time
+    fig, axes = plt.subplots(n, 1, figsize=FIGURES["fig5_joints"], dpi=DPI, layout="constrained", sharex=True)
+    axes = np.atleast_1d(axes)
+    fig.suptitle("Fig. 5  Joint displacements against the path parameter s = k t / T")
+    for i, p in enumerate(scene.paths):
+        t = np.asarray(p["trajectory"]["t"])
+        q = np.asarray(p["trajectory"]["q"])
+        s = k * t / T
+        best = i == scene.best
+        for j in range(n):
+            axes[j].plot(s, np.degrees(q[:, j]), color=PATH_COLOURS[i % len(PATH_COLOURS)], lw=2.4 if best else 1.3,
+                         ls="-" if best else "--", label=_label(scene, i))
+    for j, ax in enumerate(axes):
+        ax.set_ylabel(rf"$\theta_{j + 1}$ (deg)")
+        ax.grid(True, alpha=0.3)
+        ax.set_xlim(0, k)
+    axes[-1].set_xlabel("s")
+    axes[0].legend(fontsize=8, ncol=2)
+    return fig
+
+
+def fig6_dynamics(scene: Scene, path: int | None = None):
+    """Fig. 6: torque, velocity, acceleration and jerk of one path (default the best) against time."""
+    i = scene.best if path is None else path
+    if i is None:
+        i = 0
+    p = scene.paths[i]
+    tr = {key: np.asarray(v, dtype=float) for key, v in p["trajectory"].items()}
+    lim = scene.problem.limits
+    n = scene.problem.dof
+    fig, axes = plt.subplots(2, 2, figsize=FIGURES["fig6_dynamics"], dpi=DPI, layout="constrained", sharex=True)
+    fig.suptitle(f"Fig. 6  Torque, velocity, acceleration and jerk of the {p['label']!r} path (dashed: actuator limits ±)")
+    panels = [
+        (axes[0, 0], "tau", lim.torque, r"(a) torque $\tau$ (N m)", r"\tau^c"),
+        (axes[0, 1], "qd", lim.velocity, r"(b) velocity $\omega$ (rad/s)", r"\omega^c"),
+        (axes[1, 0], "qdd", None, r"(c) acceleration $\alpha$ (rad/s$^2$)", None),
+        (axes[1, 1], "jerk", lim.jerk, r"(d) jerk $\zeta$ (rad/s$^3$)", r"\zeta^c"),
+    ]
+    for ax, key, limit, title, name in panels:
+        for j in range(n):
+            c = JOINT_COLOURS[j % len(JOINT_COLOURS)]
+            ax.plot(tr["t"], tr[key][:, j], color=c, lw=1.6, label=f"joint {j + 1}")
+        if limit is not None:
+            # One dashed pair of lines per distinct limit, in the joint's colour (grey if shared).
+            for value in sorted(set(float(v) for v in limit), reverse=True):
+                joints = [j for j in range(n) if float(limit[j]) == value]
+                c = JOINT_COLOURS[joints[0] % len(JOINT_COLOURS)] if len(joints) == 1 else "#555555"
+                which = ", ".join(str(j + 1) for j in joints)
+                for sign in (1, -1):
+                    ax.axhline(sign * value, color=c, ls="--", lw=1.1,
+                               label=f"$\\pm{name}$ joint{'s' if len(joints) > 1 else ''} {which} = {value:g}" if sign > 0 else None)
+        else:
+            ax.text(0.98, 0.97, "no actuator limit on the acceleration in the paper\n(only its boundary values: 0 at t = 0 and T)",
+                    transform=ax.transAxes, ha="right", va="top", fontsize=8.5,
+                    bbox=dict(boxstyle="round", fc="#fff8dc", ec="#999999"))
+        ax.set_title(title)
+        ax.grid(True, alpha=0.3)
+        ax.axhline(0, color="black", lw=0.5)
+        ax.legend(fontsize=7.5, ncol=2, loc="upper right" if limit is not None else "lower left")
+    for ax in axes[1]:
+        ax.set_xlabel("t (s)")
+    return fig
+
+
+_MAKERS = {"fig3_paths": fig3_paths, "fig4_convergence": fig4_convergence, "fig5_joints": fig5_joints, "fig6_dynamics": fig6_dynamics}
+
+
+def write_figures(data: dict | Scene, out_dir: str | os.PathLike[str], formats=("png", "svg")) -> dict[str, dict[str, Path]]:
+    """Writes every figure as ``out_dir/NAME.png`` and ``.svg``; returns {name: {format: path}}."""
+    scene = data if isinstance(data, Scene) else Scene(data)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: dict[str, dict[str, Path]] = {}
+    for name, make in _MAKERS.items():
+        fig = make(scene)
+        try:
+            written[name] = {}
+            for fmt in formats:
+                target = out / f"{name}.{fmt}"
+                temporary = target.with_name(f".{target.name}.partial")
+                fig.savefig(temporary, format=fmt, dpi=DPI)
+                os.replace(temporary, target)
+                written[name][fmt] = target
+        finally:
+            plt.close(fig)
+    return written
