@@ -26,8 +26,31 @@ install: $(BIN)/.deps-installed
 $(BIN)/.deps-installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet maturin numpy scipy matplotlib pytest pin coal
+	$(BIN)/python -m pip install --quiet maturin numpy scipy matplotlib pytest pin coal selenium
 	touch $@
+
+# Rebuild the environment when this file's dependency list changes.
+$(BIN)/.deps-installed: Makefile
+
+# three.js for viewer.html, pinned in viewer/package.json + package-lock.json: `npm ci` fetches it and
+# its ES module build is copied into the package (gitignored) so that maturin packages it.
+.PHONY: viewer-asset test-deps
+THREE_ASSETS := python/growpath/assets/three
+install: viewer-asset
+viewer-asset: $(THREE_ASSETS)/.copied
+$(THREE_ASSETS)/.copied: viewer/package.json viewer/package-lock.json
+	cd viewer && npm ci --ignore-scripts --no-audit --no-fund
+	mkdir -p $(THREE_ASSETS)/build $(THREE_ASSETS)/examples/jsm/controls
+	cp viewer/node_modules/three/build/three.core.js viewer/node_modules/three/build/three.module.js $(THREE_ASSETS)/build/
+	cp viewer/node_modules/three/examples/jsm/controls/OrbitControls.js $(THREE_ASSETS)/examples/jsm/controls/
+	cp viewer/node_modules/three/LICENSE viewer/node_modules/three/package.json $(THREE_ASSETS)/
+	touch $@
+
+# Headless Chromium and its driver for the viewer's browser test (Debian packages).
+python-test: test-deps
+test-deps:
+	@if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then \
+		apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium chromium-driver; fi
 
 clean:
 	rm -rf $(VENV) target out
