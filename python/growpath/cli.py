@@ -2,11 +2,15 @@
 
     growpath solve FILE [--out DIR] [--method fast|paper] [--threads N]
     growpath demo [--out DIR] [--method fast|paper|both] [--threads N]
+    growpath plot RESULT.json [--out DIR]
 
 ``solve`` runs the global search of a problem file, shows progress, prints a table in the form
 of the paper's Table 4 (beside the reference numbers the file gives) and, with ``--out``, writes
-``results.json`` and ``best_trajectory.csv``. ``demo`` does the same for the paper's example
-without any file. Bad input gets one line on stderr and exit status 2; nothing is written.
+``results.json`` and ``best_trajectory.csv``, the paper's Figs. 3-6 (``fig*.png``, ``fig*.svg``),
+``viewer.html`` (3-D animation) and ``report.html``. ``demo`` does the same for the paper's
+example without any file (both optimisers: one folder per method). ``plot`` writes the figures,
+viewer and report again from a results file, without solving (default folder: the file's).
+Bad input gets one line on stderr and exit status 2; nothing is written.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import time
 
 from growpath.planner import SearchResult, global_search
 from growpath.problem import Problem, ProblemError, load_problem, paper_example
-from growpath.results import write_results
+from growpath.results import load_results, write_results
 
 EXIT_INPUT_ERROR = 2
 
@@ -61,31 +65,60 @@ def _fmt_searches(searches) -> str:
     return " / ".join(str(s) for s in searches) if searches else "-"
 
 
-def table(result: SearchResult) -> str:
-    """The search as the paper's Table 4, with the problem's reference numbers beside ours."""
-    header = f"{'path':<12} {'seeds':<8} {'BFGS runs':>9} {'line searches':>15} {'J_d*':>9} {'J_o*':>9} {'conv.':>5}"
+#: The columns of the Table-4 form: (title, width, alignment) for the text table.
+TABLE_COLUMNS = (("path", 12, "<"), ("seeds", 8, "<"), ("BFGS runs", 9, ">"), ("line searches", 15, ">"),
+                 ("J_d*", 9, ">"), ("J_o*", 9, ">"), ("conv.", 5, ">"))
+REFERENCE_COLUMNS = (("ref. runs", 9, ">"), ("line searches", 15, ">"), ("J_d*", 7, ">"), ("J_o*", 9, ">"), ("dJ_d", 7, ">"))
+
+
+def table_data(result: SearchResult) -> dict:
+    """The cells of the search's Table 4 (formatted numbers, unpadded) and its notes, shared by the
+    text table below and the HTML report: ``rows[r]`` has "cells" (one per :data:`TABLE_COLUMNS`),
+    "reference" (one per :data:`REFERENCE_COLUMNS`, or None), "label", "best" and "converged";
+    "has_reference" says whether the problem gives reference numbers at all."""
     has_reference = bool(result.problem.references)
-    if has_reference:
-        header += f"  | {'ref. runs':>9} {'line searches':>15} {'J_d*':>7} {'J_o*':>9} {'dJ_d':>7}"
-    lines = [header, "-" * len(header)]
+    rows = []
     for i, p in enumerate(result.paths):
         mark = "*" if i == result.best_index else " "
-        row = (f"{p.label + mark:<12} {str(list(p.combination)):<8} {p.bfgs_runs:>9} {_fmt_searches(p.line_searches):>15} "
-               f"{p.J_d:>9.4f} {p.J_o:>9.2e} {'yes' if p.converged else 'NO':>5}")
+        cells = [p.label + mark, str(list(p.combination)), str(p.bfgs_runs), _fmt_searches(p.line_searches),
+                 f"{p.J_d:.4f}", f"{p.J_o:.2e}", "yes" if p.converged else "NO"]
         ref = result.problem.reference_for(p.combination)
+        reference = None
         if has_reference and ref is not None:
-            ref_jd = f"{ref.J_d:>7.3f}" if ref.J_d is not None else f"{'-':>7}"
-            ref_jo = f"{ref.J_o:>9.2e}" if ref.J_o is not None else f"{'-':>9}"
-            diff = f"{100 * (p.J_d - ref.J_d) / ref.J_d:>+6.1f}%" if ref.J_d else f"{'-':>7}"
-            row += f"  | {ref.bfgs_runs if ref.bfgs_runs is not None else '-':>9} {_fmt_searches(ref.line_searches):>15} {ref_jd} {ref_jo} {diff}"
-        lines.append(row)
+            reference = [
+                str(ref.bfgs_runs) if ref.bfgs_runs is not None else "-",
+                _fmt_searches(ref.line_searches),
+                f"{ref.J_d:.3f}" if ref.J_d is not None else "-",
+                f"{ref.J_o:.2e}" if ref.J_o is not None else "-",
+                f"{100 * (p.J_d - ref.J_d) / ref.J_d:+.1f}%" if ref.J_d else "-",
+            ]
+        rows.append({"label": p.label, "best": i == result.best_index, "converged": p.converged, "cells": cells, "reference": reference})
     best = result.best
-    lines.append(f"* global optimum: {best.label!r}, J_d* = {best.J_d:.6f}" if best else "no combination converged")
+    notes = [f"* global optimum: {best.label!r}, J_d* = {best.J_d:.6f}" if best else "no combination converged"]
     for p in result.paths:
         if not p.converged:
-            lines.append(f"not converged: {p.label!r}: {p.message}")
-    lines.append(f"{result.method}: {len(result.paths)} combinations in {result.wall_time:.3f} s")
-    return "\n".join(lines)
+            notes.append(f"not converged: {p.label!r}: {p.message}")
+    notes.append(f"{result.method}: {len(result.paths)} combinations in {result.wall_time:.3f} s")
+    return {"has_reference": has_reference, "rows": rows, "notes": notes}
+
+
+def _cells(cells, columns) -> str:
+    return " ".join(f"{c:{align}{width}}" for c, (_, width, align) in zip(cells, columns))
+
+
+def table(result: SearchResult) -> str:
+    """The search as the paper's Table 4, with the problem's reference numbers beside ours."""
+    data = table_data(result)
+    header = _cells([c[0] for c in TABLE_COLUMNS], TABLE_COLUMNS)
+    if data["has_reference"]:
+        header += "  | " + _cells([c[0] for c in REFERENCE_COLUMNS], REFERENCE_COLUMNS)
+    lines = [header, "-" * len(header)]
+    for row in data["rows"]:
+        line = _cells(row["cells"], TABLE_COLUMNS)
+        if row["reference"] is not None:
+            line += "  | " + _cells(row["reference"], REFERENCE_COLUMNS)
+        lines.append(line)
+    return "\n".join(lines + data["notes"])
 
 
 def _search(problem: Problem, method: str | None, threads: int | None) -> SearchResult:
@@ -109,7 +142,18 @@ def _run(problem: Problem, methods: list[str | None], out: str | None, threads: 
             target = out if len(results) == 1 else f"{out}/{result.method}"
             written = write_results(result, target)
             print("wrote " + ", ".join(str(p) for p in written.values()))
+            _plot(written["json"], target)
     return 0 if all(r.best is not None for r in results) else 1
+
+
+def _plot(results_file, out) -> None:
+    """Figures, viewer and report of a results file into ``out``, with progress on stderr."""
+    from growpath.report import write_all
+
+    began = time.perf_counter()
+    data = load_results(results_file)
+    written = write_all(data, out, progress=lambda step: print(f"plotting {out}: {step} ({time.perf_counter() - began:.1f} s)", file=sys.stderr, flush=True))
+    print("wrote " + ", ".join(str(p) for p in written.values()))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -122,7 +166,12 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--out", help="folder for results.json and best_trajectory.csv")
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
         sub.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
+    plot = commands.add_parser("plot", help="write the figures, viewer.html and report.html of a results file")
+    plot.add_argument("results", help="results.json written by solve or demo")
+    plot.add_argument("--out", help="folder for the figures, viewer.html and report.html (default: the results file's)")
     args = parser.parse_args(argv)
+    if args.command == "plot":
+        return _plot_command(args.results, args.out)
     try:
         if args.threads is not None and args.threads < 0:
             raise ProblemError("<command line>", "--threads", "must be an integer >= 0 (0 = all cores)", args.threads)
@@ -136,6 +185,26 @@ def main(argv: list[str] | None = None) -> int:
     except ProblemError as error:
         print(f"growpath: error: {error}", file=sys.stderr)
         return EXIT_INPUT_ERROR
+
+
+def _plot_command(results: str, out: str | None) -> int:
+    import json
+    from pathlib import Path
+
+    try:
+        load_results(results)
+    except FileNotFoundError:
+        print(f"growpath: error: {results}: file not found", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+    except (OSError, json.JSONDecodeError) as error:
+        print(f"growpath: error: {results}: not a results file ({error})", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+    try:
+        _plot(results, out if out is not None else str(Path(results).parent))
+    except (KeyError, TypeError, ProblemError) as error:
+        print(f"growpath: error: {results}: not a complete results file ({type(error).__name__}: {error})", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+    return 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,168 @@
+"""``report.html``: one file to send: the search as the paper's Table 4 (the same cells as the
+command line's table, :func:`growpath.cli.table_data`), Figs. 3-6 embedded as PNG, a link to
+``viewer.html`` and the problem's parameters.
+
+    from growpath import load_results, report
+    report.write_all(load_results("out/results.json"), "out")   # figures, viewer and report
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import os
+from pathlib import Path
+from typing import Callable
+
+from growpath.results import search_from_dict
+
+__all__ = ["report_html", "write_report", "write_all"]
+
+_CAPTIONS = {
+    "fig3_paths": "Fig. 3: the optimal paths in 3-D, one panel per seed-point choice: obstacles (grey), the arm's "
+                  "collision boxes at six instants (lighter = earlier), the tip's trace (black; circle = start, "
+                  "triangle = goal) and the obstacles' seed points of that path (stars).",
+    "fig4_convergence": "Fig. 4: convergence of the global path per line search: (a) |gradient of J|, (b) decrease of J, "
+                        "(c) J_d, (d) J_o; dashed: start of the second BFGS run (obstacle weight w_o x 100).",
+    "fig5_joints": "Fig. 5: joint displacements against the path parameter s = k t / T for every path (global: solid).",
+    "fig6_dynamics": "Fig. 6: torque, velocity, acceleration and jerk of the global path against time, with the actuator "
+                     "limits (dashed); the paper sets no limit on the acceleration.",
+}
+
+_STYLE = """
+body { font: 14px/1.45 system-ui, sans-serif; color: #222; max-width: 1150px; margin: 20px auto; padding: 0 16px; }
+h1 { font-size: 22px; } h2 { font-size: 17px; margin-top: 28px; border-bottom: 1px solid #ddd; }
+table { border-collapse: collapse; margin: 8px 0; }
+td, th { border: 1px solid #ccc; padding: 3px 8px; text-align: right; font-variant-numeric: tabular-nums; }
+th { background: #f0f0f0; } td.l, th.l { text-align: left; }
+tr.best td { font-weight: bold; background: #fff4f4; }
+th.ref, td.ref { background: #f6f8ff; }
+figure { margin: 16px 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
+figcaption { color: #444; font-size: 13px; }
+.note { color: #555; } code { background: #f4f4f4; padding: 0 3px; }
+"""
+
+
+def _e(x) -> str:
+    return html.escape(str(x))
+
+
+def _vec(a, digits=4) -> str:
+    return "(" + ", ".join(f"{float(v):.{digits}g}" for v in a) + ")"
+
+
+def _table_html(search) -> str:
+    from growpath.cli import REFERENCE_COLUMNS, TABLE_COLUMNS, table_data
+
+    data = table_data(search)
+    head = "".join(f'<th class="{"l" if a == "<" else ""}">{_e(t)}</th>' for t, _, a in TABLE_COLUMNS)
+    if data["has_reference"]:
+        head += "".join(f'<th class="ref">{_e("reference " + t if i == 0 else t)}</th>' for i, (t, _, _) in enumerate(REFERENCE_COLUMNS))
+    rows = []
+    for row in data["rows"]:
+        cells = list(row["cells"])
+        cells[0] = cells[0].rstrip(" *") + (" ★ (global)" if row["best"] else "")
+        tds = "".join(f'<td class="{"l" if a == "<" else ""}">{_e(c)}</td>' for c, (_, _, a) in zip(cells, TABLE_COLUMNS))
+        if data["has_reference"]:
+            ref = row["reference"] or ["-"] * len(REFERENCE_COLUMNS)
+            tds += "".join(f'<td class="ref">{_e(c)}</td>' for c in ref)
+        rows.append(f'<tr class="{"best" if row["best"] else ""}">{tds}</tr>')
+    notes = "".join(f"<li>{_e(n)}</li>" for n in data["notes"])
+    return f"<table><tr>{head}</tr>{''.join(rows)}</table><ul class=\"note\">{notes}</ul>"
+
+
+def _parameters_html(search) -> str:
+    p = search.problem
+    n = p.dof
+    rows = [("robot", p.robot), ("motion time T (s)", f"{p.time:g}"), ("knot intervals k", p.knot_intervals),
+            ("sampling intervals l", p.samples)]
+    for name, s in (("start", p.start), ("goal", p.goal)):
+        rows.append((f"{name}: position (rad)", _vec(s.position)))
+        rows.append((f"{name}: velocity, acceleration", f"{_vec(s.velocity)}, {_vec(s.acceleration)}"))
+    general = "".join(f'<tr><td class="l">{_e(k)}</td><td class="l">{_e(v)}</td></tr>' for k, v in rows)
+    limits = "".join(
+        f"<tr><td class=\"l\">joint {j + 1}</td><td>{p.limits.torque[j]:g}</td><td>{p.limits.velocity[j]:g}</td><td>{p.limits.jerk[j]:g}</td></tr>"
+        for j in range(n))
+    obstacles = []
+    for o in p.obstacles:
+        shape = (f"box, centre {_vec(o.centre)}, size {_vec(o.size)}, rpy {_vec(o.rpy)}" if o.kind == "box"
+                 else f"polytope, {len(o.vertices)} vertices, centroid {_vec(o.centre)}")
+        seeds = "; ".join(f"{i}: {_vec(s)}" for i, s in enumerate(o.seeds))
+        obstacles.append(f'<tr><td class="l">{_e(o.name)}</td><td class="l">{_e(shape)}</td><td class="l">{_e(seeds)}</td></tr>')
+    combos = "".join(
+        f'<tr><td class="l">{_e(label)}</td><td class="l">{_e(list(c))}</td><td class="l">'
+        f'{_e("; ".join(_vec(s) for s in p.seed_points(c)))}</td></tr>' for label, c in zip(p.labels, p.combinations))
+    opt = json.dumps({k: v for k, v in vars(p.optimizer).items()}, indent=None)
+    return (f"<table>{general}</table>"
+            f"<h3>Actuator limits</h3><table><tr><th class=\"l\">joint</th><th>τ<sup>c</sup> (N m)</th><th>ω<sup>c</sup> (rad/s)</th>"
+            f"<th>ζ<sup>c</sup> (rad/s³)</th></tr>{limits}</table>"
+            f"<h3>Obstacles</h3><table><tr><th class=\"l\">name</th><th class=\"l\">shape (base frame, m)</th>"
+            f"<th class=\"l\">seed candidates (obstacle frame)</th></tr>{''.join(obstacles)}</table>"
+            f"<h3>Seed-point combinations searched</h3><table><tr><th class=\"l\">path</th><th class=\"l\">combination</th>"
+            f"<th class=\"l\">seed points (obstacle frames)</th></tr>{combos}</table>"
+            f"<h3>Optimiser</h3><p><code>{_e(opt)}</code> (method of this search: <code>{_e(search.method)}</code>)</p>")
+
+
+def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, viewer: str | None = "viewer.html") -> str:
+    """The report's HTML text; ``figures`` as returned by :func:`growpath.figures.write_figures`
+    (their PNGs are embedded), ``viewer`` the relative link to the viewer (None: no link)."""
+    search = search_from_dict(data)
+    best = search.best
+    parts = [f"<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>growpath report</title><style>{_STYLE}</style></head><body>",
+             "<h1>growpath: optimal paths amid obstacles (Park 1997)</h1>",
+             f"<p>Global search over {len(search.paths)} seed-point combinations with the <code>{_e(search.method)}</code> optimiser "
+             f"(growpath {_e(data.get('growpath_version', '?'))}); global optimum: <b>{_e(best.label) if best else 'none converged'}</b>"
+             + (f", J<sub>d</sub>* = {best.J_d:.6f}" if best else "") + ".</p>"]
+    if viewer:
+        parts.append(f'<p>3-D animation of every path: <a href="{_e(viewer)}">{_e(viewer)}</a> (opens from disk, no network needed).</p>')
+    parts.append("<h2>Results (the paper's Table 4)</h2>")
+    parts.append(_table_html(search))
+    parts.append('<p class="note">Line searches per BFGS run; J<sub>o</sub> in m²; dJ<sub>d</sub>: our J<sub>d</sub>* relative to the reference.</p>')
+    if figures:
+        parts.append("<h2>Figures</h2>")
+        for name, files in figures.items():
+            png = files.get("png")
+            if png is None:
+                continue
+            encoded = base64.b64encode(Path(png).read_bytes()).decode("ascii")
+            svg = files.get("svg")
+            link = f' (<a href="{_e(Path(svg).name)}">SVG</a>)' if svg else ""
+            parts.append(f'<figure id="{_e(name)}"><img alt="{_e(name)}" src="data:image/png;base64,{encoded}">'
+                         f"<figcaption>{_e(_CAPTIONS.get(name, name))}{link}</figcaption></figure>")
+    parts.append("<h2>Problem</h2>")
+    parts.append(_parameters_html(search))
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def write_report(data: dict, out_dir: str | os.PathLike[str], figures=None, viewer: str | None = "viewer.html") -> Path:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    target = out / "report.html"
+    temporary = target.with_name(f".{target.name}.partial")
+    temporary.write_text(report_html(data, figures, viewer), encoding="utf-8")
+    os.replace(temporary, target)
+    return target
+
+
+def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[str], None] | None = None) -> dict[str, Path]:
+    """Figures (PNG + SVG), ``viewer.html`` and ``report.html`` of a results dict into ``out_dir``;
+    ``progress(text)`` is told each step. Returns {name: path}."""
+    from growpath import figures as figures_module
+    from growpath.scene import Scene
+    from growpath.viewer import write_viewer
+
+    say = progress or (lambda text: None)
+    scene = Scene(data)
+    written: dict[str, Path] = {}
+    say("figures 3-6")
+    figs = figures_module.write_figures(scene, out_dir)
+    for name, files in figs.items():
+        for fmt, path in files.items():
+            written[f"{name}.{fmt}"] = path
+    say("viewer.html")
+    written["viewer"] = write_viewer(scene, out_dir)
+    say("report.html")
+    written["report"] = write_report(data, out_dir, figs, "viewer.html")
+    return written

@@ -1,0 +1,150 @@
+"""Figs. 3-6, the report and `growpath plot`, all from a stored results file (nothing re-solved)."""
+
+import json
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+import growpath
+from growpath import figures
+from growpath.cli import table, table_data
+from growpath.results import search_from_dict
+from growpath.scene import Scene
+
+
+@pytest.fixture(scope="module")
+def stored(tmp_path_factory):
+    """A results file of the fast global search of the paper's example."""
+    out = tmp_path_factory.mktemp("results")
+    result = growpath.global_search(growpath.paper_example(), method="fast")
+    written = growpath.write_results(result, out)
+    return {"file": written["json"], "data": growpath.load_results(written["json"]), "result": result}
+
+
+@pytest.fixture(scope="module")
+def drawn(stored, tmp_path_factory):
+    out = tmp_path_factory.mktemp("figures")
+    return figures.write_figures(stored["data"], out)
+
+
+def _content(png):
+    """Fraction of pixels that differ from the background (the most common colour), and pixel std."""
+    image = mpimg.imread(png)[..., :3]
+    flat = (image.reshape(-1, 3) * 255).round().astype(np.int32)
+    keys = flat[:, 0] * 65536 + flat[:, 1] * 256 + flat[:, 2]
+    values, counts = np.unique(keys, return_counts=True)
+    background = values[np.argmax(counts)]
+    return float(np.mean(keys != background)), float(image.std())
+
+
+@pytest.mark.parametrize("name", list(figures.FIGURES))
+def test_every_figure_is_a_real_drawn_image_and_valid_svg(drawn, name):
+    files = drawn[name]
+    image = mpimg.imread(files["png"])
+    width, height = figures.FIGURES[name]
+    assert image.shape[:2] == (round(height * figures.DPI), round(width * figures.DPI))
+    drawn_fraction, std = _content(files["png"])
+    assert drawn_fraction > 0.03, f"{name}: only {drawn_fraction:.1%} of the pixels are drawn"
+    assert std > 0.05
+    root = ET.parse(files["svg"]).getroot()
+    assert root.tag.endswith("svg")
+    assert len(list(root.iter())) > 100
+
+
+def test_fig3_panels_and_tip(stored):
+    scene = Scene(stored["data"])
+    fig = figures.fig3_paths(scene)
+    try:
+        axes = [ax for ax in fig.axes if ax.name == "3d"]
+        assert len(axes) == 4
+        titles = [ax.get_title() for ax in axes]
+        assert sum("\u2605" in t for t in titles) == 1 and "\u2605" in titles[stored["data"]["best"]]
+        assert all("J_d" in t for t in titles)
+    finally:
+        figures.plt.close(fig)
+    # The tip is link 3's far end: at q = start it is the FK of (0.5, 0, 0) in link 3's frame.
+    assert np.allclose(scene.tip_point, [0.5, 0.0, 0.0])
+    T = growpath._core.forward_kinematics(scene.robot, scene.paths[0]["trajectory"]["q"][0])[-1]
+    assert np.allclose(scene.tip_trace(0)[0], T[:3, :3] @ [0.5, 0, 0] + T[:3, 3])
+
+
+def test_fig4_marks_the_bfgs_runs(stored):
+    scene = Scene(stored["data"])
+    fig = figures.fig4_convergence(scene)
+    try:
+        best = stored["data"]["paths"][stored["data"]["best"]]
+        assert len(best["runs"]) == 2
+        ax = fig.axes[0]
+        lines = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
+        assert len(lines) == 2  # one curve per BFGS run
+        total = sum(len(r["history"]["J"]) for r in best["runs"])
+        assert lines[-1].get_xdata()[-1] == total
+        assert ax.get_yscale() == "log"
+    finally:
+        figures.plt.close(fig)
+
+
+def test_fig6_draws_the_limits(stored):
+    scene = Scene(stored["data"])
+    fig = figures.fig6_dynamics(scene)
+    try:
+        torque = fig.axes[0]
+        levels = {round(abs(ln.get_ydata()[0]), 6) for ln in torque.get_lines() if len(set(ln.get_ydata())) == 1}
+        assert {1000.0, 200.0} <= levels
+        acceleration = fig.axes[2]
+        assert any("no actuator limit on the acceleration" in t.get_text() for t in acceleration.texts)
+    finally:
+        figures.plt.close(fig)
+
+
+def test_clearance_and_sigma_agree_with_the_stored_J_o(stored):
+    scene = Scene(stored["data"])
+    for i, p in enumerate(stored["data"]["paths"]):
+        assert scene.sigma(i).shape == (len(p["trajectory"]["t"]), 3, 2)
+        # J_o is the plain sum over the samples of sum D^P^2 (PAPER.md eq. 10).
+        assert scene.obstacle_term(i).sum() == pytest.approx(p["J_o"], rel=1e-6, abs=1e-14)
+        assert scene.clearance(i).min() > -1e-3  # a converged path barely touches
+
+
+def test_table_data_from_the_file_matches_the_cli_table(stored):
+    rebuilt = search_from_dict(stored["data"])
+    assert table(rebuilt).splitlines()[:-1] == table(stored["result"]).splitlines()[:-1]
+    rows = table_data(rebuilt)["rows"]
+    assert [r["best"] for r in rows] == [True, False, False, False]
+
+
+def test_report_holds_table_figures_link_and_parameters(stored, tmp_path):
+    from growpath.report import write_all
+
+    written = write_all(stored["data"], tmp_path)
+    text = written["report"].read_text()
+    best = stored["data"]["paths"][stored["data"]["best"]]
+    assert f"{best['J_d']:.4f}" in text and "0.214" in text  # ours and the paper's
+    assert text.count("data:image/png;base64,") == 4
+    assert 'href="viewer.html"' in text
+    assert "Actuator limits" in text and "0.4722" in text
+    assert (tmp_path / "viewer.html").exists()
+
+
+def test_plot_command_regenerates_from_a_results_file(stored, tmp_path):
+    run = subprocess.run([sys.executable, "-m", "growpath.cli", "plot", str(stored["file"]), "--out", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "plotting" in run.stderr
+    for name in figures.FIGURES:
+        assert (tmp_path / f"{name}.png").exists() and (tmp_path / f"{name}.svg").exists()
+    assert (tmp_path / "viewer.html").exists() and (tmp_path / "report.html").exists()
+
+
+def test_plot_command_rejects_a_missing_or_bad_file(tmp_path):
+    missing = subprocess.run([sys.executable, "-m", "growpath.cli", "plot", str(tmp_path / "nope.json")], capture_output=True, text=True)
+    assert missing.returncode == 2 and "not found" in missing.stderr
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"paths": []}))
+    run = subprocess.run([sys.executable, "-m", "growpath.cli", "plot", str(bad)], capture_output=True, text=True)
+    assert run.returncode == 2 and "results file" in run.stderr
+    assert not (tmp_path / "report.html").exists()
