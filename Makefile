@@ -37,8 +37,8 @@ $(BIN)/.deps-installed: Makefile
 .PHONY: viewer-asset test-deps
 THREE_ASSETS := python/growpath/assets/three
 install: viewer-asset
-viewer-asset: $(THREE_ASSETS)/.copied
-$(THREE_ASSETS)/.copied: viewer/package.json viewer/package-lock.json
+viewer-asset: viewer/node_modules/.growpath-assets-copied
+viewer/node_modules/.growpath-assets-copied: viewer/package.json viewer/package-lock.json
 	cd viewer && npm ci --ignore-scripts --no-audit --no-fund
 	mkdir -p $(THREE_ASSETS)/build $(THREE_ASSETS)/examples/jsm/controls
 	cp viewer/node_modules/three/build/three.core.js viewer/node_modules/three/build/three.module.js $(THREE_ASSETS)/build/
