@@ -35,6 +35,7 @@ body { font: 14px/1.45 system-ui, sans-serif; color: #222; max-width: 1150px; ma
 h1 { font-size: 22px; } h2 { font-size: 17px; margin-top: 28px; border-bottom: 1px solid #ddd; }
 table { border-collapse: collapse; margin: 8px 0; }
 td, th { border: 1px solid #ccc; padding: 3px 8px; text-align: right; font-variant-numeric: tabular-nums; }
+table.results td, table.results th { white-space: nowrap; }
 th { background: #f0f0f0; } td.l, th.l { text-align: left; }
 tr.best td { font-weight: bold; background: #fff4f4; }
 th.ref, td.ref { background: #f6f8ff; }
@@ -58,7 +59,7 @@ def _table_html(search) -> str:
     data = table_data(search)
     head = "".join(f'<th class="{"l" if a == "<" else ""}">{_e(t)}</th>' for t, _, a in TABLE_COLUMNS)
     if data["has_reference"]:
-        head += "".join(f'<th class="ref">{_e("reference " + t if i == 0 else t)}</th>' for i, (t, _, _) in enumerate(REFERENCE_COLUMNS))
+        head += "".join(f'<th class="ref">{_e(t)}</th>' for t, _, _ in REFERENCE_COLUMNS)
     rows = []
     for row in data["rows"]:
         cells = list(row["cells"])
@@ -69,7 +70,11 @@ def _table_html(search) -> str:
             tds += "".join(f'<td class="ref">{_e(c)}</td>' for c in ref)
         rows.append(f'<tr class="{"best" if row["best"] else ""}">{tds}</tr>')
     notes = "".join(f"<li>{_e(n)}</li>" for n in data["notes"])
-    return f"<table><tr>{head}</tr>{''.join(rows)}</table><ul class=\"note\">{notes}</ul>"
+    group = ""
+    if data["has_reference"]:
+        group = (f'<tr><th colspan="{len(TABLE_COLUMNS)}">this search</th>'
+                 f'<th class="ref" colspan="{len(REFERENCE_COLUMNS)}">reference (from the problem file)</th></tr>')
+    return f"<table class=\"results\">{group}<tr>{head}</tr>{''.join(rows)}</table><ul class=\"note\">{notes}</ul>"
 
 
 def _parameters_html(search) -> str:
@@ -149,18 +154,23 @@ def write_report(data: dict, out_dir: str | os.PathLike[str], figures=None, view
 def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[str], None] | None = None) -> dict[str, Path]:
     """Figures (PNG + SVG), ``viewer.html`` and ``report.html`` of a results dict into ``out_dir``;
     ``progress(text)`` is told each step. Returns {name: path}."""
-    from growpath import figures as figures_module
     from growpath.scene import Scene
     from growpath.viewer import write_viewer
 
     say = progress or (lambda text: None)
     scene = Scene(data)
     written: dict[str, Path] = {}
-    say("figures 3-6")
-    figs = figures_module.write_figures(scene, out_dir)
-    for name, files in figs.items():
-        for fmt, path in files.items():
-            written[f"{name}.{fmt}"] = path
+    try:
+        from growpath import figures as figures_module
+    except ImportError as error:  # matplotlib is an optional dependency (extra "plot")
+        say(f"no figures: {error} (pip install matplotlib)")
+        figs = None
+    else:
+        say("figures 3-6")
+        figs = figures_module.write_figures(scene, out_dir)
+        for name, files in figs.items():
+            for fmt, path in files.items():
+                written[f"{name}.{fmt}"] = path
     say("viewer.html")
     written["viewer"] = write_viewer(scene, out_dir)
     say("report.html")
