@@ -4,6 +4,7 @@ loads from disk with no network, shows every collision body, plays the stored po
 import base64
 import io
 import json
+import os
 import re
 import shutil
 from pathlib import Path
@@ -55,7 +56,10 @@ def test_page_is_self_contained(stored):
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory):
     if not (Path(CHROMIUM).exists() and Path(CHROMEDRIVER).exists()):
-        pytest.skip("chromium / chromedriver not installed (run `make test-deps`)")
+        message = "chromium / chromedriver not installed (run `make test-deps`)"
+        if os.environ.get("CI"):
+            pytest.fail(message)  # CI must run the browser test, not skip it
+        pytest.skip(message)
     webdriver = pytest.importorskip("selenium.webdriver")
     from selenium.webdriver.chrome.service import Service
 

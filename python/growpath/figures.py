@@ -125,10 +125,11 @@ def fig4_convergence(scene: Scene, path: int | None = None):
         i = 0
     p = scene.paths[i]
     fig, axes = plt.subplots(2, 2, figsize=FIGURES["fig4_convergence"], dpi=DPI, layout="constrained", sharex=True)
-    fig.suptitle(f"Fig. 4  Convergence of the {p['label']!r} path per line search ({len(p['runs'])} BFGS runs)")
+    fig.suptitle(f"Fig. 4  Convergence of the {p['label']!r} path per line search ({len(p['runs'])} BFGS runs; "
+                 "J = $J_d$ + $w_o J_o$ with the run's $w_o$)")
     panels = [
-        ("gradient_norm", "(a) |gradient of J|", True),
-        ("decrease", "(b) decrease of J per line search", True),
+        ("gradient_norm", "(a) |gradient of J| at the line-search minimum", True),
+        ("decrease", "(b) decrease of J per line search, $J^{i-1} - J^i$", True),
         ("J_d", "(c) $J_d$", False),
         ("J_o", "(d) $J_o$ (m$^2$)", True),
     ]
