@@ -26,7 +26,7 @@ install: $(BIN)/.deps-installed
 $(BIN)/.deps-installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet maturin numpy scipy matplotlib pytest pin coal
+	$(BIN)/python -m pip install --quiet maturin numpy scipy matplotlib pytest pin coal example-robot-data yourdfpy trimesh pyyaml
 	touch $@
 
 clean:

@@ -1,0 +1,735 @@
+"""Robots from URDF files: the serial chain from a base link to a tip link as a native model.
+
+    >>> from growpath.urdf import load_urdf
+    >>> arm = load_urdf("panda.urdf", base="panda_link0", tip="panda_hand", package_dirs=[share])
+    >>> robot = arm.build()                      # growpath._core.Robot
+    >>> arm.joint_names, arm.lower, arm.effort   # limits from the file
+    >>> arm.max_inflation                        # how far the collision polytopes stick out (m)
+
+Parsing is yourdfpy's (element by element, on a tree that lxml parsed strictly and without any
+DTD); meshes are read by trimesh. What becomes of the file:
+
+Chain
+    The joints on the path base -> tip. ``revolute`` and ``prismatic`` joints keep their limits;
+    ``continuous`` is a revolute joint without position limits. ``fixed`` joints on the path are
+    folded into the next joint's placement. Any other type on the path (``floating``,
+    ``planar``, ...) and mimic joints on the path are refused.
+Links rigidly attached
+    Each moving link of the native model is a *group*: the child link of a chain joint and every
+    link attached below it by a fixed joint, or by a joint that is not on the chain (such a joint
+    is locked at q = 0, or at the limit nearest to 0 if 0 is outside its limits: the Panda's
+    fingers when the tip is ``panda_hand``). Masses, centres of mass and inertias are merged by
+    the parallel-axis theorem; collision elements are all kept. Links above the base and the
+    group of the base itself are fixed to the world; they carry no dynamics, and their
+    collision geometry is reported in ``base_bodies`` (not part of the native model).
+Inertials
+    ``<inertial><origin xyz rpy>`` places the centre of mass at ``xyz`` and rotates the inertia
+    tensor: ``I_link = R(rpy) I R(rpy)^T``. A link without ``<inertial>`` is massless.
+Collision geometry -> convex polytopes (the native core's only body type)
+    - ``box``: its 8 corners, exact.
+    - ``sphere``, ``cylinder``: a circumscribed polytope built from support planes (below).
+    - ``mesh`` (any format trimesh reads, with ``scale``): its convex hull, exact if the hull has
+      at most ``max_vertices`` vertices, else a circumscribed polytope of the hull.
+    The circumscribed polytope is the intersection of half-spaces ``d . x <= h(d) + 1e-9 m``,
+    ``h`` the body's support function, for directions ``d`` chosen greedily: the 14 directions
+    of a 14-DOP (axes and cube diagonals) first, then repeatedly the outward direction at the
+    polytope vertex farthest from the body, as long as the polytope keeps at most
+    ``max_vertices`` vertices. Every plane is a support plane, so the polytope contains the
+    body (conservative); its *inflation* is the Hausdorff distance to the body, the largest
+    distance of a polytope vertex from the body (computed exactly: point-to-sphere,
+    point-to-cylinder, point-to-triangle distances), reported per body in ``bodies_info`` and as
+    ``max_inflation``. A mesh hull is itself an over-approximation of a non-convex mesh; the
+    inflation is measured against the hull.
+    Each body's seed point is the mean of its vertices (strictly inside).
+Files and safety
+    The URDF is refused if it holds a DTD (``<!DOCTYPE``, ``<!ENTITY``): entities are never
+    expanded. ``package://PKG/rest`` resolves to ``DIR/PKG/rest`` (or ``DIR/rest`` when DIR's
+    own name is PKG) for the first of ``package_dirs`` that has it; other paths are relative to
+    the URDF's folder (``file://`` allowed). The resolved file (symlinks followed) must lie inside
+    that package's folder, or for plain paths inside the URDF's folder or one of the package
+    dirs; otherwise it is refused, and so is a missing mesh file.
+
+Every problem raises :class:`UrdfError`, one line ``"{file}: {element}: {what}"``.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import os
+import re
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+__all__ = ["UrdfError", "UrdfRobot", "BodyInfo", "load_urdf", "SUPPORTED_JOINTS"]
+
+SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
+_KNOWN_JOINTS = SUPPORTED_JOINTS + ("floating", "planar")
+#: Outward push of every support plane of a circumscribed polytope (m), against rounding.
+PLANE_MARGIN = 1e-9
+DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
+
+
+class UrdfError(ValueError):
+    """A URDF that cannot be used: ``"{file}: {element}: {what}"``, always one line."""
+
+    def __init__(self, file: str, element: str, what: str):
+        self.file, self.element = str(file), str(element)
+        self.what = " ".join(str(what).split())
+        super().__init__(f"{self.file}: {self.element}: {self.what}")
+
+
+@dataclass(frozen=True)
+class BodyInfo:
+    """Where a collision polytope came from and how much it over-approximates."""
+
+    link: str            #: the URDF link that holds the <collision> element
+    element: str         #: e.g. "collision[0] mesh 'link1.stl'"
+    kind: str            #: box, sphere, cylinder or mesh
+    method: str          #: "exact", "convex hull" or "circumscribed polytope (n planes)"
+    vertices: int
+    inflation: float     #: Hausdorff distance from the polytope to the primitive / hull (m)
+
+
+@dataclass(frozen=True, eq=False)
+class UrdfRobot:
+    """A serial chain read from a URDF, in the arrays of ``growpath._core.Robot.serial_chain``.
+
+    ``placements[i]`` (4x4) is joint i's frame in the frame of moving group i-1 (the base link
+    for i = 0), ``axes[i]`` its unit axis in its own frame; ``lower``/``upper`` (inf for
+    continuous joints), ``velocity`` and ``effort`` (nan where the file gives none) its limits.
+    ``masses``, ``coms``, ``inertias`` are the merged mass properties of each moving group in
+    its frame, ``bodies[i]`` its collision polytopes as (vertices (V,3), seed (3,)) and
+    ``bodies_info[i]`` what they came from. Gravity is in the base frame.
+    """
+
+    file: str
+    name: str
+    base: str
+    tip: str
+    joint_names: tuple[str, ...]
+    joint_types: tuple[str, ...]
+    placements: np.ndarray
+    axes: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    masses: np.ndarray
+    coms: np.ndarray
+    inertias: np.ndarray
+    bodies: tuple[tuple[tuple[np.ndarray, np.ndarray], ...], ...] = field(repr=False)
+    bodies_info: tuple[tuple[BodyInfo, ...], ...] = field(repr=False)
+    group_links: tuple[tuple[str, ...], ...]
+    locked_joints: tuple[str, ...]
+    base_bodies: tuple[tuple[np.ndarray, np.ndarray], ...] = field(repr=False)
+    gravity: np.ndarray
+    max_vertices: int
+
+    @property
+    def dof(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def max_inflation(self) -> float:
+        """The largest inflation of any collision polytope of the moving links (m)."""
+        return max((b.inflation for link in self.bodies_info for b in link), default=0.0)
+
+    def build(self):
+        """The native model, ``growpath._core.Robot``."""
+        from growpath import _core
+
+        return _core.Robot.serial_chain(
+            self.name, list(self.joint_names), list(self.joint_types),
+            self.placements.tolist(), self.axes.tolist(), self.lower.tolist(), self.upper.tolist(),
+            self.masses.tolist(), self.coms.tolist(), self.inertias.tolist(),
+            [[(v.tolist(), s.tolist()) for v, s in link] for link in self.bodies],
+            self.gravity.tolist(),
+        )
+
+    def collision_summary(self) -> dict:
+        """The collision-geometry conversion as plain data (for result files and the CLI)."""
+        return {
+            "max_vertices": self.max_vertices,
+            "plane_margin": PLANE_MARGIN,
+            "max_inflation": self.max_inflation,
+            "bodies": [
+                {"joint": self.joint_names[i], "link": b.link, "element": b.element, "kind": b.kind,
+                 "method": b.method, "vertices": b.vertices, "inflation": b.inflation}
+                for i, link in enumerate(self.bodies_info) for b in link
+            ],
+        }
+
+
+# --------------------------------------------------------------------------------------------
+# Loading
+
+
+def load_urdf(file: str | os.PathLike[str], tip: str, base: str | None = None,
+              package_dirs: Sequence[str | os.PathLike[str]] = (),
+              gravity: Sequence[float] = DEFAULT_GRAVITY, max_vertices: int = 64) -> UrdfRobot:
+    """Reads the chain ``base -> tip`` of a URDF (``base`` defaults to the root link).
+
+    Results are cached on the file's path, size and modification time and the arguments.
+    """
+    path = os.path.abspath(os.fspath(file))
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise UrdfError(path, "<file>", "file not found") from None
+    except OSError as exc:
+        raise UrdfError(path, "<file>", f"cannot read file: {exc.strerror or exc}") from None
+    dirs = tuple(os.path.abspath(os.fspath(d)) for d in package_dirs)
+    if max_vertices < 8:
+        raise ValueError("max_vertices must be at least 8")
+    return _load_cached(path, st.st_size, st.st_mtime_ns, str(tip), None if base is None else str(base),
+                        dirs, tuple(float(g) for g in gravity), int(max_vertices))
+
+
+@functools.lru_cache(maxsize=32)
+def _load_cached(path, _size, _mtime, tip, base, package_dirs, gravity, max_vertices) -> UrdfRobot:
+    return _Loader(path, package_dirs, max_vertices).load(tip, base, np.array(gravity, dtype=float))
+
+
+_DTD = re.compile(rb"<!\s*(DOCTYPE|ENTITY|ELEMENT|ATTLIST|NOTATION)", re.IGNORECASE)
+
+
+def _refuse_dtd(raw: bytes, file: str) -> None:
+    """Refuses any document type declaration, in UTF-8/ASCII or UTF-16/32 text, before parsing."""
+    texts = [raw]
+    for bom, codec in ((b"\xff\xfe\x00\x00", "utf-32"), (b"\x00\x00\xfe\xff", "utf-32"),
+                       (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16")):
+        if raw.startswith(bom):
+            texts.append(raw.decode(codec, errors="replace").encode("utf-8"))
+            break
+    if b"\x00" in raw[:64] and len(texts) == 1:
+        for codec in ("utf-16-le", "utf-16-be"):
+            texts.append(raw.decode(codec, errors="replace").encode("utf-8"))
+    for text in texts:
+        match = _DTD.search(text)
+        if match:
+            line = text[: match.start()].count(b"\n") + 1
+            raise UrdfError(file, f"line {line}", f"XML with a document type or entity declaration "
+                            f"({match.group(0).decode()!r}) is refused; entities are never expanded")
+
+
+def _parse_xml(raw: bytes, file: str):
+    from lxml import etree
+
+    _refuse_dtd(raw, file)
+    parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True, huge_tree=False,
+                             remove_comments=True, remove_pis=True, remove_blank_text=True)
+    try:
+        root = etree.fromstring(raw, parser=parser)
+    except etree.XMLSyntaxError as exc:
+        raise UrdfError(file, f"line {exc.lineno}" if exc.lineno else "<document>", f"malformed XML: {exc.msg}") from None
+    tree = root.getroottree()
+    if tree.docinfo.doctype or tree.docinfo.internalDTD is not None:  # pragma: no cover - caught above
+        raise UrdfError(file, "<document>", "XML with a document type declaration is refused")
+    return root
+
+
+def _rpy(roll, pitch, yaw) -> np.ndarray:
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def _motion(kind: str, axis: np.ndarray, q: float) -> np.ndarray:
+    h = np.eye(4)
+    if q == 0.0:
+        return h
+    if kind == "prismatic":
+        h[:3, 3] = axis * q
+    else:
+        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        h[:3, :3] = np.eye(3) + np.sin(q) * k + (1 - np.cos(q)) * k @ k
+    return h
+
+
+def _finite(x) -> bool:
+    return x is not None and np.all(np.isfinite(np.asarray(x, dtype=float)))
+
+
+class _Loader:
+    def __init__(self, file: str, package_dirs: tuple[str, ...], max_vertices: int):
+        self.file, self.package_dirs, self.max_vertices = file, package_dirs, max_vertices
+        self.folder = os.path.dirname(file)
+
+    def fail(self, element: str, what: str) -> UrdfError:
+        return UrdfError(self.file, element, what)
+
+    # ---- parsing ---------------------------------------------------------------------------
+
+    def parse(self):
+        from yourdfpy import URDF
+
+        try:
+            with open(self.file, "rb") as fh:
+                raw = fh.read()
+        except OSError as exc:
+            raise self.fail("<file>", f"cannot read file: {exc.strerror or exc}") from None
+        root = _parse_xml(raw, self.file)
+        if root.tag != "robot":
+            raise self.fail(f"<{root.tag}> (line {root.sourceline})", "the root element must be <robot>")
+        self.robot_name = root.get("name") or os.path.splitext(os.path.basename(self.file))[0]
+        links, joints, lines = {}, {}, {}
+        for kind, parse, table in (("link", URDF._parse_link, links), ("joint", URDF._parse_joint, joints)):
+            for el in root.findall(kind):
+                name = el.get("name")
+                where = f"<{kind} name={name!r}> (line {el.sourceline})" if name else f"<{kind}> (line {el.sourceline})"
+                if not name:
+                    raise self.fail(where, "missing attribute 'name'")
+                if name in table:
+                    raise self.fail(where, f"duplicate {kind} name (also at line {lines[kind, name]})")
+                try:
+                    table[name] = parse(el)
+                except Exception as exc:  # yourdfpy raises KeyError/AttributeError/ValueError
+                    what = f"missing attribute {exc}" if isinstance(exc, KeyError) else (
+                        "missing a required child element" if isinstance(exc, AttributeError) else str(exc))
+                    raise self.fail(where, f"cannot parse: {what}") from None
+                lines[kind, name] = el.sourceline
+        self.lines = lines
+        for name, j in joints.items():
+            where = self.where("joint", name)
+            if j.type not in _KNOWN_JOINTS:
+                raise self.fail(where, f"unknown joint type {j.type!r} (URDF types: {', '.join(_KNOWN_JOINTS)})")
+            for role in ("parent", "child"):
+                link = getattr(j, role)
+                if not link:
+                    raise self.fail(where, f"<{role}> needs a 'link' attribute")
+                if link not in links:
+                    raise self.fail(where, f"{role} link {link!r} is not defined")
+            if j.origin is not None and not _finite(j.origin):
+                raise self.fail(where, "<origin> must hold finite numbers")
+        parent_joint = {}
+        for name, j in joints.items():
+            if j.child in parent_joint:
+                raise self.fail(self.where("joint", name), f"link {j.child!r} already has a parent joint "
+                                f"({parent_joint[j.child]!r}); a URDF is a tree")
+            parent_joint[j.child] = name
+        self.links, self.joints, self.parent_joint = links, joints, parent_joint
+        self.children: dict[str, list[str]] = {name: [] for name in links}
+        for name, j in joints.items():
+            self.children[j.parent].append(name)
+        roots = [name for name in links if name not in parent_joint]
+        if len(roots) != 1:
+            raise self.fail("<robot>", f"needs exactly one root link (a link that is no joint's child), found {roots}")
+        self.root = roots[0]
+
+    def where(self, kind: str, name: str) -> str:
+        return f"<{kind} name={name!r}> (line {self.lines[kind, name]})"
+
+    def axis(self, name: str) -> np.ndarray:
+        j = self.joints[name]
+        axis = np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, dtype=float)
+        norm = float(np.linalg.norm(axis)) if _finite(axis) else 0.0
+        if not norm > 1e-12:
+            raise self.fail(self.where("joint", name), f"<axis> must be a non-zero vector (got {axis.tolist()})")
+        return axis / norm
+
+    def origin(self, name: str) -> np.ndarray:
+        j = self.joints[name]
+        return np.eye(4) if j.origin is None else np.asarray(j.origin, dtype=float)
+
+    # ---- the chain -------------------------------------------------------------------------
+
+    def load(self, tip: str, base: str | None, gravity: np.ndarray) -> UrdfRobot:
+        self.parse()
+        base = self.root if base is None else base
+        for role, link in (("tip", tip), ("base", base)):
+            if link not in self.links:
+                known = ", ".join(sorted(self.links))
+                raise self.fail("<robot>", f"unknown {role} link {link!r} (links: {known})")
+        path = []  # joints from base to tip
+        link = tip
+        while link != base:
+            if link not in self.parent_joint:
+                raise self.fail("<robot>", f"tip link {tip!r} is not below base link {base!r}")
+            path.append(self.parent_joint[link])
+            link = self.joints[path[-1]].parent
+        path.reverse()
+        for name in path:
+            j = self.joints[name]
+            if j.type not in SUPPORTED_JOINTS:
+                raise self.fail(self.where("joint", name), f"joint type {j.type!r} on the chain {base!r} -> {tip!r} "
+                                f"is not supported (supported: {', '.join(SUPPORTED_JOINTS)})")
+            if j.mimic is not None and j.type != "fixed":
+                raise self.fail(self.where("joint", name), "mimic joints on the chain are not supported")
+        moving = [name for name in path if self.joints[name].type != "fixed"]
+        if not moving:
+            raise self.fail("<robot>", f"the chain {base!r} -> {tip!r} has no moving joint")
+
+        # Groups: every link gets (group index, pose in the group frame); -1 = base group.
+        on_chain = set(moving)
+        group_of: dict[str, tuple[int, np.ndarray]] = {base: (-1, np.eye(4))}
+        placements = [None] * len(moving)
+        locked = []
+        stack = [base]
+        while stack:
+            parent = stack.pop()
+            g, pose = group_of[parent]
+            for jname in self.children[parent]:
+                j = self.joints[jname]
+                if jname in on_chain:
+                    i = moving.index(jname)
+                    placements[i] = pose @ self.origin(jname)
+                    group_of[j.child] = (i, np.eye(4))
+                elif j.type == "fixed":
+                    group_of[j.child] = (g, pose @ self.origin(jname))
+                else:
+                    q0 = 0.0
+                    if j.type in ("revolute", "prismatic") and j.limit is not None:
+                        lo = j.limit.lower if j.limit.lower is not None else -np.inf
+                        hi = j.limit.upper if j.limit.upper is not None else np.inf
+                        q0 = float(np.clip(0.0, lo, hi))
+                    if j.type in ("floating", "planar"):
+                        motion = np.eye(4)
+                    else:
+                        motion = _motion("prismatic" if j.type == "prismatic" else "revolute", self.axis(jname), q0)
+                    group_of[j.child] = (g, pose @ self.origin(jname) @ motion)
+                    locked.append(jname)
+                stack.append(j.child)
+
+        n = len(moving)
+        types, axes, lower, upper, velocity, effort = [], [], [], [], [], []
+        for name in moving:
+            j = self.joints[name]
+            types.append("prismatic" if j.type == "prismatic" else "revolute")
+            axes.append(self.axis(name))
+            lim = j.limit
+            lo = hi = None
+            if j.type != "continuous" and lim is not None:
+                lo, hi = lim.lower, lim.upper
+            lo = -np.inf if lo is None else float(lo)
+            hi = np.inf if hi is None else float(hi)
+            if j.type != "continuous" and not (lo <= hi) or np.isnan(lo) or np.isnan(hi):
+                raise self.fail(self.where("joint", name), f"<limit> lower {lo!r} is above upper {hi!r}")
+            lower.append(lo)
+            upper.append(hi)
+            for target, key in ((velocity, "velocity"), (effort, "effort")):
+                value = getattr(lim, key, None) if lim is not None else None
+                value = float(value) if value is not None else np.nan
+                if not (np.isnan(value) or value >= 0.0):
+                    raise self.fail(self.where("joint", name), f"<limit> {key} must be >= 0 (got {value!r})")
+                target.append(value)
+
+        masses, coms, inertias = np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3))
+        members: list[list[tuple[str, np.ndarray]]] = [[] for _ in range(n + 1)]
+        for link, (g, pose) in group_of.items():
+            members[g].append((link, pose))
+        for g in range(n):
+            masses[g], coms[g], inertias[g] = self.merged_inertia(members[g])
+        bodies, infos = [], []
+        for g in range(-1, n):
+            bs, inf = [], []
+            for link, pose in sorted(members[g], key=lambda m: self.lines["link", m[0]]):
+                for b, i in self.collision_bodies(link, pose):
+                    bs.append(b)
+                    inf.append(i)
+            if g == -1:
+                base_bodies = tuple(bs)
+            else:
+                bodies.append(tuple(bs))
+                infos.append(tuple(inf))
+
+        def frozen(a):
+            a = np.array(a, dtype=float)
+            a.setflags(write=False)
+            return a
+
+        return UrdfRobot(
+            file=self.file, name=self.robot_name, base=base, tip=tip, joint_names=tuple(moving),
+            joint_types=tuple(types), placements=frozen(placements), axes=frozen(axes),
+            lower=frozen(lower), upper=frozen(upper), velocity=frozen(velocity), effort=frozen(effort),
+            masses=frozen(masses), coms=frozen(coms), inertias=frozen(inertias), bodies=tuple(bodies),
+            bodies_info=tuple(infos),
+            group_links=tuple(tuple(sorted((m[0] for m in members[g]), key=lambda l: self.lines["link", l])) for g in range(n)),
+            locked_joints=tuple(locked), base_bodies=base_bodies, gravity=frozen(gravity),
+            max_vertices=self.max_vertices,
+        )
+
+    def merged_inertia(self, members) -> tuple[float, np.ndarray, np.ndarray]:
+        parts = []
+        for link, pose in members:
+            inertial = self.links[link].inertial
+            if inertial is None or inertial.mass is None:
+                continue
+            where = f"{self.where('link', link)} <inertial>"
+            mass = float(inertial.mass)
+            origin = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, dtype=float)
+            inertia = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, dtype=float)
+            if not (np.isfinite(mass) and mass >= 0.0):
+                raise self.fail(where, f"<mass> must be a finite number >= 0 (got {mass!r})")
+            if not (_finite(origin) and _finite(inertia)):
+                raise self.fail(where, "<origin> and <inertia> must hold finite numbers")
+            x = pose @ origin
+            r = x[:3, :3]
+            parts.append((mass, x[:3, 3], r @ inertia @ r.T))
+        total = sum(p[0] for p in parts)
+        if total <= 0.0:
+            return 0.0, np.zeros(3), np.zeros((3, 3))
+        com = sum(m * c for m, c, _ in parts) / total
+        inertia = np.zeros((3, 3))
+        for m, c, i in parts:
+            d = c - com
+            inertia += i + m * (d @ d * np.eye(3) - np.outer(d, d))
+        return total, com, 0.5 * (inertia + inertia.T)
+
+    # ---- collision geometry ----------------------------------------------------------------
+
+    def collision_bodies(self, link: str, pose: np.ndarray):
+        for c, col in enumerate(self.links[link].collisions):
+            geometry = col.geometry
+            where = f"{self.where('link', link)} <collision> {c}"
+            if geometry is None:
+                raise self.fail(where, "<geometry> is missing")
+            origin = np.eye(4) if col.origin is None else np.asarray(col.origin, dtype=float)
+            if not _finite(origin):
+                raise self.fail(where, "<origin> must hold finite numbers")
+            x = pose @ origin
+            if geometry.box is not None:
+                size = np.asarray(geometry.box.size, dtype=float)
+                if size.shape != (3,) or not _finite(size) or np.any(size <= 0):
+                    raise self.fail(where, f"<box size> must be 3 positive numbers (got {size.tolist()})")
+                local = np.array(list(itertools.product((-0.5, 0.5), repeat=3))) * size
+                kind, label, method, inflation, planes = "box", "box", "exact", 0.0, None
+            elif geometry.sphere is not None:
+                r = float(geometry.sphere.radius)
+                if not (np.isfinite(r) and r > 0):
+                    raise self.fail(where, f"<sphere radius> must be positive (got {r!r})")
+                local, inflation, planes = _circumscribe(_Sphere(r), self.max_vertices)
+                kind, label = "sphere", f"sphere r={r:g}"
+            elif geometry.cylinder is not None:
+                r, length = float(geometry.cylinder.radius), float(geometry.cylinder.length)
+                if not (np.isfinite(r) and r > 0 and np.isfinite(length) and length > 0):
+                    raise self.fail(where, f"<cylinder> radius and length must be positive (got {r!r}, {length!r})")
+                local, inflation, planes = _circumscribe(_Cylinder(r, length), self.max_vertices)
+                kind, label = "cylinder", f"cylinder r={r:g} l={length:g}"
+            elif geometry.mesh is not None:
+                hull = self.mesh_hull(geometry.mesh, where)
+                kind, label = "mesh", f"mesh {os.path.basename(geometry.mesh.filename or '')!r}"
+                if len(hull.vertices) <= self.max_vertices:
+                    local, inflation, planes = np.asarray(hull.vertices, dtype=float), 0.0, None
+                else:
+                    local, inflation, planes = _circumscribe(_Hull(hull), self.max_vertices)
+                method = "convex hull" if planes is None else None
+            else:
+                raise self.fail(where, "<geometry> needs a box, sphere, cylinder or mesh")
+            if planes is not None:
+                method = f"circumscribed polytope ({planes} support planes)"
+            vertices = local @ x[:3, :3].T + x[:3, 3]
+            seed = vertices.mean(axis=0)
+            info = BodyInfo(link, f"collision[{c}] {label}", kind, method, len(vertices), float(inflation))
+            yield (vertices, seed), info
+
+    def resolve(self, filename: str, where: str) -> str:
+        if not filename:
+            raise self.fail(where, "<mesh> needs a 'filename' attribute")
+        if filename.startswith("package://"):
+            rest = filename[len("package://"):]
+            package, _, sub = rest.partition("/")
+            if not package or not sub:
+                raise self.fail(where, f"malformed package URI {filename!r}")
+            for d in self.package_dirs:
+                for root in ((d,) if os.path.basename(d) == package else ()) + (os.path.join(d, package),):
+                    if os.path.isdir(root):
+                        return self.inside(os.path.join(root, sub), [root], filename, where)
+            raise self.fail(where, f"package {package!r} of {filename!r} is not in the package dirs "
+                            f"{list(self.package_dirs)}")
+        if filename.startswith("file://"):
+            filename = filename[len("file://"):]
+        elif re.match(r"^[A-Za-z][A-Za-z0-9+.-]*://", filename):
+            raise self.fail(where, f"unsupported URI scheme in {filename!r} (package:// and file:// only)")
+        candidate = filename if os.path.isabs(filename) else os.path.join(self.folder, filename)
+        return self.inside(candidate, [self.folder, *self.package_dirs], filename, where)
+
+    def inside(self, candidate: str, roots: list[str], filename: str, where: str) -> str:
+        real = os.path.realpath(candidate)
+        for root in roots:
+            root = os.path.realpath(root)
+            if os.path.commonpath([real, root]) == root:
+                if not os.path.isfile(real):
+                    raise self.fail(where, f"mesh file {filename!r} not found (looked for {real})")
+                return real
+        raise self.fail(where, f"mesh path {filename!r} leaves the robot's folder {roots[0]} (resolves to {real}); refused")
+
+    def mesh_hull(self, mesh, where: str):
+        import trimesh
+
+        path = self.resolve(mesh.filename, where)
+        try:
+            loaded = trimesh.load(path, force="mesh", process=True)
+        except Exception as exc:
+            raise self.fail(where, f"cannot read mesh {mesh.filename!r}: {exc}") from None
+        vertices = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))), dtype=float)
+        if vertices.ndim != 2 or len(vertices) < 4 or not np.all(np.isfinite(vertices)):
+            raise self.fail(where, f"mesh {mesh.filename!r} has no usable vertices")
+        scale = np.ones(3) if mesh.scale is None else np.broadcast_to(np.asarray(mesh.scale, dtype=float), (3,))
+        if not _finite(scale) or np.any(scale == 0):
+            raise self.fail(where, f"<mesh scale> must be non-zero numbers (got {np.asarray(mesh.scale).tolist()})")
+        try:
+            hull = trimesh.convex.convex_hull(vertices * scale)
+        except Exception as exc:
+            raise self.fail(where, f"mesh {mesh.filename!r} has no convex hull with volume: {exc}") from None
+        if not hull.volume > 0:
+            raise self.fail(where, f"mesh {mesh.filename!r} is flat (its convex hull has no volume)")
+        return hull
+
+
+# --------------------------------------------------------------------------------------------
+# Circumscribed polytopes from support planes
+
+
+class _Sphere:
+    def __init__(self, r):
+        self.r, self.centre, self.scale = r, np.zeros(3), r
+
+    def support(self, d):
+        return np.full(len(d), self.r)
+
+    def excess(self, p):
+        gaps = p - self.closest(p)
+        return gaps, np.linalg.norm(gaps, axis=1)
+
+    def closest(self, p):
+        n = np.linalg.norm(p, axis=1, keepdims=True)
+        return p * np.minimum(1.0, self.r / np.maximum(n, 1e-300))
+
+
+class _Cylinder:
+    """URDF cylinder: axis along z, centred at the origin."""
+
+    def __init__(self, r, length):
+        self.r, self.h, self.centre, self.scale = r, length / 2.0, np.zeros(3), max(r, length / 2.0)
+
+    def support(self, d):
+        return self.r * np.hypot(d[:, 0], d[:, 1]) + self.h * np.abs(d[:, 2])
+
+    excess = _Sphere.excess
+
+    def closest(self, p):
+        rho = np.hypot(p[:, 0], p[:, 1])
+        f = np.minimum(1.0, self.r / np.maximum(rho, 1e-300))
+        return np.column_stack([p[:, 0] * f, p[:, 1] * f, np.clip(p[:, 2], -self.h, self.h)])
+
+
+class _Hull:
+    """A convex hull (trimesh.Trimesh): support over its vertices, closest point over its faces."""
+
+    def __init__(self, hull):
+        self.v = np.asarray(hull.vertices, dtype=float)
+        self.tri = self.v[np.asarray(hull.faces)]
+        self.normals, self.offsets = np.asarray(hull.face_normals, dtype=float), None
+        self.offsets = np.einsum("ij,ij->i", self.normals, self.tri[:, 0])
+        self.centre = self.v.mean(axis=0)
+        self.scale = float(np.max(np.linalg.norm(self.v - self.centre, axis=1)))
+
+    def support(self, d):
+        return np.max(d @ self.v.T, axis=1)
+
+    def excess(self, p):
+        """The largest face-plane violation of each point (a lower bound of its distance) and
+        that face's normal: cutting there makes the polytope's faces hull faces."""
+        violation = p @ self.normals.T - self.offsets
+        face = np.argmax(violation, axis=1)
+        return self.normals[face], np.maximum(violation[np.arange(len(p)), face], 0.0)
+
+    def closest(self, p):
+        out = p.copy()
+        outside = np.any(p @ self.normals.T - self.offsets > 0.0, axis=1)
+        if np.any(outside):
+            out[outside] = _closest_on_triangles(p[outside], self.tri)
+        return out
+
+
+def _closest_on_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """For each point, the closest point on the union of the triangles (Ericson, 5.1.5)."""
+    a, b, c = (tri[None, :, k, :] for k in range(3))
+    x = p[:, None, :]
+    ab, ac, ax = b - a, c - a, x - a
+    dot = lambda u, v: np.einsum("...k,...k->...", u, v)  # noqa: E731
+    d1, d2 = dot(ab, ax), dot(ac, ax)
+    bx, cx = x - b, x - c
+    d3, d4 = dot(ab, bx), dot(ac, bx)
+    d5, d6 = dot(ab, cx), dot(ac, cx)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = va + vb + vc
+        v = np.where(denom != 0, vb / denom, 0.0)
+        w = np.where(denom != 0, vc / denom, 0.0)
+        result = a + ab * v[..., None] + ac * w[..., None]  # interior of the face
+        # edges
+        t_ab = np.where(d1 - d3 != 0, d1 / (d1 - d3), 0.0)
+        t_ac = np.where(d2 - d6 != 0, d2 / (d2 - d6), 0.0)
+        t_bc = np.where((d4 - d3) + (d5 - d6) != 0, (d4 - d3) / ((d4 - d3) + (d5 - d6)), 0.0)
+    cases = [
+        ((d1 <= 0) & (d2 <= 0), a + 0 * ab),
+        ((d3 >= 0) & (d4 <= d3), b + 0 * ab),
+        ((d6 >= 0) & (d5 <= d6), c + 0 * ab),
+        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[..., None]),
+        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[..., None]),
+        ((va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), b + (c - b) * t_bc[..., None]),
+    ]
+    chosen = np.zeros(d1.shape, dtype=bool)
+    for mask, point in cases:
+        take = mask & ~chosen
+        result = np.where(take[..., None], point, result)
+        chosen |= take
+    dist = np.linalg.norm(result - x, axis=2)
+    best = np.argmin(dist, axis=1)
+    return result[np.arange(len(p)), best]
+
+
+_DOP14 = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
+                  + [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+_DOP14 /= np.linalg.norm(_DOP14, axis=1, keepdims=True)
+
+
+def _polytope_vertices(directions, offsets, centre, tol):
+    from scipy.spatial import HalfspaceIntersection
+
+    halfspaces = np.column_stack([directions, -offsets])
+    points = HalfspaceIntersection(halfspaces, centre).intersections
+    # merge coincident vertices (where more than three planes meet)
+    gaps = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
+    duplicate = np.triu(gaps <= tol, k=1).any(axis=0)
+    return points[~duplicate]
+
+
+def _circumscribe(shape, max_vertices: int) -> tuple[np.ndarray, float, int]:
+    """A polytope that contains ``shape``, with at most ``max_vertices`` vertices: support planes
+    in the 14-DOP directions, then greedily at the vertex farthest from the shape. Returns the
+    vertices, the inflation (largest vertex distance from the shape, m) and the plane count."""
+    tol = 1e-9 * shape.scale
+    directions = _DOP14.copy()
+
+    def build(dirs):
+        offsets = shape.support(dirs) + PLANE_MARGIN
+        vertices = _polytope_vertices(dirs, offsets, shape.centre, tol)
+        gaps, dist = shape.excess(vertices)
+        return vertices, dist, gaps
+
+    vertices, dist, gaps = build(directions)
+    if len(vertices) > max_vertices:  # pragma: no cover - a 14-DOP has at most 24 vertices
+        raise ValueError(f"max_vertices {max_vertices} is below the 14-DOP's {len(vertices)}")
+    for _ in range(4 * max_vertices):
+        worst = int(np.argmax(dist))
+        if dist[worst] <= 10 * PLANE_MARGIN:
+            break
+        new = gaps[worst] / np.linalg.norm(gaps[worst])
+        if np.max(directions @ new) > 1.0 - 1e-12:
+            break
+        candidate = np.vstack([directions, new])
+        v2, d2, g2 = build(candidate)
+        if len(v2) > max_vertices:
+            break
+        directions, vertices, dist, gaps = candidate, v2, d2, g2
+    # the inflation: the exact distance of the farthest vertex from the shape (the distance to a
+    # convex set is convex, so over the polytope it is largest at a vertex)
+    inflation = np.max(np.linalg.norm(vertices - shape.closest(vertices), axis=1))
+    return vertices, float(inflation), len(directions)
