@@ -63,7 +63,7 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["UrdfError", "UrdfRobot", "BodyInfo", "load_urdf", "SUPPORTED_JOINTS"]
+__all__ = ["UrdfError", "UrdfRobot", "BodyInfo", "load_urdf", "package_data_dir", "SUPPORTED_JOINTS"]
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
 _KNOWN_JOINTS = SUPPORTED_JOINTS + ("floating", "planar")
@@ -102,7 +102,8 @@ class UrdfRobot:
     continuous joints), ``velocity`` and ``effort`` (nan where the file gives none) its limits.
     ``masses``, ``coms``, ``inertias`` are the merged mass properties of each moving group in
     its frame, ``bodies[i]`` its collision polytopes as (vertices (V,3), seed (3,)) and
-    ``bodies_info[i]`` what they came from. Gravity is in the base frame.
+    ``bodies_info[i]`` what they came from. ``locked_joints`` are the joints off the chain,
+    held at ``locked_positions``. Gravity is in the base frame.
     """
 
     file: str
@@ -124,6 +125,7 @@ class UrdfRobot:
     bodies_info: tuple[tuple[BodyInfo, ...], ...] = field(repr=False)
     group_links: tuple[tuple[str, ...], ...]
     locked_joints: tuple[str, ...]
+    locked_positions: tuple[float, ...]
     base_bodies: tuple[tuple[np.ndarray, np.ndarray], ...] = field(repr=False)
     gravity: np.ndarray
     max_vertices: int
@@ -186,6 +188,24 @@ def load_urdf(file: str | os.PathLike[str], tip: str, base: str | None = None,
         raise ValueError("max_vertices must be at least 8")
     return _load_cached(path, st.st_size, st.st_mtime_ns, str(tip), None if base is None else str(base),
                         dirs, tuple(float(g) for g in gravity), int(max_vertices))
+
+
+def package_data_dir(distribution: str) -> str:
+    """The data folder ``.../share/<distribution>`` that an installed Python distribution ships
+    (``example-robot-data`` puts its robots there); ValueError if it is not installed or has none."""
+    from importlib import metadata
+    from pathlib import Path
+
+    try:
+        dist = metadata.distribution(distribution)
+    except metadata.PackageNotFoundError:
+        raise ValueError(f"the Python package {distribution!r} is not installed") from None
+    for f in dist.files or ():
+        parts = f.parts
+        for i in range(len(parts) - 2):
+            if parts[i] == "share" and parts[i + 1] == distribution:
+                return os.path.abspath(str(dist.locate_file(Path(*parts[: i + 2]))))
+    raise ValueError(f"the Python package {distribution!r} has no share/{distribution} data folder")
 
 
 @functools.lru_cache(maxsize=32)
@@ -368,7 +388,7 @@ class _Loader:
         on_chain = set(moving)
         group_of: dict[str, tuple[int, np.ndarray]] = {base: (-1, np.eye(4))}
         placements = [None] * len(moving)
-        locked = []
+        locked, locked_at = [], []
         stack = [base]
         while stack:
             parent = stack.pop()
@@ -393,6 +413,7 @@ class _Loader:
                         motion = _motion("prismatic" if j.type == "prismatic" else "revolute", self.axis(jname), q0)
                     group_of[j.child] = (g, pose @ self.origin(jname) @ motion)
                     locked.append(jname)
+                    locked_at.append(q0)
                 stack.append(j.child)
 
         n = len(moving)
@@ -449,7 +470,7 @@ class _Loader:
             masses=frozen(masses), coms=frozen(coms), inertias=frozen(inertias), bodies=tuple(bodies),
             bodies_info=tuple(infos),
             group_links=tuple(tuple(sorted((m[0] for m in members[g]), key=lambda l: self.lines["link", l])) for g in range(n)),
-            locked_joints=tuple(locked), base_bodies=base_bodies, gravity=frozen(gravity),
+            locked_joints=tuple(locked), locked_positions=tuple(locked_at), base_bodies=base_bodies, gravity=frozen(gravity),
             max_vertices=self.max_vertices,
         )
 
@@ -585,9 +606,24 @@ class _Loader:
 # Circumscribed polytopes from support planes
 
 
+_DOP14 = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
+                  + [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+_DOP14 /= np.linalg.norm(_DOP14, axis=1, keepdims=True)
+
+
 class _Sphere:
     def __init__(self, r):
         self.r, self.centre, self.scale = r, np.zeros(3), r
+
+    @staticmethod
+    def initial_directions(max_vertices):
+        # N spread directions (a Fibonacci sphere): at most 2 N - 4 vertices
+        n = max(6, (max_vertices + 4) // 2)
+        k = np.arange(n) + 0.5
+        z = 1.0 - 2.0 * k / n
+        phi = np.pi * (1.0 + 5.0 ** 0.5) * k
+        rho = np.sqrt(1.0 - z * z)
+        return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
 
     def support(self, d):
         return np.full(len(d), self.r)
@@ -606,6 +642,7 @@ class _Cylinder:
 
     def __init__(self, r, length):
         self.r, self.h, self.centre, self.scale = r, length / 2.0, np.zeros(3), max(r, length / 2.0)
+        self.initial_directions = lambda max_vertices: _DOP14[:6]  # the greedy adds side planes
 
     def support(self, d):
         return self.r * np.hypot(d[:, 0], d[:, 1]) + self.h * np.abs(d[:, 2])
@@ -628,6 +665,7 @@ class _Hull:
         self.offsets = np.einsum("ij,ij->i", self.normals, self.tri[:, 0])
         self.centre = self.v.mean(axis=0)
         self.scale = float(np.max(np.linalg.norm(self.v - self.centre, axis=1)))
+        self.initial_directions = lambda max_vertices: _DOP14
 
     def support(self, d):
         return np.max(d @ self.v.T, axis=1)
@@ -685,11 +723,6 @@ def _closest_on_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return result[np.arange(len(p)), best]
 
 
-_DOP14 = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
-                  + [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
-_DOP14 /= np.linalg.norm(_DOP14, axis=1, keepdims=True)
-
-
 def _polytope_vertices(directions, offsets, centre, tol):
     from scipy.spatial import HalfspaceIntersection
 
@@ -703,32 +736,41 @@ def _polytope_vertices(directions, offsets, centre, tol):
 
 def _circumscribe(shape, max_vertices: int) -> tuple[np.ndarray, float, int]:
     """A polytope that contains ``shape``, with at most ``max_vertices`` vertices: support planes
-    in the 14-DOP directions, then greedily at the vertex farthest from the shape. Returns the
+    in the shape's initial directions (14-DOP; box for a cylinder; an even spread for a sphere),
+    then greedily at the vertex farthest from the shape. Returns the
     vertices, the inflation (largest vertex distance from the shape, m) and the plane count."""
     tol = 1e-9 * shape.scale
-    directions = _DOP14.copy()
+    feature = 1e-6 * shape.scale  # shortest vertex spacing accepted: no slivers
 
     def build(dirs):
         offsets = shape.support(dirs) + PLANE_MARGIN
         vertices = _polytope_vertices(dirs, offsets, shape.centre, tol)
         gaps, dist = shape.excess(vertices)
-        return vertices, dist, gaps
+        spacing = np.linalg.norm(vertices[:, None] - vertices[None], axis=2)
+        np.fill_diagonal(spacing, np.inf)
+        return vertices, dist, gaps, float(spacing.min())
 
-    vertices, dist, gaps = build(directions)
-    if len(vertices) > max_vertices:  # pragma: no cover - a 14-DOP has at most 24 vertices
-        raise ValueError(f"max_vertices {max_vertices} is below the 14-DOP's {len(vertices)}")
+    directions = shape.initial_directions(max_vertices)
+    vertices, dist, gaps, spacing = build(directions)
+    if spacing < feature or len(vertices) > max_vertices:
+        directions = _DOP14[:6]  # the bounding box: 8 well-spaced vertices
+        vertices, dist, gaps, spacing = build(directions)
     for _ in range(4 * max_vertices):
-        worst = int(np.argmax(dist))
-        if dist[worst] <= 10 * PLANE_MARGIN:
+        accepted = False
+        for worst in np.argsort(-dist)[:8]:  # the farthest vertex first; skip cuts that make slivers
+            if dist[worst] <= 10 * PLANE_MARGIN:
+                break
+            new = gaps[worst] / np.linalg.norm(gaps[worst])
+            if np.max(directions @ new) > 1.0 - 1e-12:
+                continue
+            candidate = np.vstack([directions, new])
+            v2, d2, g2, spacing = build(candidate)
+            if len(v2) > max_vertices or spacing < feature:
+                continue
+            directions, vertices, dist, gaps, accepted = candidate, v2, d2, g2, True
             break
-        new = gaps[worst] / np.linalg.norm(gaps[worst])
-        if np.max(directions @ new) > 1.0 - 1e-12:
+        if not accepted:
             break
-        candidate = np.vstack([directions, new])
-        v2, d2, g2 = build(candidate)
-        if len(v2) > max_vertices:
-            break
-        directions, vertices, dist, gaps = candidate, v2, d2, g2
     # the inflation: the exact distance of the farthest vertex from the shape (the distance to a
     # convex set is convex, so over the polytope it is largest at a vertex)
     inflation = np.max(np.linalg.norm(vertices - shape.closest(vertices), axis=1))
