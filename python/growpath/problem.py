@@ -15,7 +15,17 @@ Unknown keys are errors at every level (so a misspelt optional key cannot silent
 its default)::
 
     [robot]
-    builtin = "park3r"                 # required; only built-in robots for now (see BUILTIN_ROBOT_DOF)
+    builtin = "park3r"                 # a built-in robot (see BUILTIN_ROBOT_DOF), or instead:
+    # urdf = "arm/robot.urdf"          # a URDF file, relative to the problem file; with
+    # tip = "tool0"                    #   required: the last link of the chain
+    # base = "base_link"               #   optional, default the URDF's root link
+    # package_dirs = ["arm/share"]     #   optional: folders for package:// paths (relative to the
+    #                                  #   problem file); each holds package folders, or is one
+    # urdf_package = "example-robot-data"  # optional: the urdf path is inside the data folder
+    #                                  #   share/<name> of this installed Python package (which is
+    #                                  #   then also the default package dir)
+    # max_vertices = 64                #   optional, integer >= 8: vertex budget of each collision
+    #                                  #   polytope (see growpath.urdf)
 
     [motion]
     time = 1.0                         # required; T > 0 (s)
@@ -35,6 +45,8 @@ its default)::
     torque = [1000.0, 1000.0, 200.0]   #   one positive value per joint (N m or N)
     velocity = [12.0, 12.0, 12.0]      #   (rad/s or m/s)
     jerk = [1000.0, 1000.0, 1000.0]    #   (rad/s^3 or m/s^3)
+                                       # a URDF robot may omit torque (default: the joints'
+                                       # effort limits) and velocity (their velocity limits)
 
     [[obstacles]]                      # optional, any number of convex obstacles
     name = "obstacle 1"                # optional, default "obstacle N" (N = 1, 2, ...); unique
@@ -71,6 +83,15 @@ its default)::
     J_o = 1.46e-9                      # optional, >= 0 (m^2)
     bfgs_runs = 2                      # optional, integer >= 1
     line_searches = [86, 68]           # optional, integers >= 0, one per BFGS run
+
+URDF robots
+-----------
+``growpath.urdf`` reads the chain base -> tip (fixed joints folded in, collision elements turned
+into conservative convex polytopes; its docstring has the details). The URDF's position limits
+are checked against the start and goal positions like those of ``BUILTIN_ROBOT_JOINT_LIMITS``;
+continuous joints have none. Errors in the URDF are reported as ``robot.urdf`` errors whose
+message names the URDF file and element. ``Problem.to_dict()`` writes the resolved absolute
+paths (and no ``urdf_package``).
 
 Obstacle coordinates
 --------------------
@@ -135,6 +156,7 @@ __all__ = [
     "OptimizerOptions",
     "Reference",
     "Problem",
+    "UrdfSource",
     "load_problem",
     "problem_from_dict",
     "paper_example",
@@ -307,6 +329,24 @@ class Reference:
     line_searches: tuple[int, ...] | None
 
 
+@dataclass(frozen=True)
+class UrdfSource:
+    """Where a URDF robot comes from: absolute paths, the chain's end links, the vertex budget."""
+
+    file: str
+    package_dirs: tuple[str, ...]
+    base: str | None
+    tip: str
+    max_vertices: int = 64
+
+    def load(self):
+        """The :class:`growpath.urdf.UrdfRobot` (cached)."""
+        from growpath.urdf import load_urdf
+
+        return load_urdf(self.file, tip=self.tip, base=self.base, package_dirs=self.package_dirs,
+                         max_vertices=self.max_vertices)
+
+
 @dataclass(frozen=True, eq=False)
 class Problem(_ArrayEq):
     """A validated planning problem. ``source`` names where it came from (file path or "<dict>").
@@ -327,6 +367,7 @@ class Problem(_ArrayEq):
     labels: tuple[str, ...]
     optimizer: OptimizerOptions
     references: tuple[Reference, ...]
+    urdf: UrdfSource | None = None  #: set for a URDF robot (``robot`` is then its name)
 
     @property
     def dof(self) -> int:
@@ -388,7 +429,11 @@ class Problem(_ArrayEq):
             references.append(r)
 
         data: dict[str, Any] = {
-            "robot": {"builtin": self.robot},
+            "robot": {"builtin": self.robot} if self.urdf is None else {
+                key: value for key, value in (
+                    ("urdf", self.urdf.file), ("package_dirs", list(self.urdf.package_dirs)),
+                    ("base", self.urdf.base), ("tip", self.urdf.tip),
+                    ("max_vertices", self.urdf.max_vertices)) if value is not None},
             "motion": {"time": self.time, "start": state(self.start), "goal": state(self.goal)},
             "path": {"knot_intervals": self.knot_intervals, "samples": self.samples},
             "limits": {
@@ -599,10 +644,10 @@ class _Parser:
             ("robot", "motion", "path", "limits", "obstacles", "search", "optimizer", "reference"),
             ("robot", "motion", "path", "limits"),
         )
-        robot, dof = self.robot(top["robot"])
-        time, start, goal = self.motion(top["motion"], robot, dof)
+        robot, dof, bounds, urdf, arm = self.robot(top["robot"])
+        time, start, goal = self.motion(top["motion"], robot, dof, bounds)
         k, l = self.path(top["path"])
-        limits = self.limits(top["limits"], robot, dof)
+        limits = self.limits(top["limits"], robot, dof, arm)
         obstacles = self.obstacles(top.get("obstacles", []))
         combinations, labels = self.search(top.get("search", {}), obstacles)
         optimizer = self.optimizer(top.get("optimizer", {}))
@@ -621,9 +666,20 @@ class _Parser:
             labels=labels,
             optimizer=optimizer,
             references=references,
+            urdf=urdf,
         )
 
-    def robot(self, value: Any) -> tuple[str, int]:
+    def robot(self, value: Any):
+        """(name, dof, joint bounds or None, UrdfSource or None, UrdfRobot or None)."""
+        if not isinstance(value, Mapping):
+            raise self.fail("robot", "must be a table", value)
+        if "builtin" in value and "urdf" in value:
+            raise self.fail("robot", "needs exactly one of the keys 'builtin' and 'urdf'", sorted(value))
+        if "urdf" in value or "urdf_package" in value and "builtin" not in value:
+            return self.urdf_robot(value)
+        if "builtin" not in value:
+            raise self.fail("robot.builtin", "required key 'builtin' is missing in [robot] (or give 'urdf' "
+                            "and 'tip' for a URDF robot)", None)
         t = self.table(value, "robot", ("builtin",), ("builtin",))
         name = t["builtin"]
         known = ", ".join(repr(k) for k in BUILTIN_ROBOT_DOF)
@@ -631,23 +687,62 @@ class _Parser:
             raise self.fail("robot.builtin", f"must be the name of a built-in robot ({known})", name)
         if name not in BUILTIN_ROBOT_DOF:
             raise self.fail("robot.builtin", f"unknown built-in robot (known: {known})", name)
-        return name, BUILTIN_ROBOT_DOF[name]
+        return name, BUILTIN_ROBOT_DOF[name], BUILTIN_ROBOT_JOINT_LIMITS.get(name), None, None
 
-    def motion(self, value: Any, robot: str, dof: int):
+    def urdf_robot(self, value: Mapping):
+        keys = ("urdf", "tip", "base", "package_dirs", "urdf_package", "max_vertices")
+        t = self.table(value, "robot", keys, ("urdf", "tip"))
+        here = os.path.dirname(os.path.abspath(self.file)) if os.path.exists(self.file) else os.getcwd()
+        relative = self.string(t["urdf"], "robot.urdf")
+        root, dirs = here, []
+        if "urdf_package" in t:
+            package = self.string(t["urdf_package"], "robot.urdf_package")
+            from growpath.urdf import package_data_dir
+
+            try:
+                root = package_data_dir(package)
+            except ValueError as exc:
+                raise self.fail("robot.urdf_package", str(exc), package) from None
+            dirs = [root]
+        file = os.path.normpath(os.path.join(root, relative))
+        if "package_dirs" in t:
+            items = self.array(t["package_dirs"], "robot.package_dirs", "a list of folder paths")
+            dirs = [os.path.normpath(os.path.join(here, self.string(d, f"robot.package_dirs[{i}]")))
+                    for i, d in enumerate(items)]
+        tip = self.string(t["tip"], "robot.tip")
+        base = self.string(t["base"], "robot.base") if "base" in t else None
+        max_vertices = self.integer(t.get("max_vertices", 64), "robot.max_vertices", 8,
+                                    "vertex budget of each collision polytope")
+        source = UrdfSource(file, tuple(dirs), base, tip, max_vertices)
+        try:
+            from growpath.urdf import UrdfError
+        except ImportError as exc:  # pragma: no cover - optional dependencies missing
+            raise self.fail("robot.urdf", f"URDF robots need the optional packages yourdfpy, trimesh, lxml "
+                            f"and scipy (pip install 'growpath[urdf]'): {exc}", relative) from None
+        try:
+            arm = source.load()
+        except UrdfError as exc:
+            field = "robot.tip" if "tip link" in exc.what else "robot.base" if "base link" in exc.what else "robot.urdf"
+            raise self.fail(field, str(exc), {"robot.tip": tip, "robot.base": base}.get(field, relative)) from None
+        except ImportError as exc:  # pragma: no cover - optional dependencies missing
+            raise self.fail("robot.urdf", f"URDF robots need the optional packages yourdfpy, trimesh, lxml "
+                            f"and scipy (pip install 'growpath[urdf]'): {exc}", relative) from None
+        return arm.name, arm.dof, (arm.lower.tolist(), arm.upper.tolist()), source, arm
+
+    def motion(self, value: Any, robot: str, dof: int, bounds=None):
         t = self.table(value, "motion", ("time", "start", "goal"), ("time", "start", "goal"))
         time = self.positive(t["time"], "motion.time")
-        start = self.state(t["start"], "motion.start", robot, dof)
-        goal = self.state(t["goal"], "motion.goal", robot, dof)
+        start = self.state(t["start"], "motion.start", robot, dof, bounds)
+        goal = self.state(t["goal"], "motion.goal", robot, dof, bounds)
         return time, start, goal
 
-    def state(self, value: Any, field: str, robot: str, dof: int) -> BoundaryState:
+    def state(self, value: Any, field: str, robot: str, dof: int, bounds=None) -> BoundaryState:
         t = self.table(value, field, ("position", "velocity", "acceleration"), ("position",))
         joints = f"one per joint of {robot}"
         position = self.vector(t["position"], f"{field}.position", dof, joints)
         zeros = [0.0] * dof
         velocity = self.vector(t.get("velocity", zeros), f"{field}.velocity", dof, joints)
         acceleration = self.vector(t.get("acceleration", zeros), f"{field}.acceleration", dof, joints)
-        bounds = BUILTIN_ROBOT_JOINT_LIMITS.get(robot)
         if bounds is not None:
             lower, upper = bounds
             for i, q in enumerate(position):
@@ -671,13 +766,26 @@ class _Parser:
         l = self.integer(t["samples"], "path.samples", 1, "the number of sampling intervals l")
         return k, l
 
-    def limits(self, value: Any, robot: str, dof: int) -> Limits:
+    def limits(self, value: Any, robot: str, dof: int, arm=None) -> Limits:
         keys = ("torque", "velocity", "jerk")
-        t = self.table(value, "limits", keys, keys)
+        t = self.table(value, "limits", keys, keys if arm is None else ("jerk",))
         joints = f"one per joint of {robot}"
-        return Limits(
-            *(self.vector(t[key], f"limits.{key}", dof, joints, self.positive) for key in keys)
-        )
+        result = []
+        for key, urdf_key in zip(keys, ("effort", "velocity", None)):
+            if key in t:
+                result.append(self.vector(t[key], f"limits.{key}", dof, joints, self.positive))
+                continue
+            defaults = getattr(arm, urdf_key)
+            for i, x in enumerate(defaults):
+                if not (np.isfinite(x) and x > 0.0):
+                    raise self.fail(
+                        f"limits.{key}",
+                        f"required key {key!r} is missing in [limits], and the URDF gives no positive "
+                        f"{urdf_key} limit for joint {arm.joint_names[i]!r} to default to",
+                        None,
+                    )
+            result.append(_frozen_array(defaults))
+        return Limits(*result)
 
     def obstacles(self, value: Any) -> tuple[Obstacle, ...]:
         items = self.array(value, "obstacles", "an array of tables ([[obstacles]])")

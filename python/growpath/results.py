@@ -2,7 +2,8 @@
 
 The JSON holds the problem (``Problem.to_dict()``), and for every path its label, seed points,
 J_d, J_o, convergence, BFGS runs with their line-search histories, the full coefficient matrix
-(with the knot convention stated) and the trajectory at the l + 1 samples. Files are written
+(with the knot convention stated) and the trajectory at the l + 1 samples; ``robot`` holds the
+joint names and, for a URDF robot, the collision-geometry conversion and its largest inflation. Files are written
 to a temporary name and renamed, so a failed run never leaves a partial file.
 """
 
@@ -17,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from growpath import __version__
-from growpath.planner import KNOT_CONVENTION, PathResult, SearchResult
+from growpath.planner import KNOT_CONVENTION, PathResult, SearchResult, robot_model
 
 __all__ = ["search_to_dict", "write_results", "load_results", "trajectory_csv"]
 
@@ -51,9 +52,20 @@ def _path_to_dict(path: PathResult) -> dict:
     }
 
 
+def _robot_to_dict(result: SearchResult) -> dict:
+    """The robot's joint names and, for a URDF robot, how its collision geometry was converted."""
+    problem = result.problem
+    if problem.urdf is None:
+        return {"name": problem.robot, "joint_names": list(robot_model(problem).joint_names)}
+    arm = problem.urdf.load()
+    return {"name": arm.name, "joint_names": list(arm.joint_names), "urdf": arm.file, "base": arm.base,
+            "tip": arm.tip, "collision": arm.collision_summary()}
+
+
 def search_to_dict(result: SearchResult) -> dict:
     """Everything of a search as plain JSON-ready data."""
     return {
+        "robot": _robot_to_dict(result),
         "growpath_version": __version__,
         "method": result.method,
         "wall_time_s": result.wall_time,

@@ -140,7 +140,12 @@ class UrdfRobot:
         return max((b.inflation for link in self.bodies_info for b in link), default=0.0)
 
     def build(self):
-        """The native model, ``growpath._core.Robot``."""
+        """The native model, ``growpath._core.Robot`` (built once; it is immutable)."""
+        if "_native" not in self.__dict__:
+            object.__setattr__(self, "_native", self._build())
+        return self.__dict__["_native"]
+
+    def _build(self):
         from growpath import _core
 
         return _core.Robot.serial_chain(
