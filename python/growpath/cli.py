@@ -2,11 +2,14 @@
 
     growpath solve FILE [--out DIR] [--method fast|paper] [--threads N]
     growpath demo [--out DIR] [--method fast|paper|both] [--threads N]
+    growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL]
 
 ``solve`` runs the global search of a problem file, shows progress, prints a table in the form
 of the paper's Table 4 (beside the reference numbers the file gives) and, with ``--out``, writes
 ``results.json`` and ``best_trajectory.csv``. ``demo`` does the same for the paper's example
-without any file. Bad input gets one line on stderr and exit status 2; nothing is written.
+without any file. ``export`` resamples a solved path at a control rate into CSV, JSON and a
+ROS-style JointTrajectory YAML (growpath.export). Bad input gets one line on stderr and exit
+status 2; nothing is written.
 """
 
 from __future__ import annotations
@@ -122,7 +125,22 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--out", help="folder for results.json and best_trajectory.csv")
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
         sub.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
+    export = commands.add_parser("export", help="resample a solved path for a controller (CSV, JSON, JointTrajectory YAML)")
+    export.add_argument("results", help="results.json written by solve or demo")
+    export.add_argument("--rate", type=float, required=True, help="control rate (Hz), e.g. 1000")
+    export.add_argument("--out", required=True, help="folder for trajectory.csv, trajectory.json, joint_trajectory.yaml")
+    export.add_argument("--path", default="best", help="the path to export: best (default) or a label")
     args = parser.parse_args(argv)
+    if args.command == "export":
+        from growpath.export import ExportError, export_results
+
+        try:
+            written = export_results(args.results, args.rate, args.out, args.path)
+        except ExportError as error:
+            print(f"growpath: error: {error}", file=sys.stderr)
+            return EXIT_INPUT_ERROR
+        print("wrote " + ", ".join(str(p) for p in written.values()))
+        return 0
     try:
         if args.threads is not None and args.threads < 0:
             raise ProblemError("<command line>", "--threads", "must be an integer >= 0 (0 = all cores)", args.threads)
