@@ -99,7 +99,21 @@ def _search(problem: Problem, method: str | None, threads: int | None) -> Search
         progress.finish()
 
 
+def _robot_line(problem: Problem) -> str | None:
+    """For a URDF robot: its chain and how far its collision polytopes over-approximate."""
+    if problem.urdf is None:
+        return None
+    arm = problem.urdf.load()
+    bodies = sum(len(b) for b in arm.bodies)
+    return (f"robot {arm.name!r} from {arm.file}: {arm.base} -> {arm.tip}, {arm.dof} joints, {bodies} collision "
+            f"polytopes (<= {arm.max_vertices} vertices each, containing their geometry), max inflation "
+            f"{1000 * arm.max_inflation:.2f} mm")
+
+
 def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None) -> int:
+    line = _robot_line(problem)
+    if line:
+        print(line)
     results = [_search(problem, m, threads) for m in methods]
     for result in results:
         print(table(result))
