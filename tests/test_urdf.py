@@ -389,3 +389,11 @@ def test_mesh_paths(tmp_path, synthetic):
     expect_error(file, "leaves the robot's folder", package_dirs=[tmp_path / "pkgs"])
     file.write_text(SYNTHETIC.replace("meshes/blob.stl", "http://example.invalid/blob.stl"))
     expect_error(file, "unsupported URI scheme")
+
+
+def test_xml_mesh_with_entities_is_refused(synthetic):
+    file, _ = synthetic
+    dae = file.parent / "meshes" / "evil.dae"
+    dae.write_text('<?xml version="1.0"?>\n<!DOCTYPE c [<!ENTITY x SYSTEM "file:///etc/passwd">]>\n<COLLADA>&x;</COLLADA>')
+    file.write_text(SYNTHETIC.replace("meshes/blob.stl", "meshes/evil.dae"))
+    expect_error(file, "entity declaration", "<link name='l2'>")

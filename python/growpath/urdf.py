@@ -47,7 +47,8 @@ Files and safety
     own name is PKG) for the first of ``package_dirs`` that has it; other paths are relative to
     the URDF's folder (``file://`` allowed). The resolved file (symlinks followed) must lie inside
     that package's folder, or for plain paths inside the URDF's folder or one of the package
-    dirs; otherwise it is refused, and so is a missing mesh file.
+    dirs; otherwise it is refused, and so is a missing mesh file, and an XML mesh file (COLLADA)
+    with a DTD.
 
 Every problem raises :class:`UrdfError`, one line ``"{file}: {element}: {what}"``.
 """
@@ -588,6 +589,13 @@ class _Loader:
         import trimesh
 
         path = self.resolve(mesh.filename, where)
+        with open(path, "rb") as fh:
+            head = fh.read(1 << 20)
+        if head.lstrip()[:1] == b"<":  # an XML mesh format (COLLADA, ...): no DTDs there either
+            try:
+                _refuse_dtd(head, path)
+            except UrdfError as exc:
+                raise self.fail(where, f"mesh {mesh.filename!r}: {exc.what}") from None
         try:
             loaded = trimesh.load(path, force="mesh", process=True)
         except Exception as exc:
