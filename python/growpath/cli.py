@@ -5,6 +5,7 @@
     growpath bench [--quick]
     growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--grid N]   (see growpath.retime)
     growpath plot RESULT.json [--out DIR]
+    growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL]
 
 ``solve`` runs the global search of a problem file, shows progress, prints a table in the form
 of the paper's Table 4 (beside the reference numbers the file gives) and, with ``--out``, writes
@@ -12,6 +13,8 @@ of the paper's Table 4 (beside the reference numbers the file gives) and, with `
 ``viewer.html`` (3-D animation) and ``report.html``. ``demo`` does the same for the paper's
 example without any file (both optimisers: one folder per method). ``plot`` writes the figures,
 viewer and report again from a results file, without solving (default folder: the file's).
+``export`` resamples a solved path at a control rate into CSV, JSON and a ROS-style
+JointTrajectory YAML (growpath.export).
 Bad input gets one line on stderr and exit status 2; nothing is written.
 """
 
@@ -131,7 +134,21 @@ def _search(problem: Problem, method: str | None, threads: int | None) -> Search
         progress.finish()
 
 
+def _robot_line(problem: Problem) -> str | None:
+    """For a URDF robot: its chain and how far its collision polytopes over-approximate."""
+    if problem.urdf is None:
+        return None
+    arm = problem.urdf.load()
+    bodies = sum(len(b) for b in arm.bodies)
+    return (f"robot {arm.name!r} from {arm.file}: {arm.base} -> {arm.tip}, {arm.dof} joints, {bodies} collision "
+            f"polytopes (<= {arm.max_vertices} vertices each, containing their geometry), max inflation "
+            f"{1000 * arm.max_inflation:.2f} mm")
+
+
 def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retime: bool = False) -> int:
+    line = _robot_line(problem)
+    if line:
+        print(line)
     results = [_search(problem, m, threads) for m in methods]
     for result in results:
         print(table(result))
@@ -183,7 +200,22 @@ def main(argv: list[str] | None = None) -> int:
     plot = commands.add_parser("plot", help="write the figures, viewer.html and report.html of a results file")
     plot.add_argument("results", help="results.json written by solve or demo")
     plot.add_argument("--out", help="folder for the figures, viewer.html and report.html (default: the results file's)")
+    export = commands.add_parser("export", help="resample a solved path for a controller (CSV, JSON, JointTrajectory YAML)")
+    export.add_argument("results", help="results.json written by solve or demo")
+    export.add_argument("--rate", type=float, required=True, help="control rate (Hz), e.g. 1000")
+    export.add_argument("--out", required=True, help="folder for trajectory.csv, trajectory.json, joint_trajectory.yaml")
+    export.add_argument("--path", default="best", help="the path to export: best (default) or a label")
     args = parser.parse_args(argv)
+    if args.command == "export":
+        from growpath.export import ExportError, export_results
+
+        try:
+            written = export_results(args.results, args.rate, args.out, args.path)
+        except ExportError as error:
+            print(f"growpath: error: {error}", file=sys.stderr)
+            return EXIT_INPUT_ERROR
+        print("wrote " + ", ".join(str(p) for p in written.values()))
+        return 0
     if args.command == "plot":
         return _plot_command(args.results, args.out)
     if args.command == "retime":
