@@ -15,9 +15,10 @@ test: rust-test python-test
 rust-test:
 	cargo test --release --workspace --exclude growpath-python
 
+# The quick benchmark first, so that pytest's summary closes the output.
 python-test: install
-	$(BIN)/python -m pytest -q
 	$(BIN)/growpath bench --quick
+	$(BIN)/python -m pytest -q
 
 # The virtual environment with the test references (Pinocchio, Coal, scipy) and the package,
 # built from the crate by maturin in release mode.
