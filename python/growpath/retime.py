@@ -198,8 +198,8 @@ def retime_table(retimed: Sequence[RetimedTrajectory], best_label: str | None = 
         mark = "yes" if r is fastest else "no"
         lines.append(f"{r.label:<12} {jd} {time_text} {ratio} {mark:>9}")
     if best_label is not None and fastest is not None:
-        verdict = "is" if fastest.label == best_label else f"is not (the fastest is {fastest.label!r})"
-        lines.append(f"the path of least J_d ({best_label!r}) {verdict} the fastest along its own geometry")
+        verdict = "is also the fastest" if fastest.label == best_label else f"is not the fastest: {fastest.label!r} is"
+        lines.append(f"the path of least J_d ({best_label!r}) {verdict}")
     return "\n".join(lines)
 
 
