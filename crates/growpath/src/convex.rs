@@ -1,8 +1,48 @@
-//! Convex bodies (polytopes) with a seed point: the links `R_i` and obstacles `O_j` of Park (1997),
+//! Convex bodies with a seed point: the links `R_i` and obstacles `O_j` of Park (1997),
 //! section 2, whose growth models `A(sigma) = { p + sigma (x - p) : x in A }` define the growth
 //! distance (see `growth`).
+//!
+//! A body is a polytope (vertices, faces, edges), a sphere, a capsule, a cylinder, or any convex
+//! body given by its support mapping ([`SupportMap`]). Every body has a support mapping
+//! (`support_rel`), which is all the iterative growth distance needs; polytopes also keep the
+//! face and edge data of the closed form. `d`, half the body's diameter (the scale of the
+//! penetration growth distance `D^P`), is: for a polytope half the largest vertex-to-vertex
+//! distance (half the diagonal for a box), for a sphere its radius, for a capsule its
+//! half-length plus its radius, for a cylinder `sqrt(half_length^2 + radius^2)`; for a custom
+//! body the value given to [`ConvexBody::from_support_map`].
+
+use std::sync::Arc;
 
 use nalgebra::{Isometry3, Point3, Unit, Vector3};
+
+/// A convex compact body given by its support mapping, in its local frame: for a direction `m`
+/// (not necessarily unit, never zero), a point `x` of the body with `m·x = max_{y in body} m·y`.
+pub trait SupportMap: Send + Sync + std::fmt::Debug {
+    fn support_point(&self, m: &Vector3<f64>) -> Point3<f64>;
+    /// Unit tangent directions (local frame, at most 2, linearly independent) of the face of
+    /// the body on which `m` (unit) is an outward normal, if that face is more than a point:
+    /// the gradient of the growth function needs them where the body is flat. Default: none
+    /// (strictly convex bodies).
+    fn support_face_tangents(&self, _m: &Vector3<f64>) -> Vec<Vector3<f64>> {
+        Vec::new()
+    }
+}
+
+/// What kind of convex body a [`ConvexBody`] is (local frame).
+#[derive(Clone, Debug)]
+pub enum Shape {
+    /// A convex polytope: the vertices, faces and edges of the body.
+    Polytope,
+    /// `{ x : |x - centre| <= radius }`.
+    Sphere { centre: Point3<f64>, radius: f64 },
+    /// The points within `radius` of the segment `[a, b]`.
+    Capsule { a: Point3<f64>, b: Point3<f64>, radius: f64 },
+    /// `centre + s axis + y`, `|s| <= half_length`, `y ⊥ axis`, `|y| <= radius`.
+    Cylinder { centre: Point3<f64>, axis: Unit<Vector3<f64>>, half_length: f64, radius: f64 },
+    /// Any convex body through its support mapping, with a ball inside it (`inner_centre`,
+    /// `inner_radius`) that certifies seeds and scales the stopping bound of the ray cast.
+    Custom { map: Arc<dyn SupportMap>, inner_centre: Point3<f64>, inner_radius: f64 },
+}
 
 /// Why a set of vertices or a seed point does not make a valid convex body.
 #[derive(Clone, Debug, PartialEq)]
@@ -16,6 +56,8 @@ pub enum ConvexError {
     NotConvex { index: usize },
     /// The seed point is not strictly inside the body.
     SeedNotInterior,
+    /// A sphere, capsule or cylinder with a non-positive or non-finite size.
+    BadSize(&'static str),
 }
 
 impl std::fmt::Display for ConvexError {
@@ -25,6 +67,7 @@ impl std::fmt::Display for ConvexError {
             ConvexError::Degenerate => write!(f, "the vertices are coplanar: the polytope has no interior"),
             ConvexError::NotConvex { index } => write!(f, "vertex {index} lies inside the hull of the others: not a convex polytope's vertex set"),
             ConvexError::SeedNotInterior => write!(f, "the seed point is not strictly inside the body"),
+            ConvexError::BadSize(what) => write!(f, "{what}"),
         }
     }
 }
@@ -52,14 +95,19 @@ pub(crate) struct EdgeInfo {
     pub(crate) arc_normal: Vector3<f64>,
 }
 
-/// A convex polytope in its own (local) frame, with a seed point in its interior.
+/// A convex body in its own (local) frame, with a seed point in its interior.
 ///
-/// Besides its vertices it stores what the growth distance needs: outward unit face normals and
-/// edge directions (each direction once), and `d`, half the body's diameter (half the diagonal
-/// for a box), the scale of the penetration growth distance.
+/// For a polytope it stores what the closed-form growth distance needs: outward unit face
+/// normals and edge directions (each direction once); for the other shapes those lists are
+/// empty. Every body stores `d`, half the body's diameter (see the module documentation), the
+/// scale of the penetration growth distance.
 #[derive(Clone, Debug)]
 pub struct ConvexBody {
+    shape: Shape,
     vertices: Vec<Point3<f64>>,
+    /// Vertex adjacency of the hull (polytopes with at least `HILL_CLIMB_MIN` vertices): the
+    /// support mapping then climbs along edges instead of looping over all vertices.
+    pub(crate) adjacency: Vec<Vec<u32>>,
     seed: Point3<f64>,
     face_normals: Vec<Unit<Vector3<f64>>>,
     edge_directions: Vec<Unit<Vector3<f64>>>,
@@ -90,6 +138,8 @@ pub struct ConvexBody {
 const PLANE_TOL: f64 = 1e-10;
 /// Relative tolerance (times the body's scale) for "the seed is strictly inside".
 const SEED_TOL: f64 = 1e-12;
+/// From this many vertices on, the support mapping of a polytope climbs the vertex graph.
+pub(crate) const HILL_CLIMB_MIN: usize = 32;
 
 impl ConvexBody {
     /// A box with the given half extents, placed by `pose` in the local frame, and a seed point.
@@ -129,7 +179,9 @@ impl ConvexBody {
         let half_diameter = half_extents.norm();
         let scale = 2.0 * half_diameter;
         let mut body = ConvexBody {
+            shape: Shape::Polytope,
             vertices,
+            adjacency: Vec::new(),
             seed,
             face_normals,
             edge_directions: axes.iter().map(|a| Unit::new_unchecked(*a)).collect(),
@@ -201,8 +253,11 @@ impl ConvexBody {
         }
         half_diameter *= 0.5;
         let parallelepiped = detect_parallelepiped(&vertices, &hull.normals, &edge_directions, scale);
+        let adjacency = if vertices.len() >= HILL_CLIMB_MIN { hull.adjacency.clone() } else { Vec::new() };
         let mut body = ConvexBody {
+            shape: Shape::Polytope,
             vertices,
+            adjacency,
             seed,
             face_normals: hull.normals.iter().map(|n| Unit::new_unchecked(*n)).collect(),
             edge_directions,
@@ -222,6 +277,73 @@ impl ConvexBody {
         Ok(body)
     }
 
+    /// The ball `|x - centre| <= radius` with a seed point strictly inside (`|seed - centre| < radius`).
+    pub fn sphere(centre: Point3<f64>, radius: f64, seed: Point3<f64>) -> Result<Self, ConvexError> {
+        if !(radius > 0.0 && radius.is_finite()) || !centre.coords.iter().all(|c| c.is_finite()) {
+            return Err(ConvexError::BadSize("a sphere needs a finite centre and a positive finite radius"));
+        }
+        Self::primitive(Shape::Sphere { centre, radius }, seed, radius, centre, radius, 2.0 * radius)
+    }
+
+    /// The capsule of the points within `radius` of the segment `[a, b]` (`a == b` gives a
+    /// sphere), with a seed point strictly inside (closer than `radius` to the segment).
+    pub fn capsule(a: Point3<f64>, b: Point3<f64>, radius: f64, seed: Point3<f64>) -> Result<Self, ConvexError> {
+        if !(radius > 0.0 && radius.is_finite()) || !a.coords.iter().chain(b.coords.iter()).all(|c| c.is_finite()) {
+            return Err(ConvexError::BadSize("a capsule needs finite end points and a positive finite radius"));
+        }
+        let half = 0.5 * (b - a).norm();
+        let mid = Point3::from((a.coords + b.coords) * 0.5);
+        Self::primitive(Shape::Capsule { a, b, radius }, seed, half + radius, mid, half + radius, 2.0 * (half + radius))
+    }
+
+    /// The solid cylinder `centre + s axis + y` (`|s| <= half_length`, `y ⊥ axis`,
+    /// `|y| <= radius`), with a seed point strictly inside.
+    pub fn cylinder(centre: Point3<f64>, axis: Vector3<f64>, half_length: f64, radius: f64, seed: Point3<f64>) -> Result<Self, ConvexError> {
+        if !(radius > 0.0 && radius.is_finite() && half_length > 0.0 && half_length.is_finite()) || !centre.coords.iter().all(|c| c.is_finite()) {
+            return Err(ConvexError::BadSize("a cylinder needs a finite centre and a positive finite radius and half-length"));
+        }
+        if !(axis.norm() > 0.0 && axis.iter().all(|c| c.is_finite())) {
+            return Err(ConvexError::BadSize("a cylinder needs a non-zero finite axis"));
+        }
+        let d = half_length.hypot(radius);
+        Self::primitive(Shape::Cylinder { centre, axis: Unit::new_normalize(axis), half_length, radius }, seed, d, centre, d, 2.0 * d)
+    }
+
+    /// Any convex body given by its support mapping, with `half_diameter` (`d` of `D^P`, half
+    /// the body's width in its widest direction), a ball inside the body (`inner`: centre and
+    /// radius) and a ball containing it (`outer`), all supplied by the caller. Seeds must lie
+    /// strictly inside the inner ball (a sufficient test of "strictly inside the body").
+    pub fn from_support_map(map: Arc<dyn SupportMap>, seed: Point3<f64>, half_diameter: f64, inner: (Point3<f64>, f64), outer: (Point3<f64>, f64)) -> Result<Self, ConvexError> {
+        if !(half_diameter > 0.0 && half_diameter.is_finite() && inner.1 > 0.0 && inner.1.is_finite() && outer.1 > 0.0 && outer.1.is_finite()) {
+            return Err(ConvexError::BadSize("a support-mapped body needs a positive finite half diameter and inner and outer ball radii"));
+        }
+        Self::primitive(Shape::Custom { map, inner_centre: inner.0, inner_radius: inner.1 }, seed, half_diameter, outer.0, outer.1, 2.0 * half_diameter)
+    }
+
+    fn primitive(shape: Shape, seed: Point3<f64>, half_diameter: f64, ball_centre: Point3<f64>, ball_radius: f64, scale: f64) -> Result<Self, ConvexError> {
+        let mut body = ConvexBody {
+            shape,
+            vertices: Vec::new(),
+            adjacency: Vec::new(),
+            seed,
+            face_normals: Vec::new(),
+            edge_directions: Vec::new(),
+            half_diameter,
+            face_offsets: Vec::new(),
+            face_axes: Vec::new(),
+            edges: Vec::new(),
+            rel_vertices: Vec::new(),
+            parallelepiped: None,
+            inner_radius: 0.0,
+            outer_radius: 0.0,
+            ball_centre,
+            ball_radius,
+            scale,
+        };
+        body.set_seed(seed)?;
+        Ok(body)
+    }
+
     /// The same body with another seed point.
     pub fn with_seed(&self, seed: Point3<f64>) -> Result<Self, ConvexError> {
         let mut body = self.clone();
@@ -234,16 +356,186 @@ impl ConvexBody {
             return Err(ConvexError::SeedNotInterior);
         }
         self.seed = seed;
-        self.rel_vertices = self.vertices.iter().map(|v| v - seed).collect();
-        self.inner_radius = self.face_normals.iter().zip(&self.face_offsets).map(|(n, o)| o - n.dot(&seed.coords)).fold(f64::INFINITY, f64::min);
-        self.outer_radius = self.rel_vertices.iter().map(|v| v.norm()).fold(0.0, f64::max);
-        self.ball_centre = Point3::from(self.vertices.iter().fold(Vector3::zeros(), |acc, v| acc + v.coords) / self.vertices.len() as f64);
-        self.ball_radius = self.vertices.iter().map(|v| (v - self.ball_centre).norm()).fold(0.0, f64::max);
-        if let Some(p) = &mut self.parallelepiped {
-            let centre = self.vertices.iter().fold(Vector3::zeros(), |acc, v| acc + v.coords) / self.vertices.len() as f64;
-            p.centre_rel = centre - seed.coords;
+        match &self.shape {
+            Shape::Polytope => {
+                self.rel_vertices = self.vertices.iter().map(|v| v - seed).collect();
+                self.inner_radius = self.face_normals.iter().zip(&self.face_offsets).map(|(n, o)| o - n.dot(&seed.coords)).fold(f64::INFINITY, f64::min);
+                self.outer_radius = self.rel_vertices.iter().map(|v| v.norm()).fold(0.0, f64::max);
+                self.ball_centre = Point3::from(self.vertices.iter().fold(Vector3::zeros(), |acc, v| acc + v.coords) / self.vertices.len() as f64);
+                self.ball_radius = self.vertices.iter().map(|v| (v - self.ball_centre).norm()).fold(0.0, f64::max);
+                if let Some(p) = &mut self.parallelepiped {
+                    let centre = self.vertices.iter().fold(Vector3::zeros(), |acc, v| acc + v.coords) / self.vertices.len() as f64;
+                    p.centre_rel = centre - seed.coords;
+                }
+            }
+            Shape::Sphere { centre, radius } => {
+                let e = (seed - centre).norm();
+                self.inner_radius = radius - e;
+                self.outer_radius = radius + e;
+            }
+            Shape::Capsule { a, b, radius } => {
+                self.inner_radius = radius - segment_distance(&seed, a, b);
+                self.outer_radius = radius + (seed - a).norm().max((seed - b).norm());
+            }
+            Shape::Cylinder { centre, axis, half_length, radius } => {
+                let rel = seed - centre;
+                let s = rel.dot(axis);
+                let rho = (rel - axis.as_ref() * s).norm();
+                self.inner_radius = (half_length - s.abs()).min(radius - rho);
+                self.outer_radius = (half_length + s.abs()).hypot(radius + rho);
+            }
+            Shape::Custom { inner_centre, inner_radius, .. } => {
+                self.inner_radius = inner_radius - (seed - inner_centre).norm();
+                self.outer_radius = (seed - self.ball_centre).norm() + self.ball_radius;
+            }
         }
         Ok(())
+    }
+
+    /// What kind of body this is.
+    pub fn shape(&self) -> &Shape {
+        &self.shape
+    }
+
+    /// Whether the body is a polytope (its faces and edges are known).
+    pub fn is_polytope(&self) -> bool {
+        matches!(self.shape, Shape::Polytope)
+    }
+
+    /// A support point `x - seed` of the body for direction `m` (local frame, `m != 0`):
+    /// `m·x = max_{y in body} m·y`. `hint` warm-starts the hill climbing of large polytopes
+    /// (any value is valid; the index of the vertex found is left in it).
+    #[inline]
+    pub fn support_rel(&self, m: &Vector3<f64>, hint: &mut u32) -> Vector3<f64> {
+        match &self.shape {
+            Shape::Polytope => {
+                if let Some(p) = &self.parallelepiped {
+                    let mut x = p.centre_rel;
+                    for g in &p.gens {
+                        x += if m.dot(g) >= 0.0 { *g } else { -*g };
+                    }
+                    return x;
+                }
+                if self.adjacency.is_empty() {
+                    return self.extreme_point(m, true);
+                }
+                // Hill climbing: a vertex with no better neighbour is a maximum (convexity).
+                let mut i = (*hint as usize).min(self.rel_vertices.len() - 1);
+                let mut best = m.dot(&self.rel_vertices[i]);
+                loop {
+                    let mut moved = false;
+                    for &j in &self.adjacency[i] {
+                        let d = m.dot(&self.rel_vertices[j as usize]);
+                        if d > best {
+                            best = d;
+                            i = j as usize;
+                            moved = true;
+                        }
+                    }
+                    if !moved {
+                        break;
+                    }
+                }
+                *hint = i as u32;
+                self.rel_vertices[i]
+            }
+            Shape::Sphere { centre, radius } => (centre - self.seed) + unit_or_x(m) * *radius,
+            Shape::Capsule { a, b, radius } => {
+                let end = if m.dot(&(b - a)) >= 0.0 { b } else { a };
+                (end - self.seed) + unit_or_x(m) * *radius
+            }
+            Shape::Cylinder { centre, axis, half_length, radius } => {
+                let s = m.dot(axis);
+                let radial = m - axis.as_ref() * s;
+                let rn = radial.norm();
+                let mut x = (centre - self.seed) + axis.as_ref() * if s >= 0.0 { *half_length } else { -*half_length };
+                if rn > 0.0 {
+                    x += radial * (*radius / rn);
+                }
+                x
+            }
+            Shape::Custom { map, .. } => map.support_point(m) - self.seed,
+        }
+    }
+
+    /// The body as `core ⊕ ball(margin)`: the margin (a sphere's or capsule's radius, else 0).
+    #[inline]
+    pub fn margin(&self) -> f64 {
+        match &self.shape {
+            Shape::Sphere { radius, .. } | Shape::Capsule { radius, .. } => *radius,
+            _ => 0.0,
+        }
+    }
+
+    /// A support point `x - seed` of the body's core (the body shrunk by its margin: a sphere's
+    /// centre, a capsule's segment, else the body itself).
+    #[inline]
+    pub fn core_support_rel(&self, m: &Vector3<f64>, hint: &mut u32) -> Vector3<f64> {
+        match &self.shape {
+            Shape::Sphere { centre, .. } => centre - self.seed,
+            Shape::Capsule { a, b, .. } => (if m.dot(&(b - a)) >= 0.0 { b } else { a }) - self.seed,
+            _ => self.support_rel(m, hint),
+        }
+    }
+
+    /// `h(m) - m·seed = max_x m·(x - seed)` over the body (local frame).
+    #[inline]
+    pub fn support_value_rel(&self, m: &Vector3<f64>) -> f64 {
+        match &self.shape {
+            Shape::Polytope => self.extreme(m, true),
+            _ => m.dot(&self.support_rel(m, &mut 0)),
+        }
+    }
+
+    /// Unit tangent directions (local frame, at most 2) of the face of the body with outward
+    /// unit normal `m`, when that face is more than a point; `tol` is the relative tolerance
+    /// (angles, or support-value gaps relative to the body's size) for "on the face".
+    pub(crate) fn support_face_tangents(&self, m: &Vector3<f64>, tol: f64) -> Vec<Vector3<f64>> {
+        match &self.shape {
+            Shape::Sphere { .. } => Vec::new(),
+            Shape::Capsule { a, b, .. } => {
+                let e = b - a;
+                let l = e.norm();
+                if l > 0.0 && (m.dot(&e) / l).abs() <= tol {
+                    vec![e / l]
+                } else {
+                    Vec::new()
+                }
+            }
+            Shape::Cylinder { axis, .. } => {
+                let s = m.dot(axis);
+                let radial = m - axis.as_ref() * s;
+                if radial.norm() <= tol {
+                    let (u, v) = perpendicular_pair(axis);
+                    vec![u, v]
+                } else if s.abs() <= tol {
+                    vec![axis.into_inner()]
+                } else {
+                    Vec::new()
+                }
+            }
+            Shape::Custom { map, .. } => map.support_face_tangents(m),
+            Shape::Polytope => {
+                let h = self.extreme(m, true);
+                let gap = tol * self.scale;
+                let on: Vec<&Vector3<f64>> = self.rel_vertices.iter().filter(|v| m.dot(v) >= h - gap).collect();
+                let mut basis: Vec<Vector3<f64>> = Vec::new();
+                for v in &on[1..] {
+                    let mut d = *v - on[0];
+                    for e in &basis {
+                        d -= e * e.dot(&d);
+                    }
+                    let dn = d.norm();
+                    if dn > 1e-6 * self.scale {
+                        basis.push(d / dn);
+                        if basis.len() == 2 {
+                            break;
+                        }
+                    }
+                }
+                basis
+            }
+        }
     }
 
     pub fn vertices(&self) -> &[Point3<f64>] {
@@ -272,10 +564,24 @@ impl ConvexBody {
         self.outer_radius
     }
     /// Whether `p` (local frame) lies strictly inside the body (farther than a tiny tolerance,
-    /// relative to the body's size, from every face plane).
+    /// relative to the body's size, from its boundary; for a custom body: inside its inner
+    /// ball).
     pub fn contains_in_interior(&self, p: &Point3<f64>) -> bool {
         let tol = SEED_TOL * self.scale;
-        p.coords.iter().all(|c| c.is_finite()) && self.face_normals.iter().zip(&self.face_offsets).all(|(n, o)| n.dot(&p.coords) < o - tol)
+        if !p.coords.iter().all(|c| c.is_finite()) {
+            return false;
+        }
+        match &self.shape {
+            Shape::Polytope => self.face_normals.iter().zip(&self.face_offsets).all(|(n, o)| n.dot(&p.coords) < o - tol),
+            Shape::Sphere { centre, radius } => (p - centre).norm() < radius - tol,
+            Shape::Capsule { a, b, radius } => segment_distance(p, a, b) < radius - tol,
+            Shape::Cylinder { centre, axis, half_length, radius } => {
+                let rel = p - centre;
+                let s = rel.dot(axis);
+                s.abs() < half_length - tol && (rel - axis.as_ref() * s).norm() < radius - tol
+            }
+            Shape::Custom { inner_centre, inner_radius, .. } => (p - inner_centre).norm() < inner_radius - tol,
+        }
     }
 
     /// `max_x m·(x - seed)` (`want_max`) or `min_x m·(x - seed)`, over the body, local frame.
@@ -319,6 +625,33 @@ impl ConvexBody {
             best
         }
     }
+}
+
+/// `m / |m|`, or the x axis for a zero vector.
+#[inline(always)]
+fn unit_or_x(m: &Vector3<f64>) -> Vector3<f64> {
+    let n = m.norm();
+    if n > 0.0 {
+        m / n
+    } else {
+        Vector3::x()
+    }
+}
+
+/// Distance from `p` to the segment `[a, b]`.
+fn segment_distance(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+    let e = b - a;
+    let l2 = e.norm_squared();
+    let t = if l2 > 0.0 { ((p - a).dot(&e) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    (p - (a + e * t)).norm()
+}
+
+/// Two unit vectors completing `axis` to an orthonormal frame.
+fn perpendicular_pair(axis: &Unit<Vector3<f64>>) -> (Vector3<f64>, Vector3<f64>) {
+    let a = axis.as_ref();
+    let helper = if a.x.abs() < 0.6 { Vector3::x() } else { Vector3::y() };
+    let u = a.cross(&helper).normalize();
+    (u, a.cross(&u))
 }
 
 /// Whether the vectors span three dimensions (with a tolerance on unit normals).
@@ -369,6 +702,9 @@ mod hull {
         pub offsets: Vec<f64>,
         /// Pairs of faces sharing an edge.
         pub edges: Vec<(usize, usize)>,
+        /// Neighbours of every input point along the hull's triangulated edges (empty for
+        /// points that are not hull vertices).
+        pub adjacency: Vec<Vec<u32>>,
         pub scale: f64,
     }
 
@@ -510,7 +846,15 @@ mod hull {
                 }
             }
             edges.sort();
-            Ok(Hull { normals, offsets, edges, scale })
+            let mut adjacency: Vec<Vec<u32>> = vec![Vec::new(); p.len()];
+            for &(a, b) in owner.keys() {
+                adjacency[a].push(b as u32);
+            }
+            for list in &mut adjacency {
+                list.sort_unstable();
+                list.dedup();
+            }
+            Ok(Hull { normals, offsets, edges, adjacency, scale })
         }
     }
 }

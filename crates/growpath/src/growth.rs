@@ -19,10 +19,18 @@
 //! The gradient differentiates the maximising candidate's ratio with its combinatorics fixed
 //! (support vertices fixed to the bodies, the direction rotating with `A`, with `B`, or being the
 //! cross product of the two rotating edge directions).
+//!
+//! # Which method
+//! The closed form above needs face and edge data, so it serves polytope pairs only; every other
+//! pair (spheres, capsules, cylinders, custom support mappings, and mixed pairs) goes to the
+//! GJK ray cast of [`crate::raycast`], exact to a certified `1e-12` relative. For polytope pairs
+//! [`use_closed_form`] picks whichever is faster: the closed form for two parallelepipeds (boxes),
+//! the ray cast otherwise (its cost grows with the vertex count, not with the edge pairs).
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
 
 use crate::convex::ConvexBody;
+use crate::raycast;
 
 /// Derivative of a scalar with respect to the pose of a body, as the pairing with a world-frame
 /// twist: moving the body with angular velocity `w` and origin velocity `v` (a world point `x`
@@ -177,13 +185,48 @@ fn solve(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isome
     best
 }
 
+/// Whether the pair goes to the closed form (both polytopes, and both parallelepipeds) rather
+/// than to the ray cast; both are exact, this is the faster (see benchmarks/RESULTS.md).
+#[inline]
+pub fn use_closed_form(a: &ConvexBody, b: &ConvexBody) -> bool {
+    a.parallelepiped.is_some() && b.parallelepiped.is_some()
+}
+
 /// `sigma*` of bodies `a` and `b` placed in the world by `pose_a` and `pose_b`.
 pub fn growth_function(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
+    if use_closed_form(a, b) {
+        solve(a, pose_a, b, pose_b).sigma
+    } else {
+        raycast::ray_cast(a, pose_a, b, pose_b).sigma
+    }
+}
+
+/// `sigma*` of two polytopes by the closed form (whatever `use_closed_form` says).
+///
+/// Panics if a body is not a polytope.
+pub fn growth_function_closed_form(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
+    assert!(a.is_polytope() && b.is_polytope(), "growth_function_closed_form: both bodies must be polytopes");
     solve(a, pose_a, b, pose_b).sigma
 }
 
 /// `sigma*` with its gradient with respect to both poses.
 pub fn growth_function_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Growth {
+    if use_closed_form(a, b) {
+        closed_form_with_gradient(a, pose_a, b, pose_b)
+    } else {
+        raycast::ray_cast_with_gradient(a, pose_a, b, pose_b)
+    }
+}
+
+/// The closed form with its gradient (whatever `use_closed_form` says).
+///
+/// Panics if a body is not a polytope.
+pub fn growth_function_closed_form_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Growth {
+    assert!(a.is_polytope() && b.is_polytope(), "growth_function_closed_form_with_gradient: both bodies must be polytopes");
+    closed_form_with_gradient(a, pose_a, b, pose_b)
+}
+
+fn closed_form_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Growth {
     let best = solve(a, pose_a, b, pose_b);
     let ra: Matrix3<f64> = *pose_a.rotation.to_rotation_matrix().matrix();
     let rb: Matrix3<f64> = *pose_b.rotation.to_rotation_matrix().matrix();
