@@ -40,7 +40,7 @@
 //! (relative to their seeds), `sigma* = n·Δ / n·(u_A - u_B)` and the derivative is the closed
 //! form's (see `growth`): `dsigma = [dn·g + n·dΔ - sigma n·dw] / D` with `g = Δ - sigma w`. `g`
 //! lies in the face of `K` through the exit point, spanned by the tangents `e_i` of the bodies'
-//! support faces (faces or edges of polytopes, the cap or side line of a cylinder, the side line
+//! support faces (faces or edges of polytopes, the side line
 //! of a capsule); since `n ⊥ e_i` with `e_i` fixed to its body, `dn·e_i = ω·(n × e_i)`, and writing
 //! `g = Σ α_i e_i` gives `dn·g`. Where both support sets are points (curved parts) `g = 0`.
 
