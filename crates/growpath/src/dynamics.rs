@@ -10,6 +10,14 @@
 //! simplified by hand: a change of `q_k` moves every link `i >= k` rigidly with twist `S_k`, so
 //! `dS_i/dq_k = S_k × S_i` and `dI_i/dq_k = S_k ×* I_i - I_i S_k ×`. Each direction costs `O(n)`,
 //! all of them `O(n^2)`, with no allocation.
+//!
+//! The cost of Park (1997) needs only the vector-Jacobian products `w^T dtau/d(q, qd, qdd)`:
+//! [`rnea_vjp`] (and [`rnea_adjoint`] after an [`rnea`] call) gives them in `O(n)` by the reverse
+//! (adjoint) sweep of the recursion, derived below at [`rnea_adjoint`].
+//!
+//! Link inertias are kept in the `(m, c, I_c)` form (mass, world centre of mass, world rotational
+//! inertia about it) and applied to a motion without forming the 6x6 spatial matrix; only
+//! [`rnea_derivatives`] builds the matrices for its tangent sweeps and composite inertias.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
 
@@ -36,8 +44,10 @@ pub struct DynamicsData {
     pub kinematics: KinematicsData,
     /// Joint twists `S_i` as spatial vectors.
     axes: Vec<Motion>,
-    /// Link spatial inertias `I_i`, world frame.
-    inertias: Vec<SpatialInertia>,
+    /// Link inertias `I_i`, world frame, `(m, c, I_c)` form.
+    inertias: Vec<WorldInertia>,
+    /// The same as 6x6 matrices, for `rnea_derivatives` only.
+    spatial_inertias: Vec<SpatialInertia>,
     /// Link spatial velocities `v_i`.
     velocities: Vec<Motion>,
     /// Link spatial accelerations `a_i`, gravity included.
@@ -50,6 +60,11 @@ pub struct DynamicsData {
     joint_forces: Vec<Force>,
     /// Tangent scratch: the tangent link force of each link for one joint direction.
     tangent_forces: Vec<Force>,
+    /// Adjoint scratch of `rnea_adjoint`: the weighted axis sums `W_i = sum_{j <= i} w_j S_j`,
+    /// `I_i W_i` and the direct velocity adjoint `B_i` (see there).
+    weighted_axes: Vec<Motion>,
+    adjoint_accelerations: Vec<Force>,
+    adjoint_velocities: Vec<Force>,
 }
 
 impl DynamicsData {
@@ -62,13 +77,17 @@ impl DynamicsData {
             dtau_dqdd: DMatrix::zeros(n, n),
             kinematics: KinematicsData::new(model),
             axes: vec![Motion::zeros(); n],
-            inertias: vec![SpatialInertia::zeros(); n],
+            inertias: vec![WorldInertia::default(); n],
+            spatial_inertias: vec![SpatialInertia::zeros(); n],
             velocities: vec![Motion::zeros(); n],
             accelerations: vec![Motion::zeros(); n],
             momenta: vec![Force::zeros(); n],
             link_forces: vec![Force::zeros(); n],
             joint_forces: vec![Force::zeros(); n],
             tangent_forces: vec![Force::zeros(); n],
+            weighted_axes: vec![Motion::zeros(); n],
+            adjoint_accelerations: vec![Force::zeros(); n],
+            adjoint_velocities: vec![Force::zeros(); n],
         }
     }
 }
@@ -97,20 +116,44 @@ fn cross_force(m: &Motion, f: &Force) -> Force {
     spatial(&(w.cross(&n) + v.cross(&f)), &w.cross(&f))
 }
 
-/// World-frame spatial inertia of a link with mass properties `inertia` and world pose `pose`:
-/// `[[I_c + m [c]×[c]×ᵀ, m [c]×], [m [c]×ᵀ, m 1]]` for the world centre of mass `c`.
-fn world_spatial_inertia(inertia: &Inertia, pose: &nalgebra::Isometry3<f64>) -> SpatialInertia {
-    let rotation = pose.rotation.to_rotation_matrix().into_inner();
-    let com = pose * nalgebra::Point3::from(inertia.com);
-    let c = com.coords.cross_matrix();
-    let m = inertia.mass;
-    let rotational: Matrix3<f64> = rotation * inertia.rotational * rotation.transpose() - c * c * m;
-    let mut spatial_inertia = SpatialInertia::zeros();
-    spatial_inertia.fixed_view_mut::<3, 3>(0, 0).copy_from(&rotational);
-    spatial_inertia.fixed_view_mut::<3, 3>(0, 3).copy_from(&(c * m));
-    spatial_inertia.fixed_view_mut::<3, 3>(3, 0).copy_from(&(c.transpose() * m));
-    spatial_inertia.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * m));
-    spatial_inertia
+/// Mass properties of a link in the world frame: mass `m`, centre of mass `c` and rotational
+/// inertia `I_c` about it in world axes. As a spatial inertia about the world origin it maps a
+/// motion `(w; v)` to the momentum `(I_c w + c × p; p)`, `p = m (v - c × w)` (the linear momentum
+/// of the centre of mass, which moves at `v + w × c`).
+#[derive(Clone, Copy, Debug, Default)]
+struct WorldInertia {
+    mass: f64,
+    com: Vector3<f64>,
+    rotational: Matrix3<f64>,
+}
+
+impl WorldInertia {
+    /// The link's mass properties `inertia` (link frame) at world pose `pose`.
+    fn new(inertia: &Inertia, pose: &nalgebra::Isometry3<f64>) -> Self {
+        let rotation = pose.rotation.to_rotation_matrix().into_inner();
+        let com = pose.rotation * inertia.com + pose.translation.vector;
+        WorldInertia { mass: inertia.mass, com, rotational: rotation * inertia.rotational * rotation.transpose() }
+    }
+
+    /// `I m`, the momentum of the motion `m`.
+    #[inline]
+    fn apply(&self, m: &Motion) -> Force {
+        let (w, v) = (angular_part(m), linear_part(m));
+        let p = (v - self.com.cross(&w)) * self.mass;
+        spatial(&(self.rotational * w + self.com.cross(&p)), &p)
+    }
+
+    /// The 6x6 matrix `[[I_c + m [c]×[c]×ᵀ, m [c]×], [m [c]×ᵀ, m 1]]`.
+    fn matrix(&self) -> SpatialInertia {
+        let c = self.com.cross_matrix();
+        let m = self.mass;
+        let mut spatial_inertia = SpatialInertia::zeros();
+        spatial_inertia.fixed_view_mut::<3, 3>(0, 0).copy_from(&(self.rotational - c * c * m));
+        spatial_inertia.fixed_view_mut::<3, 3>(0, 3).copy_from(&(c * m));
+        spatial_inertia.fixed_view_mut::<3, 3>(3, 0).copy_from(&(c.transpose() * m));
+        spatial_inertia.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * m));
+        spatial_inertia
+    }
 }
 
 fn check_lengths(model: &RobotModel, data: &DynamicsData, q: &[f64], qd: &[f64], qdd: &[f64]) {
@@ -127,11 +170,11 @@ fn outward_pass(model: &RobotModel, data: &mut DynamicsData, q: &[f64], qd: &[f6
     for i in 0..model.dof() {
         let (angular, linear) = data.kinematics.joint_twists[i];
         let axis = spatial(&angular, &linear);
-        let inertia = world_spatial_inertia(&model.links[i].inertia, &data.kinematics.link_poses[i]);
+        let inertia = WorldInertia::new(&model.links[i].inertia, &data.kinematics.link_poses[i]);
         velocity += axis * qd[i];
         acceleration += axis * qdd[i] + cross_motion(&velocity, &axis) * qd[i];
-        let momentum = inertia * velocity;
-        data.link_forces[i] = inertia * acceleration + cross_force(&velocity, &momentum);
+        let momentum = inertia.apply(&velocity);
+        data.link_forces[i] = inertia.apply(&acceleration) + cross_force(&velocity, &momentum);
         data.axes[i] = axis;
         data.inertias[i] = inertia;
         data.velocities[i] = velocity;
@@ -163,7 +206,7 @@ fn mass_matrix(data: &mut DynamicsData) {
     let n = data.axes.len();
     let mut composite = SpatialInertia::zeros();
     for k in (0..n).rev() {
-        composite += data.inertias[k];
+        composite += data.spatial_inertias[k];
         let force = composite * data.axes[k];
         for i in 0..=k {
             let m_ik = data.axes[i].dot(&force);
@@ -199,7 +242,7 @@ fn velocity_derivatives(data: &mut DynamicsData, qd: &[f64]) {
             if i > k {
                 d_acceleration += cross_motion(&axis_k, &data.axes[i]) * qd[i];
             }
-            let inertia = &data.inertias[i];
+            let inertia = &data.spatial_inertias[i];
             data.tangent_forces[i] =
                 inertia * d_acceleration + cross_force(&axis_k, &data.momenta[i]) + cross_force(&data.velocities[i], &(inertia * axis_k));
         }
@@ -223,7 +266,7 @@ fn position_derivatives(data: &mut DynamicsData, qd: &[f64]) {
             if i > k {
                 e += cross_motion(&w, &data.axes[i]) * qd[i];
             }
-            let inertia = &data.inertias[i];
+            let inertia = &data.spatial_inertias[i];
             data.tangent_forces[i] = inertia * e + cross_force(&w, &data.momenta[i]) + cross_force(&data.velocities[i], &(inertia * w));
         }
         let carried_joint_force = cross_force(&axis_k, &data.joint_forces[k]);
@@ -236,7 +279,68 @@ pub fn rnea_derivatives(model: &RobotModel, data: &mut DynamicsData, q: &[f64], 
     check_lengths(model, data, q, qd, qdd);
     outward_pass(model, data, q, qd, qdd);
     inward_pass(data);
+    for (matrix, inertia) in data.spatial_inertias.iter_mut().zip(&data.inertias) {
+        *matrix = inertia.matrix();
+    }
     mass_matrix(data);
     velocity_derivatives(data, qd);
     position_derivatives(data, qd);
+}
+
+/// The vector-Jacobian products of the last [`rnea`] call on `data` (same `qd`): writes
+/// `out_q = w^T dtau/dq`, `out_qd = w^T dtau/dqd` and `out_qdd = w^T dtau/dqdd = w^T M` for the
+/// weights `w`, in `O(n)`.
+///
+/// # Derivation
+/// `L = w · tau = sum_i w_i S_i · F_i = sum_j W_j · f_j` with `W_j = sum_{i <= j} w_i S_i`. With the
+/// identities `m · (v ×* f) = -(v × m) · f` and `I` symmetric, a change of the link state gives
+/// `W_j · df_j = A_j · da_j + B_j · dv_j` with `A_j = I_j W_j` and `B_j = -W_j ×* I_j v_j - I_j (v_j × W_j)`.
+/// Reverse accumulation through `a_j = a_{j-1} + S_j qdd_j + (v_j × S_j) qd_j` and
+/// `v_j = v_{j-1} + S_j qd_j` gives the adjoints `P_j = sum_{i >= j} A_i` of `a_j` and
+/// `Q_j = sum_{i >= j} (B_i + qd_i S_i ×* P_i)` of `v_j`, hence
+/// `dL/dqdd_k = S_k · P_k` and `dL/dqd_k = S_k · Q_k + (v_k × S_k) · P_k`.
+/// A change of `q_k` moves links `j >= k` rigidly with twist `S_k`, plus (as in
+/// `position_derivatives`) the velocity change `u = -S_k × v_{k-1}` and the acceleration change
+/// `-S_k × a_{k-1} + u × (v_j - v_{k-1})` against the rigid carry; the carry of `W_j` and `f_j` cancels
+/// in `W_j · f_j` except for the part of `W_j` upstream of `k`, so with `R_k = sum_{j >= k} (B_j + v_j ×* A_j)`
+/// `dL/dq_k = (S_k ×* F_k) · W_{k-1} - P_k · (S_k × a_{k-1} + u × v_{k-1}) + R_k · u`.
+#[allow(clippy::too_many_arguments)]
+pub fn rnea_adjoint(model: &RobotModel, data: &mut DynamicsData, qd: &[f64], weights: &[f64], out_q: &mut [f64], out_qd: &mut [f64], out_qdd: &mut [f64]) {
+    let n = model.dof();
+    assert!(qd.len() == n && weights.len() == n && out_q.len() == n && out_qd.len() == n && out_qdd.len() == n, "rnea_adjoint: every vector must have {n} entries");
+    assert_eq!(data.tau.len(), n, "rnea_adjoint: the DynamicsData was made for another model");
+    // Forward: W_j, A_j, B_j.
+    let mut weighted = Motion::zeros();
+    for j in 0..n {
+        weighted += data.axes[j] * weights[j];
+        let inertia = &data.inertias[j];
+        let velocity = &data.velocities[j];
+        data.weighted_axes[j] = weighted;
+        data.adjoint_accelerations[j] = inertia.apply(&weighted);
+        data.adjoint_velocities[j] = -cross_force(&weighted, &data.momenta[j]) - inertia.apply(&cross_motion(velocity, &weighted));
+    }
+    // Backward: P_k, Q_k, R_k and the products.
+    let gravity = spatial(&Vector3::zeros(), &-model.gravity);
+    let (mut p, mut q_adj, mut r) = (Force::zeros(), Force::zeros(), Force::zeros());
+    for k in (0..n).rev() {
+        let axis = &data.axes[k];
+        let velocity = &data.velocities[k];
+        let a_j = &data.adjoint_accelerations[k];
+        p += a_j;
+        q_adj += data.adjoint_velocities[k] + cross_force(axis, &p) * qd[k];
+        r += data.adjoint_velocities[k] + cross_force(velocity, a_j);
+        let (v_up, a_up, w_up) = if k > 0 { (data.velocities[k - 1], data.accelerations[k - 1], data.weighted_axes[k - 1]) } else { (Motion::zeros(), gravity, Motion::zeros()) };
+        let u = -cross_motion(axis, &v_up);
+        out_qdd[k] = axis.dot(&p);
+        out_qd[k] = axis.dot(&q_adj) + u.dot(&p);
+        out_q[k] = cross_force(axis, &data.joint_forces[k]).dot(&w_up) - p.dot(&(cross_motion(axis, &a_up) + cross_motion(&u, &v_up))) + r.dot(&u);
+    }
+}
+
+/// Torques (into `data.tau`) and the vector-Jacobian products `w^T dtau/dq`, `w^T dtau/dqd`,
+/// `w^T dtau/dqdd` for the weights `w` (see [`rnea_adjoint`]): [`rnea`] then [`rnea_adjoint`].
+#[allow(clippy::too_many_arguments)]
+pub fn rnea_vjp(model: &RobotModel, data: &mut DynamicsData, q: &[f64], qd: &[f64], qdd: &[f64], weights: &[f64], out_q: &mut [f64], out_qd: &mut [f64], out_qdd: &mut [f64]) {
+    rnea(model, data, q, qd, qdd);
+    rnea_adjoint(model, data, qd, weights, out_q, out_qd, out_qdd);
 }

@@ -2,7 +2,7 @@
 //! of `rnea`, symmetry and definiteness of `M`, the gradient of the potential energy, the power
 //! balance of the kinetic energy, and forward kinematics against a direct product of matrices.
 
-use growpath::dynamics::{rnea, rnea_derivatives, DynamicsData};
+use growpath::dynamics::{rnea, rnea_adjoint, rnea_derivatives, rnea_vjp, DynamicsData};
 use growpath::kinematics::{forward_kinematics, KinematicsData};
 use growpath::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Matrix4, Translation3, Unit, UnitQuaternion, Vector3};
@@ -108,6 +108,57 @@ fn derivatives_match_central_finite_differences() {
         }
     }
     println!("worst relative error vs central differences: {worst:e}");
+}
+
+/// `||a - b|| / ||b||` for vectors.
+fn relative_vector_error(a: &[f64], b: &DVector<f64>) -> f64 {
+    (DVector::from_column_slice(a) - b).norm() / b.norm()
+}
+
+#[test]
+fn vector_jacobian_products_match_the_full_derivatives() {
+    // rnea_vjp against w^T J with J from rnea_derivatives, on park3r and two random 7-joint chains.
+    let mut rng = Rng(17);
+    let mut worst = 0.0f64;
+    for model in models() {
+        let n = model.dof();
+        let (mut data, mut reference) = (DynamicsData::new(&model), DynamicsData::new(&model));
+        let (mut g_q, mut g_qd, mut g_qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        for _ in 0..50 {
+            let state = [rng.state(n, 3.0), rng.state(n, 3.0), rng.state(n, 3.0)];
+            let weights = rng.state(n, 2.0);
+            rnea_vjp(&model, &mut data, &state[0], &state[1], &state[2], &weights, &mut g_q, &mut g_qd, &mut g_qdd);
+            rnea_derivatives(&model, &mut reference, &state[0], &state[1], &state[2]);
+            assert_eq!(data.tau, reference.tau, "{}: rnea_vjp and rnea_derivatives give other torques", model.name);
+            let w = DVector::from_column_slice(&weights);
+            for (name, product, jacobian) in [("q", &g_q, &reference.dtau_dq), ("qd", &g_qd, &reference.dtau_dqd), ("qdd", &g_qdd, &reference.dtau_dqdd)] {
+                let expected = jacobian.tr_mul(&w);
+                let error = relative_vector_error(product, &expected);
+                worst = worst.max(error);
+                assert!(error <= 1e-12, "{}: w^T dtau/d{name} off by {error:e}: {product:?} vs {expected}", model.name);
+            }
+        }
+    }
+    println!("worst relative error of the vector-Jacobian products: {worst:e}");
+}
+
+#[test]
+fn rnea_adjoint_reuses_the_last_rnea_call() {
+    let mut rng = Rng(19);
+    for model in models() {
+        let n = model.dof();
+        let mut data = DynamicsData::new(&model);
+        let (q, qd, qdd, weights) = (rng.state(n, 3.0), rng.state(n, 3.0), rng.state(n, 3.0), rng.state(n, 2.0));
+        let mut direct = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        let [a, b, c] = &mut direct;
+        rnea_vjp(&model, &mut data, &q, &qd, &qdd, &weights, a, b, c);
+        let tau = rnea(&model, &mut data, &q, &qd, &qdd).clone();
+        let mut split = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        let [a, b, c] = &mut split;
+        rnea_adjoint(&model, &mut data, &qd, &weights, a, b, c);
+        assert_eq!(direct, split);
+        assert_eq!(data.tau, tau);
+    }
 }
 
 #[test]
