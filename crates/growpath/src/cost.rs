@@ -10,7 +10,7 @@
 //! coefficients that are non-zero there, and the paper's finite-difference gradient re-evaluates
 //! only the samples a perturbed coefficient touches. The work grows linearly with `k` and `l`.
 
-use crate::dynamics::{rnea, rnea_derivatives, DynamicsData};
+use crate::dynamics::{rnea, rnea_adjoint, DynamicsData};
 use crate::growth::{growth_function_with_gradient, penetration_growth_distance};
 use crate::problem::PlanningProblem;
 use crate::spline::SUPPORT;
@@ -54,6 +54,8 @@ pub struct CostWorkspace {
     state: SampleState,
     /// Derivatives of one sample's contribution with respect to q, qd, qdd and jerk.
     sample_gradient: SampleState,
+    /// `dF_d/dtau` of one sample (times its weight): the weights of the vector-Jacobian product.
+    torque_weights: Vec<f64>,
     /// Broad phase of the obstacle term: world centre and radius of each obstacle's bounding
     /// ball (fixed), of each link body's at the current sample (link-major), and whether an
     /// obstacle's ball meets the ball around all the link bodies at the current sample.
@@ -72,6 +74,7 @@ impl CostWorkspace {
             full_gradient: vec![0.0; full_len],
             state: SampleState::zeros(n),
             sample_gradient: SampleState::zeros(n),
+            torque_weights: vec![0.0; n],
             obstacle_balls: problem.obstacles.iter().map(|o| (o.pose * o.body.ball_centre, o.body.ball_radius)).collect(),
             body_balls: Vec::with_capacity(problem.model.links.iter().map(|l| l.bodies.len()).sum()),
             obstacle_near_arm: vec![false; problem.obstacles.len()],
@@ -116,30 +119,25 @@ fn evaluate_state(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize) {
 }
 
 /// `F_d(t_m)` of eq. (2) for the state in `ws`; with `gradient`, also its derivatives, written
-/// into `ws.sample_gradient` scaled by `scale`.
+/// into `ws.sample_gradient` (`q`, `qd`, `qdd` overwritten, `qd` and `jerk` then added to) scaled by
+/// `scale`. The torque part is the vector-Jacobian product `w^T dtau/d(q, qd, qdd)` with
+/// `w_i = 2 scale tau_i / tau_c,i^2`, by the adjoint sweep of the same `rnea` call.
 fn dynamic_integrand(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Option<f64>) -> f64 {
     let limits = &problem.limits;
     let state = &ws.state;
-    match gradient {
-        None => {
-            rnea(&problem.model, &mut ws.dynamics, &state.q, &state.qd, &state.qdd);
-        }
-        Some(_) => rnea_derivatives(&problem.model, &mut ws.dynamics, &state.q, &state.qd, &state.qdd),
-    }
+    rnea(&problem.model, &mut ws.dynamics, &state.q, &state.qd, &state.qdd);
     let tau = &ws.dynamics.tau;
     let mut value = 0.0;
     for i in 0..problem.dof() {
         value += (tau[i] / limits.torque[i]).powi(2) + (state.qd[i] / limits.velocity[i]).powi(2) + (state.jerk[i] / limits.jerk[i]).powi(2);
     }
     if let Some(scale) = gradient {
+        for (w, (t, c)) in ws.torque_weights.iter_mut().zip(tau.iter().zip(&limits.torque)) {
+            *w = 2.0 * scale * t / (c * c);
+        }
         let g = &mut ws.sample_gradient;
+        rnea_adjoint(&problem.model, &mut ws.dynamics, &state.qd, &ws.torque_weights, &mut g.q, &mut g.qd, &mut g.qdd);
         for i in 0..problem.dof() {
-            let torque_weight = 2.0 * scale * tau[i] / (limits.torque[i] * limits.torque[i]);
-            for j in 0..problem.dof() {
-                g.q[j] += torque_weight * ws.dynamics.dtau_dq[(i, j)];
-                g.qd[j] += torque_weight * ws.dynamics.dtau_dqd[(i, j)];
-                g.qdd[j] += torque_weight * ws.dynamics.dtau_dqdd[(i, j)];
-            }
             g.qd[i] += 2.0 * scale * state.qd[i] / (limits.velocity[i] * limits.velocity[i]);
             g.jerk[i] += 2.0 * scale * state.jerk[i] / (limits.jerk[i] * limits.jerk[i]);
         }
