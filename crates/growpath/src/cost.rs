@@ -11,7 +11,7 @@
 //! only the samples a perturbed coefficient touches. The work grows linearly with `k` and `l`.
 
 use crate::dynamics::{rnea, rnea_adjoint, DynamicsData};
-use crate::growth::{growth_function_with_gradient, penetration_growth_distance};
+use crate::growth::{growth_function, growth_function_with_gradient, seed_balls_disjoint};
 use crate::problem::PlanningProblem;
 use crate::spline::SUPPORT;
 use nalgebra::Point3;
@@ -167,7 +167,12 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
                 if !ws.obstacle_near_arm[obstacle_index] || (body_centre - obstacle_centre).norm_squared() > (body_radius + obstacle_radius).powi(2) {
                     continue;
                 }
-                let depth = penetration_growth_distance(body, link_pose, &obstacle.body, &obstacle.pose);
+                // The rest of penetration_growth_distance (its vertex-mean ball test is the one above).
+                if seed_balls_disjoint(body, link_pose, &obstacle.body, &obstacle.pose) {
+                    continue;
+                }
+                let size = body.half_diameter() + obstacle.body.half_diameter();
+                let depth = size * (1.0 - growth_function(body, link_pose, &obstacle.body, &obstacle.pose)).max(0.0);
                 if depth <= 0.0 {
                     continue;
                 }

@@ -97,12 +97,15 @@ fn arcs_may_cross(n1: &Vector3<f64>, n2: &Vector3<f64>, bxa: &Vector3<f64>, m1: 
 }
 
 #[inline(always)]
-fn eval_candidate(a: &ConvexBody, b: &ConvexBody, m: &Vector3<f64>, m_b: &Vector3<f64>, m_sq: f64, delta: &Vector3<f64>, gap_sum: f64, best: &mut Best) -> Option<f64> {
+/// Tries the direction `m` (A's frame; `to_b` rotates it into B's frame, done only for a direction
+/// that survives the bound).
+fn eval_candidate(a: &ConvexBody, b: &ConvexBody, m: &Vector3<f64>, to_b: impl FnOnce() -> Vector3<f64>, m_sq: f64, delta: &Vector3<f64>, gap_sum: f64, best: &mut Best) -> Option<f64> {
     let num = m.dot(delta);
     // The denominator is at least |m| (r_in,A + r_in,B): skip what cannot beat the best.
     if num * num <= best.sigma * best.sigma * m_sq * gap_sum * gap_sum {
         return None;
     }
+    let m_b = &to_b();
     let (sigma, sign) = if num >= 0.0 {
         (num / (a.extreme(m, true) - b.extreme(m_b, false)), 1.0)
     } else {
@@ -129,12 +132,12 @@ fn solve(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isome
     let gap_sum = a.inner_radius + b.inner_radius;
     let mut best = Best { sigma: 0.0, sign: 1.0, winner: Winner::None };
     for (k, f) in a.face_axes.iter().enumerate() {
-        if eval_candidate(a, b, f, &(rt * f), 1.0, &delta, gap_sum, &mut best).is_some() {
+        if eval_candidate(a, b, f, || rt * f, 1.0, &delta, gap_sum, &mut best).is_some() {
             best.winner = Winner::FaceA(k);
         }
     }
     for (k, g) in b.face_axes.iter().enumerate() {
-        if eval_candidate(a, b, &(r * g), g, 1.0, &delta, gap_sum, &mut best).is_some() {
+        if eval_candidate(a, b, &(r * g), || *g, 1.0, &delta, gap_sum, &mut best).is_some() {
             best.winner = Winner::FaceB(k);
         }
     }
@@ -149,7 +152,7 @@ fn solve(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isome
                 if m_sq < PARALLEL_SQ {
                     continue;
                 }
-                if eval_candidate(a, b, &m, &(rt * m), m_sq, &delta, gap_sum, &mut best).is_some() {
+                if eval_candidate(a, b, &m, || rt * m, m_sq, &delta, gap_sum, &mut best).is_some() {
                     best.winner = Winner::Edge(*ea.as_ref(), *eb.as_ref());
                 }
             }
@@ -168,7 +171,7 @@ fn solve(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isome
                 if m_sq < PARALLEL_SQ {
                     continue;
                 }
-                if eval_candidate(a, b, &m, &(rt * m), m_sq, &delta, gap_sum, &mut best).is_some() {
+                if eval_candidate(a, b, &m, || rt * m, m_sq, &delta, gap_sum, &mut best).is_some() {
                     best.winner = Winner::Edge(ea.dir, eb.dir);
                 }
             }
