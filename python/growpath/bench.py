@@ -210,6 +210,11 @@ def pinocchio_loop(planner, free, problem):
     return run
 
 
+#: Time of one evaluation (ns) of J, J + exact gradient and J + finite-difference gradient,
+#: measured by ``bench_cost`` and used by ``bench_search`` for the bound on its ratio.
+_COST_NS = {"value": float("nan"), "gradient": float("nan"), "finite_difference": float("nan")}
+
+
 def bench_cost(quick: bool) -> list[Row]:
     problem = paper_example()
     planner = build_planner(problem)
@@ -218,6 +223,7 @@ def bench_cost(quick: bool) -> list[Row]:
     value_ns, _ = _core.bench_cost(planner, free.tolist(), weight, what="value", repeats=repeats, inner=inner)
     exact_ns, _ = _core.bench_cost(planner, free.tolist(), weight, what="gradient", repeats=repeats, inner=inner)
     fd_ns, _ = _core.bench_cost(planner, free.tolist(), weight, what="finite_difference", repeats=max(3, repeats // 3), inner=max(1, inner // 20))
+    _COST_NS.update(value=value_ns, gradient=exact_ns, finite_difference=fd_ns)
     rows = [
         Row("2 cost", "J only (n=3, k=20, l=100, 2 obstacles)", _us(value_ns)),
         Row("2 cost", "J + exact gradient vs paper's finite differences", _us(exact_ns), f"FD {_us(fd_ns)}", f"{fd_ns / exact_ns:.0f}x", ">= 50x, < 50 us", _verdict(fd_ns / exact_ns >= 50 and exact_ns < 50e3)),
@@ -273,6 +279,28 @@ def demo_process(repeats: int):
 _DEMO_PROCESS = {"wall": float("nan"), "peak": float("nan")}
 
 
+def evaluation_counts(paths):
+    """Line searches, value-only evaluations (the golden-section steps) and gradient evaluations
+    (the rest: one per line search and one per BFGS run) over the paths of a search."""
+    searches = values = total = 0
+    for path in paths:
+        for run in path["runs"]:
+            searches += len(run["history"]["evaluations"])
+            values += int(run["history"]["evaluations"].sum())
+            total += run["evaluations"]
+    return searches, values, total - values
+
+
+def ratio_bound(fast_counts, paper_counts):
+    """The fast/paper ratio of the search that the evaluation counts and the measured cost of one
+    evaluation allow: (paper's value evaluations + FD gradients) / (fast's value evaluations + exact
+    gradients), per line search."""
+    c = _COST_NS
+    per = lambda n: (n[1] / n[0], n[2] / n[0])  # noqa: E731
+    (fv, fg), (pv, pg) = per(fast_counts), per(paper_counts)
+    return (pv * c["value"] + pg * c["finite_difference"]) / (fv * c["value"] + fg * c["gradient"]), (fv, fg), (pv, pg)
+
+
 def bench_search(quick: bool) -> list[Row]:
     problem = paper_example()
     planner = build_planner(problem)
@@ -287,6 +315,11 @@ def bench_search(quick: bool) -> list[Row]:
     diffs = [abs(f["cost"]["J_d"] - p["cost"]["J_d"]) / p["cost"]["J_d"] for f, p in zip(fast_paths, paper_paths)]
     worst = max(zip(diffs, labels))
     rows.append(Row("3 search", f"global search fast vs paper, {what}, 2 threads", f"{fast_ref_s:.3f} s", f"paper {paper_s:.3f} s", f"{paper_s / fast_ref_s:.1f}x", ">= 100x", _verdict(paper_s / fast_ref_s >= 100)))
+    fast_counts = evaluation_counts(fast_paths[:len(paper_paths)])
+    paper_counts = evaluation_counts(paper_paths)
+    bound, (fv, fg), (pv, pg) = ratio_bound(fast_counts, paper_counts)
+    rows.append(Row("3 search", f"evaluations per line search (value-only + gradient): fast {fv:.1f} + {fg:.2f}, paper {pv:.1f} + {pg:.2f} FD; "
+                    f"line searches fast {fast_counts[0]}, paper {paper_counts[0]}", f"bound {bound:.1f}x", "", "", "(bounds the ratio above)", "-"))
     rows.append(Row("3 search", "J_d* fast vs paper: " + ", ".join(f"{lab} {d:.1e}" for d, lab in zip(diffs, labels)), f"worst {worst[0]:.1e} ({worst[1]})", "", "", "<= 1e-3", _verdict(worst[0] <= 1e-3)))
     rows.append(Row("3 search", "fast global search, 4 combinations, 2 threads (wall)", f"{fast_s:.3f} s", "", "", "< 0.3 s", _verdict(fast_s < 0.3)))
     wall, peak = _DEMO_PROCESS["wall"], _DEMO_PROCESS["peak"]
@@ -390,7 +423,7 @@ def bench_scaling(quick: bool) -> list[Row]:
 
     joints = [3, 6, 7]
     t = [_time_gradient(_planner(problem, robot=serial_chain(n), obstacles=[], n=n), repeats, inner) for n in joints]
-    rows.append(Row("4 scaling", "J+grad vs joints (synthetic chains, no obstacle) " + str(joints) + ": " + ", ".join(_us(x) for x in t), f"n^{_exponent(joints, t):.2f}", "", "", "(O(n^2) derivatives)", "-"))
+    rows.append(Row("4 scaling", "J+grad vs joints (synthetic chains, no obstacle) " + str(joints) + ": " + ", ".join(_us(x) for x in t), f"n^{_exponent(joints, t):.2f}", "", "", "(O(n) adjoint sweep)", "-"))
     return rows
 
 
