@@ -57,11 +57,11 @@ pub struct CostWorkspace {
     /// `dF_d/dtau` of one sample (times its weight): the weights of the vector-Jacobian product.
     torque_weights: Vec<f64>,
     /// Broad phase of the obstacle term: world centre and radius of each obstacle's bounding
-    /// ball (fixed), of each link body's at the current sample (link-major), and whether an
-    /// obstacle's ball meets the ball around all the link bodies at the current sample.
+    /// ball (fixed), of each link body's at the current sample (link-major), and the obstacles
+    /// (ascending) whose ball meets the ball around all the link bodies at the current sample.
     obstacle_balls: Vec<(Point3<f64>, f64)>,
     body_balls: Vec<(Point3<f64>, f64)>,
-    obstacle_near_arm: Vec<bool>,
+    obstacles_near_arm: Vec<usize>,
 }
 
 impl CostWorkspace {
@@ -77,7 +77,7 @@ impl CostWorkspace {
             torque_weights: vec![0.0; n],
             obstacle_balls: problem.obstacles.iter().map(|o| (o.pose * o.body.ball_centre, o.body.ball_radius)).collect(),
             body_balls: Vec::with_capacity(problem.model.links.iter().map(|l| l.bodies.len()).sum()),
-            obstacle_near_arm: vec![false; problem.obstacles.len()],
+            obstacles_near_arm: Vec::with_capacity(problem.obstacles.len()),
         }
     }
 
@@ -161,10 +161,11 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
         for body in &link.bodies {
             let (body_centre, body_radius) = ws.body_balls[body_index];
             body_index += 1;
-            for (obstacle_index, obstacle) in problem.obstacles.iter().enumerate() {
+            for &obstacle_index in &ws.obstacles_near_arm {
+                let obstacle = &problem.obstacles[obstacle_index];
                 // Disjoint bounding balls: D^P = 0 exactly, as penetration_growth_distance would find.
                 let (obstacle_centre, obstacle_radius) = ws.obstacle_balls[obstacle_index];
-                if !ws.obstacle_near_arm[obstacle_index] || (body_centre - obstacle_centre).norm_squared() > (body_radius + obstacle_radius).powi(2) {
+                if (body_centre - obstacle_centre).norm_squared() > (body_radius + obstacle_radius).powi(2) {
                     continue;
                 }
                 // The rest of penetration_growth_distance (its vertex-mean ball test is the one above).
@@ -204,8 +205,11 @@ fn broad_phase(problem: &PlanningProblem, ws: &mut CostWorkspace) {
     let count = ws.body_balls.len().max(1) as f64;
     let centre = Point3::from(ws.body_balls.iter().fold(nalgebra::Vector3::zeros(), |acc, (c, _)| acc + c.coords) / count);
     let radius = ws.body_balls.iter().map(|(c, r)| (c - centre).norm() + r).fold(0.0, f64::max);
-    for (near, (c, r)) in ws.obstacle_near_arm.iter_mut().zip(&ws.obstacle_balls) {
-        *near = (c - centre).norm_squared() <= (radius + r).powi(2);
+    ws.obstacles_near_arm.clear();
+    for (index, (c, r)) in ws.obstacle_balls.iter().enumerate() {
+        if (c - centre).norm_squared() <= (radius + r).powi(2) {
+            ws.obstacles_near_arm.push(index);
+        }
     }
 }
 
