@@ -10,8 +10,8 @@
 //! coefficients that are non-zero there, and the paper's finite-difference gradient re-evaluates
 //! only the samples a perturbed coefficient touches. The work grows linearly with `k` and `l`.
 
-use crate::dynamics::{rnea, rnea_derivatives, DynamicsData};
-use crate::growth::{growth_function_with_gradient, penetration_growth_distance};
+use crate::dynamics::{rnea, rnea_adjoint, DynamicsData};
+use crate::growth::{growth_function, growth_function_with_gradient, seed_balls_disjoint};
 use crate::problem::PlanningProblem;
 use crate::spline::SUPPORT;
 use nalgebra::Point3;
@@ -54,12 +54,14 @@ pub struct CostWorkspace {
     state: SampleState,
     /// Derivatives of one sample's contribution with respect to q, qd, qdd and jerk.
     sample_gradient: SampleState,
+    /// `dF_d/dtau` of one sample (times its weight): the weights of the vector-Jacobian product.
+    torque_weights: Vec<f64>,
     /// Broad phase of the obstacle term: world centre and radius of each obstacle's bounding
-    /// ball (fixed), of each link body's at the current sample (link-major), and whether an
-    /// obstacle's ball meets the ball around all the link bodies at the current sample.
+    /// ball (fixed), of each link body's at the current sample (link-major), and the obstacles
+    /// (ascending) whose ball meets the ball around all the link bodies at the current sample.
     obstacle_balls: Vec<(Point3<f64>, f64)>,
     body_balls: Vec<(Point3<f64>, f64)>,
-    obstacle_near_arm: Vec<bool>,
+    obstacles_near_arm: Vec<usize>,
 }
 
 impl CostWorkspace {
@@ -72,9 +74,10 @@ impl CostWorkspace {
             full_gradient: vec![0.0; full_len],
             state: SampleState::zeros(n),
             sample_gradient: SampleState::zeros(n),
+            torque_weights: vec![0.0; n],
             obstacle_balls: problem.obstacles.iter().map(|o| (o.pose * o.body.ball_centre, o.body.ball_radius)).collect(),
             body_balls: Vec::with_capacity(problem.model.links.iter().map(|l| l.bodies.len()).sum()),
-            obstacle_near_arm: vec![false; problem.obstacles.len()],
+            obstacles_near_arm: Vec::with_capacity(problem.obstacles.len()),
         }
     }
 
@@ -116,30 +119,25 @@ fn evaluate_state(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize) {
 }
 
 /// `F_d(t_m)` of eq. (2) for the state in `ws`; with `gradient`, also its derivatives, written
-/// into `ws.sample_gradient` scaled by `scale`.
+/// into `ws.sample_gradient` (`q`, `qd`, `qdd` overwritten, `qd` and `jerk` then added to) scaled by
+/// `scale`. The torque part is the vector-Jacobian product `w^T dtau/d(q, qd, qdd)` with
+/// `w_i = 2 scale tau_i / tau_c,i^2`, by the adjoint sweep of the same `rnea` call.
 fn dynamic_integrand(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Option<f64>) -> f64 {
     let limits = &problem.limits;
     let state = &ws.state;
-    match gradient {
-        None => {
-            rnea(&problem.model, &mut ws.dynamics, &state.q, &state.qd, &state.qdd);
-        }
-        Some(_) => rnea_derivatives(&problem.model, &mut ws.dynamics, &state.q, &state.qd, &state.qdd),
-    }
+    rnea(&problem.model, &mut ws.dynamics, &state.q, &state.qd, &state.qdd);
     let tau = &ws.dynamics.tau;
     let mut value = 0.0;
     for i in 0..problem.dof() {
         value += (tau[i] / limits.torque[i]).powi(2) + (state.qd[i] / limits.velocity[i]).powi(2) + (state.jerk[i] / limits.jerk[i]).powi(2);
     }
     if let Some(scale) = gradient {
+        for (w, (t, c)) in ws.torque_weights.iter_mut().zip(tau.iter().zip(&limits.torque)) {
+            *w = 2.0 * scale * t / (c * c);
+        }
         let g = &mut ws.sample_gradient;
+        rnea_adjoint(&problem.model, &mut ws.dynamics, &state.qd, &ws.torque_weights, &mut g.q, &mut g.qd, &mut g.qdd);
         for i in 0..problem.dof() {
-            let torque_weight = 2.0 * scale * tau[i] / (limits.torque[i] * limits.torque[i]);
-            for j in 0..problem.dof() {
-                g.q[j] += torque_weight * ws.dynamics.dtau_dq[(i, j)];
-                g.qd[j] += torque_weight * ws.dynamics.dtau_dqd[(i, j)];
-                g.qdd[j] += torque_weight * ws.dynamics.dtau_dqdd[(i, j)];
-            }
             g.qd[i] += 2.0 * scale * state.qd[i] / (limits.velocity[i] * limits.velocity[i]);
             g.jerk[i] += 2.0 * scale * state.jerk[i] / (limits.jerk[i] * limits.jerk[i]);
         }
@@ -163,13 +161,19 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
         for body in &link.bodies {
             let (body_centre, body_radius) = ws.body_balls[body_index];
             body_index += 1;
-            for (obstacle_index, obstacle) in problem.obstacles.iter().enumerate() {
+            for &obstacle_index in &ws.obstacles_near_arm {
+                let obstacle = &problem.obstacles[obstacle_index];
                 // Disjoint bounding balls: D^P = 0 exactly, as penetration_growth_distance would find.
                 let (obstacle_centre, obstacle_radius) = ws.obstacle_balls[obstacle_index];
-                if !ws.obstacle_near_arm[obstacle_index] || (body_centre - obstacle_centre).norm_squared() > (body_radius + obstacle_radius).powi(2) {
+                if (body_centre - obstacle_centre).norm_squared() > (body_radius + obstacle_radius).powi(2) {
                     continue;
                 }
-                let depth = penetration_growth_distance(body, link_pose, &obstacle.body, &obstacle.pose);
+                // The rest of penetration_growth_distance (its vertex-mean ball test is the one above).
+                if seed_balls_disjoint(body, link_pose, &obstacle.body, &obstacle.pose) {
+                    continue;
+                }
+                let size = body.half_diameter() + obstacle.body.half_diameter();
+                let depth = size * (1.0 - growth_function(body, link_pose, &obstacle.body, &obstacle.pose)).max(0.0);
                 if depth <= 0.0 {
                     continue;
                 }
@@ -201,8 +205,11 @@ fn broad_phase(problem: &PlanningProblem, ws: &mut CostWorkspace) {
     let count = ws.body_balls.len().max(1) as f64;
     let centre = Point3::from(ws.body_balls.iter().fold(nalgebra::Vector3::zeros(), |acc, (c, _)| acc + c.coords) / count);
     let radius = ws.body_balls.iter().map(|(c, r)| (c - centre).norm() + r).fold(0.0, f64::max);
-    for (near, (c, r)) in ws.obstacle_near_arm.iter_mut().zip(&ws.obstacle_balls) {
-        *near = (c - centre).norm_squared() <= (radius + r).powi(2);
+    ws.obstacles_near_arm.clear();
+    for (index, (c, r)) in ws.obstacle_balls.iter().enumerate() {
+        if (c - centre).norm_squared() <= (radius + r).powi(2) {
+            ws.obstacles_near_arm.push(index);
+        }
     }
 }
 
