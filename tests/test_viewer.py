@@ -1,5 +1,6 @@
 """viewer.html in headless Chromium (Debian's chromium + chromium-driver, `make test-deps`): it
-loads from disk with no network, shows every collision body, plays the stored poses, and draws."""
+loads from disk with no network, shows every collision body, plays the stored poses (fixed-time
+and time-optimal), interpolates between frames, and draws."""
 
 import base64
 import io
@@ -14,7 +15,9 @@ import numpy as np
 import pytest
 
 import growpath
-from growpath.viewer import three_files, viewer_html, write_viewer
+from growpath.export import resample
+from growpath.retime import retime
+from growpath.viewer import FRAMES_PER_SAMPLE, retimed_time_at, three_files, viewer_data, viewer_html, write_viewer
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
@@ -26,7 +29,13 @@ def stored(tmp_path_factory):
     result = growpath.global_search(growpath.paper_example(), method="fast")
     written = growpath.write_results(result, out)
     data = growpath.load_results(written["json"])
-    return {"dir": out, "data": data, "viewer": write_viewer(data, out)}
+    retimed = [retime(p, result.problem) for p in result.paths]
+    return {"dir": out, "data": data, "viewer": write_viewer(data, out), "retimed": retimed,
+            "viewer_retimed": write_viewer(data, out, name="viewer_retimed.html", retimed=retimed)}
+
+
+def _fk(q, link=2):
+    return np.asarray(growpath._core.forward_kinematics(growpath._core.Robot.park3r(), list(q))[link])
 
 
 def test_page_is_self_contained(stored):
@@ -45,12 +54,44 @@ def test_page_is_self_contained(stored):
     data = json.loads(re.search(r'<script type="application/json" id="growpath-data">(.*?)</script>', text, re.S).group(1))
     assert len(data["paths"]) == 4 and len(data["bodies"]) == 3 and len(data["obstacles"]) == 2
     p = data["paths"][data["best"]]
-    samples = len(p["t"])
-    assert np.asarray(p["poses"]).shape == (samples, 3, 16)
-    assert np.asarray(p["sigma"]).shape == (samples, 3, 2)
-    # Column-major pose of link 3 at the first sample equals the forward kinematics.
-    T = growpath._core.forward_kinematics(growpath._core.Robot.park3r(), p["q"][0])[2]
-    assert np.allclose(np.asarray(p["poses"][0][2]).reshape(4, 4).T, T, atol=1e-5)
+    frames = stored["data"]["problem"]["path"]["samples"] * FRAMES_PER_SAMPLE + 1
+    assert np.asarray(p["poses"]).shape == (frames, 3, 16)
+    assert np.asarray(p["sigma"]).shape == (frames, 3, 2)
+    assert list(p["motions"]) == ["fixed"] and p["minimum_time"] is None  # no retiming given
+    # Column-major pose of link 3 at every 4th frame equals the forward kinematics of the stored sample.
+    stored_q = stored["data"]["paths"][data["best"]]["trajectory"]["q"]
+    for m in (0, 37, len(stored_q) - 1):
+        assert np.allclose(np.asarray(p["poses"][FRAMES_PER_SAMPLE * m][2]).reshape(4, 4).T, _fk(stored_q[m]), atol=1e-5)
+    # The frames between samples are the exact B-spline (export.resample) at t = s T / k.
+    T = data["meta"]["T"]
+    exact = resample(stored["data"]["paths"][data["best"]]["coefficients"], T, (frames - 1) / T)
+    assert np.allclose(p["q"], exact["q"], atol=2e-6)
+    assert np.allclose(np.asarray(p["poses"][123][2]).reshape(4, 4).T, _fk(exact["q"][123]), atol=1e-5)
+    assert np.allclose(p["motions"]["fixed"]["t"], np.asarray(p["frame_s"]) * T / data["meta"]["k"], atol=1e-7)
+
+
+def test_retimed_motion_data(stored):
+    data = viewer_data(growpath.scene.Scene(stored["data"]), stored["retimed"])
+    assert data["meta"]["retimed"]
+    for p, r in zip(data["paths"], stored["retimed"]):
+        optimal = p["motions"]["optimal"]
+        assert p["minimum_time"] == optimal["duration"] == r.total_time
+        t = np.asarray(optimal["t"])
+        assert t[0] == 0 and t[-1] == pytest.approx(r.total_time) and np.all(np.diff(t) > 0)
+        assert np.asarray(optimal["sd"]).max() <= r.sd.max() * (1 + 1e-6)
+        assert max(optimal["torque_ratio"]) == pytest.approx(1.0, abs=2e-3)  # a torque limit is active
+    # The time of a path position inverts the retimed s(t) at its own samples.
+    r = stored["retimed"][0]
+    arrays = {"s": r.s, "sd": r.sd, "sdd": r.sdd, "t_grid": r.t_grid}
+    t, speed = retimed_time_at(arrays, r.sample_s)
+    np.testing.assert_allclose(t, r.t, atol=1e-9)
+    t, speed = retimed_time_at(arrays, r.s)
+    np.testing.assert_allclose(t, r.t_grid, atol=1e-12)
+    np.testing.assert_allclose(speed, r.sd, rtol=1e-9, atol=1e-4)  # sqrt of a rounded 0 at the end
+    # A retiming of another search is refused.
+    other = [dict(x.to_dict(), J_d=x.J_d + 0.1) for x in stored["retimed"]]
+    with pytest.raises(ValueError, match="another search"):
+        viewer_data(growpath.scene.Scene(stored["data"]), other)
 
 
 @pytest.fixture(scope="module")
@@ -97,16 +138,16 @@ def test_viewer_runs_in_chromium(stored, browser, tmp_path):
     assert browser.execute_script("return document.body.dataset.bodies") == "5"
     assert browser.execute_script(v + "revision") == three_files()["version"].split(".")[1]
 
-    # Moving the slider changes the arm's pose.
+    # Moving the slider (in seconds of the motion) changes the arm's pose.
     before = browser.execute_script(v + "bodyMatrix(2)")
     slider = browser.find_element(By.ID, "slider")
-    browser.execute_script("const s = arguments[0]; s.value = 60; s.dispatchEvent(new Event('input'));", slider)
+    browser.execute_script("const s = arguments[0]; s.value = 0.6; s.dispatchEvent(new Event('input'));", slider)
     after = browser.execute_script(v + "bodyMatrix(2)")
     assert browser.execute_script(v + "state()")["sample"] == 60
     assert not np.allclose(before, after)
     data = stored["data"]
-    T = growpath._core.forward_kinematics(growpath._core.Robot.park3r(), data["paths"][data["best"]]["trajectory"]["q"][60])[2]
-    assert np.allclose(np.asarray(after).reshape(4, 4).T, T, atol=1e-5)
+    assert np.allclose(np.asarray(after).reshape(4, 4).T, _fk(data["paths"][data["best"]]["trajectory"]["q"][60]), atol=1e-5)
+    assert not browser.find_element(By.ID, "timing").is_displayed()  # no retiming in this page
 
     # Switching the path, the grown bodies and play/pause work without errors.
     browser.find_element(By.ID, "path-3").click()
@@ -130,6 +171,108 @@ def test_viewer_runs_in_chromium(stored, browser, tmp_path):
 
     errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
     assert errors == []
+
+
+def _screenshot_not_blank(browser, target):
+    png = browser.get_screenshot_as_png()
+    target.write_bytes(png)
+    image = mpimg.imread(io.BytesIO(png), format="png")[..., :3]
+    canvas = image[:, : image.shape[1] - 330]
+    assert canvas.std() > 0.05
+    assert np.mean(canvas.max(axis=2) - canvas.min(axis=2) > 0.2) > 0.01, "the scene shows no coloured bodies"
+
+
+def test_viewer_plays_the_time_optimal_motion(stored, browser, tmp_path):
+    from selenium.webdriver.common.by import By
+
+    _open(browser, stored["viewer_retimed"])
+    v = "return window.growpathViewer."
+    best = stored["data"]["best"]
+    r = stored["retimed"][best]
+    assert browser.find_element(By.ID, "timing").is_displayed()
+    assert f"{r.total_time:.4f}" in browser.find_element(By.ID, "minimum-time").text  # the side panel's minimum time
+    assert browser.execute_script(v + "seedMarkersOnTop()") is True
+
+    browser.execute_script("window.growpathViewer.setFraction(0.3)")
+    fixed = browser.execute_script(v + "state()")
+    fixed_pose = browser.execute_script(v + "bodyMatrix(2)")
+    assert fixed["motion"] == "fixed" and fixed["duration"] == pytest.approx(1.0)
+    assert browser.find_element(By.ID, "time").text == "t = 0.300 / 1.000 s"
+
+    browser.find_element(By.ID, "timing-optimal").click()
+    optimal = browser.execute_script(v + "state()")
+    optimal_pose = browser.execute_script(v + "bodyMatrix(2)")
+    assert optimal["motion"] == "optimal" and optimal["duration"] == pytest.approx(r.total_time)
+    assert optimal["time"] == pytest.approx(0.3 * r.total_time)  # the slider keeps its fraction
+    assert browser.find_element(By.ID, "time").text == f"t = {0.3 * r.total_time:.3f} / {r.total_time:.3f} s"
+    assert float(browser.find_element(By.ID, "slider").get_attribute("max")) == pytest.approx(r.total_time)
+    assert "time-optimal" in browser.find_element(By.ID, "motion-name").text
+    assert not np.allclose(fixed_pose, optimal_pose, atol=1e-3)  # another place on the path at 30 %
+
+    # The played pose at a time of the retimed trajectory is the forward kinematics of its q there.
+    for j in (150, 400, 777):
+        browser.execute_script(f"window.growpathViewer.setTime({float(r.t[j])!r})")
+        shown = np.asarray(browser.execute_script(v + "bodyMatrix(2)")).reshape(4, 4).T
+        expected = _fk(r.q[j])
+        assert np.abs(shown[:3, 3] - expected[:3, 3]).max() < 1e-3
+        assert np.abs(shown[:3, :3] - expected[:3, :3]).max() < 5e-3
+    # Torques of the time-optimal motion reach their limit somewhere, as the panel shows.
+    ratios = []
+    for x in np.linspace(0, 1, 41):
+        browser.execute_script(f"window.growpathViewer.setFraction({float(x)!r})")
+        ratios.append(float(browser.find_element(By.ID, "torque-ratio").text))
+    assert 0.98 < max(ratios) <= 1.001
+
+    # Back to the fixed time: the same fraction, the same pose as before.
+    browser.execute_script("window.growpathViewer.setFraction(0.3)")
+    browser.find_element(By.ID, "timing-fixed").click()
+    assert browser.execute_script(v + "state()")["duration"] == pytest.approx(1.0)
+    assert np.allclose(browser.execute_script(v + "bodyMatrix(2)"), fixed_pose, atol=1e-6)
+
+    # Playing the time-optimal motion runs without errors; a screenshot shows the scene.
+    browser.find_element(By.ID, "timing-optimal").click()
+    browser.find_element(By.ID, "play").click()
+    browser.execute_script("return new Promise((done) => setTimeout(done, 300))")
+    browser.find_element(By.ID, "play").click()
+    assert browser.execute_script(v + "state()")["time"] > 0
+    browser.execute_script("window.growpathViewer.setFraction(0.45); window.growpathViewer.render();")
+    _screenshot_not_blank(browser, tmp_path / "viewer_retimed.png")
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
+
+
+def test_viewer_interpolates_between_frames(stored, browser):
+    _open(browser, stored["viewer_retimed"])
+    v = "return window.growpathViewer."
+    for motion in ("fixed", "optimal"):
+        browser.execute_script(f"window.growpathViewer.setMotion('{motion}')")
+        times = browser.execute_script(f"return window.growpathViewer.data.paths[window.growpathViewer.data.best].motions.{motion}.t")
+        for f in (17, 201, 333):
+            ends = []
+            for t in (times[f], times[f + 1]):
+                browser.execute_script(f"window.growpathViewer.setTime({t!r})")
+                ends.append((np.asarray(browser.execute_script(v + "bodyPosition(2)")), np.asarray(browser.execute_script(v + "bodyMatrix(1)"))))
+            middle = 0.5 * (times[f] + times[f + 1])
+            browser.execute_script(f"window.growpathViewer.setTime({middle!r})")
+            state = browser.execute_script(v + "state()")
+            assert state["frame"] == f and state["alpha"] == pytest.approx(0.5, abs=1e-6)
+            position = np.asarray(browser.execute_script(v + "bodyPosition(2)"))
+            rotation = np.asarray(browser.execute_script(v + "bodyMatrix(1)"))
+            (a, ra), (b, rb) = ends
+            assert not np.allclose(a, b)
+            # Linear interpolation: halfway along the segment, strictly between the frames.
+            assert np.allclose(position, 0.5 * (a + b), atol=1e-6)
+            assert np.all(position >= np.minimum(a, b) - 1e-9) and np.all(position <= np.maximum(a, b) + 1e-9)
+            assert np.linalg.norm(position - a) > 0 and np.linalg.norm(position - b) > 0
+            # Slerp: the orientation between the two frames' (a rotation, not a blend of matrices).
+            Rm, Ra, Rb = (x.reshape(4, 4).T[:3, :3] for x in (rotation, ra, rb))
+            def angle(A, B):  # small rotation angle from the skew part (arccos of the trace is too coarse)
+                D = A.T @ B
+                return np.linalg.norm(D - D.T) / (2 * np.sqrt(2))
+            assert np.allclose(Rm.T @ Rm, np.eye(3), atol=1e-5)
+            full = angle(Ra, Rb)
+            assert full > 3e-4
+            assert angle(Ra, Rm) == pytest.approx(full / 2, rel=0.02) and angle(Rm, Rb) == pytest.approx(full / 2, rel=0.02)
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
 
 
 def test_viewer_html_needs_the_three_build(monkeypatch, stored, tmp_path):

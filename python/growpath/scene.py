@@ -135,22 +135,58 @@ class Scene:
         the obstacles grown about the path's seed points, the bodies about their own."""
         cache = self.__dict__.setdefault("_sigma", {})
         if path not in cache:
-            seeds = self.obstacle_seeds(path)
-            poses = self.body_poses(path)
-            out = np.empty((poses.shape[0], len(self.bodies), len(self.obstacles)))
-            for m in range(poses.shape[0]):
-                for b, body in enumerate(self.bodies):
-                    for j, obstacle in enumerate(self.obstacles):
-                        out[m, b, j] = _core.growth_function(
-                            body.vertices.tolist(), body.seed.tolist(), poses[m, b].tolist(),
-                            obstacle.vertices.tolist(), seeds[j].tolist(), self.obstacle_poses[j].tolist())
-            cache[path] = out
+            cache[path] = self.sigma_at(path, self.body_poses(path))
         return cache[path]
+
+    def sigma_at(self, path: int, body_poses: np.ndarray) -> np.ndarray:
+        """sigma* of every pair with the bodies at ``body_poses`` (m, bodies, 4, 4) and the
+        obstacles grown about the path's seed points: (m, bodies, obstacles)."""
+        seeds = [s.tolist() for s in self.obstacle_seeds(path)]
+        bodies = [(b.vertices.tolist(), b.seed.tolist()) for b in self.bodies]
+        obstacles = [(o.vertices.tolist(), P.tolist()) for o, P in zip(self.obstacles, self.obstacle_poses)]
+        out = np.empty((body_poses.shape[0], len(self.bodies), len(self.obstacles)))
+        for m in range(body_poses.shape[0]):
+            for b, (vertices, seed) in enumerate(bodies):
+                pose = body_poses[m, b].tolist()
+                for j, (o_vertices, o_pose) in enumerate(obstacles):
+                    out[m, b, j] = _core.growth_function(vertices, seed, pose, o_vertices, seeds[j], o_pose)
+        return out
+
+    @cached_property
+    def pair_half_diameters(self) -> np.ndarray:
+        """d_i + d_j of every body/obstacle pair: (bodies, obstacles)."""
+        return np.array([b.half_diameter for b in self.bodies])[:, None] + np.array([o.half_diameter for o in self.obstacles])[None, :]
 
     def clearance(self, path: int) -> np.ndarray:
         """(sigma* - 1)(d_i + d_j) of every pair at the samples: (l+1, bodies, obstacles)."""
-        d = np.array([b.half_diameter for b in self.bodies])[:, None] + np.array([o.half_diameter for o in self.obstacles])[None, :]
-        return (self.sigma(path) - 1.0) * d
+        return (self.sigma(path) - 1.0) * self.pair_half_diameters
+
+    def body_poses_at(self, q: np.ndarray) -> np.ndarray:
+        """The collision bodies' poses at the joint positions ``q`` (m, n): (m, bodies, 4, 4)."""
+        links = np.array([[np.asarray(T) for T in _core.forward_kinematics(self.robot, row.tolist())] for row in np.asarray(q, dtype=float)])
+        return links[:, self.body_link]
+
+    def frames(self, path: int, per_sample: int = 4) -> dict:
+        """The path at ``per_sample`` frames per sampling interval, uniform in s and so in the
+        fixed-time motion's t (``l per_sample + 1`` frames, frame ``per_sample m`` = sample m):
+        ``s``, ``t`` (m,) and ``q`` (m, n), evaluated exactly from the stored B-spline
+        coefficients by :func:`growpath.export.resample` (scipy). Without scipy, or with
+        ``per_sample`` 1, the stored samples themselves."""
+        p = self.paths[path]
+        T, k, l = self.problem.time, self.problem.knot_intervals, self.problem.samples
+        q = np.asarray(p["trajectory"]["q"], dtype=float)
+        t = np.asarray(p["trajectory"]["t"], dtype=float)
+        if per_sample > 1:
+            try:
+                from growpath.export import resample
+
+                sampled = resample(p["coefficients"], T, l * per_sample / T)
+            except ImportError:
+                per_sample = 1
+            else:
+                t, q = sampled["t"], sampled["q"]
+                t[-1] = T
+        return {"s": t * (k / T), "t": t, "q": q, "per_sample": per_sample}
 
     def dynamic_integrand(self, path: int) -> np.ndarray:
         """F_d(t_m) = sum_i (tau_i/tau_i^c)^2 + (omega_i/omega_i^c)^2 + (zeta_i/zeta_i^c)^2: (l+1,)."""

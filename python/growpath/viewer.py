@@ -27,7 +27,7 @@ import numpy as np
 from growpath import __version__
 from growpath.scene import Scene
 
-__all__ = ["three_files", "viewer_data", "viewer_html", "write_viewer"]
+__all__ = ["three_files", "viewer_data", "viewer_html", "write_viewer", "retimed_time_at"]
 
 #: The three.js files the page inlines, by their path inside the npm package.
 THREE_FILES = {
@@ -84,26 +84,121 @@ def _r(a, digits: int = 6):
     return np.round(np.asarray(a, dtype=float), digits).tolist()
 
 
-def viewer_data(scene: Scene) -> dict:
-    """Everything the page plays, as JSON-ready data (poses as column-major 4x4 = 16 numbers)."""
+#: Frames per sampling interval of the stored path at which the poses are precomputed (the page
+#: interpolates between frames: slerp of the orientations, lerp of the positions).
+FRAMES_PER_SAMPLE = 4
+
+
+def _retimed_arrays(r) -> dict | None:
+    """The grid and samples of a retimed path (a RetimedTrajectory or an entry of retimed.json),
+    or None if it is infeasible."""
+    if isinstance(r, dict):
+        if not r.get("feasible"):
+            return None
+        grid, tr = r["grid"], r["trajectory"]
+        out = {key: np.asarray(grid[key], dtype=float) for key in ("s", "sd", "sdd", "t_grid")}
+        out.update(total_time=float(r["total_time"]), t=np.asarray(tr["t"], dtype=float), qd=np.asarray(tr["qd"], dtype=float),
+                   tau=np.asarray(tr["tau"], dtype=float), limits=r["limits"], label=r["label"], J_d=r.get("J_d"))
+        return out
+    if not r.feasible:
+        return None
+    return {"s": r.s, "sd": r.sd, "sdd": r.sdd, "t_grid": r.t_grid, "total_time": r.total_time, "t": r.t, "qd": r.qd, "tau": r.tau,
+            "limits": {k: [None if not np.isfinite(x) else float(x) for x in v] for k, v in r.limits.items()}, "label": r.label, "J_d": r.J_d}
+
+
+def retimed_time_at(r: dict, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Time and path speed of the retimed motion at path positions ``s``: exact for its piecewise
+    constant path acceleration (sdot^2 = sdot_i^2 + 2 sddot_i (s - s_i) on [s_i, s_i+1], and
+    t = t_i + 2 (s - s_i) / (sdot_i + sdot))."""
+    grid_s, sd, sdd, tg = r["s"], r["sd"], r["sdd"], r["t_grid"]
+    s = np.clip(np.asarray(s, dtype=float), grid_s[0], grid_s[-1])
+    i = np.clip(np.searchsorted(grid_s, s, side="right") - 1, 0, len(grid_s) - 2)
+    ds = s - grid_s[i]
+    speed = np.sqrt(np.maximum(sd[i] ** 2 + 2.0 * sdd[i] * ds, 0.0))
+    total = sd[i] + speed
+    t = tg[i] + np.where(total > 0, 2.0 * ds / np.where(total > 0, total, 1.0), 0.0)
+    return t, speed
+
+
+def _ratio(values: np.ndarray, limits) -> np.ndarray:
+    """max_i |values_i| / limit_i per row (limits None or inf: not counted)."""
+    lim = np.array([np.inf if x is None else float(x) for x in limits])
+    return np.max(np.abs(values) / lim, axis=1) if np.isfinite(lim).any() else np.zeros(len(values))
+
+
+def _match_retimed(scene: Scene, retimed) -> list[dict | None]:
+    """Per path of the scene, its retimed arrays (None: not retimed or infeasible). ``retimed``: a
+    list in the scene's path order or a dict {label: retimed}; entries as :func:`_retimed_arrays`
+    takes. A retimed path must carry the same label and J_d as the scene's path."""
+    if retimed is None:
+        return [None] * len(scene.paths)
+    if isinstance(retimed, dict) and "paths" in retimed:
+        retimed = retimed["paths"]
+    by_label = retimed if isinstance(retimed, dict) else {(r["label"] if isinstance(r, dict) else r.label): r for r in retimed}
+    out = []
+    for p in scene.paths:
+        r = by_label.get(p["label"])
+        arrays = None if r is None else _retimed_arrays(r)
+        if arrays is not None and arrays["J_d"] is not None and abs(float(arrays["J_d"]) - float(p["J_d"])) > 1e-9 * max(1.0, abs(float(p["J_d"]))):
+            raise ValueError(f"retimed path {p['label']!r} has J_d = {arrays['J_d']}, the results file's has {p['J_d']}: "
+                             "the retiming is of another search")
+        out.append(arrays)
+    return out
+
+
+def viewer_data(scene: Scene, retimed=None, frames_per_sample: int = FRAMES_PER_SAMPLE) -> dict:
+    """Everything the page plays, as JSON-ready data (poses as column-major 4x4 = 16 numbers).
+
+    Per path, ``poses``, ``q``, ``sigma`` and ``clearance`` are given at frames uniform in the path
+    parameter s (``frame_s``; ``frames_per_sample`` per sampling interval of the stored path, frame
+    ``frames_per_sample * m`` = sample m); the motions are time laws over those frames:
+    ``motions.fixed`` (the optimised fixed-time motion, t = s T / k) and, with ``retimed`` (see
+    :func:`_match_retimed`), ``motions.optimal`` (the time-optimal motion along the same geometry).
+    Each motion has ``duration``, ``t`` and ``sd`` (path speed) at the frames, and the largest
+    torque and velocity ratios |tau_i|/tau_i^c, |omega_i|/omega_i^c at its own samples."""
     problem = scene.problem
+    lim = problem.limits
+    matched = _match_retimed(scene, retimed)
     paths = []
+    per_sample = frames_per_sample
     for i, p in enumerate(scene.paths):
-        poses = scene.body_poses(i)  # (l+1, bodies, 4, 4)
+        frames = scene.frames(i, frames_per_sample)
+        per_sample = frames["per_sample"]
+        poses = scene.body_poses_at(frames["q"])  # (frames, bodies, 4, 4)
+        sigma = scene.sigma_at(i, poses)
         column_major = np.transpose(poses, (0, 1, 3, 2)).reshape(poses.shape[0], poses.shape[1], 16)
+        tr = p["trajectory"]
+        motions = {"fixed": {
+            "name": f"fixed time T = {problem.time:g} s", "duration": float(problem.time), "t": _r(frames["t"], 8),
+            "sd": _r(np.full(len(frames["t"]), problem.knot_intervals / problem.time)),
+            "sample_t": _r(tr["t"], 8), "torque_ratio": _r(_ratio(np.asarray(tr["tau"]), lim.torque), 5),
+            "velocity_ratio": _r(_ratio(np.asarray(tr["qd"]), lim.velocity), 5),
+        }}
+        r = matched[i]
+        if r is not None:
+            t, speed = retimed_time_at(r, frames["s"])
+            t[0], t[-1] = 0.0, r["total_time"]
+            motions["optimal"] = {
+                "name": f"time-optimal {r['total_time']:.4f} s", "duration": r["total_time"], "t": _r(t, 8), "sd": _r(speed, 5),
+                "sample_t": _r(r["t"], 8), "torque_ratio": _r(_ratio(r["tau"], r["limits"]["torque"]), 5),
+                "velocity_ratio": _r(_ratio(r["qd"], r["limits"]["velocity"]), 5),
+            }
         paths.append({
             "label": p["label"],
             "combination": p["combination"],
             "J_d": p["J_d"], "J_o": p["J_o"], "converged": p["converged"],
             "bfgs_runs": p["bfgs_runs"], "line_searches": p["line_searches"],
-            "t": _r(p["trajectory"]["t"]),
-            "q": _r(p["trajectory"]["q"]),
+            "minimum_time": None if r is None else r["total_time"],
+            "retimed": "feasible" if r is not None else ("infeasible" if retimed is not None else "not retimed"),
+            "frame_s": _r(frames["s"], 8),
+            "q": _r(frames["q"]),
             "poses": _r(column_major),
+            "sigma": _r(sigma, 8),
+            "clearance": _r((sigma - 1.0) * scene.pair_half_diameters, 8),
+            "motions": motions,
             "tip": _r(scene.tip_trace(i)),
             "obstacleSeeds": _r(scene.obstacle_seeds_world(i)),
             "obstacleSeedsLocal": _r(scene.obstacle_seeds(i)),
-            "sigma": _r(scene.sigma(i), 8),
-            "clearance": _r(scene.clearance(i), 8),
             "Fd": _r(scene.dynamic_integrand(i), 8),
             "Jo_sample": np.asarray(scene.obstacle_term(i)).tolist(),
         })
@@ -112,7 +207,8 @@ def viewer_data(scene: Scene) -> dict:
     centre = (lo + hi) / 2
     radius = float(np.linalg.norm(hi - lo))
     return {
-        "meta": {"T": problem.time, "k": problem.knot_intervals, "l": problem.samples, "dof": problem.dof,
+        "meta": {"T": problem.time, "k": problem.knot_intervals, "l": problem.samples, "dof": problem.dof, "framesPerSample": per_sample,
+                 "retimed": retimed is not None,
                  "method": scene.data.get("method"), "growpath_version": scene.data.get("growpath_version", __version__)},
         "best": scene.best,
         "view": {"target": _r(centre), "camera": _r(centre + radius * np.array([0.55, -0.95, 0.5]))},
@@ -129,8 +225,9 @@ def _script_json(value) -> str:
     return json.dumps(value, separators=(",", ":")).replace("<", "\\u003c")
 
 
-def viewer_html(data: dict | Scene, title: str | None = None) -> str:
-    """The page's HTML text."""
+def viewer_html(data: dict | Scene, title: str | None = None, retimed=None) -> str:
+    """The page's HTML text; ``retimed``: the time-optimal motions of the paths (see
+    :func:`viewer_data`), played beside the fixed-time ones."""
     scene = data if isinstance(data, Scene) else Scene(data)
     three = three_files()
     template = (resources.files("growpath") / "templates" / "viewer.html").read_text(encoding="utf-8")
@@ -141,18 +238,20 @@ def viewer_html(data: dict | Scene, title: str | None = None) -> str:
                 f"k = {scene.problem.knot_intervals}, l = {scene.problem.samples}; global optimum: {best}. "
                 f"three.js r{three['version']} (MIT) inlined.")
     page = template.replace("@IMPORTMAP@", _import_map(three).replace("<", "\\u003c"))
-    page = page.replace("@DATA@", _script_json(viewer_data(scene)))
+    data = viewer_data(scene, retimed)
+    page = page.replace("@DATA@", _script_json(data)).replace("@FRAMES@", str(data["meta"]["framesPerSample"]))
     page = page.replace("@TITLE@", html.escape(title)).replace("@SUBTITLE@", html.escape(subtitle))
     license_note = "three.js " + three["version"] + " license:\n" + three["license"].replace("--", "- -")
     return page.replace("<html lang=\"en\">", "<html lang=\"en\">\n<!--\n" + license_note + "\n-->", 1)
 
 
-def write_viewer(data: dict | Scene, out_dir: str | os.PathLike[str], name: str = "viewer.html") -> Path:
-    """Writes ``out_dir/viewer.html``; returns its path."""
+def write_viewer(data: dict | Scene, out_dir: str | os.PathLike[str], name: str = "viewer.html", retimed=None) -> Path:
+    """Writes ``out_dir/viewer.html`` (with ``retimed``: each path's time-optimal motion too);
+    returns its path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     target = out / name
     temporary = target.with_name(f".{target.name}.partial")
-    temporary.write_text(viewer_html(data), encoding="utf-8")
+    temporary.write_text(viewer_html(data, retimed=retimed), encoding="utf-8")
     os.replace(temporary, target)
     return target
