@@ -57,10 +57,29 @@ def _label(scene: Scene, i: int) -> str:
     return f"{p['label']}{mark}: $J_d$ = {p['J_d']:.4f}{conv}"
 
 
-def _draw_polytope(ax, vertices: np.ndarray, faces, facecolor, edgecolor, alpha, linewidth=0.6):
-    polys = [vertices[f] for f in faces]
-    collection = Poly3DCollection(polys, facecolors=facecolor, edgecolors=edgecolor, linewidths=linewidth, alpha=alpha)
-    ax.add_collection3d(collection)
+class _Faces:
+    """The translucent faces of one 3-D panel, gathered into a single Poly3DCollection so that
+    mplot3d depth-sorts every face against every other (painter's algorithm over all bodies and
+    instants): one collection per body would be sorted as a whole, which draws far boxes of one
+    instant over near boxes of another."""
+
+    def __init__(self):
+        self.polys, self.face, self.edge, self.width = [], [], [], []
+
+    def add(self, vertices: np.ndarray, faces, facecolor, edgecolor, alpha, linewidth=0.6):
+        from matplotlib.colors import to_rgba
+
+        for f in faces:
+            self.polys.append(vertices[f])
+            self.face.append(to_rgba(facecolor, alpha))
+            self.edge.append(to_rgba(edgecolor, min(1.0, 0.35 + alpha)))
+            self.width.append(linewidth)
+
+    def draw(self, ax, zorder=1):
+        collection = Poly3DCollection(self.polys, facecolors=self.face, edgecolors=self.edge, linewidths=self.width)
+        collection.set_zorder(zorder)
+        ax.add_collection3d(collection)
+        return collection
 
 
 def _instants(samples: int, count: int = 6) -> list[int]:
@@ -80,22 +99,27 @@ def fig3_paths(scene: Scene, instants: int = 6):
                            + [b.placed(T) for i in range(n) for T_m in scene.body_poses(i)[::5] for b, T in zip(scene.bodies, T_m)])
     lo, hi = everything.min(axis=0) - 0.02, everything.max(axis=0) + 0.02
     for k, i in enumerate(_path_order(scene)):
-        ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
+        # Explicit drawing order: the faces (depth-sorted among themselves), then the tip's trace
+        # and the seed points on top of them.
+        ax = fig.add_subplot(rows, cols, k + 1, projection="3d", computed_zorder=False)
         colour = PATH_COLOURS[i % len(PATH_COLOURS)]
+        faces = _Faces()
         for o, P in zip(scene.obstacles, scene.obstacle_poses):
-            _draw_polytope(ax, o.placed(P), o.faces, "#7f7f7f", "#404040", 0.35)
+            faces.add(o.placed(P), o.faces, "#7f7f7f", "#404040", 0.3)
         poses = scene.body_poses(i)
         picks = _instants(poses.shape[0], instants)
         for r, m in enumerate(picks):
             shade = 0.15 + 0.55 * r / max(1, len(picks) - 1)
             for b, body in enumerate(scene.bodies):
-                _draw_polytope(ax, body.placed(poses[m, b]), body.faces, colour, "#202020", shade, 0.4)
+                faces.add(body.placed(poses[m, b]), body.faces, colour, "#202020", shade, 0.4)
+        faces.draw(ax, zorder=1)
         tip = scene.tip_trace(i)
-        ax.plot(tip[:, 0], tip[:, 1], tip[:, 2], color="black", lw=1.6, label="tip trace")
-        ax.scatter(*tip[0], color="black", marker="o", s=18)
-        ax.scatter(*tip[-1], color="black", marker="^", s=24)
+        ax.plot(tip[:, 0], tip[:, 1], tip[:, 2], color="black", lw=1.6, label="tip trace", zorder=3)
+        ax.scatter(*tip[0], color="black", marker="o", s=18, zorder=4, depthshade=False)
+        ax.scatter(*tip[-1], color="black", marker="^", s=24, zorder=4, depthshade=False)
         seeds = np.array(scene.obstacle_seeds_world(i))
-        ax.scatter(seeds[:, 0], seeds[:, 1], seeds[:, 2], color="gold", edgecolor="black", s=40, marker="*", label="obstacle seed points", depthshade=False)
+        ax.scatter(seeds[:, 0], seeds[:, 1], seeds[:, 2], color="gold", edgecolor="black", s=40, marker="*", label="obstacle seed points",
+                   depthshade=False, zorder=5)
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_zlim(lo[2], hi[2])
