@@ -66,6 +66,24 @@ def test_fig3_panels_and_tip(stored):
         assert all("J_d" in t for t in titles)
     finally:
         figures.plt.close(fig)
+    # Depth order: one collection of faces per panel (depth-sorted face by face), the trace and
+    # the seed points drawn after it in an explicit order.
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    fig = figures.fig3_paths(scene)
+    try:
+        for ax in (a for a in fig.axes if a.name == "3d"):
+            assert ax.computed_zorder is False
+            collections = [c for c in ax.collections if isinstance(c, Poly3DCollection)]
+            assert len(collections) == 1
+            faces = sum(len(o.faces) for o in scene.obstacles) + 6 * sum(len(b.faces) for b in scene.bodies)
+            assert len(collections[0].get_facecolor()) == faces
+            alphas = collections[0].get_facecolor()[:, 3]
+            assert alphas.min() < 0.2 < 0.6 < alphas.max()  # lighter = earlier
+            trace = [ln for ln in ax.get_lines() if ln.get_label() == "tip trace"][0]
+            assert trace.get_zorder() > collections[0].get_zorder()
+    finally:
+        figures.plt.close(fig)
     # The tip is link 3's far end: at q = start it is the FK of (0.5, 0, 0) in link 3's frame.
     assert np.allclose(scene.tip_point, [0.5, 0.0, 0.0])
     T = growpath._core.forward_kinematics(scene.robot, scene.paths[0]["trajectory"]["q"][0])[-1]
@@ -148,3 +166,20 @@ def test_plot_command_rejects_a_missing_or_bad_file(tmp_path):
     run = subprocess.run([sys.executable, "-m", "growpath.cli", "plot", str(bad)], capture_output=True, text=True)
     assert run.returncode == 2 and "results file" in run.stderr
     assert not (tmp_path / "report.html").exists()
+
+
+def test_report_with_retiming_shows_minimum_times_and_figures(stored, tmp_path):
+    from growpath.report import write_all
+    from growpath.retime import retime_results
+
+    retimed = retime_results(stored["data"])
+    written = write_all(stored["data"], tmp_path, retimed=retimed)
+    text = written["report"].read_text()
+    assert 'id="minimum-times"' in text and "the fastest" in text
+    for r in retimed:
+        assert f"{r.total_time:.4f}" in text
+        assert f'id="retime-{r.label}-speed"' in text and f'id="retime-{r.label}-torque"' in text
+    assert text.count("data:image/png;base64,") == 4 + 2 * len(retimed)
+    assert (tmp_path / "retime_global_speed.png").exists()  # drawn here: no retimed_dir given
+    viewer = written["viewer"].read_text()
+    assert '"optimal":' in viewer and "time-optimal" in viewer

@@ -1,18 +1,22 @@
 """The ``growpath`` command line.
 
-    growpath solve FILE [--out DIR] [--method fast|paper] [--threads N]
-    growpath demo [--out DIR] [--method fast|paper|both] [--threads N]
+    growpath solve FILE [--out DIR] [--method fast|paper] [--threads N] [--retime]
+    growpath demo [--out DIR] [--method fast|paper|both] [--threads N] [--no-retime]
     growpath bench [--quick]
     growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--grid N]   (see growpath.retime)
-    growpath plot RESULT.json [--out DIR]
+    growpath plot RESULT.json [--out DIR] [--retimed RETIMED.json]
     growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL]
 
 ``solve`` runs the global search of a problem file, shows progress, prints a table in the form
 of the paper's Table 4 (beside the reference numbers the file gives) and, with ``--out``, writes
 ``results.json`` and ``best_trajectory.csv``, the paper's Figs. 3-6 (``fig*.png``, ``fig*.svg``),
-``viewer.html`` (3-D animation) and ``report.html``. ``demo`` does the same for the paper's
-example without any file (both optimisers: one folder per method). ``plot`` writes the figures,
-viewer and report again from a results file, without solving (default folder: the file's).
+``viewer.html`` (3-D animation) and ``report.html``. ``--retime`` also computes the time-optimal
+motion along every path (``DIR/retimed/``); the viewer then plays either timing and the report
+shows the minimum times. ``demo`` does the same for the paper's example without any file (both
+optimisers: one folder per method), retiming by default (a fraction of a second; ``--no-retime``).
+``plot`` writes the figures, viewer and report again from a results file, without solving
+(default folder: the file's), with the retiming of ``--retimed FILE`` or, if present, of
+``retimed/retimed.json`` beside the results file.
 ``export`` resamples a solved path at a control rate into CSV, JSON and a ROS-style
 JointTrajectory YAML (growpath.export).
 Bad input gets one line on stderr and exit status 2; nothing is written.
@@ -153,31 +157,35 @@ def _run(problem: Problem, methods: list[str | None], out: str | None, threads: 
     for result in results:
         print(table(result))
         print()
+    retimed = [None] * len(results)
+    targets = [None if out is None else (out if len(results) == 1 else f"{out}/{r.method}") for r in results]
     if retime:
         from growpath.retime import retime_search
 
-        for result in results:
-            if (status := retime_search(result, out)) != 0:
+        for n, (result, target) in enumerate(zip(results, targets)):
+            status, retimed[n] = retime_search(result, target)
+            if status != 0:
                 return status
     if len(results) == 2:
         worst = max(abs(a.J_d - b.J_d) / abs(b.J_d) for a, b in zip(results[0].paths, results[1].paths))
         print(f"{results[0].method} vs {results[1].method}: largest relative difference of J_d* {worst:.2e}")
     if out is not None:
-        for result in results:
-            target = out if len(results) == 1 else f"{out}/{result.method}"
+        for result, target, timed in zip(results, targets, retimed):
             written = write_results(result, target)
             print("wrote " + ", ".join(str(p) for p in written.values()))
-            _plot(written["json"], target)
+            _plot(written["json"], target, timed, None if timed is None else f"{target}/retimed")
     return 0 if all(r.best is not None for r in results) else 1
 
 
-def _plot(results_file, out) -> None:
-    """Figures, viewer and report of a results file into ``out``, with progress on stderr."""
+def _plot(results_file, out, retimed=None, retimed_dir=None, data=None) -> None:
+    """Figures, viewer and report of a results file into ``out``, with progress on stderr (with
+    ``retimed``: the time-optimal motions too, their figures from ``retimed_dir``)."""
     from growpath.report import write_all
 
     began = time.perf_counter()
-    data = load_results(results_file)
-    written = write_all(data, out, progress=lambda step: print(f"plotting {out}: {step} ({time.perf_counter() - began:.1f} s)", file=sys.stderr, flush=True))
+    data = load_results(results_file) if data is None else data
+    written = write_all(data, out, progress=lambda step: print(f"plotting {out}: {step} ({time.perf_counter() - began:.1f} s)", file=sys.stderr, flush=True),
+                        retimed=retimed, retimed_dir=retimed_dir)
     print("wrote " + ", ".join(str(p) for p in written.values()))
 
 
@@ -192,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
         sub.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
     solve.add_argument("--retime", action="store_true", help="also retime every path time-optimally under tau^c and omega^c")
+    demo.add_argument("--no-retime", action="store_true", help="skip the time-optimal retiming of every path (done by default)")
     from growpath.retime import add_retime_arguments, run_retime_command
 
     add_retime_arguments(commands.add_parser("retime", help="time-optimal motion along every path of a results file"))
@@ -200,6 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     plot = commands.add_parser("plot", help="write the figures, viewer.html and report.html of a results file")
     plot.add_argument("results", help="results.json written by solve or demo")
     plot.add_argument("--out", help="folder for the figures, viewer.html and report.html (default: the results file's)")
+    plot.add_argument("--retimed", help="retimed.json of these results (default: retimed/retimed.json beside the results file, if there)")
     export = commands.add_parser("export", help="resample a solved path for a controller (CSV, JSON, JointTrajectory YAML)")
     export.add_argument("results", help="results.json written by solve or demo")
     export.add_argument("--rate", type=float, required=True, help="control rate (Hz), e.g. 1000")
@@ -217,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
         print("wrote " + ", ".join(str(p) for p in written.values()))
         return 0
     if args.command == "plot":
-        return _plot_command(args.results, args.out)
+        return _plot_command(args.results, args.out, args.retimed)
     if args.command == "retime":
         return run_retime_command(args)
     if args.command == "bench":
@@ -234,29 +244,66 @@ def main(argv: list[str] | None = None) -> int:
         else:
             problem = paper_example()
             methods = ["fast", "paper"] if args.method in (None, "both") else [args.method]
-        return _run(problem, methods, args.out, args.threads, retime=getattr(args, "retime", False))
+        retime = getattr(args, "retime", False) if args.command == "solve" else not args.no_retime
+        return _run(problem, methods, args.out, args.threads, retime=retime)
     except ProblemError as error:
         print(f"growpath: error: {error}", file=sys.stderr)
         return EXIT_INPUT_ERROR
 
 
-def _plot_command(results: str, out: str | None) -> int:
+def _plot_command(results: str, out: str | None, retimed_file: str | None = None) -> int:
+    """``growpath plot``: every input is checked before anything is written; bad input gets one
+    line on stderr and exit status 2."""
     import json
     from pathlib import Path
 
+    from growpath.retime import load_retimed
+    from growpath.scene import Scene
+
+    def fail(text: str) -> int:
+        print(f"growpath: error: plot: {' '.join(str(text).split())}", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+
     try:
-        load_results(results)
+        data = load_results(results)
     except FileNotFoundError:
-        print(f"growpath: error: {results}: file not found", file=sys.stderr)
-        return EXIT_INPUT_ERROR
-    except (OSError, json.JSONDecodeError) as error:
-        print(f"growpath: error: {results}: not a results file ({error})", file=sys.stderr)
-        return EXIT_INPUT_ERROR
+        return fail(f"{results}: file not found")
+    except IsADirectoryError:
+        return fail(f"{results}: is a folder, not a results file")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        return fail(f"{results}: not a results file ({error})")
     try:
-        _plot(results, out if out is not None else str(Path(results).parent))
-    except (KeyError, TypeError, ProblemError) as error:
-        print(f"growpath: error: {results}: not a complete results file ({type(error).__name__}: {error})", file=sys.stderr)
-        return EXIT_INPUT_ERROR
+        if not isinstance(data, dict):
+            raise TypeError(f"a JSON {type(data).__name__}, not an object")
+        if not data.get("paths"):
+            raise KeyError("paths")
+        from growpath.results import search_from_dict
+
+        search_from_dict(data)
+        Scene(data)
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as error:
+        what = f"missing field {error}" if isinstance(error, KeyError) else f"{type(error).__name__}: {error}"
+        return fail(f"{results}: not a complete results file ({what})")
+    retimed, retimed_dir = None, None
+    default = Path(results).parent / "retimed" / "retimed.json"
+    if retimed_file is not None or default.is_file():
+        file = Path(retimed_file) if retimed_file is not None else default
+        try:
+            retimed = load_retimed(file, data)
+            retimed_dir = str(file.parent)
+        except FileNotFoundError:
+            return fail(f"{file}: file not found")
+        except (OSError, ValueError, KeyError, TypeError, IndexError) as error:
+            if retimed_file is not None:
+                return fail(f"--retimed: {error}")
+            print(f"growpath: plot: ignoring {file}: {' '.join(str(error).split())}", file=sys.stderr)
+            retimed = None
+    target = out if out is not None else str(Path(results).parent)
+    try:
+        Path(target).mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        return fail(f"--out: cannot create the folder {target} ({error.strerror or error})")
+    _plot(results, target, retimed, retimed_dir, data=data)
     return 0
 
 

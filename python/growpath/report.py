@@ -1,9 +1,12 @@
 """``report.html``: one file to send: the search as the paper's Table 4 (the same cells as the
 command line's table, :func:`growpath.cli.table_data`), Figs. 3-6 embedded as PNG, a link to
-``viewer.html`` and the problem's parameters.
+``viewer.html`` and the problem's parameters; with retiming results (:mod:`growpath.retime`), the
+minimum-time table and, per path, the path speed against the velocity limit curve and the torques
+against their limits.
 
     from growpath import load_results, report
     report.write_all(load_results("out/results.json"), "out")   # figures, viewer and report
+    report.write_all(data, "out", retimed=retime_results(data))  # ... and the time-optimal motions
 """
 
 from __future__ import annotations
@@ -109,9 +112,58 @@ def _parameters_html(search) -> str:
             f"<h3>Optimiser</h3><p><code>{_e(opt)}</code> (method of this search: <code>{_e(search.method)}</code>)</p>")
 
 
-def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, viewer: str | None = "viewer.html") -> str:
+def _png(path) -> str:
+    return "data:image/png;base64," + base64.b64encode(Path(path).read_bytes()).decode("ascii")
+
+
+def _retimed_html(retimed, best_label, figures: dict[str, list[Path]] | None, out_dir: Path | None) -> str:
+    from growpath.retime import RETIME_COLUMNS, retime_table_data
+
+    table = retime_table_data(retimed, best_label)
+    head = "".join(f'<th class="{"l" if a == "<" else ""}">{_e(t)}</th>' for t, _, a in RETIME_COLUMNS)
+    rows = "".join(
+        f'<tr class="{"best" if row["fastest"] else ""}">'
+        + "".join(f'<td class="{"l" if a == "<" else ""}">{_e(c)}</td>' for c, (_, _, a) in zip(row["cells"], RETIME_COLUMNS)) + "</tr>"
+        for row in table["rows"])
+    limits = retimed[0].limits if retimed else {}
+    lim_text = "; ".join(f"{name} {_vec(v)}" for name, v in limits.items() if any(x != float("inf") for x in v))
+    parts = ["<h2>Time-optimal motion along each path (the paper's future work)</h2>",
+             "<p>With the geometric path of each solution fixed, the fastest time law s(t) from rest to rest under the joint "
+             f"limits ({_e(lim_text)}); TOPP-RA, <code>growpath retime</code>. The viewer plays both timings (toggle "
+             "“time-optimal”).</p>",
+             f'<table class="results" id="minimum-times"><tr>{head}</tr>{rows}</table>']
+    if table["verdict"]:
+        parts.append(f'<p class="note">{_e(table["verdict"])}; bold: the fastest. vs T: the minimum time over the problem\'s fixed time T.</p>')
+    infeasible = [r for r in retimed if not r.feasible]
+    for r in infeasible:
+        parts.append(f'<p class="note">{_e(r.label)}: infeasible: {_e(r.message)}</p>')
+    for r in retimed:
+        files = (figures or {}).get(r.label, [])
+        pngs = [f for f in files if str(f).endswith(".png")]
+        for png in pngs:
+            kind = "speed" if "_speed" in Path(png).name else "torque"
+            caption = (f"{r.label}: path speed ṡ(s) of the time-optimal motion (blue) against the maximum-velocity curve of the limits "
+                       "(red) and the controllable set (green); dotted: the fixed-time motion's ṡ = k/T."
+                       if kind == "speed" else
+                       f"{r.label}: joint torques of the time-optimal motion (recomputed by inverse dynamics) against their limits (dashed).")
+            svg = Path(png).with_suffix(".svg")
+            link = ""
+            if out_dir is not None and svg.exists():
+                try:
+                    link = f' (<a href="{_e(svg.resolve().relative_to(out_dir.resolve()).as_posix())}">SVG</a>)'
+                except ValueError:
+                    link = ""
+            parts.append(f'<figure id="retime-{_e(r.label)}-{kind}"><img alt="{_e(r.label)} {kind}" src="{_png(png)}">'
+                         f"<figcaption>{_e(caption)}{link}</figcaption></figure>")
+    return "\n".join(parts)
+
+
+def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, viewer: str | None = "viewer.html",
+                retimed=None, retimed_figures: dict[str, list[Path]] | None = None, out_dir=None) -> str:
     """The report's HTML text; ``figures`` as returned by :func:`growpath.figures.write_figures`
-    (their PNGs are embedded), ``viewer`` the relative link to the viewer (None: no link)."""
+    (their PNGs are embedded), ``viewer`` the relative link to the viewer (None: no link);
+    ``retimed`` (RetimedTrajectory list) adds the minimum-time table and ``retimed_figures``
+    ({label: [files]}, as :func:`growpath.retime.retime_figures` writes them) its figures."""
     search = search_from_dict(data)
     best = search.best
     parts = [f"<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>growpath report</title><style>{_STYLE}</style></head><body>",
@@ -130,40 +182,55 @@ def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, v
             png = files.get("png")
             if png is None:
                 continue
-            encoded = base64.b64encode(Path(png).read_bytes()).decode("ascii")
             svg = files.get("svg")
             link = f' (<a href="{_e(Path(svg).name)}">SVG</a>)' if svg else ""
-            parts.append(f'<figure id="{_e(name)}"><img alt="{_e(name)}" src="data:image/png;base64,{encoded}">'
+            parts.append(f'<figure id="{_e(name)}"><img alt="{_e(name)}" src="{_png(png)}">'
                          f"<figcaption>{_e(_CAPTIONS.get(name, name))}{link}</figcaption></figure>")
+    if retimed:
+        parts.append(_retimed_html(retimed, best.label if best else None, retimed_figures, None if out_dir is None else Path(out_dir)))
     parts.append("<h2>Problem</h2>")
     parts.append(_parameters_html(search))
     parts.append("</body></html>")
     return "\n".join(parts)
 
 
-def write_report(data: dict, out_dir: str | os.PathLike[str], figures=None, viewer: str | None = "viewer.html") -> Path:
+def write_report(data: dict, out_dir: str | os.PathLike[str], figures=None, viewer: str | None = "viewer.html",
+                 retimed=None, retimed_figures=None) -> Path:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     target = out / "report.html"
     temporary = target.with_name(f".{target.name}.partial")
-    temporary.write_text(report_html(data, figures, viewer), encoding="utf-8")
+    temporary.write_text(report_html(data, figures, viewer, retimed, retimed_figures, out), encoding="utf-8")
     os.replace(temporary, target)
     return target
 
 
-def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[str], None] | None = None) -> dict[str, Path]:
+def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[str], None] | None = None, retimed=None,
+              retimed_dir: str | os.PathLike[str] | None = None, figures: bool = True) -> dict[str, Path]:
     """Figures (PNG + SVG), ``viewer.html`` and ``report.html`` of a results dict into ``out_dir``;
-    ``progress(text)`` is told each step. Returns {name: path}."""
+    ``progress(text)`` is told each step. With ``retimed`` (RetimedTrajectory objects or entries
+    of retimed.json, matched to the paths by label): the viewer plays the time-optimal motions
+    too and the report shows the minimum times and the retiming figures, taken from
+    ``retimed_dir`` if :func:`growpath.retime.write_retimed` wrote them there, else drawn into
+    ``out_dir``. ``figures=False``: no figures at all. Returns {name: path}."""
     from growpath.scene import Scene
     from growpath.viewer import write_viewer
 
     say = progress or (lambda text: None)
     scene = Scene(data)
+    if retimed is not None:
+        from growpath.retime import RetimedTrajectory
+
+        if isinstance(retimed, dict):
+            retimed = retimed["paths"]
+        retimed = [r if isinstance(r, RetimedTrajectory) else RetimedTrajectory.from_dict(r) for r in retimed]
     written: dict[str, Path] = {}
     try:
+        if not figures:
+            raise ImportError("not asked for")
         from growpath import figures as figures_module
     except ImportError as error:  # matplotlib is an optional dependency (extra "plot")
-        say(f"no figures: {error} (pip install matplotlib)")
+        say(f"no figures: {error}" + (" (pip install matplotlib)" if figures else ""))
         figs = None
     else:
         say("figures 3-6")
@@ -171,8 +238,24 @@ def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[s
         for name, files in figs.items():
             for fmt, path in files.items():
                 written[f"{name}.{fmt}"] = path
+    retimed_figures = None
+    if retimed is not None and figs is not None:
+        from growpath.retime import retime_figure_files, retime_figures
+
+        retimed_figures = {}
+        for r in retimed:
+            if not r.feasible:
+                continue
+            existing = retime_figure_files(r, retimed_dir) if retimed_dir is not None else []
+            if existing and all(f.exists() for f in existing):
+                retimed_figures[r.label] = existing
+            else:
+                say(f"retiming figures of {r.label!r}")
+                retimed_figures[r.label] = retime_figures(r, out_dir)
+                for f in retimed_figures[r.label]:
+                    written[f.name] = f
     say("viewer.html")
-    written["viewer"] = write_viewer(scene, out_dir)
+    written["viewer"] = write_viewer(scene, out_dir, retimed=retimed)
     say("report.html")
-    written["report"] = write_report(data, out_dir, figs, "viewer.html")
+    written["report"] = write_report(data, out_dir, figs, "viewer.html", retimed, retimed_figures)
     return written

@@ -39,7 +39,8 @@ from growpath import _core
 from growpath.planner import PathResult, robot_model
 from growpath.problem import Problem, problem_from_dict
 
-__all__ = ["RetimingError", "RetimedTrajectory", "retime", "retime_results", "retime_table", "write_retimed", "retime_figures"]
+__all__ = ["RetimingError", "RetimedTrajectory", "retime", "retime_results", "retime_table", "retime_table_data", "write_retimed",
+           "retime_figures", "retime_figure_files", "load_retimed"]
 
 
 class RetimingError(ValueError):
@@ -95,6 +96,21 @@ class RetimedTrajectory:
         d["grid"] = {k: _json_list(getattr(self, k)) for k in ("s", "sd", "sdd", "t_grid", "sd_controllable", "sd_max")}
         d["trajectory"] = {"t": self.t.tolist(), "s": self.sample_s.tolist(), **{k: getattr(self, k).tolist() for k in ("q", "qd", "qdd", "tau")}}
         return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "RetimedTrajectory":
+        """The inverse of :meth:`to_dict` (an entry of ``retimed.json``)."""
+        inf = lambda v: [float("inf") if x is None else float(x) for x in v]  # noqa: E731
+        limits = {k: inf(v) for k, v in d["limits"].items()}
+        grid, tr = d.get("grid", {}), d.get("trajectory", {})
+        n = len(limits.get("torque", []))
+        g = lambda key: _frozen(inf(grid.get(key, [])))  # noqa: E731
+        a = lambda key: _frozen(np.asarray(tr.get(key, []), dtype=float).reshape(-1, n))  # noqa: E731
+        return cls(label=str(d["label"]), J_d=None if d.get("J_d") is None else float(d["J_d"]), feasible=bool(d["feasible"]),
+                   message=str(d.get("message", "")), total_time=float(d["total_time"]) if d.get("total_time") is not None else float("inf"),
+                   original_time=float(d["original_time"]), knot_intervals=int(d["knot_intervals"]), limits=limits,
+                   s=g("s"), sd=g("sd"), sdd=g("sdd"), t_grid=g("t_grid"), sd_controllable=g("sd_controllable"), sd_max=g("sd_max"),
+                   t=_frozen(tr.get("t", [])), sample_s=_frozen(tr.get("s", [])), q=a("q"), qd=a("qd"), qdd=a("qdd"), tau=a("tau"))
 
     def csv(self) -> str:
         """The sampled trajectory: t, s, then q, qd, qdd, tau for each joint."""
@@ -184,27 +200,47 @@ def retime_results(results: Mapping[str, Any] | str | os.PathLike[str], **option
     return [retime(p, problem, **options) for p in results["paths"]]
 
 
+#: The columns of the minimum-time table: (title, width, alignment).
+RETIME_COLUMNS = (("path", 12, "<"), ("J_d", 9, ">"), ("minimum time (s)", 17, ">"), ("vs T", 7, ">"), ("fastest?", 9, ">"))
+
+
+def retime_table_data(retimed: Sequence[RetimedTrajectory], best_label: str | None = None) -> dict:
+    """The cells of the minimum-time table (shared by the text table and the HTML report):
+    ``rows`` of {"label", "cells", "fastest", "best"} and the ``verdict`` line (or None)."""
+    feasible = [r for r in retimed if r.feasible]
+    fastest = min(feasible, key=lambda r: r.total_time) if feasible else None
+    rows = []
+    for r in retimed:
+        cells = [r.label, f"{r.J_d:.4f}" if r.J_d is not None else "-", f"{r.total_time:.4f}" if r.feasible else "infeasible",
+                 f"{r.total_time / r.original_time:.3f}" if r.feasible else "-", "yes" if r is fastest else "no"]
+        rows.append({"label": r.label, "cells": cells, "fastest": r is fastest, "best": r.label == best_label})
+    verdict = None
+    if best_label is not None and fastest is not None:
+        verdict = "is" if fastest.label == best_label else f"is not (the fastest is {fastest.label!r})"
+        verdict = f"the path of least J_d ({best_label!r}) {verdict} the fastest along its own geometry"
+    return {"rows": rows, "verdict": verdict}
+
+
 def retime_table(retimed: Sequence[RetimedTrajectory], best_label: str | None = None) -> str:
     """path, J_d, minimum time, fastest?; with ``best_label`` (the path of least J_d), whether
     that path is also the fastest."""
-    feasible = [r for r in retimed if r.feasible]
-    fastest = min(feasible, key=lambda r: r.total_time) if feasible else None
-    header = f"{'path':<12} {'J_d':>9} {'minimum time (s)':>17} {'vs T':>7} {'fastest?':>9}"
-    lines = [header, "-" * len(header)]
-    for r in retimed:
-        jd = f"{r.J_d:>9.4f}" if r.J_d is not None else f"{'-':>9}"
-        time_text = f"{r.total_time:>17.4f}" if r.feasible else f"{'infeasible':>17}"
-        ratio = f"{r.total_time / r.original_time:>7.3f}" if r.feasible else f"{'-':>7}"
-        mark = "yes" if r is fastest else "no"
-        lines.append(f"{r.label:<12} {jd} {time_text} {ratio} {mark:>9}")
-    if best_label is not None and fastest is not None:
-        verdict = "is" if fastest.label == best_label else f"is not (the fastest is {fastest.label!r})"
-        lines.append(f"the path of least J_d ({best_label!r}) {verdict} the fastest along its own geometry")
+    data = retime_table_data(retimed, best_label)
+    line = lambda cells: " ".join(f"{c:{a}{w}}" for c, (_, w, a) in zip(cells, RETIME_COLUMNS))  # noqa: E731
+    header = line([c[0] for c in RETIME_COLUMNS])
+    lines = [header, "-" * len(header)] + [line(r["cells"]) for r in data["rows"]]
+    if data["verdict"]:
+        lines.append(data["verdict"])
     return "\n".join(lines)
 
 
 def _stem(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_") or "path"
+
+
+def retime_figure_files(r: RetimedTrajectory, out_dir: str | os.PathLike[str], stem: str | None = None) -> list[Path]:
+    """The files :func:`retime_figures` writes for ``r`` into ``out_dir`` (in its order)."""
+    stem = stem or f"retime_{_stem(r.label)}"
+    return [Path(out_dir) / f"{stem}_{kind}.{ext}" for kind in ("speed", "torque") for ext in ("png", "svg")]
 
 
 def retime_figures(r: RetimedTrajectory, out_dir: str | os.PathLike[str], stem: str | None = None) -> list[Path]:
@@ -275,6 +311,24 @@ def write_retimed(retimed: Sequence[RetimedTrajectory], out_dir: str | os.PathLi
     return written
 
 
+def load_retimed(file: str | os.PathLike[str], results: Mapping[str, Any] | None = None) -> list[RetimedTrajectory]:
+    """The paths of a ``retimed.json``; with ``results``, checked to be a retiming of that search
+    (every label known, the same J_d) or ValueError saying why not."""
+    data = json.loads(Path(file).read_text())
+    if not isinstance(data, dict) or not isinstance(data.get("paths"), list):
+        raise ValueError(f"{file}: not a retimed.json (needs 'paths')")
+    retimed = [RetimedTrajectory.from_dict(p) for p in data["paths"]]
+    if results is not None:
+        known = {p["label"]: p for p in results["paths"]}
+        for r in retimed:
+            p = known.get(r.label)
+            if p is None:
+                raise ValueError(f"{file}: path {r.label!r} is not in the results file")
+            if r.J_d is not None and abs(r.J_d - float(p["J_d"])) > 1e-9 * max(1.0, abs(float(p["J_d"]))):
+                raise ValueError(f"{file}: path {r.label!r} has J_d = {r.J_d}, the results file's {p['J_d']}: a retiming of another search")
+    return retimed
+
+
 # ---------------------------------------------------------------------------------------------
 # Command line (wired into growpath.cli)
 
@@ -282,13 +336,14 @@ def write_retimed(retimed: Sequence[RetimedTrajectory], out_dir: str | os.PathLi
 def add_retime_arguments(parser) -> None:
     """The options of ``growpath retime RESULT.json``."""
     parser.add_argument("results", help="results.json written by 'growpath solve' or 'growpath demo'")
-    parser.add_argument("--out", help="folder for retimed.json, retimed_<path>.csv and the figures")
+    parser.add_argument("--out", help="folder for retimed.json, retimed_<path>.csv, the figures, and viewer.html and report.html "
+                                      "(both timings of every path)")
     parser.add_argument("--torque-limit", help="comma-separated per-joint torque limits (default: the problem's tau^c)")
     parser.add_argument("--velocity-limit", help="comma-separated per-joint velocity limits (default: the problem's omega^c)")
     parser.add_argument("--acceleration-limit", help="comma-separated per-joint acceleration limits (default: none)")
     parser.add_argument("--grid", type=int, default=1000, help="grid intervals (default 1000)")
     parser.add_argument("--safety-factor", type=float, default=1.0, help="scale every limit by this factor in (0, 1]")
-    parser.add_argument("--no-figures", action="store_true", help="skip the figures")
+    parser.add_argument("--no-figures", action="store_true", help="skip the figures (viewer.html and report.html are still written)")
 
 
 def _numbers(text: str | None, option: str):
@@ -307,37 +362,67 @@ def _report(retimed: list[RetimedTrajectory], best_label: str | None, out: str |
         print(f"wrote {len(written)} files to {out} (retimed.json, CSV per path" + (", figures)" if figures else ")"))
 
 
+def _check_options(args) -> None:
+    if args.grid < 1:
+        raise ValueError(f"--grid: must be an integer >= 1, got {args.grid}")
+    if not (0.0 < args.safety_factor <= 1.0):
+        raise ValueError(f"--safety-factor: must be in (0, 1], got {args.safety_factor}")
+
+
 def run_retime_command(args) -> int:
-    """``growpath retime RESULT.json``: retime every path; one line and status 2 on bad input."""
+    """``growpath retime RESULT.json``: retime every path; one line and status 2 on bad input.
+    With ``--out``, also viewer.html (both timings) and report.html (with Figs. 3-6) there."""
     import sys
+    import time
 
     try:
-        results = json.loads(Path(args.results).read_text())
-        if not isinstance(results, dict) or "problem" not in results or "paths" not in results:
-            raise ValueError(f"{args.results}: not a growpath results file (needs 'problem' and 'paths')")
+        _check_options(args)
+        try:
+            results = json.loads(Path(args.results).read_text())
+        except FileNotFoundError:
+            raise ValueError(f"{args.results}: file not found") from None
+        except (UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise ValueError(f"{args.results}: not a results JSON file ({error})") from None
+        if not isinstance(results, dict) or "problem" not in results or not isinstance(results.get("paths"), list) or not results["paths"]:
+            raise ValueError(f"{args.results}: not a growpath results file (needs 'problem' and a non-empty 'paths')")
         options = dict(
             torque_limit=_numbers(args.torque_limit, "--torque-limit"), velocity_limit=_numbers(args.velocity_limit, "--velocity-limit"),
             acceleration_limit=_numbers(args.acceleration_limit, "--acceleration-limit"), grid=args.grid, safety_factor=args.safety_factor,
         )
         retimed = retime_results(results, **options)
-    except (OSError, ValueError, KeyError, TypeError) as error:
-        text = " ".join(str(error).split()) if not isinstance(error, KeyError) else f"{args.results}: missing field {error}"
+        best = results.get("best")
+        best_label = results["paths"][best]["label"] if isinstance(best, int) else None
+        if args.out is not None:
+            from growpath.scene import Scene
+
+            Scene(results)  # the viewer's geometry: fails here, before anything is written
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as error:
+        text = " ".join(str(error).split()) if not isinstance(error, KeyError) else f"missing field {error}"
+        if not text.startswith("--") and args.results not in text:
+            text = f"{args.results}: {text}"
         print(f"growpath: error: retime: {text}", file=sys.stderr)
         return 2
-    best = results.get("best")
-    best_label = results["paths"][best]["label"] if isinstance(best, int) else None
     _report(retimed, best_label, args.out, not args.no_figures)
+    if args.out is not None:
+        from growpath.report import write_all
+
+        began = time.perf_counter()
+        written = write_all(results, args.out, progress=lambda step: print(f"plotting {args.out}: {step} ({time.perf_counter() - began:.1f} s)",
+                                                                             file=sys.stderr, flush=True),
+                            retimed=retimed, retimed_dir=args.out, figures=not args.no_figures)
+        print(f"wrote {written['viewer']} (fixed-time and time-optimal motions) and {written['report']}")
     return 0
 
 
-def retime_search(result, out: str | None) -> int:
-    """``growpath solve FILE --retime``: retime every path of a search with the problem's limits."""
+def retime_search(result, out: str | None) -> tuple[int, list[RetimedTrajectory] | None]:
+    """``growpath solve FILE --retime``: retime every path of a search with the problem's limits;
+    writes ``out/retimed/``. Returns (exit status, the retimed paths or None)."""
     import sys
 
     try:
         retimed = [retime(p, result.problem) for p in result.paths]
     except ValueError as error:
         print(f"growpath: error: retime: {' '.join(str(error).split())}", file=sys.stderr)
-        return 2
+        return 2, None
     _report(retimed, result.best.label if result.best is not None else None, None if out is None else f"{out}/retimed", True)
-    return 0
+    return 0, retimed
