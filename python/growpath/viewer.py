@@ -1,7 +1,13 @@
 """``viewer.html``: a self-contained 3-D viewer of a stored search, opened from disk with no
 network and no server.
 
-The page plays the precomputed link poses of every path (no kinematics in JavaScript), shows the
+The page plays the precomputed link poses of every path (no kinematics in JavaScript: the poses are
+evaluated in Python at :data:`FRAMES_PER_SAMPLE` frames per sampling interval from the stored
+B-spline coefficients, and the page only interpolates between frames, positions linearly and
+orientations by slerp), optionally with each path's time-optimal motion (``retimed``, see
+:mod:`growpath.retime`) beside its fixed-time one: the frames are uniform in the path parameter s
+and each timing is just the time of every frame (t = s T / k, or the retimed t(s)), so a toggle
+switches the time law while the geometry stays the same. It shows the
 obstacles, the arm's collision bodies, the seed points, and on demand the grown bodies of a
 link/obstacle pair at the current instant (A(sigma) = p + sigma (x - p) about each seed, with that
 instant's sigma*), with a side panel of J_d, J_o and the clearance (see :mod:`growpath.scene`).
