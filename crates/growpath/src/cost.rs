@@ -9,12 +9,25 @@
 //! `j - 3 < s < j + 3`: the exact gradient accumulates each sample's derivatives into the six
 //! coefficients that are non-zero there, and the paper's finite-difference gradient re-evaluates
 //! only the samples a perturbed coefficient touches. The work grows linearly with `k` and `l`.
+//!
+//! Self-collision: when the problem has self-collision link pairs (`PlanningProblem::
+//! with_self_collision`), `J_o` also sums `D^P(R_a,b, R_b,c)^2` over the bodies of every such pair
+//! of links, `J_o = sum_m [sum_j sum_i D^P(R_i, O_j)^2 + sum_(a,b) sum D^P(R_a, R_b)^2]`; both
+//! bodies move, so the gradient pairs `grad_a` with the joints up to link `a` and `grad_b` with
+//! the joints up to link `b`. Without pairs (the paper's problem) `J_o` is unchanged bit for bit.
+//!
+//! Hard constraints (`evaluate_augmented`): the augmented-Lagrangian function of the constrained
+//! mode, `L = J_d + sum_i psi(g_i)`, with per-sample constraints `g_i(q, qd, tau) <= 0` and the
+//! Powell-Hestenes-Rockafellar term `psi = (max(0, lambda + rho g)^2 - lambda^2) / (2 rho)`;
+//! its exact gradient goes through the same per-sample chain rule.
 
 use crate::dynamics::{rnea, rnea_derivatives, DynamicsData};
-use crate::growth::{growth_function_with_gradient, penetration_growth_distance};
-use crate::problem::PlanningProblem;
+use crate::convex::ConvexBody;
+use crate::growth::{bounding_balls_disjoint, growth_function, growth_function_with_gradient, penetration_growth_distance, Growth};
+use crate::kinematics::KinematicsData;
+use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
 use crate::spline::SUPPORT;
-use nalgebra::Point3;
+use nalgebra::{Isometry3, Point3};
 
 /// Value of the objective and its two parts.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -189,6 +202,59 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
     value
 }
 
+/// The two bodies of a pair and their world poses at the current sample.
+fn pair_bodies<'a>(problem: &'a PlanningProblem, kinematics: &KinematicsData, pair: &BodyPair) -> (&'a ConvexBody, Isometry3<f64>, &'a ConvexBody, Isometry3<f64>) {
+    let a = &problem.model.links[pair.link].bodies[pair.body];
+    let pose_a = kinematics.link_poses[pair.link];
+    match pair.other {
+        PairOther::Obstacle(j) => (a, pose_a, &problem.obstacles[j].body, problem.obstacles[j].pose),
+        PairOther::Body { link, body } => (a, pose_a, &problem.model.links[link].bodies[body], kinematics.link_poses[link]),
+    }
+}
+
+/// Adds `factor d sigma* / dq` of a pair's growth function into `g_q`: body A moves with the
+/// joints up to its link, body B (if a link body) with the joints up to its own.
+fn add_pair_gradient(kinematics: &KinematicsData, pair: &BodyPair, growth: &Growth, factor: f64, g_q: &mut [f64]) {
+    for joint in 0..=pair.link {
+        let (angular, linear) = &kinematics.joint_twists[joint];
+        g_q[joint] += factor * (growth.grad_a.angular.dot(angular) + growth.grad_a.linear.dot(linear));
+    }
+    if let PairOther::Body { link, .. } = pair.other {
+        for joint in 0..=link {
+            let (angular, linear) = &kinematics.joint_twists[joint];
+            g_q[joint] += factor * (growth.grad_b.angular.dot(angular) + growth.grad_b.linear.dot(linear));
+        }
+    }
+}
+
+/// `sum D^P(R_a, R_b)^2` over the bodies of the self-collision link pairs at the state in `ws`
+/// (link poses from the inverse dynamics of the same sample); with `gradient`, adds its
+/// derivative with respect to `q`, scaled by `scale`, into `ws.sample_gradient.q`. Zero, exactly,
+/// when the problem has no self-collision pairs.
+fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Option<f64>) -> f64 {
+    if problem.self_collision_pairs.is_empty() {
+        return 0.0;
+    }
+    let kinematics = &ws.dynamics.kinematics;
+    let mut value = 0.0;
+    for pair in problem.body_pairs().iter().filter(|p| matches!(p.other, PairOther::Body { .. })) {
+        let (a, pose_a, b, pose_b) = pair_bodies(problem, kinematics, pair);
+        if bounding_balls_disjoint(a, &pose_a, b, &pose_b) {
+            continue;
+        }
+        let depth = penetration_growth_distance(a, &pose_a, b, &pose_b);
+        if depth <= 0.0 {
+            continue;
+        }
+        value += depth * depth;
+        if let Some(scale) = gradient {
+            let growth = growth_function_with_gradient(a, &pose_a, b, &pose_b);
+            add_pair_gradient(kinematics, pair, &growth, -2.0 * scale * depth * (a.half_diameter() + b.half_diameter()), &mut ws.sample_gradient.q);
+        }
+    }
+    value
+}
+
 /// The bounding balls of the link bodies at the current sample, and which obstacles' balls meet
 /// the ball around all of them (about their mean centre): an obstacle far from every link then
 /// costs one distance test per sample.
@@ -210,7 +276,7 @@ fn broad_phase(problem: &PlanningProblem, ws: &mut CostWorkspace) {
 fn sample_contribution(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize) -> (f64, f64) {
     evaluate_state(problem, ws, m);
     let dynamic = problem.trapezoid_weight(m) * dynamic_integrand(problem, ws, None);
-    let obstacle = obstacle_term(problem, ws, None);
+    let obstacle = obstacle_term(problem, ws, None) + self_collision_term(problem, ws, None);
     (dynamic, obstacle)
 }
 
@@ -236,7 +302,7 @@ pub fn evaluate_with_gradient(problem: &PlanningProblem, free: &[f64], obstacle_
         clear(&mut ws.sample_gradient);
         let weight = problem.trapezoid_weight(m);
         dynamic += weight * dynamic_integrand(problem, ws, Some(weight));
-        obstacle += obstacle_term(problem, ws, Some(obstacle_weight));
+        obstacle += obstacle_term(problem, ws, Some(obstacle_weight)) + self_collision_term(problem, ws, Some(obstacle_weight));
         accumulate_sample_gradient(problem, ws, m);
     }
     pull_back(problem, ws, gradient);
@@ -313,6 +379,186 @@ pub fn finite_difference_gradient(problem: &PlanningProblem, free: &[f64], obsta
         }
     }
     value
+}
+
+// ------------------------------------------------------------------------------------------
+// Hard constraints: the augmented-Lagrangian function of the constrained mode.
+
+/// Constraint families, in their order within one sample's block.
+pub const CONSTRAINT_FAMILIES: [&str; 4] = ["joint_limits", "velocity_limits", "torque_limits", "clearance"];
+
+/// Number of constraints per sample: `q <= upper`, `q >= lower`, `qd <= omega^c`,
+/// `-qd <= omega^c`, `tau <= tau^c`, `-tau <= tau^c` (n each), then one clearance constraint
+/// per body pair. Constraint `i` of sample `m` has index `m * per_sample + i`.
+pub fn constraints_per_sample(problem: &PlanningProblem) -> usize {
+    6 * problem.dof() + problem.body_pairs().len()
+}
+
+/// The family (index into `CONSTRAINT_FAMILIES`) of constraint `i` of a sample block.
+pub fn constraint_family(problem: &PlanningProblem, i: usize) -> usize {
+    let n = problem.dof();
+    if i < 6 * n { i / (2 * n) } else { 3 }
+}
+
+/// Multipliers `lambda` (one per constraint, `constraints_per_sample * (l + 1)`) and penalty `rho`.
+#[derive(Clone, Debug)]
+pub struct AugmentedTerms {
+    pub multipliers: Vec<f64>,
+    pub rho: f64,
+}
+
+/// PHR term `psi(g) = (max(0, lambda + rho g)^2 - lambda^2) / (2 rho)` and `dpsi/dg`.
+#[inline]
+fn phr(g: f64, lambda: f64, rho: f64) -> (f64, f64) {
+    let t = lambda + rho * g;
+    if t > 0.0 { ((t * t - lambda * lambda) / (2.0 * rho), t) } else { (-lambda * lambda / (2.0 * rho), 0.0) }
+}
+
+/// A lower bound on the growth clearance `(sigma* - 1)(d_A + d_B)` of two placed bodies, from
+/// balls only: `sigma* >= |p_B - p_A| / (r_A + r_B)` (balls about the seeds), and
+/// `dist(A, B) <= (sigma* - 1)(r_A + r_B)` with the ball distance as a lower bound of `dist`.
+fn clearance_lower_bound(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
+    let scale = a.half_diameter() + b.half_diameter();
+    let (ra, rb) = (a.max_vertex_distance_from_seed(), b.max_vertex_distance_from_seed());
+    let seeds = ((pose_b * b.seed()) - (pose_a * a.seed())).norm();
+    let from_seeds = (seeds / (ra + rb) - 1.0) * scale;
+    let balls = ((pose_b * b.ball_centre) - (pose_a * a.ball_centre)).norm() - a.ball_radius - b.ball_radius;
+    from_seeds.max(balls * scale / (ra + rb))
+}
+
+/// The constraint values of one sample (scaled, tightened by the tolerance: see `augmented`),
+/// with `psi` summed, `J_o`'s part, and with `gradient` the derivatives added into
+/// `ws.sample_gradient`. Torques and link poses come from `dynamic_integrand` of the same sample.
+fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut CostWorkspace, m: usize, terms: &AugmentedTerms, gradient: bool, values: Option<&mut [f64]>) -> (f64, f64) {
+    let n = problem.dof();
+    let per_sample = constraints_per_sample(problem);
+    let lambda = &terms.multipliers[m * per_sample..(m + 1) * per_sample];
+    let rho = terms.rho;
+    let tol = hard.tolerance;
+    let mut empty: [f64; 0] = [];
+    let out: &mut [f64] = values.unwrap_or(&mut empty);
+    let record = out.len() == per_sample;
+    let mut psi = 0.0;
+    let mut obstacle = 0.0;
+    // Joint, velocity and torque limits: g = (x - limit) / scale + tol for both signs.
+    for i in 0..n {
+        let joint = &problem.model.joints[i];
+        let q = ws.state.q[i];
+        let scale = joint.upper.abs().max(joint.lower.abs()).max(1.0);
+        let scale = if scale.is_finite() { scale } else { 1.0 };
+        for (slot, enabled, g, sign) in [
+            (i, hard.joint_limits && joint.upper.is_finite(), (q - joint.upper) / scale + tol, 1.0),
+            (n + i, hard.joint_limits && joint.lower.is_finite(), (joint.lower - q) / scale + tol, -1.0),
+        ] {
+            let g = if enabled { g } else { -1.0 };
+            if record { out[slot] = g; }
+            if enabled {
+                let (p, d) = phr(g, lambda[slot], rho);
+                psi += p;
+                if gradient && d != 0.0 { ws.sample_gradient.q[i] += sign * d / scale; }
+            }
+        }
+        let v = problem.limits.velocity[i];
+        let qd = ws.state.qd[i];
+        for (slot, sign) in [(2 * n + i, 1.0), (3 * n + i, -1.0)] {
+            let enabled = hard.velocity_limits;
+            let g = if enabled { sign * qd / v - 1.0 + tol } else { -1.0 };
+            if record { out[slot] = g; }
+            if enabled {
+                let (p, d) = phr(g, lambda[slot], rho);
+                psi += p;
+                if gradient && d != 0.0 { ws.sample_gradient.qd[i] += sign * d / v; }
+            }
+        }
+        let t = problem.limits.torque[i];
+        let tau = ws.dynamics.tau[i];
+        for (slot, sign) in [(4 * n + i, 1.0), (5 * n + i, -1.0)] {
+            let enabled = hard.torque_limits;
+            let g = if enabled { sign * tau / t - 1.0 + tol } else { -1.0 };
+            if record { out[slot] = g; }
+            if enabled {
+                let (p, d) = phr(g, lambda[slot], rho);
+                psi += p;
+                if gradient && d != 0.0 {
+                    let w = sign * d / t;
+                    for j in 0..n {
+                        ws.sample_gradient.q[j] += w * ws.dynamics.dtau_dq[(i, j)];
+                        ws.sample_gradient.qd[j] += w * ws.dynamics.dtau_dqd[(i, j)];
+                        ws.sample_gradient.qdd[j] += w * ws.dynamics.dtau_dqdd[(i, j)];
+                    }
+                }
+            }
+        }
+    }
+    // Clearance: g = (c_min - (sigma* - 1)(d_A + d_B)) / (d_A + d_B) + tol.
+    let kinematics = &ws.dynamics.kinematics;
+    for (p_index, pair) in problem.body_pairs().iter().enumerate() {
+        let slot = 6 * n + p_index;
+        let (a, pose_a, b, pose_b) = pair_bodies(problem, kinematics, pair);
+        let scale = a.half_diameter() + b.half_diameter();
+        let required = hard.clearance + tol * scale;
+        if lambda[slot] == 0.0 {
+            let bound = clearance_lower_bound(a, &pose_a, b, &pose_b);
+            if bound >= required {
+                // psi = 0 exactly; g is at most this (negative) value.
+                if record { out[slot] = (required - bound) / scale; }
+                continue;
+            }
+        }
+        let (sigma, growth) = if gradient {
+            let g = growth_function_with_gradient(a, &pose_a, b, &pose_b);
+            (g.sigma, Some(g))
+        } else {
+            (growth_function(a, &pose_a, b, &pose_b), None)
+        };
+        let clearance = (sigma - 1.0) * scale;
+        if clearance < 0.0 {
+            obstacle += clearance * clearance;
+        }
+        let g = (required - clearance) / scale;
+        if record { out[slot] = g; }
+        let (p, d) = phr(g, lambda[slot], rho);
+        psi += p;
+        if let (Some(growth), true) = (growth, d != 0.0) {
+            add_pair_gradient(kinematics, pair, &growth, -d, &mut ws.sample_gradient.q);
+        }
+    }
+    (psi, obstacle)
+}
+
+/// The augmented-Lagrangian function of the constrained mode at `free`:
+/// `total = J_d + sum psi`, `dynamic = J_d`, `obstacle = J_o` (all body pairs, the paper's
+/// `sum D^P^2`, reported, not weighted). With `gradient`, its exact gradient; with `values`
+/// (length `constraints_per_sample * (l + 1)`), every constraint value (a pair that the ball
+/// bound shows clear gets that bound, not its exact value).
+pub fn evaluate_augmented(problem: &PlanningProblem, free: &[f64], terms: &AugmentedTerms, ws: &mut CostWorkspace, mut gradient: Option<&mut [f64]>, mut values: Option<&mut [f64]>) -> CostValue {
+    let hard = problem.constraints.clone().unwrap_or_default();
+    let per_sample = constraints_per_sample(problem);
+    expand_all(problem, free, ws);
+    let with_gradient = gradient.is_some();
+    if with_gradient {
+        ws.full_gradient.iter_mut().for_each(|g| *g = 0.0);
+    }
+    let (mut dynamic, mut psi, mut obstacle) = (0.0, 0.0, 0.0);
+    for m in 0..=problem.samples() {
+        evaluate_state(problem, ws, m);
+        let weight = problem.trapezoid_weight(m);
+        if with_gradient {
+            clear(&mut ws.sample_gradient);
+        }
+        dynamic += weight * dynamic_integrand(problem, ws, with_gradient.then_some(weight));
+        let block = values.as_deref_mut().map(|v| &mut v[m * per_sample..(m + 1) * per_sample]);
+        let (p, o) = constraint_sample(problem, &hard, ws, m, terms, with_gradient, block);
+        psi += p;
+        obstacle += o;
+        if with_gradient {
+            accumulate_sample_gradient(problem, ws, m);
+        }
+    }
+    if let Some(g) = gradient.as_deref_mut() {
+        pull_back(problem, ws, g);
+    }
+    CostValue { total: dynamic + psi, dynamic, obstacle }
 }
 
 /// The sampled trajectory of a path: for each sample `t`, `q`, `qd`, `qdd`, jerk and torques.

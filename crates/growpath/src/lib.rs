@@ -9,9 +9,13 @@
 //! - [`spline`]: quintic B-spline joint paths with the boundary conditions eliminated (eqs. (4)-(9));
 //! - [`cost`]: the discrete objective `J = J_d + w_o J_o` (eq. (10)) and its gradient;
 //! - [`line_search`], [`bfgs`] and [`penalty`]: the optimiser (BFGS, stop rule (11), penalty loop (12));
+//! - [`augmented`]: hard limits and a clearance margin by an augmented Lagrangian over BFGS;
+//! - [`certify`]: certified clearance over the whole motion, not only at the samples;
 //! - [`global_search`]: solving every seed-point combination and ranking the local optima.
 
+pub mod augmented;
 pub mod bfgs;
+pub mod certify;
 pub mod convex;
 pub mod cost;
 pub mod dynamics;

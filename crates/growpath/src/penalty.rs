@@ -32,6 +32,8 @@ pub struct OptimizerOptions {
     pub max_line_searches: usize,
     /// Relative step of the finite differences of `Method::Paper`.
     pub finite_difference_step: f64,
+    /// Outer iterations (multiplier updates) of the augmented Lagrangian of the constrained mode.
+    pub max_outer_iterations: usize,
 }
 
 impl Default for OptimizerOptions {
@@ -45,6 +47,7 @@ impl Default for OptimizerOptions {
             max_bfgs_runs: 8,
             max_line_searches: 2000,
             finite_difference_step: 1e-10,
+            max_outer_iterations: 40,
         }
     }
 }
@@ -70,6 +73,8 @@ pub struct PathSolution {
     /// `J_o <= obstacle_tolerance` and the last BFGS run met its stop rule.
     pub converged: bool,
     pub message: String,
+    /// Hard-constraint report of the constrained mode (`None` in the paper's penalty mode).
+    pub constraints: Option<crate::augmented::ConstraintReport>,
 }
 
 /// The objective `J` of one problem with a fixed `w_o`, for BFGS.
@@ -107,7 +112,7 @@ fn initial_obstacle_weight(initial: &CostValue, options: &OptimizerOptions) -> f
 /// which with its exact gradient needs far fewer evaluations. A line search that merely meets the
 /// Wolfe conditions was tried and leads, on the paper's example, to other local optima: the
 /// growth distance has kinks where a body's active facet changes.
-fn bfgs_options(options: &OptimizerOptions) -> BfgsOptions {
+pub(crate) fn bfgs_options(options: &OptimizerOptions) -> BfgsOptions {
     let (golden_section_tolerance, max_line_search_evaluations) = match options.method {
         Method::Fast => (1e-3, 40),
         Method::Paper => (1e-8, 200),
@@ -128,8 +133,12 @@ pub fn solve_path(problem: &PlanningProblem, options: &OptimizerOptions) -> Path
     solve_path_from(problem, &start, options)
 }
 
-/// Optimises the path of one problem from the free coefficients `start`.
+/// Optimises the path of one problem from the free coefficients `start`: the paper's penalty
+/// loop, or with hard constraints (`problem.constraints`) the augmented Lagrangian of `augmented`.
 pub fn solve_path_from(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    if problem.constraints.is_some() {
+        return crate::augmented::solve_path_augmented(problem, start, options);
+    }
     let mut objective = PenalisedCost { problem, workspace: CostWorkspace::new(problem), obstacle_weight: 0.0, method: options.method, finite_difference_step: options.finite_difference_step };
     let unweighted = evaluate(problem, start, 0.0, &mut objective.workspace);
     objective.obstacle_weight = initial_obstacle_weight(&unweighted, options);
@@ -145,11 +154,11 @@ pub fn solve_path_from(problem: &PlanningProblem, start: &[f64], options: &Optim
         runs.push(PenaltyRun { obstacle_weight: objective.obstacle_weight, bfgs });
         if cost.obstacle <= options.obstacle_tolerance {
             let message = if run_converged { "J_o within tolerance (penalty loop (12))".to_string() } else { format!("J_o within tolerance, but the last BFGS run stopped early: {}", runs.last().unwrap().bfgs.status.message()) };
-            return PathSolution { free: x, cost, initial_cost, runs, converged: run_converged, message };
+            return PathSolution { free: x, cost, initial_cost, runs, converged: run_converged, message, constraints: None };
         }
         if runs.len() >= options.max_bfgs_runs {
             let message = format!("J_o = {:.3e} still above the tolerance {:.1e} after {} BFGS runs", cost.obstacle, options.obstacle_tolerance, runs.len());
-            return PathSolution { free: x, cost, initial_cost, runs, converged: false, message };
+            return PathSolution { free: x, cost, initial_cost, runs, converged: false, message, constraints: None };
         }
         objective.obstacle_weight *= options.penalty_factor;
     }

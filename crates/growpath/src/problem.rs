@@ -34,6 +34,53 @@ pub struct PlanningProblem {
     space: SplineSpace,
     samples: usize,
     sample_basis: Vec<LocalBasis>,
+    /// Link pairs `(a, b)`, `a < b`, checked for self-collision (empty: none, the paper's case).
+    pub self_collision_pairs: Vec<(usize, usize)>,
+    /// Hard constraints (joint, velocity and torque limits at every sample, a clearance margin):
+    /// `Some` switches the optimiser from the paper's penalty loop to an augmented Lagrangian
+    /// (`augmented`). `None` is the paper's problem.
+    pub constraints: Option<HardConstraints>,
+    /// Every pair of bodies whose clearance is constrained / certified: each link body with
+    /// each obstacle (link-major, then obstacle), then each body pair of the self-collision pairs.
+    pairs: Vec<BodyPair>,
+}
+
+/// Hard constraints of the constrained mode, imposed at every sample `t_m`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HardConstraints {
+    /// `lower_i <= q_i <= upper_i` (the model's joint limits; infinite ones are left out).
+    pub joint_limits: bool,
+    /// `|qd_i| <= omega^c_i` (the problem's velocity limits).
+    pub velocity_limits: bool,
+    /// `|tau_i| <= tau^c_i` (the problem's torque limits).
+    pub torque_limits: bool,
+    /// Clearance margin `c_min >= 0` (m): every body pair (link-obstacle and self-collision) must
+    /// have growth clearance `(sigma* - 1)(d_A + d_B) >= c_min`.
+    pub clearance: f64,
+    /// Feasibility tolerance of the scaled constraints (see `augmented`), e.g. `1e-6`.
+    pub tolerance: f64,
+}
+
+impl Default for HardConstraints {
+    fn default() -> Self {
+        HardConstraints { joint_limits: true, velocity_limits: true, torque_limits: true, clearance: 0.0, tolerance: 1e-6 }
+    }
+}
+
+/// What the second body of a clearance pair is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PairOther {
+    Obstacle(usize),
+    /// Body `body` of link `link` (a link after the first body's link).
+    Body { link: usize, body: usize },
+}
+
+/// A pair of convex bodies: body `body` of link `link`, and an obstacle or another link's body.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BodyPair {
+    pub link: usize,
+    pub body: usize,
+    pub other: PairOther,
 }
 
 impl PlanningProblem {
@@ -57,7 +104,51 @@ impl PlanningProblem {
         assert!(samples >= 1, "at least one sampling interval");
         let space = SplineSpace::new(knot_intervals, time);
         let sample_basis = (0..=samples).map(|m| local_basis(knot_intervals, knot_intervals as f64 * m as f64 / samples as f64)).collect();
-        PlanningProblem { model, obstacles, start, goal, limits, space, samples, sample_basis }
+        let mut problem = PlanningProblem { model, obstacles, start, goal, limits, space, samples, sample_basis, self_collision_pairs: Vec::new(), constraints: None, pairs: Vec::new() };
+        problem.pairs = problem.build_pairs();
+        problem
+    }
+
+    /// The same problem with these self-collision link pairs (each `(a, b)` with `a < b < n`,
+    /// normally every non-adjacent pair not disabled by the robot's SRDF). Panics on a bad pair.
+    pub fn with_self_collision(mut self, pairs: Vec<(usize, usize)>) -> Self {
+        let n = self.dof();
+        for &(a, b) in &pairs {
+            assert!(a < b && b < n, "self-collision pair ({a}, {b}): need a < b < {n}");
+        }
+        self.self_collision_pairs = pairs;
+        self.pairs = self.build_pairs();
+        self
+    }
+
+    /// The same problem with hard constraints (the augmented-Lagrangian mode).
+    pub fn with_constraints(mut self, constraints: Option<HardConstraints>) -> Self {
+        self.constraints = constraints;
+        self
+    }
+
+    fn build_pairs(&self) -> Vec<BodyPair> {
+        let mut pairs = Vec::new();
+        for (link, l) in self.model.links.iter().enumerate() {
+            for body in 0..l.bodies.len() {
+                for j in 0..self.obstacles.len() {
+                    pairs.push(BodyPair { link, body, other: PairOther::Obstacle(j) });
+                }
+            }
+        }
+        for &(a, b) in &self.self_collision_pairs {
+            for body in 0..self.model.links[a].bodies.len() {
+                for other in 0..self.model.links[b].bodies.len() {
+                    pairs.push(BodyPair { link: a, body, other: PairOther::Body { link: b, body: other } });
+                }
+            }
+        }
+        pairs
+    }
+
+    /// Every body pair whose clearance is constrained and certified (obstacle pairs first).
+    pub fn body_pairs(&self) -> &[BodyPair] {
+        &self.pairs
     }
 
     pub fn dof(&self) -> usize {

@@ -1,0 +1,239 @@
+//! Hard constraints by an augmented Lagrangian (Powell-Hestenes-Rockafellar) over BFGS.
+//!
+//! The constrained mode (`PlanningProblem::constraints`) imposes, at every sample `t_m`, the
+//! inequality constraints `g_i(x) <= 0` (scaled to be dimensionless, `x` the free coefficients):
+//!
+//! | family | constraints (per joint `i`) | scale |
+//! |---|---|---|
+//! | joint limits | `(q_i - upper_i)/s_i`, `(lower_i - q_i)/s_i` | `s_i = max(1, |lower_i|, |upper_i|)` |
+//! | velocity limits | `qd_i/omega^c_i - 1`, `-qd_i/omega^c_i - 1` | |
+//! | torque limits | `tau_i/tau^c_i - 1`, `-tau_i/tau^c_i - 1` | |
+//! | clearance | `(c_min - c)/(d_A + d_B)`, `c = (sigma* - 1)(d_A + d_B)` per body pair | |
+//!
+//! The clearance is the growth-distance form `c = (sigma* - 1)(d_A + d_B)` (the same scale as
+//! the paper's `D^P = max(0, -c)`), over every link body with every obstacle and every body pair
+//! of the self-collision link pairs; `c >= c_min >= 0` implies `sigma* >= 1`, i.e. no
+//! penetration at the sample.
+//!
+//! Method: minimise `L(x) = J_d(x) + sum_i psi_i(x)` with
+//! `psi_i = (max(0, lambda_i + rho g_i)^2 - lambda_i^2) / (2 rho)` by the existing BFGS (exact
+//! gradient, golden-section line search), then update `lambda_i <- max(0, lambda_i + rho g_i)`,
+//! and multiply `rho` by 10 when the constraint measure `V = max_i |min(-g_i, lambda_i / rho)|`
+//! (violation and complementarity) did not shrink to a quarter of its previous value; stop when
+//! `V <= tolerance` after a BFGS run that met its stop rule. To meet the constraints exactly, each
+//! `g_i` is tightened by the tolerance (`g_i + tolerance`): a solution within the tolerance of the
+//! tightened constraints satisfies the original ones with `g_i <= 0`. The result reports the
+//! largest violation of the original constraints per family; `converged` is false unless they
+//! are all within the tolerance (`feasible`). Initial `rho`: such that the penalty equals
+//! `initial_penalty_ratio * J_d` at the initial guess (as the paper's initial `w_o`), with the
+//! squared violation counted at least `1e-2`.
+
+use crate::bfgs::{minimize, Objective};
+use crate::cost::{constraint_family, constraints_per_sample, evaluate_augmented, AugmentedTerms, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
+use crate::penalty::{bfgs_options, OptimizerOptions, PathSolution, PenaltyRun};
+use crate::problem::PlanningProblem;
+
+/// How well a path meets the hard constraints.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConstraintReport {
+    /// Largest violation `max(0, g_i)` of the original (untightened, scaled) constraints of each
+    /// family of `CONSTRAINT_FAMILIES`, over all samples.
+    pub max_violation: [f64; 4],
+    /// All of them within the tolerance.
+    pub feasible: bool,
+    /// Smallest growth clearance `(sigma* - 1)(d_A + d_B)` over the samples and body pairs (m)
+    /// (only pairs the ball bound cannot clear are evaluated; infinite if there are no pairs).
+    pub min_clearance: f64,
+    /// Outer iterations (BFGS runs) and the final penalty `rho`.
+    pub outer_iterations: usize,
+    pub rho: f64,
+}
+
+struct AugmentedCost<'a> {
+    problem: &'a PlanningProblem,
+    workspace: CostWorkspace,
+    terms: AugmentedTerms,
+}
+
+impl Objective for AugmentedCost<'_> {
+    fn value(&mut self, x: &[f64]) -> f64 {
+        evaluate_augmented(self.problem, x, &self.terms, &mut self.workspace, None, None).total
+    }
+    fn value_and_gradient(&mut self, x: &[f64], gradient: &mut [f64]) -> CostValue {
+        evaluate_augmented(self.problem, x, &self.terms, &mut self.workspace, Some(gradient), None)
+    }
+}
+
+/// The constraint values at `x` (tightened, scaled) with the current terms.
+fn values_at(objective: &mut AugmentedCost, x: &[f64], values: &mut [f64]) -> CostValue {
+    evaluate_augmented(objective.problem, x, &objective.terms, &mut objective.workspace, None, Some(values))
+}
+
+/// The report of the original constraints from tightened values.
+pub fn report(problem: &PlanningProblem, values: &[f64], outer_iterations: usize, rho: f64) -> ConstraintReport {
+    let hard = problem.constraints.clone().unwrap_or_default();
+    let per_sample = constraints_per_sample(problem);
+    let n = problem.dof();
+    let mut max_violation = [0.0f64; 4];
+    let mut min_clearance = f64::INFINITY;
+    for (index, g) in values.iter().enumerate() {
+        let i = index % per_sample;
+        let family = constraint_family(problem, i);
+        max_violation[family] = max_violation[family].max(g - hard.tolerance);
+        if family == 3 {
+            let pair = &problem.body_pairs()[i - 6 * n];
+            let a = &problem.model.links[pair.link].bodies[pair.body];
+            let b = match pair.other {
+                crate::problem::PairOther::Obstacle(j) => &problem.obstacles[j].body,
+                crate::problem::PairOther::Body { link, body } => &problem.model.links[link].bodies[body],
+            };
+            let scale = a.half_diameter() + b.half_diameter();
+            // g = (c_min - c)/scale + tol.
+            min_clearance = min_clearance.min(hard.clearance - (g - hard.tolerance) * scale);
+        }
+    }
+    let feasible = max_violation.iter().all(|&v| v <= hard.tolerance);
+    ConstraintReport { max_violation, feasible, min_clearance, outer_iterations, rho }
+}
+
+/// The augmented-Lagrangian solve of one constrained problem from the free coefficients `start`.
+pub fn solve_path_augmented(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    let hard = problem.constraints.clone().unwrap_or_default();
+    let count = constraints_per_sample(problem) * (problem.samples() + 1);
+    let mut objective = AugmentedCost { problem, workspace: CostWorkspace::new(problem), terms: AugmentedTerms { multipliers: vec![0.0; count], rho: 1.0 } };
+    let mut values = vec![0.0; count];
+    let initial = values_at(&mut objective, start, &mut values);
+    let squared_violation: f64 = values.iter().map(|g| g.max(0.0).powi(2)).sum();
+    objective.terms.rho = (2.0 * options.initial_penalty_ratio * initial.dynamic.max(1e-12) / squared_violation.max(1e-2)).max(1e-8);
+    let initial_cost = values_at(&mut objective, start, &mut values);
+    let bfgs_options = bfgs_options(options);
+    let mut x = start.to_vec();
+    let mut runs = Vec::new();
+    let mut previous_measure = f64::INFINITY;
+    loop {
+        let bfgs = minimize(&mut objective, &x, &bfgs_options);
+        x.clone_from(&bfgs.x);
+        let run_converged = bfgs.status.converged();
+        let rho = objective.terms.rho;
+        runs.push(PenaltyRun { obstacle_weight: rho, bfgs });
+        let cost = values_at(&mut objective, &x, &mut values);
+        // Multiplier update and the measure V = max |min(-g, lambda / rho)|.
+        let mut measure: f64 = 0.0;
+        for (lambda, g) in objective.terms.multipliers.iter_mut().zip(&values) {
+            *lambda = (*lambda + rho * g).max(0.0);
+            measure = measure.max((-g).min(*lambda / rho).abs());
+        }
+        let report = report(problem, &values, runs.len(), rho);
+        let done = measure <= hard.tolerance && run_converged;
+        if done || runs.len() >= options.max_outer_iterations {
+            let worst = report.max_violation.iter().cloned().fold(0.0, f64::max);
+            let worst_family = CONSTRAINT_FAMILIES[report.max_violation.iter().enumerate().fold(0, |b, (i, v)| if *v > report.max_violation[b] { i } else { b })];
+            let converged = report.feasible && run_converged && done;
+            let message = if converged {
+                format!("hard constraints met (augmented Lagrangian, {} outer iterations, largest violation {worst:.1e})", runs.len())
+            } else if !report.feasible {
+                format!("hard constraints not met after {} outer iterations: largest violation {worst:.3e} ({worst_family}) above the tolerance {:.0e}", runs.len(), hard.tolerance)
+            } else {
+                format!("constraints met but not converged after {} outer iterations (measure {measure:.2e}, last BFGS run: {})", runs.len(), runs.last().unwrap().bfgs.status.message())
+            };
+            // `total` with the multipliers the last run used would differ; report J_d + psi now.
+            return PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(report) };
+        }
+        if measure > 0.25 * previous_measure {
+            objective.terms.rho = (rho * 10.0).min(1e12);
+        }
+        previous_measure = measure;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cost::{evaluate_augmented, AugmentedTerms};
+    use crate::model::park3r;
+    use crate::problem::{ActuatorLimits, HardConstraints};
+    use crate::spline::{initial_guess, BoundaryState};
+
+    fn problem() -> PlanningProblem {
+        PlanningProblem::new(
+            park3r(),
+            vec![],
+            BoundaryState::at_rest(vec![-1.0, -0.5, -0.5]),
+            BoundaryState::at_rest(vec![1.0, 0.5, 0.5]),
+            ActuatorLimits { torque: vec![1000.0, 1000.0, 200.0], velocity: vec![2.5, 12.0, 12.0], jerk: vec![1000.0; 3] },
+            1.0,
+            8,
+            24,
+        )
+        .with_self_collision(vec![(0, 2)])
+        .with_constraints(Some(HardConstraints { torque_limits: true, ..HardConstraints::default() }))
+    }
+
+    #[test]
+    fn augmented_gradient_matches_central_differences() {
+        let p = problem();
+        let x: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
+        let count = constraints_per_sample(&p) * (p.samples() + 1);
+        let terms = AugmentedTerms { multipliers: (0..count).map(|i| if i % 3 == 0 { 0.3 } else { 0.0 }).collect(), rho: 50.0 };
+        let mut ws = CostWorkspace::new(&p);
+        let mut g = vec![0.0; x.len()];
+        evaluate_augmented(&p, &x, &terms, &mut ws, Some(&mut g), None);
+        for i in 0..x.len() {
+            let h = 1e-6;
+            let mut xp = x.clone();
+            xp[i] += h;
+            let fp = evaluate_augmented(&p, &xp, &terms, &mut ws, None, None).total;
+            xp[i] -= 2.0 * h;
+            let fm = evaluate_augmented(&p, &xp, &terms, &mut ws, None, None).total;
+            let fd = (fp - fm) / (2.0 * h);
+            assert!((fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "coefficient {i}: exact {} vs differences {fd}", g[i]);
+        }
+    }
+
+    #[test]
+    fn self_collision_term_and_its_gradient() {
+        // Link 3 folded back onto link 1 (q_3 near -2.7): the pair (link 1, link 3) overlaps.
+        let make = |pairs: Vec<(usize, usize)>| PlanningProblem::new(
+            park3r(),
+            vec![],
+            BoundaryState::at_rest(vec![0.0, 0.3, -2.95]),
+            BoundaryState::at_rest(vec![0.5, 0.2, -2.9]),
+            ActuatorLimits { torque: vec![1000.0; 3], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] },
+            1.0,
+            6,
+            12,
+        )
+        .with_self_collision(pairs);
+        let (without, with) = (make(vec![]), make(vec![(0, 2)]));
+        let x = initial_guess(with.space(), &with.start, &with.goal, with.samples());
+        let mut ws = CostWorkspace::new(&with);
+        assert_eq!(crate::cost::evaluate(&without, &x, 1.0, &mut ws).obstacle, 0.0);
+        let mut g = vec![0.0; x.len()];
+        let value = crate::cost::evaluate_with_gradient(&with, &x, 1.0, &mut ws, &mut g);
+        assert!(value.obstacle > 1e-4, "J_o = {}", value.obstacle);
+        for i in 0..x.len() {
+            let h = 1e-7;
+            let mut xp = x.clone();
+            xp[i] += h;
+            let fp = crate::cost::evaluate(&with, &xp, 1.0, &mut ws).total;
+            xp[i] -= 2.0 * h;
+            let fm = crate::cost::evaluate(&with, &xp, 1.0, &mut ws).total;
+            let fd = (fp - fm) / (2.0 * h);
+            assert!((fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "coefficient {i}: exact {} vs differences {fd}", g[i]);
+        }
+    }
+
+    #[test]
+    fn velocity_limit_is_met_exactly() {
+        // The straight-line path needs |qd_1| up to 1.875 * 2 = 3.75 rad/s > 2.5: the limit binds.
+        let p = problem();
+        let solution = crate::penalty::solve_path(&p, &OptimizerOptions::default());
+        let report = solution.constraints.clone().unwrap();
+        assert!(solution.converged, "{}", solution.message);
+        assert!(report.feasible && report.max_violation.iter().all(|&v| v <= 0.0), "{report:?}");
+        let mut ws = CostWorkspace::new(&p);
+        let traj = crate::cost::sample_trajectory(&p, &solution.free, &mut ws);
+        let peak = traj.velocity.iter().map(|v| v[0].abs()).fold(0.0, f64::max);
+        assert!(peak <= 2.5 && peak > 2.5 * (1.0 - 1e-4), "peak |qd_1| = {peak}");
+    }
+}
