@@ -321,8 +321,8 @@ R0 = ("reference", 0)
 
 CASES = {
     # unknown keys, at every level
-    "unknown top-level key": ([(("colour",), "red")], "colour", "unknown key 'colour' at the top level (allowed: robot, motion, path, limits, obstacles, search, optimizer, reference)"),
-    "unknown robot key": ([(("robot", "file"), "x.urdf")], "robot.file", "unknown key 'file' in [robot] (allowed: builtin)"),
+    "unknown top-level key": ([(("colour",), "red")], "colour", "unknown key 'colour' at the top level (allowed: robot, motion, path, limits, obstacles, search, optimizer, constraints, reference)"),
+    "unknown robot key": ([(("robot", "file"), "x.urdf")], "robot.file", "unknown key 'file' in [robot] (allowed: builtin, self_collision)"),
     "unknown motion key": ([(("motion", "duration"), 1.0)], "motion.duration", "(allowed: time, start, goal)"),
     "unknown boundary key": ([(("motion", "start", "jerk"), [0.0] * 3)], "motion.start.jerk", "(allowed: position, velocity, acceleration)"),
     "unknown path key": ([(("path", "k"), 20)], "path.k", "(allowed: knot_intervals, samples)"),

@@ -100,6 +100,20 @@ def table_data(result: SearchResult) -> dict:
         rows.append({"label": p.label, "best": i == result.best_index, "converged": p.converged, "cells": cells, "reference": reference})
     best = result.best
     notes = [f"* global optimum: {best.label!r}, J_d* = {best.J_d:.6f}" if best else "no combination converged"]
+    if best is not None and best.constraints is not None:
+        c = best.constraints
+        worst = ", ".join(f"{k} {v:.1e}" for k, v in c["max_violation"].items())
+        notes.append(f"  hard constraints {'met' if c['feasible'] else 'NOT met'} at the {best.samples} + 1 samples "
+                     f"(largest scaled violation: {worst}); sample clearance >= {1000 * c['min_clearance']:.2f} mm")
+    if best is not None and best.certificate is not None and best.certificate.get("pairs"):
+        cert = best.certificate
+        if cert["certified"]:
+            notes.append(f"  certified clearance over [0, T]: {1000 * cert['min_clearance']:.3f} mm "
+                         f"(Euclidean lower bound, {cert['pairs']} body pairs, {cert['refinements']} instants between samples)")
+        else:
+            where = cert["penetration"] or cert["undecided"]
+            what = "overlap" if cert["penetration"] else "not certified"
+            notes.append(f"  continuous clearance: {what} at t = {where[0]:.4g} s ({where[1]})")
     for p in result.paths:
         if not p.converged:
             notes.append(f"not converged: {p.label!r}: {p.message}")
@@ -142,7 +156,8 @@ def _robot_line(problem: Problem) -> str | None:
     bodies = sum(len(b) for b in arm.bodies)
     return (f"robot {arm.name!r} from {arm.file}: {arm.base} -> {arm.tip}, {arm.dof} joints, {bodies} collision "
             f"polytopes (<= {arm.max_vertices} vertices each, containing their geometry), max inflation "
-            f"{1000 * arm.max_inflation:.2f} mm")
+            f"{1000 * arm.max_inflation:.2f} mm; {len(problem.self_collision_pairs())} self-collision link pairs"
+            + (f" (SRDF {problem.urdf.srdf})" if problem.urdf.srdf else ""))
 
 
 def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retime: bool = False) -> int:

@@ -97,6 +97,23 @@ class PathResult:
     free: np.ndarray = field(repr=False)
     coefficients: np.ndarray = field(repr=False)
     trajectory: Trajectory = field(repr=False)
+    #: hard-constraint report (constrained mode): max_violation per family (scaled), feasible,
+    #: min_clearance (growth clearance at the samples, m), outer_iterations, rho
+    constraints: dict | None = None
+    #: certified clearance over [0, T] (growpath.certify): certified, min_clearance (m, a lower
+    #: bound on the Euclidean distance of every checked body pair at every instant), ...
+    certificate: dict | None = None
+    #: sampling intervals l of the solve (more than the problem's after refinement)
+    samples: int | None = None
+
+    @property
+    def feasible(self) -> bool | None:
+        """Hard constraints met (None in the penalty mode)."""
+        return None if self.constraints is None else bool(self.constraints["feasible"])
+
+    @property
+    def certified_clearance(self) -> float | None:
+        return None if self.certificate is None else float(self.certificate["min_clearance"])
 
     @property
     def bfgs_runs(self) -> int:
@@ -136,19 +153,23 @@ def robot_model(problem: Problem) -> "_core.Robot":
     raise ValueError(f"unknown built-in robot {problem.robot!r}")
 
 
-def build_planner(problem: Problem, combination: Sequence[int] | None = None) -> "_core.Planner":
+def build_planner(problem: Problem, combination: Sequence[int] | None = None, samples: int | None = None) -> "_core.Planner":
     """The native planner of a problem, with the obstacles' seed points of ``combination``
-    (default: the first combination)."""
+    (default: the first combination), its self-collision pairs and hard constraints, sampled with
+    ``samples`` intervals (default the problem's l)."""
     combination = tuple(problem.combinations[0] if combination is None else combination)
     obstacles = [
         (o.name, o.vertices.tolist(), o.pose.tolist(), o.seeds[i].tolist())
         for o, i in zip(problem.obstacles, combination)
     ]
     state = lambda s: (s.position.tolist(), s.velocity.tolist(), s.acceleration.tolist())  # noqa: E731
+    c = problem.constraints
     return _core.Planner(
         robot_model(problem), obstacles, state(problem.start), state(problem.goal),
         problem.limits.torque.tolist(), problem.limits.velocity.tolist(), problem.limits.jerk.tolist(),
-        problem.time, problem.knot_intervals, problem.samples,
+        problem.time, problem.knot_intervals, problem.samples if samples is None else int(samples),
+        self_collision_pairs=problem.self_collision_pairs(),
+        constraints=None if c is None else (c.joint_limits, c.velocity_limits, c.torque_limits, c.clearance, c.tolerance),
     )
 
 
@@ -161,7 +182,29 @@ def _options(problem: Problem, method: str | None) -> dict:
     )
 
 
-def _path_result(problem: Problem, planner, combination, solution: dict) -> PathResult:
+def _certified(problem: Problem, combination, planner, solution: dict, method: str | None, samples: int):
+    """Certifies a solution; in the constrained mode, re-solves it with the sampling doubled
+    (from its own coefficients) while the certificate finds an overlap between the samples, up
+    to ``constraints.refine_samples`` times. Returns (planner, solution, certificate, samples)."""
+    certificate = dict(planner.certify(np.asarray(solution["free"])))
+    refinements = problem.constraints.refine_samples if problem.constraints is not None else 0
+    while certificate["penetration"] is not None and refinements > 0:
+        refinements -= 1
+        samples *= 2
+        planner = build_planner(problem, combination, samples=samples)
+        solution = planner.solve(start=np.asarray(solution["free"]).tolist(), **_options(problem, method))
+        certificate = dict(planner.certify(np.asarray(solution["free"])))
+    if problem.constraints is not None and not certificate["certified"]:
+        solution = dict(solution)
+        solution["converged"] = False
+        where = certificate["penetration"] or certificate["undecided"]
+        what = "overlap" if certificate["penetration"] else "clearance not certified"
+        solution["message"] = f"{solution['message']}; {what} between samples at t = {where[0]:.4g} s ({where[1]})"
+    return planner, solution, certificate, samples
+
+
+def _path_result(problem: Problem, planner, combination, solution: dict, certificate: dict | None = None,
+                 samples: int | None = None) -> PathResult:
     combination = tuple(int(i) for i in combination)
     label = problem.labels[problem.combinations.index(combination)] if combination in problem.combinations else str(combination)
     free = _frozen(solution["free"])
@@ -177,7 +220,19 @@ def _path_result(problem: Problem, planner, combination, solution: dict) -> Path
         free=free,
         coefficients=_frozen(planner.coefficients(free)),
         trajectory=Trajectory.from_dict(planner.sample(free)),
+        constraints=None if solution.get("constraints") is None else _plain(solution["constraints"]),
+        certificate=None if certificate is None else _plain(certificate),
+        samples=problem.samples if samples is None else int(samples),
     )
+
+
+def _plain(d: dict) -> dict:
+    return {k: (_plain(v) if isinstance(v, dict) else list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+
+def _finish(problem: Problem, combination, planner, solution: dict, method: str | None) -> PathResult:
+    planner, solution, certificate, samples = _certified(problem, combination, planner, solution, method, problem.samples)
+    return _path_result(problem, planner, combination, solution, certificate, samples)
 
 
 def solve_seed(problem: Problem, combination: Sequence[int] | None = None, method: str | None = None) -> PathResult:
@@ -185,7 +240,7 @@ def solve_seed(problem: Problem, combination: Sequence[int] | None = None, metho
     candidates; default the problem's first combination) from the paper's initial guess."""
     combination = tuple(problem.combinations[0] if combination is None else combination)
     planner = build_planner(problem, combination)
-    return _path_result(problem, planner, combination, planner.solve(**_options(problem, method)))
+    return _finish(problem, combination, planner, planner.solve(**_options(problem, method)), method)
 
 
 def global_search(problem: Problem, method: str | None = None, threads: int | None = None,
@@ -199,8 +254,11 @@ def global_search(problem: Problem, method: str | None = None, threads: int | No
     threads = problem.optimizer.threads if threads is None else threads
     began = _time.perf_counter()
     solutions, best = planner.global_search(seeds, combinations, threads=threads, on_solved=on_solved, **_options(problem, method))
-    wall = _time.perf_counter() - began
     paths = tuple(
-        _path_result(problem, build_planner(problem, c), c, s) for c, s in zip(problem.combinations, solutions)
+        _finish(problem, c, build_planner(problem, c), s, method) for c, s in zip(problem.combinations, solutions)
     )
+    wall = _time.perf_counter() - began
+    if problem.constraints is not None:  # certification may have changed which paths converged
+        ranked = [i for i, p in enumerate(paths) if p.converged]
+        best = min(ranked, key=lambda i: paths[i].J_d) if ranked else None
     return SearchResult(problem, method or problem.optimizer.method, paths, best, wall)

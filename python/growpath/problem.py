@@ -26,6 +26,12 @@ its default)::
     #                                  #   then also the default package dir)
     # max_vertices = 64                #   optional, integer >= 8: vertex budget of each collision
     #                                  #   polytope (see growpath.urdf)
+    # srdf = "arm/robot.srdf"          #   optional: an SRDF whose <disable_collisions> pairs are
+    #                                  #   not checked for self-collision (relative to the problem
+    #                                  #   file, or inside the urdf_package data folder)
+    # self_collision = true            # optional boolean: check every non-adjacent link pair (not
+    #                                  #   disabled by the SRDF) for self-collision; default true
+    #                                  #   for a URDF robot, false for a built-in one (the paper)
 
     [motion]
     time = 1.0                         # required; T > 0 (s)
@@ -74,6 +80,18 @@ its default)::
     max_bfgs_runs = 8                  # integer >= 1
     max_line_searches = 2000           # integer >= 1, per BFGS run
     threads = 0                        # integer >= 0, 0 = all cores
+
+    [constraints]                      # optional: hard constraints at every sample (the augmented-
+                                       # Lagrangian mode; without this section the paper's
+                                       # penalty loop runs, unchanged); every key optional
+    joint_limits = true                # the robot's joint position limits (URDF / built-in)
+    velocity_limits = true             # |qd_i| <= limits.velocity[i]
+    torque_limits = true               # |tau_i| <= limits.torque[i]
+    clearance = 0.0                    # >= 0 (m): (sigma* - 1)(d_A + d_B) >= clearance for every
+                                       # link body / obstacle and self-collision body pair
+    tolerance = 1e-6                   # > 0: feasibility tolerance of the scaled constraints
+    refine_samples = 2                 # integer >= 0: re-solves with l doubled (up to this many
+                                       # times) when the certificate finds an overlap between samples
 
     [[reference]]                      # optional: published numbers printed beside ours
     combination = [0, 0]               # required; one of the search combinations, at most one
@@ -154,6 +172,7 @@ __all__ = [
     "Obstacle",
     "Limits",
     "OptimizerOptions",
+    "Constraints",
     "Reference",
     "Problem",
     "UrdfSource",
@@ -318,6 +337,21 @@ class OptimizerOptions:
 
 
 @dataclass(frozen=True)
+class Constraints:
+    """Hard constraints of the augmented-Lagrangian mode; see the module docstring."""
+
+    joint_limits: bool = True
+    velocity_limits: bool = True
+    torque_limits: bool = True
+    clearance: float = 0.0
+    tolerance: float = 1e-6
+    refine_samples: int = 2
+
+
+_CONSTRAINT_DEFAULTS = dataclasses.asdict(Constraints())
+
+
+@dataclass(frozen=True)
 class Reference:
     """Published numbers for one combination (None where not given)."""
 
@@ -338,6 +372,7 @@ class UrdfSource:
     base: str | None
     tip: str
     max_vertices: int = 64
+    srdf: str | None = None  #: absolute path of the SRDF, if any
 
     def load(self):
         """The :class:`growpath.urdf.UrdfRobot` (cached)."""
@@ -368,6 +403,21 @@ class Problem(_ArrayEq):
     optimizer: OptimizerOptions
     references: tuple[Reference, ...]
     urdf: UrdfSource | None = None  #: set for a URDF robot (``robot`` is then its name)
+    self_collision: bool = False  #: check non-adjacent link pairs for self-collision
+    constraints: Constraints | None = None  #: hard constraints (None: the paper's penalty mode)
+
+    def self_collision_pairs(self) -> list[tuple[int, int]]:
+        """Link index pairs (a, b), a < b, checked for self-collision: none unless
+        ``self_collision``; else every non-adjacent pair with collision bodies, minus the pairs
+        the SRDF disables (``growpath.urdf.UrdfRobot.self_collision_pairs``)."""
+        if not self.self_collision:
+            return []
+        if self.urdf is None:
+            return [(a, b) for a in range(self.dof) for b in range(a + 2, self.dof)]
+        from growpath.urdf import read_srdf_disabled
+
+        disabled = read_srdf_disabled(self.urdf.srdf) if self.urdf.srdf else set()
+        return self.urdf.load().self_collision_pairs(disabled)
 
     @property
     def dof(self) -> int:
@@ -433,7 +483,7 @@ class Problem(_ArrayEq):
                 key: value for key, value in (
                     ("urdf", self.urdf.file), ("package_dirs", list(self.urdf.package_dirs)),
                     ("base", self.urdf.base), ("tip", self.urdf.tip),
-                    ("max_vertices", self.urdf.max_vertices)) if value is not None},
+                    ("max_vertices", self.urdf.max_vertices), ("srdf", self.urdf.srdf)) if value is not None},
             "motion": {"time": self.time, "start": state(self.start), "goal": state(self.goal)},
             "path": {"knot_intervals": self.knot_intervals, "samples": self.samples},
             "limits": {
@@ -450,6 +500,10 @@ class Problem(_ArrayEq):
         }
         if references:
             data["reference"] = references
+        if self.self_collision != (self.urdf is not None):
+            data["robot"]["self_collision"] = self.self_collision
+        if self.constraints is not None:
+            data["constraints"] = dataclasses.asdict(self.constraints)
         return data
 
 
@@ -641,10 +695,12 @@ class _Parser:
         top = self.table(
             data,
             "",
-            ("robot", "motion", "path", "limits", "obstacles", "search", "optimizer", "reference"),
+            ("robot", "motion", "path", "limits", "obstacles", "search", "optimizer", "constraints", "reference"),
             ("robot", "motion", "path", "limits"),
         )
         robot, dof, bounds, urdf, arm = self.robot(top["robot"])
+        self_collision = self.boolean(top["robot"].get("self_collision", urdf is not None), "robot.self_collision")
+        constraints = self.constraints(top["constraints"]) if "constraints" in top else None
         time, start, goal = self.motion(top["motion"], robot, dof, bounds)
         k, l = self.path(top["path"])
         limits = self.limits(top["limits"], robot, dof, arm)
@@ -667,6 +723,26 @@ class _Parser:
             optimizer=optimizer,
             references=references,
             urdf=urdf,
+            self_collision=self_collision,
+            constraints=constraints,
+        )
+
+    def boolean(self, value: Any, field: str) -> bool:
+        if not isinstance(value, (bool, np.bool_)):
+            raise self.fail(field, "must be a boolean (true or false)", value)
+        return bool(value)
+
+    def constraints(self, value: Any) -> Constraints:
+        t = self.table(value, "constraints", tuple(_CONSTRAINT_DEFAULTS))
+        get = lambda key: t.get(key, _CONSTRAINT_DEFAULTS[key])  # noqa: E731
+        return Constraints(
+            joint_limits=self.boolean(get("joint_limits"), "constraints.joint_limits"),
+            velocity_limits=self.boolean(get("velocity_limits"), "constraints.velocity_limits"),
+            torque_limits=self.boolean(get("torque_limits"), "constraints.torque_limits"),
+            clearance=self.nonnegative(get("clearance"), "constraints.clearance"),
+            tolerance=self.positive(get("tolerance"), "constraints.tolerance"),
+            refine_samples=self.integer(get("refine_samples"), "constraints.refine_samples", 0,
+                                        "re-solves with doubled sampling"),
         )
 
     def robot(self, value: Any):
@@ -680,7 +756,7 @@ class _Parser:
         if "builtin" not in value:
             raise self.fail("robot.builtin", "required key 'builtin' is missing in [robot] (or give 'urdf' "
                             "and 'tip' for a URDF robot)", None)
-        t = self.table(value, "robot", ("builtin",), ("builtin",))
+        t = self.table(value, "robot", ("builtin", "self_collision"), ("builtin",))
         name = t["builtin"]
         known = ", ".join(repr(k) for k in BUILTIN_ROBOT_DOF)
         if not isinstance(name, str):
@@ -690,7 +766,7 @@ class _Parser:
         return name, BUILTIN_ROBOT_DOF[name], BUILTIN_ROBOT_JOINT_LIMITS.get(name), None, None
 
     def urdf_robot(self, value: Mapping):
-        keys = ("urdf", "tip", "base", "package_dirs", "urdf_package", "max_vertices")
+        keys = ("urdf", "tip", "base", "package_dirs", "urdf_package", "max_vertices", "srdf", "self_collision")
         t = self.table(value, "robot", keys, ("urdf", "tip"))
         here = os.path.dirname(os.path.abspath(self.file)) if os.path.exists(self.file) else os.getcwd()
         relative = self.string(t["urdf"], "robot.urdf")
@@ -713,7 +789,16 @@ class _Parser:
         base = self.string(t["base"], "robot.base") if "base" in t else None
         max_vertices = self.integer(t.get("max_vertices", 64), "robot.max_vertices", 8,
                                     "vertex budget of each collision polytope")
-        source = UrdfSource(file, tuple(dirs), base, tip, max_vertices)
+        srdf = None
+        if "srdf" in t:
+            srdf = os.path.normpath(os.path.join(root, self.string(t["srdf"], "robot.srdf")))
+            from growpath.urdf import UrdfError as _SrdfError, read_srdf_disabled
+
+            try:
+                read_srdf_disabled(srdf)
+            except _SrdfError as exc:
+                raise self.fail("robot.srdf", str(exc), t["srdf"]) from None
+        source = UrdfSource(file, tuple(dirs), base, tip, max_vertices, srdf)
         try:
             from growpath.urdf import UrdfError
         except ImportError as exc:  # pragma: no cover - optional dependencies missing

@@ -1,7 +1,11 @@
 """Result files: the JSON of a whole search and the CSV of its best trajectory.
 
 The JSON holds the problem (``Problem.to_dict()``), and for every path its label, seed points,
-J_d, J_o, convergence, BFGS runs with their line-search histories, the full coefficient matrix
+J_d, J_o, convergence, BFGS runs with their line-search histories, the hard-constraint report
+(``constraints``: largest scaled violation per family, ``feasible``; null in the penalty mode),
+the clearance certificate (``certificate``: ``certified``, ``min_clearance`` in m, a lower bound
+on the Euclidean distance of every checked body pair over all of [0, T]; null when there are
+no body pairs to check), the sampling ``samples`` actually used, the full coefficient matrix
 (with the knot convention stated) and the trajectory at the l + 1 samples; ``robot`` holds the
 joint names and, for a URDF robot, the collision-geometry conversion and its largest inflation. Files are written
 to a temporary name and renamed, so a failed run never leaves a partial file.
@@ -49,7 +53,18 @@ def _path_to_dict(path: PathResult) -> dict:
         "free_coefficients": path.free.tolist(),
         "coefficients": path.coefficients.tolist(),
         "trajectory": {k: getattr(t, k).tolist() for k in ("t", "q", "qd", "qdd", "jerk", "tau")},
+        "samples": path.samples,
+        "constraints": _json_safe(path.constraints),
+        "certificate": _json_safe(path.certificate),
     }
+
+
+def _json_safe(d):
+    """None, or the dict with infinite numbers as None (JSON has no infinity)."""
+    if d is None:
+        return None
+    fix = lambda v: None if isinstance(v, float) and not np.isfinite(v) else _json_safe(v) if isinstance(v, dict) else v  # noqa: E731
+    return {k: fix(v) for k, v in d.items()}
 
 
 def _robot_to_dict(result: SearchResult) -> dict:
@@ -131,6 +146,9 @@ def search_from_dict(data: dict) -> SearchResult:
             free=_frozen(p["free_coefficients"]),
             coefficients=_frozen(p["coefficients"]),
             trajectory=Trajectory.from_dict(p["trajectory"]),
+            constraints=p.get("constraints"),
+            certificate=p.get("certificate"),
+            samples=p.get("samples"),
         )
         for p in data["paths"]
     )

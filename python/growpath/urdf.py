@@ -157,6 +157,25 @@ class UrdfRobot:
             self.gravity.tolist(),
         )
 
+    def self_collision_pairs(self, disabled: "set[frozenset[str]] | None" = None) -> list[tuple[int, int]]:
+        """The pairs (a, b), a < b, of moving groups checked for self-collision: every pair that
+        is not adjacent on the chain (b > a + 1) and that both have collision bodies, except
+        those the SRDF's ``disabled`` link pairs rule out. A group is its chain link with the
+        links folded into it, so SRDF names of folded links map to their moving parent; a group
+        pair is left out only if *every* pair of its collision-bearing URDF links is disabled
+        (a folded link's own disable entry cannot switch off the check of its parent's bodies)."""
+        disabled = disabled or set()
+        geometry = [sorted({b.link for b in link}) for link in self.bodies_info]
+        pairs = []
+        for a in range(self.dof):
+            for b in range(a + 2, self.dof):
+                if not geometry[a] or not geometry[b]:
+                    continue
+                if all(frozenset((x, y)) in disabled for x in geometry[a] for y in geometry[b]):
+                    continue
+                pairs.append((a, b))
+        return pairs
+
     def collision_summary(self) -> dict:
         """The collision-geometry conversion as plain data (for result files and the CLI)."""
         return {
@@ -194,6 +213,30 @@ def load_urdf(file: str | os.PathLike[str], tip: str, base: str | None = None,
         raise ValueError("max_vertices must be at least 8")
     return _load_cached(path, st.st_size, st.st_mtime_ns, str(tip), None if base is None else str(base),
                         dirs, tuple(float(g) for g in gravity), int(max_vertices))
+
+
+def read_srdf_disabled(file: str | os.PathLike[str]) -> set[frozenset[str]]:
+    """The link pairs an SRDF file disables (``<disable_collisions link1= link2=>``), as
+    frozensets of the two URDF link names. Parsed like URDFs: XML with a DTD or entity
+    declaration is refused and entities are never expanded; errors are :class:`UrdfError`."""
+    path = os.path.abspath(os.fspath(file))
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except FileNotFoundError:
+        raise UrdfError(path, "<file>", "SRDF file not found") from None
+    except OSError as exc:
+        raise UrdfError(path, "<file>", f"cannot read SRDF file: {exc.strerror or exc}") from None
+    root = _parse_xml(raw, path)
+    if root.tag != "robot":
+        raise UrdfError(path, f"<{root.tag}>", "an SRDF's root element must be <robot>")
+    pairs = set()
+    for i, element in enumerate(root.iter("disable_collisions")):
+        a, b = element.get("link1"), element.get("link2")
+        if not a or not b:
+            raise UrdfError(path, f"disable_collisions[{i}]", "needs the attributes link1 and link2")
+        pairs.add(frozenset((a, b)))
+    return pairs
 
 
 def package_data_dir(distribution: str) -> str:

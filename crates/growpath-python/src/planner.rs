@@ -4,7 +4,8 @@ use growpath::bfgs::BfgsStatus;
 use growpath::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostValue, CostWorkspace};
 use growpath::global_search::global_search_with_progress;
 use growpath::penalty::{solve_path_from, Method, OptimizerOptions, PathSolution};
-use growpath::problem::{ActuatorLimits, Obstacle, PlanningProblem};
+use growpath::certify::{certify, CertifyOptions};
+use growpath::problem::{ActuatorLimits, HardConstraints, Obstacle, PairOther, PlanningProblem};
 use growpath::spline::{initial_guess, BoundaryState};
 use nalgebra::Point3;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
@@ -86,6 +87,19 @@ impl PyPlanner {
             runs.append(r)?;
         }
         d.set_item("runs", runs)?;
+        if let Some(report) = &solution.constraints {
+            let c = PyDict::new(py);
+            let violations = PyDict::new(py);
+            for (name, v) in growpath::cost::CONSTRAINT_FAMILIES.iter().zip(report.max_violation) {
+                violations.set_item(*name, v)?;
+            }
+            c.set_item("max_violation", violations)?;
+            c.set_item("feasible", report.feasible)?;
+            c.set_item("min_clearance", report.min_clearance)?;
+            c.set_item("outer_iterations", report.outer_iterations)?;
+            c.set_item("rho", report.rho)?;
+            d.set_item("constraints", c)?;
+        }
         Ok(d)
     }
 
@@ -100,9 +114,12 @@ impl PyPlanner {
 #[pymethods]
 impl PyPlanner {
     #[new]
-    #[pyo3(signature = (robot, obstacles, start, goal, torque_limit, velocity_limit, jerk_limit, time, knot_intervals, samples))]
+    /// `self_collision_pairs`: link index pairs (a, b), a < b, checked for self-collision;
+    /// `constraints`: (joint_limits, velocity_limits, torque_limits, clearance, tolerance) for
+    /// the hard-constraint mode (augmented Lagrangian), None for the paper's penalty mode.
+    #[pyo3(signature = (robot, obstacles, start, goal, torque_limit, velocity_limit, jerk_limit, time, knot_intervals, samples, self_collision_pairs=Vec::new(), constraints=None))]
     #[allow(clippy::too_many_arguments)]
-    fn new(robot: &PyRobot, obstacles: Vec<ObstacleSpec>, start: StateSpec, goal: StateSpec, torque_limit: Vec<f64>, velocity_limit: Vec<f64>, jerk_limit: Vec<f64>, time: f64, knot_intervals: usize, samples: usize) -> PyResult<Self> {
+    fn new(robot: &PyRobot, obstacles: Vec<ObstacleSpec>, start: StateSpec, goal: StateSpec, torque_limit: Vec<f64>, velocity_limit: Vec<f64>, jerk_limit: Vec<f64>, time: f64, knot_intervals: usize, samples: usize, self_collision_pairs: Vec<(usize, usize)>, constraints: Option<(bool, bool, bool, f64, f64)>) -> PyResult<Self> {
         let n = robot.model.dof();
         for (what, len) in [("start", start.0.len()), ("start", start.1.len()), ("start", start.2.len()), ("goal", goal.0.len()), ("goal", goal.1.len()), ("goal", goal.2.len()), ("torque_limit", torque_limit.len()), ("velocity_limit", velocity_limit.len()), ("jerk_limit", jerk_limit.len())] {
             if len != n {
@@ -120,7 +137,22 @@ impl PyPlanner {
             })
             .collect::<PyResult<Vec<_>>>()?;
         let limits = ActuatorLimits { torque: torque_limit, velocity: velocity_limit, jerk: jerk_limit };
-        Ok(PyPlanner { problem: PlanningProblem::new(robot.model.clone(), obstacles, state(start), state(goal), limits, time, knot_intervals, samples) })
+        for &(a, b) in &self_collision_pairs {
+            if !(a < b && b < n) {
+                return Err(PyValueError::new_err(format!("self_collision_pairs: ({a}, {b}) is not a pair of link indices a < b < {n}")));
+            }
+        }
+        let constraints = match constraints {
+            None => None,
+            Some((joint_limits, velocity_limits, torque_limits, clearance, tolerance)) => {
+                if !(clearance >= 0.0 && clearance.is_finite() && tolerance > 0.0 && tolerance.is_finite()) {
+                    return Err(PyValueError::new_err(format!("constraints: need clearance >= 0 and tolerance > 0, got {clearance}, {tolerance}")));
+                }
+                Some(HardConstraints { joint_limits, velocity_limits, torque_limits, clearance, tolerance })
+            }
+        };
+        let problem = PlanningProblem::new(robot.model.clone(), obstacles, state(start), state(goal), limits, time, knot_intervals, samples).with_self_collision(self_collision_pairs).with_constraints(constraints);
+        Ok(PyPlanner { problem })
     }
 
     /// Number of free coefficients, n (k - 1).
@@ -177,6 +209,33 @@ impl PyPlanner {
         for (key, rows) in [("q", &traj.position), ("qd", &traj.velocity), ("qdd", &traj.acceleration), ("jerk", &traj.jerk), ("tau", &traj.torque)] {
             d.set_item(key, PyArray2::from_vec2(py, rows)?)?;
         }
+        Ok(d)
+    }
+
+    /// Certified clearance of the path `free` over the whole of [0, T] (growpath::certify): dict
+    /// with certified, min_clearance (m, certified lower bound on the Euclidean distance),
+    /// sample_min_clearance, penetration / undecided (None or (t, pair description)), refinements.
+    #[pyo3(signature = (free, max_depth=16, tighten_depth=4))]
+    fn certify<'py>(&self, py: Python<'py>, free: PyReadonlyArray1<'py, f64>, max_depth: usize, tighten_depth: usize) -> PyResult<Bound<'py, PyDict>> {
+        let free = free.as_slice()?.to_vec();
+        self.check_free(&free)?;
+        let cert = py.detach(|| certify(&self.problem, &free, &CertifyOptions { max_depth, tighten_depth }));
+        let describe = |p: usize| {
+            let pair = &self.problem.body_pairs()[p];
+            let first = format!("{} body {}", self.problem.model.links[pair.link].name, pair.body);
+            match pair.other {
+                PairOther::Obstacle(j) => format!("{first} / obstacle {:?}", self.problem.obstacles[j].name),
+                PairOther::Body { link, body } => format!("{first} / {} body {body}", self.problem.model.links[link].name),
+            }
+        };
+        let d = PyDict::new(py);
+        d.set_item("certified", cert.certified)?;
+        d.set_item("min_clearance", cert.min_clearance)?;
+        d.set_item("sample_min_clearance", cert.sample_min_clearance)?;
+        d.set_item("penetration", cert.penetration.map(|(t, p)| (t, describe(p))))?;
+        d.set_item("undecided", cert.undecided.map(|(t, p)| (t, describe(p))))?;
+        d.set_item("refinements", cert.refinements)?;
+        d.set_item("pairs", self.problem.body_pairs().len())?;
         Ok(d)
     }
 
