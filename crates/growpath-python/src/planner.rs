@@ -215,7 +215,7 @@ impl PyPlanner {
     /// Certified clearance of the path `free` over the whole of [0, T] (growpath::certify): dict
     /// with certified, min_clearance (m, certified lower bound on the Euclidean distance),
     /// sample_min_clearance, penetration / undecided (None or (t, pair description)), refinements.
-    #[pyo3(signature = (free, max_depth=16, tighten_depth=4))]
+    #[pyo3(signature = (free, max_depth=16, tighten_depth=8))]
     fn certify<'py>(&self, py: Python<'py>, free: PyReadonlyArray1<'py, f64>, max_depth: usize, tighten_depth: usize) -> PyResult<Bound<'py, PyDict>> {
         let free = free.as_slice()?.to_vec();
         self.check_free(&free)?;

@@ -49,7 +49,7 @@ pub struct CertifyOptions {
 
 impl Default for CertifyOptions {
     fn default() -> Self {
-        CertifyOptions { max_depth: 16, tighten_depth: 4 }
+        CertifyOptions { max_depth: 16, tighten_depth: 8 }
     }
 }
 
