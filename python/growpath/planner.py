@@ -183,12 +183,12 @@ def _options(problem: Problem, method: str | None) -> dict:
 
 
 def _certified(problem: Problem, combination, planner, solution: dict, method: str | None, samples: int):
-    """Certifies a solution; in the constrained mode, re-solves it with the sampling doubled
+    """Certifies a solution; in the constrained mode, re-solves a converged solution with the sampling doubled
     (from its own coefficients) while the certificate finds an overlap between the samples, up
     to ``constraints.refine_samples`` times. Returns (planner, solution, certificate, samples)."""
     certificate = dict(planner.certify(np.asarray(solution["free"])))
     refinements = problem.constraints.refine_samples if problem.constraints is not None else 0
-    while certificate["penetration"] is not None and refinements > 0:
+    while certificate["penetration"] is not None and refinements > 0 and solution["converged"]:
         refinements -= 1
         samples *= 2
         planner = build_planner(problem, combination, samples=samples)

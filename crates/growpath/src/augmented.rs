@@ -26,12 +26,18 @@
 //! largest violation of the original constraints per family; `converged` is false unless they
 //! are all within the tolerance (`feasible`). Initial `rho`: such that the penalty equals
 //! `initial_penalty_ratio * J_d` at the initial guess (as the paper's initial `w_o`), with the
-//! squared violation counted at least `1e-2`.
+//! squared violation counted at least `1e-2`. The loop gives up after 6 outer iterations without
+//! the measure falling below 0.9 of its best (a local minimum of the violation: reported as not
+//! converged, like a path of the penalty mode that keeps `J_o` above its tolerance).
 
 use crate::bfgs::{minimize, Objective};
 use crate::cost::{constraint_family, constraints_per_sample, evaluate_augmented, AugmentedTerms, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
 use crate::penalty::{bfgs_options, OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
+
+/// The outer loop gives up (infeasible local minimum) after this many outer iterations without
+/// the constraint measure falling below 0.9 of its best.
+const STALL_LIMIT: usize = 6;
 
 /// How well a path meets the hard constraints.
 #[derive(Clone, Debug, PartialEq)]
@@ -110,6 +116,8 @@ pub fn solve_path_augmented(problem: &PlanningProblem, start: &[f64], options: &
     let mut x = start.to_vec();
     let mut runs = Vec::new();
     let mut previous_measure = f64::INFINITY;
+    // Stall detection: outer iterations since the measure last fell below 0.9 of its best.
+    let (mut best_measure, mut stalled) = (f64::INFINITY, 0usize);
     loop {
         let bfgs = minimize(&mut objective, &x, &bfgs_options);
         x.clone_from(&bfgs.x);
@@ -125,7 +133,13 @@ pub fn solve_path_augmented(problem: &PlanningProblem, start: &[f64], options: &
         }
         let report = report(problem, &values, runs.len(), rho);
         let done = measure <= hard.tolerance && run_converged;
-        if done || runs.len() >= options.max_outer_iterations {
+        if measure < 0.9 * best_measure {
+            best_measure = measure;
+            stalled = 0;
+        } else {
+            stalled += 1;
+        }
+        if done || runs.len() >= options.max_outer_iterations || stalled >= STALL_LIMIT {
             let worst = report.max_violation.iter().cloned().fold(0.0, f64::max);
             let worst_family = CONSTRAINT_FAMILIES[report.max_violation.iter().enumerate().fold(0, |b, (i, v)| if *v > report.max_violation[b] { i } else { b })];
             let converged = report.feasible && run_converged && done;
