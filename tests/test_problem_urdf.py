@@ -173,4 +173,5 @@ def test_ur5_cell_example_loads_from_the_installed_package():
     assert p.urdf.file.endswith("robots/ur_description/urdf/ur5_robot.urdf")
     assert p.limits.torque.tolist() == [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
     arm = p.urdf.load()
-    assert 0.0 < arm.max_inflation < 0.01
+    # The example uses 24-vertex polytopes (for speed): they stick out by at most about 4 cm.
+    assert p.urdf.max_vertices == 24 and 0.0 < arm.max_inflation < 0.05
