@@ -106,6 +106,22 @@ def test_fig4_marks_the_bfgs_runs(stored):
         figures.plt.close(fig)
 
 
+def test_fig4_draws_a_path_whose_J_o_stays_zero(stored):
+    """A collision-free history (as in the constrained mode) cannot be log-scaled: drawn linear."""
+    import copy
+
+    data = copy.deepcopy(stored["data"])
+    for run in data["paths"][data["best"]]["runs"]:
+        run["history"]["J_o"] = [0.0] * len(run["history"]["J_o"])
+    fig = figures.fig4_convergence(Scene(data))
+    try:
+        ax = fig.axes[3]
+        assert ax.get_yscale() == "linear" and "all zero" in ax.get_title()
+        assert fig.axes[0].get_yscale() == "log"
+    finally:
+        figures.plt.close(fig)
+
+
 def test_fig6_draws_the_limits(stored):
     scene = Scene(stored["data"])
     fig = figures.fig6_dynamics(scene)

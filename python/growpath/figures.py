@@ -170,8 +170,10 @@ def fig4_convergence(scene: Scene, path: int | None = None):
             if r > 0:
                 ax.axvline(start - 0.5, color="black", ls="--", lw=1)
             start += len(values)
-        if log:
+        if log and any((values > 0).any() for values in _history(p, key)):
             ax.set_yscale("log")
+        elif log:
+            title += " (all zero)"
         ax.set_title(title)
         ax.grid(True, which="major", alpha=0.3)
     for ax in axes[1]:
