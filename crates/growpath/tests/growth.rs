@@ -7,62 +7,9 @@ use growpath::growth::{
 };
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
-/// Small deterministic generator (xorshift64*), so that the tests need no extra crate.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545F4914F6CDD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
-    fn vec(&mut self, s: f64) -> Vector3<f64> {
-        Vector3::new(self.uniform(-s, s), self.uniform(-s, s), self.uniform(-s, s))
-    }
-    fn unit(&mut self) -> Vector3<f64> {
-        loop {
-            let v = self.vec(1.0);
-            let n = v.norm();
-            if n > 0.1 && n < 1.0 {
-                return v / n;
-            }
-        }
-    }
-    fn rotation(&mut self) -> UnitQuaternion<f64> {
-        let q = nalgebra::Quaternion::new(self.uniform(-1.0, 1.0), self.uniform(-1.0, 1.0), self.uniform(-1.0, 1.0), self.uniform(-1.0, 1.0));
-        UnitQuaternion::from_quaternion(q)
-    }
-    fn pose(&mut self, s: f64) -> Isometry3<f64> {
-        Isometry3::from_parts(Translation3::from(self.vec(s)), self.rotation())
-    }
-    /// A random seed strictly inside the body: a vertex mix pulled towards the centroid.
-    fn seed(&mut self, vertices: &[Point3<f64>]) -> Point3<f64> {
-        let w: Vec<f64> = vertices.iter().map(|_| self.next() + 0.05).collect();
-        let sw: f64 = w.iter().sum();
-        let mix = vertices.iter().zip(&w).fold(Vector3::zeros(), |acc, (v, wi)| acc + v.coords * (*wi / sw));
-        let c = vertices.iter().fold(Vector3::zeros(), |acc, v| acc + v.coords) / vertices.len() as f64;
-        let t = self.uniform(0.0, 0.9);
-        Point3::from(c + (mix - c) * t + (mix - c) * 0.0)
-    }
-    fn random_box(&mut self) -> ConvexBody {
-        let he = Vector3::new(self.uniform(0.05, 0.6), self.uniform(0.05, 0.6), self.uniform(0.05, 0.6));
-        let local = self.pose(0.3);
-        let u = Vector3::new(self.uniform(-0.9, 0.9), self.uniform(-0.9, 0.9), self.uniform(-0.9, 0.9));
-        let seed = local * Point3::from(he.component_mul(&u));
-        ConvexBody::cuboid(&local, &he, seed)
-    }
-    /// Random points on an ellipsoid: all of them are vertices of their hull.
-    fn random_polytope(&mut self, n: usize) -> ConvexBody {
-        let axes = Vector3::new(self.uniform(0.1, 0.6), self.uniform(0.1, 0.6), self.uniform(0.1, 0.6));
-        let c = self.vec(0.2);
-        let vertices: Vec<Point3<f64>> = (0..n).map(|_| Point3::from(c + self.unit().component_mul(&axes))).collect();
-        let seed = self.seed(&vertices);
-        ConvexBody::from_vertices(vertices, seed).expect("random points on an ellipsoid make a polytope")
-    }
-}
+mod common;
+use common::Rng;
+
 
 /// Apply the world twist `h (w, v)` to a pose: `x -> exp(h [w]) x + h v`.
 fn moved(pose: &Isometry3<f64>, w: &Vector3<f64>, v: &Vector3<f64>, h: f64) -> Isometry3<f64> {
