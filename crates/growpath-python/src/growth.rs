@@ -1,13 +1,18 @@
-//! Growth function bindings. Bodies are given as (vertices, seed) in their local frame and
-//! placed by a 4x4 homogeneous pose (rotation block and translation column); each call builds
-//! the bodies with `ConvexBody::from_vertices` (errors become `ValueError`).
+//! Growth function bindings. Each takes two bodies with their poses, either as
+//! `(body_a, pose_a, body_b, pose_b)` with body specs (`(vertices, seed)` tuples or dicts for
+//! polytopes, spheres and capsules: see `convert`) or, as before, as
+//! `(vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b)`. Bodies are in their local frame
+//! and placed by a 4x4 homogeneous pose (rotation block and translation column); each call
+//! builds the bodies (errors become `ValueError`, wrong types `TypeError`).
 
 use growpath::convex::ConvexBody;
 use growpath::growth::{self, PoseGradient};
 use nalgebra::Isometry3;
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
-use crate::convert::{convex_body, pose};
+use crate::convert::{body_dict, body_spec, convex_body, pose, pose_obj};
 
 fn twist(g: &PoseGradient) -> [f64; 6] {
     [g.angular.x, g.angular.y, g.angular.z, g.linear.x, g.linear.y, g.linear.z]
@@ -15,59 +20,82 @@ fn twist(g: &PoseGradient) -> [f64; 6] {
 
 type Args = (ConvexBody, Isometry3<f64>, ConvexBody, Isometry3<f64>);
 
+/// The legacy six-argument form (polytopes by vertices and seed).
 pub(crate) fn args(vertices_a: Vec<[f64; 3]>, seed_a: [f64; 3], pose_a: [[f64; 4]; 4], vertices_b: Vec<[f64; 3]>, seed_b: [f64; 3], pose_b: [[f64; 4]; 4]) -> PyResult<Args> {
     Ok((convex_body(vertices_a, seed_a, "body a")?, pose(pose_a, "pose a")?, convex_body(vertices_b, seed_b, "body b")?, pose(pose_b, "pose b")?))
 }
 
+/// Either form: 4 arguments (body specs and poses) or 6 (vertices, seeds and poses).
+pub(crate) fn pair_args(name: &str, a: &Bound<'_, PyTuple>) -> PyResult<Args> {
+    match a.len() {
+        4 => Ok((body_spec(&a.get_item(0)?, "body a")?, pose_obj(&a.get_item(1)?, "pose a")?, body_spec(&a.get_item(2)?, "body b")?, pose_obj(&a.get_item(3)?, "pose b")?)),
+        6 => {
+            let legacy = PyTuple::new(a.py(), [a.get_item(0)?, a.get_item(1)?])?;
+            let legacy_b = PyTuple::new(a.py(), [a.get_item(3)?, a.get_item(4)?])?;
+            Ok((body_spec(legacy.as_any(), "body a")?, pose_obj(&a.get_item(2)?, "pose a")?, body_spec(legacy_b.as_any(), "body b")?, pose_obj(&a.get_item(5)?, "pose b")?))
+        }
+        n => Err(PyTypeError::new_err(format!("{name}() takes (body_a, pose_a, body_b, pose_b) or (vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b), got {n} arguments"))),
+    }
+}
+
+/// growth_function(body_a, pose_a, body_b, pose_b) -> sigma
 /// growth_function(vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b) -> sigma
 ///
 /// sigma* = min { sigma : A(sigma) ∩ B(sigma) ≠ ∅ }, each body grown about its own seed point.
-/// vertices_*: (n, 3) array-like of the polytope's vertices in its local frame (every one must be
-/// a vertex of their convex hull); seed_*: (3,) point strictly inside, local frame; pose_*: (4, 4)
+/// body_*: a body spec in its local frame: (vertices, seed) or a dict
+/// {"type": "polytope", "vertices", "seed"}, {"type": "sphere", "centre", "radius", "seed"},
+/// {"type": "capsule", "a", "b", "radius", "seed"} ("seed" optional in dicts). Polytope
+/// vertices must all be vertices of their convex hull; seeds strictly inside. pose_*: (4, 4)
 /// homogeneous matrix mapping local to world coordinates. Raises ValueError on bad input.
 #[pyfunction]
-fn growth_function(vertices_a: Vec<[f64; 3]>, seed_a: [f64; 3], pose_a: [[f64; 4]; 4], vertices_b: Vec<[f64; 3]>, seed_b: [f64; 3], pose_b: [[f64; 4]; 4]) -> PyResult<f64> {
-    let (a, pa, b, pb) = args(vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b)?;
+#[pyo3(signature = (*args))]
+fn growth_function(args: &Bound<'_, PyTuple>) -> PyResult<f64> {
+    let (a, pa, b, pb) = pair_args("growth_function", args)?;
     Ok(growth::growth_function(&a, &pa, &b, &pb))
 }
 
-/// growth_function_with_gradient(vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b)
-///     -> (sigma, grad_a, grad_b)
+/// growth_function_with_gradient(body_a, pose_a, body_b, pose_b) -> (sigma, grad_a, grad_b)
+/// growth_function_with_gradient(vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b) -> ...
 ///
 /// Arguments as for growth_function. grad_a and grad_b are 6-tuples (angular x, y, z, linear
 /// x, y, z): the derivative of sigma* along a world-frame twist (w, v) of that body (a world point
 /// x of the body moving at v + w × x) is grad·(w, v).
 #[pyfunction]
-fn growth_function_with_gradient(
-    vertices_a: Vec<[f64; 3]>,
-    seed_a: [f64; 3],
-    pose_a: [[f64; 4]; 4],
-    vertices_b: Vec<[f64; 3]>,
-    seed_b: [f64; 3],
-    pose_b: [[f64; 4]; 4],
-) -> PyResult<(f64, [f64; 6], [f64; 6])> {
-    let (a, pa, b, pb) = args(vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b)?;
+#[pyo3(signature = (*args))]
+fn growth_function_with_gradient(args: &Bound<'_, PyTuple>) -> PyResult<(f64, [f64; 6], [f64; 6])> {
+    let (a, pa, b, pb) = pair_args("growth_function_with_gradient", args)?;
     let g = growth::growth_function_with_gradient(&a, &pa, &b, &pb);
     Ok((g.sigma, twist(&g.grad_a), twist(&g.grad_b)))
 }
 
+/// penetration_growth_distance(body_a, pose_a, body_b, pose_b) -> D^P
 /// penetration_growth_distance(vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b) -> D^P
 ///
-/// D^P = (d_A + d_B) max(0, 1 - sigma*), d = half the largest vertex-to-vertex distance.
+/// D^P = (d_A + d_B) max(0, 1 - sigma*), d = half the body's diameter (polytope: half the largest
+/// vertex-to-vertex distance; sphere: its radius; capsule: half-length plus radius).
 /// Arguments as for growth_function.
 #[pyfunction]
-fn penetration_growth_distance(vertices_a: Vec<[f64; 3]>, seed_a: [f64; 3], pose_a: [[f64; 4]; 4], vertices_b: Vec<[f64; 3]>, seed_b: [f64; 3], pose_b: [[f64; 4]; 4]) -> PyResult<f64> {
-    let (a, pa, b, pb) = args(vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b)?;
+#[pyo3(signature = (*args))]
+fn penetration_growth_distance(args: &Bound<'_, PyTuple>) -> PyResult<f64> {
+    let (a, pa, b, pb) = pair_args("penetration_growth_distance", args)?;
     Ok(growth::penetration_growth_distance(&a, &pa, &b, &pb))
 }
 
-/// convex_body_info(vertices, seed) -> dict with "face_normals" (list of (3,)), "face_offsets",
-/// "edge_directions" and "half_diameter" of the polytope (local frame). Raises ValueError if the
-/// vertices or the seed do not make a valid body.
+/// convex_body_info(body) -> dict, convex_body_info(vertices, seed) -> dict
+///
+/// The body's spec as a dict (its "type", parameters and "seed", local frame: see
+/// growth_function), plus "half_diameter" (d of D^P) and, for polytopes, "face_normals" (list of
+/// (3,)), "face_offsets" and "edge_directions" (empty lists for spheres and capsules). Raises
+/// ValueError if the spec does not make a valid body.
 #[pyfunction]
-fn convex_body_info(py: Python<'_>, vertices: Vec<[f64; 3]>, seed: [f64; 3]) -> PyResult<Py<PyAny>> {
-    let b = convex_body(vertices, seed, "body")?;
-    let d = pyo3::types::PyDict::new(py);
+#[pyo3(signature = (*args))]
+fn convex_body_info(py: Python<'_>, args: &Bound<'_, PyTuple>) -> PyResult<Py<PyAny>> {
+    let b = match args.len() {
+        1 => body_spec(&args.get_item(0)?, "body")?,
+        2 => body_spec(args.as_any(), "body")?,
+        n => return Err(PyTypeError::new_err(format!("convex_body_info() takes (body) or (vertices, seed), got {n} arguments"))),
+    };
+    let d = body_dict(py, &b)?;
     d.set_item("face_normals", b.face_normals().iter().map(|n| [n.x, n.y, n.z]).collect::<Vec<_>>())?;
     d.set_item("face_offsets", b.face_offsets().to_vec())?;
     d.set_item("edge_directions", b.edge_directions().iter().map(|n| [n.x, n.y, n.z]).collect::<Vec<_>>())?;

@@ -3,10 +3,11 @@
 use growpath::convex::ConvexBody;
 use growpath::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
 use nalgebra::{Matrix3, Point3, Unit, Vector3};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
 
-use crate::convert::{convex_body, pose};
+use crate::convert::{body_dict, body_spec, pose};
 
 /// A serial robot model (joints, links with mass properties and convex collision bodies).
 #[pyclass(name = "Robot", module = "growpath._core", frozen)]
@@ -14,9 +15,6 @@ use crate::convert::{convex_body, pose};
 pub struct PyRobot {
     pub model: RobotModel,
 }
-
-/// Vertices and seed point of one convex collision body, in its link's frame.
-type BodySpec = (Vec<[f64; 3]>, [f64; 3]);
 
 #[pymethods]
 impl PyRobot {
@@ -29,7 +27,8 @@ impl PyRobot {
     /// A serial chain from per-joint arrays: joint type ("revolute" or "prismatic"), 4x4 placement
     /// of the joint frame in the parent link frame, axis in the joint frame, position limits, link
     /// mass, centre of mass and rotational inertia about it (link frame), and the link's convex
-    /// bodies as (vertices, seed point) in the link frame.
+    /// bodies as body specs in the link frame: (vertices, seed point) tuples or dicts for
+    /// polytopes, spheres and capsules (see growth_function).
     #[staticmethod]
     #[pyo3(signature = (name, joint_names, joint_types, placements, axes, lower, upper, masses, coms, inertias, bodies, gravity))]
     #[allow(clippy::too_many_arguments)]
@@ -44,7 +43,7 @@ impl PyRobot {
         masses: Vec<f64>,
         coms: Vec<[f64; 3]>,
         inertias: Vec<[[f64; 3]; 3]>,
-        bodies: Vec<Vec<BodySpec>>,
+        bodies: Vec<Vec<Bound<'_, PyAny>>>,
         gravity: [f64; 3],
     ) -> PyResult<Self> {
         let n = joint_types.len();
@@ -66,8 +65,8 @@ impl PyRobot {
             }
             joints.push(Joint { name: joint_names[i].clone(), joint_type, placement: pose(placements[i], &format!("joint {i} placement"))?, axis: Unit::new_normalize(axis), lower: lower[i], upper: upper[i] });
             let mut link_bodies = Vec::new();
-            for (b, (vertices, seed)) in bodies[i].iter().enumerate() {
-                link_bodies.push(convex_body(vertices.clone(), *seed, &format!("link {i}, body {b}"))?);
+            for (b, spec) in bodies[i].iter().enumerate() {
+                link_bodies.push(body_spec(spec, &format!("link {i}, body {b}"))?);
             }
             let inertia = Inertia { mass: masses[i], com: Vector3::from(coms[i]), rotational: Matrix3::from_fn(|r, c| inertias[i][r][c]) };
             links.push(Link { name: format!("link{}", i + 1), inertia, bodies: link_bodies });
@@ -90,13 +89,12 @@ impl PyRobot {
         self.model.joints.iter().map(|j| j.name.clone()).collect()
     }
 
-    /// The convex bodies of each link: a list per link of (vertices, seed point), link frame.
-    fn link_bodies(&self) -> Vec<Vec<BodySpec>> {
-        self.model
-            .links
-            .iter()
-            .map(|l| l.bodies.iter().map(|b| (b.vertices().iter().map(|p| [p.x, p.y, p.z]).collect(), [b.seed().x, b.seed().y, b.seed().z])).collect())
-            .collect()
+    /// The convex bodies of each link: a list per link of body dicts in the link frame, which
+    /// serial_chain and growth_function accept again: {"type": "polytope", "vertices", "seed"},
+    /// {"type": "sphere", "centre", "radius", "seed"} or {"type": "capsule", "a", "b", "radius",
+    /// "seed"}.
+    fn link_bodies<'py>(&self, py: Python<'py>) -> PyResult<Vec<Vec<Bound<'py, PyDict>>>> {
+        self.model.links.iter().map(|l| l.bodies.iter().map(|b| body_dict(py, b)).collect()).collect()
     }
 
     fn __repr__(&self) -> String {
@@ -109,9 +107,20 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(validate_convex_body, m)?)
 }
 
-/// Checks that `vertices` are the vertex set of a convex polytope with `seed` strictly inside;
-/// raises ValueError with the reason otherwise.
+/// validate_convex_body(vertices, seed), validate_convex_body(body)
+///
+/// Checks that `vertices` are the vertex set of a convex polytope with `seed` strictly inside
+/// (or that a body spec, see growth_function, makes a valid body); raises ValueError with the
+/// reason otherwise.
 #[pyfunction]
-pub fn validate_convex_body(vertices: Vec<[f64; 3]>, seed: [f64; 3]) -> PyResult<()> {
-    ConvexBody::from_vertices(vertices.into_iter().map(Point3::from).collect(), Point3::from(seed)).map(|_| ()).map_err(|e| PyValueError::new_err(e.to_string()))
+#[pyo3(signature = (*args))]
+pub fn validate_convex_body(args: &Bound<'_, PyTuple>) -> PyResult<()> {
+    if args.len() == 2 {
+        let (vertices, seed): (Vec<[f64; 3]>, [f64; 3]) = args.extract()?;
+        return ConvexBody::from_vertices(vertices.into_iter().map(Point3::from).collect(), Point3::from(seed)).map(|_| ()).map_err(|e| PyValueError::new_err(e.to_string()));
+    }
+    if args.len() != 1 {
+        return Err(PyTypeError::new_err(format!("validate_convex_body() takes (vertices, seed) or (body), got {} arguments", args.len())));
+    }
+    body_spec(&args.get_item(0)?, "body").map(|_| ())
 }
