@@ -69,7 +69,8 @@ def test_result_json_is_self_consistent(searches, tmp_path):
         for q in traj["q"]:
             poses = _core.forward_kinematics(robot, q)
             for bodies, pose in zip(link_bodies, poses):
-                for vertices, seed in bodies:
+                for spec in bodies:
+                    vertices, seed = spec["vertices"], spec["seed"]
                     for obstacle, index in zip(problem.obstacles, stored["combination"]):
                         sigma = _core.growth_function(vertices, seed, pose, obstacle.vertices, obstacle.seeds[index], obstacle.pose)
                         d_link = 0.5 * max(np.linalg.norm(np.subtract(a, b)) for a in vertices for b in vertices)

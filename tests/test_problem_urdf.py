@@ -95,7 +95,7 @@ def test_package_dirs_relative_to_the_problem_file(folder):
     p = load_problem(write(folder, 'package_dirs = ["share"]\nbase = "world"\nmax_vertices = 24', urdf=urdf))
     assert p.urdf.package_dirs == (str(folder / "share"),) and p.urdf.base == "world"
     assert p.urdf.max_vertices == 24
-    assert all(len(v) <= 24 for link in p.urdf.load().bodies for v, _ in link)
+    assert all(len(b["vertices"]) <= 24 for link in p.urdf.load().bodies for b in link if b["type"] == "polytope")
     expect(write(folder, 'package_dirs = ["elsewhere"]', urdf=urdf), "robot.urdf", "package 'mypkg'")
 
 

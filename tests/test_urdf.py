@@ -1,7 +1,8 @@
 """URDF import (growpath.urdf) against Pinocchio on the same file: Panda and UR5 from the PyPI
 package example-robot-data, and a synthetic robot with every feature (fixed joints in and off the
 chain, inertial rpy, continuous and prismatic joints, unaligned axes, a locked branch, box,
-sphere, cylinder and mesh collision elements); the collision polytopes contain their geometry;
+sphere, cylinder and mesh collision elements); the collision polytopes contain their geometry,
+spheres stay exact spheres;
 each bad input gives one clear error."""
 
 import os
@@ -97,21 +98,34 @@ def test_panda_chain_limits_and_folded_links():
     assert kinds.count("mesh") == 2 and kinds.count("box") == 8
 
 
+@pytest.mark.parametrize("max_vertices", [64, None], ids=["64", "default"])
 @pytest.mark.parametrize("name", sorted(ROBOTS))
-def test_mesh_polytopes_contain_the_meshes(name):
+def test_mesh_polytopes_contain_the_meshes(name, max_vertices):
     """Each moving link's own mesh (link frame = group frame, no collision origin in these
-    files) lies inside its polytope, which has at most 64 vertices and a seed strictly inside."""
+    files) lies inside its polytope, which has at most max_vertices vertices and a seed strictly
+    inside. With the default budget (256) every hull of these robots is used exactly
+    (inflation 0); with 64 they are circumscribed, by less than 1 cm."""
     import trimesh
 
+    from growpath.urdf import DEFAULT_MAX_VERTICES
+
     file, base, tip = erd_robot(name)
-    arm = load_urdf(file, tip=tip, base=base, package_dirs=[ERD])
+    budget = DEFAULT_MAX_VERTICES if max_vertices is None else max_vertices
+    arm = load_urdf(file, tip=tip, base=base, package_dirs=[ERD], max_vertices=budget)
     native = arm.build().link_bodies()
-    assert 0.0 < arm.max_inflation < 0.01
+    if max_vertices is None:
+        assert DEFAULT_MAX_VERTICES == 256 and arm.max_inflation == 0.0
+        assert all(i.method in ("exact", "convex hull") for link in arm.bodies_info for i in link)
+    else:
+        assert 0.0 < arm.max_inflation < 0.01
     checked = 0
     for g, (bodies, infos) in enumerate(zip(arm.bodies, arm.bodies_info)):
         assert len(native[g]) == len(bodies)
-        for (vertices, seed), info in zip(bodies, infos):
-            assert len(vertices) <= 64
+        for body, info, spec in zip(bodies, infos, native[g]):
+            assert body["type"] == spec["type"] == "polytope"
+            vertices, seed = body["vertices"], body["seed"]
+            assert np.allclose(spec["vertices"], vertices, rtol=0, atol=0) and np.array_equal(spec["seed"], seed)
+            assert len(vertices) <= budget and info.vertices == len(vertices)
             hull = ConvexHull(vertices)
             assert np.all(hull.equations[:, :3] @ seed + hull.equations[:, 3] < 0)
             if info.kind != "mesh" or info.link != arm.group_links[g][0]:
@@ -124,6 +138,8 @@ def test_mesh_polytopes_contain_the_meshes(name):
             assert slack.max() <= 1e-12
             # the stated inflation is the Hausdorff distance: some vertex is that far from the hull
             assert 0.0 <= info.inflation <= 0.01
+            if info.method == "convex hull":
+                assert info.inflation == 0.0 and slack.max() >= -1e-12  # the hull itself: mesh vertices on it
             checked += 1
     assert checked == arm.dof
 
@@ -252,13 +268,17 @@ def test_synthetic_polytopes_contain_their_primitives(synthetic):
     for g, expected in placements.items():
         infos = arm.bodies_info[g]
         assert [i.kind for i in infos] == [e[0] for e in expected]
-        for (vertices, seed), info, (kind, x, dims) in zip(arm.bodies[g], infos, expected):
-            assert len(vertices) <= 40
+        for body, info, (kind, x, dims) in zip(arm.bodies[g], infos, expected):
             if kind == "sphere":
-                p = rng.normal(size=(4000, 3))
-                p *= dims / np.linalg.norm(p, axis=1, keepdims=True)
-                exact_inflation = np.max(np.linalg.norm(vertices - x[:3, 3], axis=1)) - dims
-            elif kind == "cylinder":
+                # an exact sphere: centre and radius of the file, seed at the centre, inflation 0
+                assert body["type"] == "sphere" and info.method == "exact sphere"
+                assert np.allclose(body["centre"], x[:3, 3], rtol=0, atol=1e-15) and body["radius"] == dims
+                assert np.array_equal(body["seed"], body["centre"]) and info.inflation == 0.0 and info.vertices == 0
+                continue
+            assert body["type"] == "polytope"
+            vertices, seed = body["vertices"], body["seed"]
+            assert len(vertices) <= 40
+            if kind == "cylinder":
                 r, length = dims
                 a = rng.uniform(0, 2 * np.pi, 4000)
                 p = np.column_stack([r * np.cos(a), r * np.sin(a), rng.uniform(-length / 2, length / 2, 4000)])
@@ -277,7 +297,7 @@ def test_synthetic_polytopes_contain_their_primitives(synthetic):
             assert slack.max() <= 1e-12, (kind, slack.max())  # contained
             if exact_inflation is not None:
                 assert info.inflation == pytest.approx(exact_inflation, abs=1e-12)
-            assert 0.0 <= info.inflation < 0.25 * (dims if kind == "sphere" else 0.1)
+            assert 0.0 <= info.inflation < 0.025
             # the seed is strictly inside
             assert np.all(hull.equations[:, :3] @ seed + hull.equations[:, 3] < 0)
     assert arm.max_inflation == max(i.inflation for g in arm.bodies_info for i in g)

@@ -111,7 +111,8 @@ def fig3_paths(scene: Scene, instants: int = 6):
         for r, m in enumerate(picks):
             shade = 0.15 + 0.55 * r / max(1, len(picks) - 1)
             for b, body in enumerate(scene.bodies):
-                faces.add(body.placed(poses[m, b]), body.faces, colour, "#202020", shade, 0.4)
+                # curved bodies are tessellated: their facet edges are not drawn
+                faces.add(body.placed(poses[m, b]), body.faces, colour, colour if body.smooth else "#202020", shade, 0.0 if body.smooth else 0.4)
         faces.draw(ax, zorder=1)
         tip = scene.tip_trace(i)
         ax.plot(tip[:, 0], tip[:, 1], tip[:, 2], color="black", lw=1.6, label="tip trace", zorder=3)

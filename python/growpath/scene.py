@@ -1,12 +1,13 @@
 """The geometry of a stored search, for the figures and the viewer: obstacles and the robot's
-collision bodies as faceted polytopes, the link poses at every sample of every path, the tip's
+collision bodies (polytopes, spheres and capsules; the curved ones tessellated for drawing only,
+sigma* always uses the exact body), the link poses at every sample of every path, the tip's
 trace and the growth function sigma* of every link/obstacle pair at every sample.
 
 Everything is computed from a results dict (``growpath.load_results``) with the native kinematics
 and growth function; nothing is re-solved.
 
-The *tip* of the arm is the centroid of the last link's collision-body vertices that lie farthest
-along that link's x axis (for ``park3r``: the centre of link 3's far end face, (0.5, 0, 0) in the
+The *tip* of the arm is the centroid of the last link's collision-body vertices (of the drawn
+meshes) that lie farthest along that link's x axis (for ``park3r``: the centre of link 3's far end face, (0.5, 0, 0) in the
 link frame).
 
 The *clearance* of a link/obstacle pair is ``(sigma* - 1) (d_i + d_j)`` with d the half diameter of
@@ -25,7 +26,7 @@ from growpath import _core
 from growpath.planner import robot_model
 from growpath.problem import Problem, problem_from_dict
 
-__all__ = ["Polytope", "Scene", "polytope_faces"]
+__all__ = ["Body", "Polytope", "Scene", "polytope_faces", "round_mesh"]
 
 
 def polytope_faces(vertices: np.ndarray, seed: np.ndarray) -> list[list[int]]:
@@ -47,23 +48,96 @@ def polytope_faces(vertices: np.ndarray, seed: np.ndarray) -> list[list[int]]:
     return faces
 
 
+def round_mesh(a, b, radius: float, segments: int = 16, rings: int = 8) -> tuple[np.ndarray, list[list[int]]]:
+    """A drawing mesh of the points within ``radius`` of the segment [a, b] (a capsule; a sphere
+    when a == b): vertices (V, 3) on the surface and faces (index loops, counter-clockwise seen
+    from outside): ``segments`` around, ``rings`` (even) from pole to pole, the cylinder between
+    the two hemispheres as one band of quads. Its vertices lie on the body, so the mesh is
+    inscribed (drawing only)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    axis = b - a
+    length = float(np.linalg.norm(axis))
+    z = axis / length if length > 0 else np.array([0.0, 0.0, 1.0])
+    u = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(z, u)
+    phi = 2 * np.pi * np.arange(segments) / segments
+    circle = np.outer(np.cos(phi), u) + np.outer(np.sin(phi), v)
+    vertices = [a - radius * z]
+    ring_start = []
+    half = rings // 2
+    for k in range(1, rings):
+        theta = -np.pi / 2 + np.pi * k / rings
+        centres = ([a] if k < half else [b]) if k != half else ([a, b] if length > 0 else [a])
+        for c in centres:
+            ring_start.append(len(vertices))
+            vertices.extend(c + radius * (np.cos(theta) * circle + np.sin(theta) * z))
+    vertices.append(b + radius * z)
+    north = len(vertices) - 1
+    faces = [[0, ring_start[0] + (i + 1) % segments, ring_start[0] + i] for i in range(segments)]
+    for r0, r1 in zip(ring_start, ring_start[1:]):
+        faces += [[r0 + i, r0 + (i + 1) % segments, r1 + (i + 1) % segments, r1 + i] for i in range(segments)]
+    last = ring_start[-1]
+    faces += [[north, last + i, last + (i + 1) % segments] for i in range(segments)]
+    vertices = np.array(vertices)
+    # Orient every face outwards (away from the nearest point of the segment).
+    for f in faces:
+        p = vertices[f]
+        n = np.cross(p[1] - p[0], p[2] - p[0])
+        c = p.mean(axis=0)
+        t = 0.0 if length == 0 else float(np.clip((c - a) @ z / length, 0.0, 1.0))
+        if n @ (c - (a + t * axis)) < 0:
+            f.reverse()
+    return vertices, faces
+
+
 @dataclass(frozen=True)
-class Polytope:
-    """A convex body in its own frame: ``vertices`` (V, 3), ``seed`` (3,), ``faces`` (index loops),
-    ``half_diameter`` d (half the largest vertex-to-vertex distance)."""
+class Body:
+    """A convex body in its own frame: ``spec`` the exact body (the dict of
+    ``growpath._core.Robot.link_bodies``, accepted by ``growpath._core.growth_function``),
+    ``kind`` its type ("polytope", "sphere", "capsule"), ``vertices`` (V, 3) and ``faces``
+    (index loops) what is drawn (the polytope itself, or a tessellation of a sphere or capsule),
+    ``seed`` (3,), ``half_diameter`` d (of D^P)."""
 
     name: str
     vertices: np.ndarray
     seed: np.ndarray
     faces: list[list[int]]
     half_diameter: float
+    spec: dict | None = None
+    kind: str = "polytope"
 
     @classmethod
-    def make(cls, name: str, vertices, seed) -> "Polytope":
-        vertices = np.asarray(vertices, dtype=float)
-        seed = np.asarray(seed, dtype=float)
-        info = _core.convex_body_info(vertices.tolist(), seed.tolist())
-        return cls(name, vertices, seed, polytope_faces(vertices, seed), float(info["half_diameter"]))
+    def make(cls, name: str, vertices, seed) -> "Body":
+        """A polytope from its vertices and seed."""
+        return cls.from_spec(name, {"type": "polytope", "vertices": vertices, "seed": seed})
+
+    @classmethod
+    def from_spec(cls, name: str, spec) -> "Body":
+        """A body from a body spec: a (vertices, seed) tuple or a dict (see ``growth_function``)."""
+        if not isinstance(spec, dict):
+            vertices, seed = spec
+            spec = {"type": "polytope", "vertices": vertices, "seed": seed}
+        spec = {k: (np.asarray(v, dtype=float).tolist() if k != "type" else v) for k, v in spec.items()}
+        info = _core.convex_body_info(spec)
+        seed = np.asarray(info["seed"], dtype=float)
+        spec["seed"] = seed.tolist()
+        kind = info["type"]
+        if kind == "polytope":
+            vertices = np.asarray(spec["vertices"], dtype=float)
+            faces = polytope_faces(vertices, seed)
+        elif kind == "sphere":
+            vertices, faces = round_mesh(spec["centre"], spec["centre"], spec["radius"])
+        elif kind == "capsule":
+            vertices, faces = round_mesh(spec["a"], spec["b"], spec["radius"])
+        else:
+            raise ValueError(f"{name}: cannot draw a body of type {kind!r}")
+        return cls(name, vertices, seed, faces, float(info["half_diameter"]), spec, kind)
+
+    @property
+    def smooth(self) -> bool:
+        """Whether the body is curved (its mesh is a tessellation, drawn without facet edges)."""
+        return self.kind != "polytope"
 
     def placed(self, pose: np.ndarray) -> np.ndarray:
         """The vertices in world coordinates under a 4x4 pose."""
@@ -74,6 +148,10 @@ class Polytope:
         return [[f[0], f[i], f[i + 1]] for f in self.faces for i in range(1, len(f) - 1)]
 
 
+#: The former name: every body used to be a polytope.
+Polytope = Body
+
+
 class Scene:
     """The geometry of a results dict. ``bodies[b]`` is a robot collision body on link
     ``body_link[b]``; ``obstacles[j]`` an obstacle with its 4x4 pose ``obstacle_poses[j]``."""
@@ -82,13 +160,13 @@ class Scene:
         self.data = data
         self.problem: Problem = problem_from_dict(data["problem"], source="<results>")
         self.robot = robot_model(self.problem)
-        self.bodies: list[Polytope] = []
+        self.bodies: list[Body] = []
         self.body_link: list[int] = []
         for link, bodies in enumerate(self.robot.link_bodies()):
-            for b, (vertices, seed) in enumerate(bodies):
-                self.bodies.append(Polytope.make(f"link {link + 1}" + (f".{b + 1}" if len(bodies) > 1 else ""), vertices, seed))
+            for b, spec in enumerate(bodies):
+                self.bodies.append(Body.from_spec(f"link {link + 1}" + (f".{b + 1}" if len(bodies) > 1 else ""), spec))
                 self.body_link.append(link)
-        self.obstacles = [Polytope.make(o.name, o.vertices, o.seeds[0]) for o in self.problem.obstacles]
+        self.obstacles = [Body.make(o.name, o.vertices, o.seeds[0]) for o in self.problem.obstacles]
         self.obstacle_poses = [np.asarray(o.pose, dtype=float) for o in self.problem.obstacles]
         self.paths: list[dict] = data["paths"]
         self.best: int | None = data["best"]
@@ -142,14 +220,13 @@ class Scene:
         """sigma* of every pair with the bodies at ``body_poses`` (m, bodies, 4, 4) and the
         obstacles grown about the path's seed points: (m, bodies, obstacles)."""
         seeds = [s.tolist() for s in self.obstacle_seeds(path)]
-        bodies = [(b.vertices.tolist(), b.seed.tolist()) for b in self.bodies]
         obstacles = [(o.vertices.tolist(), P.tolist()) for o, P in zip(self.obstacles, self.obstacle_poses)]
         out = np.empty((body_poses.shape[0], len(self.bodies), len(self.obstacles)))
         for m in range(body_poses.shape[0]):
-            for b, (vertices, seed) in enumerate(bodies):
+            for b, body in enumerate(self.bodies):
                 pose = body_poses[m, b].tolist()
                 for j, (o_vertices, o_pose) in enumerate(obstacles):
-                    out[m, b, j] = _core.growth_function(vertices, seed, pose, o_vertices, seeds[j], o_pose)
+                    out[m, b, j] = _core.growth_function(body.spec, pose, (o_vertices, seeds[j]), o_pose)
         return out
 
     @cached_property

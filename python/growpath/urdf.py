@@ -4,7 +4,7 @@
     >>> arm = load_urdf("panda.urdf", base="panda_link0", tip="panda_hand", package_dirs=[share])
     >>> robot = arm.build()                      # growpath._core.Robot
     >>> arm.joint_names, arm.lower, arm.effort   # limits from the file
-    >>> arm.max_inflation                        # how far the collision polytopes stick out (m)
+    >>> arm.max_inflation                        # how far the collision bodies stick out (m)
 
 Parsing is yourdfpy's (element by element, on a tree that lxml parsed strictly and without any
 DTD); meshes are read by trimesh. What becomes of the file:
@@ -25,11 +25,18 @@ Links rigidly attached
 Inertials
     ``<inertial><origin xyz rpy>`` places the centre of mass at ``xyz`` and rotates the inertia
     tensor: ``I_link = R(rpy) I R(rpy)^T``. A link without ``<inertial>`` is massless.
-Collision geometry -> convex polytopes (the native core's only body type)
+Collision geometry -> convex bodies (the native core's polytopes and spheres)
     - ``box``: its 8 corners, exact.
-    - ``sphere``, ``cylinder``: a circumscribed polytope built from support planes (below).
+    - ``sphere``: an exact sphere (inflation 0).
+    - ``cylinder``: a circumscribed polytope built from support planes (below). The core has no
+      exact cylinder (its ray cast was wrong on the rim, so cylinders were removed), and the
+      smallest capsule containing a cylinder of radius r sticks out r beyond its end faces,
+      far more than the polytope's inflation.
     - ``mesh`` (any format trimesh reads, with ``scale``): its convex hull, exact if the hull has
-      at most ``max_vertices`` vertices, else a circumscribed polytope of the hull.
+      at most ``max_vertices`` vertices (default :data:`DEFAULT_MAX_VERTICES` = 256: every
+      collision hull of the Panda and the UR5 of example-robot-data, 72 to 220 vertices, is
+      then used exactly; the growth function's cost grows little with the vertex count), else a
+      circumscribed polytope of the hull.
     The circumscribed polytope is the intersection of half-spaces ``d . x <= h(d) + 1e-9 m``,
     ``h`` the body's support function, for directions ``d`` chosen greedily: the 14 directions
     of a 14-DOP (axes and cube diagonals) first, then repeatedly the outward direction at the
@@ -40,7 +47,9 @@ Collision geometry -> convex polytopes (the native core's only body type)
     point-to-cylinder, point-to-triangle distances), reported per body in ``bodies_info`` and as
     ``max_inflation``. A mesh hull is itself an over-approximation of a non-convex mesh; the
     inflation is measured against the hull.
-    Each body's seed point is the mean of its vertices (strictly inside).
+    Each body is a body spec of ``growpath._core`` (a dict: ``{"type": "polytope", "vertices",
+    "seed"}`` or ``{"type": "sphere", "centre", "radius", "seed"}``, numpy arrays, group frame);
+    a polytope's seed point is the mean of its vertices, a sphere's its centre (strictly inside).
 Files and safety
     The URDF is refused if it holds a DTD (``<!DOCTYPE``, ``<!ENTITY``): entities are never
     expanded. ``package://PKG/rest`` resolves to ``DIR/PKG/rest`` (or ``DIR/rest`` when DIR's
@@ -70,6 +79,8 @@ SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
 _KNOWN_JOINTS = SUPPORTED_JOINTS + ("floating", "planar")
 #: Outward push of every support plane of a circumscribed polytope (m), against rounding.
 PLANE_MARGIN = 1e-9
+#: Vertex budget of a collision polytope: mesh hulls up to this size are used as they are.
+DEFAULT_MAX_VERTICES = 256
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 
 
@@ -84,14 +95,14 @@ class UrdfError(ValueError):
 
 @dataclass(frozen=True)
 class BodyInfo:
-    """Where a collision polytope came from and how much it over-approximates."""
+    """Where a collision body came from and how much it over-approximates."""
 
     link: str            #: the URDF link that holds the <collision> element
     element: str         #: e.g. "collision[0] mesh 'link1.stl'"
     kind: str            #: box, sphere, cylinder or mesh
-    method: str          #: "exact", "convex hull" or "circumscribed polytope (n planes)"
-    vertices: int
-    inflation: float     #: Hausdorff distance from the polytope to the primitive / hull (m)
+    method: str          #: "exact", "exact sphere", "convex hull" or "circumscribed polytope (n planes)"
+    vertices: int        #: the polytope's vertex count (0 for a sphere)
+    inflation: float     #: Hausdorff distance from the body to the primitive / hull (m), 0 if exact
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,7 +113,7 @@ class UrdfRobot:
     for i = 0), ``axes[i]`` its unit axis in its own frame; ``lower``/``upper`` (inf for
     continuous joints), ``velocity`` and ``effort`` (nan where the file gives none) its limits.
     ``masses``, ``coms``, ``inertias`` are the merged mass properties of each moving group in
-    its frame, ``bodies[i]`` its collision polytopes as (vertices (V,3), seed (3,)) and
+    its frame, ``bodies[i]`` its collision bodies as body spec dicts (see the module docstring) and
     ``bodies_info[i]`` what they came from. ``locked_joints`` are the joints off the chain,
     held at ``locked_positions``. Gravity is in the base frame.
     """
@@ -122,12 +133,12 @@ class UrdfRobot:
     masses: np.ndarray
     coms: np.ndarray
     inertias: np.ndarray
-    bodies: tuple[tuple[tuple[np.ndarray, np.ndarray], ...], ...] = field(repr=False)
+    bodies: tuple[tuple[dict, ...], ...] = field(repr=False)
     bodies_info: tuple[tuple[BodyInfo, ...], ...] = field(repr=False)
     group_links: tuple[tuple[str, ...], ...]
     locked_joints: tuple[str, ...]
     locked_positions: tuple[float, ...]
-    base_bodies: tuple[tuple[np.ndarray, np.ndarray], ...] = field(repr=False)
+    base_bodies: tuple[dict, ...] = field(repr=False)
     gravity: np.ndarray
     max_vertices: int
 
@@ -137,7 +148,7 @@ class UrdfRobot:
 
     @property
     def max_inflation(self) -> float:
-        """The largest inflation of any collision polytope of the moving links (m)."""
+        """The largest inflation of any collision body of the moving links (m)."""
         return max((b.inflation for link in self.bodies_info for b in link), default=0.0)
 
     def build(self):
@@ -153,7 +164,7 @@ class UrdfRobot:
             self.name, list(self.joint_names), list(self.joint_types),
             self.placements.tolist(), self.axes.tolist(), self.lower.tolist(), self.upper.tolist(),
             self.masses.tolist(), self.coms.tolist(), self.inertias.tolist(),
-            [[(v.tolist(), s.tolist()) for v, s in link] for link in self.bodies],
+            [[_native_spec(b) for b in link] for link in self.bodies],
             self.gravity.tolist(),
         )
 
@@ -177,7 +188,7 @@ class UrdfRobot:
 
 def load_urdf(file: str | os.PathLike[str], tip: str, base: str | None = None,
               package_dirs: Sequence[str | os.PathLike[str]] = (),
-              gravity: Sequence[float] = DEFAULT_GRAVITY, max_vertices: int = 64) -> UrdfRobot:
+              gravity: Sequence[float] = DEFAULT_GRAVITY, max_vertices: int = DEFAULT_MAX_VERTICES) -> UrdfRobot:
     """Reads the chain ``base -> tip`` of a URDF (``base`` defaults to the root link).
 
     Results are cached on the file's path, size and modification time and the arguments.
@@ -279,6 +290,11 @@ def _motion(kind: str, axis: np.ndarray, q: float) -> np.ndarray:
 
 def _finite(x) -> bool:
     return x is not None and np.all(np.isfinite(np.asarray(x, dtype=float)))
+
+
+def _native_spec(body: dict) -> dict:
+    """A body spec with plain lists, for ``growpath._core``."""
+    return {k: (v if k == "type" else np.asarray(v, dtype=float).tolist()) for k, v in body.items()}
 
 
 class _Loader:
@@ -529,8 +545,11 @@ class _Loader:
                 r = float(geometry.sphere.radius)
                 if not (np.isfinite(r) and r > 0):
                     raise self.fail(where, f"<sphere radius> must be positive (got {r!r})")
-                local, inflation, planes = _circumscribe(_Sphere(r), self.max_vertices)
-                kind, label = "sphere", f"sphere r={r:g}"
+                kind, label, method, inflation, planes = "sphere", f"sphere r={r:g}", "exact sphere", 0.0, None
+                centre = x[:3, 3].copy()
+                spec = {"type": "sphere", "centre": centre, "radius": r, "seed": centre.copy()}
+                yield spec, BodyInfo(link, f"collision[{c}] {label}", kind, method, 0, 0.0)
+                continue
             elif geometry.cylinder is not None:
                 r, length = float(geometry.cylinder.radius), float(geometry.cylinder.length)
                 if not (np.isfinite(r) and r > 0 and np.isfinite(length) and length > 0):
@@ -552,7 +571,7 @@ class _Loader:
             vertices = local @ x[:3, :3].T + x[:3, 3]
             seed = vertices.mean(axis=0)
             info = BodyInfo(link, f"collision[{c}] {label}", kind, method, len(vertices), float(inflation))
-            yield (vertices, seed), info
+            yield {"type": "polytope", "vertices": vertices, "seed": seed}, info
 
     def resolve(self, filename: str, where: str) -> str:
         if not filename:

@@ -219,7 +219,8 @@ def viewer_data(scene: Scene, retimed=None, frames_per_sample: int = FRAMES_PER_
         "best": scene.best,
         "view": {"target": _r(centre), "camera": _r(centre + radius * np.array([0.55, -0.95, 0.5]))},
         "bodies": [{"name": b.name, "link": link, "vertices": _r(b.vertices), "triangles": b.triangles(),
-                    "seed": _r(b.seed), "d": b.half_diameter} for b, link in zip(scene.bodies, scene.body_link)],
+                    "seed": _r(b.seed), "d": b.half_diameter, "type": b.kind, "smooth": b.smooth}
+                   for b, link in zip(scene.bodies, scene.body_link)],
         "obstacles": [{"name": o.name, "vertices": _r(o.vertices), "triangles": o.triangles(), "d": o.half_diameter,
                        "pose": _r(np.asarray(P).T.reshape(16))} for o, P in zip(scene.obstacles, scene.obstacle_poses)],
         "paths": paths,
