@@ -183,3 +183,29 @@ def test_report_with_retiming_shows_minimum_times_and_figures(stored, tmp_path):
     assert (tmp_path / "retime_global_speed.png").exists()  # drawn here: no retimed_dir given
     viewer = written["viewer"].read_text()
     assert '"optimal":' in viewer and "time-optimal" in viewer
+
+
+def test_spheres_and_capsules_are_tessellated_for_drawing():
+    """scene.Body: a sphere or capsule spec gets an inscribed drawing mesh (vertices on the
+    surface, faces oriented outwards) and keeps its exact spec, which sigma* uses."""
+    from growpath.scene import Body, round_mesh
+
+    for spec in ({"type": "sphere", "centre": [0.1, 0.2, 0.3], "radius": 0.05},
+                 {"type": "capsule", "a": [0.0, 0.0, 0.0], "b": [0.3, 0.1, -0.2], "radius": 0.04, "seed": [0.1, 0.03, -0.06]}):
+        body = Body.from_spec("b", spec)
+        assert body.smooth and body.kind == spec["type"] and body.spec["type"] == spec["type"]
+        a = np.asarray(spec.get("a", spec.get("centre")), dtype=float)
+        b = np.asarray(spec.get("b", spec.get("centre")), dtype=float)
+        e = b - a
+        t = np.clip(((body.vertices - a) @ e) / max(e @ e, 1e-300), 0.0, 1.0)
+        dist = np.linalg.norm(body.vertices - (a + t[:, None] * e), axis=1)
+        assert np.allclose(dist, spec["radius"], rtol=0, atol=1e-12)
+        centre = body.vertices.mean(axis=0)
+        for f in body.triangles():
+            p = body.vertices[f]
+            assert np.cross(p[1] - p[0], p[2] - p[0]) @ (p.mean(axis=0) - centre) > 0
+        assert body.half_diameter == pytest.approx(0.5 * np.linalg.norm(e) + spec["radius"])
+    vertices, faces = round_mesh([0, 0, 0], [0, 0, 0], 1.0, segments=8, rings=4)
+    assert len(vertices) == 2 + 3 * 8 and len(faces) == 8 + 2 * 8 + 8
+    polytope = Body.make("box", np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float), [0.5, 0.5, 0.5])
+    assert not polytope.smooth and len(polytope.faces) == 6

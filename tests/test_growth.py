@@ -209,3 +209,264 @@ def test_bad_input_raises_value_error():
     info = _core.convex_body_info(cube, [0.1, 0.0, 0.0])
     assert len(info["face_normals"]) == 6 and len(info["edge_directions"]) == 3
     assert info["half_diameter"] == pytest.approx(np.sqrt(3) / 2)
+
+
+# --------------------------------------------------------------------------------------------
+# Spheres and capsules (body-spec dicts) against Coal: sigma* by bisection on the definition,
+# Coal's distance deciding whether the grown bodies A(sigma), B(sigma) are apart.
+
+
+def random_round(rng, kind):
+    """A random sphere or capsule spec (local frame) with a seed strictly inside."""
+    r = rng.uniform(0.05, 0.5)
+    c = rng.uniform(-0.3, 0.3, 3)
+    u = rng.normal(size=3)
+    u *= rng.uniform(0.0, 0.95) * r / np.linalg.norm(u)
+    if kind == "sphere":
+        return {"type": "sphere", "centre": c.tolist(), "radius": r, "seed": (c + u).tolist()}
+    axis = rng.normal(size=3)
+    axis *= rng.uniform(0.05, 0.6) / np.linalg.norm(axis)
+    a, b = c - axis, c + axis
+    t = rng.uniform(0.0, 1.0)
+    return {"type": "capsule", "a": a.tolist(), "b": b.tolist(), "radius": r, "seed": (a + t * (b - a) + u).tolist()}
+
+
+def random_spec(rng, kind):
+    if kind in ("sphere", "capsule"):
+        return random_round(rng, kind), None
+    if kind == "box":
+        vertices, seed, he, local = random_box(rng)
+        return {"type": "polytope", "vertices": vertices.tolist(), "seed": seed.tolist()}, (he, local)
+    vertices, seed = random_polytope(rng)
+    return {"type": "polytope", "vertices": vertices.tolist(), "seed": seed.tolist()}, None
+
+
+def z_to(direction):
+    """A rotation taking the z axis to the unit vector ``direction``."""
+    rot, _ = Rotation.align_vectors([direction], [[0.0, 0.0, 1.0]])
+    return rot.as_matrix()
+
+
+def coal_grown(spec, box, pose, sigma):
+    """Coal geometry and transform of the body grown by sigma about its seed, placed by pose."""
+    R, t = pose[:3, :3], pose[:3, 3]
+    seed = R @ np.asarray(spec["seed"]) + t
+    grow = lambda x: seed + sigma * (R @ np.asarray(x) + t - seed)  # noqa: E731
+    if spec["type"] == "sphere":
+        return coal.Sphere(sigma * spec["radius"]), coal.Transform3s(np.eye(3), grow(spec["centre"]))
+    if spec["type"] == "capsule":
+        a, b = grow(spec["a"]), grow(spec["b"])
+        axis = b - a
+        length = np.linalg.norm(axis)
+        return coal.Capsule(sigma * spec["radius"], length), coal.Transform3s(z_to(axis / length), (a + b) / 2)
+    if box is not None:
+        he, local = box
+        frame = pose @ local
+        return coal.Box(2 * sigma * he), coal.Transform3s(frame[:3, :3].copy(), grow(local[:3, 3]))
+    return coal_convex([grow(v) for v in spec["vertices"]]), coal.Transform3s()
+
+
+def coal_apart(g1, t1, g2, t2):
+    request = coal.DistanceRequest()
+    request.gjk_tolerance = 1e-15
+    request.gjk_max_iterations = 1000
+    return coal.distance(g1, t1, g2, t2, request, coal.DistanceResult()) > 0.0
+
+
+def coal_sigma(a, box_a, pa, b, box_b, pb, rel=1e-13):
+    """sigma* by bisection: the largest sigma with A(sigma), B(sigma) apart (Coal's distance)."""
+    apart = lambda s: coal_apart(*coal_grown(a, box_a, pa, s), *coal_grown(b, box_b, pb, s))  # noqa: E731
+    lo, hi = 0.0, 1.0
+    while apart(hi):
+        lo, hi = hi, 2 * hi
+    while hi - lo > rel * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if apart(mid) else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+ROUND_PAIRS = [("sphere", "sphere"), ("sphere", "capsule"), ("capsule", "capsule"), ("sphere", "box"),
+               ("capsule", "box"), ("sphere", "polytope"), ("capsule", "polytope")]
+
+
+def round_pairs(kinds, n, seed):
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        (a, box_a), (b, box_b) = random_spec(rng, kinds[0]), random_spec(rng, kinds[1])
+        spread = 0.4 if i % 2 == 0 else 1.2
+        out.append((a, box_a, random_pose(rng, spread), b, box_b, random_pose(rng, spread)))
+    return out
+
+
+@pytest.mark.parametrize("kinds", ROUND_PAIRS, ids=["-".join(k) for k in ROUND_PAIRS])
+def test_spheres_and_capsules_against_coal_bisection(kinds):
+    """sigma* of the binding agrees with the bisection on Coal's distance to 1e-9 relative."""
+    pairs = round_pairs(kinds, 12 if "polytope" in kinds else 25, 11)
+    worst = 0.0
+    for a, box_a, pa, b, box_b, pb in pairs:
+        s = _core.growth_function(a, pa, b, pb)
+        ref = coal_sigma(a, box_a, pa, b, box_b, pb)
+        worst = max(worst, abs(s - ref) / ref)
+    print(f"{kinds}: max |sigma - Coal bisection| / sigma = {worst:.2e}")
+    assert worst < 1e-9
+
+
+def test_sphere_pair_closed_form():
+    """Two spheres: |p_B + s (c_B - p_B) - p_A - s (c_A - p_A)| = s (r_A + r_B), a quadratic in s."""
+    rng = np.random.default_rng(12)
+    for _ in range(50):
+        a, b = random_round(rng, "sphere"), random_round(rng, "sphere")
+        pa, pb = random_pose(rng, 1.0), random_pose(rng, 1.0)
+        w = lambda spec, pose, key: pose[:3, :3] @ np.asarray(spec[key]) + pose[:3, 3]  # noqa: E731
+        d0 = w(b, pb, "seed") - w(a, pa, "seed")
+        d1 = (w(b, pb, "centre") - w(b, pb, "seed")) - (w(a, pa, "centre") - w(a, pa, "seed"))
+        rs = a["radius"] + b["radius"]
+        # |d0 + s d1|^2 = s^2 rs^2  ->  (d1.d1 - rs^2) s^2 + 2 d0.d1 s + d0.d0 = 0, smallest s > 0
+        qa, qb, qc = d1 @ d1 - rs * rs, 2 * d0 @ d1, d0 @ d0
+        roots = np.roots([qa, qb, qc])
+        s_ref = min(r.real for r in roots if abs(r.imag) < 1e-12 and r.real > 0)
+        assert _core.growth_function(a, pa, b, pb) == pytest.approx(s_ref, rel=1e-11)
+
+
+@pytest.mark.parametrize("kinds", ROUND_PAIRS, ids=["-".join(k) for k in ROUND_PAIRS])
+def test_spheres_and_capsules_coal_agrees_on_separation(kinds):
+    """sigma* > 1 exactly when Coal reports the (ungrown) bodies apart."""
+    pairs = round_pairs(kinds, 150, 13)
+    agree, apart, grazing = 0, 0, 0
+    for a, box_a, pa, b, box_b, pb in pairs:
+        s = _core.growth_function(a, pa, b, pb)
+        g1, t1 = coal_grown(a, box_a, pa, 1.0)
+        g2, t2 = coal_grown(b, box_b, pb, 1.0)
+        request = coal.DistanceRequest()
+        request.gjk_tolerance = 1e-12
+        dist = coal.distance(g1, t1, g2, t2, request, coal.DistanceResult())
+        if abs(s - 1.0) < 1e-7 or abs(dist) < 1e-7:
+            grazing += 1
+            continue
+        separated = dist > 0
+        assert (s > 1.0) == separated, (kinds, s, dist)
+        assert coal_distance(g1, t1, g2, t2)[1] == (not separated)  # Coal's collision test agrees too
+        agree += 1
+        apart += separated
+    print(f"{kinds}: Coal agrees on {agree} pairs ({apart} apart), {grazing} grazing skipped")
+    assert agree >= 140 and 20 < apart < agree - 20
+
+
+def _moved(pose, t):
+    m = np.eye(4)
+    m[:3, :3] = Rotation.from_rotvec(t[:3]).as_matrix()
+    m[:3, 3] = t[3:]
+    return m @ pose
+
+
+@pytest.mark.parametrize("kinds", ROUND_PAIRS, ids=["-".join(k) for k in ROUND_PAIRS])
+def test_spheres_and_capsules_gradient(kinds):
+    """The gradient through the binding against central differences of growth_function, and
+    D^P = (d_A + d_B) max(0, 1 - sigma*) with d from convex_body_info."""
+    # h: the FD noise is about 1e-12 sigma / h (the ray cast's certified tolerance), the truncation
+    # h^2. The bound 5e-6 is not FD error: on curved parts the gradient uses the ray cast's final
+    # normal, accurate to about sqrt(1e-12), so the gradient itself is good to ~1e-6 (measured:
+    # the difference to FD stays at 4e-7 .. 1.3e-6 from h = 1e-4 down to 1e-5 for some pairs).
+    h = 1e-5
+    worst = 0.0
+    for a, _, pa, b, _, pb in round_pairs(kinds, 15, 14):
+        s, ga, gb = _core.growth_function_with_gradient(a, pa, b, pb)
+        assert s == pytest.approx(_core.growth_function(a, pa, b, pb), rel=1e-12)
+        for k in range(6):
+            tw = np.zeros(6)
+            tw[k] = h
+            fa = (_core.growth_function(a, _moved(pa, tw), b, pb) - _core.growth_function(a, _moved(pa, -tw), b, pb)) / (2 * h)
+            fb = (_core.growth_function(a, pa, b, _moved(pb, tw)) - _core.growth_function(a, pa, b, _moved(pb, -tw))) / (2 * h)
+            scale = max(1.0, np.abs(ga).max(), np.abs(gb).max())
+            worst = max(worst, abs(fa - ga[k]) / scale, abs(fb - gb[k]) / scale)
+        d = _core.convex_body_info(a)["half_diameter"] + _core.convex_body_info(b)["half_diameter"]
+        assert _core.penetration_growth_distance(a, pa, b, pb) == pytest.approx(d * max(0.0, 1.0 - s), rel=1e-12, abs=1e-15)
+    print(f"{kinds}: gradient vs central differences: max error {worst:.2e}")
+    assert worst < 5e-6
+
+
+def test_body_specs_round_trip_and_errors():
+    cube = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
+    eye, far = np.eye(4), np.eye(4)
+    far[0, 3] = 3.0
+    ball = {"type": "sphere", "centre": [0.0, 0.0, 0.0], "radius": 1.0}
+    # the three forms of a polytope give the same value
+    s = _core.growth_function(cube, [0, 0, 0], eye, cube, [0, 0, 0], far)
+    assert s == _core.growth_function((cube, [0, 0, 0]), eye, {"type": "polytope", "vertices": cube, "seed": [0, 0, 0]}, far) == 3.0
+    assert _core.growth_function(ball, eye, ball, far) == pytest.approx(1.5, rel=1e-12)
+    info = _core.convex_body_info({"type": "capsule", "a": [0, 0, -1], "b": [0, 0, 1], "radius": 0.5})
+    assert info["seed"] == [0.0, 0.0, 0.0] and info["half_diameter"] == 1.5 and info["face_normals"] == []
+    assert _core.convex_body_info({"type": "polytope", "vertices": cube})["seed"] == pytest.approx([0, 0, 0])
+    for bad, match in [({"type": "sphere", "center": [0, 0, 0], "radius": 1.0}, "unknown key 'center'|unknown key \"center\""),
+                       ({"type": "sphere", "centre": [0, 0, 0], "radius": -1.0}, "positive"),
+                       ({"type": "sphere", "centre": [0, 0, 0], "radius": 1.0, "seed": [1.0, 0, 0]}, "seed"),
+                       ({"type": "capsule", "a": [0, 0, 0], "radius": 1.0}, "missing key \"b\""),
+                       ({"type": "cylinder", "radius": 1.0}, "unknown body type")]:
+        with pytest.raises(ValueError, match=match):
+            _core.growth_function(bad, eye, ball, far)
+        with pytest.raises(ValueError, match=match):
+            _core.validate_convex_body(bad)
+    with pytest.raises(TypeError, match="body spec"):
+        _core.growth_function("sphere", eye, ball, far)
+    with pytest.raises(TypeError, match="radius"):
+        _core.growth_function({"type": "sphere", "centre": [0, 0, 0], "radius": "big"}, eye, ball, far)
+    with pytest.raises(TypeError, match="5 arguments"):
+        _core.growth_function(ball, eye, ball, far, 1)
+
+
+def test_serial_chain_with_spheres_and_capsules_plans_around_a_box():
+    """A planar 2R arm (moving in a vertical plane: gravity along -y) whose links are a capsule
+    and a capsule + sphere (the hand) swings past a box that its straight joint-space path would
+    hit; the planner (both optimisers) keeps every body out of the box at the samples, checked
+    again through growth_function on link_bodies()."""
+    upper = {"type": "capsule", "a": [0.0, 0.0, 0.0], "b": [0.4, 0.0, 0.0], "radius": 0.04, "seed": [0.2, 0.0, 0.0]}
+    fore = {"type": "capsule", "a": [0.0, 0.0, 0.0], "b": [0.3, 0.0, 0.0], "radius": 0.03}
+    hand = {"type": "sphere", "centre": [0.33, 0.0, 0.0], "radius": 0.05, "seed": [0.33, 0.0, 0.0]}
+    second = np.eye(4)
+    second[0, 3] = 0.4
+    inertia = lambda m, l: (np.diag([1e-4, m * l * l / 12, m * l * l / 12])).tolist()  # noqa: E731
+    robot = _core.Robot.serial_chain(
+        "round2r", ["j1", "j2"], ["revolute", "revolute"], [np.eye(4).tolist(), second.tolist()],
+        [[0, 0, 1], [0, 0, 1]], [-np.pi, -np.pi], [np.pi, np.pi], [2.0, 1.0], [[0.2, 0, 0], [0.15, 0, 0]],
+        [inertia(2.0, 0.4), inertia(1.0, 0.3)], [[upper], [fore, hand]], [0.0, -9.81, 0.0])
+    bodies = robot.link_bodies()
+    assert [[b["type"] for b in link] for link in bodies] == [["capsule"], ["capsule", "sphere"]]
+    assert bodies[1][0]["seed"] == [0.15, 0.0, 0.0] and bodies[1][1] == hand  # default seed: the midpoint
+    assert bodies[0][0] == upper
+    # legacy (vertices, seed) tuples still build, next to dicts
+    box = np.array([[x, y, z] for x in (-0.05, 0.05) for y in (-0.05, 0.05) for z in (-0.05, 0.05)])
+    mixed = _core.Robot.serial_chain(
+        "mixed", ["j1"], ["revolute"], [np.eye(4).tolist()], [[0, 0, 1]], [-1.0], [1.0], [1.0], [[0, 0, 0]],
+        [np.eye(3).tolist()], [[(box.tolist(), [0.0, 0.0, 0.0]), hand]], [0.0, 0.0, -9.81])
+    assert [b["type"] for b in mixed.link_bodies()[0]] == ["polytope", "sphere"]
+    with pytest.raises(ValueError, match="link 0, body 1"):
+        _core.Robot.serial_chain("bad", ["j1"], ["revolute"], [np.eye(4).tolist()], [[0, 0, 1]], [-1.0], [1.0], [1.0], [[0, 0, 0]],
+                                 [np.eye(3).tolist()], [[hand, dict(hand, radius=0.0)]], [0.0, 0.0, -9.81])
+
+    # The obstacle: a box on the straight path of the hand, from q = (-0.9, 0) to (0.9, 0).
+    half = np.array([0.06, 0.06, 0.2])
+    obstacle = (box / 0.05 * half).tolist()
+    pose = np.eye(4)
+    pose[:3, 3] = [0.72, 0.0, 0.0]
+    seed = [-0.03, 0.0, 0.0]
+    planner = _core.Planner(robot, [("box", obstacle, pose.tolist(), seed)], ([-0.9, 0.0], [0, 0], [0, 0]), ([0.9, 0.0], [0, 0], [0, 0]),
+                            [50.0, 20.0], [6.0, 6.0], [500.0, 500.0], 1.0, 8, 40)
+    guess = planner.sample(planner.initial_guess())
+
+    def worst_sigma(q_samples):
+        worst = np.inf
+        for q in q_samples:
+            for link_bodies, link_pose in zip(bodies, _core.forward_kinematics(robot, list(q))):
+                for spec in link_bodies:
+                    worst = min(worst, _core.growth_function(spec, link_pose, (obstacle, seed), pose))
+        return worst
+
+    assert worst_sigma(guess["q"]) < 0.9  # the initial guess goes through the box
+    for method in ("fast", "paper"):
+        solution = planner.solve(method=method)
+        assert solution["converged"], (method, solution["message"])
+        assert solution["cost"]["J_o"] < 1e-5
+        path = planner.sample(solution["free"])
+        assert worst_sigma(path["q"]) > 1.0 - 1e-3
+        assert np.allclose(path["q"][0], [-0.9, 0.0]) and np.allclose(path["q"][-1], [0.9, 0.0])
