@@ -24,7 +24,7 @@ its default)::
     # urdf_package = "example-robot-data"  # optional: the urdf path is inside the data folder
     #                                  #   share/<name> of this installed Python package (which is
     #                                  #   then also the default package dir)
-    # max_vertices = 64                #   optional, integer >= 8: vertex budget of each collision
+    # max_vertices = 256               #   optional, integer >= 8: vertex budget of each collision
     #                                  #   polytope (see growpath.urdf)
     # srdf = "arm/robot.srdf"          #   optional: an SRDF whose <disable_collisions> pairs are
     #                                  #   not checked for self-collision (relative to the problem
@@ -157,6 +157,8 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+
+from growpath.urdf import DEFAULT_MAX_VERTICES
 
 try:  # Python >= 3.11
     import tomllib as _toml
@@ -371,7 +373,7 @@ class UrdfSource:
     package_dirs: tuple[str, ...]
     base: str | None
     tip: str
-    max_vertices: int = 64
+    max_vertices: int = DEFAULT_MAX_VERTICES
     srdf: str | None = None  #: absolute path of the SRDF, if any
 
     def load(self):
@@ -787,7 +789,7 @@ class _Parser:
                     for i, d in enumerate(items)]
         tip = self.string(t["tip"], "robot.tip")
         base = self.string(t["base"], "robot.base") if "base" in t else None
-        max_vertices = self.integer(t.get("max_vertices", 64), "robot.max_vertices", 8,
+        max_vertices = self.integer(t.get("max_vertices", DEFAULT_MAX_VERTICES), "robot.max_vertices", 8,
                                     "vertex budget of each collision polytope")
         srdf = None
         if "srdf" in t:
