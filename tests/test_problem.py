@@ -29,11 +29,6 @@ CUBE = [[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)
 TETRA = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
 
 
-def needs_native_convex():
-    if not hasattr(growpath._core, "validate_convex_body"):
-        pytest.skip("native convex validation not built yet")
-
-
 @pytest.fixture
 def base():
     """The paper's example as a parsed TOML table (a fresh deep copy per test)."""
@@ -302,12 +297,7 @@ def test_builtin_robot_table():
 
 
 def test_builtin_dof_matches_native_model():
-    try:
-        robot = growpath._core.Robot.park3r()
-    except BaseException as exc:  # pyo3's PanicException while the native model is a stub
-        if type(exc).__name__ != "PanicException":
-            raise
-        pytest.skip("native park3r model not built yet")
+    robot = growpath._core.Robot.park3r()
     assert robot.dof == gp.BUILTIN_ROBOT_DOF["park3r"]
 
 
@@ -563,25 +553,21 @@ def test_polytope_without_native_validator(base, monkeypatch):
 
 
 def test_native_polytope_accepts_cube(base):
-    needs_native_convex()
     p = problem_from_dict(polytope_problem(base, CUBE, [[0.0, 0.0, 0.0], [0.9, -0.9, 0.9]]))
     assert p.obstacles[0].kind == "polytope"
 
 
 def test_native_polytope_degenerate(base):
-    needs_native_convex()
     flat = [[x, y, 0.0] for x, y in ((0, 0), (1, 0), (0, 1), (1, 1))]
     expect_error(polytope_problem(base, flat), "obstacles[0].polytope.vertices", "not a valid convex body")
 
 
 def test_native_polytope_seed_outside(base):
-    needs_native_convex()
     data = polytope_problem(base, CUBE, [[0.0, 0.0, 0.0], [1.5, 0.0, 0.0]])
     expect_error(data, "obstacles[0].seeds[1]", "seed point must lie strictly inside the polytope")
 
 
 def test_native_polytope_seed_on_surface(base):
-    needs_native_convex()
     data = polytope_problem(base, CUBE, [[1.0, 0.0, 0.0]])
     expect_error(data, "obstacles[0].seeds[0]", "seed point must lie strictly inside the polytope")
 
