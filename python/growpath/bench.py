@@ -13,10 +13,11 @@ last column says whether the measured figure meets it.
     3. the whole global search of the demo, fast vs paper, and the ``growpath demo`` process;
     4. scaling of J+gradient with k, l, the number of obstacles (near and far) and of joints;
     5. the parallel global search, 2 threads vs 1, bit-for-bit identical;
-    6. peak memory of the ``growpath demo --method fast`` process.
+    6. peak memory of the ``growpath demo --method fast`` process;
+    7. a 7-joint Panda (example-robot-data) among 10 boxes, one combination, one thread (issue 5).
 
 ``--quick`` (CI) uses fewer repeats, smaller scaling grids and only the first combination for the
-paper-mode search.
+paper-mode search, and one repeat of the Panda scene.
 """
 
 from __future__ import annotations
@@ -428,6 +429,90 @@ def bench_scaling(quick: bool) -> list[Row]:
 
 
 # ---------------------------------------------------------------------------------------------
+# 7. A 7-joint Panda among 10 boxes (issue 5)
+
+#: The Panda bench scene: the start and goal of examples/panda_table.toml (the arm swings over a
+#: table from one side of a shelf to the other; the straight line in joint space runs through the
+#: shelf), 10 boxes: the table, an open shelf of two sides, three boards and a back, and four
+#: posts. One seed per box (its centre): one combination. Hard joint, velocity and torque limits
+#: and a 1 cm clearance margin, as in the example; self-collision by the SRDF. Problem size: k = 8
+#: knot intervals, l = 24 samples (as the example), collision hulls of at most 24 vertices.
+PANDA_SCENE_BOXES = [
+    ("table", [0.45, 0.0, -0.05], [0.9, 1.4, 0.1]),
+    ("shelf side -y", [0.6, -0.17, 0.22], [0.26, 0.02, 0.44]),
+    ("shelf side +y", [0.6, 0.17, 0.22], [0.26, 0.02, 0.44]),
+    ("shelf board low", [0.6, 0.0, 0.01], [0.26, 0.32, 0.02]),
+    ("shelf board mid", [0.6, 0.0, 0.2], [0.26, 0.32, 0.02]),
+    ("shelf board top", [0.6, 0.0, 0.43], [0.26, 0.36, 0.02]),
+    ("shelf back", [0.72, 0.0, 0.22], [0.02, 0.32, 0.44]),
+    ("post far -y", [0.85, -0.65, 0.4], [0.05, 0.05, 0.8]),
+    ("post far +y", [0.85, 0.65, 0.4], [0.05, 0.05, 0.8]),
+    ("post near -y", [0.05, -0.65, 0.4], [0.05, 0.05, 0.8]),
+]
+
+
+def panda_scene(knot_intervals: int = 8, samples: int = 24) -> dict:
+    """The Panda bench scene as a problem table (the TOML document as a dict)."""
+    return {
+        "robot": {"urdf_package": "example-robot-data", "urdf": "robots/panda_description/urdf/panda.urdf",
+                  "srdf": "robots/panda_description/srdf/panda.srdf", "base": "panda_link0", "tip": "panda_link8",
+                  "max_vertices": 24},
+        "motion": {"time": 2.0, "start": {"position": [-1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]},
+                   "goal": {"position": [1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]}},
+        "path": {"knot_intervals": knot_intervals, "samples": samples},
+        "limits": {"jerk": [3000.0] * 7},
+        "obstacles": [{"name": n, "box": {"centre": c, "size": s}} for n, c, s in PANDA_SCENE_BOXES],
+        "constraints": {"joint_limits": True, "velocity_limits": True, "torque_limits": True, "clearance": 0.01},
+        "optimizer": {"method": "fast", "threads": 1},
+    }
+
+
+def bench_panda(quick: bool) -> list[Row]:
+    """The Panda scene, one combination, one thread: the set-up in Python (problem, URDF import
+    and hulls, native planner), the native solve (augmented Lagrangian over BFGS) and the
+    certification (with its re-solves), timed apart; the goal is on the whole."""
+    from growpath import planner as gp
+    from growpath import urdf as gu
+
+    try:
+        gu.package_data_dir("example-robot-data")
+    except ValueError as exc:
+        return [Row("7 panda", "Panda among 10 boxes", "skipped", str(exc))]
+    from growpath.problem import problem_from_dict
+
+    rows = []
+    repeats = 1 if quick else 3
+    walls, setups, solves, certifies = [], [], [], []
+    for _ in range(repeats):
+        gu._load_cached.cache_clear()  # the URDF import is part of the set-up each time
+        began = time.perf_counter()
+        problem = problem_from_dict(panda_scene(), source="<bench panda>")
+        combination = problem.combinations[0]
+        planner = gp.build_planner(problem, combination)
+        seeds = [o.seeds.tolist() for o in problem.obstacles]
+        set_up = time.perf_counter()
+        solutions, _ = planner.global_search(seeds, [list(combination)], threads=1, **gp._options(problem, None))
+        solved = time.perf_counter()
+        path = gp._finish(problem, combination, planner, solutions[0], None)
+        done = time.perf_counter()
+        walls.append(done - began)
+        setups.append(set_up - began)
+        solves.append(solved - set_up)
+        certifies.append(done - solved)
+    wall, setup, solve, certify = (statistics.median(x) for x in (walls, setups, solves, certifies))
+    straight = planner.evaluate(np.asarray(planner.initial_guess()), 0.0)
+    cert = path.certificate or {}
+    runs = path.bfgs_runs
+    searches = sum(path.line_searches)
+    what = (f"Panda (7 joints, k=8, l=24) among 10 boxes, 1 combination, 1 thread: J_d {path.J_d:.4g}, converged {path.converged}, "
+            f"feasible {path.feasible}, certified {cert.get('certified')} (min clearance {cert.get('min_clearance', float('nan')):.3g} m), "
+            f"straight line J_o {straight['J_o']:.3g}; {runs} BFGS runs, {searches} line searches, l at the end {path.samples}; "
+            f"set-up {setup:.3f} s + solve {solve:.3f} s + certify {certify:.3f} s")
+    rows.append(Row("7 panda", what, f"{wall:.3f} s", "", "", "< 2 s, converged", _verdict(wall < 2.0 and path.converged)))
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
 
 
 def format_table(rows: list[Row]) -> str:
@@ -450,7 +535,7 @@ def run(quick: bool = False, stream=sys.stdout) -> list[Row]:
     # Pinocchio and the benchmarks' data are loaded.
     _DEMO_PROCESS["wall"], _DEMO_PROCESS["peak"] = demo_process(1 if quick else 3)
     rows = []
-    for part in (bench_growth, bench_cost, bench_search, bench_scaling):
+    for part in (bench_growth, bench_cost, bench_search, bench_scaling, bench_panda):
         rows += part(quick)
     rows.sort(key=lambda r: r.section)
     print(format_table(rows), file=stream)
