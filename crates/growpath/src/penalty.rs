@@ -34,6 +34,9 @@ pub struct OptimizerOptions {
     pub finite_difference_step: f64,
     /// Outer iterations (multiplier updates) of the augmented Lagrangian of the constrained mode.
     pub max_outer_iterations: usize,
+    /// Constrained mode, from the initial guess: run the penalty loop (12) first (without the
+    /// hard constraints) and start the augmented Lagrangian from its optimum.
+    pub penalty_warm_start: bool,
 }
 
 impl Default for OptimizerOptions {
@@ -48,6 +51,7 @@ impl Default for OptimizerOptions {
             max_line_searches: 2000,
             finite_difference_step: 1e-10,
             max_outer_iterations: 40,
+            penalty_warm_start: true,
         }
     }
 }
@@ -128,8 +132,26 @@ pub(crate) fn bfgs_options(options: &OptimizerOptions) -> BfgsOptions {
 }
 
 /// Optimises the path of one problem (one choice of seed points) from the paper's initial guess.
+///
+/// In the constrained mode with `penalty_warm_start`, the penalty loop (12) of the same problem
+/// without the hard constraints runs first, and the augmented Lagrangian starts from its optimum
+/// (whether or not that loop converged): the penalty loop pushes the path out of the obstacles
+/// before the multipliers see any violation, and the augmented Lagrangian then only has to move
+/// it to the margin and within the limits. The solution's runs are the penalty loop's followed by
+/// the augmented Lagrangian's, and `initial_cost` is the penalty loop's.
 pub fn solve_path(problem: &PlanningProblem, options: &OptimizerOptions) -> PathSolution {
     let start = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
+    if problem.constraints.is_some() && options.penalty_warm_start {
+        let unconstrained = problem.clone().with_constraints(None);
+        let warm = solve_path_from(&unconstrained, &start, options);
+        let mut solution = crate::augmented::solve_path_augmented(problem, &warm.free, options);
+        let mut runs = warm.runs;
+        runs.append(&mut solution.runs);
+        solution.runs = runs;
+        solution.initial_cost = warm.initial_cost;
+        solution.message = format!("{} (from the penalty loop's optimum: {})", solution.message, warm.message);
+        return solution;
+    }
     solve_path_from(problem, &start, options)
 }
 
