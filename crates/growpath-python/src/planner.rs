@@ -3,7 +3,7 @@
 use growpath::bfgs::BfgsStatus;
 use growpath::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostValue, CostWorkspace};
 use growpath::global_search::global_search_with_progress;
-use growpath::penalty::{solve_path_from, Method, OptimizerOptions, PathSolution};
+use growpath::penalty::{solve_path, solve_path_from, Method, OptimizerOptions, PathSolution};
 use growpath::certify::{certify, CertifyOptions};
 use growpath::problem::{ActuatorLimits, HardConstraints, Obstacle, PairOther, PlanningProblem};
 use growpath::spline::{initial_guess, BoundaryState};
@@ -244,9 +244,15 @@ impl PyPlanner {
     #[allow(clippy::too_many_arguments)]
     fn solve<'py>(&self, py: Python<'py>, method: &str, relative_decrease: f64, obstacle_tolerance: f64, penalty_factor: f64, initial_penalty_ratio: f64, max_bfgs_runs: usize, max_line_searches: usize, start: Option<Vec<f64>>) -> PyResult<Bound<'py, PyDict>> {
         let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches)?;
-        let start = start.unwrap_or_else(|| initial_guess(self.problem.space(), &self.problem.start, &self.problem.goal, self.problem.samples()));
-        self.check_free(&start)?;
-        let solution = py.detach(|| solve_path_from(&self.problem, &start, &options));
+        // From the initial guess: `solve_path`, as the global search (in the constrained mode the
+        // penalty loop first); from a given start (a re-solve): that start as it is.
+        let solution = match start {
+            None => py.detach(|| solve_path(&self.problem, &options)),
+            Some(start) => {
+                self.check_free(&start)?;
+                py.detach(|| solve_path_from(&self.problem, &start, &options))
+            }
+        };
         self.solution_dict(py, &solution)
     }
 
