@@ -29,7 +29,7 @@
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
 
-use crate::convex::ConvexBody;
+use crate::convex::{ConvexBody, Parallelepiped};
 use crate::raycast;
 
 /// Derivative of a scalar with respect to the pose of a body, as the pairing with a world-frame
@@ -131,6 +131,9 @@ fn eval_candidate(a: &ConvexBody, b: &ConvexBody, m: &Vector3<f64>, to_b: impl F
 fn solve(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Best {
     let ra: Matrix3<f64> = *pose_a.rotation.to_rotation_matrix().matrix();
     let rb: Matrix3<f64> = *pose_b.rotation.to_rotation_matrix().matrix();
+    if let (Some(box_a), Some(box_b)) = (&a.parallelepiped, &b.parallelepiped) {
+        return solve_boxes(a, box_a, &ra, &pose_a.translation.vector, b, box_b, &rb, &pose_b.translation.vector);
+    }
     let rat = ra.transpose();
     // B's local frame to A's local frame: x_A = r x_B + t.
     let r = rat * rb;
@@ -149,39 +152,123 @@ fn solve(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isome
             best.winner = Winner::FaceB(k);
         }
     }
-    let general = a.parallelepiped.is_none() || b.parallelepiped.is_none();
-    if !general {
-        // Parallelepipeds: all 3 x 3 edge-direction pairs (they are few).
-        for eb in b.edge_directions() {
-            let ebr = r * eb.as_ref();
-            for ea in a.edge_directions() {
-                let m = ea.cross(&ebr);
-                let m_sq = m.norm_squared();
-                if m_sq < PARALLEL_SQ {
-                    continue;
-                }
-                if eval_candidate(a, b, &m, || rt * m, m_sq, &delta, gap_sum, &mut best).is_some() {
-                    best.winner = Winner::Edge(*ea.as_ref(), *eb.as_ref());
-                }
+    // Polytopes other than two parallelepipeds: edge pairs whose Gauss-map arcs may cross.
+    for eb in &b.edges {
+        let ebr = r * eb.dir;
+        let (m1, m2) = (-(r * eb.n1), -(r * eb.n2));
+        let dxc = m2.cross(&m1);
+        for ea in &a.edges {
+            if !arcs_may_cross(&ea.n1, &ea.n2, &ea.arc_normal, &m1, &m2, &dxc) {
+                continue;
+            }
+            let m = ea.dir.cross(&ebr);
+            let m_sq = m.norm_squared();
+            if m_sq < PARALLEL_SQ {
+                continue;
+            }
+            if eval_candidate(a, b, &m, || rt * m, m_sq, &delta, gap_sum, &mut best).is_some() {
+                best.winner = Winner::Edge(ea.dir, eb.dir);
             }
         }
+    }
+    best
+}
+
+/// `max` (`want_max`) or `min` of `m·(x - seed)` over a parallelepiped `seed + centre + sum ±g_k`,
+/// everything in one frame: `m·centre ± sum_k |m·g_k|` (as `ConvexBody::extreme`).
+#[inline(always)]
+fn box_extreme(centre: &Vector3<f64>, gens: &[Vector3<f64>; 3], m: &Vector3<f64>, want_max: bool) -> f64 {
+    let r = m.dot(&gens[0]).abs() + m.dot(&gens[1]).abs() + m.dot(&gens[2]).abs();
+    let c = m.dot(centre);
+    if want_max {
+        c + r
     } else {
-        for eb in &b.edges {
-            let ebr = r * eb.dir;
-            let (m1, m2) = (-(r * eb.n1), -(r * eb.n2));
-            let dxc = m2.cross(&m1);
-            for ea in &a.edges {
-                if !arcs_may_cross(&ea.n1, &ea.n2, &ea.arc_normal, &m1, &m2, &dxc) {
-                    continue;
-                }
-                let m = ea.dir.cross(&ebr);
-                let m_sq = m.norm_squared();
-                if m_sq < PARALLEL_SQ {
-                    continue;
-                }
-                if eval_candidate(a, b, &m, || rt * m, m_sq, &delta, gap_sum, &mut best).is_some() {
-                    best.winner = Winner::Edge(ea.dir, eb.dir);
-                }
+        c - r
+    }
+}
+
+/// Two parallelepipeds in A's frame, relative to their seeds, and the seed offset `delta`.
+struct BoxPair {
+    delta: Vector3<f64>,
+    gap_sum: f64,
+    centre_a: Vector3<f64>,
+    gens_a: [Vector3<f64>; 3],
+    centre_b: Vector3<f64>,
+    gens_b: [Vector3<f64>; 3],
+}
+
+impl BoxPair {
+    /// Tries the candidate `m` (A's frame, `|m|^2 = m_sq`), as `eval_candidate`; true when it is
+    /// the new best.
+    #[inline(always)]
+    fn try_direction(&self, m: &Vector3<f64>, m_sq: f64, best: &mut Best) -> bool {
+        let num = m.dot(&self.delta);
+        // The denominator is at least |m| (r_in,A + r_in,B): skip what cannot beat the best.
+        if num * num <= best.sigma * best.sigma * m_sq * self.gap_sum * self.gap_sum {
+            return false;
+        }
+        let (sigma, sign) = if num >= 0.0 {
+            (num / (box_extreme(&self.centre_a, &self.gens_a, m, true) - box_extreme(&self.centre_b, &self.gens_b, m, false)), 1.0)
+        } else {
+            (-num / (box_extreme(&self.centre_b, &self.gens_b, m, true) - box_extreme(&self.centre_a, &self.gens_a, m, false)), -1.0)
+        };
+        if sigma > best.sigma {
+            best.sigma = sigma;
+            best.sign = sign;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// [`solve`] for two parallelepipeds (boxes): B's centre, generators, face axes and edge
+/// directions are expressed in A's frame once per pair, so no candidate direction is rotated.
+/// Candidates in the order of the general loop (faces of A, faces of B, edge pairs with B's
+/// edge outermost), with the same bound; `ra`, `rb` are the rotation matrices of the poses and
+/// `ta`, `tb` their translations.
+#[allow(clippy::too_many_arguments)]
+fn solve_boxes(
+    a: &ConvexBody,
+    box_a: &Parallelepiped,
+    ra: &Matrix3<f64>,
+    ta: &Vector3<f64>,
+    b: &ConvexBody,
+    box_b: &Parallelepiped,
+    rb: &Matrix3<f64>,
+    tb: &Vector3<f64>,
+) -> Best {
+    let rat = ra.transpose();
+    // B's local frame to A's local frame: x_A = r x_B + t.
+    let r = rat * rb;
+    let t = rat * (tb - ta);
+    let delta = r * b.seed().coords + t - a.seed().coords;
+    let gap_sum = a.inner_radius + b.inner_radius;
+    let (centre_a, gens_a) = (&box_a.centre_rel, &box_a.gens);
+    let centre_b = r * box_b.centre_rel;
+    let gens_b = [r * box_b.gens[0], r * box_b.gens[1], r * box_b.gens[2]];
+    let mut best = Best { sigma: 0.0, sign: 1.0, winner: Winner::None };
+    let boxes = BoxPair { delta, gap_sum, centre_a: *centre_a, gens_a: *gens_a, centre_b, gens_b };
+    for (k, f) in a.face_axes.iter().enumerate() {
+        if boxes.try_direction(f, 1.0, &mut best) {
+            best.winner = Winner::FaceA(k);
+        }
+    }
+    for (k, g) in b.face_axes.iter().enumerate() {
+        if boxes.try_direction(&(r * g), 1.0, &mut best) {
+            best.winner = Winner::FaceB(k);
+        }
+    }
+    for eb in b.edge_directions() {
+        let ebr = r * eb.as_ref();
+        for ea in a.edge_directions() {
+            let m = ea.cross(&ebr);
+            let m_sq = m.norm_squared();
+            if m_sq < PARALLEL_SQ {
+                continue;
+            }
+            if boxes.try_direction(&m, m_sq, &mut best) {
+                best.winner = Winner::Edge(*ea.as_ref(), *eb.as_ref());
             }
         }
     }
