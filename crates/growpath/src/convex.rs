@@ -13,7 +13,7 @@
 
 use std::sync::Arc;
 
-use nalgebra::{Isometry3, Point3, Unit, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, Unit, Vector3};
 
 /// A convex compact body given by its support mapping, in its local frame: for a direction `m`
 /// (not necessarily unit, never zero), a point `x` of the body with `m·x = max_{y in body} m·y`.
@@ -81,6 +81,39 @@ pub(crate) struct Parallelepiped {
     pub(crate) centre_rel: Vector3<f64>,
     /// Half-edge generators.
     pub(crate) gens: [Vector3<f64>; 3],
+    /// The same as a cuboid, when the generators are orthogonal and along the face axes and
+    /// edge directions of the body (in their order): the box-box growth solve then works in
+    /// the box's own axes.
+    pub(crate) cuboid: Option<Cuboid>,
+}
+
+/// A parallelepiped with orthogonal generators `g_k = half_k u_k`, in the basis `U = [u_0 u_1 u_2]`.
+#[derive(Clone, Debug)]
+pub(crate) struct Cuboid {
+    /// `U`, the unit axes as columns (local frame).
+    pub(crate) axes: Matrix3<f64>,
+    /// Half extents `half_k = u_k·g_k`.
+    pub(crate) half: Vector3<f64>,
+    /// `Uᵀ centre_rel`, the centre minus the seed in the box's axes.
+    pub(crate) centre: Vector3<f64>,
+}
+
+impl Cuboid {
+    fn new(p: &Parallelepiped, face_axes: &[Vector3<f64>], edge_directions: &[Unit<Vector3<f64>>]) -> Option<Cuboid> {
+        if face_axes.len() != 3 || edge_directions.len() != 3 {
+            return None;
+        }
+        for k in 0..3 {
+            let u = &face_axes[k];
+            let g = &p.gens[k];
+            if edge_directions[k].as_ref() != u || (u * u.dot(g) - g).norm() > 1e-12 * g.norm() || u.dot(&face_axes[(k + 1) % 3]).abs() > 1e-12 {
+                return None;
+            }
+        }
+        let axes = Matrix3::from_columns(&[face_axes[0], face_axes[1], face_axes[2]]);
+        let half = Vector3::new(face_axes[0].dot(&p.gens[0]), face_axes[1].dot(&p.gens[1]), face_axes[2].dot(&p.gens[2]));
+        Some(Cuboid { centre: axes.transpose() * p.centre_rel, axes, half })
+    }
 }
 
 /// An edge of the polytope: its unit direction (local frame) and the outward unit normals of its
@@ -189,7 +222,7 @@ impl ConvexBody {
             face_axes: axes.to_vec(),
             edges,
             rel_vertices: Vec::new(),
-            parallelepiped: Some(Parallelepiped { centre_rel: Vector3::zeros(), gens }),
+            parallelepiped: Some(Parallelepiped { centre_rel: Vector3::zeros(), gens, cuboid: None }),
             inner_radius: 0.0,
             outer_radius: 0.0,
             ball_centre: Point3::origin(),
@@ -352,6 +385,7 @@ impl ConvexBody {
                 if let Some(p) = &mut self.parallelepiped {
                     let centre = self.vertices.iter().fold(Vector3::zeros(), |acc, v| acc + v.coords) / self.vertices.len() as f64;
                     p.centre_rel = centre - seed.coords;
+                    p.cuboid = Cuboid::new(p, &self.face_axes, &self.edge_directions);
                 }
             }
             Shape::Sphere { centre, radius } => {
@@ -632,7 +666,7 @@ fn detect_parallelepiped(vertices: &[Point3<f64>], normals: &[Vector3<f64>], edg
         }
         used[idx] = true;
     }
-    Some(Parallelepiped { centre_rel: centre, gens })
+    Some(Parallelepiped { centre_rel: centre, gens, cuboid: None })
 }
 
 /// Incremental 3-d convex hull with coplanar triangles merged into faces.

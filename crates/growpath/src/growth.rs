@@ -29,7 +29,7 @@
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
 
-use crate::convex::{ConvexBody, Parallelepiped};
+use crate::convex::{ConvexBody, Cuboid, Parallelepiped};
 use crate::raycast;
 
 /// Derivative of a scalar with respect to the pose of a body, as the pairing with a world-frame
@@ -132,6 +132,9 @@ fn solve(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isome
     let ra: Matrix3<f64> = *pose_a.rotation.to_rotation_matrix().matrix();
     let rb: Matrix3<f64> = *pose_b.rotation.to_rotation_matrix().matrix();
     if let (Some(box_a), Some(box_b)) = (&a.parallelepiped, &b.parallelepiped) {
+        if let (Some(cuboid_a), Some(cuboid_b)) = (&box_a.cuboid, &box_b.cuboid) {
+            return solve_cuboids(a, cuboid_a, &ra, &pose_a.translation.vector, b, cuboid_b, &rb, &pose_b.translation.vector);
+        }
         return solve_boxes(a, box_a, &ra, &pose_a.translation.vector, b, box_b, &rb, &pose_b.translation.vector);
     }
     let rat = ra.transpose();
@@ -269,6 +272,71 @@ fn solve_boxes(
             }
             if boxes.try_direction(&m, m_sq, &mut best) {
                 best.winner = Winner::Edge(*ea.as_ref(), *eb.as_ref());
+            }
+        }
+    }
+    best
+}
+
+/// The ratio of one candidate direction `L` given `num = L·Δ`, `|L|^2 = m_sq` and, only when
+/// the bound does not skip it, its supports `(L·c_A, r_A, L·c_B, r_B)` (`h_A(L) - L·p_A = L·c_A + r_A`,
+/// and so on); updates `best` and returns true when it is the new best.
+#[inline(always)]
+fn consider(num: f64, m_sq: f64, gap_sum: f64, supports: impl FnOnce() -> (f64, f64, f64, f64), best: &mut Best) -> bool {
+    // The denominator is at least |L| (r_in,A + r_in,B): skip what cannot beat the best.
+    if num * num <= best.sigma * best.sigma * m_sq * gap_sum * gap_sum {
+        return false;
+    }
+    let (centre_a, radius_a, centre_b, radius_b) = supports();
+    let (sigma, sign) = if num >= 0.0 { (num / ((centre_a + radius_a) - (centre_b - radius_b)), 1.0) } else { (-num / ((centre_b + radius_b) - (centre_a - radius_a)), -1.0) };
+    if sigma > best.sigma {
+        best.sigma = sigma;
+        best.sign = sign;
+        true
+    } else {
+        false
+    }
+}
+
+/// [`solve`] for two cuboids, in the axes of A's box (the separating-axis test of oriented boxes,
+/// Gottschalk et al. 1996): with `c_j` B's axes in A's axes (the columns of `C`), the face axes of
+/// A are the unit vectors `e_i`, those of B the `c_j`, the edge candidates `e_i × c_j`, and A's
+/// support in a direction `L` is `L·c_A + sum_k half_A,k |L_k|`.
+#[allow(clippy::too_many_arguments)]
+fn solve_cuboids(a: &ConvexBody, box_a: &Cuboid, ra: &Matrix3<f64>, ta: &Vector3<f64>, b: &ConvexBody, box_b: &Cuboid, rb: &Matrix3<f64>, tb: &Vector3<f64>) -> Best {
+    // World to A's box axes, and B's box axes to A's box axes.
+    let to_a = box_a.axes.transpose() * ra.transpose();
+    let c = to_a * rb * box_b.axes;
+    let delta = to_a * (rb * b.seed().coords + tb - (ra * a.seed().coords + ta));
+    let centre_b = c * box_b.centre;
+    let (centre_a, half_a, half_b) = (&box_a.centre, &box_a.half, &box_b.half);
+    let gap_sum = a.inner_radius + b.inner_radius;
+    // Support radius of A and of B in the direction `l` (A's box axes).
+    let radius_a = |l: &Vector3<f64>| half_a.x * l.x.abs() + half_a.y * l.y.abs() + half_a.z * l.z.abs();
+    let radius_b = |l: &Vector3<f64>| (0..3).map(|j| half_b[j] * l.dot(&c.column(j)).abs()).sum::<f64>();
+    let mut best = Best { sigma: 0.0, sign: 1.0, winner: Winner::None };
+    for i in 0..3 {
+        let radius_b_i = half_b.x * c[(i, 0)].abs() + half_b.y * c[(i, 1)].abs() + half_b.z * c[(i, 2)].abs();
+        if consider(delta[i], 1.0, gap_sum, || (centre_a[i], half_a[i], centre_b[i], radius_b_i), &mut best) {
+            best.winner = Winner::FaceA(i);
+        }
+    }
+    for j in 0..3 {
+        let l: Vector3<f64> = c.column(j).into_owned();
+        if consider(l.dot(&delta), 1.0, gap_sum, || (l.dot(centre_a), radius_a(&l), box_b.centre[j], half_b[j]), &mut best) {
+            best.winner = Winner::FaceB(j);
+        }
+    }
+    for j in 0..3 {
+        let cj: Vector3<f64> = c.column(j).into_owned();
+        for i in 0..3 {
+            let l = Vector3::ith(i, 1.0).cross(&cj);
+            let m_sq = l.norm_squared();
+            if m_sq < PARALLEL_SQ {
+                continue;
+            }
+            if consider(l.dot(&delta), m_sq, gap_sum, || (l.dot(centre_a), radius_a(&l), l.dot(&centre_b), radius_b(&l)), &mut best) {
+                best.winner = Winner::Edge(*a.edge_directions()[i].as_ref(), *b.edge_directions()[j].as_ref());
             }
         }
     }
