@@ -36,7 +36,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from growpath import _core
-from growpath.planner import PathResult, robot_model
+from growpath.planner import PathResult, _frozen, robot_model
 from growpath.problem import Problem, problem_from_dict
 
 __all__ = ["RetimingError", "RetimedTrajectory", "retime", "retime_results", "retime_table", "retime_table_data", "write_retimed",
@@ -50,12 +50,6 @@ class RetimingError(ValueError):
     def __init__(self, message: str, joint: int | None = None, s: float | None = None, t: float | None = None, label: str | None = None):
         super().__init__(message if label is None else f"path {label!r}: {message}")
         self.joint, self.s, self.t, self.label = joint, s, t, label
-
-
-def _frozen(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)

@@ -177,17 +177,10 @@ fn solve(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isome
     best
 }
 
-/// `max` (`want_max`) or `min` of `m·(x - seed)` over a parallelepiped `seed + centre + sum ±g_k`,
-/// everything in one frame: `m·centre ± sum_k |m·g_k|` (as `ConvexBody::extreme`).
+/// `sum_k |m·g_k|`: half the width of a parallelepiped with generators `g_k` along `m`.
 #[inline(always)]
-fn box_extreme(centre: &Vector3<f64>, gens: &[Vector3<f64>; 3], m: &Vector3<f64>, want_max: bool) -> f64 {
-    let r = m.dot(&gens[0]).abs() + m.dot(&gens[1]).abs() + m.dot(&gens[2]).abs();
-    let c = m.dot(centre);
-    if want_max {
-        c + r
-    } else {
-        c - r
-    }
+fn box_radius(gens: &[Vector3<f64>; 3], m: &Vector3<f64>) -> f64 {
+    m.dot(&gens[0]).abs() + m.dot(&gens[1]).abs() + m.dot(&gens[2]).abs()
 }
 
 /// Two parallelepipeds in A's frame, relative to their seeds, and the seed offset `delta`.
@@ -205,23 +198,8 @@ impl BoxPair {
     /// the new best.
     #[inline(always)]
     fn try_direction(&self, m: &Vector3<f64>, m_sq: f64, best: &mut Best) -> bool {
-        let num = m.dot(&self.delta);
-        // The denominator is at least |m| (r_in,A + r_in,B): skip what cannot beat the best.
-        if num * num <= best.sigma * best.sigma * m_sq * self.gap_sum * self.gap_sum {
-            return false;
-        }
-        let (sigma, sign) = if num >= 0.0 {
-            (num / (box_extreme(&self.centre_a, &self.gens_a, m, true) - box_extreme(&self.centre_b, &self.gens_b, m, false)), 1.0)
-        } else {
-            (-num / (box_extreme(&self.centre_b, &self.gens_b, m, true) - box_extreme(&self.centre_a, &self.gens_a, m, false)), -1.0)
-        };
-        if sigma > best.sigma {
-            best.sigma = sigma;
-            best.sign = sign;
-            true
-        } else {
-            false
-        }
+        let supports = || (m.dot(&self.centre_a), box_radius(&self.gens_a, m), m.dot(&self.centre_b), box_radius(&self.gens_b, m));
+        consider(m.dot(&self.delta), m_sq, self.gap_sum, supports, best)
     }
 }
 
