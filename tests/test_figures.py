@@ -122,6 +122,21 @@ def test_fig4_draws_a_path_whose_J_o_stays_zero(stored):
         figures.plt.close(fig)
 
 
+def test_fig4_labels_the_weight_of_each_kind_of_run(stored):
+    import copy
+
+    data = copy.deepcopy(stored["data"])
+    runs = data["paths"][data["best"]]["runs"]
+    assert [r["kind"] for r in runs] == ["penalty", "penalty"]
+    runs[1]["kind"] = "augmented_lagrangian"
+    fig = figures.fig4_convergence(Scene(data))
+    try:
+        labels = [ln.get_label() for ln in fig.axes[0].get_lines() if len(ln.get_xdata()) > 2]
+        assert "$w_o$" in labels[0] and "$\\rho$" in labels[1], labels
+    finally:
+        figures.plt.close(fig)
+
+
 def test_fig6_draws_the_limits(stored):
     scene = Scene(stored["data"])
     fig = figures.fig6_dynamics(scene)

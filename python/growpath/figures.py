@@ -165,9 +165,10 @@ def fig4_convergence(scene: Scene, path: int | None = None):
             y = values.copy()
             if log:
                 y = np.where(y > 0, y, np.nan)
-            weight = p["runs"][r]["obstacle_weight"]
+            run = p["runs"][r]
+            weight = "\\rho" if run.get("kind") == "augmented_lagrangian" else "w_o"
             ax.plot(x, y, marker=".", ms=3, lw=1, color=PATH_COLOURS[(r + 1) % len(PATH_COLOURS)],
-                    label=f"BFGS run {r + 1} ($w_o$ = {weight:.3g})")
+                    label=f"BFGS run {r + 1} (${weight}$ = {run['obstacle_weight']:.3g})")
             if r > 0:
                 ax.axvline(start - 0.5, color="black", ls="--", lw=1)
             start += len(values)

@@ -57,8 +57,10 @@ class Trajectory:
 
 @dataclass(frozen=True)
 class BfgsRun:
-    """One BFGS run of the penalty loop (12) and its history per line search (the paper's Fig. 4):
-    ``history`` maps "J", "J_d", "J_o", "gradient_norm", "decrease", "step", "evaluations" to arrays."""
+    """One BFGS run and its history per line search (the paper's Fig. 4): ``history`` maps "J",
+    "J_d", "J_o", "gradient_norm", "decrease", "step", "evaluations" to arrays. ``kind`` is
+    "penalty" (a run of the penalty loop (12), ``obstacle_weight`` = w_o) or
+    "augmented_lagrangian" (a run of the hard-constraint mode, ``obstacle_weight`` = rho)."""
 
     obstacle_weight: float
     status: str
@@ -66,6 +68,7 @@ class BfgsRun:
     message: str
     evaluations: int
     history: dict = field(repr=False)
+    kind: str = "penalty"
 
     @property
     def line_searches(self) -> int:
@@ -74,7 +77,8 @@ class BfgsRun:
     @classmethod
     def from_dict(cls, d) -> "BfgsRun":
         history = {k: _frozen(v) for k, v in d["history"].items()}
-        return cls(float(d["obstacle_weight"]), str(d["status"]), bool(d["converged"]), str(d["message"]), int(d["evaluations"]), history)
+        return cls(float(d["obstacle_weight"]), str(d["status"]), bool(d["converged"]), str(d["message"]), int(d["evaluations"]), history,
+                   str(d.get("kind", "penalty")))
 
 
 @dataclass(frozen=True)

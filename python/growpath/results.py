@@ -42,6 +42,7 @@ def _path_to_dict(path: PathResult) -> dict:
         "runs": [
             {
                 "obstacle_weight": r.obstacle_weight,
+                "kind": r.kind,
                 "status": r.status,
                 "converged": r.converged,
                 "message": r.message,

@@ -69,6 +69,7 @@ impl PyPlanner {
         for run in &solution.runs {
             let r = PyDict::new(py);
             r.set_item("obstacle_weight", run.obstacle_weight)?;
+            r.set_item("kind", if run.augmented { "augmented_lagrangian" } else { "penalty" })?;
             r.set_item("status", status_name(run.bfgs.status))?;
             r.set_item("converged", run.bfgs.status.converged())?;
             r.set_item("message", run.bfgs.status.message())?;

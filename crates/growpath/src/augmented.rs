@@ -123,7 +123,7 @@ pub fn solve_path_augmented(problem: &PlanningProblem, start: &[f64], options: &
         x.clone_from(&bfgs.x);
         let run_converged = bfgs.status.converged();
         let rho = objective.terms.rho;
-        runs.push(PenaltyRun { obstacle_weight: rho, bfgs });
+        runs.push(PenaltyRun { obstacle_weight: rho, augmented: true, bfgs });
         let cost = values_at(&mut objective, &x, &mut values);
         // Multiplier update and the measure V = max |min(-g, lambda / rho)|.
         let mut measure: f64 = 0.0;

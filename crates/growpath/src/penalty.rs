@@ -59,8 +59,10 @@ impl Default for OptimizerOptions {
 /// One BFGS run of the penalty loop.
 #[derive(Clone, Debug)]
 pub struct PenaltyRun {
-    /// `w_o` during the run.
+    /// `w_o` during a penalty run, `rho` during an augmented-Lagrangian run.
     pub obstacle_weight: f64,
+    /// Whether this run minimised the augmented Lagrangian of the hard constraints.
+    pub augmented: bool,
     pub bfgs: BfgsResult,
 }
 
@@ -173,7 +175,7 @@ pub fn solve_path_from(problem: &PlanningProblem, start: &[f64], options: &Optim
         x.clone_from(&bfgs.x);
         let cost = bfgs.cost;
         let run_converged = bfgs.status.converged();
-        runs.push(PenaltyRun { obstacle_weight: objective.obstacle_weight, bfgs });
+        runs.push(PenaltyRun { obstacle_weight: objective.obstacle_weight, augmented: false, bfgs });
         if cost.obstacle <= options.obstacle_tolerance {
             let message = if run_converged { "J_o within tolerance (penalty loop (12))".to_string() } else { format!("J_o within tolerance, but the last BFGS run stopped early: {}", runs.last().unwrap().bfgs.status.message()) };
             return PathSolution { free: x, cost, initial_cost, runs, converged: run_converged, message, constraints: None };
