@@ -543,15 +543,6 @@ def test_polytope_validator_wrapping_seeds(base, monkeypatch):
     assert calls == [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.4, 0.0, 0.0], [1.9, 0.0, 0.0]]
 
 
-def test_polytope_without_native_validator(base, monkeypatch):
-    monkeypatch.delattr(growpath._core, "validate_convex_body", raising=False)
-    with pytest.warns(RuntimeWarning, match="validate_convex_body is not available"):
-        p = problem_from_dict(polytope_problem(copy.deepcopy(base), TETRA))
-    assert p.obstacles[0].vertices.shape == (4, 3)
-    flat = [[x, y, 0.0] for x, y in ((0, 0), (1, 0), (0, 1), (1, 1))]
-    expect_error(polytope_problem(base, flat), "obstacles[0].polytope.vertices", "vertices are degenerate")
-
-
 def test_native_polytope_accepts_cube(base):
     p = problem_from_dict(polytope_problem(base, CUBE, [[0.0, 0.0, 0.0], [0.9, -0.9, 0.9]]))
     assert p.obstacles[0].kind == "polytope"

@@ -152,7 +152,6 @@ import itertools
 import math
 import os
 import re
-import warnings
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
@@ -594,15 +593,6 @@ def _rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return rz @ ry @ rx
 
 
-def _native_convex_validator():
-    """``growpath._core.validate_convex_body`` if this build has it, else None (imported lazily)."""
-    try:
-        from growpath import _core
-    except ImportError:  # pragma: no cover - native module not built
-        return None
-    return getattr(_core, "validate_convex_body", None)
-
-
 class _Parser:
     def __init__(self, file: str):
         self.file = file
@@ -937,31 +927,22 @@ class _Parser:
         base = self.points(p["vertices"], vfield, 4, "a polytope needs at least 4 vertices")
         centroid = base.mean(axis=0)
         local = base - centroid
-        validate = _native_convex_validator()
-        if validate is None:
-            if np.linalg.matrix_rank(local, tol=1e-12 * max(1.0, float(np.abs(local).max()))) < 3:
-                raise self.fail(vfield, "vertices are degenerate (they span no volume)", p["vertices"])
-            warnings.warn(
-                f"{self.file}: {field}: growpath._core.validate_convex_body is not available in "
-                "this build; polytope convexity and seed points are not checked",
-                RuntimeWarning,
-                stacklevel=4,
-            )
-        else:
-            verts = local.tolist()
+        from growpath._core import validate_convex_body as validate  # native, imported lazily
+
+        verts = local.tolist()
+        try:
+            validate(verts, [0.0, 0.0, 0.0])
+        except ValueError as exc:
+            raise self.fail(vfield, f"not a valid convex body: {exc}", p["vertices"]) from None
+        for j, seed in enumerate(seeds):
             try:
-                validate(verts, [0.0, 0.0, 0.0])
+                validate(verts, seed.tolist())
             except ValueError as exc:
-                raise self.fail(vfield, f"not a valid convex body: {exc}", p["vertices"]) from None
-            for j, seed in enumerate(seeds):
-                try:
-                    validate(verts, seed.tolist())
-                except ValueError as exc:
-                    raise self.fail(
-                        f"{field}.seeds[{j}]",
-                        f"seed point must lie strictly inside the polytope: {exc}",
-                        _as_list(seeds_raw)[j],
-                    ) from None
+                raise self.fail(
+                    f"{field}.seeds[{j}]",
+                    f"seed point must lie strictly inside the polytope: {exc}",
+                    _as_list(seeds_raw)[j],
+                ) from None
         pose = np.eye(4)
         pose[:3, 3] = centroid
         return Obstacle(
