@@ -53,6 +53,7 @@ fn status_name(status: BfgsStatus) -> &'static str {
         BfgsStatus::Converged => "converged",
         BfgsStatus::ZeroGradient => "zero_gradient",
         BfgsStatus::LineSearchFailed => "line_search_failed",
+        BfgsStatus::StalledAtKink => "stalled_at_kink",
         BfgsStatus::MaxLineSearches => "max_line_searches",
     }
 }

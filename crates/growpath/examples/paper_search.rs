@@ -46,7 +46,7 @@ fn main() {
     let wall = began.elapsed().as_secs_f64();
     for path in &result.paths {
         let s = &path.solution;
-        let searches: Vec<usize> = s.runs.iter().map(|r| r.bfgs.history.len()).collect();
+        let searches: Vec<(usize, growpath::bfgs::BfgsStatus)> = s.runs.iter().map(|r| (r.bfgs.history.len(), r.bfgs.status)).collect();
         let evaluations: usize = s.runs.iter().map(|r| r.bfgs.evaluations).sum();
         println!("{:?}: J_d = {:.15} J_o = {:.6e} line searches {:?} cost evaluations {} converged {}", path.combination, s.cost.dynamic, s.cost.obstacle, searches, evaluations, s.converged);
     }

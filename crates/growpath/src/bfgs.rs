@@ -5,7 +5,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::cost::CostValue;
-use crate::line_search::{golden_section, strong_wolfe, LineSearchOutcome};
+use crate::line_search::{brent, golden_section, strong_wolfe, LineSearchOutcome};
 
 /// A function to minimise, with the parts of the cost it reports.
 pub trait Objective {
@@ -13,6 +13,13 @@ pub trait Objective {
     fn value(&mut self, x: &[f64]) -> f64;
     /// The value, its parts and the gradient at `x`.
     fn value_and_gradient(&mut self, x: &[f64], gradient: &mut [f64]) -> CostValue;
+    /// The `attempt`-th fallback gradient at `x` (central differences with growing steps), for
+    /// when even steepest descent along the exact gradient finds no decrease: at a kink the exact
+    /// gradient is one side's, central differences reaching across it average both sides. `None`
+    /// (the default) when the objective has none or the attempts are used up.
+    fn kink_gradient(&mut self, _x: &[f64], _gradient: &mut [f64], _attempt: usize) -> Option<CostValue> {
+        None
+    }
 }
 
 /// Which line search BFGS uses.
@@ -20,6 +27,8 @@ pub trait Objective {
 pub enum LineSearchMethod {
     /// Bracketing and golden-section search on values only (the paper).
     GoldenSection,
+    /// The same bracketing, then Brent's method (golden section with parabolic steps), on values only.
+    Brent,
     /// Strong Wolfe conditions with cubic interpolation, on values and slopes.
     StrongWolfe,
 }
@@ -35,7 +44,8 @@ pub struct BfgsOptions {
     pub max_line_search_evaluations: usize,
     /// Curvature constant `c2` of the Wolfe conditions (smaller: closer to an exact line minimum).
     pub wolfe_curvature: f64,
-    /// The golden-section search ends when its bracket is narrower than this times its right end.
+    /// The golden-section and Brent searches end when the line minimum is located to this times
+    /// the step.
     pub golden_section_tolerance: f64,
 }
 
@@ -69,19 +79,24 @@ pub enum BfgsStatus {
     ZeroGradient,
     /// The line search found no decrease, even along steepest descent.
     LineSearchFailed,
+    /// The line search found no decrease along steepest descent of the exact gradient nor of any
+    /// fallback gradient of [`Objective::kink_gradient`]: a kink that is a local minimum to the
+    /// line search's resolution (how BFGS ends on nonsmooth functions, Lewis & Overton 2013).
+    StalledAtKink,
     /// The line-search budget ran out.
     MaxLineSearches,
 }
 
 impl BfgsStatus {
     pub fn converged(self) -> bool {
-        matches!(self, BfgsStatus::Converged | BfgsStatus::ZeroGradient)
+        matches!(self, BfgsStatus::Converged | BfgsStatus::ZeroGradient | BfgsStatus::StalledAtKink)
     }
     pub fn message(self) -> &'static str {
         match self {
             BfgsStatus::Converged => "relative decrease of J below the tolerance (stop rule (11))",
             BfgsStatus::ZeroGradient => "the gradient vanished",
             BfgsStatus::LineSearchFailed => "the line search found no decrease along the BFGS or steepest-descent direction",
+            BfgsStatus::StalledAtKink => "at a kink, a local minimum to the line search's resolution: no decrease along steepest descent of the exact gradient nor of central differences reaching across it",
             BfgsStatus::MaxLineSearches => "the line-search budget ran out before the stop rule held",
         }
     }
@@ -110,6 +125,7 @@ pub fn minimize(objective: &mut impl Objective, x0: &[f64], options: &BfgsOption
     let mut history = Vec::new();
     let mut trial = DVector::zeros(dim);
     let mut trial_gradient = DVector::zeros(dim);
+    let mut kink_attempts = 0;
     let status = loop {
         if gradient.iter().all(|g| *g == 0.0) {
             break BfgsStatus::ZeroGradient;
@@ -131,7 +147,13 @@ pub fn minimize(objective: &mut impl Objective, x0: &[f64], options: &BfgsOption
         evaluations += outcome.evaluations;
         if !outcome.success || !(outcome.value < cost.total) {
             if fresh_hessian {
-                break BfgsStatus::LineSearchFailed;
+                if let Some(kink_cost) = objective.kink_gradient(x.as_slice(), gradient.as_mut_slice(), kink_attempts) {
+                    kink_attempts += 1;
+                    evaluations += 1;
+                    cost = kink_cost;
+                    continue;
+                }
+                break if kink_attempts > 0 { BfgsStatus::StalledAtKink } else { BfgsStatus::LineSearchFailed };
             }
             inverse_hessian.fill_with_identity();
             fresh_hessian = true;
@@ -150,6 +172,7 @@ pub fn minimize(objective: &mut impl Objective, x0: &[f64], options: &BfgsOption
         let change = &trial_gradient - &gradient;
         update_inverse_hessian(&mut inverse_hessian, &step, &change, fresh_hessian);
         fresh_hessian = false;
+        kink_attempts = 0;
         let decrease = cost.total - new_cost.total;
         history.push(LineSearchRecord { cost: new_cost, gradient_norm: trial_gradient.norm(), decrease, step: outcome.step, evaluations: outcome.evaluations });
         let previous = cost.total;
@@ -177,13 +200,14 @@ fn search(
 ) -> (LineSearchOutcome, Option<CostValue>) {
     let budget = options.max_line_search_evaluations;
     match options.line_search {
-        LineSearchMethod::GoldenSection => {
+        LineSearchMethod::GoldenSection | LineSearchMethod::Brent => {
             let phi = |alpha: f64| {
                 trial.copy_from(x);
                 trial.axpy(alpha, direction, 1.0);
                 objective.value(trial.as_slice())
             };
-            (golden_section(phi, value, initial_step, options.golden_section_tolerance, budget), None)
+            let search = if options.line_search == LineSearchMethod::Brent { brent } else { golden_section };
+            (search(phi, value, initial_step, options.golden_section_tolerance, budget), None)
         }
         LineSearchMethod::StrongWolfe => {
             let mut last_cost = None;
@@ -242,9 +266,49 @@ mod tests {
         }
     }
 
+    /// `10 |y| + (x - 1)^2`, whose gradient on the kink `y = 0` is reported from the side `y > 0`.
+    struct Kinked {
+        central_differences: bool,
+    }
+
+    impl Objective for Kinked {
+        fn value(&mut self, x: &[f64]) -> f64 {
+            10.0 * x[1].abs() + (x[0] - 1.0).powi(2)
+        }
+        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> CostValue {
+            g[0] = 2.0 * (x[0] - 1.0);
+            g[1] = if x[1] < 0.0 { -10.0 } else { 10.0 };
+            let v = self.value(x);
+            CostValue { total: v, dynamic: v, obstacle: 0.0 }
+        }
+        fn kink_gradient(&mut self, x: &[f64], g: &mut [f64], attempt: usize) -> Option<CostValue> {
+            if !self.central_differences || attempt > 0 {
+                return None;
+            }
+            for i in 0..2 {
+                let (mut plus, mut minus) = (x.to_vec(), x.to_vec());
+                plus[i] += 1e-6;
+                minus[i] -= 1e-6;
+                g[i] = (self.value(&plus) - self.value(&minus)) / 2e-6;
+            }
+            let v = self.value(x);
+            Some(CostValue { total: v, dynamic: v, obstacle: 0.0 })
+        }
+    }
+
+    #[test]
+    fn central_differences_lead_off_a_kink_where_the_one_sided_gradient_stalls() {
+        let options = BfgsOptions { line_search: LineSearchMethod::Brent, golden_section_tolerance: 1e-6, ..BfgsOptions::default() };
+        let stalled = minimize(&mut Kinked { central_differences: false }, &[3.0, 0.0], &options);
+        assert_eq!(stalled.status, BfgsStatus::LineSearchFailed);
+        assert_eq!(stalled.x, vec![3.0, 0.0]);
+        let result = minimize(&mut Kinked { central_differences: true }, &[3.0, 0.0], &options);
+        assert!((result.x[0] - 1.0).abs() < 1e-5 && result.x[1].abs() < 1e-5, "{:?} {:?}", result.x, result.status);
+    }
+
     #[test]
     fn both_line_searches_minimise_rosenbrock() {
-        for line_search in [LineSearchMethod::StrongWolfe, LineSearchMethod::GoldenSection] {
+        for line_search in [LineSearchMethod::StrongWolfe, LineSearchMethod::GoldenSection, LineSearchMethod::Brent] {
             let options = BfgsOptions { line_search, relative_decrease: 1e-14, max_line_searches: 500, max_line_search_evaluations: 80, ..BfgsOptions::default() };
             let result = minimize(&mut Rosenbrock, &[-1.2, 1.0, -0.5, 0.8], &options);
             assert!(result.status.converged(), "{line_search:?}: {:?}", result.status);

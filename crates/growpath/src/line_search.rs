@@ -1,7 +1,9 @@
-//! Line searches along a descent direction: the paper's golden-section search (section 4) and a
-//! strong-Wolfe search (Nocedal & Wright, Algorithms 3.5 and 3.6) that needs far fewer evaluations.
+//! Line searches along a descent direction: the paper's golden-section search (section 4), Brent's
+//! method (golden section with parabolic interpolation, Brent 1973, ch. 5) that finds the same line
+//! minimum in fewer evaluations, and a strong-Wolfe search (Nocedal & Wright, Algorithms 3.5 and
+//! 3.6) that stops at any acceptable step.
 //!
-//! Both work on `phi(alpha) = J(x + alpha p)`; the strong-Wolfe search also uses the slope
+//! All work on `phi(alpha) = J(x + alpha p)`; the strong-Wolfe search also uses the slope
 //! `phi'(alpha) = grad J(x + alpha p) · p`.
 
 /// Where a line search stopped.
@@ -40,6 +42,16 @@ pub fn golden_section(phi: impl FnMut(f64) -> f64, phi0: f64, initial_step: f64,
     let mut phi = Counted { phi, evaluations: 0 };
     match bracket_minimum(&mut phi, phi0, initial_step, max_evaluations) {
         Some(bracket) => refine(&mut phi, bracket, tolerance, max_evaluations),
+        None => LineSearchOutcome { step: 0.0, value: phi0, evaluations: phi.evaluations, accepted_last: false, success: false },
+    }
+}
+
+/// Minimises `phi` on `alpha > 0` by the same bracketing as [`golden_section`], then Brent's method,
+/// until the minimum is located to `tolerance` times the best step (a bracket at most that wide).
+pub fn brent(phi: impl FnMut(f64) -> f64, phi0: f64, initial_step: f64, tolerance: f64, max_evaluations: usize) -> LineSearchOutcome {
+    let mut phi = Counted { phi, evaluations: 0 };
+    match bracket_minimum(&mut phi, phi0, initial_step, max_evaluations) {
+        Some(bracket) => refine_brent(&mut phi, bracket, tolerance, max_evaluations),
         None => LineSearchOutcome { step: 0.0, value: phi0, evaluations: phi.evaluations, accepted_last: false, success: false },
     }
 }
@@ -95,6 +107,66 @@ fn refine<F: FnMut(f64) -> f64>(phi: &mut Counted<F>, [(mut a, _), (mut b, mut f
         }
     }
     LineSearchOutcome { step: b, value: fb, evaluations: phi.evaluations, accepted_last: last == b, success: true }
+}
+
+/// Brent's reduction of the bracket `a < b < c`: a parabola through the three best points when
+/// its vertex lies well inside the bracket and the steps keep shrinking, else a golden-section step
+/// into the larger part. The bracket's points seed the first parabola.
+fn refine_brent<F: FnMut(f64) -> f64>(phi: &mut Counted<F>, [(a, fa), (b, fb), (c, fc)]: [(f64, f64); 3], tolerance: f64, max_evaluations: usize) -> LineSearchOutcome {
+    let (mut low, mut high) = (a, c);
+    // best: lowest value so far; second, third: the next lowest (the parabola's other points).
+    let mut best = (b, fb);
+    let (mut second, mut third) = if fa <= fc { ((a, fa), (c, fc)) } else { ((c, fc), (a, fa)) };
+    let (mut step, mut step_before) = (high - low, high - low);
+    let mut last = b;
+    while phi.evaluations < max_evaluations {
+        let min_step = 0.25 * tolerance * best.0.abs();
+        let middle = 0.5 * (low + high);
+        if (best.0 - low).max(high - best.0) <= 2.0 * min_step {
+            break;
+        }
+        let parabolic = parabola_vertex_offset(best, second, third).filter(|offset| offset.abs() < 0.5 * step_before.abs() && best.0 + offset > low && best.0 + offset < high);
+        (step_before, step) = match parabolic {
+            // Near an end of the bracket, probe the minimum step towards its middle instead.
+            Some(offset) if (best.0 + offset - low).min(high - best.0 - offset) < 2.0 * min_step => (step, min_step.copysign(middle - best.0)),
+            Some(offset) => (step, offset),
+            None => {
+                let towards_larger_part = if best.0 < middle { high - best.0 } else { low - best.0 };
+                (towards_larger_part, towards_larger_part / (GOLDEN * GOLDEN))
+            }
+        };
+        let x = best.0 + if step.abs() >= min_step { step } else { min_step.copysign(step) };
+        let fx = phi.at(x);
+        last = x;
+        if fx < best.1 {
+            if x > best.0 {
+                low = best.0
+            } else {
+                high = best.0
+            }
+            (third, second, best) = (second, best, (x, fx));
+        } else {
+            if x > best.0 {
+                high = x
+            } else {
+                low = x
+            }
+            if fx <= second.1 || second.0 == best.0 {
+                (third, second) = (second, (x, fx));
+            } else if fx <= third.1 || third.0 == best.0 || third.0 == second.0 {
+                third = (x, fx);
+            }
+        }
+    }
+    LineSearchOutcome { step: best.0, value: best.1, evaluations: phi.evaluations, accepted_last: last == best.0, success: true }
+}
+
+/// Offset from `x` to the minimum of the parabola through three points (Newton's form), if the
+/// parabola is convex.
+fn parabola_vertex_offset((x, fx): (f64, f64), (w, fw): (f64, f64), (v, fv): (f64, f64)) -> Option<f64> {
+    let slope_xw = (fw - fx) / (w - x);
+    let curvature = (slope_xw - (fv - fx) / (v - x)) / (w - v);
+    (curvature > 0.0 && curvature.is_finite()).then(|| 0.5 * (w - x) - 0.5 * slope_xw / curvature)
 }
 
 /// Strong-Wolfe line search: `phi(alpha) -> (value, slope)`, with sufficient decrease `c1` and
@@ -207,6 +279,26 @@ mod tests {
             assert!(out.success);
             assert!((out.step - 1.7).abs() < 1e-4, "initial {initial}: step {}", out.step);
         }
+    }
+
+    #[test]
+    fn brent_finds_the_golden_section_minimum_in_fewer_evaluations() {
+        for initial in [0.01, 1.0, 50.0] {
+            let golden = golden_section(|a| quartic(a).0, quartic(0.0).0, initial, 1e-8, 500);
+            let brent = brent(|a| quartic(a).0, quartic(0.0).0, initial, 1e-8, 500);
+            assert!(brent.success);
+            assert!((brent.step - 1.7).abs() < 1e-7, "initial {initial}: step {}", brent.step);
+            assert!(brent.evaluations < golden.evaluations, "initial {initial}: {} vs {}", brent.evaluations, golden.evaluations);
+        }
+    }
+
+    #[test]
+    fn brent_locates_a_kink_to_its_tolerance() {
+        // |alpha - 0.3| + 0.1 alpha^2: a kink at the minimum, where parabolas do not help.
+        let phi = |a: f64| (a - 0.3).abs() + 0.1 * a * a;
+        let out = brent(phi, phi(0.0), 1.0, 1e-6, 200);
+        assert!(out.success && (out.step - 0.3).abs() <= 1e-6 * 0.3, "step {}", out.step);
+        assert_eq!(out.value, phi(out.step));
     }
 
     #[test]

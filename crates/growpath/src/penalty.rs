@@ -1,7 +1,7 @@
 //! The penalty loop (12) of Park (1997), section 4: minimise `J = J_d + w_o J_o` by BFGS; while
 //! `J_o` exceeds its tolerance, multiply `w_o` and run BFGS again from the last optimum.
 
-use crate::bfgs::{minimize, BfgsOptions, BfgsResult, LineSearchMethod, Objective};
+use crate::bfgs::{minimize, BfgsOptions, BfgsResult, BfgsStatus, LineSearchMethod, Objective};
 use crate::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, CostValue, CostWorkspace};
 use crate::problem::PlanningProblem;
 use crate::spline::initial_guess;
@@ -83,6 +83,12 @@ pub struct PathSolution {
     pub constraints: Option<crate::augmented::ConstraintReport>,
 }
 
+/// Relative steps of the central differences `fast` falls back on, one after the other, when BFGS
+/// stalls at a kink ([`Objective::kink_gradient`]). A step must reach across the kink, which the
+/// line searches located only to their tolerance: on the paper's local (2) path 1e-10 and 1e-7
+/// stall where 1e-5 goes on to the paper's optimum.
+const KINK_STEPS: [f64; 3] = [1e-7, 1e-5, 1e-3];
+
 /// The objective `J` of one problem with a fixed `w_o`, for BFGS.
 struct PenalisedCost<'a> {
     problem: &'a PlanningProblem,
@@ -103,6 +109,11 @@ impl Objective for PenalisedCost<'_> {
             Method::Paper => finite_difference_gradient(self.problem, x, self.obstacle_weight, self.finite_difference_step, &mut self.workspace, gradient),
         }
     }
+
+    fn kink_gradient(&mut self, x: &[f64], gradient: &mut [f64], attempt: usize) -> Option<CostValue> {
+        let step = *KINK_STEPS.get(attempt).filter(|_| self.method == Method::Fast)?;
+        Some(finite_difference_gradient(self.problem, x, self.obstacle_weight, step, &mut self.workspace, gradient))
+    }
 }
 
 /// The initial `w_o` of the paper: `w_o J_o = ratio J_d` at the initial guess. When the initial
@@ -113,18 +124,20 @@ fn initial_obstacle_weight(initial: &CostValue, options: &OptimizerOptions) -> f
     (options.initial_penalty_ratio * initial.dynamic / reference).max(f64::MIN_POSITIVE)
 }
 
-/// BFGS settings of a method. Both search along each BFGS direction by golden section, which
-/// finds the line minimum (the paper's way); `fast` stops at a bracket of 1e-3 instead of 1e-8,
-/// which with its exact gradient needs far fewer evaluations. A line search that merely meets the
-/// Wolfe conditions was tried and leads, on the paper's example, to other local optima: the
-/// growth distance has kinks where a body's active facet changes.
+/// BFGS settings of a method. Both search along each BFGS direction for the line minimum (the
+/// paper's way): `paper` by golden section to a bracket of 1e-8, `fast` by Brent's method (the
+/// same bracketing, then parabolic steps) to 1e-3, which with its exact gradient needs far fewer
+/// evaluations (about 9 per line search against golden section's 20 at the same tolerance). A line
+/// search that merely meets the Wolfe conditions, or a line minimum located only to 1e-2, leads on
+/// the paper's example to other local optima: the growth distance has kinks where a body's active
+/// facet changes.
 pub(crate) fn bfgs_options(options: &OptimizerOptions) -> BfgsOptions {
-    let (golden_section_tolerance, max_line_search_evaluations) = match options.method {
-        Method::Fast => (1e-3, 40),
-        Method::Paper => (1e-8, 200),
+    let (line_search, golden_section_tolerance, max_line_search_evaluations) = match options.method {
+        Method::Fast => (LineSearchMethod::Brent, 1e-3, 40),
+        Method::Paper => (LineSearchMethod::GoldenSection, 1e-8, 200),
     };
     BfgsOptions {
-        line_search: LineSearchMethod::GoldenSection,
+        line_search,
         relative_decrease: options.relative_decrease,
         max_line_searches: options.max_line_searches,
         max_line_search_evaluations,
@@ -177,7 +190,12 @@ pub fn solve_path_from(problem: &PlanningProblem, start: &[f64], options: &Optim
         let run_converged = bfgs.status.converged();
         runs.push(PenaltyRun { obstacle_weight: objective.obstacle_weight, augmented: false, bfgs });
         if cost.obstacle <= options.obstacle_tolerance {
-            let message = if run_converged { "J_o within tolerance (penalty loop (12))".to_string() } else { format!("J_o within tolerance, but the last BFGS run stopped early: {}", runs.last().unwrap().bfgs.status.message()) };
+            let status = runs.last().unwrap().bfgs.status;
+            let message = match (status, run_converged) {
+                (BfgsStatus::Converged, _) => "J_o within tolerance (penalty loop (12))".to_string(),
+                (_, true) => format!("J_o within tolerance (penalty loop (12)); last BFGS run: {}", status.message()),
+                (_, false) => format!("J_o within tolerance, but the last BFGS run stopped early: {}", status.message()),
+            };
             return PathSolution { free: x, cost, initial_cost, runs, converged: run_converged, message, constraints: None };
         }
         if runs.len() >= options.max_bfgs_runs {
