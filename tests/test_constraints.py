@@ -184,6 +184,9 @@ def test_certified_clearance_is_a_lower_bound_of_the_true_distance(constrained_g
     true = true_min_distance(problem, path)
     print(f"certified {cert['min_clearance']:.3e} m <= true minimum {true:.3e} m (dense 2 kHz, Coal)")
     assert cert["min_clearance"] <= true
+    # GJK's lower bound at the instants keeps the certificate close (the in-radius bound of the
+    # growth function alone gave 5e-4 m here, an eighth of the true minimum).
+    assert cert["min_clearance"] >= 0.3 * true
 
 
 def test_overlap_between_samples_is_found_and_refined_away():

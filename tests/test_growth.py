@@ -154,6 +154,32 @@ def test_against_coal(kind):
     assert agree >= 280 and 50 < apart < agree - 50
 
 
+@pytest.mark.parametrize("kind", ["boxes", "polytopes"])
+def test_distance_bounds_against_coal(kind):
+    """GJK's certified bounds (used by the certificate of clearance) bracket Coal's distance and
+    meet it to 1e-9 on separated pairs; overlapping pairs get no positive lower bound."""
+    pairs = box_pairs(300, 6) if kind == "boxes" else polytope_pairs(300, 6)
+    errors, apart = [], 0
+    for (va, sa, pa), (vb, sb, pb), boxes in pairs:
+        if boxes is not None:
+            hea, la, heb, lb = boxes
+            g1, t1 = coal.Box(2 * hea), coal_transform(pa @ la)
+            g2, t2 = coal.Box(2 * heb), coal_transform(pb @ lb)
+        else:
+            g1, t1 = coal_convex(va), coal_transform(pa)
+            g2, t2 = coal_convex(vb), coal_transform(pb)
+        dist, collision = coal_distance(g1, t1, g2, t2)
+        lower, upper = _core.distance((va, sa), pa, (vb, sb), pb)
+        if collision:
+            assert lower <= 1e-12, (lower, dist)
+            continue
+        apart += 1
+        assert lower <= dist + 1e-9 and upper >= dist - 1e-9, (lower, upper, dist)
+        errors.append(abs(lower - dist))
+    print(f"{kind}: {apart} separated pairs, max |lower - Coal| = {max(errors):.1e} m")
+    assert apart > 50 and max(errors) < 1e-9
+
+
 def test_symmetry_and_invariance():
     rng = np.random.default_rng(3)
     for (va, sa, pa), (vb, sb, pb), _ in box_pairs(100, 4) + polytope_pairs(100, 5):

@@ -81,6 +81,18 @@ fn penetration_growth_distance(args: &Bound<'_, PyTuple>) -> PyResult<f64> {
     Ok(growth::penetration_growth_distance(&a, &pa, &b, &pb))
 }
 
+/// distance(body_a, pose_a, body_b, pose_b) -> (lower, upper)
+///
+/// Certified bounds on the Euclidean distance between the two placed bodies (GJK; lower <= 0
+/// when they may touch or overlap). Arguments as for growth_function.
+#[pyfunction]
+#[pyo3(signature = (*args))]
+fn distance(args: &Bound<'_, PyTuple>) -> PyResult<(f64, f64)> {
+    let (a, pa, b, pb) = pair_args("distance", args)?;
+    let d = growpath::distance::distance(&a, &pa, &b, &pb);
+    Ok((d.lower, d.upper))
+}
+
 /// convex_body_info(body) -> dict, convex_body_info(vertices, seed) -> dict
 ///
 /// The body's spec as a dict (its "type", parameters and "seed", local frame: see
@@ -108,5 +120,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(growth_function_with_gradient, m)?)?;
     m.add_function(wrap_pyfunction!(penetration_growth_distance, m)?)?;
     m.add_function(wrap_pyfunction!(convex_body_info, m)?)?;
+    m.add_function(wrap_pyfunction!(distance, m)?)?;
     Ok(())
 }

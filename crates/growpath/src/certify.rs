@@ -4,13 +4,12 @@
 //! self-collision link pairs) the certificate proves a lower bound on the Euclidean distance
 //! between the two convex bodies at every instant, or finds an instant where they overlap.
 //!
-//! 1. *A Euclidean lower bound at one instant.* If `sigma* >= 1`, the grown bodies `A(sigma*)`,
+//! 1. *A Euclidean lower bound at one instant*: GJK's certified lower bound of the distance (a
+//!    separating support plane, see `distance`). Where it is not positive, the growth function
+//!    decides: `sigma* < 1` is a real overlap; if `sigma* >= 1`, the grown bodies `A(sigma*)`,
 //!    `B(sigma*)` touch without overlapping, and `A(sigma) - p_A = (A - p_A) ⊕ (sigma - 1)(A - p_A)`
 //!    (convexity) contains `(A - p_A) ⊕ ball((sigma - 1) r_A)`, `r_A` the radius of the largest
-//!    ball about the seed inside `A`. So `A ⊕ ball((sigma* - 1) r_A)` and
-//!    `B ⊕ ball((sigma* - 1) r_B)` do not overlap: `dist(A, B) >= (sigma* - 1)(r_A + r_B)`.
-//!    The distance between bounding balls is a second lower bound; the larger is used.
-//!    `sigma* < 1` is a real overlap.
+//!    ball about the seed inside `A`, so `dist(A, B) >= (sigma* - 1)(r_A + r_B) >= 0`.
 //! 2. *How fast the distance can change.* A point of a body on link `i` moves at most at
 //!    `sum_{j <= i} |qd_j| r_ij` (`r_ij` bounds its distance from joint `j`'s axis:
 //!    the largest vertex distance from link `i`'s origin plus the lengths `|o_k - o_{k-1}|` of
@@ -32,6 +31,7 @@
 use nalgebra::{DMatrix, Isometry3};
 
 use crate::convex::ConvexBody;
+use crate::distance::distance;
 use crate::growth::growth_function;
 use crate::kinematics::{forward_kinematics, KinematicsData};
 use crate::model::JointType;
@@ -163,12 +163,12 @@ impl<'a> Certifier<'a> {
     /// Euclidean lower bound of the pair at the placed configuration; `None` on overlap.
     fn clearance(&self, pair: &BodyPair) -> Option<f64> {
         let (a, pose_a, b, pose_b) = self.bodies(pair);
-        let balls = ((pose_b * b.ball_centre) - (pose_a * a.ball_centre)).norm() - a.ball_radius - b.ball_radius;
-        let sigma = growth_function(a, &pose_a, b, &pose_b);
-        if sigma < 1.0 {
-            return if balls > 0.0 { Some(balls) } else { None };
+        let gjk = distance(a, &pose_a, b, &pose_b).lower;
+        if gjk > 0.0 {
+            return Some(gjk);
         }
-        Some(balls.max((sigma - 1.0) * (a.inner_radius + b.inner_radius)))
+        let sigma = growth_function(a, &pose_a, b, &pose_b);
+        (sigma >= 1.0).then(|| gjk.max((sigma - 1.0) * (a.inner_radius + b.inner_radius)))
     }
 
     fn clearance_at(&mut self, pair: &BodyPair, t: f64) -> Option<f64> {

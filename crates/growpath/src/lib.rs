@@ -11,6 +11,7 @@
 //! - [`cost`]: the discrete objective `J = J_d + w_o J_o` (eq. (10)) and its gradient;
 //! - [`line_search`], [`bfgs`] and [`penalty`]: the optimiser (BFGS, stop rule (11), penalty loop (12));
 //! - [`augmented`]: hard limits and a clearance margin by an augmented Lagrangian over BFGS;
+//! - [`distance`]: the Euclidean distance between convex bodies with certified bounds (GJK);
 //! - [`certify`]: certified clearance over the whole motion, not only at the samples;
 //! - [`global_search`]: solving every seed-point combination and ranking the local optima.
 
@@ -19,6 +20,7 @@ pub mod bfgs;
 pub mod certify;
 pub mod convex;
 pub mod cost;
+pub mod distance;
 pub mod dynamics;
 pub mod global_search;
 pub mod growth;

@@ -76,7 +76,7 @@ pub struct RayCast {
     pub converged: bool,
 }
 
-struct Pair<'a> {
+pub(crate) struct Pair<'a> {
     a: &'a ConvexBody,
     b: &'a ConvexBody,
     /// B's local frame to A's: `x_A = r x_B + t`.
@@ -86,10 +86,14 @@ struct Pair<'a> {
     hint_b: u32,
 }
 
-impl Pair<'_> {
+impl<'a> Pair<'a> {
+    /// The pair with B's frame mapped into A's by `r` (see [`frames`]).
+    pub(crate) fn new(a: &'a ConvexBody, b: &'a ConvexBody, r: Matrix3<f64>) -> Self {
+        Pair { a, b, r, rt: r.transpose(), hint_a: 0, hint_b: 0 }
+    }
     /// Support point of `K_core = (core A - p_A) ⊕ (p_B - core B)`.
     #[inline(always)]
-    fn support(&mut self, m: &Vector3<f64>) -> Vector3<f64> {
+    pub(crate) fn support(&mut self, m: &Vector3<f64>) -> Vector3<f64> {
         let ua = self.a.core_support_rel(m, &mut self.hint_a);
         let ub = self.b.core_support_rel(&-(self.rt * m), &mut self.hint_b);
         ua - self.r * ub
@@ -103,7 +107,7 @@ impl Pair<'_> {
 
 /// Closest point of a simplex (1 to 4 points) to `x`; the simplex is reduced to the smallest
 /// face that holds it. Returns the point.
-fn closest(x: &Vector3<f64>, s: &mut [Vector3<f64>; 4], len: &mut usize, scale: f64) -> Vector3<f64> {
+pub(crate) fn closest(x: &Vector3<f64>, s: &mut [Vector3<f64>; 4], len: &mut usize, scale: f64) -> Vector3<f64> {
     match *len {
         1 => s[0],
         2 => closest_segment(x, s, len),
@@ -365,7 +369,8 @@ fn cast(pair: &mut Pair<'_>, delta: &Vector3<f64>) -> (RayCast, Vector3<f64>) {
     (RayCast { sigma, sigma_upper: sigma_hi.max(sigma), normal, iterations, converged }, x)
 }
 
-fn frames(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> (Matrix3<f64>, Matrix3<f64>, Vector3<f64>) {
+/// A's rotation, B's frame in A's (`x_A = r x_B + t`) and `Δ = p_B - p_A` in A's frame.
+pub(crate) fn frames(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> (Matrix3<f64>, Matrix3<f64>, Vector3<f64>) {
     let ra: Matrix3<f64> = *pose_a.rotation.to_rotation_matrix().matrix();
     let rb: Matrix3<f64> = *pose_b.rotation.to_rotation_matrix().matrix();
     let rat = ra.transpose();
