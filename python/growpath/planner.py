@@ -102,7 +102,7 @@ class PathResult:
     coefficients: np.ndarray = field(repr=False)
     trajectory: Trajectory = field(repr=False)
     #: hard-constraint report (constrained mode): max_violation per family (scaled), feasible,
-    #: min_clearance (growth clearance at the samples, m), outer_iterations, rho
+    #: min_clearance (smallest Euclidean distance of a body pair at the samples, m), outer_iterations, rho
     constraints: dict | None = None
     #: certified clearance over [0, T] (growpath.certify): certified, min_clearance (m, a lower
     #: bound on the Euclidean distance of every checked body pair at every instant), ...

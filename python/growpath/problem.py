@@ -87,7 +87,7 @@ its default)::
     joint_limits = true                # the robot's joint position limits (URDF / built-in)
     velocity_limits = true             # |qd_i| <= limits.velocity[i]
     torque_limits = true               # |tau_i| <= limits.torque[i]
-    clearance = 0.0                    # >= 0 (m): (sigma* - 1)(d_A + d_B) >= clearance for every
+    clearance = 0.0                    # >= 0 (m): Euclidean distance >= clearance for every
                                        # link body / obstacle and self-collision body pair
     tolerance = 1e-6                   # > 0: feasibility tolerance of the scaled constraints
     refine_samples = 2                 # integer >= 0: re-solves with l doubled (up to this many

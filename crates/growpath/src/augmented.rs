@@ -8,12 +8,13 @@
 //! | joint limits | `(q_i - upper_i)/s_i`, `(lower_i - q_i)/s_i` | `s_i = max(1, |lower_i|, |upper_i|)` |
 //! | velocity limits | `qd_i/omega^c_i - 1`, `-qd_i/omega^c_i - 1` | |
 //! | torque limits | `tau_i/tau^c_i - 1`, `-tau_i/tau^c_i - 1` | |
-//! | clearance | `(c_min - c)/(d_A + d_B)`, `c = (sigma* - 1)(d_A + d_B)` per body pair | |
+//! | clearance | `(c_min - c)/(d_A + d_B)` per body pair | |
 //!
-//! The clearance is the growth-distance form `c = (sigma* - 1)(d_A + d_B)` (the same scale as
-//! the paper's `D^P = max(0, -c)`), over every link body with every obstacle and every body pair
-//! of the self-collision link pairs; `c >= c_min >= 0` implies `sigma* >= 1`, i.e. no
-//! penetration at the sample.
+//! The clearance `c` of a pair is its Euclidean distance when the bodies are apart (GJK, see
+//! `distance`) and `(sigma* - 1)(d_A + d_B) < 0` when they overlap (minus the paper's `D^P`);
+//! both vanish at contact, so `c` is continuous. It is imposed over every link body with every
+//! obstacle and every body pair of the self-collision link pairs; `c >= c_min >= 0` means the
+//! bodies are at least `c_min` apart at the sample.
 //!
 //! Method: minimise `L(x) = J_d(x) + sum_i psi_i(x)` with
 //! `psi_i = (max(0, lambda_i + rho g_i)^2 - lambda_i^2) / (2 rho)` by the existing BFGS (exact
@@ -47,7 +48,7 @@ pub struct ConstraintReport {
     pub max_violation: [f64; 4],
     /// All of them within the tolerance.
     pub feasible: bool,
-    /// Smallest growth clearance `(sigma* - 1)(d_A + d_B)` over the samples and body pairs (m)
+    /// Smallest clearance (Euclidean distance, or minus the penetration) over the samples and body pairs (m)
     /// (only pairs the ball bound cannot clear are evaluated; infinite if there are no pairs).
     pub min_clearance: f64,
     /// Outer iterations (BFGS runs) and the final penalty `rho`.
@@ -204,6 +205,41 @@ mod tests {
             let fm = evaluate_augmented(&p, &xp, &terms, &mut ws, None, None).total;
             let fd = (fp - fm) / (2.0 * h);
             assert!((fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "coefficient {i}: exact {} vs differences {fd}", g[i]);
+        }
+    }
+
+    #[test]
+    fn clearance_gradient_matches_central_differences() {
+        // A box near the path and a 0.3 m margin: first apart from every link (Euclidean
+        // clearances active), then where a link passes through it (overlaps active too).
+        for (centre, overlapping) in [([0.7, 0.0, 0.9], false), ([0.7, 0.0, 0.55], true)] {
+            let cube = crate::convex::ConvexBody::cuboid(&nalgebra::Isometry3::identity(), &nalgebra::Vector3::new(0.1, 0.1, 0.1), nalgebra::Point3::origin());
+            let mut p = problem().with_constraints(Some(HardConstraints { clearance: 0.3, ..HardConstraints::default() }));
+            p.obstacles = vec![crate::problem::Obstacle { name: "cube".into(), body: cube, pose: nalgebra::Isometry3::translation(centre[0], centre[1], centre[2]) }];
+            let p = p.with_self_collision(vec![(0, 2)]);
+            let x: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
+            let count = constraints_per_sample(&p) * (p.samples() + 1);
+            let terms = AugmentedTerms { multipliers: vec![0.5; count], rho: 50.0 };
+            let mut ws = CostWorkspace::new(&p);
+            let mut values = vec![0.0; count];
+            let value = evaluate_augmented(&p, &x, &terms, &mut ws, None, Some(&mut values));
+            let per_sample = constraints_per_sample(&p);
+            let obstacle_slots = 6 * p.dof()..6 * p.dof() + p.model.links.len();
+            let active = values.chunks(per_sample).flat_map(|c| c[obstacle_slots.clone()].to_vec()).filter(|g| *g > -0.5 / 50.0).count();
+            assert_eq!(value.obstacle > 0.0, overlapping, "centre {centre:?}: J_o {}", value.obstacle);
+            assert!(active > 0, "centre {centre:?}: no active obstacle clearance");
+            let mut g = vec![0.0; x.len()];
+            evaluate_augmented(&p, &x, &terms, &mut ws, Some(&mut g), None);
+            for i in 0..x.len() {
+                let h = 1e-6;
+                let mut xp = x.clone();
+                xp[i] += h;
+                let fp = evaluate_augmented(&p, &xp, &terms, &mut ws, None, None).total;
+                xp[i] -= 2.0 * h;
+                let fm = evaluate_augmented(&p, &xp, &terms, &mut ws, None, None).total;
+                let fd = (fp - fm) / (2.0 * h);
+                assert!((fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "centre {centre:?}, coefficient {i}: exact {} vs differences {fd}", g[i]);
+            }
         }
     }
 

@@ -23,7 +23,8 @@
 
 use crate::convex::ConvexBody;
 use crate::dynamics::{rnea, rnea_adjoint, DynamicsData};
-use crate::growth::{bounding_balls_disjoint, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint, Growth};
+use crate::distance::{distance, distance_with_gradient};
+use crate::growth::{bounding_balls_disjoint, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint, PoseGradient};
 use crate::kinematics::KinematicsData;
 use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
 use crate::spline::SUPPORT;
@@ -220,17 +221,18 @@ fn pair_bodies<'a>(problem: &'a PlanningProblem, kinematics: &KinematicsData, pa
     }
 }
 
-/// Adds `factor d sigma* / dq` of a pair's growth function into `g_q`: body A moves with the
-/// joints up to its link, body B (if a link body) with the joints up to its own.
-fn add_pair_gradient(kinematics: &KinematicsData, pair: &BodyPair, growth: &Growth, factor: f64, g_q: &mut [f64]) {
+/// Adds `factor d f / dq` of a function `f` of a pair's poses (gradients `grad_a`, `grad_b`) into
+/// `g_q`: body A moves with the joints up to its link, body B (if a link body) with the joints up
+/// to its own.
+fn add_pair_gradient(kinematics: &KinematicsData, pair: &BodyPair, grad_a: &PoseGradient, grad_b: &PoseGradient, factor: f64, g_q: &mut [f64]) {
     for joint in 0..=pair.link {
         let (angular, linear) = &kinematics.joint_twists[joint];
-        g_q[joint] += factor * (growth.grad_a.angular.dot(angular) + growth.grad_a.linear.dot(linear));
+        g_q[joint] += factor * (grad_a.angular.dot(angular) + grad_a.linear.dot(linear));
     }
     if let PairOther::Body { link, .. } = pair.other {
         for joint in 0..=link {
             let (angular, linear) = &kinematics.joint_twists[joint];
-            g_q[joint] += factor * (growth.grad_b.angular.dot(angular) + growth.grad_b.linear.dot(linear));
+            g_q[joint] += factor * (grad_b.angular.dot(angular) + grad_b.linear.dot(linear));
         }
     }
 }
@@ -257,7 +259,7 @@ fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradie
         value += depth * depth;
         if let Some(scale) = gradient {
             let growth = growth_function_with_gradient(a, &pose_a, b, &pose_b);
-            add_pair_gradient(kinematics, pair, &growth, -2.0 * scale * depth * (a.half_diameter() + b.half_diameter()), &mut ws.sample_gradient.q);
+            add_pair_gradient(kinematics, pair, &growth.grad_a, &growth.grad_b, -2.0 * scale * depth * (a.half_diameter() + b.half_diameter()), &mut ws.sample_gradient.q);
         }
     }
     value
@@ -425,16 +427,30 @@ fn phr(g: f64, lambda: f64, rho: f64) -> (f64, f64) {
     if t > 0.0 { ((t * t - lambda * lambda) / (2.0 * rho), t) } else { (-lambda * lambda / (2.0 * rho), 0.0) }
 }
 
-/// A lower bound on the growth clearance `(sigma* - 1)(d_A + d_B)` of two placed bodies, from
-/// balls only: `sigma* >= |p_B - p_A| / (r_A + r_B)` (balls about the seeds), and
-/// `dist(A, B) <= (sigma* - 1)(r_A + r_B)` with the ball distance as a lower bound of `dist`.
-fn clearance_lower_bound(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
+/// A lower bound on the distance of two placed bodies: the distance of their bounding balls.
+fn bounding_ball_distance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
+    ((pose_b * b.ball_centre) - (pose_a * a.ball_centre)).norm() - a.ball_radius - b.ball_radius
+}
+
+/// The clearance of a pair for the margin constraint: the Euclidean distance when the bodies are
+/// apart (GJK), `(sigma* - 1)(d_A + d_B) <= 0` when they overlap (both vanish at contact); with
+/// `gradient`, also its derivatives with respect to both poses.
+fn pair_clearance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>, gradient: bool) -> (f64, Option<(PoseGradient, PoseGradient)>) {
     let scale = a.half_diameter() + b.half_diameter();
-    let (ra, rb) = (a.max_vertex_distance_from_seed(), b.max_vertex_distance_from_seed());
-    let seeds = ((pose_b * b.seed()) - (pose_a * a.seed())).norm();
-    let from_seeds = (seeds / (ra + rb) - 1.0) * scale;
-    let balls = ((pose_b * b.ball_centre) - (pose_a * a.ball_centre)).norm() - a.ball_radius - b.ball_radius;
-    from_seeds.max(balls * scale / (ra + rb))
+    if gradient {
+        let d = distance_with_gradient(a, pose_a, b, pose_b);
+        if d.distance.lower > 0.0 {
+            return (d.distance.lower, Some((d.grad_a, d.grad_b)));
+        }
+        let g = growth_function_with_gradient(a, pose_a, b, pose_b);
+        ((g.sigma - 1.0) * scale, Some((g.grad_a * scale, g.grad_b * scale)))
+    } else {
+        let d = distance(a, pose_a, b, pose_b).lower;
+        if d > 0.0 {
+            return (d, None);
+        }
+        ((growth_function(a, pose_a, b, pose_b) - 1.0) * scale, None)
+    }
 }
 
 /// The constraint values of one sample (scaled, tightened by the tolerance: see `augmented`),
@@ -507,7 +523,7 @@ fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut
             ws.sample_gradient.qdd[j] += a.qdd[j];
         }
     }
-    // Clearance: g = (c_min - (sigma* - 1)(d_A + d_B)) / (d_A + d_B) + tol.
+    // Clearance: g = (c_min - c) / (d_A + d_B) + tol, c the pair's clearance (`pair_clearance`).
     let kinematics = &ws.dynamics.kinematics;
     for (p_index, pair) in problem.body_pairs().iter().enumerate() {
         let slot = 6 * n + p_index;
@@ -515,20 +531,14 @@ fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut
         let scale = a.half_diameter() + b.half_diameter();
         let required = hard.clearance + tol * scale;
         if lambda[slot] == 0.0 {
-            let bound = clearance_lower_bound(a, &pose_a, b, &pose_b);
+            let bound = bounding_ball_distance(a, &pose_a, b, &pose_b);
             if bound >= required {
                 // psi = 0 exactly; g is at most this (negative) value.
                 if record { out[slot] = (required - bound) / scale; }
                 continue;
             }
         }
-        let (sigma, growth) = if gradient {
-            let g = growth_function_with_gradient(a, &pose_a, b, &pose_b);
-            (g.sigma, Some(g))
-        } else {
-            (growth_function(a, &pose_a, b, &pose_b), None)
-        };
-        let clearance = (sigma - 1.0) * scale;
+        let (clearance, pose_gradients) = pair_clearance(a, &pose_a, b, &pose_b, gradient);
         if clearance < 0.0 {
             obstacle += clearance * clearance;
         }
@@ -536,8 +546,8 @@ fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut
         if record { out[slot] = g; }
         let (p, d) = phr(g, lambda[slot], rho);
         psi += p;
-        if let (Some(growth), true) = (growth, d != 0.0) {
-            add_pair_gradient(kinematics, pair, &growth, -d, &mut ws.sample_gradient.q);
+        if let (Some((grad_a, grad_b)), true) = (pose_gradients, d != 0.0) {
+            add_pair_gradient(kinematics, pair, &grad_a, &grad_b, -d / scale, &mut ws.sample_gradient.q);
         }
     }
     (psi, obstacle)

@@ -8,10 +8,19 @@
 //! `s = s_K(v)`: `|v|` bounds `dist(Δ, K_core)` from above, and the support plane `v·y = v·s`
 //! puts `Δ` at distance `(v·Δ - v·s)/|v|` beyond `K_core`, a lower bound. The largest lower bound
 //! minus `rho` is what the certificate of clearance uses.
+//!
+//! # Gradient
+//! `dist = max_{|n| = 1} (min_{b in B} n·b - max_{a in A} n·a)`, attained at the final unit `n`
+//! (world frame, from A towards B), so by the envelope theorem its derivative along a world twist
+//! `(w, v)` of B is `n·(v + w × x_B)`, `x_B` B's support point in direction `-n`, and that of A
+//! is `-n·(v + w × x_A)`, `x_A` A's support point in direction `n`. Where a support set is more
+//! than a point (face contact) the distance has a kink under rotation and the support point
+//! chosen gives one side's derivative.
 
 use nalgebra::{Isometry3, Vector3};
 
 use crate::convex::ConvexBody;
+use crate::growth::PoseGradient;
 use crate::raycast::{closest, frames, Pair};
 
 /// GJK stops when the bounds are this close, relative to the upper bound.
@@ -28,17 +37,75 @@ pub struct Distance {
     pub iterations: usize,
 }
 
+/// The distance with its derivatives with respect to both poses (see the module documentation).
+#[derive(Clone, Copy, Debug)]
+pub struct DistanceGradient {
+    pub distance: Distance,
+    pub grad_a: PoseGradient,
+    pub grad_b: PoseGradient,
+}
+
 /// The distance between `a` at `pose_a` and `b` at `pose_b` (see the module documentation).
 pub fn distance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Distance {
+    gjk(a, pose_a, b, pose_b).0
+}
+
+/// The distance with its gradient; the gradient is zero where the bodies touch or overlap.
+pub fn distance_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> DistanceGradient {
+    let (distance, witness) = gjk(a, pose_a, b, pose_b);
+    if !(distance.lower > 0.0) {
+        return DistanceGradient { distance, grad_a: PoseGradient::default(), grad_b: PoseGradient::default() };
+    }
+    // Witness points of the cores (the margins move along n and do not change n·(w × x)).
+    let n = pose_a.rotation * witness.normal;
+    let x_a = pose_a * (a.seed() + witness.on_a);
+    let x_b = pose_a * (a.seed() + witness.on_a + witness.gap);
+    DistanceGradient { distance, grad_a: PoseGradient { angular: -x_a.coords.cross(&n), linear: -n }, grad_b: PoseGradient { angular: x_b.coords.cross(&n), linear: n } }
+}
+
+/// Where GJK ended, in A's frame: the unit direction of the best lower bound, the witness point
+/// of A's core relative to A's seed, and the vector from it to B's witness point.
+struct Witness {
+    normal: Vector3<f64>,
+    on_a: Vector3<f64>,
+    gap: Vector3<f64>,
+}
+
+/// Barycentric coordinates of `c` in the simplex `s[..len]` (which holds it: `closest` reduced it).
+fn barycentric(c: &Vector3<f64>, s: &[Vector3<f64>]) -> [f64; 3] {
+    match s.len() {
+        1 => [1.0, 0.0, 0.0],
+        2 => {
+            let e = s[1] - s[0];
+            let t = ((c - s[0]).dot(&e) / e.norm_squared()).clamp(0.0, 1.0);
+            [1.0 - t, t, 0.0]
+        }
+        _ => {
+            let (e1, e2, r) = (s[1] - s[0], s[2] - s[0], c - s[0]);
+            let (g11, g12, g22) = (e1.dot(&e1), e1.dot(&e2), e2.dot(&e2));
+            let (b1, b2) = (e1.dot(&r), e2.dot(&r));
+            let det = g11 * g22 - g12 * g12;
+            let (u, v) = ((g22 * b1 - g12 * b2) / det, (g11 * b2 - g12 * b1) / det);
+            [1.0 - u - v, u, v]
+        }
+    }
+}
+
+/// GJK in A's frame (see the module documentation).
+fn gjk(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> (Distance, Witness) {
     let (_, r, delta) = frames(a, pose_a, b, pose_b);
     let mut pair = Pair::new(a, b, r);
     let rho = a.margin() + b.margin();
     let scale = a.max_vertex_distance_from_seed() + b.max_vertex_distance_from_seed();
+    // The simplex of K_core points, with each point's part from A (`u_A`; the point is u_A - r u_B).
     let mut simplex = [Vector3::zeros(); 4];
-    simplex[0] = pair.support(&delta);
+    let mut from_a = [Vector3::zeros(); 4];
+    let (ua, rub) = pair.support_parts(&delta);
+    (simplex[0], from_a[0]) = (ua - rub, ua);
     let mut len = 1;
     let mut c = simplex[0];
     let (mut lower, mut upper) = (f64::NEG_INFINITY, f64::INFINITY);
+    let mut witness = Witness { normal: Vector3::zeros(), on_a: ua, gap: delta - c };
     let mut iterations = 1;
     loop {
         let v = delta - c;
@@ -48,21 +115,34 @@ pub fn distance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b:
             lower = lower.max(0.0);
             break;
         }
-        let s = pair.support(&v);
+        let weights = barycentric(&c, &simplex[..len]);
+        let on_a = (0..len).map(|i| from_a[i] * weights[i]).sum();
+        let (ua, rub) = pair.support_parts(&v);
+        let s = ua - rub;
         iterations += 1;
-        lower = lower.max(v.dot(&(delta - s)) / v_norm);
+        let separation = v.dot(&(delta - s)) / v_norm;
+        if separation > lower {
+            lower = separation;
+            witness = Witness { normal: v / v_norm, on_a, gap: v };
+        }
         if upper - lower <= RELATIVE_TOLERANCE * upper || iterations >= MAX_ITERATIONS || simplex[..len].iter().any(|q| (q - s).norm_squared() <= 1e-30 * scale * scale) {
             break;
         }
-        simplex[len] = s;
+        (simplex[len], from_a[len]) = (s, ua);
         len += 1;
+        let kept = simplex;
         let next = closest(&delta, &mut simplex, &mut len, scale);
         if (delta - next).norm() >= v_norm {
             break; // no progress in floating point
         }
+        // `closest` keeps a subset of the points, in order: carry their parts from A along.
+        let parts = from_a;
+        for i in 0..len {
+            from_a[i] = parts[(0..4).find(|&j| kept[j] == simplex[i]).expect("closest keeps simplex points")];
+        }
         c = next;
     }
-    Distance { lower: lower - rho, upper: (upper - rho).max(0.0), iterations }
+    (Distance { lower: lower - rho, upper: (upper - rho).max(0.0), iterations }, witness)
 }
 
 #[cfg(test)]
@@ -94,6 +174,34 @@ mod tests {
         let d = distance(&s, &Isometry3::identity(), &cube(0.5), &Isometry3::translation(1.0, 1.0, 0.0));
         let exact = 0.5 * 2f64.sqrt() - 0.2;
         assert!(d.lower <= exact + 1e-12 && (d.lower - exact).abs() < 1e-9, "{d:?} vs {exact}");
+    }
+
+    #[test]
+    fn gradient_matches_central_differences() {
+        // A box and a capsule, apart, in general poses; twists applied as small rigid motions.
+        let a = ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.3, 0.2, 0.1), Point3::new(0.05, 0.0, 0.0));
+        let b = ConvexBody::capsule(Point3::new(-0.2, 0.0, 0.0), Point3::new(0.3, 0.1, 0.0), 0.05, Point3::origin()).unwrap();
+        let pose_a = Isometry3::from_parts(Translation3::new(0.1, -0.2, 0.3), UnitQuaternion::from_euler_angles(0.3, -0.2, 0.7));
+        let pose_b = Isometry3::from_parts(Translation3::new(0.9, 0.4, 0.1), UnitQuaternion::from_euler_angles(-0.5, 0.4, 0.1));
+        let g = distance_with_gradient(&a, &pose_a, &b, &pose_b);
+        assert!(g.distance.lower > 0.1, "{:?}", g.distance);
+        let moved = |pose: &Isometry3<f64>, twist: &[f64; 6], h: f64| {
+            let w = Vector3::new(twist[0], twist[1], twist[2]) * h;
+            let v = Vector3::new(twist[3], twist[4], twist[5]) * h;
+            // The world motion x -> R(w) x + v', a rigid motion with velocity v + w × x at h -> 0.
+            let rotation = UnitQuaternion::from_scaled_axis(w);
+            Isometry3::from_parts(Translation3::from(v), rotation) * pose
+        };
+        for k in 0..6 {
+            let mut twist = [0.0; 6];
+            twist[k] = 1.0;
+            let h = 1e-6;
+            let fd_b = (distance(&a, &pose_a, &b, &moved(&pose_b, &twist, h)).lower - distance(&a, &pose_a, &b, &moved(&pose_b, &twist, -h)).lower) / (2.0 * h);
+            let fd_a = (distance(&a, &moved(&pose_a, &twist, h), &b, &pose_b).lower - distance(&a, &moved(&pose_a, &twist, -h), &b, &pose_b).lower) / (2.0 * h);
+            let exact = |p: &PoseGradient| [p.angular.x, p.angular.y, p.angular.z, p.linear.x, p.linear.y, p.linear.z][k];
+            assert!((fd_b - exact(&g.grad_b)).abs() < 1e-7, "B, twist {k}: {fd_b} vs {}", exact(&g.grad_b));
+            assert!((fd_a - exact(&g.grad_a)).abs() < 1e-7, "A, twist {k}: {fd_a} vs {}", exact(&g.grad_a));
+        }
     }
 
     #[test]

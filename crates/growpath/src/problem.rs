@@ -55,7 +55,7 @@ pub struct HardConstraints {
     /// `|tau_i| <= tau^c_i` (the problem's torque limits).
     pub torque_limits: bool,
     /// Clearance margin `c_min >= 0` (m): every body pair (link-obstacle and self-collision) must
-    /// have growth clearance `(sigma* - 1)(d_A + d_B) >= c_min`.
+    /// be at least `c_min` apart (Euclidean distance) at every sample.
     pub clearance: f64,
     /// Feasibility tolerance of the scaled constraints (see `augmented`), e.g. `1e-6`.
     pub tolerance: f64,

@@ -91,6 +91,13 @@ impl<'a> Pair<'a> {
     pub(crate) fn new(a: &'a ConvexBody, b: &'a ConvexBody, r: Matrix3<f64>) -> Self {
         Pair { a, b, r, rt: r.transpose(), hint_a: 0, hint_b: 0 }
     }
+    /// The two parts `(u_A, r u_B)` of the support point `u_A - r u_B` of `K_core` (A's frame,
+    /// relative to the seeds).
+    pub(crate) fn support_parts(&mut self, m: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let ua = self.a.core_support_rel(m, &mut self.hint_a);
+        let ub = self.b.core_support_rel(&-(self.rt * m), &mut self.hint_b);
+        (ua, self.r * ub)
+    }
     /// Support point of `K_core = (core A - p_A) ⊕ (p_B - core B)`.
     #[inline(always)]
     pub(crate) fn support(&mut self, m: &Vector3<f64>) -> Vector3<f64> {
