@@ -2,13 +2,13 @@
 //! section 2, whose growth models `A(sigma) = { p + sigma (x - p) : x in A }` define the growth
 //! distance (see `growth`).
 //!
-//! A body is a polytope (vertices, faces, edges), a sphere, a capsule, or any convex
+//! A body is a polytope (vertices, faces, edges), a sphere, a capsule, a cylinder, or any convex
 //! body given by its support mapping ([`SupportMap`]). Every body has a support mapping
 //! (`support_rel`), which is all the iterative growth distance needs; polytopes also keep the
 //! face and edge data of the closed form. `d`, half the body's diameter (the scale of the
 //! penetration growth distance `D^P`), is: for a polytope half the largest vertex-to-vertex
 //! distance (half the diagonal for a box), for a sphere its radius, for a capsule its
-//! half-length plus its radius; for a custom
+//! half-length plus its radius, for a cylinder `sqrt(half_length^2 + radius^2)`; for a custom
 //! body the value given to [`ConvexBody::from_support_map`].
 
 use std::sync::Arc;
@@ -38,6 +38,7 @@ pub enum Shape {
     /// The points within `radius` of the segment `[a, b]`.
     Capsule { a: Point3<f64>, b: Point3<f64>, radius: f64 },
     /// `centre + s axis + y`, `|s| <= half_length`, `y ⊥ axis`, `|y| <= radius`.
+    Cylinder { centre: Point3<f64>, axis: Unit<Vector3<f64>>, half_length: f64, radius: f64 },
     /// Any convex body through its support mapping, with a ball inside it (`inner_centre`,
     /// `inner_radius`) that certifies seeds and scales the stopping bound of the ray cast.
     Custom { map: Arc<dyn SupportMap>, inner_centre: Point3<f64>, inner_radius: f64 },
@@ -55,7 +56,7 @@ pub enum ConvexError {
     NotConvex { index: usize },
     /// The seed point is not strictly inside the body.
     SeedNotInterior,
-    /// A sphere or capsule with a non-positive or non-finite size.
+    /// A sphere, capsule or cylinder with a non-positive or non-finite size.
     BadSize(&'static str),
 }
 
@@ -328,6 +329,19 @@ impl ConvexBody {
         Self::primitive(Shape::Capsule { a, b, radius }, seed, half + radius, mid, half + radius, 2.0 * (half + radius))
     }
 
+    /// The solid cylinder `centre + s axis + y` (`|s| <= half_length`, `y ⊥ axis`,
+    /// `|y| <= radius`), with a seed point strictly inside.
+    pub fn cylinder(centre: Point3<f64>, axis: Vector3<f64>, half_length: f64, radius: f64, seed: Point3<f64>) -> Result<Self, ConvexError> {
+        if !(radius > 0.0 && radius.is_finite() && half_length > 0.0 && half_length.is_finite()) || !centre.coords.iter().all(|c| c.is_finite()) {
+            return Err(ConvexError::BadSize("a cylinder needs a finite centre and a positive finite radius and half-length"));
+        }
+        if !(axis.norm() > 0.0 && axis.iter().all(|c| c.is_finite())) {
+            return Err(ConvexError::BadSize("a cylinder needs a non-zero finite axis"));
+        }
+        let d = half_length.hypot(radius);
+        Self::primitive(Shape::Cylinder { centre, axis: Unit::new_normalize(axis), half_length, radius }, seed, d, centre, d, 2.0 * d)
+    }
+
     /// Any convex body given by its support mapping, with `half_diameter` (`d` of `D^P`, half
     /// the body's width in its widest direction), a ball inside the body (`inner`: centre and
     /// radius) and a ball containing it (`outer`), all supplied by the caller. Seeds must lie
@@ -397,6 +411,13 @@ impl ConvexBody {
                 self.inner_radius = radius - segment_distance(&seed, a, b);
                 self.outer_radius = radius + (seed - a).norm().max((seed - b).norm());
             }
+            Shape::Cylinder { centre, axis, half_length, radius } => {
+                let rel = seed - centre;
+                let s = rel.dot(axis);
+                let rho = (rel - axis.as_ref() * s).norm();
+                self.inner_radius = (half_length - s.abs()).min(radius - rho);
+                self.outer_radius = (half_length + s.abs()).hypot(radius + rho);
+            }
             Shape::Custom { inner_centre, inner_radius, .. } => {
                 self.inner_radius = inner_radius - (seed - inner_centre).norm();
                 self.outer_radius = (seed - self.ball_centre).norm() + self.ball_radius;
@@ -457,6 +478,7 @@ impl ConvexBody {
                 let end = if m.dot(&(b - a)) >= 0.0 { b } else { a };
                 (end - self.seed) + unit_or_x(m) * *radius
             }
+            Shape::Cylinder { centre, axis, half_length, radius } => (centre - self.seed) + cylinder_support(axis, *half_length, *radius, m),
             Shape::Custom { map, .. } => map.support_point(m) - self.seed,
         }
     }
@@ -501,6 +523,18 @@ impl ConvexBody {
                 let l = e.norm();
                 if l > 0.0 && (m.dot(&e) / l).abs() <= tol {
                     vec![e / l]
+                } else {
+                    Vec::new()
+                }
+            }
+            Shape::Cylinder { axis, .. } => {
+                let s = m.dot(axis);
+                let radial = m - axis.as_ref() * s;
+                if radial.norm() <= tol {
+                    let (u, v) = perpendicular_pair(axis);
+                    vec![u, v]
+                } else if s.abs() <= tol {
+                    vec![axis.into_inner()]
                 } else {
                     Vec::new()
                 }
@@ -566,6 +600,11 @@ impl ConvexBody {
             Shape::Polytope => self.face_normals.iter().zip(&self.face_offsets).all(|(n, o)| n.dot(&p.coords) < o - tol),
             Shape::Sphere { centre, radius } => (p - centre).norm() < radius - tol,
             Shape::Capsule { a, b, radius } => segment_distance(p, a, b) < radius - tol,
+            Shape::Cylinder { centre, axis, half_length, radius } => {
+                let rel = p - centre;
+                let s = rel.dot(axis);
+                s.abs() < half_length - tol && (rel - axis.as_ref() * s).norm() < radius - tol
+            }
             Shape::Custom { inner_centre, inner_radius, .. } => (p - inner_centre).norm() < inner_radius - tol,
         }
     }
@@ -632,6 +671,34 @@ fn segment_distance(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
     (p - (a + e * t)).norm()
 }
 
+/// Support point (relative to the centre) of the cylinder `s axis + y`, `|s| <= half_length`,
+/// `y ⊥ axis`, `|y| <= radius`: the cap end `sign(m·axis) half_length axis` plus the rim point
+/// `radius y/|y|` of `y`, the part of `m` orthogonal to the axis. `y` is projected twice
+/// ("twice is enough"): for `m` within rounding of the axis one projection leaves a `y` whose
+/// own axial part is of its size, and scaling it to the radius would put the point up to
+/// `radius` off the cap, outside the body (the support value then under-estimates `h(m)`).
+#[inline]
+fn cylinder_support(axis: &Unit<Vector3<f64>>, half_length: f64, radius: f64, m: &Vector3<f64>) -> Vector3<f64> {
+    let a = axis.as_ref();
+    let s = m.dot(a);
+    let mut radial = m - a * s;
+    radial -= a * a.dot(&radial);
+    let rn = radial.norm();
+    let end = a * if s >= 0.0 { half_length } else { -half_length };
+    if rn > 0.0 {
+        end + radial * (radius / rn)
+    } else {
+        end
+    }
+}
+
+/// Two unit vectors completing `axis` to an orthonormal frame.
+fn perpendicular_pair(axis: &Unit<Vector3<f64>>) -> (Vector3<f64>, Vector3<f64>) {
+    let a = axis.as_ref();
+    let helper = if a.x.abs() < 0.6 { Vector3::x() } else { Vector3::y() };
+    let u = a.cross(&helper).normalize();
+    (u, a.cross(&u))
+}
 
 /// Whether the vectors span three dimensions (with a tolerance on unit normals).
 fn rank3(ns: &[&Vector3<f64>]) -> bool {
