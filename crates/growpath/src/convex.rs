@@ -44,6 +44,19 @@ pub enum Shape {
     Custom { map: Arc<dyn SupportMap>, inner_centre: Point3<f64>, inner_radius: f64 },
 }
 
+/// The curved summand of a body that is `core ⊕ curved`, the core a polytope, a segment or a
+/// point: `h(m) = h_core(m) + h_curved(m)`. Spheres are their centre ⊕ a ball, capsules their
+/// segment ⊕ a ball, cylinders their axis segment ⊕ a disc; polytopes have no curved part.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Curved {
+    /// Polytopes: `h_curved = 0`.
+    None,
+    /// The ball of this radius about the origin: `h = r|m|`.
+    Ball(f64),
+    /// The disc of this radius about the origin, orthogonal to the unit axis: `h = r|m - (m·a)a|`.
+    Disc(Vector3<f64>, f64),
+}
+
 /// Why a set of vertices or a seed point does not make a valid convex body.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ConvexError {
@@ -510,6 +523,36 @@ impl ConvexBody {
             Shape::Polytope => self.extreme(m, true),
             _ => m.dot(&self.support_rel(m, &mut 0)),
         }
+    }
+
+    /// The body as `core ⊕ curved` (see [`Curved`]); `None` for a custom support mapping.
+    pub(crate) fn curved_part(&self) -> Option<Curved> {
+        match &self.shape {
+            Shape::Polytope => Some(Curved::None),
+            Shape::Sphere { radius, .. } | Shape::Capsule { radius, .. } => Some(Curved::Ball(*radius)),
+            Shape::Cylinder { axis, radius, .. } => Some(Curved::Disc(axis.into_inner(), *radius)),
+            Shape::Custom { .. } => None,
+        }
+    }
+
+    /// The points `x - seed` of the core (see [`Curved`]) that span its face with outward normal
+    /// `m` (unit, local frame): the vertices within `tol` times the body's size of the support
+    /// plane (a polytope's vertices, a segment's end points, a sphere's centre). Not defined for
+    /// custom bodies (empty).
+    pub(crate) fn core_face_points(&self, m: &Vector3<f64>, tol: f64) -> Vec<Vector3<f64>> {
+        let ends: [Point3<f64>; 2] = match &self.shape {
+            Shape::Polytope => {
+                let h = self.extreme(m, true);
+                return self.rel_vertices.iter().filter(|v| m.dot(v) >= h - tol * self.scale).copied().collect();
+            }
+            Shape::Sphere { centre, .. } => return vec![centre - self.seed],
+            Shape::Capsule { a, b, .. } => [*a, *b],
+            Shape::Cylinder { centre, axis, half_length, .. } => [centre - axis.as_ref() * *half_length, centre + axis.as_ref() * *half_length],
+            Shape::Custom { .. } => return Vec::new(),
+        };
+        let (h0, h1) = (m.dot(&ends[0].coords), m.dot(&ends[1].coords));
+        let h = h0.max(h1);
+        ends.iter().zip([h0, h1]).filter(|(_, hk)| *hk >= h - tol * self.scale).map(|(e, _)| e - self.seed).collect()
     }
 
     /// Unit tangent directions (local frame, at most 2) of the face of the body with outward

@@ -22,7 +22,7 @@
 //!
 //! # Which method
 //! The closed form above needs face and edge data, so it serves polytope pairs only; every other
-//! pair (spheres, capsules, custom support mappings, and mixed pairs) goes to the
+//! pair (spheres, capsules, cylinders, custom support mappings, and mixed pairs) goes to the
 //! GJK ray cast of [`crate::raycast`], exact to a certified `1e-12` relative. For polytope pairs
 //! [`use_closed_form`] picks whichever is faster: the closed form for two parallelepipeds (boxes),
 //! the ray cast otherwise (its cost grows with the vertex count, not with the edge pairs).

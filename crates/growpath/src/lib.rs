@@ -5,7 +5,7 @@
 //! The modules follow the paper's concepts, from the robot to the global search:
 //! - [`model`]: the serial chain (joints, links, mass properties, collision bodies);
 //! - [`kinematics`] and [`dynamics`]: forward kinematics, inverse dynamics (recursive Newton-Euler) and its derivatives;
-//! - [`convex`], [`growth`] and [`raycast`]: convex bodies (polytopes, spheres, capsules, support maps) with seed points,
+//! - [`convex`], [`growth`] and [`raycast`]: convex bodies (polytopes, spheres, capsules, cylinders, support maps) with seed points,
 //!   growth function (closed form and GJK ray cast) and penetration growth distance;
 //! - [`spline`]: quintic B-spline joint paths with the boundary conditions eliminated (eqs. (4)-(9));
 //! - [`cost`]: the discrete objective `J = J_d + w_o J_o` (eq. (10)) and its gradient;

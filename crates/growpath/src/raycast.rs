@@ -34,19 +34,35 @@
 //! facet's triangle (interval width at rounding level); on curved parts it converges
 //! superlinearly and both bounds are of second order in the simplex's size.
 //!
+//! # Polish on curved patches
+//! Where `K` is curved in one direction only (a cylinder's rim ⊕ a polytope edge, its side ⊕ a
+//! vertex) or its support mapping has a rank-deficient Jacobian (rim ⊕ rim), the iteration stalls
+//! before the tolerance. Every body but a custom one is `core ⊕ curved` (core: polytope, segment
+//! or point; curved: nothing, a ball, or a disc: `convex::Curved`), so `h_K(n) = h_core(n) + Σ h_curved(n)`.
+//! At the exit normal the face of `K_core` is spanned by a few core points (a vertex, an edge, a
+//! face); with that structure guessed from the ray cast's normal, `1/sigma* = min h_K(n)` over
+//! `n·Δ = 1` becomes the smooth convex problem `min c·n + Σ h_curved(n)` over `n·Δ = 1`, `n ⊥` the
+//! face's tangents (a fixed normal when they span a plane, which includes a disc seen along its
+//! axis), solved by Newton's method with the closed-form Hessians of `r|n|` and `r|n - (n·a)a|`
+//! (`polish`). The result is certified like every other step: `ratio(n)` is a lower bound, and
+//! the hull of the points of `K` spanning its face at `n` (core face points ⊕ curved support
+//! points), at distance `δ` from the ray point, gives `sigma* ≤ ratio(n) (1 + δ/r_in)`.
+//! The gradient needs the exact normal (the value is of second order in its error, the gradient
+//! of first order), so [`ray_cast_with_gradient`] polishes every curved pair.
+//!
 //! # Gradient
 //! With `n` the supporting normal of `K` at the exit point (the final triangle's normal when the
 //! ray passes through it, else the last `v`) and `u_A`, `u_B` the support points of the bodies
 //! (relative to their seeds), `sigma* = n·Δ / n·(u_A - u_B)` and the derivative is the closed
 //! form's (see `growth`): `dsigma = [dn·g + n·dΔ - sigma n·dw] / D` with `g = Δ - sigma w`. `g`
 //! lies in the face of `K` through the exit point, spanned by the tangents `e_i` of the bodies'
-//! support faces (faces or edges of polytopes, the side line
+//! support faces (faces or edges of polytopes, the cap or side line of a cylinder, the side line
 //! of a capsule); since `n ⊥ e_i` with `e_i` fixed to its body, `dn·e_i = ω·(n × e_i)`, and writing
 //! `g = Σ α_i e_i` gives `dn·g`. Where both support sets are points (curved parts) `g = 0`.
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
 
-use crate::convex::ConvexBody;
+use crate::convex::{ConvexBody, Curved};
 use crate::growth::{Growth, PoseGradient};
 
 /// The certified relative width `(sigma_hi - sigma_lo) / sigma_lo` at which the ray cast stops.
@@ -236,14 +252,17 @@ fn ray_through_triangle(delta: &Vector3<f64>, s: &[Vector3<f64>; 4]) -> Option<(
     (t > 0.0).then(|| (t, n.normalize()))
 }
 
-/// The ray cast for bodies in A's local frame; `delta = p_B - p_A` there.
-fn cast(pair: &mut Pair<'_>, delta: &Vector3<f64>) -> (RayCast, Vector3<f64>) {
+/// The ray cast for bodies in A's local frame; `delta = p_B - p_A` there. With `exact_normal`
+/// the normal is polished ([`polish`]) even when the bounds already met: the value is then
+/// exact to second order in the normal's error, but the gradient only to first order.
+fn cast(pair: &mut Pair<'_>, delta: &Vector3<f64>, exact_normal: bool) -> (RayCast, Vector3<f64>) {
     let d2 = delta.norm_squared();
     let zero = RayCast { sigma: 0.0, sigma_upper: 0.0, normal: Vector3::zeros(), iterations: 0, converged: true };
     if d2 == 0.0 {
         return (zero, Vector3::zeros());
     }
     let r_in = pair.a.inner_radius + pair.b.inner_radius;
+    let curved = !(pair.a.is_polytope() && pair.b.is_polytope());
     // K = K_core ⊕ ball(rho): spheres and capsules enter as their centre / segment (finite
     // convergence on a polytopal core), their radii as the margin rho.
     let rho = pair.a.margin() + pair.b.margin();
@@ -274,7 +293,9 @@ fn cast(pair: &mut Pair<'_>, delta: &Vector3<f64>) -> (RayCast, Vector3<f64>) {
         sigma_hi = sigma_hi.min((1.0 / t) * (1.0 + excess / r_in));
         if sigma_hi - 1.0 / t <= RELATIVE_TOLERANCE / t {
             converged = true;
-            if let Some(n) = through {
+            // A triangle of a polytope's facet gives its exact normal; on a curved part the
+            // normal of the last support plane attains the returned bound.
+            if let (Some(n), false) = (through, curved) {
                 normal = n;
             }
             break;
@@ -315,8 +336,17 @@ fn cast(pair: &mut Pair<'_>, delta: &Vector3<f64>) -> (RayCast, Vector3<f64>) {
     }
     let mut sigma = 1.0 / t;
     let mut normal = normal.normalize();
-    if !converged {
-        // Curved parts: Newton on the normal. At the solution the support point s_K(n) lies on
+    if !converged || (exact_normal && curved) {
+        let start = if normal.dot(delta) > 0.0 { normal } else { delta.normalize() };
+        if let Some(p) = polish(pair, delta, &start, rho, r_in, scale) {
+            sigma = sigma.max(p.sigma_lo);
+            sigma_hi = sigma_hi.min(p.sigma_hi);
+            normal = p.normal.normalize();
+            converged = sigma_hi - sigma <= RELATIVE_TOLERANCE * sigma;
+        }
+    }
+    if !converged && (pair.a.curved_part().is_none() || pair.b.curved_part().is_none()) {
+        // Custom support mappings: Newton on the normal. At the solution the support point s_K(n) lies on
         // the ray; solve for the two components of s_K(n) off the ray with a finite-difference
         // Jacobian of the support mapping. Every n gives the lower bound ratio(n); the support
         // point p at distance δ from the ray point on its support plane gives
@@ -365,6 +395,259 @@ fn cast(pair: &mut Pair<'_>, delta: &Vector3<f64>) -> (RayCast, Vector3<f64>) {
     (RayCast { sigma, sigma_upper: sigma_hi.max(sigma), normal, iterations, converged }, x)
 }
 
+/// A curved summand of `K` in A's frame (B's disc axis rotated into it).
+fn curved_terms(pair: &Pair<'_>) -> Option<[Curved; 2]> {
+    let ca = pair.a.curved_part()?;
+    let cb = match pair.b.curved_part()? {
+        Curved::Disc(axis, r) => Curved::Disc(pair.r * axis, r),
+        other => other,
+    };
+    Some([ca, cb])
+}
+
+/// `y = m - (m·a)a`, projected twice (see `convex::cylinder_support`).
+#[inline]
+fn radial_part(axis: &Vector3<f64>, m: &Vector3<f64>) -> Vector3<f64> {
+    let y = m - axis * axis.dot(m);
+    y - axis * axis.dot(&y)
+}
+
+/// Value, support point (the gradient) and Hessian of `h_curved` at `n` (`n ≠ 0`; a disc needs
+/// `n` off its axis).
+fn curved_derivatives(c: &Curved, n: &Vector3<f64>) -> (f64, Vector3<f64>, Matrix3<f64>) {
+    match *c {
+        Curved::None => (0.0, Vector3::zeros(), Matrix3::zeros()),
+        Curved::Ball(r) => {
+            let l = n.norm();
+            let u = n / l;
+            (r * l, u * r, (Matrix3::identity() - u * u.transpose()) * (r / l))
+        }
+        Curved::Disc(a, r) => {
+            let y = radial_part(&a, n);
+            let l = y.norm();
+            let u = y / l;
+            (r * l, u * r, (Matrix3::identity() - a * a.transpose() - u * u.transpose()) * (r / l))
+        }
+    }
+}
+
+/// Points of the curved summand's face with outward normal `n`: the support point, or for a
+/// disc seen along its axis (within `tol`) the vertices of an inscribed 64-gon.
+fn curved_face_points(c: &Curved, n: &Vector3<f64>, tol: f64) -> Vec<Vector3<f64>> {
+    match *c {
+        Curved::None => vec![Vector3::zeros()],
+        Curved::Ball(r) => vec![n * (r / n.norm())],
+        Curved::Disc(a, r) => {
+            let y = radial_part(&a, n);
+            if y.norm() > tol * n.norm() {
+                return vec![y * (r / y.norm())];
+            }
+            let (u, v) = perpendicular_pair(&a);
+            (0..64).map(|k| (u * (k as f64 * std::f64::consts::TAU / 64.0).cos() + v * (k as f64 * std::f64::consts::TAU / 64.0).sin()) * r).collect()
+        }
+    }
+}
+
+/// Two unit vectors completing the unit vector `a` to an orthonormal frame.
+fn perpendicular_pair(a: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let helper = if a.x.abs() < 0.6 { Vector3::x() } else { Vector3::y() };
+    let u = a.cross(&helper).normalize();
+    (u, a.cross(&u))
+}
+
+/// Points `x_A - p_A - R (x_B - p_B)` spanning the face of `K_core` with outward normal `n`
+/// (A's frame), each body's face within `tol` (see `ConvexBody::core_face_points`).
+fn core_face(pair: &Pair<'_>, n: &Vector3<f64>, tol: f64) -> Vec<Vector3<f64>> {
+    let n = n.normalize();
+    let fa = pair.a.core_face_points(&n, tol);
+    let fb = pair.b.core_face_points(&-(pair.rt * n), tol);
+    fa.iter().flat_map(|p| fb.iter().map(move |q| p - pair.r * q)).collect()
+}
+
+/// Orthonormal basis of the span of `vectors` (directions shorter than `min_len` dropped).
+fn span_basis(vectors: impl IntoIterator<Item = Vector3<f64>>, min_len: f64) -> Vec<Vector3<f64>> {
+    let mut basis: Vec<Vector3<f64>> = Vec::new();
+    for mut d in vectors {
+        for _ in 0..2 {
+            for e in &basis {
+                d -= e * e.dot(&d);
+            }
+        }
+        let l = d.norm();
+        if l > min_len && basis.len() < 3 {
+            basis.push(d / l);
+        }
+    }
+    basis
+}
+
+/// Distance from `x` to the convex hull of `points` (GJK with Johnson's sub-algorithm).
+fn hull_distance(x: &Vector3<f64>, points: &[Vector3<f64>], scale: f64) -> f64 {
+    let mut s = [points[0], Vector3::zeros(), Vector3::zeros(), Vector3::zeros()];
+    let mut len = 1;
+    let mut c = points[0];
+    for _ in 0..64 {
+        let v = x - c;
+        let vn = v.norm();
+        if vn == 0.0 {
+            return 0.0;
+        }
+        let p = *points.iter().max_by(|p, q| v.dot(p).total_cmp(&v.dot(q))).unwrap();
+        if v.dot(&(p - c)) <= 1e-15 * vn * scale || s[..len].contains(&p) {
+            break;
+        }
+        s[len] = p;
+        len += 1;
+        c = closest(x, &mut s, &mut len, scale);
+    }
+    (x - c).norm()
+}
+
+/// Certified bounds of `sigma*` from a direction `n` (`n·Δ > 0`, A's frame): the lower bound
+/// `ratio(n) = n·Δ / h_K(n)`, and an upper bound from the points of `K` that span its face at
+/// `n` (core face points ⊕ curved face points): one of them within `δ` of the ray point
+/// `Δ / ratio` gives `sigma* ≤ ratio (1 + δ / r_in)` (the in-radius argument of the module docs).
+fn certify(pair: &mut Pair<'_>, curved: &[Curved; 2], delta: &Vector3<f64>, n: &Vector3<f64>, rho: f64, r_in: f64, scale: f64) -> (f64, f64) {
+    let lo = n.dot(delta) / n.dot(&pair.full_support(n, rho));
+    let mut points = core_face(pair, n, FACE_TOL);
+    for c in curved {
+        let extra = curved_face_points(c, n, FACE_TOL);
+        points = points.iter().flat_map(|p| extra.iter().map(move |q| p + q)).collect();
+    }
+    let delta_dist = hull_distance(&(delta / lo), &points, scale);
+    (lo, lo * (1.0 + delta_dist / r_in))
+}
+
+/// The exit normal of `K` for a guessed face structure (see [`polish`]): with the tangents `t`
+/// (orthonormal) of `K`'s face and `c` a point of its core face, minimise
+/// `h(n) = c·n + Σ h_curved(n)` over `n·Δ = 1`, `n ⊥ t` by Newton's method (`h` is convex and,
+/// on the true structure, smooth there with a positive definite reduced Hessian). Two tangents
+/// fix the normal. `None` when the structure is inconsistent.
+fn solve_structure(c: &Vector3<f64>, t: &[Vector3<f64>], curved: &[Curved; 2], delta: &Vector3<f64>, start: &Vector3<f64>) -> Option<Vector3<f64>> {
+    if t.len() >= 3 {
+        return None;
+    }
+    if t.len() == 2 {
+        let n = t[0].cross(&t[1]);
+        let nd = n.dot(delta);
+        return (nd.abs() > 1e-9 * delta.norm()).then(|| if nd > 0.0 { n } else { -n });
+    }
+    let dp = span_basis([*delta], 0.0);
+    let d_perp = t.iter().fold(*delta, |d, e| d - e * e.dot(delta));
+    let n_p = d_perp / d_perp.norm_squared();
+    let frame = span_basis(t.iter().copied().chain(dp).chain([Vector3::x(), Vector3::y(), Vector3::z()]), 1e-3);
+    if frame.len() != 3 {
+        return None;
+    }
+    let w: Vec<Vector3<f64>> = frame[t.len() + 1..].to_vec();
+    let value = |n: &Vector3<f64>| c.dot(n) + curved.iter().map(|k| curved_derivatives(k, n).0).sum::<f64>();
+    let st = start / start.dot(delta);
+    let mut z: Vec<f64> = w.iter().map(|e| e.dot(&(st - n_p))).collect();
+    let at = |z: &[f64]| w.iter().zip(z).fold(n_p, |n, (e, zi)| n + e * *zi);
+    for _ in 0..40 {
+        let n = at(&z);
+        let (mut grad, mut hess) = (*c, Matrix3::zeros());
+        for k in curved {
+            let (_, g, h) = curved_derivatives(k, &n);
+            grad += g;
+            hess += h;
+        }
+        let step: Vec<f64> = match w.len() {
+            1 => {
+                let h = w[0].dot(&(hess * w[0]));
+                if !(h > 0.0) {
+                    return None;
+                }
+                vec![-w[0].dot(&grad) / h]
+            }
+            _ => {
+                let hr = nalgebra::Matrix2::new(w[0].dot(&(hess * w[0])), w[0].dot(&(hess * w[1])), w[1].dot(&(hess * w[0])), w[1].dot(&(hess * w[1])));
+                let g = nalgebra::Vector2::new(w[0].dot(&grad), w[1].dot(&grad));
+                if !(hr.determinant() > 1e-12 * hr.trace() * hr.trace()) {
+                    return None;
+                }
+                let d = hr.lu().solve(&-g)?;
+                vec![d.x, d.y]
+            }
+        };
+        // Backtracking on the convex h (a full Newton step near the solution).
+        let h0 = value(&n);
+        let mut alpha = 1.0;
+        let mut next: Vec<f64>;
+        loop {
+            next = z.iter().zip(&step).map(|(zi, si)| zi + alpha * si).collect();
+            if value(&at(&next)) <= h0 + 1e-15 * h0.abs() || alpha < 1e-6 {
+                break;
+            }
+            alpha *= 0.5;
+        }
+        let moved = step.iter().map(|x| x * x).sum::<f64>().sqrt() * alpha;
+        z = next;
+        if !(moved > 1e-15 * n_p.norm()) {
+            break;
+        }
+    }
+    let n = at(&z);
+    n.iter().all(|x| x.is_finite()).then_some(n)
+}
+
+/// What [`polish`] found: certified bounds and the normal whose own bounds are tightest.
+struct Polished {
+    sigma_lo: f64,
+    sigma_hi: f64,
+    normal: Vector3<f64>,
+    /// `sigma_hi - sigma_lo` certified at `normal` alone.
+    normal_gap: f64,
+}
+
+/// Exact exit normal on a curved patch of `K` (bodies that are `core ⊕ curved`, see
+/// [`Curved`]): from the ray cast's normal, guess the face structure of `K` there (which core
+/// points span its face, whether a disc is seen along its axis) with a tolerance, solve it
+/// ([`solve_structure`]), guess again at the new normal, and certify ([`certify`]); looser
+/// tolerances first, tighter ones while the bounds do not meet. `None` for custom support
+/// mappings.
+fn polish(pair: &mut Pair<'_>, delta: &Vector3<f64>, start: &Vector3<f64>, rho: f64, r_in: f64, scale: f64) -> Option<Polished> {
+    let curved = curved_terms(pair)?;
+    let (lo, hi) = certify(pair, &curved, delta, start, rho, r_in, scale);
+    let mut best = Polished { sigma_lo: lo, sigma_hi: hi, normal: *start, normal_gap: hi - lo };
+    for tol in [1e-4, 1e-6, 1e-8, 1e-10] {
+        let mut n = *start;
+        for _ in 0..3 {
+            let Some(next) = solve_guessed_structure(pair, &curved, delta, &n, tol, scale) else { break };
+            n = next;
+        }
+        let (lo, hi) = certify(pair, &curved, delta, &n, rho, r_in, scale);
+        best.sigma_lo = best.sigma_lo.max(lo);
+        best.sigma_hi = best.sigma_hi.min(hi);
+        if hi - lo < best.normal_gap {
+            best.normal = n;
+            best.normal_gap = hi - lo;
+        }
+        if best.normal_gap <= RELATIVE_TOLERANCE * lo {
+            break;
+        }
+    }
+    Some(best)
+}
+
+/// One step of [`polish`]: the face structure of `K` at `n` within `tol`, solved.
+fn solve_guessed_structure(pair: &Pair<'_>, curved: &[Curved; 2], delta: &Vector3<f64>, n: &Vector3<f64>, tol: f64, scale: f64) -> Option<Vector3<f64>> {
+    let nn = n.normalize();
+    let face = core_face(pair, &nn, tol);
+    let mut tangents: Vec<Vector3<f64>> = face.iter().map(|p| p - face[0]).collect();
+    for c in curved {
+        if let Curved::Disc(a, _) = c {
+            if radial_part(a, &nn).norm() <= tol {
+                let (u, v) = perpendicular_pair(a);
+                tangents.extend([u, v]);
+            }
+        }
+    }
+    let basis = span_basis(tangents, 1e-9 * scale);
+    let next = solve_structure(&face[0], &basis, curved, delta, n)?;
+    (next.dot(delta) > 0.0).then_some(next)
+}
+
 fn frames(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> (Matrix3<f64>, Matrix3<f64>, Vector3<f64>) {
     let ra: Matrix3<f64> = *pose_a.rotation.to_rotation_matrix().matrix();
     let rb: Matrix3<f64> = *pose_b.rotation.to_rotation_matrix().matrix();
@@ -379,7 +662,7 @@ fn frames(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isom
 pub fn ray_cast(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> RayCast {
     let (ra, r, delta) = frames(a, pose_a, b, pose_b);
     let mut pair = Pair { a, b, r, rt: r.transpose(), hint_a: 0, hint_b: 0 };
-    let (mut rc, _) = cast(&mut pair, &delta);
+    let (mut rc, _) = cast(&mut pair, &delta, false);
     rc.normal = ra * rc.normal;
     rc
 }
@@ -388,7 +671,7 @@ pub fn ray_cast(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b:
 pub fn ray_cast_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Growth {
     let (ra, r, delta_local) = frames(a, pose_a, b, pose_b);
     let mut pair = Pair { a, b, r, rt: r.transpose(), hint_a: 0, hint_b: 0 };
-    let (rc, _) = cast(&mut pair, &delta_local);
+    let (rc, _) = cast(&mut pair, &delta_local, true);
     let sigma = rc.sigma;
     if sigma == 0.0 {
         return Growth { sigma, grad_a: PoseGradient::default(), grad_b: PoseGradient::default() };

@@ -1,4 +1,4 @@
-//! Growth distance of general convex bodies (spheres, capsules, support maps, large
+//! Growth distance of general convex bodies (spheres, capsules, cylinders, support maps, large
 //! polytopes) by the GJK ray cast, against closed forms, bisection on the definition, and the
 //! polytope closed form.
 
@@ -12,51 +12,14 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 mod common;
 use common::Rng;
 
-
-
-impl Rng {
-    fn point_in_ball(&mut self, r: f64) -> Vector3<f64> {
-        loop {
-            let v = self.vec(r);
-            if v.norm() < r {
-                return v;
-            }
-        }
-    }
-    fn sphere(&mut self) -> ConvexBody {
-        let c = Point3::from(self.vec(0.2));
-        let r = self.uniform(0.05, 0.5);
-        let seed = c + self.point_in_ball(0.9 * r);
-        ConvexBody::sphere(c, r, seed).unwrap()
-    }
-    fn capsule(&mut self) -> ConvexBody {
-        let a = Point3::from(self.vec(0.3));
-        let b = Point3::from(self.vec(0.3));
-        let r = self.uniform(0.05, 0.3);
-        let t = self.next();
-        let seed = a + (b - a) * t + self.point_in_ball(0.9 * r);
-        ConvexBody::capsule(a, b, r, seed).unwrap()
-    }
-    fn body(&mut self, kind: &str) -> ConvexBody {
-        match kind {
-            "sphere" => self.sphere(),
-            "capsule" => self.capsule(),
-            "box" => self.random_box(),
-            "poly" => self.random_polytope(12),
-            "poly300" => self.random_polytope(300),
-            _ => unreachable!(),
-        }
-    }
-}
-
 /// Apply the world twist `h (w, v)` to a pose: `x -> exp(h [w]) x + h v`.
 fn moved(pose: &Isometry3<f64>, w: &Vector3<f64>, v: &Vector3<f64>, h: f64) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::from(v * h), UnitQuaternion::from_scaled_axis(w * h)) * pose
 }
 
 
-/// Pair types of the tests (cylinders are not supported yet: their rim needs an exact contact solver).
-const KINDS: [&str; 4] = ["sphere", "capsule", "box", "poly"];
+/// Pair types of the tests.
+const KINDS: [&str; 5] = ["sphere", "capsule", "box", "poly", "cylinder"];
 
 type Pair = (ConvexBody, Isometry3<f64>, ConvexBody, Isometry3<f64>);
 
@@ -131,13 +94,23 @@ fn segment_point_distance(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) 
     (p - (a + e * t)).norm()
 }
 
+/// Distance from a point to a solid cylinder (closed form).
+fn cylinder_point_distance(c: &Vector3<f64>, u: &Vector3<f64>, h: f64, r: f64, p: &Vector3<f64>) -> f64 {
+    let d = p - c;
+    let s = d.dot(u);
+    let rho = (d - u * s).norm();
+    let (ds, dr) = ((s.abs() - h).max(0.0), (rho - r).max(0.0));
+    ds.hypot(dr)
+}
+
 #[test]
 fn off_centre_seeds_agree_with_bisection_on_the_definition() {
     // A(sigma) of a sphere is the sphere of radius sigma r about p + sigma (c - p); of a capsule
-    // the capsule of radius sigma r on the grown segment. Sphere/capsule vs a sphere: a point distance.
+    // the capsule of radius sigma r on the grown segment; of a cylinder the cylinder with grown
+    // centre, half-length and radius. Sphere/capsule/cylinder vs a sphere: a point distance.
     let mut rng = Rng(12);
     let mut worst = [0.0f64; 3];
-    for (k, kind) in ["sphere", "capsule"].iter().enumerate() {
+    for (k, kind) in ["sphere", "capsule", "cylinder"].iter().enumerate() {
         for _ in 0..100 {
             let a = rng.body(kind);
             let b = rng.sphere();
@@ -152,6 +125,9 @@ fn off_centre_seeds_agree_with_bisection_on_the_definition() {
                 Shape::Capsule { a: e0, b: e1, radius } => bisect(|sg| {
                     segment_point_distance(&grow(&(pa * e0), &sa, sg), &grow(&(pa * e1), &sa, sg), &grow(&cbw, &sb, sg)) <= sg * (radius + rb)
                 }),
+                Shape::Cylinder { centre, axis, half_length, radius } => bisect(|sg| {
+                    cylinder_point_distance(&grow(&(pa * centre), &sa, sg), &(pa.rotation * axis.into_inner()), sg * half_length, sg * radius, &grow(&cbw, &sb, sg)) <= sg * rb
+                }),
                 _ => unreachable!(),
             };
             let rc = ray_cast(&a, &pa, &b, &pb);
@@ -161,7 +137,7 @@ fn off_centre_seeds_agree_with_bisection_on_the_definition() {
             worst[k] = worst[k].max(rel(back.sigma, reference));
         }
     }
-    println!("vs bisection: sphere {:.2e}, capsule {:.2e}", worst[0], worst[1]);
+    println!("vs bisection: sphere {:.2e}, capsule {:.2e}, cylinder {:.2e}", worst[0], worst[1], worst[2]);
     assert!(worst.iter().all(|&w| w <= 1e-12));
 }
 
@@ -220,12 +196,16 @@ fn ray_cast_agrees_with_the_closed_form_on_boxes_and_polytopes() {
 }
 
 fn fd_gradient(a: &ConvexBody, pa: &Isometry3<f64>, b: &ConvexBody, pb: &Isometry3<f64>, h: f64) -> (PoseGradient, PoseGradient) {
+    fd_gradient_of(&|pa2, pb2| growth_function(a, pa2, b, pb2), pa, pb, h)
+}
+
+/// Central differences of `f(pose_a, pose_b)` along the world twists of each body.
+fn fd_gradient_of(f: &dyn Fn(&Isometry3<f64>, &Isometry3<f64>) -> f64, pa: &Isometry3<f64>, pb: &Isometry3<f64>, h: f64) -> (PoseGradient, PoseGradient) {
     let mut ga = PoseGradient::default();
     let mut gb = PoseGradient::default();
     for k in 0..3 {
         let e = Vector3::ith(k, 1.0);
         let z = Vector3::zeros();
-        let f = |pa2: &Isometry3<f64>, pb2: &Isometry3<f64>| growth_function(a, pa2, b, pb2);
         ga.angular[k] = (f(&moved(pa, &e, &z, h), pb) - f(&moved(pa, &e, &z, -h), pb)) / (2.0 * h);
         ga.linear[k] = (f(&moved(pa, &z, &e, h), pb) - f(&moved(pa, &z, &e, -h), pb)) / (2.0 * h);
         gb.angular[k] = (f(pa, &moved(pb, &e, &z, h)) - f(pa, &moved(pb, &e, &z, -h))) / (2.0 * h);
@@ -260,6 +240,45 @@ fn gradients_match_finite_differences_for_every_pair_type() {
     println!("{}", report.join("\n"));
 }
 
+/// Largest difference of two pose gradients relative to the larger of 1 and their size.
+fn gradient_error(g: &(PoseGradient, PoseGradient), f: &(PoseGradient, PoseGradient)) -> f64 {
+    let scale = [f.0.angular, f.0.linear, f.1.angular, f.1.linear].iter().fold(1.0f64, |m, v| m.max(v.norm()));
+    let e = [(g.0.angular - f.0.angular).norm(), (g.0.linear - f.0.linear).norm(), (g.1.angular - f.1.angular).norm(), (g.1.linear - f.1.linear).norm()];
+    e.iter().fold(0.0, |m: f64, x| m.max(*x)) / scale
+}
+
+#[test]
+fn curved_pair_gradients_match_finite_differences_to_1e_8() {
+    // The gradient comes from the polished (exact) normal; the differences are taken of the
+    // value that comes with it (exact to rounding; the value alone stops at the certified 1e-12,
+    // whose noise central differences would amplify to 1e-12/h). Central differences with
+    // h = 1e-5 have a truncation error ~1e-10; a pair whose contact changes type within the step
+    // (a kink) shows as a disagreement of the steps h and h/2 and is counted, not compared.
+    let mut report = Vec::new();
+    for (i, ka) in ["sphere", "capsule", "cylinder"].iter().enumerate() {
+        for kb in KINDS {
+            let mut worst: f64 = 0.0;
+            let mut kinks = 0;
+            let count = 60;
+            for (a, pa, b, pb) in pairs(400 + i as u64, count, ka, kb) {
+                let g = growth_function_with_gradient(&a, &pa, &b, &pb);
+                let exact = |pa2: &Isometry3<f64>, pb2: &Isometry3<f64>| growth_function_with_gradient(&a, pa2, &b, pb2).sigma;
+                let f1 = fd_gradient_of(&exact, &pa, &pb, 1e-5);
+                let f2 = fd_gradient_of(&exact, &pa, &pb, 5e-6);
+                if gradient_error(&f1, &f2) > 1e-9 {
+                    kinks += 1;
+                    continue;
+                }
+                worst = worst.max(gradient_error(&(g.grad_a, g.grad_b), &f2));
+            }
+            report.push(format!("{ka}-{kb}: max FD error {worst:.1e}, kinks {kinks} / {count}"));
+            assert!(worst <= 1e-8, "{ka}-{kb}: {worst:.2e}");
+            assert!(kinks <= count / 10, "{ka}-{kb}: {kinks} kinks");
+        }
+    }
+    println!("{}", report.join("\n"));
+}
+
 #[test]
 fn symmetric_and_invariant_for_every_pair_type() {
     let mut rng = Rng(21);
@@ -282,6 +301,8 @@ fn penetration_uses_half_diameters_of_each_shape() {
     assert_eq!(s.half_diameter(), 0.3);
     let c = ConvexBody::capsule(Point3::new(-0.2, 0.0, 0.0), Point3::new(0.2, 0.0, 0.0), 0.1, o).unwrap();
     assert!((c.half_diameter() - 0.3).abs() < 1e-15);
+    let y = ConvexBody::cylinder(o, Vector3::z(), 0.4, 0.3, o).unwrap();
+    assert!((y.half_diameter() - 0.5).abs() < 1e-15);
     // Two unit-free spheres 0.4 apart, radii 0.3: sigma* = 0.4 / 0.6.
     let pb = Isometry3::translation(0.4, 0.0, 0.0);
     let dp = penetration_growth_distance(&s, &Isometry3::identity(), &s, &pb);
@@ -297,7 +318,11 @@ fn seeds_must_be_strictly_inside() {
     let (a, b) = (Point3::new(0.0, 0.0, -0.5), Point3::new(0.0, 0.0, 0.5));
     assert!(ConvexBody::capsule(a, b, 0.1, Point3::new(0.0, 0.0, 0.59)).is_ok());
     assert_eq!(ConvexBody::capsule(a, b, 0.1, Point3::new(0.0, 0.1, 0.0)).unwrap_err(), ConvexError::SeedNotInterior);
+    assert!(ConvexBody::cylinder(o, Vector3::z(), 0.5, 0.1, Point3::new(0.0, 0.09, 0.49)).is_ok());
+    assert_eq!(ConvexBody::cylinder(o, Vector3::z(), 0.5, 0.1, Point3::new(0.0, 0.0, 0.5)).unwrap_err(), ConvexError::SeedNotInterior);
+    assert_eq!(ConvexBody::cylinder(o, Vector3::z(), 0.5, 0.1, Point3::new(0.1, 0.0, 0.0)).unwrap_err(), ConvexError::SeedNotInterior);
     assert!(matches!(ConvexBody::sphere(o, -1.0, o), Err(ConvexError::BadSize(_))));
+    assert!(matches!(ConvexBody::cylinder(o, Vector3::zeros(), 0.5, 0.1, o), Err(ConvexError::BadSize(_))));
 }
 
 /// An ellipsoid `x^T diag(1/a^2) x <= 1` through its support mapping.
@@ -310,7 +335,8 @@ impl SupportMap for Ellipsoid {
     }
 }
 
-/// A curved custom body (no margin) may stop before the tolerance, as cylinders do; the sphere given
+/// A curved custom body may stop before the tolerance (the polish needs a body's `core ⊕ curved`
+/// form, which custom support maps do not give); the sphere given
 /// as a support map must still bracket the exact sphere, and the ellipsoid its two spheres.
 #[test]
 fn custom_support_map_brackets_the_sphere_and_the_ellipsoid() {

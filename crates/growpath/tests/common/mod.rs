@@ -59,4 +59,47 @@ impl Rng {
         let seed = self.seed(&vertices);
         ConvexBody::from_vertices(vertices, seed).expect("random points on an ellipsoid make a polytope")
     }
+    pub fn point_in_ball(&mut self, r: f64) -> Vector3<f64> {
+        loop {
+            let v = self.vec(r);
+            if v.norm() < r {
+                return v;
+            }
+        }
+    }
+    pub fn sphere(&mut self) -> ConvexBody {
+        let c = Point3::from(self.vec(0.2));
+        let r = self.uniform(0.05, 0.5);
+        let seed = c + self.point_in_ball(0.9 * r);
+        ConvexBody::sphere(c, r, seed).unwrap()
+    }
+    pub fn capsule(&mut self) -> ConvexBody {
+        let a = Point3::from(self.vec(0.3));
+        let b = Point3::from(self.vec(0.3));
+        let r = self.uniform(0.05, 0.3);
+        let t = self.next();
+        let seed = a + (b - a) * t + self.point_in_ball(0.9 * r);
+        ConvexBody::capsule(a, b, r, seed).unwrap()
+    }
+    /// A cylinder with a random axis and a seed anywhere inside (up to 0.9 of the way out).
+    pub fn cylinder(&mut self) -> ConvexBody {
+        let c = Point3::from(self.vec(0.2));
+        let axis = self.unit();
+        let (h, r) = (self.uniform(0.05, 0.5), self.uniform(0.05, 0.4));
+        let mut y = self.point_in_ball(0.9 * r);
+        y -= axis * axis.dot(&y);
+        let seed = c + axis * (h * self.uniform(-0.9, 0.9)) + y;
+        ConvexBody::cylinder(c, axis, h, r, seed).unwrap()
+    }
+    pub fn body(&mut self, kind: &str) -> ConvexBody {
+        match kind {
+            "sphere" => self.sphere(),
+            "capsule" => self.capsule(),
+            "cylinder" => self.cylinder(),
+            "box" => self.random_box(),
+            "poly" => self.random_polytope(12),
+            "poly300" => self.random_polytope(300),
+            _ => unreachable!(),
+        }
+    }
 }
