@@ -240,3 +240,22 @@ def test_spheres_and_capsules_are_tessellated_for_drawing():
     assert len(vertices) == 2 + 3 * 8 and len(faces) == 8 + 2 * 8 + 8
     polytope = Body.make("box", np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float), [0.5, 0.5, 0.5])
     assert not polytope.smooth and len(polytope.faces) == 6
+
+
+def test_cylinders_are_tessellated_for_drawing():
+    """scene.Body: a cylinder spec gets the prism over an inscribed polygon (vertices on the rims,
+    faces oriented outwards) and keeps its exact spec."""
+    from growpath.scene import Body
+
+    spec = {"type": "cylinder", "centre": [0.1, -0.2, 0.3], "axis": [1.0, 2.0, -0.5], "half_length": 0.2, "radius": 0.07}
+    body = Body.from_spec("c", spec)
+    assert body.smooth and body.kind == "cylinder" and body.spec["type"] == "cylinder"
+    axis = np.asarray(spec["axis"]) / np.linalg.norm(spec["axis"])
+    rel = body.vertices - spec["centre"]
+    along = rel @ axis
+    assert np.allclose(np.abs(along), 0.2, rtol=0, atol=1e-12)
+    assert np.allclose(np.linalg.norm(rel - np.outer(along, axis), axis=1), 0.07, rtol=0, atol=1e-12)
+    for f in body.triangles():
+        p = body.vertices[f]
+        assert np.cross(p[1] - p[0], p[2] - p[0]) @ (p.mean(axis=0) - np.asarray(spec["centre"])) > 0
+    assert body.half_diameter == pytest.approx(np.hypot(0.2, 0.07))

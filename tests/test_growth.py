@@ -231,7 +231,21 @@ def random_round(rng, kind):
     return {"type": "capsule", "a": a.tolist(), "b": b.tolist(), "radius": r, "seed": (a + t * (b - a) + u).tolist()}
 
 
+def random_cylinder(rng):
+    """A random cylinder spec (local frame) with a seed strictly inside."""
+    c, axis = rng.uniform(-0.3, 0.3, 3), rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    h, r = rng.uniform(0.05, 0.5), rng.uniform(0.05, 0.4)
+    y = rng.normal(size=3)
+    y -= axis * (axis @ y)
+    y *= rng.uniform(0.0, 0.9) * r / np.linalg.norm(y)
+    seed = c + axis * h * rng.uniform(-0.9, 0.9) + y
+    return {"type": "cylinder", "centre": c.tolist(), "axis": axis.tolist(), "half_length": h, "radius": r, "seed": seed.tolist()}
+
+
 def random_spec(rng, kind):
+    if kind == "cylinder":
+        return random_cylinder(rng), None
     if kind in ("sphere", "capsule"):
         return random_round(rng, kind), None
     if kind == "box":
@@ -259,6 +273,10 @@ def coal_grown(spec, box, pose, sigma):
         axis = b - a
         length = np.linalg.norm(axis)
         return coal.Capsule(sigma * spec["radius"], length), coal.Transform3s(z_to(axis / length), (a + b) / 2)
+    if spec["type"] == "cylinder":
+        axis = R @ np.asarray(spec["axis"])
+        return (coal.Cylinder(sigma * spec["radius"], 2 * sigma * spec["half_length"]),
+                coal.Transform3s(z_to(axis / np.linalg.norm(axis)), grow(spec["centre"])))
     if box is not None:
         he, local = box
         frame = pose @ local
@@ -310,6 +328,70 @@ def test_spheres_and_capsules_against_coal_bisection(kinds):
         worst = max(worst, abs(s - ref) / ref)
     print(f"{kinds}: max |sigma - Coal bisection| / sigma = {worst:.2e}")
     assert worst < 1e-9
+
+
+CYLINDER_PAIRS = [("cylinder", k) for k in ("cylinder", "sphere", "capsule", "box", "polytope")]
+
+
+#: How closely the bisection on Coal's distance pins sigma* down for cylinder pairs. Against a
+#: sphere or capsule Coal's GJK converges to rounding; against flat or straight features (a box,
+#: a polytope, another cylinder's cap or side) its GJK stalls near contact, like the ray cast did
+#: before its polish: with the absolute duality-gap criterion at 1e-15 the bisection stays within
+#: 1.4e-6 of sigma* (measured), the default criterion even misjudges some pairs by 1e-2. The 1e-10
+#: agreement for those pairs is checked in Rust against the dual formula
+#: (crates/growpath/tests/growth_cylinders.rs).
+COAL_CYLINDER_TOLERANCE = {"sphere": 1e-9, "capsule": 1e-9, "cylinder": 2e-6, "box": 2e-6, "polytope": 2e-6}
+
+
+def coal_apart_exact_gap(g1, t1, g2, t2):
+    """Coal's distance sign, GJK stopped on an absolute duality gap of 1e-15."""
+    request = coal.DistanceRequest()
+    request.gjk_tolerance = 1e-15
+    request.gjk_max_iterations = 1000
+    request.gjk_convergence_criterion = coal.GJKConvergenceCriterion.DualityGap
+    request.gjk_convergence_criterion_type = coal.GJKConvergenceCriterionType.Absolute
+    return coal.distance(g1, t1, g2, t2, request, coal.DistanceResult()) > 0.0
+
+
+@pytest.mark.parametrize("kinds", CYLINDER_PAIRS, ids=["-".join(k) for k in CYLINDER_PAIRS])
+def test_cylinders_against_coal_bisection(kinds, monkeypatch):
+    """Exact cylinders: sigma* of the binding agrees with the bisection on Coal's distance between
+    the grown bodies (Coal's own cylinder), in both orders, to what Coal resolves
+    (COAL_CYLINDER_TOLERANCE), and Coal's collision test agrees on which ungrown pairs are apart."""
+    monkeypatch.setitem(globals(), "coal_apart", coal_apart_exact_gap)
+    pairs = round_pairs(kinds, 20, 15)
+    worst, apart = 0.0, 0
+    for a, box_a, pa, b, box_b, pb in pairs:
+        s = _core.growth_function(a, pa, b, pb)
+        ref = coal_sigma(a, box_a, pa, b, box_b, pb)
+        worst = max(worst, abs(s - ref) / ref, abs(_core.growth_function(b, pb, a, pa) - ref) / ref)
+        if abs(s - 1.0) > 1e-7:
+            separated = coal_apart(*coal_grown(a, box_a, pa, 1.0), *coal_grown(b, box_b, pb, 1.0))
+            assert (s > 1.0) == separated, (kinds, s)
+            apart += separated
+    print(f"{kinds}: max |sigma - Coal bisection| / sigma = {worst:.2e}, {apart} of {len(pairs)} apart")
+    assert worst < COAL_CYLINDER_TOLERANCE[kinds[1]] and 0 < apart < len(pairs)
+
+
+def test_cylinder_spec_round_trip_and_gradient():
+    """A cylinder spec comes back from convex_body_info (axis normalised, seed defaulting to the
+    centre, d = sqrt(h^2 + r^2)), and its gradient agrees with central differences."""
+    info = _core.convex_body_info({"type": "cylinder", "centre": [1, 2, 3], "axis": [0, 0, 2], "half_length": 0.4, "radius": 0.3})
+    assert info["axis"] == [0.0, 0.0, 1.0] and info["seed"] == [1.0, 2.0, 3.0]
+    assert info["half_diameter"] == pytest.approx(0.5, rel=1e-15) and info["face_normals"] == []
+    again = {k: info[k] for k in ("type", "centre", "axis", "half_length", "radius", "seed")}
+    assert _core.convex_body_info(again) == info
+    h, worst = 1e-5, 0.0
+    for a, _, pa, b, _, pb in round_pairs(("cylinder", "box"), 10, 16):
+        s, ga, gb = _core.growth_function_with_gradient(a, pa, b, pb)
+        assert s == _core.growth_function(a, pa, b, pb)
+        for k in range(6):
+            tw = np.zeros(6)
+            tw[k] = h
+            fa = (_core.growth_function(a, _moved(pa, tw), b, pb) - _core.growth_function(a, _moved(pa, -tw), b, pb)) / (2 * h)
+            worst = max(worst, abs(fa - ga[k]) / max(1.0, np.abs(ga).max()))
+    print(f"cylinder-box gradient vs central differences of the certified value: {worst:.1e}")
+    assert worst < 1e-6  # the value's certified 1e-12 over h = 1e-5; Rust checks 1e-8 on exact values
 
 
 def test_sphere_pair_closed_form():
@@ -402,7 +484,9 @@ def test_body_specs_round_trip_and_errors():
                        ({"type": "sphere", "centre": [0, 0, 0], "radius": -1.0}, "positive"),
                        ({"type": "sphere", "centre": [0, 0, 0], "radius": 1.0, "seed": [1.0, 0, 0]}, "seed"),
                        ({"type": "capsule", "a": [0, 0, 0], "radius": 1.0}, "missing key \"b\""),
-                       ({"type": "cylinder", "radius": 1.0}, "unknown body type")]:
+                       ({"type": "cylinder", "centre": [0, 0, 0], "axis": [0, 0, 1], "radius": 1.0}, "missing key \"half_length\""),
+                       ({"type": "cylinder", "centre": [0, 0, 0], "axis": [0, 0, 0], "half_length": 1.0, "radius": 1.0}, "non-zero finite axis"),
+                       ({"type": "cone", "radius": 1.0}, "unknown body type")]:
         with pytest.raises(ValueError, match=match):
             _core.growth_function(bad, eye, ball, far)
         with pytest.raises(ValueError, match=match):

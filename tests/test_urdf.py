@@ -2,7 +2,7 @@
 package example-robot-data, and a synthetic robot with every feature (fixed joints in and off the
 chain, inertial rpy, continuous and prismatic joints, unaligned axes, a locked branch, box,
 sphere, cylinder and mesh collision elements); the collision polytopes contain their geometry,
-spheres stay exact spheres;
+spheres and cylinders stay exact;
 each bad input gives one clear error."""
 
 import os
@@ -252,7 +252,6 @@ def test_synthetic_robot_agrees_with_pinocchio(synthetic):
 def test_synthetic_polytopes_contain_their_primitives(synthetic):
     file, mesh = synthetic
     arm = load_urdf(file, tip="tool", base="world", max_vertices=40)
-    rng = np.random.default_rng(1)
     placements = {}  # collision element frames in the group frames, from the file above
 
     def h(xyz=(0, 0, 0), rpy=(0, 0, 0)):
@@ -275,16 +274,19 @@ def test_synthetic_polytopes_contain_their_primitives(synthetic):
                 assert np.allclose(body["centre"], x[:3, 3], rtol=0, atol=1e-15) and body["radius"] == dims
                 assert np.array_equal(body["seed"], body["centre"]) and info.inflation == 0.0 and info.vertices == 0
                 continue
+            if kind == "cylinder":
+                # an exact cylinder along the element's z axis, seed at the centre, inflation 0
+                r, length = dims
+                assert body["type"] == "cylinder" and info.method == "exact cylinder"
+                assert np.allclose(body["centre"], x[:3, 3], rtol=0, atol=1e-15)
+                assert np.allclose(body["axis"], x[:3, 2], rtol=0, atol=1e-15)
+                assert body["half_length"] == length / 2 and body["radius"] == r
+                assert np.array_equal(body["seed"], body["centre"]) and info.inflation == 0.0 and info.vertices == 0
+                continue
             assert body["type"] == "polytope"
             vertices, seed = body["vertices"], body["seed"]
             assert len(vertices) <= 40
-            if kind == "cylinder":
-                r, length = dims
-                a = rng.uniform(0, 2 * np.pi, 4000)
-                p = np.column_stack([r * np.cos(a), r * np.sin(a), rng.uniform(-length / 2, length / 2, 4000)])
-                p = np.vstack([p, p * [1, 1, 0] + [0, 0, length / 2], p * [1, 1, 0] - [0, 0, length / 2]])
-                exact_inflation = None
-            elif kind == "box":
+            if kind == "box":
                 p = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * np.array(dims) / 2
                 assert info.inflation == 0.0 and info.method == "exact"
                 exact_inflation = 0.0

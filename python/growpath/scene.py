@@ -1,5 +1,5 @@
 """The geometry of a stored search, for the figures and the viewer: obstacles and the robot's
-collision bodies (polytopes, spheres and capsules; the curved ones tessellated for drawing only,
+collision bodies (polytopes, spheres, capsules and cylinders; the curved ones tessellated for drawing only,
 sigma* always uses the exact body), the link poses at every sample of every path, the tip's
 trace and the growth function sigma* of every link/obstacle pair at every sample.
 
@@ -26,7 +26,7 @@ from growpath import _core
 from growpath.planner import robot_model
 from growpath.problem import Problem, problem_from_dict
 
-__all__ = ["Body", "Polytope", "Scene", "polytope_faces", "round_mesh"]
+__all__ = ["Body", "Polytope", "Scene", "cylinder_mesh", "polytope_faces", "round_mesh"]
 
 
 def polytope_faces(vertices: np.ndarray, seed: np.ndarray) -> list[list[int]]:
@@ -91,12 +91,30 @@ def round_mesh(a, b, radius: float, segments: int = 16, rings: int = 8) -> tuple
     return vertices, faces
 
 
+def cylinder_mesh(centre, axis, half_length: float, radius: float, segments: int = 32) -> tuple[np.ndarray, list[list[int]]]:
+    """A drawing mesh of the solid cylinder ``centre + s axis + y`` (``|s| <= half_length``,
+    ``y`` orthogonal to ``axis``, ``|y| <= radius``): the prism over the inscribed regular
+    ``segments``-gon, faces counter-clockwise seen from outside (drawing only)."""
+    c, z = np.asarray(centre, dtype=float), np.asarray(axis, dtype=float)
+    z = z / np.linalg.norm(z)
+    u = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(z, u)
+    phi = 2 * np.pi * np.arange(segments) / segments
+    rim = radius * (np.outer(np.cos(phi), u) + np.outer(np.sin(phi), v))
+    vertices = np.vstack([c - half_length * z + rim, c + half_length * z + rim])
+    n = segments
+    faces = [list(range(n - 1, -1, -1)), list(range(n, 2 * n))]
+    faces += [[i, (i + 1) % n, n + (i + 1) % n, n + i] for i in range(n)]
+    return vertices, faces
+
+
 @dataclass(frozen=True)
 class Body:
     """A convex body in its own frame: ``spec`` the exact body (the dict of
     ``growpath._core.Robot.link_bodies``, accepted by ``growpath._core.growth_function``),
-    ``kind`` its type ("polytope", "sphere", "capsule"), ``vertices`` (V, 3) and ``faces``
-    (index loops) what is drawn (the polytope itself, or a tessellation of a sphere or capsule),
+    ``kind`` its type ("polytope", "sphere", "capsule", "cylinder"), ``vertices`` (V, 3) and
+    ``faces`` (index loops) what is drawn (the polytope itself, or a tessellation of a curved body),
     ``seed`` (3,), ``half_diameter`` d (of D^P)."""
 
     name: str
@@ -130,6 +148,8 @@ class Body:
             vertices, faces = round_mesh(spec["centre"], spec["centre"], spec["radius"])
         elif kind == "capsule":
             vertices, faces = round_mesh(spec["a"], spec["b"], spec["radius"])
+        elif kind == "cylinder":
+            vertices, faces = cylinder_mesh(spec["centre"], spec["axis"], spec["half_length"], spec["radius"])
         else:
             raise ValueError(f"{name}: cannot draw a body of type {kind!r}")
         return cls(name, vertices, seed, faces, float(info["half_diameter"]), spec, kind)

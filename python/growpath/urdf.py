@@ -25,13 +25,10 @@ Links rigidly attached
 Inertials
     ``<inertial><origin xyz rpy>`` places the centre of mass at ``xyz`` and rotates the inertia
     tensor: ``I_link = R(rpy) I R(rpy)^T``. A link without ``<inertial>`` is massless.
-Collision geometry -> convex bodies (the native core's polytopes and spheres)
+Collision geometry -> convex bodies (the native core's polytopes, spheres and cylinders)
     - ``box``: its 8 corners, exact.
     - ``sphere``: an exact sphere (inflation 0).
-    - ``cylinder``: a circumscribed polytope built from support planes (below). The core has no
-      exact cylinder (its ray cast was wrong on the rim, so cylinders were removed), and the
-      smallest capsule containing a cylinder of radius r sticks out r beyond its end faces,
-      far more than the polytope's inflation.
+    - ``cylinder``: an exact cylinder (inflation 0) along the element's z axis.
     - ``mesh`` (any format trimesh reads, with ``scale``): its convex hull, exact if the hull has
       at most ``max_vertices`` vertices (default :data:`DEFAULT_MAX_VERTICES` = 256: every
       collision hull of the Panda and the UR5 of example-robot-data, 72 to 220 vertices, is
@@ -43,13 +40,15 @@ Collision geometry -> convex bodies (the native core's polytopes and spheres)
     polytope vertex farthest from the body, as long as the polytope keeps at most
     ``max_vertices`` vertices. Every plane is a support plane, so the polytope contains the
     body (conservative); its *inflation* is the Hausdorff distance to the body, the largest
-    distance of a polytope vertex from the body (computed exactly: point-to-sphere,
-    point-to-cylinder, point-to-triangle distances), reported per body in ``bodies_info`` and as
+    distance of a polytope vertex from the body (computed exactly: point-to-triangle
+    distances), reported per body in ``bodies_info`` and as
     ``max_inflation``. A mesh hull is itself an over-approximation of a non-convex mesh; the
     inflation is measured against the hull.
     Each body is a body spec of ``growpath._core`` (a dict: ``{"type": "polytope", "vertices",
-    "seed"}`` or ``{"type": "sphere", "centre", "radius", "seed"}``, numpy arrays, group frame);
-    a polytope's seed point is the mean of its vertices, a sphere's its centre (strictly inside).
+    "seed"}``, ``{"type": "sphere", "centre", "radius", "seed"}`` or ``{"type": "cylinder",
+    "centre", "axis", "half_length", "radius", "seed"}``, numpy arrays, group frame); a
+    polytope's seed point is the mean of its vertices, a sphere's or cylinder's its centre
+    (strictly inside).
 Files and safety
     The URDF is refused if it holds a DTD (``<!DOCTYPE``, ``<!ENTITY``): entities are never
     expanded. ``package://PKG/rest`` resolves to ``DIR/PKG/rest`` (or ``DIR/rest`` when DIR's
@@ -100,8 +99,8 @@ class BodyInfo:
     link: str            #: the URDF link that holds the <collision> element
     element: str         #: e.g. "collision[0] mesh 'link1.stl'"
     kind: str            #: box, sphere, cylinder or mesh
-    method: str          #: "exact", "exact sphere", "convex hull" or "circumscribed polytope (n planes)"
-    vertices: int        #: the polytope's vertex count (0 for a sphere)
+    method: str          #: "exact", "exact sphere", "exact cylinder", "convex hull" or "circumscribed polytope (n planes)"
+    vertices: int        #: the polytope's vertex count (0 for a sphere or cylinder)
     inflation: float     #: Hausdorff distance from the body to the primitive / hull (m), 0 if exact
 
 
@@ -597,8 +596,12 @@ class _Loader:
                 r, length = float(geometry.cylinder.radius), float(geometry.cylinder.length)
                 if not (np.isfinite(r) and r > 0 and np.isfinite(length) and length > 0):
                     raise self.fail(where, f"<cylinder> radius and length must be positive (got {r!r}, {length!r})")
-                local, inflation, planes = _circumscribe(_Cylinder(r, length), self.max_vertices)
-                kind, label = "cylinder", f"cylinder r={r:g} l={length:g}"
+                label = f"cylinder r={r:g} l={length:g}"
+                centre = x[:3, 3].copy()
+                spec = {"type": "cylinder", "centre": centre, "axis": x[:3, 2].copy(), "half_length": length / 2.0,
+                        "radius": r, "seed": centre.copy()}
+                yield spec, BodyInfo(link, f"collision[{c}] {label}", "cylinder", "exact cylinder", 0, 0.0)
+                continue
             elif geometry.mesh is not None:
                 hull = self.mesh_hull(geometry.mesh, where)
                 kind, label = "mesh", f"mesh {os.path.basename(geometry.mesh.filename or '')!r}"
@@ -686,50 +689,6 @@ _DOP14 = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 
 _DOP14 /= np.linalg.norm(_DOP14, axis=1, keepdims=True)
 
 
-class _Sphere:
-    def __init__(self, r):
-        self.r, self.centre, self.scale = r, np.zeros(3), r
-
-    @staticmethod
-    def initial_directions(max_vertices):
-        # N spread directions (a Fibonacci sphere): at most 2 N - 4 vertices
-        n = max(6, (max_vertices + 4) // 2)
-        k = np.arange(n) + 0.5
-        z = 1.0 - 2.0 * k / n
-        phi = np.pi * (1.0 + 5.0 ** 0.5) * k
-        rho = np.sqrt(1.0 - z * z)
-        return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
-
-    def support(self, d):
-        return np.full(len(d), self.r)
-
-    def excess(self, p):
-        gaps = p - self.closest(p)
-        return gaps, np.linalg.norm(gaps, axis=1)
-
-    def closest(self, p):
-        n = np.linalg.norm(p, axis=1, keepdims=True)
-        return p * np.minimum(1.0, self.r / np.maximum(n, 1e-300))
-
-
-class _Cylinder:
-    """URDF cylinder: axis along z, centred at the origin."""
-
-    def __init__(self, r, length):
-        self.r, self.h, self.centre, self.scale = r, length / 2.0, np.zeros(3), max(r, length / 2.0)
-        self.initial_directions = lambda max_vertices: _DOP14[:6]  # the greedy adds side planes
-
-    def support(self, d):
-        return self.r * np.hypot(d[:, 0], d[:, 1]) + self.h * np.abs(d[:, 2])
-
-    excess = _Sphere.excess
-
-    def closest(self, p):
-        rho = np.hypot(p[:, 0], p[:, 1])
-        f = np.minimum(1.0, self.r / np.maximum(rho, 1e-300))
-        return np.column_stack([p[:, 0] * f, p[:, 1] * f, np.clip(p[:, 2], -self.h, self.h)])
-
-
 class _Hull:
     """A convex hull (trimesh.Trimesh): support over its vertices, closest point over its faces."""
 
@@ -811,8 +770,7 @@ def _polytope_vertices(directions, offsets, centre, tol):
 
 def _circumscribe(shape, max_vertices: int) -> tuple[np.ndarray, float, int]:
     """A polytope that contains ``shape``, with at most ``max_vertices`` vertices: support planes
-    in the shape's initial directions (14-DOP; box for a cylinder; an even spread for a sphere),
-    then greedily at the vertex farthest from the shape. Returns the
+    in the shape's initial directions (a 14-DOP for a mesh hull), then greedily at the vertex farthest from the shape. Returns the
     vertices, the inflation (largest vertex distance from the shape, m) and the plane count."""
     tol = 1e-9 * shape.scale
     feature = 1e-6 * shape.scale  # shortest vertex spacing accepted: no slivers

@@ -7,15 +7,18 @@
 //! - `{"type": "polytope", "vertices": [[x, y, z], ...], "seed": [x, y, z]}`;
 //! - `{"type": "sphere", "centre": [x, y, z], "radius": r, "seed": [x, y, z]}`;
 //! - `{"type": "capsule", "a": [x, y, z], "b": [x, y, z], "radius": r, "seed": [x, y, z]}`
-//!   (the points within `r` of the segment `[a, b]`).
+//!   (the points within `r` of the segment `[a, b]`);
+//! - `{"type": "cylinder", "centre": [x, y, z], "axis": [x, y, z], "half_length": h, "radius": r,
+//!   "seed": [x, y, z]}` (the solid cylinder `centre + s axis + y`, `|s| <= h`, `y ⊥ axis`,
+//!   `|y| <= r`; `axis` any non-zero vector, normalised).
 //!
 //! `"seed"` may be left out of a dict: it then defaults to the vertex mean (polytope), the
-//! centre (sphere) or the segment's midpoint (capsule), all strictly inside. Unknown keys are
+//! centre (sphere, cylinder) or the segment's midpoint (capsule), all strictly inside. Unknown keys are
 //! refused (a misspelt key must not silently give a default). [`body_dict`] is the inverse: the
 //! dict spec of a body, which [`body_spec`] accepts again.
 
 use growpath::convex::{ConvexBody, Shape};
-use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
@@ -65,7 +68,8 @@ pub fn body_spec(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<ConvexBody> {
             "polytope" => &["type", "vertices", "seed"],
             "sphere" => &["type", "centre", "radius", "seed"],
             "capsule" => &["type", "a", "b", "radius", "seed"],
-            other => return Err(PyValueError::new_err(format!("{what}: unknown body type {other:?} (expected \"polytope\", \"sphere\" or \"capsule\")"))),
+            "cylinder" => &["type", "centre", "axis", "half_length", "radius", "seed"],
+            other => return Err(PyValueError::new_err(format!("{what}: unknown body type {other:?} (expected \"polytope\", \"sphere\", \"capsule\" or \"cylinder\")"))),
         };
         for key in d.keys() {
             let key: String = key.extract().map_err(|_| PyTypeError::new_err(format!("{what}: keys must be strings")))?;
@@ -87,6 +91,13 @@ pub fn body_spec(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<ConvexBody> {
                 let radius: f64 = field(d, "radius", "a number", what)?;
                 ConvexBody::sphere(centre, radius, optional_seed(d, centre, what)?).map_err(err)
             }
+            "cylinder" => {
+                let centre = Point3::from(field::<[f64; 3]>(d, "centre", "a point [x, y, z]", what)?);
+                let axis = Vector3::from(field::<[f64; 3]>(d, "axis", "a vector [x, y, z]", what)?);
+                let half_length: f64 = field(d, "half_length", "a number", what)?;
+                let radius: f64 = field(d, "radius", "a number", what)?;
+                ConvexBody::cylinder(centre, axis, half_length, radius, optional_seed(d, centre, what)?).map_err(err)
+            }
             _ => {
                 let a = Point3::from(field::<[f64; 3]>(d, "a", "a point [x, y, z]", what)?);
                 let b = Point3::from(field::<[f64; 3]>(d, "b", "a point [x, y, z]", what)?);
@@ -102,7 +113,7 @@ pub fn body_spec(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<ConvexBody> {
         }
     }
     Err(PyTypeError::new_err(format!(
-        "{what}: expected a body spec: (vertices, seed) or a dict with \"type\" \"polytope\", \"sphere\" or \"capsule\""
+        "{what}: expected a body spec: (vertices, seed) or a dict with \"type\" \"polytope\", \"sphere\", \"capsule\" or \"cylinder\""
     )))
 }
 
@@ -125,6 +136,13 @@ pub fn body_dict<'py>(py: Python<'py>, b: &ConvexBody) -> PyResult<Bound<'py, Py
             d.set_item("type", "capsule")?;
             d.set_item("a", p(a))?;
             d.set_item("b", p(e))?;
+            d.set_item("radius", *radius)?;
+        }
+        Shape::Cylinder { centre, axis, half_length, radius } => {
+            d.set_item("type", "cylinder")?;
+            d.set_item("centre", p(centre))?;
+            d.set_item("axis", [axis.x, axis.y, axis.z])?;
+            d.set_item("half_length", *half_length)?;
             d.set_item("radius", *radius)?;
         }
         Shape::Custom { .. } => d.set_item("type", "custom")?,

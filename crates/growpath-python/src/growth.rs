@@ -1,6 +1,6 @@
 //! Growth function bindings. Each takes two bodies with their poses, either as
 //! `(body_a, pose_a, body_b, pose_b)` with body specs (`(vertices, seed)` tuples or dicts for
-//! polytopes, spheres and capsules: see `convert`) or, as before, as
+//! polytopes, spheres, capsules and cylinders: see `convert`) or, as before, as
 //! `(vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b)`. Bodies are in their local frame
 //! and placed by a 4x4 homogeneous pose (rotation block and translation column); each call
 //! builds the bodies (errors become `ValueError`, wrong types `TypeError`).
@@ -44,7 +44,9 @@ pub(crate) fn pair_args(name: &str, a: &Bound<'_, PyTuple>) -> PyResult<Args> {
 /// sigma* = min { sigma : A(sigma) ∩ B(sigma) ≠ ∅ }, each body grown about its own seed point.
 /// body_*: a body spec in its local frame: (vertices, seed) or a dict
 /// {"type": "polytope", "vertices", "seed"}, {"type": "sphere", "centre", "radius", "seed"},
-/// {"type": "capsule", "a", "b", "radius", "seed"} ("seed" optional in dicts). Polytope
+/// {"type": "capsule", "a", "b", "radius", "seed"},
+/// {"type": "cylinder", "centre", "axis", "half_length", "radius", "seed"} ("seed" optional in
+/// dicts). Polytope
 /// vertices must all be vertices of their convex hull; seeds strictly inside. pose_*: (4, 4)
 /// homogeneous matrix mapping local to world coordinates. Raises ValueError on bad input.
 #[pyfunction]
@@ -72,7 +74,8 @@ fn growth_function_with_gradient(args: &Bound<'_, PyTuple>) -> PyResult<(f64, [f
 /// penetration_growth_distance(vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b) -> D^P
 ///
 /// D^P = (d_A + d_B) max(0, 1 - sigma*), d = half the body's diameter (polytope: half the largest
-/// vertex-to-vertex distance; sphere: its radius; capsule: half-length plus radius).
+/// vertex-to-vertex distance; sphere: its radius; capsule: half-length plus radius; cylinder:
+/// sqrt(half_length^2 + radius^2)).
 /// Arguments as for growth_function.
 #[pyfunction]
 #[pyo3(signature = (*args))]
@@ -85,7 +88,7 @@ fn penetration_growth_distance(args: &Bound<'_, PyTuple>) -> PyResult<f64> {
 ///
 /// The body's spec as a dict (its "type", parameters and "seed", local frame: see
 /// growth_function), plus "half_diameter" (d of D^P) and, for polytopes, "face_normals" (list of
-/// (3,)), "face_offsets" and "edge_directions" (empty lists for spheres and capsules). Raises
+/// (3,)), "face_offsets" and "edge_directions" (empty lists for curved bodies). Raises
 /// ValueError if the spec does not make a valid body.
 #[pyfunction]
 #[pyo3(signature = (*args))]

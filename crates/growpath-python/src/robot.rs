@@ -28,7 +28,7 @@ impl PyRobot {
     /// of the joint frame in the parent link frame, axis in the joint frame, position limits, link
     /// mass, centre of mass and rotational inertia about it (link frame), and the link's convex
     /// bodies as body specs in the link frame: (vertices, seed point) tuples or dicts for
-    /// polytopes, spheres and capsules (see growth_function).
+    /// polytopes, spheres, capsules and cylinders (see growth_function).
     #[staticmethod]
     #[pyo3(signature = (name, joint_names, joint_types, placements, axes, lower, upper, masses, coms, inertias, bodies, gravity))]
     #[allow(clippy::too_many_arguments)]
@@ -91,8 +91,8 @@ impl PyRobot {
 
     /// The convex bodies of each link: a list per link of body dicts in the link frame, which
     /// serial_chain and growth_function accept again: {"type": "polytope", "vertices", "seed"},
-    /// {"type": "sphere", "centre", "radius", "seed"} or {"type": "capsule", "a", "b", "radius",
-    /// "seed"}.
+    /// {"type": "sphere", "centre", "radius", "seed"}, {"type": "capsule", "a", "b", "radius",
+    /// "seed"} or {"type": "cylinder", "centre", "axis", "half_length", "radius", "seed"}.
     fn link_bodies<'py>(&self, py: Python<'py>) -> PyResult<Vec<Vec<Bound<'py, PyDict>>>> {
         self.model.links.iter().map(|l| l.bodies.iter().map(|b| body_dict(py, b)).collect()).collect()
     }

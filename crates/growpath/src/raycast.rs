@@ -252,10 +252,21 @@ fn ray_through_triangle(delta: &Vector3<f64>, s: &[Vector3<f64>; 4]) -> Option<(
     (t > 0.0).then(|| (t, n.normalize()))
 }
 
-/// The ray cast for bodies in A's local frame; `delta = p_B - p_A` there. With `exact_normal`
-/// the normal is polished ([`polish`]) even when the bounds already met: the value is then
-/// exact to second order in the normal's error, but the gradient only to first order.
-fn cast(pair: &mut Pair<'_>, delta: &Vector3<f64>, exact_normal: bool) -> (RayCast, Vector3<f64>) {
+/// When the ray cast of a curved pair runs its [`polish`].
+#[derive(Clone, Copy, PartialEq)]
+enum Polish {
+    /// Only when the bounds did not meet (the value is certified either way).
+    IfStalled,
+    /// Always, for the normal only: the value stays the one [`ray_cast`] returns (bit for bit),
+    /// the normal becomes exact (the value is of second order in the normal's error, the
+    /// gradient of first order).
+    Normal,
+    /// Always, value and normal: the value exact to rounding rather than to the certified `1e-12`.
+    Value,
+}
+
+/// The ray cast for bodies in A's local frame; `delta = p_B - p_A` there.
+fn cast(pair: &mut Pair<'_>, delta: &Vector3<f64>, mode: Polish) -> (RayCast, Vector3<f64>) {
     let d2 = delta.norm_squared();
     let zero = RayCast { sigma: 0.0, sigma_upper: 0.0, normal: Vector3::zeros(), iterations: 0, converged: true };
     if d2 == 0.0 {
@@ -336,13 +347,15 @@ fn cast(pair: &mut Pair<'_>, delta: &Vector3<f64>, exact_normal: bool) -> (RayCa
     }
     let mut sigma = 1.0 / t;
     let mut normal = normal.normalize();
-    if !converged || (exact_normal && curved) {
+    if !converged || (mode != Polish::IfStalled && curved) {
         let start = if normal.dot(delta) > 0.0 { normal } else { delta.normalize() };
         if let Some(p) = polish(pair, delta, &start, rho, r_in, scale) {
-            sigma = sigma.max(p.sigma_lo);
-            sigma_hi = sigma_hi.min(p.sigma_hi);
+            if !converged || mode == Polish::Value {
+                sigma = sigma.max(p.sigma_lo);
+                sigma_hi = sigma_hi.min(p.sigma_hi).max(sigma);
+                converged = sigma_hi - sigma <= RELATIVE_TOLERANCE * sigma;
+            }
             normal = p.normal.normalize();
-            converged = sigma_hi - sigma <= RELATIVE_TOLERANCE * sigma;
         }
     }
     if !converged && (pair.a.curved_part().is_none() || pair.b.curved_part().is_none()) {
@@ -608,13 +621,16 @@ struct Polished {
 /// mappings.
 fn polish(pair: &mut Pair<'_>, delta: &Vector3<f64>, start: &Vector3<f64>, rho: f64, r_in: f64, scale: f64) -> Option<Polished> {
     let curved = curved_terms(pair)?;
-    let (lo, hi) = certify(pair, &curved, delta, start, rho, r_in, scale);
-    let mut best = Polished { sigma_lo: lo, sigma_hi: hi, normal: *start, normal_gap: hi - lo };
+    let mut best = Polished { sigma_lo: 0.0, sigma_hi: f64::INFINITY, normal: *start, normal_gap: f64::INFINITY };
     for tol in [1e-4, 1e-6, 1e-8, 1e-10] {
         let mut n = *start;
         for _ in 0..3 {
             let Some(next) = solve_guessed_structure(pair, &curved, delta, &n, tol, scale) else { break };
+            let settled = (next / next.dot(delta) - n / n.dot(delta)).norm() <= 1e-15 * next.norm() / next.dot(delta);
             n = next;
+            if settled {
+                break;
+            }
         }
         let (lo, hi) = certify(pair, &curved, delta, &n, rho, r_in, scale);
         best.sigma_lo = best.sigma_lo.max(lo);
@@ -660,9 +676,19 @@ fn frames(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isom
 
 /// `sigma*` of any two bodies by the ray cast, with its certified interval.
 pub fn ray_cast(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> RayCast {
+    ray_cast_in(a, pose_a, b, pose_b, Polish::IfStalled)
+}
+
+/// [`ray_cast`] with every curved pair polished: the value exact to rounding (not only to the
+/// certified `1e-12`), e.g. for finite differences with small steps; costs a few times more.
+pub fn ray_cast_exact(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> RayCast {
+    ray_cast_in(a, pose_a, b, pose_b, Polish::Value)
+}
+
+fn ray_cast_in(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>, mode: Polish) -> RayCast {
     let (ra, r, delta) = frames(a, pose_a, b, pose_b);
     let mut pair = Pair { a, b, r, rt: r.transpose(), hint_a: 0, hint_b: 0 };
-    let (mut rc, _) = cast(&mut pair, &delta, false);
+    let (mut rc, _) = cast(&mut pair, &delta, mode);
     rc.normal = ra * rc.normal;
     rc
 }
@@ -671,7 +697,7 @@ pub fn ray_cast(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b:
 pub fn ray_cast_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Growth {
     let (ra, r, delta_local) = frames(a, pose_a, b, pose_b);
     let mut pair = Pair { a, b, r, rt: r.transpose(), hint_a: 0, hint_b: 0 };
-    let (rc, _) = cast(&mut pair, &delta_local, true);
+    let (rc, _) = cast(&mut pair, &delta_local, Polish::Normal);
     let sigma = rc.sigma;
     if sigma == 0.0 {
         return Growth { sigma, grad_a: PoseGradient::default(), grad_b: PoseGradient::default() };

@@ -246,3 +246,25 @@ fn cylinders_lie_between_their_inscribed_and_circumscribed_prisms() {
     }
     println!("prisms of {k} sides: cylinder inside every bracket, widest {widest:.1e} relative");
 }
+
+/// Instruction-count harness (not a test): `GROWPATH_PAIR=cylinder-box GROWPATH_MODE=value
+/// GROWPATH_CALLS=1000 valgrind --tool=callgrind <test binary> --ignored --exact calls`;
+/// the count with `GROWPATH_CALLS=0` is the set-up to subtract.
+#[test]
+#[ignore]
+fn calls() {
+    use growpath::growth::growth_function_with_gradient;
+    let var = |k: &str, d: &str| std::env::var(k).unwrap_or_else(|_| d.to_string());
+    let pair = var("GROWPATH_PAIR", "cylinder-box");
+    let (ka, kb) = pair.split_once('-').unwrap();
+    let calls: usize = var("GROWPATH_CALLS", "1000").parse().unwrap();
+    let gradient = var("GROWPATH_MODE", "value") == "gradient";
+    let mut rng = Rng(3);
+    let list: Vec<_> = (0..100).map(|_| (rng.body(ka), rng.pose(0.5), rng.body(kb), rng.pose(0.5))).collect();
+    let mut acc = 0.0;
+    for i in 0..calls {
+        let (a, pa, b, pb) = &list[i % list.len()];
+        acc += if gradient { growth_function_with_gradient(a, pa, b, pb).sigma } else { growth_function(a, pa, b, pb) };
+    }
+    println!("{acc}");
+}

@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use growpath::convex::{ConvexBody, ConvexError, Shape, SupportMap};
 use growpath::growth::{growth_function, growth_function_closed_form, growth_function_closed_form_with_gradient, growth_function_with_gradient, penetration_growth_distance, PoseGradient};
-use growpath::raycast::{ray_cast, ray_cast_with_gradient};
+use growpath::raycast::{ray_cast, ray_cast_exact, ray_cast_with_gradient};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 mod common;
@@ -250,8 +250,8 @@ fn gradient_error(g: &(PoseGradient, PoseGradient), f: &(PoseGradient, PoseGradi
 #[test]
 fn curved_pair_gradients_match_finite_differences_to_1e_8() {
     // The gradient comes from the polished (exact) normal; the differences are taken of the
-    // value that comes with it (exact to rounding; the value alone stops at the certified 1e-12,
-    // whose noise central differences would amplify to 1e-12/h). Central differences with
+    // polished value (`ray_cast_exact`, exact to rounding; the plain value stops at the certified
+    // 1e-12, whose noise central differences would amplify to 1e-12/h). Central differences with
     // h = 1e-5 have a truncation error ~1e-10; a pair whose contact changes type within the step
     // (a kink) shows as a disagreement of the steps h and h/2 and is counted, not compared.
     let mut report = Vec::new();
@@ -262,7 +262,7 @@ fn curved_pair_gradients_match_finite_differences_to_1e_8() {
             let count = 60;
             for (a, pa, b, pb) in pairs(400 + i as u64, count, ka, kb) {
                 let g = growth_function_with_gradient(&a, &pa, &b, &pb);
-                let exact = |pa2: &Isometry3<f64>, pb2: &Isometry3<f64>| growth_function_with_gradient(&a, pa2, &b, pb2).sigma;
+                let exact = |pa2: &Isometry3<f64>, pb2: &Isometry3<f64>| ray_cast_exact(&a, pa2, &b, pb2).sigma;
                 let f1 = fd_gradient_of(&exact, &pa, &pb, 1e-5);
                 let f2 = fd_gradient_of(&exact, &pa, &pb, 5e-6);
                 if gradient_error(&f1, &f2) > 1e-9 {
