@@ -177,6 +177,16 @@ mod tests {
     }
 
     #[test]
+    fn cylinder_side_and_rim() {
+        let cylinder = ConvexBody::cylinder(Point3::origin(), Vector3::z(), 0.5, 0.3, Point3::origin()).unwrap();
+        let ball = ConvexBody::sphere(Point3::origin(), 0.1, Point3::origin()).unwrap();
+        for (centre, exact) in [([1.0, 0.0, 0.2], 0.6), ([0.8, 0.0, 1.0], 0.5f64.sqrt() - 0.1), ([0.0, 0.1, 0.9], 0.3)] {
+            let d = distance(&cylinder, &Isometry3::identity(), &ball, &Isometry3::translation(centre[0], centre[1], centre[2]));
+            assert!(d.lower <= exact + 1e-12 && exact - d.lower < 1e-8, "{centre:?}: {d:?} vs {exact}");
+        }
+    }
+
+    #[test]
     fn gradient_matches_central_differences() {
         // A box and a capsule, apart, in general poses; twists applied as small rigid motions.
         let a = ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.3, 0.2, 0.1), Point3::new(0.05, 0.0, 0.0));
