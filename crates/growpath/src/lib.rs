@@ -21,6 +21,7 @@ pub mod convex;
 pub mod cost;
 pub mod dynamics;
 pub mod global_search;
+pub mod jerk_retiming;
 pub mod growth;
 pub mod kinematics;
 pub mod line_search;

@@ -14,9 +14,9 @@
 //! `b = rnea(q, q_s, q_ss) - c` (the velocity term of `rnea(q, qd, qdd) = M qdd + C(q, qd) qd + g`
 //! is quadratic in `qd`, so it scales exactly with `sdot^2`). Limits: `|tau_i| <= tau_i^max`,
 //! `|q_s,i| sdot <= omega_i^max` (a bound on `x` alone), optionally `|qdd_i| <= alpha_i^max`; the
-//! path speed is prescribed at both ends (zero by default). Jerk limits are **not supported**: they
+//! path speed is prescribed at both ends (zero by default). Jerk limits are not handled here: they
 //! are not convex in `(u, x)` and the piecewise-constant `u` of this scheme has unbounded jerk at
-//! the grid points (a jerk-limited variant would need an extra smoothing or an iterative scheme).
+//! the grid points; [`crate::jerk_retiming`] adds them with a smooth time law.
 //!
 //! # Method: TOPP-RA (Pham & Pham 2018, reachability analysis)
 //! The path is cut into `N` equal intervals, `s_0 = 0 < ... < s_N = k`, with `x_i = sdot(s_i)^2`
@@ -279,11 +279,11 @@ impl fmt::Display for RetimingError {
 
 impl std::error::Error for RetimingError {}
 
-fn input_error(message: String) -> RetimingError {
+pub(crate) fn input_error(message: String) -> RetimingError {
     RetimingError { infeasible: false, joint: None, s: None, t: None, message }
 }
 
-fn infeasible_error(message: String) -> RetimingError {
+pub(crate) fn infeasible_error(message: String) -> RetimingError {
     RetimingError { infeasible: true, joint: None, s: None, t: None, message }
 }
 
@@ -322,6 +322,32 @@ pub struct RetimedSamples {
     pub qd: Vec<Vec<f64>>,
     pub qdd: Vec<Vec<f64>>,
     pub tau: Vec<Vec<f64>>,
+    /// Joint jerk `qddd`: only for time laws with a bounded jerk ([`crate::jerk_retiming`]);
+    /// empty for TOPP-RA, whose jerk is impulsive at the grid points.
+    pub qddd: Vec<Vec<f64>>,
+}
+
+impl RetimedSamples {
+    /// Appends the trajectory at time `t`, path state `(s, sd, sdd)`: `q(s)`, `qd = q_s sdot`,
+    /// `qdd = q_s sddot + q_ss sdot^2`, the torques by [`rnea`], and with `sddd` the jerk
+    /// `qddd = q_sss sdot^3 + 3 q_ss sdot sddot + q_s sdddot`.
+    pub fn push(&mut self, path: &GeometricPath, data: &mut DynamicsData, t: f64, (s, sd, sdd): (f64, f64, f64), sddd: Option<f64>) {
+        let [q, q_s, q_ss, q_sss] = path.derivatives(s);
+        let qd: Vec<f64> = q_s.iter().map(|v| v * sd).collect();
+        let qdd: Vec<f64> = q_s.iter().zip(&q_ss).map(|(a, b)| a * sdd + b * sd * sd).collect();
+        let tau = rnea(&path.model, data, &q, &qd, &qdd).iter().copied().collect();
+        if let Some(sddd) = sddd {
+            self.qddd.push((0..q.len()).map(|j| q_sss[j] * sd * sd * sd + 3.0 * q_ss[j] * sd * sdd + q_s[j] * sddd).collect());
+        }
+        self.t.push(t);
+        self.s.push(s);
+        self.sd.push(sd);
+        self.sdd.push(sdd);
+        self.q.push(q);
+        self.qd.push(qd);
+        self.qdd.push(qdd);
+        self.tau.push(tau);
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -334,7 +360,7 @@ enum Kind {
 }
 
 
-fn scaled(limits: &Option<Vec<f64>>, n: usize, factor: f64, what: &str) -> Result<Vec<f64>, RetimingError> {
+pub(crate) fn scaled(limits: &Option<Vec<f64>>, n: usize, factor: f64, what: &str) -> Result<Vec<f64>, RetimingError> {
     match limits {
         None => Ok(vec![f64::INFINITY; n]),
         Some(v) => {
@@ -624,25 +650,13 @@ impl Retiming {
         (s, sd, u)
     }
 
-    /// The trajectory at the instants `times`: `q(s(t))`, `qd = q_s sdot`,
-    /// `qdd = q_s sddot + q_ss sdot^2` and the torques recomputed by [`rnea`].
+    /// The trajectory at the instants `times` (clamped to `[0, total_time]`; see
+    /// [`RetimedSamples::push`]).
     pub fn sample(&self, path: &GeometricPath, times: &[f64]) -> RetimedSamples {
         let mut data = DynamicsData::new(&path.model);
         let mut out = RetimedSamples::default();
         for &t in times {
-            let (s, sd, sdd) = self.path_state(t);
-            let [q, q_s, q_ss, _] = path.derivatives(s);
-            let qd: Vec<f64> = q_s.iter().map(|v| v * sd).collect();
-            let qdd: Vec<f64> = q_s.iter().zip(&q_ss).map(|(a, b)| a * sdd + b * sd * sd).collect();
-            let tau = rnea(&path.model, &mut data, &q, &qd, &qdd).iter().copied().collect();
-            out.t.push(t.clamp(0.0, self.total_time));
-            out.s.push(s);
-            out.sd.push(sd);
-            out.sdd.push(sdd);
-            out.q.push(q);
-            out.qd.push(qd);
-            out.qdd.push(qdd);
-            out.tau.push(tau);
+            out.push(path, &mut data, t.clamp(0.0, self.total_time), self.path_state(t), None);
         }
         out
     }
