@@ -1,9 +1,9 @@
 """The ``growpath`` command line.
 
-    growpath solve FILE [--out DIR] [--method fast|paper] [--threads N] [--retime]
+    growpath solve FILE [--out DIR] [--method fast|paper] [--threads N] [--retime [--jerk-limit J]]
     growpath demo [--out DIR] [--method fast|paper|both] [--threads N] [--no-retime]
     growpath bench [--quick]
-    growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--grid N]   (see growpath.retime)
+    growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--jerk-limit ...] [--grid N]   (see growpath.retime)
     growpath plot RESULT.json [--out DIR] [--retimed RETIMED.json]
     growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL]
 
@@ -164,7 +164,7 @@ def _robot_line(problem: Problem) -> str | None:
             + (f" (SRDF {problem.urdf.srdf})" if problem.urdf.srdf else ""))
 
 
-def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retime: bool = False) -> int:
+def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retime: bool = False, jerk_limit=None) -> int:
     line = _robot_line(problem)
     if line:
         print(line)
@@ -178,7 +178,7 @@ def _run(problem: Problem, methods: list[str | None], out: str | None, threads: 
         from growpath.retime import retime_search
 
         for n, (result, target) in enumerate(zip(results, targets)):
-            status, retimed[n] = retime_search(result, target)
+            status, retimed[n] = retime_search(result, target, jerk_limit)
             if status != 0:
                 return status
     if len(results) == 2:
@@ -216,7 +216,9 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
     solve.add_argument("--retime", action="store_true", help="also retime every path time-optimally under tau^c and omega^c")
     demo.add_argument("--no-retime", action="store_true", help="skip the time-optimal retiming of every path (done by default)")
-    from growpath.retime import add_retime_arguments, run_retime_command
+    from growpath.retime import add_jerk_argument, add_retime_arguments, jerk_option, run_retime_command
+
+    add_jerk_argument(solve)
 
     add_retime_arguments(commands.add_parser("retime", help="time-optimal motion along every path of a results file"))
     bench = commands.add_parser("bench", help="run the benchmark suite and print one table (growpath.bench)")
@@ -253,14 +255,22 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.threads is not None and args.threads < 0:
             raise ProblemError("<command line>", "--threads", "must be an integer >= 0 (0 = all cores)", args.threads)
+        jerk_limit = None
         if args.command == "solve":
             problem = load_problem(args.file)
             methods = [args.method]
+            try:
+                if args.jerk_limit is not None and not args.retime:
+                    raise ValueError("--jerk-limit: needs --retime")
+                jerk_limit = jerk_option(args.jerk_limit, problem.dof)
+            except ValueError as error:
+                print(f"growpath: error: {error}", file=sys.stderr)
+                return EXIT_INPUT_ERROR
         else:
             problem = paper_example()
             methods = ["fast", "paper"] if args.method in (None, "both") else [args.method]
         retime = getattr(args, "retime", False) if args.command == "solve" else not args.no_retime
-        return _run(problem, methods, args.out, args.threads, retime=retime)
+        return _run(problem, methods, args.out, args.threads, retime=retime, jerk_limit=jerk_limit)
     except ProblemError as error:
         print(f"growpath: error: {error}", file=sys.stderr)
         return EXIT_INPUT_ERROR

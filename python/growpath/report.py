@@ -117,19 +117,22 @@ def _png(path) -> str:
 
 
 def _retimed_html(retimed, best_label, figures: dict[str, list[Path]] | None, out_dir: Path | None) -> str:
-    from growpath.retime import RETIME_COLUMNS, retime_table_data
+    from growpath.retime import retime_table_data
 
     table = retime_table_data(retimed, best_label)
-    head = "".join(f'<th class="{"l" if a == "<" else ""}">{_e(t)}</th>' for t, _, a in RETIME_COLUMNS)
+    columns = table["columns"]
+    head = "".join(f'<th class="{"l" if a == "<" else ""}">{_e(t)}</th>' for t, _, a in columns)
     rows = "".join(
         f'<tr class="{"best" if row["fastest"] else ""}">'
-        + "".join(f'<td class="{"l" if a == "<" else ""}">{_e(c)}</td>' for c, (_, _, a) in zip(row["cells"], RETIME_COLUMNS)) + "</tr>"
+        + "".join(f'<td class="{"l" if a == "<" else ""}">{_e(c)}</td>' for c, (_, _, a) in zip(row["cells"], columns)) + "</tr>"
         for row in table["rows"])
     limits = retimed[0].limits if retimed else {}
     lim_text = "; ".join(f"{name} {_vec(v)}" for name, v in limits.items() if any(x != float("inf") for x in v))
+    method = ("jerk-limited: a smooth time law (sdot^2 a cubic B-spline in s) by convex-concave iterations, its time beside "
+              "TOPP-RA's without the jerk limits" if "jerk" in limits else "TOPP-RA")
     parts = ["<h2>Time-optimal motion along each path (the paper's future work)</h2>",
              "<p>With the geometric path of each solution fixed, the fastest time law s(t) from rest to rest under the joint "
-             f"limits ({_e(lim_text)}); TOPP-RA, <code>growpath retime</code>. The viewer plays both timings (toggle "
+             f"limits ({_e(lim_text)}); {_e(method)}, <code>growpath retime</code>. The viewer plays both timings (toggle "
              "“time-optimal”).</p>",
              f'<table class="results" id="minimum-times"><tr>{head}</tr>{rows}</table>']
     if table["verdict"]:
@@ -141,11 +144,17 @@ def _retimed_html(retimed, best_label, figures: dict[str, list[Path]] | None, ou
         files = (figures or {}).get(r.label, [])
         pngs = [f for f in files if str(f).endswith(".png")]
         for png in pngs:
-            kind = "speed" if "_speed" in Path(png).name else "torque"
-            caption = (f"{r.label}: path speed ṡ(s) of the time-optimal motion (blue) against the maximum-velocity curve of the limits "
-                       "(red) and the controllable set (green); dotted: the fixed-time motion's ṡ = k/T."
-                       if kind == "speed" else
-                       f"{r.label}: joint torques of the time-optimal motion (recomputed by inverse dynamics) against their limits (dashed).")
+            kind = Path(png).stem.rsplit("_", 1)[-1]
+            captions = {
+                "speed": f"{r.label}: path speed ṡ(s) of the time-optimal motion (blue) against the maximum-velocity curve of the limits "
+                         "(red) and the controllable set (green)" + ("; orange: the time-optimal motion without jerk limits"
+                                                                     if r.sd_without_jerk is not None else "")
+                         + "; dotted: the fixed-time motion's ṡ = k/T.",
+                "torque": f"{r.label}: joint torques of the time-optimal motion (recomputed by inverse dynamics) against their limits (dashed).",
+                "velocity": f"{r.label}: joint velocities of the time-optimal motion against their limits (dashed).",
+                "jerk": f"{r.label}: joint jerks of the jerk-limited motion against their limits (dashed).",
+            }
+            caption = captions.get(kind, f"{r.label}: {kind}")
             svg = Path(png).with_suffix(".svg")
             link = ""
             if out_dir is not None and svg.exists():

@@ -14,7 +14,9 @@ path parameter), the time law s(t) is chosen to reach the end as fast as the lim
 and optionally ``|qdd_i| <= acceleration_limit_i``, at rest (or a given path speed) at both ends.
 The numerics are the native core's (``growpath._core.retime``, Rust module ``retiming``):
 TOPP-RA (Pham & Pham 2018) with an exact 2-D LP; see that module for the method. Jerk limits are
-not supported (not convex in TOPP-RA; the scheme's joint acceleration jumps at the grid points).
+added by ``jerk_limit``: then the time law is smooth (``x = sdot^2`` a cubic B-spline in s) and
+solved by convex-concave iterations (Rust module ``jerk_retiming``), since TOPP-RA's joint
+acceleration jumps at its grid points and its jerk is impulsive.
 
 The limits are enforced at ``checks_per_interval`` points of each of the ``grid`` intervals; the
 returned samples are the exact piecewise motion, so the torques recomputed from them by
@@ -61,7 +63,12 @@ class RetimedTrajectory:
     set's upper speed ``sd_controllable`` and the maximum-velocity curve ``sd_max`` (the limits at
     each s alone; inf where they do not bound the speed). Samples: ``t`` (m,), ``q``, ``qd``,
     ``qdd``, ``tau`` (m, n), ``sample_s`` (m,). ``limits`` holds the torque, velocity and
-    acceleration limits used (inf = none)."""
+    acceleration limits used (inf = none), and ``jerk`` if jerk limits were set.
+
+    Jerk-limited motions (``jerk_limit``) also have the joint jerks ``qddd`` (m, n), the minimum
+    time without jerk limits ``time_without_jerk`` and that motion's ``sd_without_jerk`` on the
+    grid (the controllable set and the maximum-velocity curve are also that motion's); the grid's
+    ``sdd`` is then the secant of sdot^2 on every interval."""
 
     label: str
     J_d: float | None
@@ -83,12 +90,19 @@ class RetimedTrajectory:
     qd: np.ndarray = field(repr=False)
     qdd: np.ndarray = field(repr=False)
     tau: np.ndarray = field(repr=False)
+    qddd: np.ndarray | None = field(default=None, repr=False)
+    time_without_jerk: float | None = None
+    sd_without_jerk: np.ndarray | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
         d = {k: getattr(self, k) for k in ("label", "J_d", "feasible", "message", "total_time", "original_time", "knot_intervals")}
         d["limits"] = {k: [None if not np.isfinite(x) else float(x) for x in v] for k, v in self.limits.items()}
         d["grid"] = {k: _json_list(getattr(self, k)) for k in ("s", "sd", "sdd", "t_grid", "sd_controllable", "sd_max")}
         d["trajectory"] = {"t": self.t.tolist(), "s": self.sample_s.tolist(), **{k: getattr(self, k).tolist() for k in ("q", "qd", "qdd", "tau")}}
+        if self.qddd is not None:
+            d["time_without_jerk"] = self.time_without_jerk
+            d["grid"]["sd_without_jerk"] = _json_list(self.sd_without_jerk)
+            d["trajectory"]["qddd"] = self.qddd.tolist()
         return d
 
     @classmethod
@@ -104,16 +118,23 @@ class RetimedTrajectory:
                    message=str(d.get("message", "")), total_time=float(d["total_time"]) if d.get("total_time") is not None else float("inf"),
                    original_time=float(d["original_time"]), knot_intervals=int(d["knot_intervals"]), limits=limits,
                    s=g("s"), sd=g("sd"), sdd=g("sdd"), t_grid=g("t_grid"), sd_controllable=g("sd_controllable"), sd_max=g("sd_max"),
-                   t=_frozen(tr.get("t", [])), sample_s=_frozen(tr.get("s", [])), q=a("q"), qd=a("qd"), qdd=a("qdd"), tau=a("tau"))
+                   t=_frozen(tr.get("t", [])), sample_s=_frozen(tr.get("s", [])), q=a("q"), qd=a("qd"), qdd=a("qdd"), tau=a("tau"),
+                   qddd=a("qddd") if "qddd" in tr else None,
+                   time_without_jerk=None if d.get("time_without_jerk") is None else float(d["time_without_jerk"]),
+                   sd_without_jerk=g("sd_without_jerk") if "sd_without_jerk" in grid else None)
 
     def csv(self) -> str:
-        """The sampled trajectory: t, s, then q, qd, qdd, tau for each joint."""
+        """The sampled trajectory: t, s, then q, qd, qdd, tau (and qddd if jerk-limited) for each joint."""
         n = self.q.shape[1]
+        names, arrays = ["q", "qd", "qdd", "tau"], [self.q, self.qd, self.qdd, self.tau]
+        if self.qddd is not None:
+            names.append("qddd")
+            arrays.append(self.qddd)
         out = io.StringIO()
         writer = csv.writer(out, lineterminator="\n")
-        writer.writerow(["t", "s"] + [f"{name}{i + 1}" for name in ("q", "qd", "qdd", "tau") for i in range(n)])
+        writer.writerow(["t", "s"] + [f"{name}{i + 1}" for name in names for i in range(n)])
         for m in range(len(self.t)):
-            writer.writerow([repr(float(self.t[m])), repr(float(self.sample_s[m]))] + [repr(float(v)) for a in (self.q, self.qd, self.qdd, self.tau) for v in a[m]])
+            writer.writerow([repr(float(self.t[m])), repr(float(self.sample_s[m]))] + [repr(float(v)) for a in arrays for v in a[m]])
         return out.getvalue()
 
 
@@ -143,7 +164,7 @@ def _path_parts(path: PathResult | Mapping[str, Any]) -> tuple[np.ndarray, str, 
 def retime(path: PathResult | Mapping[str, Any], problem: Problem | Mapping[str, Any], torque_limit=None, velocity_limit=None,
            acceleration_limit=None, grid: int = 1000, samples: int = 1001, start_speed: float = 0.0, end_speed: float = 0.0,
            safety_factor: float = 1.0, checks_per_interval: int = 9, sample_times: Sequence[float] | None = None,
-           raise_on_infeasible: bool = True) -> RetimedTrajectory:
+           raise_on_infeasible: bool = True, jerk_limit=None, jerk_intervals: int = 200) -> RetimedTrajectory:
     """The time-optimal motion along ``path`` (a :class:`PathResult` or an entry of a results
     file's ``paths``) of ``problem`` (a :class:`Problem` or a results file's ``problem`` dict).
 
@@ -152,6 +173,11 @@ def retime(path: PathResult | Mapping[str, Any], problem: Problem | Mapping[str,
     ``start_speed``/``end_speed`` are path speeds sdot (s per second; the original motion runs at
     sdot = k / T). Infeasible limits raise :class:`RetimingError` naming the joint and the place
     (or, with ``raise_on_infeasible=False``, give a result with ``feasible=False``).
+
+    ``jerk_limit`` (default none: TOPP-RA): a number, one value per joint, or ``"problem"`` for the
+    problem's zeta^c (the paper's jerk normaliser, Table 1). The motion is then jerk-limited,
+    from rest to rest (start and end speed 0; the path's own q_s vanishes at both ends), with the
+    time law a cubic B-spline of ``jerk_intervals`` intervals (see :class:`RetimedTrajectory`).
     """
     if not isinstance(problem, Problem):
         problem = problem_from_dict(problem, source="<results problem>")
@@ -162,10 +188,17 @@ def retime(path: PathResult | Mapping[str, Any], problem: Problem | Mapping[str,
         "velocity": _limit(velocity_limit, problem.limits.velocity, n, "velocity_limit"),
         "acceleration": _limit(acceleration_limit, None, n, "acceleration_limit"),
     }
+    if isinstance(jerk_limit, str):
+        if jerk_limit != "problem":
+            raise ValueError(f"jerk_limit: expected a number, {n} values or 'problem', got {jerk_limit!r}")
+        jerk_limit = problem.limits.jerk
+    if jerk_limit is not None:
+        limits["jerk"] = _limit(jerk_limit, None, n, "jerk_limit")
     out = _core.retime(
         robot_model(problem), coefficients.tolist(), float(problem.time), limits["torque"], limits["velocity"], limits["acceleration"],
         grid=int(grid), start_speed=float(start_speed), end_speed=float(end_speed), safety_factor=float(safety_factor),
         checks_per_interval=int(checks_per_interval), samples=int(samples), sample_times=None if sample_times is None else [float(t) for t in sample_times],
+        jerk=limits.get("jerk"), jerk_intervals=int(jerk_intervals),
     )
     k = coefficients.shape[1] - 5
     if not out["feasible"]:
@@ -183,6 +216,8 @@ def retime(path: PathResult | Mapping[str, Any], problem: Problem | Mapping[str,
         sd_controllable=_frozen(np.sqrt(np.minimum(out["controllable_upper"], 1e12))), sd_max=_frozen(out["max_velocity_curve"]),
         t=_frozen(out["sample_t"]), sample_s=_frozen(out["sample_s"]), q=_frozen(out["q"]), qd=_frozen(out["qd"]),
         qdd=_frozen(out["qdd"]), tau=_frozen(out["tau"]),
+        qddd=_frozen(out["qddd"]) if "qddd" in out else None, time_without_jerk=out.get("time_without_jerk"),
+        sd_without_jerk=_frozen(out["sd_without_jerk"]) if "sd_without_jerk" in out else None,
     )
 
 
@@ -196,31 +231,38 @@ def retime_results(results: Mapping[str, Any] | str | os.PathLike[str], **option
 
 #: The columns of the minimum-time table: (title, width, alignment).
 RETIME_COLUMNS = (("path", 12, "<"), ("J_d", 9, ">"), ("minimum time (s)", 17, ">"), ("vs T", 7, ">"), ("fastest?", 9, ">"))
+#: Added when the motions are jerk-limited: the time without jerk limits and the difference.
+JERK_COLUMNS = (("no jerk limit (s)", 18, ">"), ("jerk cost", 10, ">"))
 
 
 def retime_table_data(retimed: Sequence[RetimedTrajectory], best_label: str | None = None) -> dict:
     """The cells of the minimum-time table (shared by the text table and the HTML report):
-    ``rows`` of {"label", "cells", "fastest", "best"} and the ``verdict`` line (or None)."""
+    ``columns`` (:data:`RETIME_COLUMNS`, plus :data:`JERK_COLUMNS` if any motion is
+    jerk-limited), ``rows`` of {"label", "cells", "fastest", "best"} and the ``verdict`` line (or None)."""
     feasible = [r for r in retimed if r.feasible]
     fastest = min(feasible, key=lambda r: r.total_time) if feasible else None
+    jerk = any(r.time_without_jerk is not None for r in retimed)
     rows = []
     for r in retimed:
         cells = [r.label, f"{r.J_d:.4f}" if r.J_d is not None else "-", f"{r.total_time:.4f}" if r.feasible else "infeasible",
                  f"{r.total_time / r.original_time:.3f}" if r.feasible else "-", "yes" if r is fastest else "no"]
+        if jerk:
+            known = r.feasible and r.time_without_jerk is not None
+            cells += [f"{r.time_without_jerk:.4f}" if known else "-", f"{100 * (r.total_time / r.time_without_jerk - 1):+.2f} %" if known else "-"]
         rows.append({"label": r.label, "cells": cells, "fastest": r is fastest, "best": r.label == best_label})
     verdict = None
     if best_label is not None and fastest is not None:
         verdict = "is also the fastest" if fastest.label == best_label else f"is not the fastest: {fastest.label!r} is"
         verdict = f"the path of least J_d ({best_label!r}) {verdict}"
-    return {"rows": rows, "verdict": verdict}
+    return {"columns": RETIME_COLUMNS + (JERK_COLUMNS if jerk else ()), "rows": rows, "verdict": verdict}
 
 
 def retime_table(retimed: Sequence[RetimedTrajectory], best_label: str | None = None) -> str:
     """path, J_d, minimum time, fastest?; with ``best_label`` (the path of least J_d), whether
     that path is also the fastest."""
     data = retime_table_data(retimed, best_label)
-    line = lambda cells: " ".join(f"{c:{a}{w}}" for c, (_, w, a) in zip(cells, RETIME_COLUMNS))  # noqa: E731
-    header = line([c[0] for c in RETIME_COLUMNS])
+    line = lambda cells: " ".join(f"{c:{a}{w}}" for c, (_, w, a) in zip(cells, data["columns"]))  # noqa: E731
+    header = line([c[0] for c in data["columns"]])
     lines = [header, "-" * len(header)] + [line(r["cells"]) for r in data["rows"]]
     if data["verdict"]:
         lines.append(data["verdict"])
@@ -231,15 +273,40 @@ def _stem(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_") or "path"
 
 
+def _figure_kinds(r: RetimedTrajectory) -> tuple[str, ...]:
+    return ("speed", "torque", "velocity") + (("jerk",) if r.qddd is not None else ())
+
+
 def retime_figure_files(r: RetimedTrajectory, out_dir: str | os.PathLike[str], stem: str | None = None) -> list[Path]:
     """The files :func:`retime_figures` writes for ``r`` into ``out_dir`` (in its order)."""
     stem = stem or f"retime_{_stem(r.label)}"
-    return [Path(out_dir) / f"{stem}_{kind}.{ext}" for kind in ("speed", "torque") for ext in ("png", "svg")]
+    return [Path(out_dir) / f"{stem}_{kind}.{ext}" for kind in _figure_kinds(r) for ext in ("png", "svg")]
+
+
+def _joint_figure(r: RetimedTrajectory, values: np.ndarray, limits, symbol: str, unit: str, title: str, targets: list[Path]) -> None:
+    """One panel per joint: ``values`` (m, n) over the samples' time against +-``limits``."""
+    import matplotlib.pyplot as plt
+
+    n = values.shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True)
+    for j, ax in enumerate(np.atleast_1d(axes)):
+        ax.plot(r.t, values[:, j], color="tab:blue", lw=1.2)
+        if np.isfinite(limits[j]):
+            for sign in (1, -1):
+                ax.axhline(sign * limits[j], color="tab:red", lw=0.8, ls="--")
+        ax.set_ylabel(f"{symbol}{j + 1} ({unit})")
+    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
+    np.atleast_1d(axes)[0].set_title(f"{r.label}: {title}")
+    fig.tight_layout()
+    for target in targets:
+        fig.savefig(target, dpi=130)
+    plt.close(fig)
 
 
 def retime_figures(r: RetimedTrajectory, out_dir: str | os.PathLike[str], stem: str | None = None) -> list[Path]:
-    """Two figures, PNG and SVG each: the path speed sdot(s) against the maximum-velocity curve
-    and the controllable set, and the joint torques against their limits over time."""
+    """PNG and SVG each: the path speed sdot(s) against the maximum-velocity curve and the
+    controllable set (and the motion without jerk limits, if jerk-limited), and the joint
+    torques, velocities (and jerks, if jerk-limited) against their limits over time."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -253,7 +320,9 @@ def retime_figures(r: RetimedTrajectory, out_dir: str | os.PathLike[str], stem: 
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(r.s, np.where(np.isfinite(r.sd_max), r.sd_max, np.nan), color="tab:red", lw=1, label="maximum-velocity curve (limits at s)")
     ax.plot(r.s, r.sd_controllable, color="tab:green", lw=1, ls="--", label="controllable set (upper)")
-    ax.plot(r.s, r.sd, color="tab:blue", lw=1.6, label=r"time-optimal $\dot s(s)$")
+    if r.sd_without_jerk is not None:
+        ax.plot(r.s, r.sd_without_jerk, color="tab:orange", lw=1, label=r"time-optimal $\dot s(s)$ without jerk limits")
+    ax.plot(r.s, r.sd, color="tab:blue", lw=1.6, label=r"jerk-limited $\dot s(s)$" if r.qddd is not None else r"time-optimal $\dot s(s)$")
     ax.axhline(r.knot_intervals / r.original_time, color="grey", lw=0.8, ls=":", label=f"original motion (T = {r.original_time:g} s)")
     ax.set_ylim(0, 2.0 * float(np.max(r.sd)))
     ax.set_xlim(0, r.knot_intervals)
@@ -268,23 +337,14 @@ def retime_figures(r: RetimedTrajectory, out_dir: str | os.PathLike[str], stem: 
         written.append(target)
     plt.close(fig)
 
-    n = r.tau.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True)
-    for j, ax in enumerate(np.atleast_1d(axes)):
-        ax.plot(r.t, r.tau[:, j], color="tab:blue", lw=1.2)
-        limit = r.limits["torque"][j]
-        if np.isfinite(limit):
-            for sign in (1, -1):
-                ax.axhline(sign * limit, color="tab:red", lw=0.8, ls="--")
-        ax.set_ylabel(f"tau{j + 1} (N m)")
-    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
-    np.atleast_1d(axes)[0].set_title(f"{r.label}: joint torques (rnea) and limits")
-    fig.tight_layout()
-    for ext in ("png", "svg"):
-        target = out / f"{stem}_torque.{ext}"
-        fig.savefig(target, dpi=130)
-        written.append(target)
-    plt.close(fig)
+    panels = [("torque", r.tau, r.limits["torque"], "tau", "N m", "joint torques (rnea) and limits"),
+              ("velocity", r.qd, r.limits["velocity"], "qd", "rad/s", "joint velocities and limits")]
+    if r.qddd is not None:
+        panels.append(("jerk", r.qddd, r.limits["jerk"], "qddd", "rad/s^3", "joint jerks and limits"))
+    for kind, values, limits, symbol, unit, title in panels:
+        targets = [out / f"{stem}_{kind}.{ext}" for ext in ("png", "svg")]
+        _joint_figure(r, values, limits, symbol, unit, title, targets)
+        written += targets
     return written
 
 
@@ -335,9 +395,27 @@ def add_retime_arguments(parser) -> None:
     parser.add_argument("--torque-limit", help="comma-separated per-joint torque limits (default: the problem's tau^c)")
     parser.add_argument("--velocity-limit", help="comma-separated per-joint velocity limits (default: the problem's omega^c)")
     parser.add_argument("--acceleration-limit", help="comma-separated per-joint acceleration limits (default: none)")
+    add_jerk_argument(parser)
     parser.add_argument("--grid", type=int, default=1000, help="grid intervals (default 1000)")
     parser.add_argument("--safety-factor", type=float, default=1.0, help="scale every limit by this factor in (0, 1]")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures (viewer.html and report.html are still written)")
+
+
+def add_jerk_argument(parser) -> None:
+    """``--jerk-limit`` (``growpath retime`` and ``growpath solve --retime``)."""
+    parser.add_argument("--jerk-limit", help="comma-separated per-joint jerk limits, or 'problem' for the problem's zeta^c "
+                                             "(default: none, TOPP-RA); the motion is then jerk-limited")
+
+
+def jerk_option(text: str | None, dof: int | None = None):
+    """The value of ``--jerk-limit`` for :func:`retime`: None, "problem" or per-joint numbers
+    (``dof`` of them, if given); ValueError naming the option otherwise."""
+    if text is None or text.strip() == "problem":
+        return None if text is None else "problem"
+    values = _numbers(text, "--jerk-limit")
+    if dof is not None and len(values) != dof:
+        raise ValueError(f"--jerk-limit: expected {dof} values (one per joint) or 'problem', got {text!r}")
+    return values
 
 
 def _numbers(text: str | None, option: str):
@@ -382,6 +460,7 @@ def run_retime_command(args) -> int:
         options = dict(
             torque_limit=_numbers(args.torque_limit, "--torque-limit"), velocity_limit=_numbers(args.velocity_limit, "--velocity-limit"),
             acceleration_limit=_numbers(args.acceleration_limit, "--acceleration-limit"), grid=args.grid, safety_factor=args.safety_factor,
+            jerk_limit=jerk_option(args.jerk_limit),
         )
         retimed = retime_results(results, **options)
         best = results.get("best")
@@ -408,13 +487,14 @@ def run_retime_command(args) -> int:
     return 0
 
 
-def retime_search(result, out: str | None) -> tuple[int, list[RetimedTrajectory] | None]:
-    """``growpath solve FILE --retime``: retime every path of a search with the problem's limits;
-    writes ``out/retimed/``. Returns (exit status, the retimed paths or None)."""
+def retime_search(result, out: str | None, jerk_limit=None) -> tuple[int, list[RetimedTrajectory] | None]:
+    """``growpath solve FILE --retime``: retime every path of a search with the problem's limits
+    (and ``jerk_limit``, see :func:`retime`); writes ``out/retimed/``. Returns (exit status, the
+    retimed paths or None)."""
     import sys
 
     try:
-        retimed = [retime(p, result.problem) for p in result.paths]
+        retimed = [retime(p, result.problem, jerk_limit=jerk_limit) for p in result.paths]
     except ValueError as error:
         print(f"growpath: error: retime: {' '.join(str(error).split())}", file=sys.stderr)
         return 2, None
