@@ -115,7 +115,7 @@ def test_solve_retime_writes_a_viewer_and_report_with_both_timings(solved):
         assert p["motions"]["optimal"]["duration"] == pytest.approx(r["total_time"]) == p["minimum_time"]
     report = (solved / "report.html").read_text()
     assert 'id="minimum-times"' in report and "the fastest" in report
-    assert report.count("data:image/png;base64,") == 4 + 2 * len(retimed)  # Figs. 3-6, speed and torque per path
+    assert report.count("data:image/png;base64,") == 4 + 3 * len(retimed)  # Figs. 3-6, speed, torque and velocity per path
     assert 'href="retimed/retime_global_speed.svg"' in report
     for r in retimed:
         assert f"{r['total_time']:.4f}" in report

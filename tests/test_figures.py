@@ -209,8 +209,8 @@ def test_report_with_retiming_shows_minimum_times_and_figures(stored, tmp_path):
     assert 'id="minimum-times"' in text and "the fastest" in text
     for r in retimed:
         assert f"{r.total_time:.4f}" in text
-        assert f'id="retime-{r.label}-speed"' in text and f'id="retime-{r.label}-torque"' in text
-    assert text.count("data:image/png;base64,") == 4 + 2 * len(retimed)
+        assert all(f'id="retime-{r.label}-{kind}"' in text for kind in ("speed", "torque", "velocity"))
+    assert text.count("data:image/png;base64,") == 4 + 3 * len(retimed)  # speed, torque, velocity per path
     assert (tmp_path / "retime_global_speed.png").exists()  # drawn here: no retimed_dir given
     viewer = written["viewer"].read_text()
     assert '"optimal":' in viewer and "time-optimal" in viewer

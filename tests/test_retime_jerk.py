@@ -134,3 +134,22 @@ def test_solve_bad_jerk_options_exit_2_before_solving(tmp_path, capsys, argv):
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "--jerk-limit" in err
     assert not (tmp_path / "x").exists()
+
+
+def test_viewer_shows_F_d_of_the_retimed_motion(search, results_file, jerk_limited):
+    from growpath.results import load_results
+    from growpath.scene import Scene, dynamic_integrand
+    from growpath.viewer import viewer_data, viewer_html
+
+    data = load_results(results_file)
+    best = data["best"]
+    retimed = {search.best.label: jerk_limited}
+    optimal = viewer_data(Scene(data), retimed)["paths"][best]["motions"]["optimal"]
+    lim = search.problem.limits
+    expected = dynamic_integrand(jerk_limited.tau, jerk_limited.qd, jerk_limited.qddd, lim)
+    np.testing.assert_allclose(optimal["Fd"], expected, rtol=1e-6)
+    # Every term is at most dof at the limits: F_d <= 3 (tau, omega, zeta) * 3 joints.
+    assert 0 < max(optimal["Fd"]) <= 9.01
+    toppra = viewer_data(Scene(data), {search.best.label: retime(search.best, search.problem)})["paths"][best]["motions"]["optimal"]
+    assert toppra["Fd"] is None
+    assert "fd-now" in viewer_html(Scene(data), retimed=retimed)

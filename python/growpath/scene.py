@@ -152,6 +152,13 @@ class Body:
 Polytope = Body
 
 
+
+def dynamic_integrand(tau, qd, jerk, limits) -> np.ndarray:
+    """The paper's F_d = sum_i (tau_i/tau_i^c)^2 + (omega_i/omega_i^c)^2 + (zeta_i/zeta_i^c)^2 per
+    sample (rows of the (m, n) arrays), with the problem's ``limits`` as normalisers."""
+    return (((np.asarray(tau) / limits.torque) ** 2).sum(1) + ((np.asarray(qd) / limits.velocity) ** 2).sum(1)
+            + ((np.asarray(jerk) / limits.jerk) ** 2).sum(1))
+
 class Scene:
     """The geometry of a results dict. ``bodies[b]`` is a robot collision body on link
     ``body_link[b]``; ``obstacles[j]`` an obstacle with its 4x4 pose ``obstacle_poses[j]``."""
@@ -266,11 +273,9 @@ class Scene:
         return {"s": t * (k / T), "t": t, "q": q, "per_sample": per_sample}
 
     def dynamic_integrand(self, path: int) -> np.ndarray:
-        """F_d(t_m) = sum_i (tau_i/tau_i^c)^2 + (omega_i/omega_i^c)^2 + (zeta_i/zeta_i^c)^2: (l+1,)."""
+        """F_d(t_m) at the path's samples: (l+1,) (see :func:`dynamic_integrand`)."""
         t = self.paths[path]["trajectory"]
-        lim = self.problem.limits
-        return (((np.asarray(t["tau"]) / lim.torque) ** 2).sum(1) + ((np.asarray(t["qd"]) / lim.velocity) ** 2).sum(1)
-                + ((np.asarray(t["jerk"]) / lim.jerk) ** 2).sum(1))
+        return dynamic_integrand(t["tau"], t["qd"], t["jerk"], self.problem.limits)
 
     def obstacle_term(self, path: int) -> np.ndarray:
         """sum over pairs of D^P^2 at each sample: (l+1,) (J_o is their plain sum)."""

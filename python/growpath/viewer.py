@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from growpath import __version__
-from growpath.scene import Scene
+from growpath.scene import Scene, dynamic_integrand
 
 __all__ = ["three_files", "viewer_data", "viewer_html", "write_viewer", "retimed_time_at"]
 
@@ -104,12 +104,14 @@ def _retimed_arrays(r) -> dict | None:
         grid, tr = r["grid"], r["trajectory"]
         out = {key: np.asarray(grid[key], dtype=float) for key in ("s", "sd", "sdd", "t_grid")}
         out.update(total_time=float(r["total_time"]), t=np.asarray(tr["t"], dtype=float), qd=np.asarray(tr["qd"], dtype=float),
-                   tau=np.asarray(tr["tau"], dtype=float), limits=r["limits"], label=r["label"], J_d=r.get("J_d"))
+                   tau=np.asarray(tr["tau"], dtype=float), limits=r["limits"], label=r["label"], J_d=r.get("J_d"),
+                   qddd=np.asarray(tr["qddd"], dtype=float) if "qddd" in tr else None)
         return out
     if not r.feasible:
         return None
     return {"s": r.s, "sd": r.sd, "sdd": r.sdd, "t_grid": r.t_grid, "total_time": r.total_time, "t": r.t, "qd": r.qd, "tau": r.tau,
-            "limits": {k: [None if not np.isfinite(x) else float(x) for x in v] for k, v in r.limits.items()}, "label": r.label, "J_d": r.J_d}
+            "limits": {k: [None if not np.isfinite(x) else float(x) for x in v] for k, v in r.limits.items()}, "label": r.label, "J_d": r.J_d,
+            "qddd": r.qddd}
 
 
 def retimed_time_at(r: dict, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -161,7 +163,8 @@ def viewer_data(scene: Scene, retimed=None, frames_per_sample: int = FRAMES_PER_
     ``motions.fixed`` (the optimised fixed-time motion, t = s T / k) and, with ``retimed`` (see
     :func:`_match_retimed`), ``motions.optimal`` (the time-optimal motion along the same geometry).
     Each motion has ``duration``, ``t`` and ``sd`` (path speed) at the frames, and the largest
-    torque and velocity ratios |tau_i|/tau_i^c, |omega_i|/omega_i^c at its own samples."""
+    torque and velocity ratios |tau_i|/tau_i^c, |omega_i|/omega_i^c at its own samples; the
+    time-optimal one also ``Fd`` there (the paper's F_d; None unless jerk-limited)."""
     problem = scene.problem
     lim = problem.limits
     matched = _match_retimed(scene, retimed)
@@ -188,6 +191,8 @@ def viewer_data(scene: Scene, retimed=None, frames_per_sample: int = FRAMES_PER_
                 "name": f"time-optimal {r['total_time']:.4f} s", "duration": r["total_time"], "t": _r(t, 8), "sd": _r(speed, 5),
                 "sample_t": _r(r["t"], 8), "torque_ratio": _r(_ratio(r["tau"], r["limits"]["torque"]), 5),
                 "velocity_ratio": _r(_ratio(r["qd"], r["limits"]["velocity"]), 5),
+                # F_d of this motion at its samples; None for TOPP-RA, whose jerk is impulsive.
+                "Fd": None if r["qddd"] is None else _r(dynamic_integrand(r["tau"], r["qd"], r["qddd"], lim), 8),
             }
         paths.append({
             "label": p["label"],
