@@ -207,6 +207,7 @@ def test_viewer_plays_the_time_optimal_motion(stored, browser, tmp_path):
     assert browser.find_element(By.ID, "time").text == f"t = {0.3 * r.total_time:.3f} / {r.total_time:.3f} s"
     assert float(browser.find_element(By.ID, "slider").get_attribute("max")) == pytest.approx(r.total_time)
     assert "time-optimal" in browser.find_element(By.ID, "motion-name").text
+    assert "impulsive" in browser.find_element(By.ID, "fd-now").text  # TOPP-RA's F_d has no finite value
     assert not np.allclose(fixed_pose, optimal_pose, atol=1e-3)  # another place on the path at 30 %
 
     # The played pose at a time of the retimed trajectory is the forward kinematics of its q there.
@@ -281,3 +282,21 @@ def test_viewer_html_needs_the_three_build(monkeypatch, stored, tmp_path):
     monkeypatch.setattr(viewer, "_three_roots", lambda: [tmp_path / "nowhere"])
     with pytest.raises(FileNotFoundError, match="make install"):
         viewer_html(stored["data"])
+
+
+def test_viewer_shows_F_d_of_a_jerk_limited_motion(stored, browser, tmp_path):
+    from selenium.webdriver.common.by import By
+
+    best = stored["data"]["best"]
+    problem = growpath.scene.Scene(stored["data"]).problem
+    path = stored["data"]["paths"][best]
+    jerk_limited = retime(path, problem, jerk_limit="problem")
+    page = write_viewer(stored["data"], tmp_path, retimed={path["label"]: jerk_limited})
+    _open(browser, page)
+    browser.find_element(By.ID, "timing-optimal").click()
+    values = []
+    for x in np.linspace(0.05, 0.95, 10):
+        browser.execute_script(f"window.growpathViewer.setFraction({float(x)!r})")
+        values.append(float(browser.find_element(By.ID, "fd-now").text))
+    assert 0 < max(values) <= 9.0 + 1e-3  # nine terms, each at most 1 at the limits
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
