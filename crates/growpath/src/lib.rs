@@ -23,6 +23,7 @@ pub mod cost;
 pub mod distance;
 pub mod dynamics;
 pub mod global_search;
+pub mod jerk_retiming;
 pub mod growth;
 pub mod kinematics;
 pub mod line_search;
