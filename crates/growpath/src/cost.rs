@@ -23,8 +23,8 @@
 
 use crate::convex::ConvexBody;
 use crate::dynamics::{rnea, rnea_adjoint, DynamicsData};
-use crate::distance::{distance, distance_with_gradient};
-use crate::growth::{bounding_balls_disjoint, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint, PoseGradient};
+use crate::distance::{distance, distance_at_least, distance_with_gradient};
+use crate::growth::{bounding_balls_disjoint, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint, use_closed_form, PoseGradient};
 use crate::kinematics::KinematicsData;
 use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
 use crate::spline::SUPPORT;
@@ -190,6 +190,9 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
                 if seed_balls_disjoint(body, link_pose, &obstacle.body, &obstacle.pose) {
                     continue;
                 }
+                if proven_apart(body, link_pose, &obstacle.body, &obstacle.pose) {
+                    continue;
+                }
                 let size = body.half_diameter() + obstacle.body.half_diameter();
                 let depth = size * (1.0 - growth_function(body, link_pose, &obstacle.body, &obstacle.pose)).max(0.0);
                 if depth <= 0.0 {
@@ -209,6 +212,13 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
         }
     }
     value
+}
+
+/// Whether GJK proves two bodies apart (`sigma* > 1`, `D^P = 0`) for a pair whose growth function
+/// takes the ray cast: a separating plane takes a few support points, the ray cast's `sigma*` to
+/// 1e-12 many more. Closed-form (box) pairs are cheaper as they are: `false` for them.
+fn proven_apart(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> bool {
+    !use_closed_form(a, b) && distance_at_least(a, pose_a, b, pose_b, f64::MIN_POSITIVE).is_some()
 }
 
 /// The two bodies of a pair and their world poses at the current sample.
@@ -249,7 +259,7 @@ fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradie
     let mut value = 0.0;
     for pair in problem.body_pairs().iter().filter(|p| matches!(p.other, PairOther::Body { .. })) {
         let (a, pose_a, b, pose_b) = pair_bodies(problem, kinematics, pair);
-        if bounding_balls_disjoint(a, &pose_a, b, &pose_b) {
+        if bounding_balls_disjoint(a, &pose_a, b, &pose_b) || proven_apart(a, &pose_a, b, &pose_b) {
             continue;
         }
         let depth = penetration_growth_distance(a, &pose_a, b, &pose_b);
@@ -531,9 +541,10 @@ fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut
         let scale = a.half_diameter() + b.half_diameter();
         let required = hard.clearance + tol * scale;
         if lambda[slot] == 0.0 {
-            let bound = bounding_ball_distance(a, &pose_a, b, &pose_b);
-            if bound >= required {
-                // psi = 0 exactly; g is at most this (negative) value.
+            // A lower bound of the distance at least `required` (balls, else GJK stopped as soon as
+            // it proves one): psi = 0 exactly, and g is at most this (negative) value.
+            let balls = bounding_ball_distance(a, &pose_a, b, &pose_b);
+            if let Some(bound) = (balls >= required).then_some(balls).or_else(|| distance_at_least(a, &pose_a, b, &pose_b, required)) {
                 if record { out[slot] = (required - bound) / scale; }
                 continue;
             }

@@ -47,12 +47,19 @@ pub struct DistanceGradient {
 
 /// The distance between `a` at `pose_a` and `b` at `pose_b` (see the module documentation).
 pub fn distance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Distance {
-    gjk(a, pose_a, b, pose_b).0
+    gjk(a, pose_a, b, pose_b, f64::INFINITY).0
+}
+
+/// A certified lower bound of the distance of at least `threshold`, if GJK finds one (it stops
+/// as soon as it does); `None` when the distance is below `threshold` (or GJK cannot prove it).
+pub fn distance_at_least(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>, threshold: f64) -> Option<f64> {
+    let lower = gjk(a, pose_a, b, pose_b, threshold).0.lower;
+    (lower >= threshold).then_some(lower)
 }
 
 /// The distance with its gradient; the gradient is zero where the bodies touch or overlap.
 pub fn distance_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> DistanceGradient {
-    let (distance, witness) = gjk(a, pose_a, b, pose_b);
+    let (distance, witness) = gjk(a, pose_a, b, pose_b, f64::INFINITY);
     if !(distance.lower > 0.0) {
         return DistanceGradient { distance, grad_a: PoseGradient::default(), grad_b: PoseGradient::default() };
     }
@@ -91,8 +98,9 @@ fn barycentric(c: &Vector3<f64>, s: &[Vector3<f64>]) -> [f64; 3] {
     }
 }
 
-/// GJK in A's frame (see the module documentation).
-fn gjk(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> (Distance, Witness) {
+/// GJK in A's frame (see the module documentation), stopped early once the lower bound of the
+/// distance reaches `stop_at`.
+fn gjk(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>, stop_at: f64) -> (Distance, Witness) {
     let (_, r, delta) = frames(a, pose_a, b, pose_b);
     let mut pair = Pair::new(a, b, r);
     let rho = a.margin() + b.margin();
@@ -125,7 +133,7 @@ fn gjk(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometr
             lower = separation;
             witness = Witness { normal: v / v_norm, on_a, gap: v };
         }
-        if upper - lower <= RELATIVE_TOLERANCE * upper || iterations >= MAX_ITERATIONS || simplex[..len].iter().any(|q| (q - s).norm_squared() <= 1e-30 * scale * scale) {
+        if upper - lower <= RELATIVE_TOLERANCE * upper || lower - rho >= stop_at || iterations >= MAX_ITERATIONS || simplex[..len].iter().any(|q| (q - s).norm_squared() <= 1e-30 * scale * scale) {
             break;
         }
         (simplex[len], from_a[len]) = (s, ua);
@@ -212,6 +220,18 @@ mod tests {
             assert!((fd_b - exact(&g.grad_b)).abs() < 1e-7, "B, twist {k}: {fd_b} vs {}", exact(&g.grad_b));
             assert!((fd_a - exact(&g.grad_a)).abs() < 1e-7, "A, twist {k}: {fd_a} vs {}", exact(&g.grad_a));
         }
+    }
+
+    #[test]
+    fn early_stop_proves_the_threshold_or_declines() {
+        let (a, b) = (cube(0.5), cube(0.5));
+        let pose = Isometry3::from_parts(Translation3::new(1.5, 0.7, 0.2), UnitQuaternion::from_euler_angles(0.3, 0.2, 0.1));
+        let exact = distance(&a, &Isometry3::identity(), &b, &pose).lower;
+        for threshold in [0.0, 0.5 * exact, 0.999 * exact] {
+            let bound = distance_at_least(&a, &Isometry3::identity(), &b, &pose, threshold).expect("below the distance");
+            assert!(bound >= threshold && bound <= exact + 1e-12);
+        }
+        assert_eq!(distance_at_least(&a, &Isometry3::identity(), &b, &pose, 1.001 * exact), None);
     }
 
     #[test]
