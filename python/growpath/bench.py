@@ -281,7 +281,7 @@ _DEMO_PROCESS = {"wall": float("nan"), "peak": float("nan")}
 
 
 def evaluation_counts(paths):
-    """Line searches, value-only evaluations (the golden-section steps) and gradient evaluations
+    """Line searches, value-only evaluations (the line-search steps) and gradient evaluations
     (the rest: one per line search and one per BFGS run) over the paths of a search."""
     searches = values = total = 0
     for path in paths:

@@ -70,7 +70,7 @@ its default)::
                                        # explicit list; default "combination 1", "combination 2", ...
 
     [optimizer]                        # optional; every key optional, defaults shown
-    method = "fast"                    # "fast" (exact gradient, golden section to 1e-3) or
+    method = "fast"                    # "fast" (exact gradient, Brent's line search to 1e-3) or
                                        # "paper" (central finite differences, golden section)
     relative_decrease = 1e-12          # > 0, BFGS stop rule (11): (J^{i-1} - J^i)/J^{i-1} <= this
     obstacle_tolerance = 1e-5          # > 0, penalty loop (12): stop when J_o <= this (m^2)
