@@ -9,17 +9,31 @@ use growpath::problem::{ActuatorLimits, HardConstraints, Obstacle, PairOther, Pl
 use growpath::spline::{initial_guess, BoundaryState};
 use nalgebra::Point3;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
-use pyo3::exceptions::PyValueError;
+use growpath::convex::ConvexBody;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{convex_body, pose};
+use crate::convert::{body_spec, convex_body, pose};
 use crate::robot::PyRobot;
 
 /// A boundary state as (position, velocity, acceleration).
 type StateSpec = (Vec<f64>, Vec<f64>, Vec<f64>);
-/// An obstacle as (name, vertices in its frame, 4x4 pose of its frame in the base frame, seed).
-type ObstacleSpec = (String, Vec<[f64; 3]>, [[f64; 4]; 4], [f64; 3]);
+/// An obstacle as (name, body in its frame, 4x4 pose of its frame in the base frame, seed): the
+/// body a list of vertices (a polytope) or a body spec dict (`convert`), whose seed the fourth
+/// entry replaces.
+type ObstacleSpec<'py> = (String, Bound<'py, PyAny>, [[f64; 4]; 4], [f64; 3]);
+
+/// The obstacle body of a spec, grown about `seed`.
+fn obstacle_body(body: &Bound<'_, PyAny>, seed: [f64; 3], what: &str) -> PyResult<ConvexBody> {
+    if let Ok(d) = body.cast::<PyDict>() {
+        let spec = d.copy()?;
+        spec.set_item("seed", seed)?;
+        return body_spec(spec.as_any(), what);
+    }
+    let vertices: Vec<[f64; 3]> = body.extract().map_err(|_| PyTypeError::new_err(format!("{what}: expected a list of vertices or a body spec dict")))?;
+    convex_body(vertices, seed, what)
+}
 
 fn state(spec: StateSpec) -> BoundaryState {
     BoundaryState { position: spec.0, velocity: spec.1, acceleration: spec.2 }
@@ -121,7 +135,7 @@ impl PyPlanner {
     /// the hard-constraint mode (augmented Lagrangian), None for the paper's penalty mode.
     #[pyo3(signature = (robot, obstacles, start, goal, torque_limit, velocity_limit, jerk_limit, time, knot_intervals, samples, self_collision_pairs=Vec::new(), constraints=None))]
     #[allow(clippy::too_many_arguments)]
-    fn new(robot: &PyRobot, obstacles: Vec<ObstacleSpec>, start: StateSpec, goal: StateSpec, torque_limit: Vec<f64>, velocity_limit: Vec<f64>, jerk_limit: Vec<f64>, time: f64, knot_intervals: usize, samples: usize, self_collision_pairs: Vec<(usize, usize)>, constraints: Option<(bool, bool, bool, f64, f64)>) -> PyResult<Self> {
+    fn new(robot: &PyRobot, obstacles: Vec<ObstacleSpec<'_>>, start: StateSpec, goal: StateSpec, torque_limit: Vec<f64>, velocity_limit: Vec<f64>, jerk_limit: Vec<f64>, time: f64, knot_intervals: usize, samples: usize, self_collision_pairs: Vec<(usize, usize)>, constraints: Option<(bool, bool, bool, f64, f64)>) -> PyResult<Self> {
         let n = robot.model.dof();
         for (what, len) in [("start", start.0.len()), ("start", start.1.len()), ("start", start.2.len()), ("goal", goal.0.len()), ("goal", goal.1.len()), ("goal", goal.2.len()), ("torque_limit", torque_limit.len()), ("velocity_limit", velocity_limit.len()), ("jerk_limit", jerk_limit.len())] {
             if len != n {
@@ -133,8 +147,8 @@ impl PyPlanner {
         }
         let obstacles = obstacles
             .into_iter()
-            .map(|(name, vertices, placement, seed)| {
-                let body = convex_body(vertices, seed, &format!("obstacle {name:?}"))?;
+            .map(|(name, body, placement, seed)| {
+                let body = obstacle_body(&body, seed, &format!("obstacle {name:?}"))?;
                 Ok(Obstacle { pose: pose(placement, &format!("obstacle {name:?} pose"))?, name, body })
             })
             .collect::<PyResult<Vec<_>>>()?;
