@@ -317,7 +317,7 @@ CASES = {
     "unknown boundary key": ([(("motion", "start", "jerk"), [0.0] * 3)], "motion.start.jerk", "(allowed: position, velocity, acceleration)"),
     "unknown path key": ([(("path", "k"), 20)], "path.k", "(allowed: knot_intervals, samples)"),
     "unknown limits key": ([(("limits", "acceleration"), [1.0] * 3)], "limits.acceleration", "(allowed: torque, velocity, jerk)"),
-    "unknown obstacle key": ([(O0 + ("colour",), "red")], "obstacles[0].colour", "(allowed: name, box, polytope, seeds)"),
+    "unknown obstacle key": ([(O0 + ("colour",), "red")], "obstacles[0].colour", "(allowed: name, box, polytope, sphere, capsule, cylinder, seeds)"),
     "unknown box key": ([(O0 + ("box", "radius"), 1.0)], "obstacles[0].box.radius", "(allowed: centre, size, rpy)"),
     "misspelt centre": ([(O0 + ("box", "center"), [0.0] * 3)], "obstacles[0].box.center", "unknown key 'center'"),
     "unknown polytope key": ([(O1, {"polytope": {"vertices": TETRA, "faces": []}})], "obstacles[1].polytope.faces", "(allowed: vertices)"),
@@ -343,7 +343,7 @@ CASES = {
     "missing box centre": ([(O0 + ("box", "centre"), DELETE)], "obstacles[0].box.centre", "is missing"),
     "missing box size": ([(O0 + ("box", "size"), DELETE)], "obstacles[0].box.size", "is missing"),
     "missing polytope vertices": ([(O1, {"polytope": {}})], "obstacles[1].polytope.vertices", "is missing"),
-    "obstacle without body": ([(O0 + ("box",), DELETE)], "obstacles[0]", "needs exactly one of the keys 'box' and 'polytope'"),
+    "obstacle without body": ([(O0 + ("box",), DELETE)], "obstacles[0]", "needs exactly one of the keys 'box', 'polytope', 'sphere', 'capsule' and 'cylinder'"),
     "obstacle with two bodies": ([(O0 + ("polytope",), {"vertices": TETRA})], "obstacles[0]", "needs exactly one of"),
     "missing reference combination": ([(R0 + ("combination",), DELETE)], "reference[0].combination", "is missing"),
     # wrong types

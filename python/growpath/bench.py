@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from growpath import _core
-from growpath.planner import build_planner, robot_model
+from growpath.planner import build_planner, native_obstacle, robot_model
 from growpath.problem import paper_example
 
 
@@ -354,7 +354,7 @@ def _box_obstacle(name, centre, side=0.3):
 def _planner(problem, robot=None, obstacles=None, k=None, l=None, n=None):
     """A planner of the paper's example with some parts replaced."""
     if obstacles is None:
-        obstacles = [(o.name, o.vertices.tolist(), o.pose.tolist(), o.seeds[0].tolist()) for o in problem.obstacles]
+        obstacles = [native_obstacle(o, o.seeds[0]) for o in problem.obstacles]
     n = n or 3
     lim = problem.limits
     if n == 3:

@@ -75,6 +75,13 @@ class _Faces:
             self.edge.append(to_rgba(edgecolor, min(1.0, 0.35 + alpha)))
             self.width.append(linewidth)
 
+    def add_body(self, body, pose: np.ndarray, facecolor, edgecolor, alpha, linewidth=0.6):
+        """A body (``scene.Body``) placed by ``pose``; a curved body's tessellation is drawn
+        without its facet edges."""
+        if body.smooth:
+            edgecolor, linewidth = facecolor, 0.0
+        self.add(body.placed(pose), body.faces, facecolor, edgecolor, alpha, linewidth)
+
     def draw(self, ax, zorder=1):
         collection = Poly3DCollection(self.polys, facecolors=self.face, edgecolors=self.edge, linewidths=self.width)
         collection.set_zorder(zorder)
@@ -105,14 +112,13 @@ def fig3_paths(scene: Scene, instants: int = 6):
         colour = PATH_COLOURS[i % len(PATH_COLOURS)]
         faces = _Faces()
         for o, P in zip(scene.obstacles, scene.obstacle_poses):
-            faces.add(o.placed(P), o.faces, "#7f7f7f", "#404040", 0.3)
+            faces.add_body(o, P, "#7f7f7f", "#404040", 0.3)
         poses = scene.body_poses(i)
         picks = _instants(poses.shape[0], instants)
         for r, m in enumerate(picks):
             shade = 0.15 + 0.55 * r / max(1, len(picks) - 1)
             for b, body in enumerate(scene.bodies):
-                # curved bodies are tessellated: their facet edges are not drawn
-                faces.add(body.placed(poses[m, b]), body.faces, colour, colour if body.smooth else "#202020", shade, 0.0 if body.smooth else 0.4)
+                faces.add_body(body, poses[m, b], colour, "#202020", shade, 0.4)
         faces.draw(ax, zorder=1)
         tip = scene.tip_trace(i)
         ax.plot(tip[:, 0], tip[:, 1], tip[:, 2], color="black", lw=1.6, label="tip trace", zorder=3)

@@ -22,7 +22,7 @@ import numpy as np
 from growpath import _core
 from growpath.problem import Problem
 
-__all__ = ["Trajectory", "BfgsRun", "PathResult", "SearchResult", "robot_model", "build_planner", "solve_seed", "global_search"]
+__all__ = ["Trajectory", "BfgsRun", "PathResult", "SearchResult", "robot_model", "native_obstacle", "build_planner", "solve_seed", "global_search"]
 
 #: How the columns of a coefficient matrix map to the paper's B-spline indices.
 KNOT_CONVENTION = (
@@ -157,15 +157,18 @@ def robot_model(problem: Problem) -> "_core.Robot":
     raise ValueError(f"unknown built-in robot {problem.robot!r}")
 
 
+def native_obstacle(obstacle, seed) -> tuple:
+    """An obstacle as ``growpath._core.Planner`` takes it: (name, body spec, pose, seed)."""
+    seed = [float(x) for x in seed]
+    return (obstacle.name, obstacle.body_spec(seed), obstacle.pose.tolist(), seed)
+
+
 def build_planner(problem: Problem, combination: Sequence[int] | None = None, samples: int | None = None) -> "_core.Planner":
     """The native planner of a problem, with the obstacles' seed points of ``combination``
     (default: the first combination), its self-collision pairs and hard constraints, sampled with
     ``samples`` intervals (default the problem's l)."""
     combination = tuple(problem.combinations[0] if combination is None else combination)
-    obstacles = [
-        (o.name, o.vertices.tolist(), o.pose.tolist(), o.seeds[i].tolist())
-        for o, i in zip(problem.obstacles, combination)
-    ]
+    obstacles = [native_obstacle(o, o.seeds[i]) for o, i in zip(problem.obstacles, combination)]
     state = lambda s: (s.position.tolist(), s.velocity.tolist(), s.acceleration.tolist())  # noqa: E731
     c = problem.constraints
     return _core.Planner(

@@ -58,6 +58,10 @@ its default)::
     name = "obstacle 1"                # optional, default "obstacle N" (N = 1, 2, ...); unique
     box = { centre = [0.4722, -0.4308, 0.09835], size = [0.3, 0.3, 0.3], rpy = [0.0, 0.0, 0.0] }
     # or instead of box:  polytope = { vertices = [[x, y, z], ...] }   (>= 4, base-frame coordinates)
+    #   sphere = { centre = [x, y, z], radius = r }
+    #   capsule = { a = [x, y, z], b = [x, y, z], radius = r }     (points within r of the segment, a != b)
+    #   cylinder = { centre = [x, y, z], axis = [x, y, z], half_length = h, radius = r }
+    #                                  # (axis any non-zero vector; the solid of length 2 h along it)
     seeds = [[-0.1, -0.1, 0.1], [0.1, 0.1, -0.1]]   # optional, default [[0, 0, 0]]
 
     [search]                           # optional
@@ -124,6 +128,10 @@ given; ``Obstacle.pose`` is that frame in the base frame (a 4x4 homogeneous tran
   axes with the origin at the vertices' centroid (their mean). Seeds must lie strictly inside
   the hull; convexity/degeneracy of the vertex set and the seed points are checked by the native
   ``growpath._core.validate_convex_body``.
+- sphere, capsule, cylinder: exact curved bodies (the growth distance uses them as they are;
+  only drawings tessellate them); obstacle axes parallel to the base axes with the origin at the
+  centre (sphere, cylinder) or the midpoint of ``[a, b]`` (capsule); radii and ``half_length``
+  positive. Seeds must lie strictly inside (checked by the native ``growpath._core``).
 
 Seed points are what the global search varies: the growth distance grows each body about its
 seed point, so the optimum reached depends on them (section 4 of the paper).
@@ -168,6 +176,7 @@ __all__ = [
     "BUILTIN_ROBOT_DOF",
     "BUILTIN_ROBOT_JOINT_LIMITS",
     "METHODS",
+    "OBSTACLE_KINDS",
     "ProblemError",
     "BoundaryState",
     "Obstacle",
@@ -207,6 +216,23 @@ _OPTIMIZER_DEFAULTS: dict[str, Any] = {
 }
 
 _PAPER_EXAMPLE = "park1997.toml"
+
+#: The obstacle shapes of a problem file, each a key of an ``[[obstacles]]`` table.
+OBSTACLE_KINDS = ("box", "polytope", "sphere", "capsule", "cylinder")
+
+#: The keys (all required) of each curved obstacle's table.
+_CURVED_KEYS = {
+    "sphere": ("centre", "radius"),
+    "capsule": ("a", "b", "radius"),
+    "cylinder": ("centre", "axis", "half_length", "radius"),
+}
+
+#: What "strictly inside" means for each curved obstacle (formatted with its parameters).
+_CURVED_INSIDE = {
+    "sphere": "distance from the centre < {radius:g}",
+    "capsule": "distance from the segment [a, b] < {radius:g}",
+    "cylinder": "|s| < {half_length:g} along the axis and distance from the axis < {radius:g}",
+}
 
 
 # --------------------------------------------------------------------------------------------
@@ -287,12 +313,15 @@ class BoundaryState(_ArrayEq):
 
 @dataclass(frozen=True, eq=False)
 class Obstacle(_ArrayEq):
-    """A convex obstacle.
+    """A convex obstacle of ``kind`` "box", "polytope", "sphere", "capsule" or "cylinder".
 
     ``vertices`` (V, 3) and ``seeds`` (S, 3) are in obstacle coordinates, ``pose`` (4, 4) is the
-    obstacle frame in the base frame. ``size`` (3,) is the box's edge lengths (None for a
-    polytope), ``rpy`` (3,) its roll-pitch-yaw (None for a polytope). ``base_vertices`` (V, 3)
-    are the vertices in the base frame (for a polytope exactly as given in the file).
+    obstacle frame in the base frame. ``size`` (3,) is the box's edge lengths (None for other
+    kinds), ``rpy`` (3,) its roll-pitch-yaw (None for other kinds). ``base_vertices`` (V, 3)
+    are the vertices in the base frame (for a polytope exactly as given in the file). Curved
+    obstacles have no vertices (V = 0); ``parameters`` holds their table as in the file (base
+    frame; tuples and floats; not to be modified), None for boxes and polytopes. :meth:`body_spec` is the
+    exact body for ``growpath._core``.
     """
 
     name: str
@@ -303,11 +332,28 @@ class Obstacle(_ArrayEq):
     size: np.ndarray | None
     rpy: np.ndarray | None
     base_vertices: np.ndarray
+    parameters: dict[str, Any] | None = None
 
     @property
     def centre(self) -> np.ndarray:
-        """The obstacle frame's origin in the base frame (box centre, polytope centroid)."""
+        """The obstacle frame's origin in the base frame (box or sphere or cylinder centre,
+        polytope centroid, capsule midpoint)."""
         return self.pose[:3, 3]
+
+    def body_spec(self, seed: Sequence[float] | None = None) -> dict[str, Any]:
+        """The exact body as a ``growpath._core`` body spec (a dict) in obstacle coordinates,
+        grown about ``seed`` (default the first seed candidate)."""
+        seed = [float(x) for x in (self.seeds[0] if seed is None else seed)]
+        if self.parameters is None:
+            return {"type": "polytope", "vertices": self.vertices.tolist(), "seed": seed}
+        local = dict(self.parameters)
+        origin = self.centre
+        for key in ("centre", "a", "b"):
+            if key in local:
+                local[key] = (np.asarray(local[key]) - origin).tolist()
+        if "axis" in local:
+            local["axis"] = list(local["axis"])
+        return {"type": self.kind, **local, "seed": seed}
 
     def seed_in_base(self, index: int) -> np.ndarray:
         """Seed point ``index`` in base-frame coordinates."""
@@ -464,8 +510,11 @@ class Problem(_ArrayEq):
                     "size": vec(obs.size),
                     "rpy": vec(obs.rpy),
                 }
-            else:
+            elif obs.kind == "polytope":
                 entry["polytope"] = {"vertices": vec(obs.base_vertices)}
+            else:
+                assert obs.parameters is not None
+                entry[obs.kind] = {k: list(v) if isinstance(v, tuple) else v for k, v in obs.parameters.items()}
             entry["seeds"] = vec(obs.seeds)
             obstacles.append(entry)
 
@@ -580,6 +629,13 @@ def _is_list(x: Any) -> bool:
 
 def _as_list(x: Any) -> list:
     return x.tolist() if isinstance(x, np.ndarray) else list(x)
+
+
+def _translation(origin: np.ndarray) -> np.ndarray:
+    """The 4x4 pose of a frame with the base axes at ``origin``."""
+    pose = np.eye(4)
+    pose[:3, 3] = origin
+    return pose
 
 
 def _rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -882,47 +938,49 @@ class _Parser:
 
     def obstacle(self, value: Any, i: int) -> Obstacle:
         field = f"obstacles[{i}]"
-        t = self.table(value, field, ("name", "box", "polytope", "seeds"))
+        t = self.table(value, field, ("name", *OBSTACLE_KINDS, "seeds"))
         name = self.string(t["name"], f"{field}.name") if "name" in t else f"obstacle {i + 1}"
-        if ("box" in t) == ("polytope" in t):
-            raise self.fail(
-                field,
-                "needs exactly one of the keys 'box' and 'polytope'",
-                sorted(k for k in t if k in ("box", "polytope")),
-            )
+        kinds = [k for k in OBSTACLE_KINDS if k in t]
+        if len(kinds) != 1:
+            listed = ", ".join(repr(k) for k in OBSTACLE_KINDS[:-1]) + f" and {OBSTACLE_KINDS[-1]!r}"
+            raise self.fail(field, f"needs exactly one of the keys {listed}", sorted(kinds))
         seeds_raw = t.get("seeds", [[0.0, 0.0, 0.0]])
         seeds = self.points(seeds_raw, f"{field}.seeds", 1, "seed points in obstacle coordinates")
+        kind = kinds[0]
+        build = {"box": self.box_obstacle, "polytope": self.polytope_obstacle}.get(kind, self.curved_obstacle)
+        return build(kind, t[kind], name, seeds, _as_list(seeds_raw), field)
 
-        if "box" in t:
-            b = self.table(t["box"], f"{field}.box", ("centre", "size", "rpy"), ("centre", "size"))
-            centre = self.point(b["centre"], f"{field}.box.centre")
-            size = self.vector(b["size"], f"{field}.box.size", 3, "edge lengths x, y, z", self.positive)
-            rpy = self.vector(b.get("rpy", [0.0, 0.0, 0.0]), f"{field}.box.rpy", 3, "roll, pitch, yaw")
-            half = size / 2.0
-            for j, seed in enumerate(seeds):
-                if not np.all(np.abs(seed) < half):
-                    raise self.fail(
-                        f"{field}.seeds[{j}]",
-                        "seed point must lie strictly inside the box: |x| < {:g}, |y| < {:g}, "
-                        "|z| < {:g} in box coordinates".format(*half),
-                        _as_list(seeds_raw)[j],
-                    )
-            pose = np.eye(4)
-            pose[:3, :3] = _rotation_rpy(*rpy)
-            pose[:3, 3] = centre
-            corners = np.array(list(itertools.product((-1.0, 1.0), repeat=3))) * half
-            return Obstacle(
-                name=name,
-                kind="box",
-                vertices=_frozen_array(corners),
-                pose=_frozen_array(pose),
-                seeds=seeds,
-                size=size,
-                rpy=rpy,
-                base_vertices=_frozen_array(corners @ pose[:3, :3].T + centre),
-            )
+    def box_obstacle(self, kind, value, name, seeds, seeds_raw, field) -> Obstacle:
+        b = self.table(value, f"{field}.box", ("centre", "size", "rpy"), ("centre", "size"))
+        centre = self.point(b["centre"], f"{field}.box.centre")
+        size = self.vector(b["size"], f"{field}.box.size", 3, "edge lengths x, y, z", self.positive)
+        rpy = self.vector(b.get("rpy", [0.0, 0.0, 0.0]), f"{field}.box.rpy", 3, "roll, pitch, yaw")
+        half = size / 2.0
+        for j, seed in enumerate(seeds):
+            if not np.all(np.abs(seed) < half):
+                raise self.fail(
+                    f"{field}.seeds[{j}]",
+                    "seed point must lie strictly inside the box: |x| < {:g}, |y| < {:g}, "
+                    "|z| < {:g} in box coordinates".format(*half),
+                    seeds_raw[j],
+                )
+        pose = np.eye(4)
+        pose[:3, :3] = _rotation_rpy(*rpy)
+        pose[:3, 3] = centre
+        corners = np.array(list(itertools.product((-1.0, 1.0), repeat=3))) * half
+        return Obstacle(
+            name=name,
+            kind="box",
+            vertices=_frozen_array(corners),
+            pose=_frozen_array(pose),
+            seeds=seeds,
+            size=size,
+            rpy=rpy,
+            base_vertices=_frozen_array(corners @ pose[:3, :3].T + centre),
+        )
 
-        p = self.table(t["polytope"], f"{field}.polytope", ("vertices",), ("vertices",))
+    def polytope_obstacle(self, kind, value, name, seeds, seeds_raw, field) -> Obstacle:
+        p = self.table(value, f"{field}.polytope", ("vertices",), ("vertices",))
         vfield = f"{field}.polytope.vertices"
         base = self.points(p["vertices"], vfield, 4, "a polytope needs at least 4 vertices")
         centroid = base.mean(axis=0)
@@ -941,20 +999,59 @@ class _Parser:
                 raise self.fail(
                     f"{field}.seeds[{j}]",
                     f"seed point must lie strictly inside the polytope: {exc}",
-                    _as_list(seeds_raw)[j],
+                    seeds_raw[j],
                 ) from None
-        pose = np.eye(4)
-        pose[:3, 3] = centroid
         return Obstacle(
             name=name,
             kind="polytope",
             vertices=_frozen_array(local),
-            pose=_frozen_array(pose),
+            pose=_frozen_array(_translation(centroid)),
             seeds=seeds,
             size=None,
             rpy=None,
             base_vertices=base,
         )
+
+    def curved_obstacle(self, kind, value, name, seeds, seeds_raw, field) -> Obstacle:
+        """A sphere, capsule or cylinder: its parameters (base frame), the frame at its centre."""
+        f = f"{field}.{kind}"
+        keys = _CURVED_KEYS[kind]
+        t = self.table(value, f, keys, keys)
+        parameters: dict[str, Any] = {}
+        for key in keys:
+            if key in ("radius", "half_length"):
+                parameters[key] = self.positive(t[key], f"{f}.{key}")
+            else:
+                parameters[key] = tuple(self.point(t[key], f"{f}.{key}").tolist())
+        if kind == "cylinder" and not np.linalg.norm(parameters["axis"]) > 0.0:
+            raise self.fail(f"{f}.axis", "must be a non-zero vector", t["axis"])
+        if kind == "capsule" and parameters["a"] == parameters["b"]:
+            raise self.fail(f"{f}.b", "must differ from a (a capsule with a == b is a sphere: use sphere)", t["b"])
+        origin = (np.add(parameters["a"], parameters["b"]) / 2.0) if kind == "capsule" else np.array(parameters["centre"])
+        obstacle = Obstacle(
+            name=name,
+            kind=kind,
+            vertices=_frozen_array(np.empty((0, 3))),
+            pose=_frozen_array(_translation(origin)),
+            seeds=seeds,
+            size=None,
+            rpy=None,
+            base_vertices=_frozen_array(np.empty((0, 3))),
+            parameters=parameters,
+        )
+        from growpath._core import convex_body_info  # native, imported lazily
+
+        for j, seed in enumerate(seeds):
+            try:
+                convex_body_info(obstacle.body_spec(seed))
+            except ValueError:
+                raise self.fail(
+                    f"{field}.seeds[{j}]",
+                    f"seed point must lie strictly inside the {kind}: {_CURVED_INSIDE[kind].format(**parameters)} "
+                    f"(obstacle coordinates: origin at the {'midpoint of [a, b]' if kind == 'capsule' else 'centre'}, base axes)",
+                    seeds_raw[j],
+                ) from None
+        return obstacle
 
     def combination(self, value: Any, field: str, obstacles: Sequence[Obstacle]) -> tuple[int, ...]:
         n = len(obstacles)

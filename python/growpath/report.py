@@ -80,6 +80,16 @@ def _table_html(search) -> str:
     return f"<table class=\"results\">{group}<tr>{head}</tr>{''.join(rows)}</table><ul class=\"note\">{notes}</ul>"
 
 
+def _shape_text(o) -> str:
+    """An obstacle's shape in one line (base frame, m)."""
+    if o.kind == "box":
+        return f"box, centre {_vec(o.centre)}, size {_vec(o.size)}, rpy {_vec(o.rpy)}"
+    if o.kind == "polytope":
+        return f"polytope, {len(o.vertices)} vertices, centroid {_vec(o.centre)}"
+    values = ", ".join(f"{k.replace('_', ' ')} {_vec(v) if isinstance(v, tuple) else f'{v:.4g}'}" for k, v in o.parameters.items())
+    return f"{o.kind}, {values}"
+
+
 def _parameters_html(search) -> str:
     p = search.problem
     n = p.dof
@@ -94,8 +104,7 @@ def _parameters_html(search) -> str:
         for j in range(n))
     obstacles = []
     for o in p.obstacles:
-        shape = (f"box, centre {_vec(o.centre)}, size {_vec(o.size)}, rpy {_vec(o.rpy)}" if o.kind == "box"
-                 else f"polytope, {len(o.vertices)} vertices, centroid {_vec(o.centre)}")
+        shape = _shape_text(o)
         seeds = "; ".join(f"{i}: {_vec(s)}" for i, s in enumerate(o.seeds))
         obstacles.append(f'<tr><td class="l">{_e(o.name)}</td><td class="l">{_e(shape)}</td><td class="l">{_e(seeds)}</td></tr>')
     combos = "".join(

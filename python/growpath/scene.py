@@ -193,7 +193,7 @@ class Scene:
             for b, spec in enumerate(bodies):
                 self.bodies.append(Body.from_spec(f"link {link + 1}" + (f".{b + 1}" if len(bodies) > 1 else ""), spec))
                 self.body_link.append(link)
-        self.obstacles = [Body.make(o.name, o.vertices, o.seeds[0]) for o in self.problem.obstacles]
+        self.obstacles = [Body.from_spec(o.name, o.body_spec()) for o in self.problem.obstacles]
         self.obstacle_poses = [np.asarray(o.pose, dtype=float) for o in self.problem.obstacles]
         self.paths: list[dict] = data["paths"]
         self.best: int | None = data["best"]
@@ -246,14 +246,14 @@ class Scene:
     def sigma_at(self, path: int, body_poses: np.ndarray) -> np.ndarray:
         """sigma* of every pair with the bodies at ``body_poses`` (m, bodies, 4, 4) and the
         obstacles grown about the path's seed points: (m, bodies, obstacles)."""
-        seeds = [s.tolist() for s in self.obstacle_seeds(path)]
-        obstacles = [(o.vertices.tolist(), P.tolist()) for o, P in zip(self.obstacles, self.obstacle_poses)]
+        obstacles = [({**o.spec, "seed": s.tolist()}, P.tolist())
+                     for o, s, P in zip(self.obstacles, self.obstacle_seeds(path), self.obstacle_poses)]
         out = np.empty((body_poses.shape[0], len(self.bodies), len(self.obstacles)))
         for m in range(body_poses.shape[0]):
             for b, body in enumerate(self.bodies):
                 pose = body_poses[m, b].tolist()
-                for j, (o_vertices, o_pose) in enumerate(obstacles):
-                    out[m, b, j] = _core.growth_function(body.spec, pose, (o_vertices, seeds[j]), o_pose)
+                for j, (o_spec, o_pose) in enumerate(obstacles):
+                    out[m, b, j] = _core.growth_function(body.spec, pose, o_spec, o_pose)
         return out
 
     @cached_property

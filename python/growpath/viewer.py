@@ -227,7 +227,8 @@ def viewer_data(scene: Scene, retimed=None, frames_per_sample: int = FRAMES_PER_
                     "seed": _r(b.seed), "d": b.half_diameter, "type": b.kind, "smooth": b.smooth}
                    for b, link in zip(scene.bodies, scene.body_link)],
         "obstacles": [{"name": o.name, "vertices": _r(o.vertices), "triangles": o.triangles(), "d": o.half_diameter,
-                       "pose": _r(np.asarray(P).T.reshape(16))} for o, P in zip(scene.obstacles, scene.obstacle_poses)],
+                       "type": o.kind, "smooth": o.smooth, "pose": _r(np.asarray(P).T.reshape(16))}
+                      for o, P in zip(scene.obstacles, scene.obstacle_poses)],
         "paths": paths,
     }
 
