@@ -175,3 +175,41 @@ def test_ur5_cell_example_loads_from_the_installed_package():
     arm = p.urdf.load()
     # The example uses 24-vertex polytopes (for speed): they stick out by at most about 4 cm.
     assert p.urdf.max_vertices == 24 and 0.0 < arm.max_inflation < 0.05
+
+
+def _with_obstacle(path, body: str, name: str = "probe"):
+    path.write_text(path.read_text() + f'\n[[obstacles]]\nname = "{name}"\n{body}\n')
+    return path
+
+
+def test_obstacle_overlapping_the_fixed_base_link_is_refused(folder, capsys):
+    """The base link's box (0.3 x 0.3 x 0.1, at (0.1, 0, 0.05) yawed by 0.3 under the root link
+    "world") is fixed: an obstacle that overlaps it stops the set-up with one line naming it."""
+    inside = 'sphere = { centre = [0.1, 0.0, 0.05], radius = 0.02 }'
+    err = expect(_with_obstacle(write(folder), inside, "crate"), "obstacles[0]",
+                 "overlaps the fixed base link 'base' (collision[0] box; sigma* = ")
+    assert err.value == "crate" and "no path can avoid it" in str(err)
+    # A corner of the yawed box: inside it only if the yaw is applied.
+    corner = np.array([0.1, 0.0]) + np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]]) @ [0.14, 0.14]
+    expect(_with_obstacle(write(folder), f"sphere = {{ centre = [{corner[0]}, {corner[1]}, 0.05], radius = 0.005 }}"),
+           "obstacles[0]", "overlaps the fixed base link 'base'")
+    # Just above the box top (z = 0.1), and off a side of the yawed box: apart, accepted.
+    assert load_problem(_with_obstacle(write(folder), 'sphere = { centre = [0.1, 0.0, 0.111], radius = 0.01 }')).obstacles[0].kind == "sphere"
+    assert load_problem(_with_obstacle(write(folder), 'sphere = { centre = [0.25, -0.155, 0.05], radius = 0.005 }'))
+    # The second obstacle is named when it is the one that overlaps; the CLI stops with status 2.
+    path = _with_obstacle(_with_obstacle(write(folder), 'box = { centre = [0.3, 0.3, 0.3], size = [0.1, 0.1, 0.1] }', "clear"),
+                          'box = { centre = [0.1, 0.0, -0.02], size = [1.0, 1.0, 0.1] }', "floor")
+    expect(path, "obstacles[1]", "overlaps the fixed base link 'base'")
+    out = folder / "out"
+    assert main(["solve", str(path), "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.count("\n") == 1 and "obstacles[1]" in captured.err and "'floor'" in captured.err
+    assert captured.out == "" and not out.exists()
+
+
+def test_base_link_check_uses_the_chosen_base_frame(folder):
+    """With base = "base" the planner's frame is the base link's own: its box spans z in
+    [-0.05, 0.05] there, so a sphere at z = -0.03 overlaps it (below the box in the root frame)."""
+    probe = 'sphere = { centre = [0.1, 0.0, -0.03], radius = 0.01 }'
+    assert load_problem(_with_obstacle(write(folder), probe))
+    expect(_with_obstacle(write(folder, 'base = "base"'), probe), "obstacles[0]", "overlaps the fixed base link 'base'")

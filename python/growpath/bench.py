@@ -442,7 +442,7 @@ def bench_scaling(quick: bool) -> list[Row]:
 #: (l = 12) makes the certificate find an overlap between samples and the re-solves at l = 24,
 #: 48 cost far more than they save.
 PANDA_SCENE_BOXES = [
-    ("table", [0.45, 0.0, -0.05], [0.9, 1.4, 0.1]),
+    ("table", [0.45, 0.0, -0.051], [0.9, 1.4, 0.1]),  # top at z = -1 mm: the base link's polytope reaches below z = 0
     ("shelf side -y", [0.6, -0.17, 0.22], [0.26, 0.02, 0.44]),
     ("shelf side +y", [0.6, 0.17, 0.22], [0.26, 0.02, 0.44]),
     ("shelf board low", [0.6, 0.0, 0.01], [0.26, 0.32, 0.02]),

@@ -753,6 +753,8 @@ class _Parser:
         k, l = self.path(top["path"])
         limits = self.limits(top["limits"], robot, dof, arm)
         obstacles = self.obstacles(top.get("obstacles", []))
+        if arm is not None:
+            self.base_link_clear(arm, obstacles)
         combinations, labels = self.search(top.get("search", {}), obstacles)
         optimizer = self.optimizer(top.get("optimizer", {}))
         references = self.references(top.get("reference", []), obstacles, combinations, labels)
@@ -1052,6 +1054,25 @@ class _Parser:
                     seeds_raw[j],
                 ) from None
         return obstacle
+
+    def base_link_clear(self, arm, obstacles: Sequence[Obstacle]) -> None:
+        """The base link is fixed: none of its collision bodies may overlap an obstacle
+        (sigma* < 1), for no path could avoid it."""
+        from growpath._core import growth_function  # native, imported lazily
+        from growpath.urdf import native_spec
+
+        identity = np.eye(4).tolist()
+        for body, info in zip(arm.base_bodies, arm.base_bodies_info, strict=True):
+            spec = native_spec(body)
+            for j, obs in enumerate(obstacles):
+                sigma = growth_function(spec, identity, obs.body_spec(), obs.pose.tolist())
+                if sigma < 1.0:
+                    raise self.fail(
+                        f"obstacles[{j}]",
+                        f"overlaps the fixed base link {info.link!r} ({info.element}; sigma* = {sigma:.6g} < 1): "
+                        "no path can avoid it",
+                        obs.name,
+                    )
 
     def combination(self, value: Any, field: str, obstacles: Sequence[Obstacle]) -> tuple[int, ...]:
         n = len(obstacles)

@@ -21,7 +21,8 @@ Links rigidly attached
     fingers when the tip is ``panda_hand``). Masses, centres of mass and inertias are merged by
     the parallel-axis theorem; collision elements are all kept. Links above the base and the
     group of the base itself are fixed to the world; they carry no dynamics, and their
-    collision geometry is reported in ``base_bodies`` (not part of the native model).
+    collision geometry is reported in ``base_bodies`` (not part of the native model; problem
+    files check it against the obstacles once, see ``growpath.problem``).
 Inertials
     ``<inertial><origin xyz rpy>`` places the centre of mass at ``xyz`` and rotates the inertia
     tensor: ``I_link = R(rpy) I R(rpy)^T``. A link without ``<inertial>`` is massless.
@@ -140,6 +141,7 @@ class UrdfRobot:
     base_bodies: tuple[dict, ...] = field(repr=False)
     gravity: np.ndarray
     max_vertices: int
+    base_bodies_info: tuple[BodyInfo, ...] = field(default=(), repr=False)  #: what each base body came from
 
     @property
     def dof(self) -> int:
@@ -163,7 +165,7 @@ class UrdfRobot:
             self.name, list(self.joint_names), list(self.joint_types),
             self.placements.tolist(), self.axes.tolist(), self.lower.tolist(), self.upper.tolist(),
             self.masses.tolist(), self.coms.tolist(), self.inertias.tolist(),
-            [[_native_spec(b) for b in link] for link in self.bodies],
+            [[native_spec(b) for b in link] for link in self.bodies],
             self.gravity.tolist(),
         )
 
@@ -334,7 +336,7 @@ def _finite(x) -> bool:
     return x is not None and np.all(np.isfinite(np.asarray(x, dtype=float)))
 
 
-def _native_spec(body: dict) -> dict:
+def native_spec(body: dict) -> dict:
     """A body spec with plain lists, for ``growpath._core``."""
     return {k: (v if k == "type" else np.asarray(v, dtype=float).tolist()) for k, v in body.items()}
 
@@ -517,7 +519,7 @@ class _Loader:
                     bs.append(b)
                     inf.append(i)
             if g == -1:
-                base_bodies = tuple(bs)
+                base_bodies, base_info = tuple(bs), tuple(inf)
             else:
                 bodies.append(tuple(bs))
                 infos.append(tuple(inf))
@@ -535,7 +537,7 @@ class _Loader:
             bodies_info=tuple(infos),
             group_links=tuple(tuple(sorted((m[0] for m in members[g]), key=lambda l: self.lines["link", l])) for g in range(n)),
             locked_joints=tuple(locked), locked_positions=tuple(locked_at), base_bodies=base_bodies, gravity=frozen(gravity),
-            max_vertices=self.max_vertices,
+            max_vertices=self.max_vertices, base_bodies_info=base_info,
         )
 
     def merged_inertia(self, members) -> tuple[float, np.ndarray, np.ndarray]:
