@@ -177,6 +177,11 @@ def test_report_holds_table_figures_link_and_parameters(stored, tmp_path):
     assert 'href="viewer.html"' in text
     assert "Actuator limits" in text and "0.4722" in text
     assert (tmp_path / "viewer.html").exists()
+    # Penalty mode: the certificate's columns (the paths graze the cubes between samples), no
+    # hard-constraint columns.
+    assert '<th class="check">clearance certified over [0, T]</th>' in text and "hard constraints met" not in text
+    rows = table_data(search_from_dict(stored["data"]))["rows"]
+    assert [r["checks"][0] for r in rows] == ["yes" if p["certificate"]["certified"] else "NO" for p in stored["data"]["paths"]]
 
 
 def test_plot_command_regenerates_from_a_results_file(stored, tmp_path):

@@ -321,3 +321,20 @@ def test_report_describes_the_curved_obstacles(solved):
     text = (solved["out"] / "report.html").read_text()
     assert "cylinder, centre (0.4722, -0.4308, 0.09835), axis (0, 0, 1), half length 0.15, radius 0.15" in text
     assert "sphere, centre (0.4722, 0.4308, 0.9017), radius 0.15" in text
+
+
+def test_report_table_shows_the_constraints_and_the_certificate(solved):
+    """The report's table has the constrained mode's columns, one cell per path."""
+    import re
+
+    text = (solved["out"] / "report.html").read_text()
+    table = re.search(r'<table class="results">(.*?)</table>', text, re.S).group(1)
+    for title in ("hard constraints met", "max. scaled violation (joint limits / velocity limits / torque limits / clearance)",
+                  "clearance at the samples (mm)", "clearance certified over [0, T]", "certified clearance (mm)"):
+        assert f'<th class="check">{title}</th>' in table
+    rows = re.findall(r"<tr class=\"(?:best)?\">(.*?)</tr>", table, re.S)
+    assert len(rows) == len(solved["data"]["paths"])
+    for row, p in zip(rows, solved["data"]["paths"]):
+        cells = re.findall(r'<td class="check">(.*?)</td>', row)
+        assert cells == ["yes", "0 / 0 / 0 / 0", f"{1000 * p['constraints']['min_clearance']:.3f}", "yes",
+                         f"{1000 * p['certificate']['min_clearance']:.3f}"]

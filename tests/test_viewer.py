@@ -300,3 +300,64 @@ def test_viewer_shows_F_d_of_a_jerk_limited_motion(stored, browser, tmp_path):
         values.append(float(browser.find_element(By.ID, "fd-now").text))
     assert 0 < max(values) <= 9.0 + 1e-3  # nine terms, each at most 1 at the limits
     assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
+
+
+# ---------------------------------------------------------------------------------------------
+# Curved obstacles and the constrained mode's report (examples/park1997_curved.toml)
+
+
+@pytest.fixture(scope="module")
+def curved(tmp_path_factory):
+    out = tmp_path_factory.mktemp("curved")
+    problem = growpath.load_problem(Path(__file__).resolve().parents[1] / "examples" / "park1997_curved.toml")
+    written = growpath.write_results(growpath.global_search(problem), out)
+    data = growpath.load_results(written["json"])
+    return {"data": data, "viewer": write_viewer(data, out)}
+
+
+def test_viewer_data_of_curved_obstacles_and_checks(curved):
+    scene = growpath.scene.Scene(curved["data"])
+    data = viewer_data(scene)
+    assert [(o["type"], o["smooth"]) for o in data["obstacles"]] == [("cylinder", True), ("sphere", True)]
+    assert [len(o["triangles"]) for o in data["obstacles"]] == [len(o.triangles()) for o in scene.obstacles]
+    assert all(len(o["triangles"]) > 50 for o in data["obstacles"])
+    best = curved["data"]["paths"][curved["data"]["best"]]
+    checks = dict(data["paths"][data["best"]]["checks"])
+    assert checks["hard constraints met"] == "yes" and checks["clearance certified over [0, T]"] == "yes"
+    assert checks["certified clearance (mm)"] == f"{1000 * best['certificate']['min_clearance']:.3f}"
+    assert checks["clearance at the samples (mm)"] == f"{1000 * best['constraints']['min_clearance']:.3f}"
+
+
+def _panel_rows(browser) -> dict:
+    return dict(browser.execute_script(
+        "return [...document.querySelectorAll('#path-info tr')].map((r) => [r.cells[0].textContent, r.cells[1].textContent]);"))
+
+
+def test_viewer_draws_curved_obstacles_and_shows_the_checks(curved, browser, tmp_path):
+    _open(browser, curved["viewer"])
+    v = "return window.growpathViewer."
+    assert browser.execute_script(v + "obstacleCount()") == 2
+    scene = growpath.scene.Scene(curved["data"])
+    for j, o in enumerate(scene.obstacles):
+        mesh = browser.execute_script(v + f"obstacleMesh({j})")
+        assert mesh == {"name": "obstacle:" + o.name, "triangles": len(o.triangles()), "flatShading": False}
+    data = curved["data"]
+    for i, p in enumerate(data["paths"]):
+        browser.execute_script(f"window.growpathViewer.setPath({i});")
+        rows = _panel_rows(browser)
+        assert rows["hard constraints met"] == "yes" and rows["clearance certified over [0, T]"] == "yes"
+        assert rows["certified clearance (mm)"] == f"{1000 * p['certificate']['min_clearance']:.3f}"
+        assert rows["max. scaled violation (joint limits / velocity limits / torque limits / clearance)"] == "0 / 0 / 0 / 0"
+    browser.execute_script("window.growpathViewer.setPath(window.growpathViewer.data.best); window.growpathViewer.render();")
+    _screenshot_not_blank(browser, tmp_path / "curved.png")
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
+
+
+def test_viewer_shows_the_certificate_of_the_penalty_mode(stored, browser):
+    """The paper's example has no hard constraints; its certificate (an overlap between samples,
+    the penalty mode lets the arm graze the cubes) is shown, the constraint rows are not."""
+    _open(browser, stored["viewer"])
+    rows = _panel_rows(browser)
+    best = stored["data"]["paths"][stored["data"]["best"]]
+    assert "hard constraints met" not in rows
+    assert rows["clearance certified over [0, T]"] == ("yes" if best["certificate"]["certified"] else "NO")

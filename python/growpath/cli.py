@@ -80,12 +80,46 @@ TABLE_COLUMNS = (("path", 12, "<"), ("seeds", 8, "<"), ("BFGS runs", 9, ">"), ("
 REFERENCE_COLUMNS = (("ref. runs", 9, ">"), ("line searches", 15, ">"), ("J_d*", 7, ">"), ("J_o*", 9, ">"), ("dJ_d", 7, ">"))
 
 
+def _mm(metres) -> str:
+    return "-" if metres is None else f"{1000 * metres:.3f}"
+
+
+def _violation(v) -> str:
+    return "-" if v is None else "0" if v == 0 else f"{v:.1e}"
+
+
+def check_cells(constraints: dict | None, certificate: dict | None) -> list[tuple[str, str]]:
+    """A path's hard-constraint report and clearance certificate (as stored in results) as
+    (title, cell) pairs, [] where it has neither: in the constrained mode whether the constraints
+    hold, the largest scaled violation per family and the smallest clearance at the samples;
+    with body pairs to check, whether the clearance over [0, T] is certified and its bound (or
+    where it fails). Shared by the report's table and the viewer's panel."""
+    cells = []
+    if constraints is not None:
+        families = constraints["max_violation"]
+        cells += [("hard constraints met", "yes" if constraints["feasible"] else "NO"),
+                  ("max. scaled violation (" + " / ".join(k.replace("_", " ") for k in families) + ")",
+                   " / ".join(_violation(v) for v in families.values())),
+                  ("clearance at the samples (mm)", _mm(constraints.get("min_clearance")))]
+    if certificate is not None and certificate.get("pairs"):
+        where = certificate.get("penetration") or certificate.get("undecided")
+        bound = (_mm(certificate["min_clearance"]) if certificate["certified"] or where is None else
+                 f"{'overlap' if certificate.get('penetration') else 'undecided'} at t = {where[0]:.4g} s")
+        cells += [("clearance certified over [0, T]", "yes" if certificate["certified"] else "NO"),
+                  ("certified clearance (mm)", bound)]
+    return cells
+
+
 def table_data(result: SearchResult) -> dict:
     """The cells of the search's Table 4 (formatted numbers, unpadded) and its notes, shared by the
     text table below and the HTML report: ``rows[r]`` has "cells" (one per :data:`TABLE_COLUMNS`),
-    "reference" (one per :data:`REFERENCE_COLUMNS`, or None), "label", "best" and "converged";
-    "has_reference" says whether the problem gives reference numbers at all."""
+    "reference" (one per :data:`REFERENCE_COLUMNS`, or None), "checks" (one per title of
+    "check_columns": :func:`check_cells`, "-" where a path lacks one; the report shows them, the
+    text table keeps the paper's form and has the best path's in its notes), "label", "best" and
+    "converged"; "has_reference" says whether the problem gives reference numbers at all."""
     has_reference = bool(result.problem.references)
+    checks = [dict(check_cells(p.constraints, p.certificate)) for p in result.paths]
+    check_columns = list(dict.fromkeys(title for c in checks for title in c))
     rows = []
     for i, p in enumerate(result.paths):
         mark = "*" if i == result.best_index else " "
@@ -101,7 +135,8 @@ def table_data(result: SearchResult) -> dict:
                 f"{ref.J_o:.2e}" if ref.J_o is not None else "-",
                 f"{100 * (p.J_d - ref.J_d) / ref.J_d:+.1f}%" if ref.J_d else "-",
             ]
-        rows.append({"label": p.label, "best": i == result.best_index, "converged": p.converged, "cells": cells, "reference": reference})
+        rows.append({"label": p.label, "best": i == result.best_index, "converged": p.converged, "cells": cells, "reference": reference,
+                     "checks": [checks[i].get(title, "-") for title in check_columns]})
     best = result.best
     notes = [f"* global optimum: {best.label!r}, J_d* = {best.J_d:.6f}" if best else "no combination converged"]
     if best is not None and best.constraints is not None:
@@ -122,7 +157,7 @@ def table_data(result: SearchResult) -> dict:
         if not p.converged:
             notes.append(f"not converged: {p.label!r}: {p.message}")
     notes.append(f"{result.method}: {len(result.paths)} combinations in {result.wall_time:.3f} s")
-    return {"has_reference": has_reference, "rows": rows, "notes": notes}
+    return {"has_reference": has_reference, "check_columns": check_columns, "rows": rows, "notes": notes}
 
 
 def _cells(cells, columns) -> str:

@@ -42,6 +42,7 @@ table.results td, table.results th { white-space: nowrap; }
 th { background: #f0f0f0; } td.l, th.l { text-align: left; }
 tr.best td { font-weight: bold; background: #fff4f4; }
 th.ref, td.ref { background: #f6f8ff; }
+table.results th.check { white-space: normal; max-width: 150px; }
 figure { margin: 16px 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
 figcaption { color: #444; font-size: 13px; }
 .note { color: #555; } code { background: #f4f4f4; padding: 0 3px; }
@@ -61,6 +62,7 @@ def _table_html(search) -> str:
 
     data = table_data(search)
     head = "".join(f'<th class="{"l" if a == "<" else ""}">{_e(t)}</th>' for t, _, a in TABLE_COLUMNS)
+    head += "".join(f'<th class="check">{_e(t)}</th>' for t in data["check_columns"])
     if data["has_reference"]:
         head += "".join(f'<th class="ref">{_e(t)}</th>' for t, _, _ in REFERENCE_COLUMNS)
     rows = []
@@ -68,6 +70,7 @@ def _table_html(search) -> str:
         cells = list(row["cells"])
         cells[0] = cells[0].rstrip(" *") + (" ★ (global)" if row["best"] else "")
         tds = "".join(f'<td class="{"l" if a == "<" else ""}">{_e(c)}</td>' for c, (_, _, a) in zip(cells, TABLE_COLUMNS))
+        tds += "".join(f'<td class="check">{_e(c)}</td>' for c in row["checks"])
         if data["has_reference"]:
             ref = row["reference"] or ["-"] * len(REFERENCE_COLUMNS)
             tds += "".join(f'<td class="ref">{_e(c)}</td>' for c in ref)
@@ -75,7 +78,7 @@ def _table_html(search) -> str:
     notes = "".join(f"<li>{_e(n)}</li>" for n in data["notes"])
     group = ""
     if data["has_reference"]:
-        group = (f'<tr><th colspan="{len(TABLE_COLUMNS)}">this search</th>'
+        group = (f'<tr><th colspan="{len(TABLE_COLUMNS) + len(data["check_columns"])}">this search</th>'
                  f'<th class="ref" colspan="{len(REFERENCE_COLUMNS)}">reference (from the problem file)</th></tr>')
     return f"<table class=\"results\">{group}<tr>{head}</tr>{''.join(rows)}</table><ul class=\"note\">{notes}</ul>"
 

@@ -10,7 +10,9 @@ and each timing is just the time of every frame (t = s T / k, or the retimed t(s
 switches the time law while the geometry stays the same. It shows the
 obstacles, the arm's collision bodies, the seed points, and on demand the grown bodies of a
 link/obstacle pair at the current instant (A(sigma) = p + sigma (x - p) about each seed, with that
-instant's sigma*), with a side panel of J_d, J_o and the clearance (see :mod:`growpath.scene`).
+instant's sigma*), with a side panel of J_d, J_o and the clearance (see :mod:`growpath.scene`), and where the results
+have them the hard-constraint report and the clearance certificate of each path
+(:func:`growpath.cli.check_cells`).
 
 three.js (pinned in ``viewer/package.json`` and ``viewer/package-lock.json``) is inlined into the
 page: its ES modules ``three.module.js``, ``three.core.js`` and ``OrbitControls.js`` become
@@ -31,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from growpath import __version__
+from growpath.cli import check_cells
 from growpath.scene import Scene, dynamic_integrand
 
 __all__ = ["three_files", "viewer_data", "viewer_html", "write_viewer", "retimed_time_at"]
@@ -198,6 +201,7 @@ def viewer_data(scene: Scene, retimed=None, frames_per_sample: int = FRAMES_PER_
             "label": p["label"],
             "combination": p["combination"],
             "J_d": p["J_d"], "J_o": p["J_o"], "converged": p["converged"],
+            "checks": check_cells(p.get("constraints"), p.get("certificate")),
             "bfgs_runs": p["bfgs_runs"], "line_searches": p["line_searches"],
             "minimum_time": None if r is None else r["total_time"],
             "retimed": "feasible" if r is not None else ("infeasible" if retimed is not None else "not retimed"),
