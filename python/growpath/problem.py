@@ -113,7 +113,8 @@ into conservative convex polytopes; its docstring has the details). The URDF's p
 are checked against the start and goal positions like those of ``BUILTIN_ROBOT_JOINT_LIMITS``;
 continuous joints have none. Errors in the URDF are reported as ``robot.urdf`` errors whose
 message names the URDF file and element. ``Problem.to_dict()`` writes the resolved absolute
-paths (and no ``urdf_package``).
+paths (and no ``urdf_package``). The base link is fixed: an obstacle that overlaps one of its
+collision bodies (growth function sigma* < 1) is an ``obstacles[j]`` error naming the link.
 
 Obstacle coordinates
 --------------------
