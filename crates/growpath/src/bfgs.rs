@@ -147,6 +147,11 @@ pub fn minimize(objective: &mut impl Objective, x0: &[f64], options: &BfgsOption
         evaluations += outcome.evaluations;
         if !outcome.success || !(outcome.value < cost.total) {
             if fresh_hessian {
+                // Rule (11) with no decrease found: even the first-order decrease over the whole
+                // first step is below epsilon J, so none the search could find would count.
+                if -slope * initial_step <= options.relative_decrease * cost.total.abs() {
+                    break BfgsStatus::Converged;
+                }
                 if let Some(kink_cost) = objective.kink_gradient(x.as_slice(), gradient.as_mut_slice(), kink_attempts) {
                     kink_attempts += 1;
                     evaluations += 1;
@@ -294,6 +299,28 @@ mod tests {
             let v = self.value(x);
             Some(CostValue { total: v, dynamic: v, obstacle: 0.0 })
         }
+    }
+
+    /// `1 + |x - 1|^2`: a minimum value that rounding can hide a small decrease in.
+    struct Bowl;
+
+    impl Objective for Bowl {
+        fn value(&mut self, x: &[f64]) -> f64 {
+            1.0 + x.iter().map(|v| (v - 1.0).powi(2)).sum::<f64>()
+        }
+        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> CostValue {
+            g.iter_mut().zip(x).for_each(|(g, v)| *g = 2.0 * (v - 1.0));
+            let v = self.value(x);
+            CostValue { total: v, dynamic: v, obstacle: 0.0 }
+        }
+    }
+
+    #[test]
+    fn no_decrease_at_a_minimum_to_rounding_is_convergence() {
+        // 1e-9 from the minimum: J = 1 to rounding, slope -1.2e-17, no trial can come out lower.
+        let result = minimize(&mut Bowl, &[1.0 + 1e-9; 3], &BfgsOptions { line_search: LineSearchMethod::Brent, ..BfgsOptions::default() });
+        assert!(result.history.is_empty(), "{:?}", result.history);
+        assert_eq!(result.status, BfgsStatus::Converged);
     }
 
     #[test]
