@@ -24,7 +24,7 @@
 use crate::convex::ConvexBody;
 use crate::dynamics::{rnea, rnea_adjoint, DynamicsData};
 use crate::distance::{distance, distance_with_gradient};
-use crate::growth::{bounding_balls_disjoint, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint, PoseGradient};
+use crate::growth::{bounding_balls_disjoint, frame, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint, Frame, PairGrowth, PoseGradient};
 use crate::kinematics::KinematicsData;
 use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
 use crate::spline::SUPPORT;
@@ -77,6 +77,8 @@ pub struct CostWorkspace {
     /// ball (fixed), of each link body's at the current sample (link-major), and the obstacles
     /// (ascending) whose ball meets the ball around all the link bodies at the current sample.
     obstacle_balls: Vec<(Point3<f64>, f64)>,
+    /// The obstacles' poses as rotation-matrix frames (fixed), for the growth solve.
+    obstacle_frames: Vec<Frame>,
     body_balls: Vec<(Point3<f64>, f64)>,
     obstacles_near_arm: Vec<usize>,
 }
@@ -94,6 +96,7 @@ impl CostWorkspace {
             torque_weights: vec![0.0; n],
             adjoint: SampleState::zeros(n),
             obstacle_balls: problem.obstacles.iter().map(|o| (o.pose * o.body.ball_centre, o.body.ball_radius)).collect(),
+            obstacle_frames: problem.obstacles.iter().map(|o| frame(&o.pose)).collect(),
             body_balls: Vec::with_capacity(problem.model.links.iter().map(|l| l.bodies.len()).sum()),
             obstacles_near_arm: Vec::with_capacity(problem.obstacles.len()),
         }
@@ -176,6 +179,8 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
     let mut body_index = 0;
     for (link_index, link) in problem.model.links.iter().enumerate() {
         let link_pose = &kinematics.link_poses[link_index];
+        // Its frame, made when a pair of this link first needs the growth solve.
+        let mut link_frame: Option<Frame> = None;
         for body in &link.bodies {
             let (body_centre, body_radius) = ws.body_balls[body_index];
             body_index += 1;
@@ -191,15 +196,17 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
                     continue;
                 }
                 let size = body.half_diameter() + obstacle.body.half_diameter();
-                let depth = size * (1.0 - growth_function(body, link_pose, &obstacle.body, &obstacle.pose)).max(0.0);
+                let link_frame = &*link_frame.get_or_insert_with(|| frame(link_pose));
+                let pair = PairGrowth::new(body, link_pose, link_frame, &obstacle.body, &obstacle.pose, &ws.obstacle_frames[obstacle_index]);
+                let depth = size * (1.0 - pair.sigma).max(0.0);
                 if depth <= 0.0 {
                     continue;
                 }
                 value += depth * depth;
                 if let Some(scale) = gradient {
                     // d(D^2) = 2 D (d_A + d_B) (-d sigma).
-                    let growth = growth_function_with_gradient(body, link_pose, &obstacle.body, &obstacle.pose);
-                    let factor = -2.0 * scale * depth * (body.half_diameter() + obstacle.body.half_diameter());
+                    let growth = pair.gradient();
+                    let factor = -2.0 * scale * depth * size;
                     for joint in 0..=link_index {
                         let (angular, linear) = &kinematics.joint_twists[joint];
                         ws.sample_gradient.q[joint] += factor * (growth.grad_a.angular.dot(angular) + growth.grad_a.linear.dot(linear));

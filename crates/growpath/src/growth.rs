@@ -27,7 +27,7 @@
 //! [`use_closed_form`] picks whichever is faster: the closed form for two parallelepipeds (boxes),
 //! the ray cast otherwise (its cost grows with the vertex count, not with the edge pairs).
 
-use nalgebra::{Isometry3, Matrix3, Vector3};
+use nalgebra::{Isometry3, IsometryMatrix3, Matrix3, Vector3};
 
 use crate::convex::{ConvexBody, Cuboid, Parallelepiped};
 use crate::raycast;
@@ -77,6 +77,7 @@ enum Winner {
     None,
 }
 
+#[derive(Clone, Copy, Debug)]
 struct Best {
     sigma: f64,
     sign: f64,
@@ -128,20 +129,21 @@ fn eval_candidate(a: &ConvexBody, b: &ConvexBody, m: &Vector3<f64>, to_b: impl F
     }
 }
 
-fn solve(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Best {
-    let ra: Matrix3<f64> = *pose_a.rotation.to_rotation_matrix().matrix();
-    let rb: Matrix3<f64> = *pose_b.rotation.to_rotation_matrix().matrix();
+/// The closed form for bodies placed by `frame_a` and `frame_b` (rotation matrices).
+fn solve(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame) -> Best {
+    let (ra, rb) = (frame_a.rotation.matrix(), frame_b.rotation.matrix());
+    let (ta, tb) = (&frame_a.translation.vector, &frame_b.translation.vector);
     if let (Some(box_a), Some(box_b)) = (&a.parallelepiped, &b.parallelepiped) {
         if let (Some(cuboid_a), Some(cuboid_b)) = (&box_a.cuboid, &box_b.cuboid) {
-            return solve_cuboids(a, cuboid_a, &ra, &pose_a.translation.vector, b, cuboid_b, &rb, &pose_b.translation.vector);
+            return solve_cuboids(a, cuboid_a, ra, ta, b, cuboid_b, rb, tb);
         }
-        return solve_boxes(a, box_a, &ra, &pose_a.translation.vector, b, box_b, &rb, &pose_b.translation.vector);
+        return solve_boxes(a, box_a, ra, ta, b, box_b, rb, tb);
     }
     let rat = ra.transpose();
     // B's local frame to A's local frame: x_A = r x_B + t.
     let r = rat * rb;
     let rt = r.transpose();
-    let t = rat * (pose_b.translation.vector - pose_a.translation.vector);
+    let t = rat * (tb - ta);
     let delta = r * b.seed().coords + t - a.seed().coords;
     let gap_sum = a.inner_radius + b.inner_radius;
     let mut best = Best { sigma: 0.0, sign: 1.0, winner: Winner::None };
@@ -328,12 +330,58 @@ pub fn use_closed_form(a: &ConvexBody, b: &ConvexBody) -> bool {
     a.parallelepiped.is_some() && b.parallelepiped.is_some()
 }
 
+/// A placement by rotation matrix and translation, as the closed form works with it (forward
+/// kinematics keeps the link frames so, beside the quaternion poses).
+pub type Frame = IsometryMatrix3<f64>;
+
+/// The [`Frame`] of a pose.
+#[inline]
+pub fn frame(pose: &Isometry3<f64>) -> Frame {
+    Frame::from_parts(pose.translation, pose.rotation.to_rotation_matrix())
+}
+
 /// `sigma*` of bodies `a` and `b` placed in the world by `pose_a` and `pose_b`.
 pub fn growth_function(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
     if use_closed_form(a, b) {
-        solve(a, pose_a, b, pose_b).sigma
+        solve(a, &frame(pose_a), b, &frame(pose_b)).sigma
     } else {
         raycast::ray_cast(a, pose_a, b, pose_b).sigma
+    }
+}
+
+/// `sigma*` of a pair, keeping what its gradient needs: for a closed-form pair the maximising
+/// candidate, so that a caller that wants the gradient only where `sigma* < 1` (the obstacle
+/// term of the cost) solves the pair once. `frame_a`, `frame_b` are the frames of the poses.
+pub struct PairGrowth<'a> {
+    pub sigma: f64,
+    a: &'a ConvexBody,
+    pose_a: &'a Isometry3<f64>,
+    frame_a: &'a Frame,
+    b: &'a ConvexBody,
+    pose_b: &'a Isometry3<f64>,
+    frame_b: &'a Frame,
+    /// `None` for a ray-cast pair.
+    best: Option<Best>,
+}
+
+impl<'a> PairGrowth<'a> {
+    /// [`growth_function`] of the pair, with the frames of its poses given.
+    pub fn new(a: &'a ConvexBody, pose_a: &'a Isometry3<f64>, frame_a: &'a Frame, b: &'a ConvexBody, pose_b: &'a Isometry3<f64>, frame_b: &'a Frame) -> Self {
+        let (sigma, best) = if use_closed_form(a, b) {
+            let best = solve(a, frame_a, b, frame_b);
+            (best.sigma, Some(best))
+        } else {
+            (raycast::ray_cast(a, pose_a, b, pose_b).sigma, None)
+        };
+        PairGrowth { sigma, a, pose_a, frame_a, b, pose_b, frame_b, best }
+    }
+
+    /// [`growth_function_with_gradient`] of the pair, from the same solve for a closed-form pair.
+    pub fn gradient(&self) -> Growth {
+        match &self.best {
+            Some(best) => closed_form_gradient(self.a, self.pose_a, self.frame_a, self.b, self.pose_b, self.frame_b, best),
+            None => raycast::ray_cast_with_gradient(self.a, self.pose_a, self.b, self.pose_b),
+        }
     }
 }
 
@@ -342,7 +390,7 @@ pub fn growth_function(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, 
 /// Panics if a body is not a polytope.
 pub fn growth_function_closed_form(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
     assert!(a.is_polytope() && b.is_polytope(), "growth_function_closed_form: both bodies must be polytopes");
-    solve(a, pose_a, b, pose_b).sigma
+    solve(a, &frame(pose_a), b, &frame(pose_b)).sigma
 }
 
 /// `sigma*` with its gradient with respect to both poses.
@@ -363,9 +411,14 @@ pub fn growth_function_closed_form_with_gradient(a: &ConvexBody, pose_a: &Isomet
 }
 
 fn closed_form_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Growth {
-    let best = solve(a, pose_a, b, pose_b);
-    let ra: Matrix3<f64> = *pose_a.rotation.to_rotation_matrix().matrix();
-    let rb: Matrix3<f64> = *pose_b.rotation.to_rotation_matrix().matrix();
+    let (frame_a, frame_b) = (frame(pose_a), frame(pose_b));
+    closed_form_gradient(a, pose_a, &frame_a, b, pose_b, &frame_b, &solve(a, &frame_a, b, &frame_b))
+}
+
+/// The gradient of the closed form's `sigma*` from its solve `best` (`frame_a`, `frame_b` the
+/// frames of the poses).
+fn closed_form_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, frame_a: &Frame, b: &ConvexBody, pose_b: &Isometry3<f64>, frame_b: &Frame, best: &Best) -> Growth {
+    let (ra, rb) = (frame_a.rotation.matrix(), frame_b.rotation.matrix());
     let s = best.sign;
     // World direction n, and the rotational part of dn as linear maps of w_A and w_B:
     // dn·g = w_A·ta(g) + w_B·tb(g).

@@ -1,0 +1,54 @@
+//! One evaluation of J (and of J with its exact gradient) on the paper's example at the point of
+//! `growpath bench` section 2 (the initial guess, seeds of the first combination, `w_o` of the
+//! paper's rule), repeated, for instruction counts:
+//!
+//!     cargo build --release --example cost_eval -p growpath
+//!     valgrind --tool=callgrind target/release/examples/cost_eval [value|gradient|both] [repeats]
+//!
+//! Prints J and the gradient's norm, so that a change of the arithmetic shows.
+
+use growpath::convex::ConvexBody;
+use growpath::cost::{evaluate, evaluate_with_gradient, CostWorkspace};
+use growpath::model::park3r;
+use growpath::problem::{ActuatorLimits, Obstacle, PlanningProblem};
+use growpath::spline::{initial_guess, BoundaryState};
+use nalgebra::{Isometry3, Point3, Vector3};
+use std::f64::consts::PI;
+use std::hint::black_box;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let what = args.get(1).map(String::as_str).unwrap_or("both").to_string();
+    let repeats: usize = args.get(2).map(|t| t.parse().expect("repeats")).unwrap_or(1000);
+    let cube = |centre: [f64; 3], seed: [f64; 3]| Obstacle {
+        name: "cube".into(),
+        body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.15, 0.15, 0.15), Point3::from(seed)),
+        pose: Isometry3::translation(centre[0], centre[1], centre[2]),
+    };
+    let problem = PlanningProblem::new(
+        park3r(),
+        vec![cube([0.4722, -0.4308, 0.09835], [-0.1, -0.1, 0.1]), cube([0.4722, 0.4308, 0.9017], [0.1, -0.1, 0.1])],
+        BoundaryState::at_rest(vec![-4.0 * PI / 9.0, -PI / 4.0, -PI / 4.0]),
+        BoundaryState::at_rest(vec![4.0 * PI / 9.0, PI / 4.0, PI / 4.0]),
+        ActuatorLimits { torque: vec![1000.0, 1000.0, 200.0], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] },
+        1.0,
+        20,
+        100,
+    );
+    let free = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
+    let mut ws = CostWorkspace::new(&problem);
+    let at_zero = evaluate(&problem, &free, 0.0, &mut ws);
+    let weight = 100.0 * at_zero.dynamic / at_zero.obstacle;
+    let mut gradient = vec![0.0; free.len()];
+    let mut value = at_zero;
+    for _ in 0..repeats {
+        if what == "value" || what == "both" {
+            value = evaluate(&problem, black_box(&free), weight, &mut ws);
+        }
+        if what == "gradient" || what == "both" {
+            value = evaluate_with_gradient(&problem, black_box(&free), weight, &mut ws, black_box(&mut gradient));
+        }
+    }
+    let norm = gradient.iter().map(|g| g * g).sum::<f64>().sqrt();
+    println!("J = {:.17e} (J_d {:.17e}, J_o {:.17e}), |grad| = {:.17e}", value.total, value.dynamic, value.obstacle, norm);
+}
