@@ -320,7 +320,6 @@ pub fn rnea_adjoint(model: &RobotModel, data: &mut DynamicsData, qd: &[f64], wei
         data.adjoint_velocities[j] = -cross_force(&weighted, &data.momenta[j]) - inertia.apply(&cross_motion(velocity, &weighted));
     }
     // Backward: P_k, Q_k, R_k and the products.
-    let gravity = spatial(&Vector3::zeros(), &-model.gravity);
     let (mut p, mut q_adj, mut r) = (Force::zeros(), Force::zeros(), Force::zeros());
     for k in (0..n).rev() {
         let axis = &data.axes[k];
@@ -328,12 +327,21 @@ pub fn rnea_adjoint(model: &RobotModel, data: &mut DynamicsData, qd: &[f64], wei
         let a_j = &data.adjoint_accelerations[k];
         p += a_j;
         q_adj += data.adjoint_velocities[k] + cross_force(axis, &p) * qd[k];
-        r += data.adjoint_velocities[k] + cross_force(velocity, a_j);
-        let (v_up, a_up, w_up) = if k > 0 { (data.velocities[k - 1], data.accelerations[k - 1], data.weighted_axes[k - 1]) } else { (Motion::zeros(), gravity, Motion::zeros()) };
-        let u = -cross_motion(axis, &v_up);
         out_qdd[k] = axis.dot(&p);
+        if k == 0 {
+            // The base: v_{-1} = 0 and W_{-1} = 0, so u = 0 and R_0 is not needed; a_{-1} = (0; -g).
+            let gravity = spatial(&Vector3::zeros(), &-model.gravity);
+            out_qd[0] = axis.dot(&q_adj);
+            out_q[0] = -p.dot(&cross_motion(axis, &gravity));
+            break;
+        }
+        r += data.adjoint_velocities[k] + cross_force(velocity, a_j);
+        // The upstream link's state, by reference (copying the three spatial vectors cost more
+        // than the products below).
+        let (v_up, a_up, w_up) = (&data.velocities[k - 1], &data.accelerations[k - 1], &data.weighted_axes[k - 1]);
+        let u = -cross_motion(axis, v_up);
         out_qd[k] = axis.dot(&q_adj) + u.dot(&p);
-        out_q[k] = cross_force(axis, &data.joint_forces[k]).dot(&w_up) - p.dot(&(cross_motion(axis, &a_up) + cross_motion(&u, &v_up))) + r.dot(&u);
+        out_q[k] = cross_force(axis, &data.joint_forces[k]).dot(w_up) - p.dot(&(cross_motion(axis, a_up) + cross_motion(&u, v_up))) + r.dot(&u);
     }
 }
 
