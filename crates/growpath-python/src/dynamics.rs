@@ -54,7 +54,7 @@ fn forward_kinematics<'py>(py: Python<'py>, robot: &PyRobot, q: Vec<f64>) -> PyR
     check_length(robot, "q", &q)?;
     let mut data = KinematicsData::new(&robot.model);
     forward_kinematics_core(&robot.model, &mut data, &q);
-    Ok(data.link_poses.iter().map(|pose| to_numpy(py, &DMatrix::from_column_slice(4, 4, pose.to_homogeneous().as_slice()))).collect())
+    Ok(data.link_frames.iter().map(|frame| to_numpy(py, &DMatrix::from_column_slice(4, 4, frame.to_homogeneous().as_slice()))).collect())
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -153,10 +153,10 @@ impl<'a> Certifier<'a> {
     fn bodies(&self, pair: &BodyPair) -> (&'a ConvexBody, Isometry3<f64>, &'a ConvexBody, Isometry3<f64>) {
         let p = self.problem;
         let a = &p.model.links[pair.link].bodies[pair.body];
-        let pose_a = self.kinematics.link_poses[pair.link];
+        let pose_a = self.kinematics.link_pose(pair.link);
         match pair.other {
             PairOther::Obstacle(j) => (a, pose_a, &p.obstacles[j].body, p.obstacles[j].pose),
-            PairOther::Body { link, body } => (a, pose_a, &p.model.links[link].bodies[body], self.kinematics.link_poses[link]),
+            PairOther::Body { link, body } => (a, pose_a, &p.model.links[link].bodies[body], self.kinematics.link_pose(link)),
         }
     }
 

@@ -24,7 +24,8 @@
 use crate::convex::ConvexBody;
 use crate::dynamics::{rnea, rnea_adjoint, DynamicsData};
 use crate::distance::{distance, distance_with_gradient};
-use crate::growth::{bounding_balls_disjoint, frame, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint, Frame, PairGrowth, PoseGradient};
+use crate::growth::{bounding_balls_disjoint, frame, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_in_frames, PairGrowth, PoseGradient};
+use crate::kinematics::Frame;
 use crate::kinematics::KinematicsData;
 use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
 use crate::spline::SUPPORT;
@@ -178,9 +179,7 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
     let mut value = 0.0;
     let mut body_index = 0;
     for (link_index, link) in problem.model.links.iter().enumerate() {
-        let link_pose = &kinematics.link_poses[link_index];
-        // Its frame, made when a pair of this link first needs the growth solve.
-        let mut link_frame: Option<Frame> = None;
+        let link_frame = &kinematics.link_frames[link_index];
         for body in &link.bodies {
             let (body_centre, body_radius) = ws.body_balls[body_index];
             body_index += 1;
@@ -192,12 +191,12 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
                     continue;
                 }
                 // The rest of penetration_growth_distance (its vertex-mean ball test is the one above).
-                if seed_balls_disjoint(body, link_pose, &obstacle.body, &obstacle.pose) {
+                let obstacle_frame = &ws.obstacle_frames[obstacle_index];
+                if seed_balls_disjoint_in_frames(body, link_frame, &obstacle.body, obstacle_frame) {
                     continue;
                 }
                 let size = body.half_diameter() + obstacle.body.half_diameter();
-                let link_frame = &*link_frame.get_or_insert_with(|| frame(link_pose));
-                let pair = PairGrowth::new(body, link_pose, link_frame, &obstacle.body, &obstacle.pose, &ws.obstacle_frames[obstacle_index]);
+                let pair = PairGrowth::new(body, link_frame, &obstacle.body, obstacle_frame);
                 let depth = size * (1.0 - pair.sigma).max(0.0);
                 if depth <= 0.0 {
                     continue;
@@ -221,10 +220,10 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
 /// The two bodies of a pair and their world poses at the current sample.
 fn pair_bodies<'a>(problem: &'a PlanningProblem, kinematics: &KinematicsData, pair: &BodyPair) -> (&'a ConvexBody, Isometry3<f64>, &'a ConvexBody, Isometry3<f64>) {
     let a = &problem.model.links[pair.link].bodies[pair.body];
-    let pose_a = kinematics.link_poses[pair.link];
+    let pose_a = kinematics.link_pose(pair.link);
     match pair.other {
         PairOther::Obstacle(j) => (a, pose_a, &problem.obstacles[j].body, problem.obstacles[j].pose),
-        PairOther::Body { link, body } => (a, pose_a, &problem.model.links[link].bodies[body], kinematics.link_poses[link]),
+        PairOther::Body { link, body } => (a, pose_a, &problem.model.links[link].bodies[body], kinematics.link_pose(link)),
     }
 }
 
@@ -278,8 +277,8 @@ fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradie
 fn broad_phase(problem: &PlanningProblem, ws: &mut CostWorkspace) {
     let kinematics = &ws.dynamics.kinematics;
     ws.body_balls.clear();
-    for (link, pose) in problem.model.links.iter().zip(&kinematics.link_poses) {
-        ws.body_balls.extend(link.bodies.iter().map(|b| (pose * b.ball_centre, b.ball_radius)));
+    for (link, frame) in problem.model.links.iter().zip(&kinematics.link_frames) {
+        ws.body_balls.extend(link.bodies.iter().map(|b| (frame * b.ball_centre, b.ball_radius)));
     }
     let count = ws.body_balls.len().max(1) as f64;
     let centre = Point3::from(ws.body_balls.iter().fold(nalgebra::Vector3::zeros(), |acc, (c, _)| acc + c.coords) / count);

@@ -21,7 +21,7 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
 
-use crate::kinematics::{forward_kinematics, KinematicsData};
+use crate::kinematics::{forward_kinematics, Frame, KinematicsData};
 use crate::model::{Inertia, RobotModel};
 
 /// A spatial motion vector `(angular; linear)`, world frame, at the world origin.
@@ -40,7 +40,7 @@ pub struct DynamicsData {
     pub dtau_dq: DMatrix<f64>,
     pub dtau_dqd: DMatrix<f64>,
     pub dtau_dqdd: DMatrix<f64>,
-    /// Link poses and joint twists of the last call.
+    /// Link frames and joint twists of the last call.
     pub kinematics: KinematicsData,
     /// Joint twists `S_i` as spatial vectors.
     axes: Vec<Motion>,
@@ -128,10 +128,10 @@ struct WorldInertia {
 }
 
 impl WorldInertia {
-    /// The link's mass properties `inertia` (link frame) at world pose `pose`.
-    fn new(inertia: &Inertia, pose: &nalgebra::Isometry3<f64>) -> Self {
-        let rotation = pose.rotation.to_rotation_matrix().into_inner();
-        let com = pose.rotation * inertia.com + pose.translation.vector;
+    /// The link's mass properties `inertia` (link frame) at world frame `frame`.
+    fn new(inertia: &Inertia, frame: &Frame) -> Self {
+        let rotation = frame.rotation.matrix();
+        let com = rotation * inertia.com + frame.translation.vector;
         WorldInertia { mass: inertia.mass, com, rotational: rotation * inertia.rotational * rotation.transpose() }
     }
 
@@ -170,7 +170,7 @@ fn outward_pass(model: &RobotModel, data: &mut DynamicsData, q: &[f64], qd: &[f6
     for i in 0..model.dof() {
         let (angular, linear) = data.kinematics.joint_twists[i];
         let axis = spatial(&angular, &linear);
-        let inertia = WorldInertia::new(&model.links[i].inertia, &data.kinematics.link_poses[i]);
+        let inertia = WorldInertia::new(&model.links[i].inertia, &data.kinematics.link_frames[i]);
         velocity += axis * qd[i];
         acceleration += axis * qdd[i] + cross_motion(&velocity, &axis) * qd[i];
         let momentum = inertia.apply(&velocity);

@@ -27,9 +27,10 @@
 //! [`use_closed_form`] picks whichever is faster: the closed form for two parallelepipeds (boxes),
 //! the ray cast otherwise (its cost grows with the vertex count, not with the edge pairs).
 
-use nalgebra::{Isometry3, IsometryMatrix3, Matrix3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Vector3};
 
 use crate::convex::{ConvexBody, Cuboid, Parallelepiped};
+use crate::kinematics::{pose_of, Frame};
 use crate::raycast;
 
 /// Derivative of a scalar with respect to the pose of a body, as the pairing with a world-frame
@@ -330,10 +331,6 @@ pub fn use_closed_form(a: &ConvexBody, b: &ConvexBody) -> bool {
     a.parallelepiped.is_some() && b.parallelepiped.is_some()
 }
 
-/// A placement by rotation matrix and translation, as the closed form works with it (forward
-/// kinematics keeps the link frames so, beside the quaternion poses).
-pub type Frame = IsometryMatrix3<f64>;
-
 /// The [`Frame`] of a pose.
 #[inline]
 pub fn frame(pose: &Isometry3<f64>) -> Frame {
@@ -349,38 +346,37 @@ pub fn growth_function(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, 
     }
 }
 
-/// `sigma*` of a pair, keeping what its gradient needs: for a closed-form pair the maximising
-/// candidate, so that a caller that wants the gradient only where `sigma* < 1` (the obstacle
-/// term of the cost) solves the pair once. `frame_a`, `frame_b` are the frames of the poses.
+/// `sigma*` of a pair placed by frames, keeping what its gradient needs: for a closed-form pair
+/// the maximising candidate, so that a caller that wants the gradient only where `sigma* < 1`
+/// (the obstacle term of the cost) solves the pair once. A ray-cast pair gets the frames as
+/// quaternion poses.
 pub struct PairGrowth<'a> {
     pub sigma: f64,
     a: &'a ConvexBody,
-    pose_a: &'a Isometry3<f64>,
     frame_a: &'a Frame,
     b: &'a ConvexBody,
-    pose_b: &'a Isometry3<f64>,
     frame_b: &'a Frame,
     /// `None` for a ray-cast pair.
     best: Option<Best>,
 }
 
 impl<'a> PairGrowth<'a> {
-    /// [`growth_function`] of the pair, with the frames of its poses given.
-    pub fn new(a: &'a ConvexBody, pose_a: &'a Isometry3<f64>, frame_a: &'a Frame, b: &'a ConvexBody, pose_b: &'a Isometry3<f64>, frame_b: &'a Frame) -> Self {
+    /// [`growth_function`] of the pair.
+    pub fn new(a: &'a ConvexBody, frame_a: &'a Frame, b: &'a ConvexBody, frame_b: &'a Frame) -> Self {
         let (sigma, best) = if use_closed_form(a, b) {
             let best = solve(a, frame_a, b, frame_b);
             (best.sigma, Some(best))
         } else {
-            (raycast::ray_cast(a, pose_a, b, pose_b).sigma, None)
+            (raycast::ray_cast(a, &pose_of(frame_a), b, &pose_of(frame_b)).sigma, None)
         };
-        PairGrowth { sigma, a, pose_a, frame_a, b, pose_b, frame_b, best }
+        PairGrowth { sigma, a, frame_a, b, frame_b, best }
     }
 
     /// [`growth_function_with_gradient`] of the pair, from the same solve for a closed-form pair.
     pub fn gradient(&self) -> Growth {
         match &self.best {
-            Some(best) => closed_form_gradient(self.a, self.pose_a, self.frame_a, self.b, self.pose_b, self.frame_b, best),
-            None => raycast::ray_cast_with_gradient(self.a, self.pose_a, self.b, self.pose_b),
+            Some(best) => closed_form_gradient(self.a, self.frame_a, self.b, self.frame_b, best),
+            None => raycast::ray_cast_with_gradient(self.a, &pose_of(self.frame_a), self.b, &pose_of(self.frame_b)),
         }
     }
 }
@@ -412,12 +408,11 @@ pub fn growth_function_closed_form_with_gradient(a: &ConvexBody, pose_a: &Isomet
 
 fn closed_form_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Growth {
     let (frame_a, frame_b) = (frame(pose_a), frame(pose_b));
-    closed_form_gradient(a, pose_a, &frame_a, b, pose_b, &frame_b, &solve(a, &frame_a, b, &frame_b))
+    closed_form_gradient(a, &frame_a, b, &frame_b, &solve(a, &frame_a, b, &frame_b))
 }
 
-/// The gradient of the closed form's `sigma*` from its solve `best` (`frame_a`, `frame_b` the
-/// frames of the poses).
-fn closed_form_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, frame_a: &Frame, b: &ConvexBody, pose_b: &Isometry3<f64>, frame_b: &Frame, best: &Best) -> Growth {
+/// The gradient of the closed form's `sigma*` from its solve `best`.
+fn closed_form_gradient(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame, best: &Best) -> Growth {
     let (ra, rb) = (frame_a.rotation.matrix(), frame_b.rotation.matrix());
     let s = best.sign;
     // World direction n, and the rotational part of dn as linear maps of w_A and w_B:
@@ -431,8 +426,8 @@ fn closed_form_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, frame_a: &Frame
             (ea.cross(&eb), Some(ea), Some(eb))
         }
     };
-    let pa = pose_a * a.seed();
-    let pb = pose_b * b.seed();
+    let pa = frame_a * a.seed();
+    let pb = frame_b * b.seed();
     let delta = pb - pa;
     // Support points (relative to the seeds, world frame): a* maximises n·x over A, b* minimises.
     let ua = ra * a.extreme_point(&(ra.transpose() * n), true);
@@ -470,6 +465,13 @@ fn closed_form_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, frame_a: &Frame
 #[inline]
 pub fn seed_balls_disjoint(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> bool {
     let dist = ((pose_b * b.seed()) - (pose_a * a.seed())).norm();
+    dist > a.max_vertex_distance_from_seed() + b.max_vertex_distance_from_seed()
+}
+
+/// [`seed_balls_disjoint`] for bodies placed by frames.
+#[inline]
+pub fn seed_balls_disjoint_in_frames(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame) -> bool {
+    let dist = ((frame_b * b.seed()) - (frame_a * a.seed())).norm();
     dist > a.max_vertex_distance_from_seed() + b.max_vertex_distance_from_seed()
 }
 

@@ -1,14 +1,22 @@
-//! Forward kinematics of the serial chain: link poses and the world-frame twists of the joints.
+//! Forward kinematics of the serial chain: link frames and the world-frame twists of the joints.
+//!
+//! The link frames are composed as rotation matrices (what the dynamics and the growth solve use):
+//! a placement with the identity rotation (every joint of the paper's arm) only moves the origin,
+//! and a revolute joint about a coordinate axis of its frame (the usual case) mixes two columns of
+//! the rotation. Quaternion poses are made on demand ([`KinematicsData::link_pose`]).
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, IsometryMatrix3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use crate::model::{Joint, JointType, RobotModel};
+
+/// A placement by rotation matrix and translation.
+pub type Frame = IsometryMatrix3<f64>;
 
 /// Workspace of forward kinematics for one model.
 #[derive(Clone, Debug)]
 pub struct KinematicsData {
-    /// World pose of each link frame.
-    pub link_poses: Vec<Isometry3<f64>>,
+    /// World frame of each link.
+    pub link_frames: Vec<Frame>,
     /// World-frame unit twist of each joint `(angular, linear)`: moving joint `j` at unit speed moves
     /// every link `i >= j` with angular velocity `angular` and origin velocity `linear`
     /// (revolute: `(a, p × a)` for axis `a` through point `p`; prismatic: `(0, a)`).
@@ -18,8 +26,18 @@ pub struct KinematicsData {
 impl KinematicsData {
     pub fn new(model: &RobotModel) -> Self {
         let n = model.dof();
-        KinematicsData { link_poses: vec![Isometry3::identity(); n], joint_twists: vec![(Vector3::zeros(), Vector3::zeros()); n] }
+        KinematicsData { link_frames: vec![Frame::identity(); n], joint_twists: vec![(Vector3::zeros(), Vector3::zeros()); n] }
     }
+
+    /// The world pose of link `i` (its frame with the rotation as a unit quaternion).
+    pub fn link_pose(&self, i: usize) -> Isometry3<f64> {
+        pose_of(&self.link_frames[i])
+    }
+}
+
+/// The pose (unit quaternion rotation) of a frame.
+pub fn pose_of(frame: &Frame) -> Isometry3<f64> {
+    Isometry3::from_parts(frame.translation, UnitQuaternion::from_rotation_matrix(&frame.rotation))
 }
 
 /// The motion of a joint at coordinate `q`: the pose of its child link in the joint frame.
@@ -30,26 +48,54 @@ pub fn joint_motion(joint: &Joint, q: f64) -> Isometry3<f64> {
     }
 }
 
-/// World-frame unit twist of a joint whose child link has world pose `link_pose`.
-///
-/// The joint motion keeps its axis fixed, and the link origin lies on the axis of a revolute joint,
-/// so the axis is the link's rotation applied to the joint-frame axis, through the link origin.
-fn joint_twist(joint: &Joint, link_pose: &Isometry3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let axis = link_pose.rotation * joint.axis.into_inner();
-    match joint.joint_type {
-        JointType::Revolute => (axis, link_pose.translation.vector.cross(&axis)),
-        JointType::Prismatic => (Vector3::zeros(), axis),
+/// `(k, sign)` when `axis` is `sign e_k`, a coordinate axis.
+fn coordinate_axis(axis: &Unit<Vector3<f64>>) -> Option<(usize, f64)> {
+    let a = axis.as_ref();
+    (0..3).find(|&k| a[k].abs() == 1.0 && a[(k + 1) % 3] == 0.0 && a[(k + 2) % 3] == 0.0).map(|k| (k, a[k]))
+}
+
+/// `rotation <- rotation * Rot(axis, angle)`. About a coordinate axis `e_k` only the other two
+/// columns change: `Rot(e_k, angle)` maps `e_i` to `c e_i + s e_j` and `e_j` to `c e_j - s e_i`
+/// for `(i, j, k)` cyclic.
+fn rotate_about(rotation: &mut Matrix3<f64>, axis: &Unit<Vector3<f64>>, angle: f64) {
+    let (s, c) = angle.sin_cos();
+    match coordinate_axis(axis) {
+        Some((k, sign)) => {
+            let (i, j, s) = ((k + 1) % 3, (k + 2) % 3, sign * s);
+            let (col_i, col_j) = (rotation.column(i).into_owned(), rotation.column(j).into_owned());
+            rotation.set_column(i, &(col_i * c + col_j * s));
+            rotation.set_column(j, &(col_j * c - col_i * s));
+        }
+        None => *rotation *= Rotation3::from_axis_angle(axis, angle).matrix(),
     }
 }
 
-/// Fills `data.link_poses` and `data.joint_twists` for joint positions `q`.
+/// Fills `data.link_frames` and `data.joint_twists` for joint positions `q`:
+/// `T_i = T_{i-1} * placement_i * motion_i(q_i)`.
 pub fn forward_kinematics(model: &RobotModel, data: &mut KinematicsData, q: &[f64]) {
     assert_eq!(q.len(), model.dof(), "forward_kinematics: q has the wrong length");
-    let mut parent = Isometry3::identity();
+    let mut rotation = Matrix3::identity();
+    let mut translation = Vector3::zeros();
     for (i, joint) in model.joints.iter().enumerate() {
-        let pose = parent * joint.placement * joint_motion(joint, q[i]);
-        data.link_poses[i] = pose;
-        data.joint_twists[i] = joint_twist(joint, &pose);
-        parent = pose;
+        translation += rotation * joint.placement.translation.vector;
+        if joint.placement.rotation != UnitQuaternion::identity() {
+            rotation *= joint.placement.rotation.to_rotation_matrix().matrix();
+        }
+        let axis = match coordinate_axis(&joint.axis) {
+            Some((k, sign)) => rotation.column(k) * sign,
+            None => rotation * joint.axis.as_ref(),
+        };
+        match joint.joint_type {
+            JointType::Revolute => {
+                rotate_about(&mut rotation, &joint.axis, q[i]);
+                // The axis is fixed by the joint's own rotation, and it passes through the origin.
+                data.joint_twists[i] = (axis, translation.cross(&axis));
+            }
+            JointType::Prismatic => {
+                translation += axis * q[i];
+                data.joint_twists[i] = (Vector3::zeros(), axis);
+            }
+        }
+        data.link_frames[i] = Frame::from_parts(Translation3::from(translation), Rotation3::from_matrix_unchecked(rotation));
     }
 }

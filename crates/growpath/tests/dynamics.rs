@@ -63,9 +63,21 @@ fn random_chain(rng: &mut Rng) -> RobotModel {
     RobotModel { name: "random7".to_string(), joints, links, gravity: Vector3::new(0.3, -0.5, -9.81) }
 }
 
+/// A random chain whose joint axes are coordinate axes of their (rotated) joint frames, both signs:
+/// the case forward kinematics composes by mixing two columns.
+fn coordinate_axis_chain(rng: &mut Rng) -> RobotModel {
+    let mut model = random_chain(rng);
+    for (i, joint) in model.joints.iter_mut().enumerate() {
+        let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+        joint.axis = nalgebra::Unit::new_unchecked(Vector3::ith(i % 3, sign));
+    }
+    model.name = "random7, coordinate axes".to_string();
+    model
+}
+
 fn models() -> Vec<RobotModel> {
     let mut rng = Rng(7);
-    vec![park3r(), random_chain(&mut rng), random_chain(&mut rng)]
+    vec![park3r(), random_chain(&mut rng), random_chain(&mut rng), coordinate_axis_chain(&mut rng)]
 }
 
 fn tau_at(model: &RobotModel, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
@@ -181,7 +193,7 @@ fn mass_matrix_is_symmetric_positive_definite() {
 fn potential_energy(model: &RobotModel, q: &[f64]) -> f64 {
     let mut kinematics = KinematicsData::new(model);
     forward_kinematics(model, &mut kinematics, q);
-    model.links.iter().zip(&kinematics.link_poses).map(|(link, pose)| -link.inertia.mass * model.gravity.dot(&(pose * nalgebra::Point3::from(link.inertia.com)).coords)).sum()
+    model.links.iter().zip(&kinematics.link_frames).map(|(link, pose)| -link.inertia.mass * model.gravity.dot(&(pose * nalgebra::Point3::from(link.inertia.com)).coords)).sum()
 }
 
 #[test]
@@ -257,7 +269,9 @@ fn link_poses_are_the_product_of_placements_and_motions() {
             let mut product = Matrix4::identity();
             for (i, joint) in model.joints.iter().enumerate() {
                 product = product * joint.placement.to_homogeneous() * motion_matrix(joint, q[i]);
-                let error = (kinematics.link_poses[i].to_homogeneous() - product).norm();
+                let error = (kinematics.link_frames[i].to_homogeneous() - product).norm();
+                let quaternion_error = (kinematics.link_pose(i).to_homogeneous() - product).norm();
+                assert!(quaternion_error < 1e-12, "{}: quaternion pose of link {i} off by {quaternion_error:e}", model.name);
                 assert!(error < 1e-12, "{}: pose of link {i} off by {error:e}", model.name);
             }
         }
@@ -282,10 +296,10 @@ fn joint_twists_match_finite_differences_of_link_poses() {
                 forward_kinematics(&model, &mut minus, &qm);
                 let (angular, linear) = at.joint_twists[j];
                 for i in 0..n {
-                    let (expected_angular, expected_origin_rate) = if i >= j { (angular, linear + angular.cross(&at.link_poses[i].translation.vector)) } else { (Vector3::zeros(), Vector3::zeros()) };
-                    let origin_rate = (plus.link_poses[i].translation.vector - minus.link_poses[i].translation.vector) / (2.0 * h);
-                    let rotation_rate = (plus.link_poses[i].rotation.to_rotation_matrix().into_inner() - minus.link_poses[i].rotation.to_rotation_matrix().into_inner()) / (2.0 * h);
-                    let omega_cross = rotation_rate * at.link_poses[i].rotation.to_rotation_matrix().into_inner().transpose();
+                    let (expected_angular, expected_origin_rate) = if i >= j { (angular, linear + angular.cross(&at.link_frames[i].translation.vector)) } else { (Vector3::zeros(), Vector3::zeros()) };
+                    let origin_rate = (plus.link_frames[i].translation.vector - minus.link_frames[i].translation.vector) / (2.0 * h);
+                    let rotation_rate = (plus.link_frames[i].rotation.into_inner() - minus.link_frames[i].rotation.into_inner()) / (2.0 * h);
+                    let omega_cross = rotation_rate * at.link_frames[i].rotation.into_inner().transpose();
                     let omega = Vector3::new(omega_cross[(2, 1)], omega_cross[(0, 2)], omega_cross[(1, 0)]);
                     assert!((origin_rate - expected_origin_rate).norm() < 1e-7, "{}: origin rate of link {i} under joint {j}", model.name);
                     assert!((omega - expected_angular).norm() < 1e-7, "{}: angular rate of link {i} under joint {j}", model.name);
