@@ -24,7 +24,8 @@
 use crate::convex::ConvexBody;
 use crate::dynamics::{rnea, rnea_adjoint, DynamicsData};
 use crate::distance::{distance, distance_at_least, distance_with_gradient};
-use crate::growth::{bounding_balls_disjoint, frame, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint, use_closed_form, Frame, PairGrowth, PoseGradient};
+use crate::growth::{bounding_balls_disjoint, frame, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_in_frames, use_closed_form, PairGrowth, PoseGradient};
+use crate::kinematics::Frame;
 use crate::kinematics::KinematicsData;
 use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
 use crate::spline::SUPPORT;
@@ -178,9 +179,7 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
     let mut value = 0.0;
     let mut body_index = 0;
     for (link_index, link) in problem.model.links.iter().enumerate() {
-        let link_pose = &kinematics.link_poses[link_index];
-        // Its frame, made when a pair of this link first needs the growth solve.
-        let mut link_frame: Option<Frame> = None;
+        let link_frame = &kinematics.link_frames[link_index];
         for body in &link.bodies {
             let (body_centre, body_radius) = ws.body_balls[body_index];
             body_index += 1;
@@ -192,15 +191,15 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
                     continue;
                 }
                 // The rest of penetration_growth_distance (its vertex-mean ball test is the one above).
-                if seed_balls_disjoint(body, link_pose, &obstacle.body, &obstacle.pose) {
+                let obstacle_frame = &ws.obstacle_frames[obstacle_index];
+                if seed_balls_disjoint_in_frames(body, link_frame, &obstacle.body, obstacle_frame) {
                     continue;
                 }
-                if proven_apart(body, link_pose, &obstacle.body, &obstacle.pose) {
+                if !use_closed_form(body, &obstacle.body) && proven_apart(body, &kinematics.link_pose(link_index), &obstacle.body, &obstacle.pose) {
                     continue;
                 }
                 let size = body.half_diameter() + obstacle.body.half_diameter();
-                let link_frame = &*link_frame.get_or_insert_with(|| frame(link_pose));
-                let pair = PairGrowth::new(body, link_pose, link_frame, &obstacle.body, &obstacle.pose, &ws.obstacle_frames[obstacle_index]);
+                let pair = PairGrowth::new(body, link_frame, &obstacle.body, obstacle_frame);
                 let depth = size * (1.0 - pair.sigma).max(0.0);
                 if depth <= 0.0 {
                     continue;
@@ -221,20 +220,20 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
     value
 }
 
-/// Whether GJK proves two bodies apart (`sigma* > 1`, `D^P = 0`) for a pair whose growth function
-/// takes the ray cast: a separating plane takes a few support points, the ray cast's `sigma*` to
-/// 1e-12 many more. Closed-form (box) pairs are cheaper as they are: `false` for them.
+/// Whether GJK proves two bodies apart (`sigma* > 1`, `D^P = 0`). Used before the ray cast of a
+/// pair (not `use_closed_form`): a separating plane takes a few support points, the ray cast's
+/// `sigma*` to 1e-12 many more; closed-form (box) pairs are cheaper as they are.
 fn proven_apart(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> bool {
-    !use_closed_form(a, b) && distance_at_least(a, pose_a, b, pose_b, f64::MIN_POSITIVE).is_some()
+    distance_at_least(a, pose_a, b, pose_b, f64::MIN_POSITIVE).is_some()
 }
 
 /// The two bodies of a pair and their world poses at the current sample.
 fn pair_bodies<'a>(problem: &'a PlanningProblem, kinematics: &KinematicsData, pair: &BodyPair) -> (&'a ConvexBody, Isometry3<f64>, &'a ConvexBody, Isometry3<f64>) {
     let a = &problem.model.links[pair.link].bodies[pair.body];
-    let pose_a = kinematics.link_poses[pair.link];
+    let pose_a = kinematics.link_pose(pair.link);
     match pair.other {
         PairOther::Obstacle(j) => (a, pose_a, &problem.obstacles[j].body, problem.obstacles[j].pose),
-        PairOther::Body { link, body } => (a, pose_a, &problem.model.links[link].bodies[body], kinematics.link_poses[link]),
+        PairOther::Body { link, body } => (a, pose_a, &problem.model.links[link].bodies[body], kinematics.link_pose(link)),
     }
 }
 
@@ -266,7 +265,7 @@ fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradie
     let mut value = 0.0;
     for pair in problem.body_pairs().iter().filter(|p| matches!(p.other, PairOther::Body { .. })) {
         let (a, pose_a, b, pose_b) = pair_bodies(problem, kinematics, pair);
-        if bounding_balls_disjoint(a, &pose_a, b, &pose_b) || proven_apart(a, &pose_a, b, &pose_b) {
+        if bounding_balls_disjoint(a, &pose_a, b, &pose_b) || (!use_closed_form(a, b) && proven_apart(a, &pose_a, b, &pose_b)) {
             continue;
         }
         let depth = penetration_growth_distance(a, &pose_a, b, &pose_b);
@@ -288,8 +287,8 @@ fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradie
 fn broad_phase(problem: &PlanningProblem, ws: &mut CostWorkspace) {
     let kinematics = &ws.dynamics.kinematics;
     ws.body_balls.clear();
-    for (link, pose) in problem.model.links.iter().zip(&kinematics.link_poses) {
-        ws.body_balls.extend(link.bodies.iter().map(|b| (pose * b.ball_centre, b.ball_radius)));
+    for (link, frame) in problem.model.links.iter().zip(&kinematics.link_frames) {
+        ws.body_balls.extend(link.bodies.iter().map(|b| (frame * b.ball_centre, b.ball_radius)));
     }
     let count = ws.body_balls.len().max(1) as f64;
     let centre = Point3::from(ws.body_balls.iter().fold(nalgebra::Vector3::zeros(), |acc, (c, _)| acc + c.coords) / count);
