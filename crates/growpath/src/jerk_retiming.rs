@@ -48,7 +48,7 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, S
 
 use crate::dynamics::DynamicsData;
 use crate::retiming::{
-    infeasible_error, input_error, retime, scaled, GeometricPath, PathPoint, RetimedSamples, Retiming, RetimingError, RetimingLimits, RetimingOptions,
+    infeasible_error, input_error, joint_label, retime, scaled, solve_lp2, GeometricPath, HalfPlane, PathPoint, RetimedSamples, Retiming, RetimingError, RetimingLimits, RetimingOptions, UNBOUNDED,
 };
 
 /// Gauss-Legendre nodes and weights on `[0, 1]`, 4 and 8 points.
@@ -72,6 +72,9 @@ const GAUSS8: [(f64, f64); 8] = [
 /// A final slow-down above `1 + REFINE_TOLERANCE` adds the points where the limits are exceeded
 /// to the checks and iterates again, at most `MAX_REFINEMENTS` times.
 const REFINE_TOLERANCE: f64 = 1e-4;
+/// With held non-zero end speeds (no uniform slow-down): the refinements go on until every ratio
+/// to a limit at the verification points is at most `1 + HELD_TOLERANCE` (or `MAX_REFINEMENTS`).
+const HELD_TOLERANCE: f64 = 1e-5;
 const MAX_REFINEMENTS: usize = 4;
 
 /// Pieces per spline interval of the time table that [`TimeLaw::path_state`] inverts.
@@ -232,7 +235,20 @@ impl TimeLaw {
         let s = s.clamp(0.0, self.length);
         let pieces = self.intervals * TABLE_PIECES;
         let piece = ((s / self.h() * TABLE_PIECES as f64).floor() as usize).min(pieces - 1);
-        self.table[piece] + self.elapsed(self.piece_start(piece), s)
+        self.table[piece] + self.elapsed_in_piece(piece, s)
+    }
+
+    /// Time from the start of table piece `piece` to `s` inside it. If the motion stops at the
+    /// end (`x(length) = 0`, held there for a path that moves at its end), the last piece is
+    /// integrated from `s` to the end instead: there `1 / sqrt(x)` is singular like
+    /// `1 / sqrt(length - s)`, which the substitution removes only at a piece's ends.
+    fn elapsed_in_piece(&self, piece: usize, s: f64) -> f64 {
+        let pieces = self.intervals * TABLE_PIECES;
+        if piece == pieces - 1 && *self.controls.last().unwrap() == 0.0 {
+            (self.table[pieces] - self.table[piece]) - self.elapsed(s, self.length)
+        } else {
+            self.elapsed(self.piece_start(piece), s)
+        }
     }
 
     /// `(s, sdot, sddot, sdddot)` at time `t` (clamped to `[0, total_time]`): `s` by bisection on
@@ -242,14 +258,13 @@ impl TimeLaw {
         let pieces = self.intervals * TABLE_PIECES;
         let piece = self.table.partition_point(|&ti| ti <= t).saturating_sub(1).min(pieces - 1);
         let (mut lo, mut hi) = (self.piece_start(piece), self.piece_start(piece + 1));
-        let start = lo;
         let target = t - self.table[piece];
         for _ in 0..100 {
             let mid = 0.5 * (lo + hi);
             if mid <= lo || mid >= hi {
                 break;
             }
-            if self.elapsed(start, mid) < target {
+            if self.elapsed_in_piece(piece, mid) < target {
                 lo = mid;
             } else {
                 hi = mid;
@@ -307,10 +322,17 @@ pub struct JerkLimitedRetiming {
     pub total_time: f64,
     /// The uniform slow-down `lambda >= 1` applied to the last iterate.
     pub time_scale: f64,
-    /// Convex subproblems solved.
+    /// Convex subproblems of phase 2 (time minimisation) solved.
     pub iterations: usize,
-    /// Time of the start and of every iterate, before the uniform scaling.
+    /// Convex subproblems of phase 1 (held non-zero end speeds only) solved.
+    pub phase1_iterations: usize,
+    /// Time of the start (or of every phase-1 result) and of every iterate, before the uniform
+    /// scaling.
     pub time_history: Vec<f64>,
+    /// The largest ratio to each limit of the final law at the `verification_per_interval`
+    /// points of every interval (at most 1 with the uniform slow-down; with held non-zero end
+    /// speeds, at most about `1 + 1e-4` after the refinements).
+    pub dense_ratios: LimitRatios,
     /// TOPP-RA under the same limits without the jerk limits.
     pub without_jerk: Retiming,
     pub message: String,
@@ -439,13 +461,20 @@ struct Rows {
     cols: Vec<usize>,
     values: Vec<f64>,
     rhs: Vec<f64>,
+    /// Phase 1: the slack variable's column, entered with coefficient -1 in every limit row.
+    slack: Option<usize>,
+    /// Variables held at a value (the end conditions), per column: their terms move to the
+    /// right-hand side (they appear only in their own equality rows).
+    held: Vec<Option<f64>>,
 }
 
 impl Rows {
-    fn push(&mut self, entries: impl IntoIterator<Item = (usize, f64)>, rhs: f64) {
+    fn push(&mut self, entries: impl IntoIterator<Item = (usize, f64)>, mut rhs: f64) {
         let row = self.rhs.len();
         for (col, value) in entries {
-            if value != 0.0 {
+            if let Some(Some(z)) = self.held.get(col) {
+                rhs -= value * z;
+            } else if value != 0.0 {
                 self.rows.push(row);
                 self.cols.push(col);
                 self.values.push(value);
@@ -455,25 +484,65 @@ impl Rows {
     }
 
     /// The row `(g . (x, x', x'')) <= rhs` of a check, divided by `scale > 0`, over the variables
-    /// `z_i = controls_i / units_i`; dropped if it does not involve them.
+    /// `z_i = controls_i / units_i`; dropped if it does not involve them. In phase 1 the row is
+    /// relaxed to `... <= rhs / scale + slack`.
     fn push_check(&mut self, basis: &CubicBasis, g: [f64; 3], rhs: f64, scale: f64, units: &[f64]) {
         let coefficients: [f64; 4] = std::array::from_fn(|m| units[basis.first + m] * (0..3).map(|o| g[o] * basis.derivatives[o][m]).sum::<f64>() / scale);
         if coefficients.iter().all(|c| c.abs() < 1e-14) {
             return;
         }
-        self.push((0..4).map(|m| (basis.first + m, coefficients[m])), rhs / scale);
+        let slack = self.slack.map(|col| (col, -1.0));
+        self.push((0..4).map(|m| (basis.first + m, coefficients[m])).chain(slack), rhs / scale);
     }
 }
 
-/// One convex-concave iteration: the fastest law meeting the linear limits and the jerk limits'
-/// inner approximation at `previous`; `None` if the solver fails.
-fn subproblem(checks: &[Check], nodes: &[(CubicBasis, f64)], previous: &[f64], limits: &Limits) -> Option<Vec<f64>> {
+/// What a convex subproblem minimises.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Goal {
+    /// Phase 2: the time, under the limits (feasible iterates).
+    Time,
+    /// Phase 1 (an LP): the largest relative excess `sigma >= -SLACK_FLOOR` over the limit rows
+    /// (each row in units of its right-hand side or limit) under the end conditions, minus
+    /// `SPEED_NUDGE` times the mean control point in units of its last value. The nudge keeps
+    /// the interior-point solution off the slow centre of the feasible set (pure `min sigma`
+    /// lands there, and phase 2 then needs many iterations to speed up, the jerk rows' tangent
+    /// letting `x` at most triple per iteration); it is small enough that `sigma` still reaches
+    /// its least value (relaxing the limits by `d sigma` raises the controls by about `d sigma`).
+    Slack,
+}
+
+/// Phase 1 stops at `sigma <= PHASE1_TOLERANCE`; it asks for `sigma >= -SLACK_FLOOR`, a little
+/// interior for phase 2 (like the 0.1 % of the uniform start).
+const PHASE1_TOLERANCE: f64 = 1e-9;
+const SLACK_FLOOR: f64 = 1e-3;
+const SPEED_NUDGE: f64 = 1e-2;
+
+/// One convex-concave iteration: the fastest law (or, in phase 1, the least excess over the
+/// limits) meeting the linear limits and the jerk limits' inner approximation at `previous`,
+/// with the control points `fixed` (index, value) held; `None` if the solver fails. Returns the
+/// control points and, in phase 1, the excess `sigma`.
+fn subproblem(checks: &[Check], nodes: &[(CubicBasis, f64)], previous: &[f64], limits: &Limits, fixed: &[(usize, f64)], goal: Goal) -> Option<(Vec<f64>, f64)> {
     let controls = previous.len();
     // Each control point in units of its previous value (the iterate is z = 1), floored.
     let largest = previous.iter().fold(0.0_f64, |m, c| m.max(*c));
     let units: Vec<f64> = previous.iter().map(|c| c.max(1e-6 * largest)).collect();
     let mut rows = Rows::default();
-    for j in 0..controls {
+    // End conditions first (the zero cone), only if there are any.
+    for &(j, value) in fixed {
+        rows.push([(j, 1.0)], value / units[j]);
+    }
+    let equalities = fixed.len();
+    if equalities > 0 {
+        rows.held = vec![None; controls];
+        for &(j, value) in fixed {
+            rows.held[j] = Some(value / units[j]);
+        }
+    }
+    if goal == Goal::Slack {
+        rows.slack = Some(controls);
+        rows.push([(controls, -1.0)], SLACK_FLOOR);
+    }
+    for j in (0..controls).filter(|&j| !fixed.iter().any(|f| f.0 == j)) {
         rows.push([(j, -1.0)], 0.0);
     }
     for check in checks {
@@ -502,39 +571,320 @@ fn subproblem(checks: &[Check], nodes: &[(CubicBasis, f64)], previous: &[f64], l
             }
         }
     }
-    let linear = rows.rhs.len();
-    // Power cones (x_q / x_q^k, t_q, 1): t_q >= (x_q / x_q^k)^(-1/2), x_q^k at the previous iterate.
-    let node_x: Vec<f64> = nodes.iter().map(|(b, _)| b.apply(&units)[0]).collect();
-    for (q, (b, _)) in nodes.iter().enumerate() {
-        rows.push((0..4).map(|m| (b.first + m, -b.derivatives[0][m] * units[b.first + m] / node_x[q])), 0.0);
-        rows.push([(controls + q, -1.0)], 0.0);
-        rows.push(std::iter::empty(), 1.0);
+    let linear = rows.rhs.len() - equalities;
+    let mut cones = Vec::new();
+    if equalities > 0 {
+        cones.push(SupportedConeT::ZeroConeT(equalities));
     }
-    let variables = controls + nodes.len();
-    let time = quadrature_time(nodes, &units);
-    let mut objective = vec![0.0; variables];
-    for (q, (_, w)) in nodes.iter().enumerate() {
-        objective[controls + q] = w / (node_x[q].sqrt() * time);
-    }
-    let mut cones = vec![SupportedConeT::NonnegativeConeT(linear)];
-    cones.extend(std::iter::repeat_n(SupportedConeT::PowerConeT(1.0 / 3.0), nodes.len()));
+    cones.push(SupportedConeT::NonnegativeConeT(linear));
+    let (variables, objective) = match goal {
+        Goal::Slack => {
+            // An LP: sigma, and a nudge towards faster laws (each control in units of its last value).
+            let mut objective: Vec<f64> = (0..controls).map(|j| if fixed.iter().any(|f| f.0 == j) { 0.0 } else { -SPEED_NUDGE / controls as f64 }).collect();
+            objective.push(1.0);
+            (controls + 1, objective)
+        }
+        Goal::Time => {
+            // Power cones (x_q / x_q^k, t_q, 1): t_q >= (x_q / x_q^k)^(-1/2), x_q^k at the previous iterate.
+            let node_x: Vec<f64> = nodes.iter().map(|(b, _)| b.apply(&units)[0]).collect();
+            for (q, (b, _)) in nodes.iter().enumerate() {
+                rows.push((0..4).map(|m| (b.first + m, -b.derivatives[0][m] * units[b.first + m] / node_x[q])), 0.0);
+                rows.push([(controls + q, -1.0)], 0.0);
+                rows.push(std::iter::empty(), 1.0);
+            }
+            let variables = controls + nodes.len();
+            let time = quadrature_time(nodes, &units);
+            let mut objective = vec![0.0; variables];
+            for (q, (_, w)) in nodes.iter().enumerate() {
+                objective[controls + q] = w / (node_x[q].sqrt() * time);
+            }
+            cones.extend(std::iter::repeat_n(SupportedConeT::PowerConeT(1.0 / 3.0), nodes.len()));
+            (variables, objective)
+        }
+    };
     let a = CscMatrix::new_from_triplets(rows.rhs.len(), variables, rows.rows, rows.cols, rows.values);
     let p = CscMatrix::zeros((variables, variables));
-    let settings = DefaultSettings { verbose: false, max_iter: 200, ..DefaultSettings::default() };
-    let mut solver = DefaultSolver::new(&p, &objective, &a, &rows.rhs, &cones, settings).ok()?;
-    solver.solve();
-    match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-        _ => return None,
+    // Clarabel's defaults; with held ends (new problems, not the rest-to-rest ones) an
+    // interior-point run that stalls (InsufficientProgress, seen now and then on these
+    // subproblems) is retried with shorter steps, then without equilibration.
+    let variants: &[fn(&mut DefaultSettings<f64>)] = if fixed.is_empty() { &[|_| {}] } else { &[|_| {}, |s| s.max_step_fraction = 0.9, |s| s.equilibrate_enable = false] };
+    let mut solution = None;
+    for variant in variants {
+        let mut settings = DefaultSettings { verbose: false, max_iter: 200, ..DefaultSettings::default() };
+        variant(&mut settings);
+        let mut solver = DefaultSolver::new(&p, &objective, &a, &rows.rhs, &cones, settings).ok()?;
+        solver.solve();
+        if matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+            solution = Some(solver.solution.x);
+            break;
+        }
     }
-    Some(solver.solution.x[..controls].iter().zip(&units).map(|(z, u)| (z * u).max(0.0)).collect())
+    let solution = solution?;
+    let mut next: Vec<f64> = solution[..controls].iter().zip(&units).map(|(z, u)| (z * u).max(0.0)).collect();
+    // The end conditions exactly (the solver meets them to its tolerance).
+    for &(j, value) in fixed {
+        next[j] = value;
+    }
+    let slack = if goal == Goal::Slack { solution[controls] } else { 0.0 };
+    Some((next, slack))
 }
 
 // ---------------------------------------------------------------------------------------------
 // The retiming
 
-/// Retimes `path` from rest to rest under `limits` and the jerk limits `jerk` (one per joint,
-/// positive, infinite for none, at least one finite); see the module documentation.
+/// The limits of the jerk-limited retiming, in the order of [`LimitRatios`].
+const LIMIT_NAMES: [&str; 4] = ["torque", "velocity", "acceleration", "jerk"];
+
+/// The largest `|value| / limit` over a set of path points and the joints, per limit (0 for a
+/// limit that is not set).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LimitRatios {
+    pub torque: f64,
+    pub velocity: f64,
+    pub acceleration: f64,
+    pub jerk: f64,
+}
+
+impl LimitRatios {
+    /// The largest of the four.
+    pub fn max(&self) -> f64 {
+        self.torque.max(self.velocity).max(self.acceleration).max(self.jerk)
+    }
+}
+
+/// `(|value| / limit, joint)` of the worst joint at `check`, per limit in the order of
+/// [`LIMIT_NAMES`] (`(0, 0)` for a limit that is not set).
+fn check_ratios(check: &Check, controls: &[f64], limits: &Limits) -> [(f64, usize); 4] {
+    let p = &check.point;
+    let [x, x1, x2] = check.basis.apply(controls);
+    let x = x.max(0.0);
+    let mut worst = [(0.0, 0); 4];
+    for j in 0..p.a.len() {
+        let values = [
+            ((p.a[j] * 0.5 * x1 + p.b[j] * x + p.c[j]).abs(), limits.torque[j]),
+            ((p.q_s[j] * x.sqrt()).abs(), limits.velocity[j]),
+            ((p.q_s[j] * 0.5 * x1 + p.q_ss[j] * x).abs(), limits.acceleration[j]),
+            ((x.sqrt() * jerk_factor(p, j, [x, x1, x2])).abs(), limits.jerk[j]),
+        ];
+        for (w, (value, limit)) in worst.iter_mut().zip(values) {
+            if limit.is_finite() && value / limit > w.0 {
+                *w = (value / limit, j);
+            }
+        }
+    }
+    worst
+}
+
+/// [`check_ratios`] over all `checks`: the ratios per limit and the worst `(ratio, limit, joint,
+/// check index)`.
+fn limit_ratios(checks: &[Check], controls: &[f64], limits: &Limits) -> (LimitRatios, (f64, usize, usize, usize)) {
+    let mut per_limit = [0.0_f64; 4];
+    let mut worst = (0.0, 0, 0, 0);
+    for (c, check) in checks.iter().enumerate() {
+        for (k, (ratio, joint)) in check_ratios(check, controls, limits).into_iter().enumerate() {
+            per_limit[k] = per_limit[k].max(ratio);
+            if ratio > worst.0 {
+                worst = (ratio, k, joint, c);
+            }
+        }
+    }
+    let [torque, velocity, acceleration, jerk] = per_limit;
+    (LimitRatios { torque, velocity, acceleration, jerk }, worst)
+}
+
+/// Phase 1 of the fixed-end case: convex-concave iterations on [`Goal::Slack`] from `controls`
+/// (which meet the end conditions `fixed`) until the excess over the limits at `checks` is
+/// `<= PHASE1_TOLERANCE` or stops falling. Returns the last excess and the subproblems solved;
+/// `controls` becomes the last iterate.
+fn phase_one(checks: &[Check], nodes: &[(CubicBasis, f64)], controls: &mut Vec<f64>, limits: &Limits, fixed: &[(usize, f64)], max_iterations: usize) -> (f64, usize) {
+    let mut best = f64::INFINITY;
+    let mut solved = 0;
+    let mut stalls = 0;
+    while solved < max_iterations {
+        let Some((next, sigma)) = subproblem(checks, nodes, controls, limits, fixed, Goal::Slack) else { break };
+        solved += 1;
+        *controls = next;
+        if sigma <= PHASE1_TOLERANCE {
+            return (sigma, solved);
+        }
+        // Stalled: twice in a row less than 0.1 % of progress (the excess is relative to the limits).
+        if sigma > best - 1e-3 * best.abs() - 1e-9 {
+            stalls += 1;
+            if stalls == 2 {
+                break;
+            }
+        } else {
+            stalls = 0;
+        }
+        best = best.min(sigma);
+    }
+    (best, solved)
+}
+
+/// The start law of the iterations: all control points equal, the ones in `fixed` set to their
+/// values, slowed uniformly (ignoring the ends) until it meets every limit at `checks`, and a
+/// hair more so that the first subproblem has an interior. Nonzero end values are then put
+/// back (phase 1 starts from there). `None` if no slow-down helps.
+fn start_law(checks: &[Check], intervals: usize, fixed: &[(usize, f64)], limits: &Limits) -> Option<Vec<f64>> {
+    let mut controls = vec![1.0; intervals + 3];
+    for &(j, _) in fixed {
+        controls[j] = 0.0;
+    }
+    let lambda = slowdown(checks, &controls, limits);
+    if !lambda.is_finite() {
+        return None;
+    }
+    let mut controls: Vec<f64> = controls.iter().map(|c| c / (lambda * lambda * 1.001)).collect();
+    for &(j, value) in fixed {
+        controls[j] = value;
+    }
+    Some(controls)
+}
+
+/// The law joining the held end values (linear in the control index; a single held value
+/// throughout), never slower than `floor` (the uniform start): a start for phase 1 whose speeds
+/// are consistent with the ends. Phase 1 lowers it where the limits need (lowering `x` is
+/// never held back by the jerk rows' tangent, raising it is: at most three times per iteration).
+fn joining_law(intervals: usize, fixed: &[(usize, f64)], floor: &[f64]) -> Vec<f64> {
+    let last = intervals + 2;
+    let value = |j: usize| fixed.iter().find(|f| f.0 == j).map(|f| f.1);
+    let (x0, x1) = match (value(0), value(last)) {
+        (Some(a), Some(b)) => (a, b),
+        (Some(a), None) => (a, a),
+        (None, Some(b)) => (b, b),
+        (None, None) => (0.0, 0.0),
+    };
+    (0..=last).map(|i| (x0 + (x1 - x0) * i as f64 / last as f64).max(floor[i])).collect()
+}
+
+/// Phase 1 from the law joining the held end values ([`joining_law`]) and, if that stalls, from
+/// the uniformly slowed start: the iterate of least excess, that excess and the subproblems solved.
+fn feasible_start(checks: &[Check], nodes: &[(CubicBasis, f64)], intervals: usize, limits: &Limits, fixed: &[(usize, f64)], max_iterations: usize) -> (Vec<f64>, f64, usize) {
+    let mut best: Option<(Vec<f64>, f64)> = None;
+    let mut solved = 0;
+    let uniform = start_law(checks, intervals, fixed, limits).unwrap_or_else(|| vec![0.0; intervals + 3]);
+    for mut controls in [joining_law(intervals, fixed, &uniform), uniform.clone()] {
+        for &(j, value) in fixed {
+            controls[j] = value;
+        }
+        let (sigma, count) = phase_one(checks, nodes, &mut controls, limits, fixed, max_iterations);
+        solved += count;
+        if best.as_ref().is_none_or(|b| sigma < b.1) {
+            best = Some((controls, sigma));
+        }
+        if sigma <= PHASE1_TOLERANCE {
+            break;
+        }
+    }
+    let (controls, sigma) = best.unwrap_or_else(|| (uniform, f64::INFINITY));
+    (controls, sigma, solved)
+}
+
+/// The limits at an end held at path speed `speed > 0`, where `sddot` and `sdddot` are free
+/// (the control points next to the end): the rows over `(sddot, sdddot)` of joint `j` (all
+/// joints if `None`), each in units of its limit. The joint jerk there is
+/// `q_sss sdot^3 + 3 q_ss sdot sddot + q_s sdddot`.
+fn end_rows(p: &PathPoint, speed: f64, limits: &Limits, joint: Option<usize>, jerk_only: bool) -> Vec<HalfPlane> {
+    let x = speed * speed;
+    let mut rows = Vec::new();
+    for j in (0..p.a.len()).filter(|&j| joint.is_none_or(|k| k == j)) {
+        for sign in [1.0, -1.0] {
+            let (jerk, torque, alpha) = (limits.jerk[j], limits.torque[j], limits.acceleration[j]);
+            if jerk.is_finite() {
+                rows.push(HalfPlane::new(sign * 3.0 * p.q_ss[j] * speed / jerk, sign * p.q_s[j] / jerk, 1.0 - sign * p.q_sss[j] * x * speed / jerk));
+            }
+            if jerk_only {
+                continue;
+            }
+            if torque.is_finite() {
+                rows.push(HalfPlane::new(sign * p.a[j] / torque, 0.0, 1.0 - sign * (p.b[j] * x + p.c[j]) / torque));
+            }
+            if alpha.is_finite() {
+                rows.push(HalfPlane::new(sign * p.q_s[j] / alpha, 0.0, 1.0 - sign * p.q_ss[j] * x / alpha));
+            }
+        }
+    }
+    rows
+}
+
+/// A necessary condition at the held ends, exact: some `(sddot, sdddot)` meets every limit at
+/// the end itself. `Some(error)` naming the end (and the joint, if one alone is the cause) if not.
+fn end_point_error(path: &GeometricPath, checks: &[Check], limits: &Limits, fixed: &[(usize, f64)]) -> Option<RetimingError> {
+    let feasible = |rows: &[HalfPlane]| solve_lp2([0.0, 0.0], rows, [-UNBOUNDED; 2], [UNBOUNDED; 2]).is_some();
+    for &(index, x) in fixed.iter().filter(|f| f.1 > 0.0) {
+        let (name, check) = if index == 0 { ("start", &checks[0]) } else { ("end", &checks[checks.len() - 1]) };
+        let (p, speed) = (&check.point, x.sqrt());
+        if feasible(&end_rows(p, speed, limits, None, false)) {
+            continue;
+        }
+        let place = format!("s = {}, t = {:.4} s of the original path", p.s, path.original_time(p.s));
+        let culprit = (0..path.dof()).find(|&j| !feasible(&end_rows(p, speed, limits, Some(j), false)));
+        let message = match culprit {
+            Some(j) => {
+                let what = if feasible(&end_rows(p, speed, limits, Some(j), true)) { "jerk limit together with its torque or acceleration limit" } else { "jerk limit" };
+                let jerk = (p.q_sss[j] * x * speed).abs();
+                format!(
+                    "jerk retiming: the {name} speed {speed} is incompatible with the limits: at the {name} of the path ({place}) no path acceleration and jerk meet the {what} of {} (its jerk there is q_sss sdot^3 + 3 q_ss sdot sddot + q_s sdddot, with |q_sss sdot^3| = {jerk:.6} rad/s^3, q_ss = {:.3e}, q_s = {:.3e}; jerk limit {} rad/s^3); lower the {name} speed or relax the limits",
+                    joint_label(&path.model, j),
+                    p.q_ss[j],
+                    p.q_s[j],
+                    limits.jerk[j],
+                )
+            }
+            None => format!("jerk retiming: the {name} speed {speed} is incompatible with the limits: at the {name} of the path ({place}) no path acceleration and jerk meet the jerk, torque and acceleration limits of the joints together; lower the {name} speed or relax the limits"),
+        };
+        return Some(RetimingError { infeasible: true, joint: culprit, s: Some(p.s), t: Some(path.original_time(p.s)), message });
+    }
+    None
+}
+
+/// Names the end speed that phase 1 could not reconcile with the limits, and the limit.
+#[allow(clippy::too_many_arguments)]
+fn end_speed_error(path: &GeometricPath, checks: &[Check], nodes: &[(CubicBasis, f64)], intervals: usize, limits: &Limits, fixed: &[(usize, f64)], controls: &[f64], sigma: f64, options: &JerkRetimingOptions) -> RetimingError {
+    let last = intervals + 2;
+    let speed = |j: usize| fixed.iter().find(|f| f.0 == j).map_or(0.0, |f| f.1.sqrt());
+    let describe = |j: usize| if j == 0 { format!("start speed {} (sdot at s = 0)", speed(0)) } else { format!("end speed {} (sdot at s = {})", speed(last), path.length()) };
+    // Which end alone is incompatible: phase 1 with only that end held.
+    let mut culprit = None;
+    let mut worst_controls = controls.to_vec();
+    let mut excess = sigma;
+    if fixed.len() == 1 {
+        culprit = Some(describe(fixed[0].0));
+    } else {
+        for &end in fixed {
+            let alone = [end];
+            let (trial, s, _) = feasible_start(checks, nodes, intervals, limits, &alone, options.max_iterations);
+            if s > PHASE1_TOLERANCE {
+                culprit = Some(describe(end.0));
+                worst_controls = trial;
+                excess = s;
+                break;
+            }
+        }
+    }
+    let what = culprit.unwrap_or_else(|| format!("{} together with the {}", describe(0), describe(last)));
+    let (_, (ratio, kind, joint, c)) = limit_ratios(checks, &worst_controls, limits);
+    let s = checks[c].point.s;
+    let t = path.original_time(s);
+    RetimingError {
+        infeasible: true,
+        joint: Some(joint),
+        s: Some(s),
+        t: Some(t),
+        message: format!(
+            "jerk retiming: found no smooth time law with the {what} under the limits: the closest found (phase 1 of the convex-concave procedure, a local method; excess {:.3e} over the linearised limits) still exceeds the {} limit of {} {:.2} times at s = {s:.4} of [0, {}] (t = {t:.4} s of the original path); lower that speed or relax the limits",
+            excess.max(0.0),
+            LIMIT_NAMES[kind],
+            joint_label(&path.model, joint),
+            ratio,
+            path.length(),
+        ),
+    }
+}
+
+/// Retimes `path` under `limits` and the jerk limits `jerk` (one per joint, positive, infinite
+/// for none, at least one finite), with the start and end path speeds of `options.reference`;
+/// see the module documentation.
 pub fn retime_jerk_limited(path: &GeometricPath, limits: &RetimingLimits, jerk: &[f64], options: &JerkRetimingOptions) -> Result<JerkLimitedRetiming, RetimingError> {
     let n = path.dof();
     let factor = options.reference.safety_factor;
@@ -542,16 +892,14 @@ pub fn retime_jerk_limited(path: &GeometricPath, limits: &RetimingLimits, jerk: 
     if jerk.iter().all(|j| !j.is_finite()) {
         return Err(input_error("jerk limits: at least one joint needs a finite limit (leave them out for none)".into()));
     }
-    if options.reference.start_speed != 0.0 || options.reference.end_speed != 0.0 {
-        return Err(input_error("jerk limits: only rest-to-rest retiming (start and end speed 0) is supported".into()));
-    }
     if options.spline_intervals < 2 || options.checks_per_interval < 2 || options.verification_per_interval < 2 {
         return Err(input_error(format!(
             "jerk retiming: at least 2 spline intervals and 2 checks per interval, got {}, {} and {}",
             options.spline_intervals, options.checks_per_interval, options.verification_per_interval
         )));
     }
-    // TOPP-RA first: it validates the other limits and names the joint and place if they are infeasible.
+    // TOPP-RA first: it validates the other limits and the end speeds, and names the joint and
+    // place (or the end) if they are infeasible.
     let without_jerk = retime(path, limits, &options.reference)?;
     let limits = Limits {
         torque: scaled(&limits.torque, n, factor, "torque")?,
@@ -562,31 +910,62 @@ pub fn retime_jerk_limited(path: &GeometricPath, limits: &RetimingLimits, jerk: 
     let m = options.spline_intervals;
     let law = TimeLaw::new(path.length(), m, vec![1.0; m + 3]);
     let mut checked = checks(path, &law, options.checks_per_interval, &limits.velocity);
+    // End conditions: x = sdot^2 is held at an end where the speed is given (non-zero) or the
+    // path moves (q_s != 0); at an end where the path is at rest and the speed is 0 the joints
+    // stop whatever sdot is, and x is left free there (the faster start).
     let speed_scale = checked.iter().flat_map(|c| c.point.q_s.iter()).fold(0.0_f64, |m, v| m.max(v.abs()));
-    for (end, check) in [("start", &checked[0]), ("end", &checked[checked.len() - 1])] {
-        let moving = check.point.q_s.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-        if moving > 1e-9 * speed_scale {
-            return Err(input_error(format!(
-                "jerk limits: the path must be at rest at its {end} (q_s = 0, so that the joints start and stop with zero velocity and acceleration whatever sdot is), got |q_s| = {moving:.3e}"
-            )));
+    let mut fixed = Vec::new();
+    for (index, check, speed) in [(0, &checked[0], options.reference.start_speed), (m + 2, &checked[checked.len() - 1], options.reference.end_speed)] {
+        let moving = check.point.q_s.iter().fold(0.0_f64, |m, v| m.max(v.abs())) > 1e-9 * speed_scale;
+        if speed != 0.0 || moving {
+            fixed.push((index, speed * speed));
         }
     }
-    let lambda = slowdown(&checked, &law.controls, &limits);
-    if !lambda.is_finite() {
-        return Err(infeasible_error("jerk retiming: no uniform slow-down of a smooth rest-to-rest law meets the limits (a torque limit equals the gravity torque somewhere)".into()));
+    // With every held end at x = 0 (or none), t -> lambda t keeps the end conditions: the
+    // uniform slow-down gives a feasible start and the final guarantee. Otherwise phase 1.
+    let uniform = fixed.iter().all(|&(_, x)| x == 0.0);
+    if let Some(error) = end_point_error(path, &checked, &limits, &fixed) {
+        return Err(error);
     }
-    // A hair slower than the limits allow, so that the first subproblem has an interior.
-    let mut controls: Vec<f64> = law.controls.iter().map(|c| c / (lambda * lambda * 1.001)).collect();
+    let Some(mut controls) = start_law(&checked, m, &fixed, &limits) else {
+        return Err(infeasible_error("jerk retiming: no uniform slow-down of a smooth law meets the limits (a torque limit equals the gravity torque somewhere)".into()));
+    };
     let nodes = time_nodes(&law);
     let verification = checks(path, &law, options.verification_per_interval, &limits.velocity);
-    let mut time_history = vec![quadrature_time(&nodes, &controls)];
+    let mut time_history = Vec::new();
     let mut iterations = 0;
-    let mut time_scale;
+    let mut phase1_iterations = 0;
+    let mut time_scale = 1.0;
     let mut refinements = 0;
+    if uniform {
+        time_history.push(quadrature_time(&nodes, &controls));
+    }
     loop {
+        if !uniform {
+            // Phase 1: a law meeting the end conditions and the limits at the checks; first
+            // from a law joining the end values, in the refinements from the last iterate.
+            if refinements == 0 {
+                let (start, sigma, solved) = feasible_start(&checked, &nodes, m, &limits, &fixed, options.max_iterations);
+                phase1_iterations += solved;
+                if sigma > PHASE1_TOLERANCE {
+                    return Err(end_speed_error(path, &checked, &nodes, m, &limits, &fixed, &start, sigma, options));
+                }
+                controls = start;
+            } else {
+                let mut restored = controls.clone();
+                let (sigma, solved) = phase_one(&checked, &nodes, &mut restored, &limits, &fixed, options.max_iterations);
+                phase1_iterations += solved;
+                if sigma > PHASE1_TOLERANCE {
+                    // Keep the last law (feasible at the earlier checks); its ratios are reported.
+                    break;
+                }
+                controls = restored;
+            }
+            time_history.push(quadrature_time(&nodes, &controls));
+        }
         let mut round = 0;
         while round < options.max_iterations {
-            let Some(next) = subproblem(&checked, &nodes, &controls, &limits) else { break };
+            let Some((next, _)) = subproblem(&checked, &nodes, &controls, &limits, &fixed, Goal::Time) else { break };
             round += 1;
             let time = quadrature_time(&nodes, &next);
             let last = *time_history.last().unwrap();
@@ -603,26 +982,60 @@ pub fn retime_jerk_limited(path: &GeometricPath, limits: &RetimingLimits, jerk: 
         if iterations == 0 {
             return Err(infeasible_error("jerk retiming: the convex solver failed on the first subproblem".into()));
         }
-        time_scale = slowdown(&verification, &controls, &limits).max(1.0);
-        if time_scale <= 1.0 + REFINE_TOLERANCE || refinements == MAX_REFINEMENTS {
+        if !uniform {
+            // No slow-down keeps the held end speeds: refine until the ratios to the limits at
+            // the verification points are within HELD_TOLERANCE.
+            let ratio = |c: &Check| check_ratios(c, &controls, &limits).iter().fold(0.0_f64, |m, r| m.max(r.0));
+            if verification.iter().all(|c| ratio(c) <= 1.0 + HELD_TOLERANCE) || refinements == MAX_REFINEMENTS {
+                break;
+            }
+            checked.extend(verification.iter().filter(|c| ratio(c) > 1.0 + 0.5 * HELD_TOLERANCE).cloned());
+            refinements += 1;
+            continue;
+        }
+        let excess = slowdown(&verification, &controls, &limits).max(1.0);
+        if excess <= 1.0 + REFINE_TOLERANCE || refinements == MAX_REFINEMENTS {
+            time_scale = excess;
             break;
         }
         // Enforce the limits also where the verification found them exceeded, from the slowed
         // law (which meets them at every verification point, so at every check).
         checked.extend(verification.iter().filter(|c| check_slowdown(c, &controls, &limits) > 1.0 + 0.5 * REFINE_TOLERANCE).cloned());
-        controls.iter_mut().for_each(|c| *c /= time_scale * time_scale);
-        time_history.push(quadrature_time(&nodes, &controls));
+        {
+            controls.iter_mut().for_each(|c| *c /= excess * excess);
+            time_history.push(quadrature_time(&nodes, &controls));
+        }
         refinements += 1;
     }
     let law = TimeLaw::new(path.length(), m, controls).slowed(time_scale);
+    let (dense_ratios, _) = limit_ratios(&verification, &law.controls, &limits);
     let total_time = law.total_time();
     let reference = without_jerk.total_time;
+    let ends = if fixed.is_empty() {
+        "from rest to rest (sdot free at both ends)".to_string()
+    } else {
+        let speed = |j: usize, name: &str| match fixed.iter().find(|f| f.0 == j) {
+            Some(&(_, x)) => format!("{name} speed {}", x.sqrt()),
+            None => format!("{name} sdot free"),
+        };
+        format!("{}, {}", speed(0, "start"), speed(m + 2, "end"))
+    };
+    let finish = if uniform {
+        format!("then slowed uniformly by {time_scale:.6} to meet them at {} points per interval", options.verification_per_interval)
+    } else {
+        format!("{phase1_iterations} of them phase 1 (end speeds held, so no uniform slow-down)")
+    };
     let message = format!(
-        "jerk-limited along the path: {total_time:.6} s, {:+.2} % against {reference:.6} s without jerk limits (TOPP-RA); x = sdot^2 a cubic B-spline of {m} intervals, {iterations} convex-concave iterations, limits enforced at {} points per interval ({} added in {refinements} refinements), then slowed uniformly by {time_scale:.6} to meet them at {} points per interval; safety factor {factor}",
+        "jerk-limited along the path: {total_time:.6} s, {:+.2} % against {reference:.6} s without jerk limits (TOPP-RA); {ends}; x = sdot^2 a cubic B-spline of {m} intervals, {} convex-concave iterations, limits enforced at {} points per interval ({} added in {refinements} refinements), {finish}; largest ratios to the limits at {} points per interval: torque {:.6}, velocity {:.6}, acceleration {:.6}, jerk {:.6}; safety factor {factor}",
         100.0 * (total_time / reference - 1.0),
+        iterations + phase1_iterations,
         options.checks_per_interval,
         checked.len() - (m * (options.checks_per_interval - 1) + 1),
         options.verification_per_interval,
+        dense_ratios.torque,
+        dense_ratios.velocity,
+        dense_ratios.acceleration,
+        dense_ratios.jerk,
     );
-    Ok(JerkLimitedRetiming { law, total_time, time_scale, iterations, time_history, without_jerk, message })
+    Ok(JerkLimitedRetiming { law, total_time, time_scale, iterations, phase1_iterations, time_history, dense_ratios, without_jerk, message })
 }

@@ -441,7 +441,7 @@ impl Stages<'_> {
     }
 }
 
-fn joint_label(model: &RobotModel, j: usize) -> String {
+pub(crate) fn joint_label(model: &RobotModel, j: usize) -> String {
     format!("joint {} ({})", j + 1, model.joints[j].name)
 }
 

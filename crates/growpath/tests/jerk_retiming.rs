@@ -140,14 +140,104 @@ fn invalid_jerk_limits_and_paths_are_errors() {
         let error = retime_jerk_limited(&path, &limits, &jerk, &options).unwrap_err();
         assert!(!error.infeasible && error.message.contains(needle), "{jerk:?}: {error}");
     }
-    let moving = JerkRetimingOptions { reference: RetimingOptions { start_speed: 1.0, ..RetimingOptions::default() }, ..JerkRetimingOptions::default() };
-    assert!(retime_jerk_limited(&path, &limits, &PAPER_JERK, &moving).unwrap_err().message.contains("rest-to-rest"));
-    let (a, b) = (4.0 * std::f64::consts::PI / 9.0, std::f64::consts::FRAC_PI_4);
-    let rolling = BoundaryState { position: vec![-a, -b, -b], velocity: vec![0.5, 0.0, 0.0], acceleration: vec![0.0; 3] };
-    let error = retime_jerk_limited(&paper_path_from(rolling, BoundaryState::at_rest(vec![a, b, b])), &limits, &PAPER_JERK, &options).unwrap_err();
-    assert!(error.message.contains("at rest at its start"), "{error}");
     // Infeasible torque limits: TOPP-RA's diagnosis, naming the joint.
     let weak = RetimingLimits { torque: Some(vec![1000.0, 100.0, 200.0]), ..paper_limits() };
     let error = retime_jerk_limited(&path, &weak, &PAPER_JERK, &options).unwrap_err();
     assert!(error.infeasible && error.joint == Some(1) && error.message.contains("gravity"), "{error}");
+}
+
+/// The paper's start and goal with joint velocities at both ends (the planner's initial guess
+/// as the path): `q_s = velocity / beta` there, so the path is not at rest at its ends.
+fn rolling_path() -> GeometricPath {
+    let (a, b) = (4.0 * std::f64::consts::PI / 9.0, std::f64::consts::FRAC_PI_4);
+    let start = BoundaryState { position: vec![-a, -b, -b], velocity: vec![2.0, 1.0, 0.0], acceleration: vec![0.0; 3] };
+    let goal = BoundaryState { position: vec![a, b, b], velocity: vec![1.0, 0.0, -1.0], acceleration: vec![0.0; 3] };
+    paper_path_from(start, goal)
+}
+
+fn with_speeds(start_speed: f64, end_speed: f64) -> JerkRetimingOptions {
+    JerkRetimingOptions { reference: RetimingOptions { start_speed, end_speed, ..RetimingOptions::default() }, ..JerkRetimingOptions::default() }
+}
+
+/// Every limit on `count` uniform samples, the jerk also by third differences of q(t).
+fn dense_check(r: &growpath::jerk_retiming::JerkLimitedRetiming, path: &GeometricPath, limits: &RetimingLimits, jerk: &[f64], count: usize) -> [f64; 4] {
+    let samples = r.sample_uniform(path, count);
+    let torque = worst(&samples.tau, limits.torque.as_ref().unwrap());
+    let velocity = worst(&samples.qd, limits.velocity.as_ref().unwrap());
+    let analytic = worst(&samples.qddd, jerk);
+    let dt = r.total_time / (count - 1) as f64;
+    let mut differenced = 0.0_f64;
+    for i in 1..count - 2 {
+        for j in 0..path.dof() {
+            let q = |m: usize| samples.q[m][j];
+            differenced = differenced.max(((q(i + 2) - 3.0 * q(i + 1) + 3.0 * q(i) - q(i - 1)) / dt.powi(3)).abs() / jerk[j]);
+        }
+    }
+    [torque, velocity, analytic, differenced]
+}
+
+#[test]
+fn given_end_speeds_on_a_moving_path_are_met_exactly_under_every_limit() {
+    let path = rolling_path();
+    let limits = paper_limits();
+    let beta = path.space.beta();
+    // The original speed at both ends: the joints start and end with the problem's velocities.
+    for (sd0, sd1) in [(beta, beta), (0.5 * beta, 2.0 * beta)] {
+        let r = retime_jerk_limited(&path, &limits, &PAPER_JERK, &with_speeds(sd0, sd1)).unwrap();
+        println!("{}", r.message);
+        assert_eq!(r.time_scale, 1.0, "held end speeds: no uniform slow-down");
+        assert!(r.phase1_iterations >= 1 && r.iterations >= 1);
+        let (x0, x1) = (r.law.evaluate(0.0)[0], r.law.evaluate(path.length())[0]);
+        assert!(x0 == sd0 * sd0 && x1 == sd1 * sd1, "end speeds held exactly: {} {}", x0.sqrt(), x1.sqrt());
+        let samples = r.sample(&path, &[0.0, r.total_time]);
+        assert!((samples.sd[0] - sd0).abs() < 1e-12 && (samples.sd[1] - sd1).abs() < 1e-12, "{:?}", samples.sd);
+        let [v0, v1] = [[2.0, 1.0, 0.0], [1.0, 0.0, -1.0]];
+        for j in 0..3 {
+            assert!((samples.qd[0][j] - v0[j] * sd0 / beta).abs() < 1e-9 && (samples.qd[1][j] - v1[j] * sd1 / beta).abs() < 1e-9, "{:?}", samples.qd);
+        }
+        // Every limit on a dense resampling, the jerk also by third differences of q(t).
+        let [torque, velocity, jerk, differenced] = dense_check(&r, &path, &limits, &PAPER_JERK, 20001);
+        println!("dense (20001 samples): torque {torque:.6}, velocity {velocity:.6}, jerk {jerk:.6} (third differences {differenced:.6}); at the checks: {:?}", r.dense_ratios);
+        assert!(torque <= 1.001 && velocity <= 1.001 && jerk <= 1.001 && differenced <= 1.001, "{torque} {velocity} {jerk} {differenced}");
+        assert!(torque > 0.99 && jerk > 0.99, "the limits are active: {torque} {jerk}");
+        assert!(r.dense_ratios.max() <= 1.0 + 1e-4, "{:?}", r.dense_ratios);
+        // Slower than TOPP-RA with the same end speeds (on its grid and on a fine one).
+        let fine = retime(&path, &limits, &RetimingOptions { grid_intervals: 16000, start_speed: sd0, end_speed: sd1, ..RetimingOptions::default() }).unwrap().total_time;
+        assert!(r.total_time >= r.without_jerk.total_time && r.total_time >= fine, "{} vs TOPP-RA {} / {fine}", r.total_time, r.without_jerk.total_time);
+    }
+}
+
+#[test]
+fn a_moving_path_stopped_at_its_ends_keeps_the_uniform_slow_down() {
+    // q_s != 0 at both ends and end speeds 0: x is held at 0 there, which t -> lambda t keeps.
+    let path = rolling_path();
+    let limits = paper_limits();
+    let r = retime_jerk_limited(&path, &limits, &PAPER_JERK, &JerkRetimingOptions::default()).unwrap();
+    println!("{}", r.message);
+    assert_eq!(r.phase1_iterations, 0);
+    assert!(r.law.evaluate(0.0)[0] == 0.0 && r.law.evaluate(path.length())[0] == 0.0);
+    assert!(r.dense_ratios.max() <= 1.0 && r.time_scale >= 1.0);
+    let samples = r.sample(&path, &[0.0, r.total_time]);
+    assert!(samples.qd.iter().flatten().all(|v| v.abs() < 1e-12), "stopped at both ends: {:?}", samples.qd);
+    let [torque, velocity, jerk, differenced] = dense_check(&r, &path, &limits, &PAPER_JERK, 20001);
+    assert!(torque <= 1.001 && velocity <= 1.001 && jerk <= 1.001 && differenced <= 1.001, "{torque} {velocity} {jerk} {differenced}");
+    assert!(r.total_time >= r.without_jerk.total_time);
+}
+
+#[test]
+fn end_speeds_incompatible_with_the_limits_are_one_line_errors_naming_the_end() {
+    let path = rolling_path();
+    let limits = paper_limits();
+    // Above what the velocity limits allow at the end (|q_s| sdot <= 12 rad/s): TOPP-RA's check.
+    let error = retime_jerk_limited(&path, &limits, &PAPER_JERK, &with_speeds(20.0, 1000.0)).unwrap_err();
+    assert!(error.infeasible && error.message.contains("end speed 1000") && !error.message.contains('\n'), "{error}");
+    // Joint 3 starts at rest with zero acceleration (q_s = q_ss = 0 at s = 0), so its jerk there
+    // is q_sss sdot^3 whatever sddot and sdddot are: above 1000 rad/s^3 at sdot = 60.
+    let error = retime_jerk_limited(&path, &limits, &PAPER_JERK, &with_speeds(60.0, 20.0)).unwrap_err();
+    println!("{error}");
+    assert!(error.infeasible && error.joint == Some(2) && error.s == Some(0.0), "{error:?}");
+    assert!(error.message.contains("start speed 60") && error.message.contains("jerk limit of joint 3") && !error.message.contains('\n'), "{error}");
+    // The same at the goal end with a slow jerk limit: joint 2 ends at rest with zero acceleration.
+    let error = retime_jerk_limited(&path, &limits, &[1000.0, 1.0, 1000.0], &with_speeds(20.0, 20.0)).unwrap_err();
+    assert!(error.message.contains("end speed 20") && error.joint == Some(1) && error.s == Some(path.length()), "{error}");
 }
