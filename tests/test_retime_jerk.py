@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,9 @@ import pytest
 import growpath
 from growpath import _core
 from growpath.cli import main
-from growpath.retime import RetimedTrajectory, load_retimed, retime, retime_table
+from growpath.planner import solve_seed
+from growpath.problem import problem_from_dict
+from growpath.retime import RetimedTrajectory, RetimingError, load_retimed, retime, retime_table
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "park1997.toml"
 SAMPLES = 20001
@@ -153,3 +156,84 @@ def test_viewer_shows_F_d_of_the_retimed_motion(search, results_file, jerk_limit
     toppra = viewer_data(Scene(data), {search.best.label: retime(search.best, search.problem)})["paths"][best]["motions"]["optimal"]
     assert toppra["Fd"] is None
     assert "fd-now" in viewer_html(Scene(data), retimed=retimed)
+
+
+def test_rest_to_rest_time_is_unchanged(jerk_limited):
+    # The global path's jerk-limited time before given end speeds were supported (main at c32ca28):
+    # the rest-to-rest scheme (sdot free at both ends, uniform slow-down) is untouched.
+    assert jerk_limited.total_time == pytest.approx(0.5440444827509042, rel=1e-12)
+    assert max(jerk_limited.limit_ratios.values()) <= 1 + 1e-12  # the uniform slow-down: within the limits at 64 points per interval
+
+
+# ---------------------------------------------------------------------------------------------
+# Given end speeds on a path that moves at its ends
+
+START_VELOCITY, GOAL_VELOCITY = [1.5, 0.5, 0.0], [0.0, 0.5, -0.5]
+
+
+@pytest.fixture(scope="module")
+def rolling():
+    """The paper's example started and ended with joint velocities (problem-file API), few knots
+    and samples so that it solves fast; its global path."""
+    d = tomllib.loads(EXAMPLE.read_text())
+    d["motion"]["start"]["velocity"] = START_VELOCITY
+    d["motion"]["goal"]["velocity"] = GOAL_VELOCITY
+    d["path"]["knot_intervals"], d["path"]["samples"] = 8, 40
+    problem = problem_from_dict(d)
+    return problem, solve_seed(problem, [0, 0], method="fast")
+
+
+def test_given_end_speeds_with_jerk_limits_meet_every_limit_on_a_dense_resampling(rolling):
+    problem, path = rolling
+    beta = path.coefficients.shape[1] - 5  # k / T with T = 1 s: the original speed
+    assert problem.time == 1.0
+    start_speed, end_speed = beta, 0.75 * beta
+    r = retime(path, problem, jerk_limit="problem", start_speed=start_speed, end_speed=end_speed, samples=SAMPLES)
+    print(r.message)
+    # The end speeds exactly, hence the joint velocities q_s sdot there (q_s = velocity / beta).
+    assert r.sd[0] == pytest.approx(start_speed, rel=1e-14) and r.sd[-1] == pytest.approx(end_speed, rel=1e-14)
+    np.testing.assert_allclose(r.qd[0], START_VELOCITY, atol=1e-9)
+    np.testing.assert_allclose(r.qd[-1], np.array(GOAL_VELOCITY) * 0.75, atol=1e-9)
+    np.testing.assert_allclose(r.q[[0, -1]], [problem.start.position, problem.goal.position], atol=1e-9)
+    # Every limit on 20001 uniform samples: torques recomputed by rnea, jerk by third differences.
+    robot = _core.Robot.park3r()
+    tau = np.array([_core.rnea(robot, list(q), list(qd), list(qdd)) for q, qd, qdd in zip(r.q, r.qd, r.qdd)])
+    dt = r.t[1] - r.t[0]
+    assert np.allclose(np.diff(r.t), dt, rtol=1e-9)
+    differenced = (r.q[3:] - 3 * r.q[2:-1] + 3 * r.q[1:-2] - r.q[:-3]) / dt**3
+    lim = problem.limits
+    ratios = {
+        "torque": np.max(np.abs(tau) / lim.torque),
+        "velocity": np.max(np.abs(r.qd) / lim.velocity),
+        "jerk": np.max(np.abs(r.qddd) / lim.jerk),
+        "jerk (finite differences)": np.max(np.abs(differenced) / lim.jerk),
+    }
+    print(f"given end speeds, {SAMPLES} samples: " + ", ".join(f"{k} {v:.6f}" for k, v in ratios.items()) + f" of the limits; {r.limit_ratios}")
+    assert max(ratios.values()) <= 1.001
+    assert ratios["torque"] > 0.99 and ratios["jerk"] > 0.99  # both active
+    assert max(r.limit_ratios.values()) <= 1 + 1e-4
+    # No faster than TOPP-RA with the same end speeds (its grid, and a fine one).
+    without = retime(path, problem, start_speed=start_speed, end_speed=end_speed)
+    fine = retime(path, problem, start_speed=start_speed, end_speed=end_speed, grid=16000)
+    assert r.time_without_jerk == without.total_time
+    assert r.total_time >= without.total_time and r.total_time >= fine.total_time
+    # The JSON form keeps the ratios.
+    assert RetimedTrajectory.from_dict(r.to_dict()).limit_ratios == r.limit_ratios
+
+
+def test_end_speeds_incompatible_with_the_limits_are_one_line_errors_naming_the_end(rolling):
+    problem, path = rolling
+    beta = path.coefficients.shape[1] - 5
+    # Above the velocity limit at the end: |q_s| sdot = 0.5 / 8 * 1000 > 12 rad/s.
+    with pytest.raises(RetimingError, match="end speed 1000") as info:
+        retime(path, problem, jerk_limit="problem", start_speed=beta, end_speed=1000.0)
+    assert "\n" not in str(info.value)
+    # At the start q_ss = 0 (zero start acceleration), so the joint jerks there are
+    # q_sss sdot^3 + q_s sdddot: one sdddot for joints 1 and 2 (moving), too fast a start
+    # leaves both above zeta^c whatever the time law.
+    with pytest.raises(RetimingError, match="start speed 16") as info:
+        retime(path, problem, jerk_limit="problem", start_speed=2 * beta, end_speed=beta)
+    print(info.value)
+    assert "\n" not in str(info.value) and "joint 1 (joint1) and joint 2 (joint2) together" in str(info.value) and info.value.s == 0.0
+    # Without jerk limits the same start speed is fine (TOPP-RA).
+    assert retime(path, problem, start_speed=2 * beta, end_speed=beta).feasible

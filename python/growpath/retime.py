@@ -68,7 +68,9 @@ class RetimedTrajectory:
     Jerk-limited motions (``jerk_limit``) also have the joint jerks ``qddd`` (m, n), the minimum
     time without jerk limits ``time_without_jerk`` and that motion's ``sd_without_jerk`` on the
     grid (the controllable set and the maximum-velocity curve are also that motion's); the grid's
-    ``sdd`` is then the secant of sdot^2 on every interval."""
+    ``sdd`` is then the secant of sdot^2 on every interval; ``limit_ratios`` is the largest ratio
+    to each limit (``torque``, ``velocity``, ``acceleration``, ``jerk``; 0 for none) of the final
+    law at 64 points per B-spline interval."""
 
     label: str
     J_d: float | None
@@ -93,6 +95,7 @@ class RetimedTrajectory:
     qddd: np.ndarray | None = field(default=None, repr=False)
     time_without_jerk: float | None = None
     sd_without_jerk: np.ndarray | None = field(default=None, repr=False)
+    limit_ratios: dict | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
         d = {k: getattr(self, k) for k in ("label", "J_d", "feasible", "message", "total_time", "original_time", "knot_intervals")}
@@ -101,6 +104,8 @@ class RetimedTrajectory:
         d["trajectory"] = {"t": self.t.tolist(), "s": self.sample_s.tolist(), **{k: getattr(self, k).tolist() for k in ("q", "qd", "qdd", "tau")}}
         if self.qddd is not None:
             d["time_without_jerk"] = self.time_without_jerk
+            if self.limit_ratios is not None:
+                d["limit_ratios"] = dict(self.limit_ratios)
             d["grid"]["sd_without_jerk"] = _json_list(self.sd_without_jerk)
             d["trajectory"]["qddd"] = self.qddd.tolist()
         return d
@@ -121,7 +126,8 @@ class RetimedTrajectory:
                    t=_frozen(tr.get("t", [])), sample_s=_frozen(tr.get("s", [])), q=a("q"), qd=a("qd"), qdd=a("qdd"), tau=a("tau"),
                    qddd=a("qddd") if "qddd" in tr else None,
                    time_without_jerk=None if d.get("time_without_jerk") is None else float(d["time_without_jerk"]),
-                   sd_without_jerk=g("sd_without_jerk") if "sd_without_jerk" in grid else None)
+                   sd_without_jerk=g("sd_without_jerk") if "sd_without_jerk" in grid else None,
+                   limit_ratios=None if d.get("limit_ratios") is None else {k: float(v) for k, v in d["limit_ratios"].items()})
 
     def csv(self) -> str:
         """The sampled trajectory: t, s, then q, qd, qdd, tau (and qddd if jerk-limited) for each joint."""
@@ -175,9 +181,15 @@ def retime(path: PathResult | Mapping[str, Any], problem: Problem | Mapping[str,
     (or, with ``raise_on_infeasible=False``, give a result with ``feasible=False``).
 
     ``jerk_limit`` (default none: TOPP-RA): a number, one value per joint, or ``"problem"`` for the
-    problem's zeta^c (the paper's jerk normaliser, Table 1). The motion is then jerk-limited,
-    from rest to rest (start and end speed 0; the path's own q_s vanishes at both ends), with the
-    time law a cubic B-spline of ``jerk_intervals`` intervals (see :class:`RetimedTrajectory`).
+    problem's zeta^c (the paper's jerk normaliser, Table 1). The motion is then jerk-limited, with
+    the time law a cubic B-spline of ``jerk_intervals`` intervals (see :class:`RetimedTrajectory`).
+    The end speeds are held exactly, so the joint velocity at an end is ``q_s * speed`` (the
+    problem's boundary velocity for ``speed = k / T``); the joint acceleration there,
+    ``q_s * sddot + q_ss * speed**2``, is left to the optimisation (``sddot`` free), so it is not
+    the problem's boundary acceleration in general. At an end where the path is at rest
+    (``q_s = 0``, as the planner's paths from and to rest) with speed 0 the joints stop whatever
+    sdot is, and sdot is left free there (the faster start, as before). End speeds that the
+    limits cannot accommodate raise :class:`RetimingError` naming the end (and the joint).
     """
     if not isinstance(problem, Problem):
         problem = problem_from_dict(problem, source="<results problem>")
@@ -218,6 +230,7 @@ def retime(path: PathResult | Mapping[str, Any], problem: Problem | Mapping[str,
         qdd=_frozen(out["qdd"]), tau=_frozen(out["tau"]),
         qddd=_frozen(out["qddd"]) if "qddd" in out else None, time_without_jerk=out.get("time_without_jerk"),
         sd_without_jerk=_frozen(out["sd_without_jerk"]) if "sd_without_jerk" in out else None,
+        limit_ratios=dict(out["limit_ratios"]) if "limit_ratios" in out else None,
     )
 
 

@@ -75,7 +75,10 @@ fn set_samples(py: Python<'_>, d: &Bound<'_, PyDict>, trajectory: &RetimedSample
 /// With `jerk` (per-joint limits), the jerk-limited retiming of `growpath::jerk_retiming` on a
 /// B-spline of `jerk_intervals` intervals: `x, sd, sdd, t` are then its law on TOPP-RA's grid
 /// `s`, the controllable set and maximum-velocity curve TOPP-RA's without jerk limits, and the
-/// dict adds `qddd` (samples), `time_without_jerk`, `sd_without_jerk`, `time_scale`, `iterations`.
+/// dict adds `qddd` (samples), `time_without_jerk`, `sd_without_jerk`, `time_scale`, `iterations`,
+/// `phase1_iterations` and `limit_ratios` (the largest ratio to each limit, `torque`, `velocity`,
+/// `acceleration`, `jerk`, at the verification points of the final law). `start_speed` and
+/// `end_speed` are held exactly (with jerk limits too).
 #[pyfunction]
 #[pyo3(signature = (robot, coefficients, time, torque=None, velocity=None, acceleration=None, grid=1000, start_speed=0.0, end_speed=0.0, safety_factor=1.0, checks_per_interval=9, samples=1001, sample_times=None, jerk=None, jerk_intervals=200))]
 #[allow(clippy::too_many_arguments)]
@@ -154,6 +157,12 @@ fn retime<'py>(
     d.set_item("sd_without_jerk", r.without_jerk.sd.clone().into_pyarray(py))?;
     d.set_item("time_scale", r.time_scale)?;
     d.set_item("iterations", r.iterations)?;
+    d.set_item("phase1_iterations", r.phase1_iterations)?;
+    let ratios = PyDict::new(py);
+    for (key, value) in [("torque", r.dense_ratios.torque), ("velocity", r.dense_ratios.velocity), ("acceleration", r.dense_ratios.acceleration), ("jerk", r.dense_ratios.jerk)] {
+        ratios.set_item(key, value)?;
+    }
+    d.set_item("limit_ratios", ratios)?;
     set_samples(py, &d, &trajectory)?;
     Ok(d)
 }

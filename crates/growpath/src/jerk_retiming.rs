@@ -781,17 +781,21 @@ fn feasible_start(checks: &[Check], nodes: &[(CubicBasis, f64)], intervals: usiz
 }
 
 /// The limits at an end held at path speed `speed > 0`, where `sddot` and `sdddot` are free
-/// (the control points next to the end): the rows over `(sddot, sdddot)` of joint `j` (all
-/// joints if `None`), each in units of its limit. The joint jerk there is
+/// (the control points next to the end): the rows over `(sddot, sdddot)` of the `joints`, each
+/// in units of its limit. The joint jerk there is
 /// `q_sss sdot^3 + 3 q_ss sdot sddot + q_s sdddot`.
-fn end_rows(p: &PathPoint, speed: f64, limits: &Limits, joint: Option<usize>, jerk_only: bool) -> Vec<HalfPlane> {
+/// `q_s` and `q_ss` below `1e-9` of their largest values along the path (`scales`) count as 0:
+/// a joint at rest with zero acceleration at the end, whose jerk there is `q_sss sdot^3`.
+fn end_rows(p: &PathPoint, speed: f64, limits: &Limits, joints: &[usize], jerk_only: bool, scales: [f64; 2]) -> Vec<HalfPlane> {
     let x = speed * speed;
+    let clean = |v: f64, scale: f64| if v.abs() <= 1e-9 * scale { 0.0 } else { v };
     let mut rows = Vec::new();
-    for j in (0..p.a.len()).filter(|&j| joint.is_none_or(|k| k == j)) {
+    for &j in joints {
+        let (q_s, q_ss) = (clean(p.q_s[j], scales[0]), clean(p.q_ss[j], scales[1]));
         for sign in [1.0, -1.0] {
             let (jerk, torque, alpha) = (limits.jerk[j], limits.torque[j], limits.acceleration[j]);
             if jerk.is_finite() {
-                rows.push(HalfPlane::new(sign * 3.0 * p.q_ss[j] * speed / jerk, sign * p.q_s[j] / jerk, 1.0 - sign * p.q_sss[j] * x * speed / jerk));
+                rows.push(HalfPlane::new(sign * 3.0 * q_ss * speed / jerk, sign * q_s / jerk, 1.0 - sign * p.q_sss[j] * x * speed / jerk));
             }
             if jerk_only {
                 continue;
@@ -800,7 +804,7 @@ fn end_rows(p: &PathPoint, speed: f64, limits: &Limits, joint: Option<usize>, je
                 rows.push(HalfPlane::new(sign * p.a[j] / torque, 0.0, 1.0 - sign * (p.b[j] * x + p.c[j]) / torque));
             }
             if alpha.is_finite() {
-                rows.push(HalfPlane::new(sign * p.q_s[j] / alpha, 0.0, 1.0 - sign * p.q_ss[j] * x / alpha));
+                rows.push(HalfPlane::new(sign * q_s / alpha, 0.0, 1.0 - sign * q_ss * x / alpha));
             }
         }
     }
@@ -811,17 +815,20 @@ fn end_rows(p: &PathPoint, speed: f64, limits: &Limits, joint: Option<usize>, je
 /// the end itself. `Some(error)` naming the end (and the joint, if one alone is the cause) if not.
 fn end_point_error(path: &GeometricPath, checks: &[Check], limits: &Limits, fixed: &[(usize, f64)]) -> Option<RetimingError> {
     let feasible = |rows: &[HalfPlane]| solve_lp2([0.0, 0.0], rows, [-UNBOUNDED; 2], [UNBOUNDED; 2]).is_some();
+    let largest = |f: &dyn Fn(&PathPoint) -> &Vec<f64>| checks.iter().flat_map(|c| f(&c.point).iter()).fold(0.0_f64, |m, v| m.max(v.abs()));
+    let scales = [largest(&|p| &p.q_s), largest(&|p| &p.q_ss)];
     for &(index, x) in fixed.iter().filter(|f| f.1 > 0.0) {
         let (name, check) = if index == 0 { ("start", &checks[0]) } else { ("end", &checks[checks.len() - 1]) };
         let (p, speed) = (&check.point, x.sqrt());
-        if feasible(&end_rows(p, speed, limits, None, false)) {
+        let all: Vec<usize> = (0..path.dof()).collect();
+        if feasible(&end_rows(p, speed, limits, &all, false, scales)) {
             continue;
         }
         let place = format!("s = {}, t = {:.4} s of the original path", p.s, path.original_time(p.s));
-        let culprit = (0..path.dof()).find(|&j| !feasible(&end_rows(p, speed, limits, Some(j), false)));
+        let culprit = (0..path.dof()).find(|&j| !feasible(&end_rows(p, speed, limits, &[j], false, scales)));
         let message = match culprit {
             Some(j) => {
-                let what = if feasible(&end_rows(p, speed, limits, Some(j), true)) { "jerk limit together with its torque or acceleration limit" } else { "jerk limit" };
+                let what = if feasible(&end_rows(p, speed, limits, &[j], true, scales)) { "jerk limit together with its torque or acceleration limit" } else { "jerk limit" };
                 let jerk = (p.q_sss[j] * x * speed).abs();
                 format!(
                     "jerk retiming: the {name} speed {speed} is incompatible with the limits: at the {name} of the path ({place}) no path acceleration and jerk meet the {what} of {} (its jerk there is q_sss sdot^3 + 3 q_ss sdot sddot + q_s sdddot, with |q_sss sdot^3| = {jerk:.6} rad/s^3, q_ss = {:.3e}, q_s = {:.3e}; jerk limit {} rad/s^3); lower the {name} speed or relax the limits",
@@ -831,7 +838,15 @@ fn end_point_error(path: &GeometricPath, checks: &[Check], limits: &Limits, fixe
                     limits.jerk[j],
                 )
             }
-            None => format!("jerk retiming: the {name} speed {speed} is incompatible with the limits: at the {name} of the path ({place}) no path acceleration and jerk meet the jerk, torque and acceleration limits of the joints together; lower the {name} speed or relax the limits"),
+            None => {
+                // A pair of joints whose limits no (sddot, sdddot) meets together, if there is one.
+                let pair = (0..path.dof()).flat_map(|i| (i + 1..path.dof()).map(move |j| (i, j))).find(|&(i, j)| !feasible(&end_rows(p, speed, limits, &[i, j], false, scales)));
+                let joints = match pair {
+                    Some((i, j)) => format!("{} and {} together", joint_label(&path.model, i), joint_label(&path.model, j)),
+                    None => "the joints together".to_string(),
+                };
+                format!("jerk retiming: the {name} speed {speed} is incompatible with the limits: at the {name} of the path ({place}) no path acceleration and jerk meet the jerk, torque and acceleration limits of {joints} (the joint jerk there is q_sss sdot^3 + 3 q_ss sdot sddot + q_s sdddot); lower the {name} speed or relax the limits")
+            }
         };
         return Some(RetimingError { infeasible: true, joint: culprit, s: Some(p.s), t: Some(path.original_time(p.s)), message });
     }
