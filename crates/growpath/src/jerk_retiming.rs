@@ -1,15 +1,11 @@
 //! Jerk-limited retiming along a fixed geometric path: the limits of [`crate::retiming`] plus
-//! `|qddd_i| <= j_i^max`, from rest to rest.
+//! `|qddd_i| <= j_i^max`, from rest to rest or with given start and end path speeds.
 //!
 //! # Why not TOPP-RA
 //! TOPP-RA's `sddot` is piecewise constant, so the joint acceleration jumps at every grid point
 //! and the jerk is impulsive. Here the time law is smooth: `x(s) = sdot^2` is a clamped cubic
 //! B-spline in `s` ([`TimeLaw`], `M` uniform intervals on `[0, k]`, non-negative control
-//! points), so `x''` and the jerk are continuous. The path must be at rest at both ends
-//! (`q_s = 0` there, as the planner's paths are): the joints then start and stop with zero
-//! velocity and acceleration whatever `x(0)`, `x(k)` are, so these are free (a jerk-limited
-//! start from `x(0) = 0` would be needlessly slow: with `q - q(0) ~ s^3` the fastest start has
-//! `s ~ t`). With `sddot = x'/2` and `sdddot = sdot x''/2`:
+//! points), so `x''` and the jerk are continuous. With `sddot = x'/2` and `sdddot = sdot x''/2`:
 //!
 //! ```text
 //! qd   = q_s sqrt(x)                                         (linear in x under the square)
@@ -18,6 +14,25 @@
 //! qddd = sqrt(x) L(x),  L(x) = q_sss x + 3/2 q_ss x' + 1/2 q_s x''   (not convex)
 //! time = int_0^k ds / sqrt(x)                                (convex in x)
 //! ```
+//!
+//! # End conditions
+//! `x(0)` and `x(k)` are the first and last control points. At an end where the path is at rest
+//! (`q_s = 0`, as the planner's paths from and to rest are) and the given speed is 0, the joints
+//! start (stop) with zero velocity and acceleration whatever `x` is there, so that control point
+//! is free (a jerk-limited start from `x(0) = 0` would be needlessly slow: with
+//! `q - q(0) ~ s^3` the fastest start has `s ~ t`). Everywhere else it is held at
+//! `sdot^2` (the given speed; 0 by default), an equality eliminated from the subproblems. What
+//! the user gets at a held end: the joint velocity `q_s sdot` exactly (the problem's boundary
+//! velocity for `sdot = beta = k / T`); the joint acceleration `q_s x'/2 + q_ss x` and jerk
+//! `sdot (q_sss x + 3/2 q_ss x' + 1/2 q_s x'')` are set by `x'`, `x''` there, chosen by the
+//! optimisation within the limits (so in general not the problem's boundary acceleration, which
+//! `x'(0) = 0` with `sdot = beta` would reproduce). Held ends with `sdot = 0` and `q_s != 0` stop
+//! the joints with a non-zero acceleration `q_s x'/2` (a step from or to rest, as TOPP-RA's).
+//!
+//! Held non-zero speeds first pass an exact necessary test at the end itself: some
+//! `(sddot, sdddot)` must meet the jerk, torque and acceleration limits there (a 2-D LP,
+//! [`crate::retiming::solve_lp2`]); a joint with `q_s = q_ss = 0` at the end, say, has the jerk
+//! `q_sss sdot^3` there whatever the law. If not, the error names the end and the joint(s).
 //!
 //! # Method: convex-concave procedure (sequential convex programming, feasible iterates)
 //! The jerk limit `|L(x)| <= J / sqrt(x)` has a convex right-hand side; its tangent at the
@@ -28,20 +43,39 @@
 //! `t_q >= x(s_q)^(-1/2)` (power cones `(x, t, 1)`, exponent 1/3) on a Gauss rule, solved by
 //! Clarabel (interior point). Every iterate is feasible at the checked points and the time never
 //! rises; `h_k >= 0` also keeps `x <= 3 x_k`, a built-in trust region.
-//! Start: the B-spline with all inner control points equal, slowed uniformly until it meets
-//! every limit. Without the jerk rows the subproblem would be unbounded near the ends, where
-//! `q_s -> 0`; the jerk rows bound it.
+//! Start: the B-spline with all inner control points equal (held ends at their values),
+//! slowed uniformly until it meets every limit. Without the jerk rows the subproblem would be
+//! unbounded near the ends, where `q_s -> 0`; the jerk rows bound it.
+//!
+//! # Phase 1 (held non-zero end speeds)
+//! The uniform slow-down changes a held `x > 0`, so it neither gives a feasible start nor the
+//! final guarantee. Phase 1 instead solves, by the same convex-concave iterations, the LP
+//! `min sigma` (minus a small nudge towards larger `x`, see `Goal::Slack`) over the linear limit
+//! rows and the jerk rows' tangents, each relaxed by `sigma` in units of its right-hand side,
+//! `sigma >= -1e-3`, with the ends held: from the law joining the held values (never slower than
+//! the uniform start), then, if that stalls, from the uniform start with the ends put back. At
+//! `sigma <= 1e-9` the iterate meets every limit at the checks and phase 2 (time minimisation,
+//! feasible iterates) starts from it; if phase 1 stalls above, the error names the end speed
+//! (phase 1 with each end held alone tells which), the limit, the joint and the place, and says
+//! that phase 1 is a local method. Phase 2 then runs as above with the ends held.
 //!
 //! # Uniform time scaling (the guarantee between the checked points)
 //! `t -> lambda t` maps `x -> x / lambda^2`, so `qd / lambda`, `qdd / lambda^2`,
 //! `qddd / lambda^3` and `tau -> (tau - c) / lambda^2 + c` (the torque moves towards the gravity
 //! torque, which meets its limit wherever any motion does). The final law is scaled by the
 //! smallest `lambda >= 1` for which every limit holds at `verification_per_interval` points of
-//! every interval ([`TimeLaw::slowdown`]).
+//! every interval (`slowdown`); this keeps held ends at `x = 0`, so it applies whenever every
+//! held speed is 0. With held non-zero speeds there is no slow-down: the points of the
+//! verification where a limit is exceeded by more than `HELD_TOLERANCE / 2` join the checks,
+//! phase 1 restores feasibility from the last iterate and phase 2 resumes, until every ratio to
+//! a limit at the verification points is at most `1 + HELD_TOLERANCE` (`1e-5`; at most
+//! `MAX_REFINEMENTS` rounds). Either way [`JerkLimitedRetiming::dense_ratios`] states the largest
+//! ratio to each limit at the verification points.
 //!
 //! The time is computed with the substitution `s = a + (b - a)(3 w^2 - 2 w^3)` on every piece,
-//! which removes the `1 / sqrt(s)` singularity of the integrand at the rest-to-rest ends (where
-//! `x ~ x'(0) s`), and Gauss-Legendre nodes in `w`.
+//! which removes the `1 / sqrt(s)` singularity of the integrand at an end where `x = 0` (there
+//! `x ~ x'(0) s`), and Gauss-Legendre nodes in `w`; inside the last piece before such an end the
+//! time is integrated from the end (`TimeLaw::elapsed_in_piece`).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -287,8 +321,9 @@ impl TimeLaw {
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct JerkRetimingOptions {
-    /// The TOPP-RA retiming without jerk limits, run first (same limits, safety factor): its
-    /// diagnostics for infeasible limits and the reference time. Start and end speed must be 0.
+    /// The TOPP-RA retiming without jerk limits, run first (same limits, safety factor, start
+    /// and end speeds): its diagnostics for infeasible limits and end speeds, and the reference
+    /// time. Its start and end speeds are held (see the module notes on end conditions).
     pub reference: RetimingOptions,
     /// Intervals `M` of the B-spline `x(s)`.
     pub spline_intervals: usize,
