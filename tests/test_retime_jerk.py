@@ -159,9 +159,10 @@ def test_viewer_shows_F_d_of_the_retimed_motion(search, results_file, jerk_limit
 
 
 def test_rest_to_rest_time_is_unchanged(jerk_limited):
-    # The global path's jerk-limited time before given end speeds were supported (main at c32ca28):
-    # the rest-to-rest scheme (sdot free at both ends, uniform slow-down) is untouched.
-    assert jerk_limited.total_time == pytest.approx(0.5440444827509042, rel=1e-12)
+    # The global path's jerk-limited time by the rest-to-rest scheme (sdot free at both ends,
+    # uniform slow-down) before given end speeds were supported, on the same path (main after the
+    # frames of forward kinematics moved the path by 2e-8; it was 0.5440444827509042 before).
+    assert jerk_limited.total_time == pytest.approx(0.5440444951800235, rel=1e-12)
     assert max(jerk_limited.limit_ratios.values()) <= 1 + 1e-12  # the uniform slow-down: within the limits at 64 points per interval
 
 
