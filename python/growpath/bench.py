@@ -437,10 +437,10 @@ def bench_scaling(quick: bool) -> list[Row]:
 #: posts. One seed per box (its centre): one combination. Hard joint, velocity and torque limits
 #: and a 1 cm clearance margin, as in the example; self-collision by the SRDF; collision hulls of
 #: at most 24 vertices (as the example). Problem size: k = 6 knot intervals, l = 18 samples (the
-#: example has k = 8, l = 24; the full run times that size too). The certificate covers the
-#: motion between the samples, so the coarser sampling is not less safe; much coarser sampling
-#: (l = 12) makes the certificate find an overlap between samples and the re-solves at l = 24,
-#: 48 cost far more than they save.
+#: example has k = 8, l = 48; the full run times that size too). The certificate covers the
+#: motion between the samples, so coarser sampling is not less safe, but where the path cuts a
+#: corner between samples it costs a re-solve with l doubled: k = 6, l = 18 needs one (l = 36),
+#: and so did k = 8, l = 24 (the example's size before), which is why the example samples 48.
 PANDA_SCENE_BOXES = [
     ("table", [0.45, 0.0, -0.051], [0.9, 1.4, 0.1]),  # top at z = -1 mm: the base link's polytope reaches below z = 0
     ("shelf side -y", [0.6, -0.17, 0.22], [0.26, 0.02, 0.44]),
@@ -510,7 +510,7 @@ def bench_panda(quick: bool) -> list[Row]:
     and hulls, native planner), the native solve (penalty loop, then augmented Lagrangian, over
     BFGS) and the certification (with its re-solves), timed apart; the goal is on their sum
     (median over repeats; the one-off imports of yourdfpy and trimesh are timed apart). The full
-    run also times the example's problem size, k = 8, l = 24."""
+    run also times the example's problem size, k = 8, l = 48."""
     from growpath import urdf as gu
 
     try:
@@ -523,7 +523,7 @@ def bench_panda(quick: bool) -> list[Row]:
     imports = time.perf_counter() - began
     rows = [_panda_row(6, 18, 1 if quick else 3)]
     if not quick:
-        rows.append(_panda_row(8, 24, 3))
+        rows.append(_panda_row(8, 48, 3))
     rows.append(Row("7 panda", f"one-off imports of yourdfpy and trimesh (not in the figures above)", f"{imports:.3f} s"))
     return rows
 
