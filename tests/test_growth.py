@@ -119,6 +119,16 @@ def coal_convex(vertices):
     return coal.Convex.convexHull(pts, False, None)
 
 
+def coal_pair(a, b, boxes):
+    """A pair of box_pairs / polytope_pairs as Coal geometries and transforms (g1, t1, g2, t2):
+    boxes as coal.Box (``boxes`` = half extents and local poses), polytopes as hulls."""
+    (va, pa), (vb, pb) = a, b
+    if boxes is not None:
+        hea, la, heb, lb = boxes
+        return coal.Box(2 * hea), coal_transform(pa @ la), coal.Box(2 * heb), coal_transform(pb @ lb)
+    return coal_convex(va), coal_transform(pa), coal_convex(vb), coal_transform(pb)
+
+
 def coal_distance(g1, t1, g2, t2):
     res = coal.DistanceResult()
     coal.distance(g1, t1, g2, t2, coal.DistanceRequest(), res)
@@ -132,14 +142,7 @@ def test_against_coal(kind):
     pairs = box_pairs(300, 2) if kind == "boxes" else polytope_pairs(300, 2)
     agree, touching, apart = 0, 0, 0
     for (va, sa, pa), (vb, sb, pb), boxes in pairs:
-        if boxes is not None:
-            hea, la, heb, lb = boxes
-            g1, t1 = coal.Box(2 * hea), coal_transform(pa @ la)
-            g2, t2 = coal.Box(2 * heb), coal_transform(pb @ lb)
-        else:
-            g1, t1 = coal_convex(va), coal_transform(pa)
-            g2, t2 = coal_convex(vb), coal_transform(pb)
-        dist, collision = coal_distance(g1, t1, g2, t2)
+        dist, collision = coal_distance(*coal_pair((va, pa), (vb, pb), boxes))
         s = _core.growth_function(va, sa, pa, vb, sb, pb)
         # Skip grazing pairs: separated by less than 1e-6, or overlapping with sigma* within
         # 1e-7 of 1 (Coal's unsigned distance does not measure penetration).
@@ -161,14 +164,7 @@ def test_distance_bounds_against_coal(kind):
     pairs = box_pairs(300, 6) if kind == "boxes" else polytope_pairs(300, 6)
     errors, apart = [], 0
     for (va, sa, pa), (vb, sb, pb), boxes in pairs:
-        if boxes is not None:
-            hea, la, heb, lb = boxes
-            g1, t1 = coal.Box(2 * hea), coal_transform(pa @ la)
-            g2, t2 = coal.Box(2 * heb), coal_transform(pb @ lb)
-        else:
-            g1, t1 = coal_convex(va), coal_transform(pa)
-            g2, t2 = coal_convex(vb), coal_transform(pb)
-        dist, collision = coal_distance(g1, t1, g2, t2)
+        dist, collision = coal_distance(*coal_pair((va, pa), (vb, pb), boxes))
         lower, upper = _core.distance((va, sa), pa, (vb, sb), pb)
         if collision:
             assert lower <= 1e-12, (lower, dist)

@@ -20,6 +20,7 @@ except ModuleNotFoundError:  # Python 3.10
 
 from growpath import _core
 from growpath.planner import build_planner, native_obstacle
+from test_problem import DELETE, edit
 from growpath.problem import ProblemError, load_problem, problem_from_dict
 from growpath.results import load_results, search_from_dict
 from growpath.scene import Scene
@@ -139,7 +140,6 @@ def test_paper_example_still_passes_polytopes():
 
 NAN, INF = float("nan"), float("inf")
 B, C, Y = ("obstacles", 0, "sphere"), ("obstacles", 1, "capsule"), ("obstacles", 2, "cylinder")
-DELETE = object()
 
 CASES = {
     # unknown and missing keys
@@ -182,16 +182,6 @@ CASES = {
     "cylinder seed beyond a cap": ([(("obstacles", 2, "seeds", 1), [0.0, 0.15, 0.15])], "obstacles[2].seeds[1]", "strictly inside the cylinder: |s| < 0.2 along the axis and distance from the axis < 0.08"),
     "cylinder seed beside the side": ([(("obstacles", 2, "seeds", 1), [0.09, 0.0, 0.0])], "obstacles[2].seeds[1]", "strictly inside the cylinder"),
 }
-
-
-def edit(data, path, value):
-    node = data
-    for key in path[:-1]:
-        node = node[key]
-    if value is DELETE:
-        del node[path[-1]]
-    else:
-        node[path[-1]] = value
 
 
 @pytest.mark.parametrize("edits, field, fragment", list(CASES.values()), ids=list(CASES))

@@ -184,6 +184,23 @@ mod tests {
         .with_constraints(Some(HardConstraints { torque_limits: true, ..HardConstraints::default() }))
     }
 
+    /// The exact gradient of the augmented Lagrangian at `x` against central differences (1e-5).
+    fn assert_gradient_matches_central_differences(p: &PlanningProblem, x: &[f64], terms: &AugmentedTerms, case: &str) {
+        let mut ws = CostWorkspace::new(p);
+        let mut g = vec![0.0; x.len()];
+        evaluate_augmented(p, x, terms, &mut ws, Some(&mut g), None);
+        for i in 0..x.len() {
+            let h = 1e-6;
+            let mut xp = x.to_vec();
+            xp[i] += h;
+            let fp = evaluate_augmented(p, &xp, terms, &mut ws, None, None).total;
+            xp[i] -= 2.0 * h;
+            let fm = evaluate_augmented(p, &xp, terms, &mut ws, None, None).total;
+            let fd = (fp - fm) / (2.0 * h);
+            assert!((fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "{case}, coefficient {i}: exact {} vs differences {fd}", g[i]);
+        }
+    }
+
     #[test]
     fn augmented_gradient_matches_central_differences() {
         // Torque limits below the gravity torques of joints 2 and 3, so that the torque terms
@@ -193,19 +210,7 @@ mod tests {
         let x: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
         let count = constraints_per_sample(&p) * (p.samples() + 1);
         let terms = AugmentedTerms { multipliers: (0..count).map(|i| if i % 3 == 0 { 0.3 } else { 0.0 }).collect(), rho: 50.0 };
-        let mut ws = CostWorkspace::new(&p);
-        let mut g = vec![0.0; x.len()];
-        evaluate_augmented(&p, &x, &terms, &mut ws, Some(&mut g), None);
-        for i in 0..x.len() {
-            let h = 1e-6;
-            let mut xp = x.clone();
-            xp[i] += h;
-            let fp = evaluate_augmented(&p, &xp, &terms, &mut ws, None, None).total;
-            xp[i] -= 2.0 * h;
-            let fm = evaluate_augmented(&p, &xp, &terms, &mut ws, None, None).total;
-            let fd = (fp - fm) / (2.0 * h);
-            assert!((fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "coefficient {i}: exact {} vs differences {fd}", g[i]);
-        }
+        assert_gradient_matches_central_differences(&p, &x, &terms, "torque limits");
     }
 
     #[test]
@@ -228,18 +233,7 @@ mod tests {
             let active = values.chunks(per_sample).flat_map(|c| c[obstacle_slots.clone()].to_vec()).filter(|g| *g > -0.5 / 50.0).count();
             assert_eq!(value.obstacle > 0.0, overlapping, "centre {centre:?}: J_o {}", value.obstacle);
             assert!(active > 0, "centre {centre:?}: no active obstacle clearance");
-            let mut g = vec![0.0; x.len()];
-            evaluate_augmented(&p, &x, &terms, &mut ws, Some(&mut g), None);
-            for i in 0..x.len() {
-                let h = 1e-6;
-                let mut xp = x.clone();
-                xp[i] += h;
-                let fp = evaluate_augmented(&p, &xp, &terms, &mut ws, None, None).total;
-                xp[i] -= 2.0 * h;
-                let fm = evaluate_augmented(&p, &xp, &terms, &mut ws, None, None).total;
-                let fd = (fp - fm) / (2.0 * h);
-                assert!((fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "centre {centre:?}, coefficient {i}: exact {} vs differences {fd}", g[i]);
-            }
+            assert_gradient_matches_central_differences(&p, &x, &terms, &format!("centre {centre:?}"));
         }
     }
 
