@@ -10,12 +10,11 @@
 //! minus `rho` is what the certificate of clearance uses.
 //!
 //! # Gradient
-//! `dist = max_{|n| = 1} (min_{b in B} n·b - max_{a in A} n·a)`, attained at the final unit `n`
-//! (world frame, from A towards B), so by the envelope theorem its derivative along a world twist
-//! `(w, v)` of B is `n·(v + w × x_B)`, `x_B` B's support point in direction `-n`, and that of A
-//! is `-n·(v + w × x_A)`, `x_A` A's support point in direction `n`. Where a support set is more
-//! than a point (face contact) the distance has a kink under rotation and the support point
-//! chosen gives one side's derivative.
+//! With `n` the unit direction from A's closest point `x_A` to B's `x_B` (the witness points, from
+//! the barycentric coordinates of GJK's final simplex), moving B along a world twist `(w, v)`
+//! changes the distance at rate `n·(v + w × x_B)` and moving A at `-n·(v + w × x_A)` (the distance
+//! is differentiable where the witness points are unique; a sphere's or capsule's radius moves
+//! them along `n` and does not change `n·(w × x)`).
 
 use nalgebra::{Isometry3, Vector3};
 
