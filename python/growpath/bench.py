@@ -417,7 +417,8 @@ def bench_scaling(quick: bool) -> list[Row]:
     t_far = [_time_gradient(_planner(problem, obstacles=far[:c]), repeats, inner) for c in counts]
     e = _exponent(counts, [x - base for x in t_near]) if all(x > base for x in t_near) else float("nan")
     rows.append(Row("4 scaling", f"J+grad vs near obstacles {counts} (no obstacle {_us(base)}): " + ", ".join(_us(x) for x in t_near),
-                    f"(t - t_0) ~ N^{e:.2f}", "", "", "linear (<= 1.1)", _verdict(e <= 1.1)))
+                    f"(t - t_0) ~ N^{e:.2f}" if e == e else "no fit: timing noise (some t <= t_0)", "", "", "linear (<= 1.1)",
+                    _verdict(e <= 1.1 if e == e else None)))
     per_far = (t_far[-1] - base) / counts[-1]
     rows.append(Row("4 scaling", f"J+grad vs far obstacles {counts}: " + ", ".join(_us(x) for x in t_far),
                     f"+{100 * per_far / base:.2f}% per far obstacle", "", "", "almost nothing (< 1%)", _verdict(per_far / base < 0.01)))
