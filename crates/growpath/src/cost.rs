@@ -80,6 +80,9 @@ pub struct CostWorkspace {
     obstacle_balls: Vec<(Point3<f64>, f64)>,
     /// The obstacles' poses as rotation-matrix frames (fixed), for the growth solve.
     obstacle_frames: Vec<Frame>,
+    /// The links' world poses at the current sample, made once from the kinematics' frames for the
+    /// pair functions that take poses (`refresh_link_poses`).
+    link_poses: Vec<Isometry3<f64>>,
     body_balls: Vec<(Point3<f64>, f64)>,
     obstacles_near_arm: Vec<usize>,
 }
@@ -98,6 +101,7 @@ impl CostWorkspace {
             adjoint: SampleState::zeros(n),
             obstacle_balls: problem.obstacles.iter().map(|o| (o.pose * o.body.ball_centre, o.body.ball_radius)).collect(),
             obstacle_frames: problem.obstacles.iter().map(|o| frame(&o.pose)).collect(),
+            link_poses: Vec::with_capacity(n),
             body_balls: Vec::with_capacity(problem.model.links.iter().map(|l| l.bodies.len()).sum()),
             obstacles_near_arm: Vec::with_capacity(problem.obstacles.len()),
         }
@@ -180,6 +184,8 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
     let mut body_index = 0;
     for (link_index, link) in problem.model.links.iter().enumerate() {
         let link_frame = &kinematics.link_frames[link_index];
+        // Its pose, made when a ray-cast pair of this link first needs it.
+        let mut link_pose = None;
         for body in &link.bodies {
             let (body_centre, body_radius) = ws.body_balls[body_index];
             body_index += 1;
@@ -195,7 +201,7 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
                 if seed_balls_disjoint_in_frames(body, link_frame, &obstacle.body, obstacle_frame) {
                     continue;
                 }
-                if !use_closed_form(body, &obstacle.body) && proven_apart(body, &kinematics.link_pose(link_index), &obstacle.body, &obstacle.pose) {
+                if !use_closed_form(body, &obstacle.body) && proven_apart(body, link_pose.get_or_insert_with(|| kinematics.link_pose(link_index)), &obstacle.body, &obstacle.pose) {
                     continue;
                 }
                 let size = body.half_diameter() + obstacle.body.half_diameter();
@@ -228,13 +234,20 @@ fn proven_apart(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b:
 }
 
 /// The two bodies of a pair and their world poses at the current sample.
-fn pair_bodies<'a>(problem: &'a PlanningProblem, kinematics: &KinematicsData, pair: &BodyPair) -> (&'a ConvexBody, Isometry3<f64>, &'a ConvexBody, Isometry3<f64>) {
+fn pair_bodies<'a>(problem: &'a PlanningProblem, link_poses: &[Isometry3<f64>], pair: &BodyPair) -> (&'a ConvexBody, Isometry3<f64>, &'a ConvexBody, Isometry3<f64>) {
     let a = &problem.model.links[pair.link].bodies[pair.body];
-    let pose_a = kinematics.link_pose(pair.link);
+    let pose_a = link_poses[pair.link];
     match pair.other {
         PairOther::Obstacle(j) => (a, pose_a, &problem.obstacles[j].body, problem.obstacles[j].pose),
-        PairOther::Body { link, body } => (a, pose_a, &problem.model.links[link].bodies[body], kinematics.link_pose(link)),
+        PairOther::Body { link, body } => (a, pose_a, &problem.model.links[link].bodies[body], link_poses[link]),
     }
+}
+
+/// Fills `ws.link_poses` from the current sample's link frames.
+fn refresh_link_poses(ws: &mut CostWorkspace) {
+    let kinematics = &ws.dynamics.kinematics;
+    ws.link_poses.clear();
+    ws.link_poses.extend((0..kinematics.link_frames.len()).map(|i| kinematics.link_pose(i)));
 }
 
 /// Adds `factor d f / dq` of a function `f` of a pair's poses (gradients `grad_a`, `grad_b`) into
@@ -261,10 +274,11 @@ fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradie
     if problem.self_collision_pairs.is_empty() {
         return 0.0;
     }
+    refresh_link_poses(ws);
     let kinematics = &ws.dynamics.kinematics;
     let mut value = 0.0;
     for pair in problem.body_pairs().iter().filter(|p| matches!(p.other, PairOther::Body { .. })) {
-        let (a, pose_a, b, pose_b) = pair_bodies(problem, kinematics, pair);
+        let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
         if bounding_balls_disjoint(a, &pose_a, b, &pose_b) || (!use_closed_form(a, b) && proven_apart(a, &pose_a, b, &pose_b)) {
             continue;
         }
@@ -540,10 +554,11 @@ fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut
         }
     }
     // Clearance: g = (c_min - c) / (d_A + d_B) + tol, c the pair's clearance (`pair_clearance`).
+    refresh_link_poses(ws);
     let kinematics = &ws.dynamics.kinematics;
     for (p_index, pair) in problem.body_pairs().iter().enumerate() {
         let slot = 6 * n + p_index;
-        let (a, pose_a, b, pose_b) = pair_bodies(problem, kinematics, pair);
+        let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
         let scale = a.half_diameter() + b.half_diameter();
         let required = hard.clearance + tol * scale;
         if lambda[slot] == 0.0 {
