@@ -23,7 +23,7 @@
 
 use crate::convex::ConvexBody;
 use crate::dynamics::{rnea, rnea_adjoint, DynamicsData};
-use crate::distance::{distance, distance_at_least, distance_with_gradient};
+use crate::distance::{distance_at_least, distance_until, DistanceGradient};
 use crate::growth::{bounding_balls_disjoint, frame, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_in_frames, use_closed_form, PairGrowth, PoseGradient};
 use crate::kinematics::Frame;
 use crate::kinematics::KinematicsData;
@@ -462,23 +462,18 @@ fn bounding_ball_distance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBod
     ((pose_b * b.ball_centre) - (pose_a * a.ball_centre)).norm() - a.ball_radius - b.ball_radius
 }
 
-/// The clearance of a pair for the margin constraint: the Euclidean distance when the bodies are
-/// apart (GJK), `(sigma* - 1)(d_A + d_B) <= 0` when they overlap (both vanish at contact); with
-/// `gradient`, also its derivatives with respect to both poses.
-fn pair_clearance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>, gradient: bool) -> (f64, Option<(PoseGradient, PoseGradient)>) {
+/// The clearance of a pair for the margin constraint, from its full GJK run `gjk`: the Euclidean
+/// distance when the bodies are apart, `(sigma* - 1)(d_A + d_B) <= 0` when they overlap (both
+/// vanish at contact); with `gradient`, also its derivatives with respect to both poses.
+fn pair_clearance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>, gjk: &DistanceGradient, gradient: bool) -> (f64, Option<(PoseGradient, PoseGradient)>) {
+    if gjk.distance.lower > 0.0 {
+        return (gjk.distance.lower, gradient.then_some((gjk.grad_a, gjk.grad_b)));
+    }
     let scale = a.half_diameter() + b.half_diameter();
     if gradient {
-        let d = distance_with_gradient(a, pose_a, b, pose_b);
-        if d.distance.lower > 0.0 {
-            return (d.distance.lower, Some((d.grad_a, d.grad_b)));
-        }
         let g = growth_function_with_gradient(a, pose_a, b, pose_b);
         ((g.sigma - 1.0) * scale, Some((g.grad_a * scale, g.grad_b * scale)))
     } else {
-        let d = distance(a, pose_a, b, pose_b).lower;
-        if d > 0.0 {
-            return (d, None);
-        }
         ((growth_function(a, pose_a, b, pose_b) - 1.0) * scale, None)
     }
 }
@@ -561,16 +556,23 @@ fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut
         let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
         let scale = a.half_diameter() + b.half_diameter();
         let required = hard.clearance + tol * scale;
-        if lambda[slot] == 0.0 {
-            // A lower bound of the distance at least `required` (balls, else GJK stopped as soon as
-            // it proves one): psi = 0 exactly, and g is at most this (negative) value.
+        // Without a multiplier, a lower bound of the distance of at least `required` (the balls',
+        // else GJK's, stopped as soon as it proves one) means psi = 0 exactly, and g is at most
+        // this (negative) value; a GJK run that does not prove it is the full one, used below.
+        let inactive = lambda[slot] == 0.0;
+        if inactive {
             let balls = bounding_ball_distance(a, &pose_a, b, &pose_b);
-            if let Some(bound) = (balls >= required).then_some(balls).or_else(|| distance_at_least(a, &pose_a, b, &pose_b, required)) {
-                if record { out[slot] = (required - bound) / scale; }
+            if balls >= required {
+                if record { out[slot] = (required - balls) / scale; }
                 continue;
             }
         }
-        let (clearance, pose_gradients) = pair_clearance(a, &pose_a, b, &pose_b, gradient);
+        let gjk = distance_until(a, &pose_a, b, &pose_b, if inactive { required } else { f64::INFINITY }, gradient);
+        if inactive && gjk.distance.lower >= required {
+            if record { out[slot] = (required - gjk.distance.lower) / scale; }
+            continue;
+        }
+        let (clearance, pose_gradients) = pair_clearance(a, &pose_a, b, &pose_b, &gjk, gradient);
         if clearance < 0.0 {
             obstacle += clearance * clearance;
         }

@@ -46,20 +46,27 @@ pub struct DistanceGradient {
 
 /// The distance between `a` at `pose_a` and `b` at `pose_b` (see the module documentation).
 pub fn distance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Distance {
-    gjk(a, pose_a, b, pose_b, f64::INFINITY).0
+    distance_until(a, pose_a, b, pose_b, f64::INFINITY, false).distance
 }
 
 /// A certified lower bound of the distance of at least `threshold`, if GJK finds one (it stops
 /// as soon as it does); `None` when the distance is below `threshold` (or GJK cannot prove it).
 pub fn distance_at_least(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>, threshold: f64) -> Option<f64> {
-    let lower = gjk(a, pose_a, b, pose_b, threshold).0.lower;
+    let lower = distance_until(a, pose_a, b, pose_b, threshold, false).distance.lower;
     (lower >= threshold).then_some(lower)
 }
 
 /// The distance with its gradient; the gradient is zero where the bodies touch or overlap.
 pub fn distance_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> DistanceGradient {
-    let (distance, witness) = gjk(a, pose_a, b, pose_b, f64::INFINITY);
-    if !(distance.lower > 0.0) {
+    distance_until(a, pose_a, b, pose_b, f64::INFINITY, true)
+}
+
+/// GJK stopped as soon as the lower bound reaches `stop_at` (`f64::INFINITY`: to convergence),
+/// with the gradient if `gradient` (else, and where the bodies touch or overlap, zero). A run
+/// that does not reach `stop_at` is the full one.
+pub fn distance_until(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>, stop_at: f64, gradient: bool) -> DistanceGradient {
+    let (distance, witness) = gjk(a, pose_a, b, pose_b, stop_at);
+    if !(gradient && distance.lower > 0.0) {
         return DistanceGradient { distance, grad_a: PoseGradient::default(), grad_b: PoseGradient::default() };
     }
     // Witness points of the cores (the margins move along n and do not change n·(w × x)).
