@@ -205,11 +205,10 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
                     continue;
                 }
                 let size = body.half_diameter() + obstacle.body.half_diameter();
-                let pair = PairGrowth::new(body, link_frame, &obstacle.body, obstacle_frame);
-                let depth = size * (1.0 - pair.sigma).max(0.0);
-                if depth <= 0.0 {
+                let Some(pair) = PairGrowth::overlapping(body, link_frame, &obstacle.body, obstacle_frame) else {
                     continue;
-                }
+                };
+                let depth = size * (1.0 - pair.sigma);
                 value += depth * depth;
                 if let Some(scale) = gradient {
                     // d(D^2) = 2 D (d_A + d_B) (-d sigma).

@@ -130,15 +130,17 @@ fn eval_candidate(a: &ConvexBody, b: &ConvexBody, m: &Vector3<f64>, to_b: impl F
     }
 }
 
-/// The closed form for bodies placed by `frame_a` and `frame_b` (rotation matrices).
-fn solve(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame) -> Best {
+/// The closed form for bodies placed by `frame_a` and `frame_b` (rotation matrices). Every
+/// candidate is a lower bound of `sigma*`, so the search stops at the first that reaches
+/// `stop_at`: the result is `sigma*` when below `stop_at`, else a lower bound `>= stop_at`.
+fn solve(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame, stop_at: f64) -> Best {
     let (ra, rb) = (frame_a.rotation.matrix(), frame_b.rotation.matrix());
     let (ta, tb) = (&frame_a.translation.vector, &frame_b.translation.vector);
     if let (Some(box_a), Some(box_b)) = (&a.parallelepiped, &b.parallelepiped) {
         if let (Some(cuboid_a), Some(cuboid_b)) = (&box_a.cuboid, &box_b.cuboid) {
-            return solve_cuboids(a, cuboid_a, ra, ta, b, cuboid_b, rb, tb);
+            return solve_cuboids(a, cuboid_a, ra, ta, b, cuboid_b, rb, tb, stop_at);
         }
-        return solve_boxes(a, box_a, ra, ta, b, box_b, rb, tb);
+        return solve_boxes(a, box_a, ra, ta, b, box_b, rb, tb, stop_at);
     }
     let rat = ra.transpose();
     // B's local frame to A's local frame: x_A = r x_B + t.
@@ -151,11 +153,17 @@ fn solve(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame) -> Be
     for (k, f) in a.face_axes.iter().enumerate() {
         if eval_candidate(a, b, f, || rt * f, 1.0, &delta, gap_sum, &mut best).is_some() {
             best.winner = Winner::FaceA(k);
+            if best.sigma >= stop_at {
+                return best;
+            }
         }
     }
     for (k, g) in b.face_axes.iter().enumerate() {
         if eval_candidate(a, b, &(r * g), || *g, 1.0, &delta, gap_sum, &mut best).is_some() {
             best.winner = Winner::FaceB(k);
+            if best.sigma >= stop_at {
+                return best;
+            }
         }
     }
     // Polytopes other than two parallelepipeds: edge pairs whose Gauss-map arcs may cross.
@@ -174,6 +182,9 @@ fn solve(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame) -> Be
             }
             if eval_candidate(a, b, &m, || rt * m, m_sq, &delta, gap_sum, &mut best).is_some() {
                 best.winner = Winner::Edge(ea.dir, eb.dir);
+                if best.sigma >= stop_at {
+                    return best;
+                }
             }
         }
     }
@@ -209,8 +220,8 @@ impl BoxPair {
 /// [`solve`] for two parallelepipeds (boxes): B's centre, generators, face axes and edge
 /// directions are expressed in A's frame once per pair, so no candidate direction is rotated.
 /// Candidates in the order of the general loop (faces of A, faces of B, edge pairs with B's
-/// edge outermost), with the same bound; `ra`, `rb` are the rotation matrices of the poses and
-/// `ta`, `tb` their translations.
+/// edge outermost), with the same bound and stop; `ra`, `rb` are the rotation matrices of the
+/// poses and `ta`, `tb` their translations.
 #[allow(clippy::too_many_arguments)]
 fn solve_boxes(
     a: &ConvexBody,
@@ -221,6 +232,7 @@ fn solve_boxes(
     box_b: &Parallelepiped,
     rb: &Matrix3<f64>,
     tb: &Vector3<f64>,
+    stop_at: f64,
 ) -> Best {
     let rat = ra.transpose();
     // B's local frame to A's local frame: x_A = r x_B + t.
@@ -236,11 +248,17 @@ fn solve_boxes(
     for (k, f) in a.face_axes.iter().enumerate() {
         if boxes.try_direction(f, 1.0, &mut best) {
             best.winner = Winner::FaceA(k);
+            if best.sigma >= stop_at {
+                return best;
+            }
         }
     }
     for (k, g) in b.face_axes.iter().enumerate() {
         if boxes.try_direction(&(r * g), 1.0, &mut best) {
             best.winner = Winner::FaceB(k);
+            if best.sigma >= stop_at {
+                return best;
+            }
         }
     }
     for eb in b.edge_directions() {
@@ -253,6 +271,9 @@ fn solve_boxes(
             }
             if boxes.try_direction(&m, m_sq, &mut best) {
                 best.winner = Winner::Edge(*ea.as_ref(), *eb.as_ref());
+                if best.sigma >= stop_at {
+                    return best;
+                }
             }
         }
     }
@@ -282,9 +303,9 @@ fn consider(num: f64, m_sq: f64, gap_sum: f64, supports: impl FnOnce() -> (f64, 
 /// [`solve`] for two cuboids, in the axes of A's box (the separating-axis test of oriented boxes,
 /// Gottschalk et al. 1996): with `c_j` B's axes in A's axes (the columns of `C`), the face axes of
 /// A are the unit vectors `e_i`, those of B the `c_j`, the edge candidates `e_i × c_j`, and A's
-/// support in a direction `L` is `L·c_A + sum_k half_A,k |L_k|`.
+/// support in a direction `L` is `L·c_A + sum_k half_A,k |L_k|`. Stops as [`solve`] does.
 #[allow(clippy::too_many_arguments)]
-fn solve_cuboids(a: &ConvexBody, box_a: &Cuboid, ra: &Matrix3<f64>, ta: &Vector3<f64>, b: &ConvexBody, box_b: &Cuboid, rb: &Matrix3<f64>, tb: &Vector3<f64>) -> Best {
+fn solve_cuboids(a: &ConvexBody, box_a: &Cuboid, ra: &Matrix3<f64>, ta: &Vector3<f64>, b: &ConvexBody, box_b: &Cuboid, rb: &Matrix3<f64>, tb: &Vector3<f64>, stop_at: f64) -> Best {
     // World to A's box axes, and B's box axes to A's box axes.
     let to_a = box_a.axes.transpose() * ra.transpose();
     let c = to_a * rb * box_b.axes;
@@ -300,12 +321,18 @@ fn solve_cuboids(a: &ConvexBody, box_a: &Cuboid, ra: &Matrix3<f64>, ta: &Vector3
         let radius_b_i = half_b.x * c[(i, 0)].abs() + half_b.y * c[(i, 1)].abs() + half_b.z * c[(i, 2)].abs();
         if consider(delta[i], 1.0, gap_sum, || (centre_a[i], half_a[i], centre_b[i], radius_b_i), &mut best) {
             best.winner = Winner::FaceA(i);
+            if best.sigma >= stop_at {
+                return best;
+            }
         }
     }
     for j in 0..3 {
         let l: Vector3<f64> = c.column(j).into_owned();
         if consider(l.dot(&delta), 1.0, gap_sum, || (l.dot(centre_a), radius_a(&l), box_b.centre[j], half_b[j]), &mut best) {
             best.winner = Winner::FaceB(j);
+            if best.sigma >= stop_at {
+                return best;
+            }
         }
     }
     for j in 0..3 {
@@ -318,6 +345,9 @@ fn solve_cuboids(a: &ConvexBody, box_a: &Cuboid, ra: &Matrix3<f64>, ta: &Vector3
             }
             if consider(l.dot(&delta), m_sq, gap_sum, || (l.dot(centre_a), radius_a(&l), l.dot(&centre_b), radius_b(&l)), &mut best) {
                 best.winner = Winner::Edge(*a.edge_directions()[i].as_ref(), *b.edge_directions()[j].as_ref());
+                if best.sigma >= stop_at {
+                    return best;
+                }
             }
         }
     }
@@ -340,15 +370,16 @@ pub fn frame(pose: &Isometry3<f64>) -> Frame {
 /// `sigma*` of bodies `a` and `b` placed in the world by `pose_a` and `pose_b`.
 pub fn growth_function(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
     if use_closed_form(a, b) {
-        solve(a, &frame(pose_a), b, &frame(pose_b)).sigma
+        solve(a, &frame(pose_a), b, &frame(pose_b), f64::INFINITY).sigma
     } else {
         raycast::ray_cast(a, pose_a, b, pose_b).sigma
     }
 }
 
-/// `sigma*` of a pair placed by frames, keeping what its gradient needs: for a closed-form pair
-/// the maximising candidate, so that a caller that wants the gradient only where `sigma* < 1`
-/// (the obstacle term of the cost) solves the pair once. A ray-cast pair gets the frames as
+/// `sigma*` of a pair placed by frames when the bodies overlap (`sigma* < 1`), keeping what its
+/// gradient needs: for a closed-form pair the maximising candidate, so that a caller that wants
+/// the gradient only where they overlap (the obstacle term of the cost) solves the pair once,
+/// and stops at the first candidate that proves them apart. A ray-cast pair gets the frames as
 /// quaternion poses.
 pub struct PairGrowth<'a> {
     pub sigma: f64,
@@ -361,15 +392,15 @@ pub struct PairGrowth<'a> {
 }
 
 impl<'a> PairGrowth<'a> {
-    /// [`growth_function`] of the pair.
-    pub fn new(a: &'a ConvexBody, frame_a: &'a Frame, b: &'a ConvexBody, frame_b: &'a Frame) -> Self {
+    /// The pair with its [`growth_function`] when that is below 1, else `None`.
+    pub fn overlapping(a: &'a ConvexBody, frame_a: &'a Frame, b: &'a ConvexBody, frame_b: &'a Frame) -> Option<Self> {
         let (sigma, best) = if use_closed_form(a, b) {
-            let best = solve(a, frame_a, b, frame_b);
+            let best = solve(a, frame_a, b, frame_b, 1.0);
             (best.sigma, Some(best))
         } else {
             (raycast::ray_cast(a, &pose_of(frame_a), b, &pose_of(frame_b)).sigma, None)
         };
-        PairGrowth { sigma, a, frame_a, b, frame_b, best }
+        (sigma < 1.0).then_some(PairGrowth { sigma, a, frame_a, b, frame_b, best })
     }
 
     /// [`growth_function_with_gradient`] of the pair, from the same solve for a closed-form pair.
@@ -386,7 +417,7 @@ impl<'a> PairGrowth<'a> {
 /// Panics if a body is not a polytope.
 pub fn growth_function_closed_form(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
     assert!(a.is_polytope() && b.is_polytope(), "growth_function_closed_form: both bodies must be polytopes");
-    solve(a, &frame(pose_a), b, &frame(pose_b)).sigma
+    solve(a, &frame(pose_a), b, &frame(pose_b), f64::INFINITY).sigma
 }
 
 /// `sigma*` with its gradient with respect to both poses.
@@ -408,7 +439,7 @@ pub fn growth_function_closed_form_with_gradient(a: &ConvexBody, pose_a: &Isomet
 
 fn closed_form_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Growth {
     let (frame_a, frame_b) = (frame(pose_a), frame(pose_b));
-    closed_form_gradient(a, &frame_a, b, &frame_b, &solve(a, &frame_a, b, &frame_b))
+    closed_form_gradient(a, &frame_a, b, &frame_b, &solve(a, &frame_a, b, &frame_b, f64::INFINITY))
 }
 
 /// The gradient of the closed form's `sigma*` from its solve `best`.
