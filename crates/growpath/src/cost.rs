@@ -9,6 +9,8 @@
 //! `j - 3 < s < j + 3`: the exact gradient accumulates each sample's derivatives into the six
 //! coefficients that are non-zero there, and the paper's finite-difference gradient re-evaluates
 //! only the samples a perturbed coefficient touches. The work grows linearly with `k` and `l`.
+//! [`evaluate`] and [`evaluate_with_gradient`] run the kinematics and dynamics of two samples at
+//! a time, one per SIMD lane ([`crate::lanes`]), with the bits of one sample at a time.
 //!
 //! Self-collision: when the problem has self-collision link pairs (`PlanningProblem::
 //! with_self_collision`), `J_o` also sums `D^P(R_a,b, R_b,c)^2` over the bodies of every such pair
@@ -27,6 +29,7 @@ use crate::distance::{distance_at_least, distance_until, DistanceGradient};
 use crate::growth::{bounding_balls_disjoint, frame, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_in_frames, use_closed_form, PairGrowth, PoseGradient};
 use crate::kinematics::Frame;
 use crate::kinematics::KinematicsData;
+use crate::lanes::{from_lanes, F64x2, SimdValue};
 use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
 use crate::spline::SUPPORT;
 use nalgebra::{Isometry3, Point3};
@@ -74,6 +77,8 @@ pub struct CostWorkspace {
     torque_weights: Vec<f64>,
     /// That product's result, for terms that add to `sample_gradient`.
     adjoint: SampleState,
+    /// Two samples' kinematics and dynamics side by side (`J` and its gradient run them so).
+    pair: SamplePair,
     /// Broad phase of the obstacle term: world centre and radius of each obstacle's bounding
     /// ball (fixed), of each link body's at the current sample (link-major), and the obstacles
     /// (ascending) whose ball meets the ball around all the link bodies at the current sample.
@@ -99,6 +104,7 @@ impl CostWorkspace {
             sample_gradient: SampleState::zeros(n),
             torque_weights: vec![0.0; n],
             adjoint: SampleState::zeros(n),
+            pair: SamplePair::new(problem),
             obstacle_balls: problem.obstacles.iter().map(|o| (o.pose * o.body.ball_centre, o.body.ball_radius)).collect(),
             obstacle_frames: problem.obstacles.iter().map(|o| frame(&o.pose)).collect(),
             link_poses: Vec::with_capacity(n),
@@ -106,14 +112,42 @@ impl CostWorkspace {
             obstacles_near_arm: Vec::with_capacity(problem.obstacles.len()),
         }
     }
+}
 
-    /// The joint state of the last sample evaluated.
-    pub fn state(&self) -> &SampleState {
-        &self.state
-    }
-    /// The joint torques of the last sample evaluated.
-    pub fn torques(&self) -> &[f64] {
-        self.dynamics.tau.as_slice()
+/// Two samples whose kinematics, inverse dynamics and its adjoint run side by side, one in each
+/// lane of [`F64x2`] (each lane has the bits of the one-sample code): the states, and the lanes'
+/// inputs and outputs of `rnea` and `rnea_adjoint`.
+#[derive(Clone, Debug)]
+struct SamplePair {
+    states: [SampleState; 2],
+    dynamics: DynamicsData<F64x2>,
+    /// The kinematics of each lane, handed to `CostWorkspace::dynamics` by [`take_lane`].
+    kinematics: [KinematicsData; 2],
+    q: Vec<F64x2>,
+    qd: Vec<F64x2>,
+    qdd: Vec<F64x2>,
+    torque_weights: Vec<F64x2>,
+    adjoint_q: Vec<F64x2>,
+    adjoint_qd: Vec<F64x2>,
+    adjoint_qdd: Vec<F64x2>,
+}
+
+impl SamplePair {
+    fn new(problem: &PlanningProblem) -> Self {
+        let n = problem.dof();
+        let lanes = || vec![F64x2::splat(0.0); n];
+        SamplePair {
+            states: [SampleState::zeros(n), SampleState::zeros(n)],
+            dynamics: DynamicsData::new(&problem.model),
+            kinematics: [KinematicsData::new(&problem.model), KinematicsData::new(&problem.model)],
+            q: lanes(),
+            qd: lanes(),
+            qdd: lanes(),
+            torque_weights: lanes(),
+            adjoint_q: lanes(),
+            adjoint_qd: lanes(),
+            adjoint_qdd: lanes(),
+        }
     }
 }
 
@@ -130,17 +164,42 @@ fn expand_one(problem: &PlanningProblem, free: &[f64], ws: &mut CostWorkspace, j
     space.expand_joint(&free[joint * m..(joint + 1) * m], &problem.start, &problem.goal, joint, &mut ws.full[joint * f..(joint + 1) * f]);
 }
 
-/// Joint positions and time derivatives at sample `m` (eqs. (5), (7)-(9)).
-fn evaluate_state(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize) {
+/// Joint positions and time derivatives at sample `m` (eqs. (5), (7)-(9)) of the full
+/// coefficient rows `full`, into `state`.
+fn evaluate_state(problem: &PlanningProblem, full: &[f64], m: usize, state: &mut SampleState) {
     let space = problem.space();
     let f = space.full_len();
     let basis = problem.sample_basis(m);
     for joint in 0..problem.dof() {
-        let [q, qd, qdd, jerk] = space.evaluate_basis(&ws.full[joint * f..(joint + 1) * f], basis);
-        ws.state.q[joint] = q;
-        ws.state.qd[joint] = qd;
-        ws.state.qdd[joint] = qdd;
-        ws.state.jerk[joint] = jerk;
+        let [q, qd, qdd, jerk] = space.evaluate_basis(&full[joint * f..(joint + 1) * f], basis);
+        state.q[joint] = q;
+        state.qd[joint] = qd;
+        state.qdd[joint] = qdd;
+        state.jerk[joint] = jerk;
+    }
+}
+
+/// `F_d` of eq. (2) from the joint torques `tau(i)` and the state.
+fn integrand_value(problem: &PlanningProblem, tau: impl Fn(usize) -> f64, state: &SampleState) -> f64 {
+    let limits = &problem.limits;
+    let mut value = 0.0;
+    for i in 0..problem.dof() {
+        value += (tau(i) / limits.torque[i]).powi(2) + (state.qd[i] / limits.velocity[i]).powi(2) + (state.jerk[i] / limits.jerk[i]).powi(2);
+    }
+    value
+}
+
+/// `scale dF_d/dtau_i = 2 scale tau_i / tau_c,i^2`, a weight of the adjoint sweep.
+fn torque_weight(scale: f64, tau: f64, limit: f64) -> f64 {
+    2.0 * scale * tau / (limit * limit)
+}
+
+/// Adds `scale` times the derivatives of `F_d`'s velocity and jerk terms to `g`.
+fn add_velocity_and_jerk_gradient(problem: &PlanningProblem, state: &SampleState, scale: f64, g: &mut SampleState) {
+    let limits = &problem.limits;
+    for i in 0..problem.dof() {
+        g.qd[i] += 2.0 * scale * state.qd[i] / (limits.velocity[i] * limits.velocity[i]);
+        g.jerk[i] += 2.0 * scale * state.jerk[i] / (limits.jerk[i] * limits.jerk[i]);
     }
 }
 
@@ -149,30 +208,72 @@ fn evaluate_state(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize) {
 /// `scale`. The torque part is the vector-Jacobian product `w^T dtau/d(q, qd, qdd)` with
 /// `w_i = 2 scale tau_i / tau_c,i^2`, by the adjoint sweep of the same `rnea` call.
 fn dynamic_integrand(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Option<f64>) -> f64 {
-    let limits = &problem.limits;
     let state = &ws.state;
     rnea(&problem.model, &mut ws.dynamics, &state.q, &state.qd, &state.qdd);
     let tau = &ws.dynamics.tau;
-    let mut value = 0.0;
-    for i in 0..problem.dof() {
-        value += (tau[i] / limits.torque[i]).powi(2) + (state.qd[i] / limits.velocity[i]).powi(2) + (state.jerk[i] / limits.jerk[i]).powi(2);
-    }
+    let value = integrand_value(problem, |i| tau[i], state);
     if let Some(scale) = gradient {
-        for (w, (t, c)) in ws.torque_weights.iter_mut().zip(tau.iter().zip(&limits.torque)) {
-            *w = 2.0 * scale * t / (c * c);
+        for (w, (t, c)) in ws.torque_weights.iter_mut().zip(tau.iter().zip(&problem.limits.torque)) {
+            *w = torque_weight(scale, *t, *c);
         }
         let g = &mut ws.sample_gradient;
         rnea_adjoint(&problem.model, &mut ws.dynamics, &state.qd, &ws.torque_weights, &mut g.q, &mut g.qd, &mut g.qdd);
-        for i in 0..problem.dof() {
-            g.qd[i] += 2.0 * scale * state.qd[i] / (limits.velocity[i] * limits.velocity[i]);
-            g.jerk[i] += 2.0 * scale * state.jerk[i] / (limits.jerk[i] * limits.jerk[i]);
-        }
+        add_velocity_and_jerk_gradient(problem, state, scale, g);
     }
     value
 }
 
+/// [`dynamic_integrand`] of samples `first` and `first + 1` (the second lane repeats the last
+/// sample when `first` is `l`) side by side in `ws.pair`, with `scales` the samples' gradient
+/// scales; [`take_lane`] then hands each sample to the one-sample code.
+fn dynamic_integrands_side_by_side(problem: &PlanningProblem, ws: &mut CostWorkspace, first: usize, scales: Option<[f64; 2]>) -> [f64; 2] {
+    let pair = &mut ws.pair;
+    for (lane, state) in pair.states.iter_mut().enumerate() {
+        evaluate_state(problem, &ws.full, (first + lane).min(problem.samples()), state);
+    }
+    let [one, two] = &pair.states;
+    for i in 0..problem.dof() {
+        pair.q[i] = from_lanes(&[one.q[i], two.q[i]]);
+        pair.qd[i] = from_lanes(&[one.qd[i], two.qd[i]]);
+        pair.qdd[i] = from_lanes(&[one.qdd[i], two.qdd[i]]);
+    }
+    rnea(&problem.model, &mut pair.dynamics, &pair.q, &pair.qd, &pair.qdd);
+    pair.dynamics.kinematics.split_lanes(&mut pair.kinematics);
+    let tau = &pair.dynamics.tau;
+    let values = [0, 1].map(|lane| integrand_value(problem, |i| tau[i].extract(lane), &pair.states[lane]));
+    if let Some(scales) = scales {
+        for (i, w) in pair.torque_weights.iter_mut().enumerate() {
+            let limit = problem.limits.torque[i];
+            *w = from_lanes(&[torque_weight(scales[0], tau[i].extract(0), limit), torque_weight(scales[1], tau[i].extract(1), limit)]);
+        }
+        rnea_adjoint(&problem.model, &mut pair.dynamics, &pair.qd, &pair.torque_weights, &mut pair.adjoint_q, &mut pair.adjoint_qd, &mut pair.adjoint_qdd);
+    }
+    values
+}
+
+/// Puts lane `lane` of `ws.pair` where the one-sample code reads it: the torques and kinematics
+/// into `ws.dynamics` (the kinematics by exchanging workspaces, as the lane's are not read again),
+/// and with `scale` the sample's [`dynamic_integrand`] gradient into `ws.sample_gradient`
+/// (cleared before).
+fn take_lane(problem: &PlanningProblem, ws: &mut CostWorkspace, lane: usize, scale: Option<f64>) {
+    std::mem::swap(&mut ws.dynamics.kinematics, &mut ws.pair.kinematics[lane]);
+    let pair = &ws.pair;
+    for (tau, lanes) in ws.dynamics.tau.iter_mut().zip(pair.dynamics.tau.iter()) {
+        *tau = lanes.extract(lane);
+    }
+    if let Some(scale) = scale {
+        let g = &mut ws.sample_gradient;
+        for i in 0..problem.dof() {
+            g.q[i] = pair.adjoint_q[i].extract(lane);
+            g.qd[i] = pair.adjoint_qd[i].extract(lane);
+            g.qdd[i] = pair.adjoint_qdd[i].extract(lane);
+        }
+        add_velocity_and_jerk_gradient(problem, &pair.states[lane], scale, g);
+    }
+}
+
 /// `sum_j sum_i D^P(R_i, O_j)^2` at the state in `ws`, whose link poses the inverse dynamics of
-/// the same sample left in `ws.dynamics.kinematics` (so `dynamic_integrand` runs first); with
+/// the same sample left in `ws.dynamics.kinematics` (so `dynamic_integrand` or `take_lane` runs first); with
 /// `gradient`, adds its derivative with respect to `q`, scaled by `scale`, into `ws.sample_gradient.q`.
 fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Option<f64>) -> f64 {
     if problem.obstacles.is_empty() {
@@ -316,7 +417,7 @@ fn broad_phase(problem: &PlanningProblem, ws: &mut CostWorkspace) {
 
 /// One sample's part of `J_d` (trapezoid-weighted) and of `J_o`.
 fn sample_contribution(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize) -> (f64, f64) {
-    evaluate_state(problem, ws, m);
+    evaluate_state(problem, &ws.full, m, &mut ws.state);
     let dynamic = problem.trapezoid_weight(m) * dynamic_integrand(problem, ws, None);
     let obstacle = obstacle_term(problem, ws, None) + self_collision_term(problem, ws, None);
     (dynamic, obstacle)
@@ -326,10 +427,14 @@ fn sample_contribution(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usi
 pub fn evaluate(problem: &PlanningProblem, free: &[f64], obstacle_weight: f64, ws: &mut CostWorkspace) -> CostValue {
     expand_all(problem, free, ws);
     let (mut dynamic, mut obstacle) = (0.0, 0.0);
-    for m in 0..=problem.samples() {
-        let (d, o) = sample_contribution(problem, ws, m);
-        dynamic += d;
-        obstacle += o;
+    let last = problem.samples();
+    for first in (0..=last).step_by(2) {
+        let integrands = dynamic_integrands_side_by_side(problem, ws, first, None);
+        for (lane, m) in (first..=last.min(first + 1)).enumerate() {
+            take_lane(problem, ws, lane, None);
+            dynamic += problem.trapezoid_weight(m) * integrands[lane];
+            obstacle += obstacle_term(problem, ws, None) + self_collision_term(problem, ws, None);
+        }
     }
     CostValue { total: dynamic + obstacle_weight * obstacle, dynamic, obstacle }
 }
@@ -339,13 +444,17 @@ pub fn evaluate_with_gradient(problem: &PlanningProblem, free: &[f64], obstacle_
     expand_all(problem, free, ws);
     ws.full_gradient.iter_mut().for_each(|g| *g = 0.0);
     let (mut dynamic, mut obstacle) = (0.0, 0.0);
-    for m in 0..=problem.samples() {
-        evaluate_state(problem, ws, m);
-        clear(&mut ws.sample_gradient);
-        let weight = problem.trapezoid_weight(m);
-        dynamic += weight * dynamic_integrand(problem, ws, Some(weight));
-        obstacle += obstacle_term(problem, ws, Some(obstacle_weight)) + self_collision_term(problem, ws, Some(obstacle_weight));
-        accumulate_sample_gradient(problem, ws, m);
+    let last = problem.samples();
+    for first in (0..=last).step_by(2) {
+        let weights = [problem.trapezoid_weight(first), problem.trapezoid_weight(last.min(first + 1))];
+        let integrands = dynamic_integrands_side_by_side(problem, ws, first, Some(weights));
+        for (lane, m) in (first..=last.min(first + 1)).enumerate() {
+            clear(&mut ws.sample_gradient);
+            take_lane(problem, ws, lane, Some(weights[lane]));
+            dynamic += weights[lane] * integrands[lane];
+            obstacle += obstacle_term(problem, ws, Some(obstacle_weight)) + self_collision_term(problem, ws, Some(obstacle_weight));
+            accumulate_sample_gradient(problem, ws, m);
+        }
     }
     pull_back(problem, ws, gradient);
     CostValue { total: dynamic + obstacle_weight * obstacle, dynamic, obstacle }
@@ -601,7 +710,7 @@ pub fn evaluate_augmented(problem: &PlanningProblem, free: &[f64], terms: &Augme
     }
     let (mut dynamic, mut psi, mut obstacle) = (0.0, 0.0, 0.0);
     for m in 0..=problem.samples() {
-        evaluate_state(problem, ws, m);
+        evaluate_state(problem, &ws.full, m, &mut ws.state);
         let weight = problem.trapezoid_weight(m);
         if with_gradient {
             clear(&mut ws.sample_gradient);
@@ -637,7 +746,7 @@ pub fn sample_trajectory(problem: &PlanningProblem, free: &[f64], ws: &mut CostW
     expand_all(problem, free, ws);
     let mut out = SampledTrajectory::default();
     for m in 0..=problem.samples() {
-        evaluate_state(problem, ws, m);
+        evaluate_state(problem, &ws.full, m, &mut ws.state);
         rnea(&problem.model, &mut ws.dynamics, &ws.state.q, &ws.state.qd, &ws.state.qdd);
         out.time.push(problem.sample_time(m));
         out.position.push(ws.state.q.clone());
@@ -674,5 +783,57 @@ mod tests {
         assert_eq!(samples_touched(&problem, 1), 0..=19);
         assert_eq!(samples_touched(&problem, 19), 81..=100);
         assert_eq!(samples_touched(&problem, 17), 71..=99);
+    }
+
+    /// `evaluate_with_gradient` one sample at a time ([`dynamic_integrand`] in `f64`), the loop
+    /// the two-lane pass replaces.
+    fn one_sample_at_a_time(problem: &PlanningProblem, free: &[f64], obstacle_weight: f64, ws: &mut CostWorkspace, gradient: &mut [f64]) -> CostValue {
+        expand_all(problem, free, ws);
+        ws.full_gradient.iter_mut().for_each(|g| *g = 0.0);
+        let (mut dynamic, mut obstacle) = (0.0, 0.0);
+        for m in 0..=problem.samples() {
+            evaluate_state(problem, &ws.full, m, &mut ws.state);
+            clear(&mut ws.sample_gradient);
+            let weight = problem.trapezoid_weight(m);
+            dynamic += weight * dynamic_integrand(problem, ws, Some(weight));
+            obstacle += obstacle_term(problem, ws, Some(obstacle_weight)) + self_collision_term(problem, ws, Some(obstacle_weight));
+            accumulate_sample_gradient(problem, ws, m);
+        }
+        pull_back(problem, ws, gradient);
+        CostValue { total: dynamic + obstacle_weight * obstacle, dynamic, obstacle }
+    }
+
+    #[test]
+    fn samples_side_by_side_give_the_bits_of_one_sample_at_a_time() {
+        use crate::convex::ConvexBody;
+        use crate::problem::Obstacle;
+        use nalgebra::Vector3;
+        let cube = |centre: [f64; 3], seed: [f64; 3]| Obstacle {
+            name: "cube".into(),
+            body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.15, 0.15, 0.15), Point3::from(seed)),
+            pose: Isometry3::translation(centre[0], centre[1], centre[2]),
+        };
+        // An odd and an even number of samples (the last pair has one sample or two).
+        for samples in [100, 99] {
+            let problem = PlanningProblem::new(
+                park3r(),
+                vec![cube([0.4722, -0.4308, 0.09835], [-0.1, -0.1, 0.1]), cube([0.4722, 0.4308, 0.9017], [0.1, -0.1, 0.1])],
+                BoundaryState::at_rest(vec![-1.4, -0.8, -0.8]),
+                BoundaryState::at_rest(vec![1.4, 0.8, 0.8]),
+                ActuatorLimits { torque: vec![1000.0, 1000.0, 200.0], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] },
+                1.0,
+                20,
+                samples,
+            );
+            let free: Vec<f64> = crate::spline::initial_guess(problem.space(), &problem.start, &problem.goal, samples).iter().enumerate().map(|(i, c)| c + 0.05 * (1.3 * i as f64).sin()).collect();
+            let mut ws = CostWorkspace::new(&problem);
+            let (mut side_by_side, mut one_at_a_time) = (vec![0.0; free.len()], vec![0.0; free.len()]);
+            let value = evaluate_with_gradient(&problem, &free, 30.0, &mut ws, &mut side_by_side);
+            let reference = one_sample_at_a_time(&problem, &free, 30.0, &mut ws, &mut one_at_a_time);
+            assert!(reference.obstacle > 0.0, "the check must cover the obstacle term");
+            assert_eq!(value, reference, "l = {samples}");
+            assert_eq!(side_by_side, one_at_a_time, "l = {samples}");
+            assert_eq!(evaluate(&problem, &free, 30.0, &mut ws), reference, "l = {samples}");
+        }
     }
 }

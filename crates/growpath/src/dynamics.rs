@@ -18,56 +18,60 @@
 //! Link inertias are kept in the `(m, c, I_c)` form (mass, world centre of mass, world rotational
 //! inertia about it) and applied to a motion without forming the 6x6 spatial matrix; only
 //! [`rnea_derivatives`] builds the matrices for its tangent sweeps and composite inertias.
+//!
+//! [`rnea`] and [`rnea_adjoint`] take the number type `T` of [`crate::lanes`]: `f64`, or the lanes
+//! of several samples computed side by side.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
 
 use crate::kinematics::{forward_kinematics, Frame, KinematicsData};
+use crate::lanes::{splat, splat_matrix, splat_vector, Real};
 use crate::model::{Inertia, RobotModel};
 
 /// A spatial motion vector `(angular; linear)`, world frame, at the world origin.
-type Motion = Vector6<f64>;
+type Motion<T = f64> = Vector6<T>;
 /// A spatial force vector `(moment; force)`, world frame, about the world origin.
-type Force = Vector6<f64>;
+type Force<T = f64> = Vector6<T>;
 /// A spatial inertia, mapping a [`Motion`] to a momentum [`Force`].
 type SpatialInertia = Matrix6<f64>;
 
 /// Workspace and results of inverse dynamics for one model.
 #[derive(Clone, Debug)]
-pub struct DynamicsData {
+pub struct DynamicsData<T: Real = f64> {
     /// Joint torques (forces for prismatic joints).
-    pub tau: DVector<f64>,
+    pub tau: DVector<T>,
     /// `d tau / d q`, `d tau / d qd`, `d tau / d qdd` (= M(q)); filled by `rnea_derivatives`.
     pub dtau_dq: DMatrix<f64>,
     pub dtau_dqd: DMatrix<f64>,
     pub dtau_dqdd: DMatrix<f64>,
     /// Link frames and joint twists of the last call.
-    pub kinematics: KinematicsData,
+    pub kinematics: KinematicsData<T>,
     /// Joint twists `S_i` as spatial vectors.
-    axes: Vec<Motion>,
+    axes: Vec<Motion<T>>,
     /// Link inertias `I_i`, world frame, `(m, c, I_c)` form.
-    inertias: Vec<WorldInertia>,
+    inertias: Vec<WorldInertia<T>>,
     /// The same as 6x6 matrices, for `rnea_derivatives` only.
     spatial_inertias: Vec<SpatialInertia>,
     /// Link spatial velocities `v_i`.
-    velocities: Vec<Motion>,
+    velocities: Vec<Motion<T>>,
     /// Link spatial accelerations `a_i`, gravity included.
-    accelerations: Vec<Motion>,
+    accelerations: Vec<Motion<T>>,
     /// Link momenta `I_i v_i`.
-    momenta: Vec<Force>,
+    momenta: Vec<Force<T>>,
     /// Net force on each link, `f_i = I_i a_i + v_i ×* I_i v_i`.
-    link_forces: Vec<Force>,
+    link_forces: Vec<Force<T>>,
     /// Force transmitted by joint `i`, `F_i = sum_{j >= i} f_j`.
-    joint_forces: Vec<Force>,
+    joint_forces: Vec<Force<T>>,
     /// Tangent scratch: the tangent link force of each link for one joint direction.
     tangent_forces: Vec<Force>,
     /// Adjoint scratch of `rnea_adjoint`: the weighted axis sums `W_i = sum_{j <= i} w_j S_j`,
     /// `I_i W_i` and the direct velocity adjoint `B_i` (see there).
-    weighted_axes: Vec<Motion>,
-    adjoint_accelerations: Vec<Force>,
-    adjoint_velocities: Vec<Force>,
+    weighted_axes: Vec<Motion<T>>,
+    adjoint_accelerations: Vec<Force<T>>,
+    adjoint_velocities: Vec<Force<T>>,
 }
 
-impl DynamicsData {
+impl<T: Real> DynamicsData<T> {
     pub fn new(model: &RobotModel) -> Self {
         let n = model.dof();
         DynamicsData {
@@ -77,7 +81,7 @@ impl DynamicsData {
             dtau_dqdd: DMatrix::zeros(n, n),
             kinematics: KinematicsData::new(model),
             axes: vec![Motion::zeros(); n],
-            inertias: vec![WorldInertia::default(); n],
+            inertias: vec![WorldInertia::zero(); n],
             spatial_inertias: vec![SpatialInertia::zeros(); n],
             velocities: vec![Motion::zeros(); n],
             accelerations: vec![Motion::zeros(); n],
@@ -92,26 +96,31 @@ impl DynamicsData {
     }
 }
 
-fn spatial(angular: &Vector3<f64>, linear: &Vector3<f64>) -> Vector6<f64> {
+#[inline(always)]
+fn spatial<T: Real>(angular: &Vector3<T>, linear: &Vector3<T>) -> Vector6<T> {
     Vector6::new(angular.x, angular.y, angular.z, linear.x, linear.y, linear.z)
 }
 
-fn angular_part(x: &Vector6<f64>) -> Vector3<f64> {
+#[inline(always)]
+fn angular_part<T: Real>(x: &Vector6<T>) -> Vector3<T> {
     x.fixed_rows::<3>(0).into_owned()
 }
 
-fn linear_part(x: &Vector6<f64>) -> Vector3<f64> {
+#[inline(always)]
+fn linear_part<T: Real>(x: &Vector6<T>) -> Vector3<T> {
     x.fixed_rows::<3>(3).into_owned()
 }
 
+#[inline(always)]
 /// Motion cross product `m1 × m2` (the rate of `m2` carried along by the motion `m1`).
-fn cross_motion(m1: &Motion, m2: &Motion) -> Motion {
+fn cross_motion<T: Real>(m1: &Motion<T>, m2: &Motion<T>) -> Motion<T> {
     let (w1, v1, w2, v2) = (angular_part(m1), linear_part(m1), angular_part(m2), linear_part(m2));
     spatial(&w1.cross(&w2), &(w1.cross(&v2) + v1.cross(&w2)))
 }
 
+#[inline(always)]
 /// Force cross product `m ×* f` (the rate of `f` carried along by the motion `m`).
-fn cross_force(m: &Motion, f: &Force) -> Force {
+fn cross_force<T: Real>(m: &Motion<T>, f: &Force<T>) -> Force<T> {
     let (w, v, n, f) = (angular_part(m), linear_part(m), angular_part(f), linear_part(f));
     spatial(&(w.cross(&n) + v.cross(&f)), &w.cross(&f))
 }
@@ -120,29 +129,37 @@ fn cross_force(m: &Motion, f: &Force) -> Force {
 /// inertia `I_c` about it in world axes. As a spatial inertia about the world origin it maps a
 /// motion `(w; v)` to the momentum `(I_c w + c × p; p)`, `p = m (v - c × w)` (the linear momentum
 /// of the centre of mass, which moves at `v + w × c`).
-#[derive(Clone, Copy, Debug, Default)]
-struct WorldInertia {
-    mass: f64,
-    com: Vector3<f64>,
-    rotational: Matrix3<f64>,
+#[derive(Clone, Copy, Debug)]
+struct WorldInertia<T: Real> {
+    mass: T,
+    com: Vector3<T>,
+    rotational: Matrix3<T>,
 }
 
-impl WorldInertia {
+impl<T: Real> WorldInertia<T> {
+    fn zero() -> Self {
+        WorldInertia { mass: T::zero(), com: Vector3::zeros(), rotational: Matrix3::zeros() }
+    }
+
     /// The link's mass properties `inertia` (link frame) at world frame `frame`.
-    fn new(inertia: &Inertia, frame: &Frame) -> Self {
+    #[inline(always)]
+    fn new(inertia: &Inertia, frame: &Frame<T>) -> Self {
         let rotation = frame.rotation.matrix();
-        let com = rotation * inertia.com + frame.translation.vector;
-        WorldInertia { mass: inertia.mass, com, rotational: rotation * inertia.rotational * rotation.transpose() }
+        let com = rotation * splat_vector(&inertia.com) + frame.translation.vector;
+        WorldInertia { mass: splat(inertia.mass), com, rotational: rotation * splat_matrix(&inertia.rotational) * rotation.transpose() }
     }
 
     /// `I m`, the momentum of the motion `m`.
-    #[inline]
-    fn apply(&self, m: &Motion) -> Force {
+    #[inline(always)]
+    fn apply(&self, m: &Motion<T>) -> Force<T> {
         let (w, v) = (angular_part(m), linear_part(m));
         let p = (v - self.com.cross(&w)) * self.mass;
         spatial(&(self.rotational * w + self.com.cross(&p)), &p)
     }
 
+}
+
+impl WorldInertia<f64> {
     /// The 6x6 matrix `[[I_c + m [c]×[c]×ᵀ, m [c]×], [m [c]×ᵀ, m 1]]`.
     fn matrix(&self) -> SpatialInertia {
         let c = self.com.cross_matrix();
@@ -156,17 +173,17 @@ impl WorldInertia {
     }
 }
 
-fn check_lengths(model: &RobotModel, data: &DynamicsData, q: &[f64], qd: &[f64], qdd: &[f64]) {
+fn check_lengths<T: Real>(model: &RobotModel, data: &DynamicsData<T>, q: &[T], qd: &[T], qdd: &[T]) {
     let n = model.dof();
     assert!(q.len() == n && qd.len() == n && qdd.len() == n, "rnea: q, qd and qdd must have {n} entries");
     assert_eq!(data.tau.len(), n, "rnea: the DynamicsData was made for another model");
 }
 
 /// Outward iteration: joint twists, link inertias, velocities, accelerations and net link forces.
-fn outward_pass(model: &RobotModel, data: &mut DynamicsData, q: &[f64], qd: &[f64], qdd: &[f64]) {
+fn outward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, q: &[T], qd: &[T], qdd: &[T]) {
     forward_kinematics(model, &mut data.kinematics, q);
     let mut velocity = Motion::zeros();
-    let mut acceleration = spatial(&Vector3::zeros(), &-model.gravity);
+    let mut acceleration = spatial(&Vector3::zeros(), &-splat_vector(&model.gravity));
     for i in 0..model.dof() {
         let (angular, linear) = data.kinematics.joint_twists[i];
         let axis = spatial(&angular, &linear);
@@ -184,7 +201,7 @@ fn outward_pass(model: &RobotModel, data: &mut DynamicsData, q: &[f64], qd: &[f6
 }
 
 /// Inward iteration: joint forces `F_i` and torques `tau_i = S_i · F_i`.
-fn inward_pass(data: &mut DynamicsData) {
+fn inward_pass<T: Real>(data: &mut DynamicsData<T>) {
     let mut joint_force = Force::zeros();
     for i in (0..data.axes.len()).rev() {
         joint_force += data.link_forces[i];
@@ -194,7 +211,7 @@ fn inward_pass(data: &mut DynamicsData) {
 }
 
 /// Joint torques for positions `q`, velocities `qd` and accelerations `qdd`; fills `data.tau`.
-pub fn rnea<'a>(model: &RobotModel, data: &'a mut DynamicsData, q: &[f64], qd: &[f64], qdd: &[f64]) -> &'a DVector<f64> {
+pub fn rnea<'a, T: Real>(model: &RobotModel, data: &'a mut DynamicsData<T>, q: &[T], qd: &[T], qdd: &[T]) -> &'a DVector<T> {
     check_lengths(model, data, q, qd, qdd);
     outward_pass(model, data, q, qd, qdd);
     inward_pass(data);
@@ -305,7 +322,7 @@ pub fn rnea_derivatives(model: &RobotModel, data: &mut DynamicsData, q: &[f64], 
 /// in `W_j · f_j` except for the part of `W_j` upstream of `k`, so with `R_k = sum_{j >= k} (B_j + v_j ×* A_j)`
 /// `dL/dq_k = (S_k ×* F_k) · W_{k-1} - P_k · (S_k × a_{k-1} + u × v_{k-1}) + R_k · u`.
 #[allow(clippy::too_many_arguments)]
-pub fn rnea_adjoint(model: &RobotModel, data: &mut DynamicsData, qd: &[f64], weights: &[f64], out_q: &mut [f64], out_qd: &mut [f64], out_qdd: &mut [f64]) {
+pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd: &[T], weights: &[T], out_q: &mut [T], out_qd: &mut [T], out_qdd: &mut [T]) {
     let n = model.dof();
     assert!(qd.len() == n && weights.len() == n && out_q.len() == n && out_qd.len() == n && out_qdd.len() == n, "rnea_adjoint: every vector must have {n} entries");
     assert_eq!(data.tau.len(), n, "rnea_adjoint: the DynamicsData was made for another model");
@@ -330,7 +347,7 @@ pub fn rnea_adjoint(model: &RobotModel, data: &mut DynamicsData, qd: &[f64], wei
         out_qdd[k] = axis.dot(&p);
         if k == 0 {
             // The base: v_{-1} = 0 and W_{-1} = 0, so u = 0 and R_0 is not needed; a_{-1} = (0; -g).
-            let gravity = spatial(&Vector3::zeros(), &-model.gravity);
+            let gravity = spatial(&Vector3::zeros(), &-splat_vector(&model.gravity));
             out_qd[0] = axis.dot(&q_adj);
             out_q[0] = -p.dot(&cross_motion(axis, &gravity));
             break;

@@ -338,7 +338,13 @@ fn solve_cuboids(a: &ConvexBody, box_a: &Cuboid, ra: &Matrix3<f64>, ta: &Vector3
     for j in 0..3 {
         let cj: Vector3<f64> = c.column(j).into_owned();
         for i in 0..3 {
-            let l = Vector3::ith(i, 1.0).cross(&cj);
+            // e_i × c_j written out (`Vector3::ith(i, 1.0).cross(&cj)` has the same values, but
+            // its element store at a variable index stalls the load of the vector after it).
+            let l = match i {
+                0 => Vector3::new(0.0, -cj.z, cj.y),
+                1 => Vector3::new(cj.z, 0.0, -cj.x),
+                _ => Vector3::new(-cj.y, cj.x, 0.0),
+            };
             let m_sq = l.norm_squared();
             if m_sq < PARALLEL_SQ {
                 continue;

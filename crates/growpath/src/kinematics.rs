@@ -4,31 +4,58 @@
 //! a placement with the identity rotation (every joint of the paper's arm) only moves the origin,
 //! and a revolute joint about a coordinate axis of its frame (the usual case) mixes two columns of
 //! the rotation. Quaternion poses are made on demand ([`KinematicsData::link_pose`]).
+//!
+//! The number type `T` is `f64` or lanes of several samples ([`crate::lanes`]).
 
 use nalgebra::{Isometry3, IsometryMatrix3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 
+use crate::lanes::{matrix_by_lane, sin_cos, splat, splat_matrix, splat_vector, Real};
 use crate::model::{Joint, JointType, RobotModel};
 
 /// A placement by rotation matrix and translation.
-pub type Frame = IsometryMatrix3<f64>;
+pub type Frame<T = f64> = IsometryMatrix3<T>;
 
 /// Workspace of forward kinematics for one model.
 #[derive(Clone, Debug)]
-pub struct KinematicsData {
+pub struct KinematicsData<T: Real = f64> {
     /// World frame of each link.
-    pub link_frames: Vec<Frame>,
+    pub link_frames: Vec<Frame<T>>,
     /// World-frame unit twist of each joint `(angular, linear)`: moving joint `j` at unit speed moves
     /// every link `i >= j` with angular velocity `angular` and origin velocity `linear`
     /// (revolute: `(a, p × a)` for axis `a` through point `p`; prismatic: `(0, a)`).
-    pub joint_twists: Vec<(Vector3<f64>, Vector3<f64>)>,
+    pub joint_twists: Vec<(Vector3<T>, Vector3<T>)>,
 }
 
-impl KinematicsData {
+impl<T: Real> KinematicsData<T> {
     pub fn new(model: &RobotModel) -> Self {
         let n = model.dof();
         KinematicsData { link_frames: vec![Frame::identity(); n], joint_twists: vec![(Vector3::zeros(), Vector3::zeros()); n] }
     }
 
+    /// Writes the frames and twists of each lane into the one-sample workspace of that lane
+    /// (`out` has `T::LANES` of them).
+    pub fn split_lanes(&self, out: &mut [KinematicsData]) {
+        assert_eq!(out.len(), T::LANES, "split_lanes: one workspace per lane");
+        for (i, frame) in self.link_frames.iter().enumerate() {
+            let (rotation, translation) = (frame.rotation.matrix(), &frame.translation.vector);
+            let (angular, linear) = &self.joint_twists[i];
+            for (lane, data) in out.iter_mut().enumerate() {
+                let lane_frame = &mut data.link_frames[i];
+                // Lane `lane` of a rotation matrix is one.
+                for (entry, value) in lane_frame.rotation.matrix_mut_unchecked().iter_mut().zip(rotation.iter()) {
+                    *entry = value.extract(lane);
+                }
+                for k in 0..3 {
+                    lane_frame.translation.vector[k] = translation[k].extract(lane);
+                    data.joint_twists[i].0[k] = angular[k].extract(lane);
+                    data.joint_twists[i].1[k] = linear[k].extract(lane);
+                }
+            }
+        }
+    }
+}
+
+impl KinematicsData {
     /// The world pose of link `i` (its frame with the rotation as a unit quaternion).
     pub fn link_pose(&self, i: usize) -> Isometry3<f64> {
         pose_of(&self.link_frames[i])
@@ -51,43 +78,54 @@ pub fn joint_motion(joint: &Joint, q: f64) -> Isometry3<f64> {
 /// `(k, sign)` when `axis` is `sign e_k`, a coordinate axis.
 fn coordinate_axis(axis: &Unit<Vector3<f64>>) -> Option<(usize, f64)> {
     let a = axis.as_ref();
-    (0..3).find(|&k| a[k].abs() == 1.0 && a[(k + 1) % 3] == 0.0 && a[(k + 2) % 3] == 0.0).map(|k| (k, a[k]))
+    let unit = |k: usize| a[k].abs() == 1.0 && a[(k + 1) % 3] == 0.0 && a[(k + 2) % 3] == 0.0;
+    if unit(2) {
+        Some((2, a.z))
+    } else if unit(0) {
+        Some((0, a.x))
+    } else if unit(1) {
+        Some((1, a.y))
+    } else {
+        None
+    }
 }
 
 /// `rotation <- rotation * Rot(axis, angle)`. About a coordinate axis `e_k` only the other two
 /// columns change: `Rot(e_k, angle)` maps `e_i` to `c e_i + s e_j` and `e_j` to `c e_j - s e_i`
-/// for `(i, j, k)` cyclic.
-fn rotate_about(rotation: &mut Matrix3<f64>, axis: &Unit<Vector3<f64>>, angle: f64) {
-    let (s, c) = angle.sin_cos();
-    match coordinate_axis(axis) {
+/// for `(i, j, k)` cyclic (`coordinate` is [`coordinate_axis`] of `axis`). About another axis
+/// the rotation is made lane by lane.
+fn rotate_about<T: Real>(rotation: &mut Matrix3<T>, axis: &Unit<Vector3<f64>>, coordinate: Option<(usize, f64)>, angle: T) {
+    match coordinate {
         Some((k, sign)) => {
-            let (i, j, s) = ((k + 1) % 3, (k + 2) % 3, sign * s);
+            let (s, c) = sin_cos(angle);
+            let (i, j, s) = ((k + 1) % 3, (k + 2) % 3, s * splat(sign));
             let (col_i, col_j) = (rotation.column(i).into_owned(), rotation.column(j).into_owned());
             rotation.set_column(i, &(col_i * c + col_j * s));
             rotation.set_column(j, &(col_j * c - col_i * s));
         }
-        None => *rotation *= Rotation3::from_axis_angle(axis, angle).matrix(),
+        None => *rotation *= matrix_by_lane::<T>(|lane| *Rotation3::from_axis_angle(axis, angle.extract(lane)).matrix()),
     }
 }
 
 /// Fills `data.link_frames` and `data.joint_twists` for joint positions `q`:
 /// `T_i = T_{i-1} * placement_i * motion_i(q_i)`.
-pub fn forward_kinematics(model: &RobotModel, data: &mut KinematicsData, q: &[f64]) {
+pub fn forward_kinematics<T: Real>(model: &RobotModel, data: &mut KinematicsData<T>, q: &[T]) {
     assert_eq!(q.len(), model.dof(), "forward_kinematics: q has the wrong length");
-    let mut rotation = Matrix3::identity();
-    let mut translation = Vector3::zeros();
+    let mut rotation = Matrix3::<T>::identity();
+    let mut translation = Vector3::<T>::zeros();
     for (i, joint) in model.joints.iter().enumerate() {
-        translation += rotation * joint.placement.translation.vector;
+        translation += rotation * splat_vector::<T>(&joint.placement.translation.vector);
         if joint.placement.rotation != UnitQuaternion::identity() {
-            rotation *= joint.placement.rotation.to_rotation_matrix().matrix();
+            rotation *= splat_matrix::<T>(joint.placement.rotation.to_rotation_matrix().matrix());
         }
-        let axis = match coordinate_axis(&joint.axis) {
-            Some((k, sign)) => rotation.column(k) * sign,
-            None => rotation * joint.axis.as_ref(),
+        let coordinate = coordinate_axis(&joint.axis);
+        let axis = match coordinate {
+            Some((k, sign)) => rotation.column(k) * splat::<T>(sign),
+            None => rotation * splat_vector::<T>(joint.axis.as_ref()),
         };
         match joint.joint_type {
             JointType::Revolute => {
-                rotate_about(&mut rotation, &joint.axis, q[i]);
+                rotate_about(&mut rotation, &joint.axis, coordinate, q[i]);
                 // The axis is fixed by the joint's own rotation, and it passes through the origin.
                 data.joint_twists[i] = (axis, translation.cross(&axis));
             }

@@ -4,7 +4,8 @@
 //!
 //! The modules follow the paper's concepts, from the robot to the global search:
 //! - [`model`]: the serial chain (joints, links, mass properties, collision bodies);
-//! - [`kinematics`] and [`dynamics`]: forward kinematics, inverse dynamics (recursive Newton-Euler) and its derivatives;
+//! - [`kinematics`] and [`dynamics`]: forward kinematics, inverse dynamics (recursive Newton-Euler) and its derivatives,
+//!   for one sample or, with the number type of [`lanes`], two side by side;
 //! - [`convex`], [`growth`] and [`raycast`]: convex bodies (polytopes, spheres, capsules, cylinders, support maps) with seed points,
 //!   growth function (closed form and GJK ray cast) and penetration growth distance;
 //! - [`spline`]: quintic B-spline joint paths with the boundary conditions eliminated (eqs. (4)-(9));
@@ -26,6 +27,7 @@ pub mod global_search;
 pub mod jerk_retiming;
 pub mod growth;
 pub mod kinematics;
+pub mod lanes;
 pub mod line_search;
 pub mod model;
 pub mod penalty;

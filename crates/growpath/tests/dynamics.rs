@@ -4,6 +4,7 @@
 
 use growpath::dynamics::{rnea, rnea_adjoint, rnea_derivatives, rnea_vjp, DynamicsData};
 use growpath::kinematics::{forward_kinematics, KinematicsData};
+use growpath::lanes::{from_lanes, SimdValue, F64x2};
 use growpath::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Matrix4, Translation3, Unit, UnitQuaternion, Vector3};
 
@@ -170,6 +171,34 @@ fn rnea_adjoint_reuses_the_last_rnea_call() {
         rnea_adjoint(&model, &mut data, &qd, &weights, a, b, c);
         assert_eq!(direct, split);
         assert_eq!(data.tau, tau);
+    }
+}
+
+#[test]
+fn two_lanes_give_each_state_the_bits_of_the_f64_code() {
+    let mut rng = Rng(23);
+    for model in models() {
+        let n = model.dof();
+        let states: Vec<[Vec<f64>; 4]> = (0..2).map(|_| [rng.state(n, 3.0), rng.state(n, 3.0), rng.state(n, 3.0), rng.state(n, 2.0)]).collect();
+        let lanes = |k: usize| -> Vec<F64x2> { (0..n).map(|i| from_lanes(&[states[0][k][i], states[1][k][i]])).collect() };
+        let (q, qd, qdd, weights) = (lanes(0), lanes(1), lanes(2), lanes(3));
+        let mut data = DynamicsData::<F64x2>::new(&model);
+        let tau = rnea(&model, &mut data, &q, &qd, &qdd).clone();
+        let mut products = [vec![F64x2::splat(0.0); n], vec![F64x2::splat(0.0); n], vec![F64x2::splat(0.0); n]];
+        let [a, b, c] = &mut products;
+        rnea_adjoint(&model, &mut data, &qd, &weights, a, b, c);
+        let mut per_lane = [KinematicsData::new(&model), KinematicsData::new(&model)];
+        data.kinematics.split_lanes(&mut per_lane);
+        for (lane, [q, qd, qdd, weights]) in states.iter().enumerate() {
+            let mut one = DynamicsData::new(&model);
+            let mut expected = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+            let [a, b, c] = &mut expected;
+            rnea_vjp(&model, &mut one, q, qd, qdd, weights, a, b, c);
+            assert_eq!(tau.map(|t| t.extract(lane)), one.tau, "{}: torques of lane {lane}", model.name);
+            assert_eq!(products.clone().map(|p| p.iter().map(|x| x.extract(lane)).collect::<Vec<_>>()), expected, "{}: products of lane {lane}", model.name);
+            assert_eq!(per_lane[lane].link_frames, one.kinematics.link_frames, "{}: frames of lane {lane}", model.name);
+            assert_eq!(per_lane[lane].joint_twists, one.kinematics.joint_twists, "{}: twists of lane {lane}", model.name);
+        }
     }
 }
 

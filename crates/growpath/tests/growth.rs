@@ -2,8 +2,8 @@
 
 use growpath::convex::{ConvexBody, ConvexError};
 use growpath::growth::{
-    growth_function, growth_function_with_gradient, penetration_growth_distance, penetration_growth_distance_with_gradient, seed_balls_disjoint,
-    PoseGradient,
+    frame, growth_function, growth_function_with_gradient, penetration_growth_distance, penetration_growth_distance_with_gradient, seed_balls_disjoint,
+    use_closed_form, PairGrowth, PoseGradient,
 };
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
@@ -75,6 +75,36 @@ fn random_pairs(seed: u64, count: usize, kind: &str) -> Vec<Pair> {
             (a, pa, b, pb)
         })
         .collect()
+}
+
+#[test]
+fn overlapping_pairs_are_solved_as_growth_function_solves_them() {
+    let mut counts = [0, 0];
+    for (a, pa, b, pb) in ["box", "poly", "mixed"].iter().flat_map(|kind| random_pairs(41, 200, kind)) {
+        let (fa, fb) = (frame(&pa), frame(&pb));
+        let sigma = growth_function(&a, &pa, &b, &pb);
+        match PairGrowth::overlapping(&a, &fa, &b, &fb) {
+            Some(pair) => {
+                counts[0] += 1;
+                assert!(sigma < 1.0, "an overlap reported for sigma* = {sigma}");
+                let (g, expected) = (pair.gradient(), growth_function_with_gradient(&a, &pa, &b, &pb));
+                if use_closed_form(&a, &b) {
+                    assert_eq!(pair.sigma, sigma);
+                    assert_eq!((g.grad_a, g.grad_b), (expected.grad_a, expected.grad_b));
+                } else {
+                    // The ray cast gets the frames back as quaternion poses: equal to rounding.
+                    assert!(rel(pair.sigma, sigma) < 1e-12, "{} vs {sigma}", pair.sigma);
+                    let error = gradient_error(&g.grad_a, &expected.grad_a).max(gradient_error(&g.grad_b, &expected.grad_b));
+                    assert!(error < 1e-9, "gradients differ by {error:e}");
+                }
+            }
+            None => {
+                counts[1] += 1;
+                assert!(sigma >= 1.0, "no overlap reported for sigma* = {sigma}");
+            }
+        }
+    }
+    assert!(counts[0] > 50 && counts[1] > 50, "overlapping and separate pairs both covered: {counts:?}");
 }
 
 #[test]
