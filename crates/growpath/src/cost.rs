@@ -30,6 +30,7 @@ use crate::growth::{bounding_balls_disjoint, frame, growth_function, growth_func
 use crate::kinematics::Frame;
 use crate::kinematics::KinematicsData;
 use crate::lanes::{from_lanes, F64x2, SimdValue};
+use crate::model::JointType;
 use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
 use crate::spline::SUPPORT;
 use nalgebra::{Isometry3, Point3};
@@ -80,9 +81,11 @@ pub struct CostWorkspace {
     /// Two samples' kinematics and dynamics side by side (`J` and its gradient run them so).
     pair: SamplePair,
     /// Broad phase of the obstacle term: world centre and radius of each obstacle's bounding
-    /// ball (fixed), of each link body's at the current sample (link-major), and the obstacles
-    /// (ascending) whose ball meets the ball around all the link bodies at the current sample.
+    /// ball (fixed), the obstacles (ascending) whose ball meets the arm's reach (fixed, see
+    /// [`obstacles_within_reach`]), each link body's ball at the current sample (link-major),
+    /// and the obstacles to try at the current sample.
     obstacle_balls: Vec<(Point3<f64>, f64)>,
+    obstacles_within_reach: Vec<usize>,
     /// The obstacles' poses as rotation-matrix frames (fixed), for the growth solve.
     obstacle_frames: Vec<Frame>,
     /// The links' world poses at the current sample, made once from the kinematics' frames for the
@@ -106,6 +109,7 @@ impl CostWorkspace {
             adjoint: SampleState::zeros(n),
             pair: SamplePair::new(problem),
             obstacle_balls: problem.obstacles.iter().map(|o| (o.pose * o.body.ball_centre, o.body.ball_radius)).collect(),
+            obstacles_within_reach: obstacles_within_reach(problem),
             obstacle_frames: problem.obstacles.iter().map(|o| frame(&o.pose)).collect(),
             link_poses: Vec::with_capacity(n),
             body_balls: Vec::with_capacity(problem.model.links.iter().map(|l| l.bodies.len()).sum()),
@@ -395,20 +399,54 @@ fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradie
     value
 }
 
-/// The bounding balls of the link bodies at the current sample, and which obstacles' balls meet
-/// the ball around all of them (about their mean centre): an obstacle far from every link then
-/// costs one distance test per sample.
+/// The obstacles whose bounding ball meets the ball about the first joint's origin that holds
+/// the link bodies in every configuration: a revolute joint keeps its distances to that origin,
+/// so link `i`'s body ball lies within `sum_{1 < j <= i} |placement_j| + |ball centre| + radius`
+/// of it. A prismatic joint reaches anywhere (joint limits do not bind the penalty mode), and
+/// then every obstacle is within reach.
+fn obstacles_within_reach(problem: &PlanningProblem) -> Vec<usize> {
+    let model = &problem.model;
+    let all: Vec<usize> = (0..problem.obstacles.len()).collect();
+    if model.joints.is_empty() || model.joints.iter().any(|j| j.joint_type == JointType::Prismatic) {
+        return all;
+    }
+    let origin = Point3::from(model.joints[0].placement.translation.vector);
+    let mut chain = 0.0;
+    let mut reach: f64 = 0.0;
+    for (i, link) in model.links.iter().enumerate() {
+        if i > 0 {
+            chain += model.joints[i].placement.translation.vector.norm();
+        }
+        for body in &link.bodies {
+            reach = reach.max(chain + body.ball_centre.coords.norm() + body.ball_radius);
+        }
+    }
+    all.into_iter().filter(|&o| {
+        let (centre, radius) = (problem.obstacles[o].pose * problem.obstacles[o].body.ball_centre, problem.obstacles[o].body.ball_radius);
+        (centre - origin).norm() <= (reach + radius) * (1.0 + 1e-12)
+    }).collect()
+}
+
+/// The bounding balls of the link bodies at the current sample, and the obstacles to try: those
+/// within reach, and when there are more of them than link bodies, only those whose ball meets
+/// the ball around all the link bodies (about their mean centre); an obstacle beyond reach
+/// costs nothing, one within reach but far from the arm one distance test per sample.
 fn broad_phase(problem: &PlanningProblem, ws: &mut CostWorkspace) {
     let kinematics = &ws.dynamics.kinematics;
     ws.body_balls.clear();
     for (link, frame) in problem.model.links.iter().zip(&kinematics.link_frames) {
         ws.body_balls.extend(link.bodies.iter().map(|b| (frame * b.ball_centre, b.ball_radius)));
     }
+    ws.obstacles_near_arm.clear();
+    if ws.obstacles_within_reach.len() <= ws.body_balls.len() {
+        ws.obstacles_near_arm.extend_from_slice(&ws.obstacles_within_reach);
+        return;
+    }
     let count = ws.body_balls.len().max(1) as f64;
     let centre = Point3::from(ws.body_balls.iter().fold(nalgebra::Vector3::zeros(), |acc, (c, _)| acc + c.coords) / count);
     let radius = ws.body_balls.iter().map(|(c, r)| (c - centre).norm() + r).fold(0.0, f64::max);
-    ws.obstacles_near_arm.clear();
-    for (index, (c, r)) in ws.obstacle_balls.iter().enumerate() {
+    for &index in &ws.obstacles_within_reach {
+        let (c, r) = ws.obstacle_balls[index];
         if (c - centre).norm_squared() <= (radius + r).powi(2) {
             ws.obstacles_near_arm.push(index);
         }
@@ -783,6 +821,43 @@ mod tests {
         assert_eq!(samples_touched(&problem, 1), 0..=19);
         assert_eq!(samples_touched(&problem, 19), 81..=100);
         assert_eq!(samples_touched(&problem, 17), 71..=99);
+    }
+
+    #[test]
+    fn obstacles_beyond_reach_meet_no_link_body_in_any_configuration() {
+        use crate::convex::ConvexBody;
+        use crate::problem::Obstacle;
+        use nalgebra::Vector3;
+        let model = park3r();
+        let cube = |x: f64, z: f64| Obstacle {
+            name: "cube".into(),
+            body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.05, 0.05, 0.05), Point3::origin()),
+            pose: Isometry3::translation(x, 0.1, z),
+        };
+        // Cubes on a line out from the base, 0.25 m apart, to 4 m.
+        let obstacles: Vec<Obstacle> = (0..16).map(|i| cube(0.25 * i as f64, 0.5)).collect();
+        let limits = ActuatorLimits { torque: vec![1.0; 3], velocity: vec![1.0; 3], jerk: vec![1.0; 3] };
+        let problem = PlanningProblem::new(model.clone(), obstacles, BoundaryState::at_rest(vec![0.0; 3]), BoundaryState::at_rest(vec![1.0; 3]), limits, 1.0, 20, 100);
+        let within = obstacles_within_reach(&problem);
+        let mut met = vec![false; problem.obstacles.len()];
+        let mut kinematics = KinematicsData::new(&model);
+        for step in 0..4000 {
+            let q: Vec<f64> = (0..3).map(|j| 7.0 * ((step * (j + 2)) as f64 * 0.37 + j as f64).sin()).collect();
+            crate::kinematics::forward_kinematics(&model, &mut kinematics, &q);
+            for (link, frame) in model.links.iter().zip(&kinematics.link_frames) {
+                for b in &link.bodies {
+                    for (o, obstacle) in problem.obstacles.iter().enumerate() {
+                        let gap = ((frame * b.ball_centre) - obstacle.pose * obstacle.body.ball_centre).norm() - b.ball_radius - obstacle.body.ball_radius;
+                        met[o] |= gap <= 0.0;
+                    }
+                }
+            }
+        }
+        for (o, &was_met) in met.iter().enumerate() {
+            assert!(!was_met || within.contains(&o), "obstacle {o} is met by a link body but left out");
+        }
+        assert!(within.len() < problem.obstacles.len(), "some obstacles are beyond reach: {within:?}");
+        assert!(met.iter().filter(|&&m| m).count() >= within.len() - 2, "the reach is tight: met {met:?}, within {within:?}");
     }
 
     /// `evaluate_with_gradient` one sample at a time ([`dynamic_integrand`] in `f64`), the loop

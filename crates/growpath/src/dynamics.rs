@@ -25,7 +25,7 @@
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
 
 use crate::kinematics::{forward_kinematics, Frame, KinematicsData};
-use crate::lanes::{splat, splat_matrix, splat_vector, Real};
+use crate::lanes::{splat, splat_matrix, splat_vector, zeros, Real};
 use crate::model::{Inertia, RobotModel};
 
 /// A spatial motion vector `(angular; linear)`, world frame, at the world origin.
@@ -182,8 +182,8 @@ fn check_lengths<T: Real>(model: &RobotModel, data: &DynamicsData<T>, q: &[T], q
 /// Outward iteration: joint twists, link inertias, velocities, accelerations and net link forces.
 fn outward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, q: &[T], qd: &[T], qdd: &[T]) {
     forward_kinematics(model, &mut data.kinematics, q);
-    let mut velocity = Motion::zeros();
-    let mut acceleration = spatial(&Vector3::zeros(), &-splat_vector(&model.gravity));
+    let mut velocity: Motion<T> = zeros();
+    let mut acceleration = spatial(&zeros(), &-splat_vector(&model.gravity));
     for i in 0..model.dof() {
         let (angular, linear) = data.kinematics.joint_twists[i];
         let axis = spatial(&angular, &linear);
@@ -202,7 +202,7 @@ fn outward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, q: &[T]
 
 /// Inward iteration: joint forces `F_i` and torques `tau_i = S_i · F_i`.
 fn inward_pass<T: Real>(data: &mut DynamicsData<T>) {
-    let mut joint_force = Force::zeros();
+    let mut joint_force: Force<T> = zeros();
     for i in (0..data.axes.len()).rev() {
         joint_force += data.link_forces[i];
         data.joint_forces[i] = joint_force;
@@ -327,7 +327,7 @@ pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd:
     assert!(qd.len() == n && weights.len() == n && out_q.len() == n && out_qd.len() == n && out_qdd.len() == n, "rnea_adjoint: every vector must have {n} entries");
     assert_eq!(data.tau.len(), n, "rnea_adjoint: the DynamicsData was made for another model");
     // Forward: W_j, A_j, B_j.
-    let mut weighted = Motion::zeros();
+    let mut weighted: Motion<T> = zeros();
     for j in 0..n {
         weighted += data.axes[j] * weights[j];
         let inertia = &data.inertias[j];
@@ -337,7 +337,7 @@ pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd:
         data.adjoint_velocities[j] = -cross_force(&weighted, &data.momenta[j]) - inertia.apply(&cross_motion(velocity, &weighted));
     }
     // Backward: P_k, Q_k, R_k and the products.
-    let (mut p, mut q_adj, mut r) = (Force::zeros(), Force::zeros(), Force::zeros());
+    let (mut p, mut q_adj, mut r): (Force<T>, Force<T>, Force<T>) = (zeros(), zeros(), zeros());
     for k in (0..n).rev() {
         let axis = &data.axes[k];
         let velocity = &data.velocities[k];
@@ -347,7 +347,7 @@ pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd:
         out_qdd[k] = axis.dot(&p);
         if k == 0 {
             // The base: v_{-1} = 0 and W_{-1} = 0, so u = 0 and R_0 is not needed; a_{-1} = (0; -g).
-            let gravity = spatial(&Vector3::zeros(), &-splat_vector(&model.gravity));
+            let gravity = spatial(&zeros(), &-splat_vector(&model.gravity));
             out_qd[0] = axis.dot(&q_adj);
             out_q[0] = -p.dot(&cross_motion(axis, &gravity));
             break;

@@ -9,7 +9,7 @@
 
 use nalgebra::{Isometry3, IsometryMatrix3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 
-use crate::lanes::{matrix_by_lane, sin_cos, splat, splat_matrix, splat_vector, Real};
+use crate::lanes::{identity, matrix_by_lane, sin_cos, splat, splat_matrix, splat_vector, zeros, Real};
 use crate::model::{Joint, JointType, RobotModel};
 
 /// A placement by rotation matrix and translation.
@@ -111,8 +111,8 @@ fn rotate_about<T: Real>(rotation: &mut Matrix3<T>, axis: &Unit<Vector3<f64>>, c
 /// `T_i = T_{i-1} * placement_i * motion_i(q_i)`.
 pub fn forward_kinematics<T: Real>(model: &RobotModel, data: &mut KinematicsData<T>, q: &[T]) {
     assert_eq!(q.len(), model.dof(), "forward_kinematics: q has the wrong length");
-    let mut rotation = Matrix3::<T>::identity();
-    let mut translation = Vector3::<T>::zeros();
+    let mut rotation: Matrix3<T> = identity();
+    let mut translation: Vector3<T> = zeros();
     for (i, joint) in model.joints.iter().enumerate() {
         translation += rotation * splat_vector::<T>(&joint.placement.translation.vector);
         if joint.placement.rotation != UnitQuaternion::identity() {
@@ -131,7 +131,7 @@ pub fn forward_kinematics<T: Real>(model: &RobotModel, data: &mut KinematicsData
             }
             JointType::Prismatic => {
                 translation += axis * q[i];
-                data.joint_twists[i] = (Vector3::zeros(), axis);
+                data.joint_twists[i] = (zeros(), axis);
             }
         }
         data.link_frames[i] = Frame::from_parts(Translation3::from(translation), Rotation3::from_matrix_unchecked(rotation));

@@ -6,7 +6,7 @@
 //! the model's data stay `f64` and are broadcast to every lane where they enter ([`splat`]).
 //! Transcendental functions are taken lane by lane with `f64`'s own ([`sin_cos`]).
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{ArrayStorage, Matrix3, SMatrix, Vector3};
 use simba::simd::SimdRealField;
 /// `splat`, `extract` and `replace` of the lanes.
 pub use simba::simd::SimdValue;
@@ -37,9 +37,27 @@ pub fn splat_matrix<T: Real>(m: &Matrix3<f64>) -> Matrix3<T> {
     m.map(T::splat)
 }
 
+/// The zero matrix, made from an array: nalgebra's `zeros()` and `identity()` fill the entries
+/// through an iterator, which for lanes stores halves of registers that are then loaded whole
+/// (a stalled store-to-load forwarding).
+#[inline(always)]
+pub fn zeros<T: Real, const R: usize, const C: usize>() -> SMatrix<T, R, C> {
+    SMatrix::from_data(ArrayStorage([[T::zero(); R]; C]))
+}
+
+/// The identity matrix, as [`zeros`].
+#[inline(always)]
+pub fn identity<T: Real>() -> Matrix3<T> {
+    let mut m = zeros();
+    for k in 0..3 {
+        m[(k, k)] = T::one();
+    }
+    m
+}
+
 /// The value of lane `lane` of every entry (for `f64`, the matrix itself).
 #[inline(always)]
-pub fn lane_of<T: Real, const R: usize, const C: usize>(m: &nalgebra::SMatrix<T, R, C>, lane: usize) -> nalgebra::SMatrix<f64, R, C> {
+pub fn lane_of<T: Real, const R: usize, const C: usize>(m: &SMatrix<T, R, C>, lane: usize) -> SMatrix<f64, R, C> {
     m.map(|x| x.extract(lane))
 }
 
@@ -58,7 +76,7 @@ pub fn sin_cos<T: Real>(x: T) -> (T, T) {
 /// The matrix whose lane `i` is `f(i)`.
 #[inline(always)]
 pub fn matrix_by_lane<T: Real>(f: impl Fn(usize) -> Matrix3<f64>) -> Matrix3<T> {
-    let mut m = Matrix3::<T>::zeros();
+    let mut m: Matrix3<T> = zeros();
     for lane in 0..T::LANES {
         let of_lane = f(lane);
         for (entry, value) in m.iter_mut().zip(of_lane.iter()) {
