@@ -26,7 +26,7 @@
 use crate::convex::ConvexBody;
 use crate::dynamics::{rnea, rnea_adjoint, DynamicsData};
 use crate::distance::{distance_at_least, distance_until, DistanceGradient};
-use crate::growth::{bounding_balls_disjoint, frame, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_in_frames, use_closed_form, PairGrowth, PoseGradient};
+use crate::growth::{bounding_balls_disjoint, frame, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_at, use_closed_form, PairGrowth, PoseGradient};
 use crate::kinematics::Frame;
 use crate::kinematics::KinematicsData;
 use crate::lanes::{from_lanes, F64x2, SimdValue};
@@ -86,8 +86,10 @@ pub struct CostWorkspace {
     /// and the obstacles to try at the current sample.
     obstacle_balls: Vec<(Point3<f64>, f64)>,
     obstacles_within_reach: Vec<usize>,
-    /// The obstacles' poses as rotation-matrix frames (fixed), for the growth solve.
+    /// The obstacles' poses as rotation-matrix frames and their world seed points (fixed), for
+    /// the growth solve.
     obstacle_frames: Vec<Frame>,
+    obstacle_seeds: Vec<Point3<f64>>,
     /// The links' world poses at the current sample, made once from the kinematics' frames for the
     /// pair functions that take poses (`refresh_link_poses`).
     link_poses: Vec<Isometry3<f64>>,
@@ -111,6 +113,7 @@ impl CostWorkspace {
             obstacle_balls: problem.obstacles.iter().map(|o| (o.pose * o.body.ball_centre, o.body.ball_radius)).collect(),
             obstacles_within_reach: obstacles_within_reach(problem),
             obstacle_frames: problem.obstacles.iter().map(|o| frame(&o.pose)).collect(),
+            obstacle_seeds: problem.obstacles.iter().map(|o| o.pose * o.body.seed()).collect(),
             link_poses: Vec::with_capacity(n),
             body_balls: Vec::with_capacity(problem.model.links.iter().map(|l| l.bodies.len()).sum()),
             obstacles_near_arm: Vec::with_capacity(problem.obstacles.len()),
@@ -294,6 +297,7 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
         for body in &link.bodies {
             let (body_centre, body_radius) = ws.body_balls[body_index];
             body_index += 1;
+            let body_seed = link_frame * body.seed();
             for &obstacle_index in &ws.obstacles_near_arm {
                 let obstacle = &problem.obstacles[obstacle_index];
                 // Disjoint bounding balls: D^P = 0 exactly, as penetration_growth_distance would find.
@@ -302,10 +306,10 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
                     continue;
                 }
                 // The rest of penetration_growth_distance (its vertex-mean ball test is the one above).
-                let obstacle_frame = &ws.obstacle_frames[obstacle_index];
-                if seed_balls_disjoint_in_frames(body, link_frame, &obstacle.body, obstacle_frame) {
+                if seed_balls_disjoint_at(body, &body_seed, &obstacle.body, &ws.obstacle_seeds[obstacle_index]) {
                     continue;
                 }
+                let obstacle_frame = &ws.obstacle_frames[obstacle_index];
                 if !use_closed_form(body, &obstacle.body) && proven_apart(body, link_pose.get_or_insert_with(|| kinematics.link_pose(link_index)), &obstacle.body, &obstacle.pose) {
                     continue;
                 }

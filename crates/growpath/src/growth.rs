@@ -27,7 +27,7 @@
 //! [`use_closed_form`] picks whichever is faster: the closed form for two parallelepipeds (boxes),
 //! the ray cast otherwise (its cost grows with the vertex count, not with the edge pairs).
 
-use nalgebra::{Isometry3, Matrix3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
 use crate::convex::{ConvexBody, Cuboid, Parallelepiped};
 use crate::kinematics::{pose_of, Frame};
@@ -505,11 +505,11 @@ pub fn seed_balls_disjoint(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBo
     dist > a.max_vertex_distance_from_seed() + b.max_vertex_distance_from_seed()
 }
 
-/// [`seed_balls_disjoint`] for bodies placed by frames.
+/// [`seed_balls_disjoint`] for bodies whose seeds are at the world points `seed_a` and `seed_b`
+/// (compared squared: no square root).
 #[inline]
-pub fn seed_balls_disjoint_in_frames(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame) -> bool {
-    let dist = ((frame_b * b.seed()) - (frame_a * a.seed())).norm();
-    dist > a.max_vertex_distance_from_seed() + b.max_vertex_distance_from_seed()
+pub fn seed_balls_disjoint_at(a: &ConvexBody, seed_a: &Point3<f64>, b: &ConvexBody, seed_b: &Point3<f64>) -> bool {
+    (seed_b - seed_a).norm_squared() > (a.max_vertex_distance_from_seed() + b.max_vertex_distance_from_seed()).powi(2)
 }
 
 /// Whether balls containing the bodies are disjoint, so the bodies are, and then `sigma* > 1`
