@@ -29,7 +29,7 @@ use crate::distance::{distance_at_least, distance_until, DistanceGradient};
 use crate::growth::{bounding_balls_disjoint, frame, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_at, use_closed_form, PairGrowth, PoseGradient};
 use crate::kinematics::Frame;
 use crate::kinematics::KinematicsData;
-use crate::lanes::{from_lanes, F64x2, SimdValue};
+use crate::lanes::{from_lanes, splat, F64x2, Real, SimdValue};
 use crate::model::JointType;
 use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
 use crate::spline::SUPPORT;
@@ -133,10 +133,13 @@ struct SamplePair {
     q: Vec<F64x2>,
     qd: Vec<F64x2>,
     qdd: Vec<F64x2>,
+    jerk: Vec<F64x2>,
     torque_weights: Vec<F64x2>,
+    /// The sample gradients of `F_d` (`dynamic_integrand`'s), jerk included.
     adjoint_q: Vec<F64x2>,
     adjoint_qd: Vec<F64x2>,
     adjoint_qdd: Vec<F64x2>,
+    adjoint_jerk: Vec<F64x2>,
 }
 
 impl SamplePair {
@@ -150,10 +153,12 @@ impl SamplePair {
             q: lanes(),
             qd: lanes(),
             qdd: lanes(),
+            jerk: lanes(),
             torque_weights: lanes(),
             adjoint_q: lanes(),
             adjoint_qd: lanes(),
             adjoint_qdd: lanes(),
+            adjoint_jerk: lanes(),
         }
     }
 }
@@ -186,27 +191,31 @@ fn evaluate_state(problem: &PlanningProblem, full: &[f64], m: usize, state: &mut
     }
 }
 
-/// `F_d` of eq. (2) from the joint torques `tau(i)` and the state.
-fn integrand_value(problem: &PlanningProblem, tau: impl Fn(usize) -> f64, state: &SampleState) -> f64 {
+/// `F_d` of eq. (2) from the joint torques, velocities and jerks (one sample, or lanes of them).
+fn integrand_value<T: Real>(problem: &PlanningProblem, tau: &[T], qd: &[T], jerk: &[T]) -> T {
     let limits = &problem.limits;
-    let mut value = 0.0;
+    let square = |x: T| x * x;
+    let mut value = T::zero();
     for i in 0..problem.dof() {
-        value += (tau(i) / limits.torque[i]).powi(2) + (state.qd[i] / limits.velocity[i]).powi(2) + (state.jerk[i] / limits.jerk[i]).powi(2);
+        value += square(tau[i] / splat(limits.torque[i])) + square(qd[i] / splat(limits.velocity[i])) + square(jerk[i] / splat(limits.jerk[i]));
     }
     value
 }
 
-/// `scale dF_d/dtau_i = 2 scale tau_i / tau_c,i^2`, a weight of the adjoint sweep.
-fn torque_weight(scale: f64, tau: f64, limit: f64) -> f64 {
-    2.0 * scale * tau / (limit * limit)
+/// `scale dF_d/dtau_i = 2 scale tau_i / tau_c,i^2`, the weights of the adjoint sweep, into `weights`.
+fn torque_weights<T: Real>(problem: &PlanningProblem, scale: T, tau: &[T], weights: &mut [T]) {
+    for ((w, t), c) in weights.iter_mut().zip(tau).zip(&problem.limits.torque) {
+        *w = splat::<T>(2.0) * scale * *t / splat(c * c);
+    }
 }
 
-/// Adds `scale` times the derivatives of `F_d`'s velocity and jerk terms to `g`.
-fn add_velocity_and_jerk_gradient(problem: &PlanningProblem, state: &SampleState, scale: f64, g: &mut SampleState) {
+/// Adds `scale` times the derivatives of `F_d`'s velocity and jerk terms to `g_qd` and `g_jerk`.
+fn add_velocity_and_jerk_gradient<T: Real>(problem: &PlanningProblem, qd: &[T], jerk: &[T], scale: T, g_qd: &mut [T], g_jerk: &mut [T]) {
     let limits = &problem.limits;
+    let two_scale = splat::<T>(2.0) * scale;
     for i in 0..problem.dof() {
-        g.qd[i] += 2.0 * scale * state.qd[i] / (limits.velocity[i] * limits.velocity[i]);
-        g.jerk[i] += 2.0 * scale * state.jerk[i] / (limits.jerk[i] * limits.jerk[i]);
+        g_qd[i] += two_scale * qd[i] / splat(limits.velocity[i] * limits.velocity[i]);
+        g_jerk[i] += two_scale * jerk[i] / splat(limits.jerk[i] * limits.jerk[i]);
     }
 }
 
@@ -217,15 +226,13 @@ fn add_velocity_and_jerk_gradient(problem: &PlanningProblem, state: &SampleState
 fn dynamic_integrand(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Option<f64>) -> f64 {
     let state = &ws.state;
     rnea(&problem.model, &mut ws.dynamics, &state.q, &state.qd, &state.qdd);
-    let tau = &ws.dynamics.tau;
-    let value = integrand_value(problem, |i| tau[i], state);
+    let tau = ws.dynamics.tau.as_slice();
+    let value = integrand_value(problem, tau, &state.qd, &state.jerk);
     if let Some(scale) = gradient {
-        for (w, (t, c)) in ws.torque_weights.iter_mut().zip(tau.iter().zip(&problem.limits.torque)) {
-            *w = torque_weight(scale, *t, *c);
-        }
+        torque_weights(problem, scale, tau, &mut ws.torque_weights);
         let g = &mut ws.sample_gradient;
         rnea_adjoint(&problem.model, &mut ws.dynamics, &state.qd, &ws.torque_weights, &mut g.q, &mut g.qd, &mut g.qdd);
-        add_velocity_and_jerk_gradient(problem, state, scale, g);
+        add_velocity_and_jerk_gradient(problem, &state.qd, &state.jerk, scale, &mut g.qd, &mut g.jerk);
     }
     value
 }
@@ -243,39 +250,40 @@ fn dynamic_integrands_side_by_side(problem: &PlanningProblem, ws: &mut CostWorks
         pair.q[i] = from_lanes(&[one.q[i], two.q[i]]);
         pair.qd[i] = from_lanes(&[one.qd[i], two.qd[i]]);
         pair.qdd[i] = from_lanes(&[one.qdd[i], two.qdd[i]]);
+        pair.jerk[i] = from_lanes(&[one.jerk[i], two.jerk[i]]);
     }
     rnea(&problem.model, &mut pair.dynamics, &pair.q, &pair.qd, &pair.qdd);
     pair.dynamics.kinematics.split_lanes(&mut pair.kinematics);
-    let tau = &pair.dynamics.tau;
-    let values = [0, 1].map(|lane| integrand_value(problem, |i| tau[i].extract(lane), &pair.states[lane]));
+    let tau = pair.dynamics.tau.as_slice();
+    let values = integrand_value(problem, tau, &pair.qd, &pair.jerk);
     if let Some(scales) = scales {
-        for (i, w) in pair.torque_weights.iter_mut().enumerate() {
-            let limit = problem.limits.torque[i];
-            *w = from_lanes(&[torque_weight(scales[0], tau[i].extract(0), limit), torque_weight(scales[1], tau[i].extract(1), limit)]);
-        }
+        let scales = from_lanes(&scales);
+        torque_weights(problem, scales, tau, &mut pair.torque_weights);
         rnea_adjoint(&problem.model, &mut pair.dynamics, &pair.qd, &pair.torque_weights, &mut pair.adjoint_q, &mut pair.adjoint_qd, &mut pair.adjoint_qdd);
+        // The jerk terms start from zero, as the one-sample code's cleared gradient does.
+        pair.adjoint_jerk.iter_mut().for_each(|g| *g = F64x2::splat(0.0));
+        add_velocity_and_jerk_gradient(problem, &pair.qd, &pair.jerk, scales, &mut pair.adjoint_qd, &mut pair.adjoint_jerk);
     }
-    values
+    [values.extract(0), values.extract(1)]
 }
 
 /// Puts lane `lane` of `ws.pair` where the one-sample code reads it: the torques and kinematics
 /// into `ws.dynamics` (the kinematics by exchanging workspaces, as the lane's are not read again),
-/// and with `scale` the sample's [`dynamic_integrand`] gradient into `ws.sample_gradient`
-/// (cleared before).
-fn take_lane(problem: &PlanningProblem, ws: &mut CostWorkspace, lane: usize, scale: Option<f64>) {
+/// and with `gradient` the sample's [`dynamic_integrand`] gradient into `ws.sample_gradient`.
+fn take_lane(problem: &PlanningProblem, ws: &mut CostWorkspace, lane: usize, gradient: bool) {
     std::mem::swap(&mut ws.dynamics.kinematics, &mut ws.pair.kinematics[lane]);
     let pair = &ws.pair;
     for (tau, lanes) in ws.dynamics.tau.iter_mut().zip(pair.dynamics.tau.iter()) {
         *tau = lanes.extract(lane);
     }
-    if let Some(scale) = scale {
+    if gradient {
         let g = &mut ws.sample_gradient;
         for i in 0..problem.dof() {
             g.q[i] = pair.adjoint_q[i].extract(lane);
             g.qd[i] = pair.adjoint_qd[i].extract(lane);
             g.qdd[i] = pair.adjoint_qdd[i].extract(lane);
+            g.jerk[i] = pair.adjoint_jerk[i].extract(lane);
         }
-        add_velocity_and_jerk_gradient(problem, &pair.states[lane], scale, g);
     }
 }
 
@@ -473,7 +481,7 @@ pub fn evaluate(problem: &PlanningProblem, free: &[f64], obstacle_weight: f64, w
     for first in (0..=last).step_by(2) {
         let integrands = dynamic_integrands_side_by_side(problem, ws, first, None);
         for (lane, m) in (first..=last.min(first + 1)).enumerate() {
-            take_lane(problem, ws, lane, None);
+            take_lane(problem, ws, lane, false);
             dynamic += problem.trapezoid_weight(m) * integrands[lane];
             obstacle += obstacle_term(problem, ws, None) + self_collision_term(problem, ws, None);
         }
@@ -491,8 +499,7 @@ pub fn evaluate_with_gradient(problem: &PlanningProblem, free: &[f64], obstacle_
         let weights = [problem.trapezoid_weight(first), problem.trapezoid_weight(last.min(first + 1))];
         let integrands = dynamic_integrands_side_by_side(problem, ws, first, Some(weights));
         for (lane, m) in (first..=last.min(first + 1)).enumerate() {
-            clear(&mut ws.sample_gradient);
-            take_lane(problem, ws, lane, Some(weights[lane]));
+            take_lane(problem, ws, lane, true);
             dynamic += weights[lane] * integrands[lane];
             obstacle += obstacle_term(problem, ws, Some(obstacle_weight)) + self_collision_term(problem, ws, Some(obstacle_weight));
             accumulate_sample_gradient(problem, ws, m);
