@@ -220,14 +220,16 @@ def bench_cost(quick: bool) -> list[Row]:
     problem = paper_example()
     planner = build_planner(problem)
     free, weight = paper_point(planner)
-    repeats, inner = (5, 20) if quick else (21, 200)
-    value_ns, _ = _core.bench_cost(planner, free.tolist(), weight, what="value", repeats=repeats, inner=inner)
-    exact_ns, _ = _core.bench_cost(planner, free.tolist(), weight, what="gradient", repeats=repeats, inner=inner)
-    fd_ns, _ = _core.bench_cost(planner, free.tolist(), weight, what="finite_difference", repeats=max(3, repeats // 3), inner=max(1, inner // 20))
+    # Interleaved rounds of about 5 ms per function (J, J + gradient, J + finite differences).
+    repeats, inner, fd_inner = (7, 20, 1) if quick else (41, 100, 5)
+    value_ns, exact_ns, fd_ns = _core.bench_cost_side_by_side(planner, free.tolist(), weight, repeats=repeats, inner=inner, finite_difference_inner=fd_inner)
     _COST_NS.update(value=value_ns, gradient=exact_ns, finite_difference=fd_ns)
     rows = [
         Row("2 cost", "J only (n=3, k=20, l=100, 2 obstacles)", _us(value_ns)),
-        Row("2 cost", "J + exact gradient vs paper's finite differences", _us(exact_ns), f"FD {_us(fd_ns)}", f"{fd_ns / exact_ns:.0f}x", ">= 50x, < 50 us", _verdict(fd_ns / exact_ns >= 50 and exact_ns < 50e3)),
+        Row("2 cost", "J + exact gradient, one core", _us(exact_ns), "", "", "< 50 us", _verdict(exact_ns < 50e3)),
+        Row("2 cost", "J + exact gradient vs paper's finite differences", _us(exact_ns), f"FD {_us(fd_ns)}", f"{fd_ns / exact_ns:.0f}x", ">= 50x", _verdict(fd_ns / exact_ns >= 50)),
+        # J + gradient costs at least J: the ratio cannot pass FD / J (RESULTS.md, section 2).
+        Row("2 cost", f"FD / J alone (FD re-evaluates {fd_ns / value_ns:.0f} J's worth of samples)", f"bound {fd_ns / value_ns:.0f}x", "", "", "(bounds the ratio above)", "-"),
     ]
     run = pinocchio_loop(planner, free, problem)
     if run is None:

@@ -25,9 +25,7 @@ fn median_ns(repeats: usize, inner: usize, mut f: impl FnMut()) -> f64 {
             began.elapsed().as_secs_f64() * 1e9 / inner as f64
         })
         .collect();
-    times.sort_by(f64::total_cmp);
-    let mid = times.len() / 2;
-    if times.len() % 2 == 1 { times[mid] } else { 0.5 * (times[mid - 1] + times[mid]) }
+    median(&mut times)
 }
 
 /// bench_growth(vertices_a, seed_a, pose_a, vertices_b, seed_b, pose_b, what, repeats, inner)
@@ -89,8 +87,61 @@ fn bench_cost(planner: &PyPlanner, free: Vec<f64>, obstacle_weight: f64, what: &
     Ok((ns, total))
 }
 
+/// Medians of the time per call (ns) of several functions timed in interleaved rounds: each
+/// round runs a batch of `inner` calls of each in turn, so that a change of the machine's speed
+/// during the measurement (this one's varies) falls on all of them alike.
+fn interleaved_medians_ns(repeats: usize, batches: &mut [(usize, &mut dyn FnMut())]) -> Vec<f64> {
+    let mut times: Vec<Vec<f64>> = vec![Vec::with_capacity(repeats); batches.len()];
+    for _ in 0..repeats.max(1) {
+        for ((inner, f), t) in batches.iter_mut().zip(times.iter_mut()) {
+            let inner = (*inner).max(1);
+            let began = Instant::now();
+            for _ in 0..inner {
+                f();
+            }
+            t.push(began.elapsed().as_secs_f64() * 1e9 / inner as f64);
+        }
+    }
+    times.iter_mut().map(|t| median(t)).collect()
+}
+
+fn median(times: &mut [f64]) -> f64 {
+    times.sort_by(f64::total_cmp);
+    let mid = times.len() / 2;
+    if times.len() % 2 == 1 { times[mid] } else { 0.5 * (times[mid - 1] + times[mid]) }
+}
+
+/// bench_cost_side_by_side(planner, free, obstacle_weight, repeats, inner, finite_difference_inner,
+///     finite_difference_step) -> (J ns, J + gradient ns, J + finite differences ns)
+///
+/// The three evaluations of `bench_cost` at `free`, timed in interleaved rounds (batches of
+/// `inner`, `inner` and `finite_difference_inner` calls), medians over `repeats` rounds.
+#[pyfunction]
+#[pyo3(signature = (planner, free, obstacle_weight, repeats=21, inner=100, finite_difference_inner=5, finite_difference_step=1e-10))]
+fn bench_cost_side_by_side(planner: &PyPlanner, free: Vec<f64>, obstacle_weight: f64, repeats: usize, inner: usize, finite_difference_inner: usize, finite_difference_step: f64) -> PyResult<(f64, f64, f64)> {
+    let problem = &planner.problem;
+    if free.len() != problem.free_len() {
+        return Err(PyValueError::new_err(format!("expected {} free coefficients, got {}", problem.free_len(), free.len())));
+    }
+    let (mut ws, mut gradient) = (CostWorkspace::new(problem), vec![0.0; free.len()]);
+    let ws = std::cell::RefCell::new(&mut ws);
+    let gradient = std::cell::RefCell::new(&mut gradient);
+    let mut value = || {
+        black_box(evaluate(problem, black_box(&free), obstacle_weight, &mut ws.borrow_mut()));
+    };
+    let mut exact = || {
+        black_box(evaluate_with_gradient(problem, black_box(&free), obstacle_weight, &mut ws.borrow_mut(), &mut gradient.borrow_mut()));
+    };
+    let mut differences = || {
+        black_box(finite_difference_gradient(problem, black_box(&free), obstacle_weight, finite_difference_step, &mut ws.borrow_mut(), &mut gradient.borrow_mut()));
+    };
+    let ns = interleaved_medians_ns(repeats, &mut [(inner, &mut value), (inner, &mut exact), (finite_difference_inner, &mut differences)]);
+    Ok((ns[0], ns[1], ns[2]))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(bench_growth, m)?)?;
     m.add_function(wrap_pyfunction!(bench_cost, m)?)?;
+    m.add_function(wrap_pyfunction!(bench_cost_side_by_side, m)?)?;
     Ok(())
 }
