@@ -262,6 +262,18 @@ def _timed_search(planner, problem, method, threads, repeats, combinations=None)
     return statistics.median(times), result
 
 
+def _timed_fast_searches(planner, problem, repeats):
+    """Median wall times and results of the fast search on 2 threads and on 1, timed in
+    interleaved rounds (the machine's speed drifts; this way a drift falls on both)."""
+    times, results = {2: [], 1: []}, {}
+    for _ in range(repeats):
+        for threads in (2, 1):
+            began = time.perf_counter()
+            results[threads] = _search(planner, problem, "fast", threads)
+            times[threads].append(time.perf_counter() - began)
+    return {t: (statistics.median(times[t]), results[t]) for t in times}
+
+
 def demo_process(repeats: int):
     """Median wall time (s) and largest peak RSS (MB) of ``growpath demo --method fast`` as a
     child process, start-up included (getrusage of that child, via wait4)."""
@@ -307,9 +319,10 @@ def ratio_bound(fast_counts, paper_counts):
 def bench_search(quick: bool) -> list[Row]:
     problem = paper_example()
     planner = build_planner(problem)
-    repeats = 1 if quick else 5
+    repeats = 1 if quick else 7
     rows = []
-    fast_s, (fast_paths, fast_best) = _timed_search(planner, problem, "fast", 2, repeats)
+    searches = _timed_fast_searches(planner, problem, repeats)
+    fast_s, (fast_paths, fast_best) = searches[2]
     paper_combinations = problem.combinations[:1] if quick else None
     paper_s, (paper_paths, _) = _timed_search(planner, problem, "paper", 2, 1, paper_combinations)
     fast_ref_s = fast_s if not quick else _timed_search(planner, problem, "fast", 2, 1, paper_combinations)[0]
@@ -328,8 +341,8 @@ def bench_search(quick: bool) -> list[Row]:
     wall, peak = _DEMO_PROCESS["wall"], _DEMO_PROCESS["peak"]
     rows.append(Row("3 search", "process `growpath demo --method fast`, start-up included", f"{wall:.2f} s", "", "", "< 1.5 s", _verdict(wall < 1.5)))
     # 5. Parallel speed-up and identical results.
-    one_s, (one_paths, one_best) = _timed_search(planner, problem, "fast", 1, repeats)
-    two_s, (two_paths, two_best) = (fast_s, (fast_paths, fast_best))
+    one_s, (one_paths, one_best) = searches[1]
+    two_s, (two_paths, two_best) = searches[2]
     identical = one_best == two_best and all(
         np.array_equal(a["free"], b["free"]) and a["cost"] == b["cost"] for a, b in zip(one_paths, two_paths))
     speedup = one_s / two_s
