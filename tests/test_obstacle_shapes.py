@@ -297,6 +297,10 @@ def test_figure_draws_the_curved_obstacles(solved):
             assert obstacle_faces > 50  # tessellations, not boxes
             assert len(faces.get_facecolor()) == obstacle_faces + 6 * sum(len(b.faces) for b in scene.bodies)
             assert np.all(np.asarray(faces.get_linewidths())[:obstacle_faces] == 0.0)
+            # Ragged faces (triangles and quadrilaterals) do not reach the data limits: matplotlib
+            # pads them with uninitialised memory (once seen as limits of 1e308).
+            limits = np.vstack([ax.xy_dataLim.get_points().T, ax.zz_dataLim.get_points()[:, :1].T])
+            assert np.all(np.isfinite(limits)) and np.all(np.abs(limits) < 10.0), limits
     finally:
         figures.plt.close(fig)
     # The drawn vertices lie on the exact surfaces, placed where the file puts the obstacles.

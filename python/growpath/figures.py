@@ -83,9 +83,12 @@ class _Faces:
         self.add(body.placed(pose), body.faces, facecolor, edgecolor, alpha, linewidth)
 
     def draw(self, ax, zorder=1):
+        """Adds the faces to ``ax``, whose limits the caller sets: matplotlib pads faces of fewer
+        vertices than the largest (a curved body's triangles beside quadrilaterals) with
+        uninitialised memory, which its data-limit update would read (``autolim``)."""
         collection = Poly3DCollection(self.polys, facecolors=self.face, edgecolors=self.edge, linewidths=self.width)
         collection.set_zorder(zorder)
-        ax.add_collection3d(collection)
+        ax.add_collection3d(collection, autolim=False)
         return collection
 
 
