@@ -111,15 +111,15 @@ fn linear_part<T: Real>(x: &Vector6<T>) -> Vector3<T> {
     x.fixed_rows::<3>(3).into_owned()
 }
 
-#[inline(always)]
 /// Motion cross product `m1 × m2` (the rate of `m2` carried along by the motion `m1`).
+#[inline(always)]
 fn cross_motion<T: Real>(m1: &Motion<T>, m2: &Motion<T>) -> Motion<T> {
     let (w1, v1, w2, v2) = (angular_part(m1), linear_part(m1), angular_part(m2), linear_part(m2));
     spatial(&w1.cross(&w2), &(w1.cross(&v2) + v1.cross(&w2)))
 }
 
-#[inline(always)]
 /// Force cross product `m ×* f` (the rate of `f` carried along by the motion `m`).
+#[inline(always)]
 fn cross_force<T: Real>(m: &Motion<T>, f: &Force<T>) -> Force<T> {
     let (w, v, n, f) = (angular_part(m), linear_part(m), angular_part(f), linear_part(f));
     spatial(&(w.cross(&n) + v.cross(&f)), &w.cross(&f))

@@ -55,12 +55,6 @@ pub fn identity<T: Real>() -> Matrix3<T> {
     m
 }
 
-/// The value of lane `lane` of every entry (for `f64`, the matrix itself).
-#[inline(always)]
-pub fn lane_of<T: Real, const R: usize, const C: usize>(m: &SMatrix<T, R, C>, lane: usize) -> SMatrix<f64, R, C> {
-    m.map(|x| x.extract(lane))
-}
-
 /// `(sin x, cos x)` lane by lane, by `f64::sin_cos`.
 #[inline(always)]
 pub fn sin_cos<T: Real>(x: T) -> (T, T) {
@@ -99,6 +93,11 @@ pub fn from_lanes<T: Real>(values: &[f64]) -> T {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The value of lane `lane` of every entry.
+    fn lane_of<T: Real, const R: usize, const C: usize>(m: &SMatrix<T, R, C>, lane: usize) -> SMatrix<f64, R, C> {
+        m.map(|x| x.extract(lane))
+    }
 
     #[test]
     fn lanes_are_computed_as_f64_is() {
