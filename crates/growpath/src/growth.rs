@@ -85,6 +85,14 @@ struct Best {
     winner: Winner,
 }
 
+/// Records `winner` as the candidate of the new best; true when that best reaches `stop_at`
+/// (the solve can stop: `sigma*` is at least every candidate's ratio).
+#[inline(always)]
+fn won(best: &mut Best, winner: Winner, stop_at: f64) -> bool {
+    best.winner = winner;
+    best.sigma >= stop_at
+}
+
 /// Squared cross-product norm below which an edge pair counts as parallel (unit edges).
 const PARALLEL_SQ: f64 = 1e-24;
 
@@ -151,19 +159,13 @@ fn solve(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame, stop_
     let gap_sum = a.inner_radius + b.inner_radius;
     let mut best = Best { sigma: 0.0, sign: 1.0, winner: Winner::None };
     for (k, f) in a.face_axes.iter().enumerate() {
-        if eval_candidate(a, b, f, || rt * f, 1.0, &delta, gap_sum, &mut best).is_some() {
-            best.winner = Winner::FaceA(k);
-            if best.sigma >= stop_at {
-                return best;
-            }
+        if eval_candidate(a, b, f, || rt * f, 1.0, &delta, gap_sum, &mut best).is_some() && won(&mut best, Winner::FaceA(k), stop_at) {
+            return best;
         }
     }
     for (k, g) in b.face_axes.iter().enumerate() {
-        if eval_candidate(a, b, &(r * g), || *g, 1.0, &delta, gap_sum, &mut best).is_some() {
-            best.winner = Winner::FaceB(k);
-            if best.sigma >= stop_at {
-                return best;
-            }
+        if eval_candidate(a, b, &(r * g), || *g, 1.0, &delta, gap_sum, &mut best).is_some() && won(&mut best, Winner::FaceB(k), stop_at) {
+            return best;
         }
     }
     // Polytopes other than two parallelepipeds: edge pairs whose Gauss-map arcs may cross.
@@ -180,11 +182,8 @@ fn solve(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame, stop_
             if m_sq < PARALLEL_SQ {
                 continue;
             }
-            if eval_candidate(a, b, &m, || rt * m, m_sq, &delta, gap_sum, &mut best).is_some() {
-                best.winner = Winner::Edge(ea.dir, eb.dir);
-                if best.sigma >= stop_at {
-                    return best;
-                }
+            if eval_candidate(a, b, &m, || rt * m, m_sq, &delta, gap_sum, &mut best).is_some() && won(&mut best, Winner::Edge(ea.dir, eb.dir), stop_at) {
+                return best;
             }
         }
     }
@@ -246,19 +245,13 @@ fn solve_boxes(
     let mut best = Best { sigma: 0.0, sign: 1.0, winner: Winner::None };
     let boxes = BoxPair { delta, gap_sum, centre_a: *centre_a, gens_a: *gens_a, centre_b, gens_b };
     for (k, f) in a.face_axes.iter().enumerate() {
-        if boxes.try_direction(f, 1.0, &mut best) {
-            best.winner = Winner::FaceA(k);
-            if best.sigma >= stop_at {
-                return best;
-            }
+        if boxes.try_direction(f, 1.0, &mut best) && won(&mut best, Winner::FaceA(k), stop_at) {
+            return best;
         }
     }
     for (k, g) in b.face_axes.iter().enumerate() {
-        if boxes.try_direction(&(r * g), 1.0, &mut best) {
-            best.winner = Winner::FaceB(k);
-            if best.sigma >= stop_at {
-                return best;
-            }
+        if boxes.try_direction(&(r * g), 1.0, &mut best) && won(&mut best, Winner::FaceB(k), stop_at) {
+            return best;
         }
     }
     for eb in b.edge_directions() {
@@ -269,11 +262,8 @@ fn solve_boxes(
             if m_sq < PARALLEL_SQ {
                 continue;
             }
-            if boxes.try_direction(&m, m_sq, &mut best) {
-                best.winner = Winner::Edge(*ea.as_ref(), *eb.as_ref());
-                if best.sigma >= stop_at {
-                    return best;
-                }
+            if boxes.try_direction(&m, m_sq, &mut best) && won(&mut best, Winner::Edge(*ea.as_ref(), *eb.as_ref()), stop_at) {
+                return best;
             }
         }
     }
@@ -319,20 +309,14 @@ fn solve_cuboids(a: &ConvexBody, box_a: &Cuboid, ra: &Matrix3<f64>, ta: &Vector3
     let mut best = Best { sigma: 0.0, sign: 1.0, winner: Winner::None };
     for i in 0..3 {
         let radius_b_i = half_b.x * c[(i, 0)].abs() + half_b.y * c[(i, 1)].abs() + half_b.z * c[(i, 2)].abs();
-        if consider(delta[i], 1.0, gap_sum, || (centre_a[i], half_a[i], centre_b[i], radius_b_i), &mut best) {
-            best.winner = Winner::FaceA(i);
-            if best.sigma >= stop_at {
-                return best;
-            }
+        if consider(delta[i], 1.0, gap_sum, || (centre_a[i], half_a[i], centre_b[i], radius_b_i), &mut best) && won(&mut best, Winner::FaceA(i), stop_at) {
+            return best;
         }
     }
     for j in 0..3 {
         let l: Vector3<f64> = c.column(j).into_owned();
-        if consider(l.dot(&delta), 1.0, gap_sum, || (l.dot(centre_a), radius_a(&l), box_b.centre[j], half_b[j]), &mut best) {
-            best.winner = Winner::FaceB(j);
-            if best.sigma >= stop_at {
-                return best;
-            }
+        if consider(l.dot(&delta), 1.0, gap_sum, || (l.dot(centre_a), radius_a(&l), box_b.centre[j], half_b[j]), &mut best) && won(&mut best, Winner::FaceB(j), stop_at) {
+            return best;
         }
     }
     for j in 0..3 {
@@ -349,11 +333,8 @@ fn solve_cuboids(a: &ConvexBody, box_a: &Cuboid, ra: &Matrix3<f64>, ta: &Vector3
             if m_sq < PARALLEL_SQ {
                 continue;
             }
-            if consider(l.dot(&delta), m_sq, gap_sum, || (l.dot(centre_a), radius_a(&l), l.dot(&centre_b), radius_b(&l)), &mut best) {
-                best.winner = Winner::Edge(*a.edge_directions()[i].as_ref(), *b.edge_directions()[j].as_ref());
-                if best.sigma >= stop_at {
-                    return best;
-                }
+            if consider(l.dot(&delta), m_sq, gap_sum, || (l.dot(centre_a), radius_a(&l), l.dot(&centre_b), radius_b(&l)), &mut best) && won(&mut best, Winner::Edge(*a.edge_directions()[i].as_ref(), *b.edge_directions()[j].as_ref()), stop_at) {
+                return best;
             }
         }
     }
