@@ -509,12 +509,6 @@ pub fn evaluate_with_gradient(problem: &PlanningProblem, free: &[f64], obstacle_
     CostValue { total: dynamic + obstacle_weight * obstacle, dynamic, obstacle }
 }
 
-fn clear(state: &mut SampleState) {
-    for v in [&mut state.q, &mut state.qd, &mut state.qdd, &mut state.jerk] {
-        v.iter_mut().for_each(|x| *x = 0.0);
-    }
-}
-
 /// Chain rule from a sample's state derivatives to the six coefficients non-zero there.
 fn accumulate_sample_gradient(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize) {
     let space = problem.space();
@@ -697,7 +691,9 @@ fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut
         }
     }
     if gradient && ws.torque_weights.iter().any(|w| *w != 0.0) {
+        // The adjoint sweep reads the link states of the sample's `rnea`, which ran in a lane.
         let a = &mut ws.adjoint;
+        rnea(&problem.model, &mut ws.dynamics, &ws.state.q, &ws.state.qd, &ws.state.qdd);
         rnea_adjoint(&problem.model, &mut ws.dynamics, &ws.state.qd, &ws.torque_weights, &mut a.q, &mut a.qd, &mut a.qdd);
         for j in 0..n {
             ws.sample_gradient.q[j] += a.q[j];
@@ -758,19 +754,21 @@ pub fn evaluate_augmented(problem: &PlanningProblem, free: &[f64], terms: &Augme
         ws.full_gradient.iter_mut().for_each(|g| *g = 0.0);
     }
     let (mut dynamic, mut psi, mut obstacle) = (0.0, 0.0, 0.0);
-    for m in 0..=problem.samples() {
-        evaluate_state(problem, &ws.full, m, &mut ws.state);
-        let weight = problem.trapezoid_weight(m);
-        if with_gradient {
-            clear(&mut ws.sample_gradient);
-        }
-        dynamic += weight * dynamic_integrand(problem, ws, with_gradient.then_some(weight));
-        let block = values.as_deref_mut().map(|v| &mut v[m * per_sample..(m + 1) * per_sample]);
-        let (p, o) = constraint_sample(problem, &hard, ws, m, terms, with_gradient, block);
-        psi += p;
-        obstacle += o;
-        if with_gradient {
-            accumulate_sample_gradient(problem, ws, m);
+    let last = problem.samples();
+    for first in (0..=last).step_by(2) {
+        let weights = [problem.trapezoid_weight(first), problem.trapezoid_weight(last.min(first + 1))];
+        let integrands = dynamic_integrands_side_by_side(problem, ws, first, with_gradient.then_some(weights));
+        for (lane, m) in (first..=last.min(first + 1)).enumerate() {
+            take_lane(problem, ws, lane, with_gradient);
+            ws.state.clone_from(&ws.pair.states[lane]);
+            dynamic += weights[lane] * integrands[lane];
+            let block = values.as_deref_mut().map(|v| &mut v[m * per_sample..(m + 1) * per_sample]);
+            let (p, o) = constraint_sample(problem, &hard, ws, m, terms, with_gradient, block);
+            psi += p;
+            obstacle += o;
+            if with_gradient {
+                accumulate_sample_gradient(problem, ws, m);
+            }
         }
     }
     if let Some(g) = gradient.as_deref_mut() {
@@ -871,6 +869,12 @@ mod tests {
         assert!(met.iter().filter(|&&m| m).count() >= within.len() - 2, "the reach is tight: met {met:?}, within {within:?}");
     }
 
+    fn clear(state: &mut SampleState) {
+        for v in [&mut state.q, &mut state.qd, &mut state.qdd, &mut state.jerk] {
+            v.iter_mut().for_each(|x| *x = 0.0);
+        }
+    }
+
     /// `evaluate_with_gradient` one sample at a time ([`dynamic_integrand`] in `f64`), the loop
     /// the two-lane pass replaces.
     fn one_sample_at_a_time(problem: &PlanningProblem, free: &[f64], obstacle_weight: f64, ws: &mut CostWorkspace, gradient: &mut [f64]) -> CostValue {
@@ -887,6 +891,27 @@ mod tests {
         }
         pull_back(problem, ws, gradient);
         CostValue { total: dynamic + obstacle_weight * obstacle, dynamic, obstacle }
+    }
+
+    /// `evaluate_augmented` one sample at a time, the loop the two-lane pass replaces.
+    fn augmented_one_sample_at_a_time(problem: &PlanningProblem, free: &[f64], terms: &AugmentedTerms, ws: &mut CostWorkspace, gradient: &mut [f64], values: &mut [f64]) -> CostValue {
+        let hard = problem.constraints.clone().unwrap_or_default();
+        let per_sample = constraints_per_sample(problem);
+        expand_all(problem, free, ws);
+        ws.full_gradient.iter_mut().for_each(|g| *g = 0.0);
+        let (mut dynamic, mut psi, mut obstacle) = (0.0, 0.0, 0.0);
+        for m in 0..=problem.samples() {
+            evaluate_state(problem, &ws.full, m, &mut ws.state);
+            let weight = problem.trapezoid_weight(m);
+            clear(&mut ws.sample_gradient);
+            dynamic += weight * dynamic_integrand(problem, ws, Some(weight));
+            let (p, o) = constraint_sample(problem, &hard, ws, m, terms, true, Some(&mut values[m * per_sample..(m + 1) * per_sample]));
+            psi += p;
+            obstacle += o;
+            accumulate_sample_gradient(problem, ws, m);
+        }
+        pull_back(problem, ws, gradient);
+        CostValue { total: dynamic + psi, dynamic, obstacle }
     }
 
     #[test]
@@ -920,6 +945,20 @@ mod tests {
             assert_eq!(value, reference, "l = {samples}");
             assert_eq!(side_by_side, one_at_a_time, "l = {samples}");
             assert_eq!(evaluate(&problem, &free, 30.0, &mut ws), reference, "l = {samples}");
+            // The augmented Lagrangian with every constraint's multiplier positive, so that the
+            // limit terms, the torque limits' own adjoint sweep and the clearance all enter.
+            let problem = problem.with_constraints(Some(HardConstraints { clearance: 0.05, ..HardConstraints::default() }));
+            let count = constraints_per_sample(&problem) * (samples + 1);
+            // (g is about -0.8 for the torques here: multipliers up to 18.5 make lambda + rho g > 0.)
+            let terms = AugmentedTerms { multipliers: (0..count).map(|i| 0.5 + 3.0 * (i % 7) as f64).collect(), rho: 10.0 };
+            let mut ws = CostWorkspace::new(&problem);
+            let (mut values, mut reference_values) = (vec![0.0; count], vec![0.0; count]);
+            let value = evaluate_augmented(&problem, &free, &terms, &mut ws, Some(&mut side_by_side), Some(&mut values));
+            let reference = augmented_one_sample_at_a_time(&problem, &free, &terms, &mut ws, &mut one_at_a_time, &mut reference_values);
+            assert!(reference.total != reference.dynamic, "the constraint terms must enter");
+            assert_eq!(value, reference, "augmented, l = {samples}");
+            assert_eq!(side_by_side, one_at_a_time, "augmented gradient, l = {samples}");
+            assert_eq!(values, reference_values, "constraint values, l = {samples}");
         }
     }
 }
