@@ -9,8 +9,9 @@
 //! `j - 3 < s < j + 3`: the exact gradient accumulates each sample's derivatives into the six
 //! coefficients that are non-zero there, and the paper's finite-difference gradient re-evaluates
 //! only the samples a perturbed coefficient touches. The work grows linearly with `k` and `l`.
-//! [`evaluate`] and [`evaluate_with_gradient`] run the kinematics and dynamics of two samples at
-//! a time, one per SIMD lane ([`crate::lanes`]), with the bits of one sample at a time.
+//! [`evaluate`], [`evaluate_with_gradient`] and [`evaluate_augmented`] run the kinematics and
+//! dynamics of two samples at a time, one per SIMD lane ([`crate::lanes`]), with the bits of one
+//! sample at a time (the paper's finite differences, [`finite_difference_gradient`], one at a time).
 //!
 //! Self-collision: when the problem has self-collision link pairs (`PlanningProblem::
 //! with_self_collision`), `J_o` also sums `D^P(R_a,b, R_b,c)^2` over the bodies of every such pair
@@ -78,7 +79,8 @@ pub struct CostWorkspace {
     torque_weights: Vec<f64>,
     /// That product's result, for terms that add to `sample_gradient`.
     adjoint: SampleState,
-    /// Two samples' kinematics and dynamics side by side (`J` and its gradient run them so).
+    /// Two samples' kinematics and dynamics side by side (`J`, its gradient and the augmented
+    /// Lagrangian run them so).
     pair: SamplePair,
     /// Broad phase of the obstacle term: world centre and radius of each obstacle's bounding
     /// ball (fixed), the obstacles (ascending) whose ball meets the arm's reach (fixed, see
