@@ -123,17 +123,17 @@ fn bench_cost_side_by_side(planner: &PyPlanner, free: Vec<f64>, obstacle_weight:
     if free.len() != problem.free_len() {
         return Err(PyValueError::new_err(format!("expected {} free coefficients, got {}", problem.free_len(), free.len())));
     }
-    let (mut ws, mut gradient) = (CostWorkspace::new(problem), vec![0.0; free.len()]);
-    let ws = std::cell::RefCell::new(&mut ws);
-    let gradient = std::cell::RefCell::new(&mut gradient);
+    // One workspace (and gradient) per function, each made outside the timing.
+    let (mut ws_value, mut ws_exact, mut ws_differences) = (CostWorkspace::new(problem), CostWorkspace::new(problem), CostWorkspace::new(problem));
+    let (mut exact_gradient, mut differences_gradient) = (vec![0.0; free.len()], vec![0.0; free.len()]);
     let mut value = || {
-        black_box(evaluate(problem, black_box(&free), obstacle_weight, &mut ws.borrow_mut()));
+        black_box(evaluate(problem, black_box(&free), obstacle_weight, &mut ws_value));
     };
     let mut exact = || {
-        black_box(evaluate_with_gradient(problem, black_box(&free), obstacle_weight, &mut ws.borrow_mut(), &mut gradient.borrow_mut()));
+        black_box(evaluate_with_gradient(problem, black_box(&free), obstacle_weight, &mut ws_exact, &mut exact_gradient));
     };
     let mut differences = || {
-        black_box(finite_difference_gradient(problem, black_box(&free), obstacle_weight, finite_difference_step, &mut ws.borrow_mut(), &mut gradient.borrow_mut()));
+        black_box(finite_difference_gradient(problem, black_box(&free), obstacle_weight, finite_difference_step, &mut ws_differences, &mut differences_gradient));
     };
     let ns = interleaved_medians_ns(repeats, &mut [(inner, &mut value), (inner, &mut exact), (finite_difference_inner, &mut differences)]);
     Ok((ns[0], ns[1], ns[2]))
