@@ -17,6 +17,7 @@ import pytest
 import growpath
 from growpath.export import resample
 from growpath.retime import retime
+from growpath.scene import Scene
 from growpath.viewer import FRAMES_PER_SAMPLE, retimed_time_at, three_files, viewer_data, viewer_html, write_viewer
 
 CHROMIUM = "/usr/bin/chromium"
@@ -157,8 +158,13 @@ def test_viewer_runs_in_chromium(stored, browser, tmp_path):
     assert browser.execute_script(v + "state()")["playing"] is True
     browser.find_element(By.ID, "play").click()
     assert browser.execute_script(v + "state()")["playing"] is False
+    # The panel's clearance, at a sample (where the paused animation stopped depends on timing,
+    # and between samples the penalised path may cut into an obstacle by millimetres): the least
+    # (sigma* - 1)(d_i + d_j) over the pairs, as the stored results give it.
+    browser.execute_script(v + "setSample(60)")
     clearance = float(browser.find_element(By.ID, "clearance").text)
-    assert -1e-3 < clearance < 2.0
+    expected = Scene(data).clearance(3)[60].min()
+    assert abs(clearance - expected) <= 6e-5 and -1e-3 < clearance < 2.0, (clearance, expected)
 
     browser.execute_script("window.growpathViewer.setPath(window.growpathViewer.data.best); window.growpathViewer.setSample(50); window.growpathViewer.render();")
     png = browser.get_screenshot_as_png()
