@@ -7,34 +7,16 @@
 //!
 //! Prints J and the gradient's norm, so that a change of the arithmetic shows.
 
-use growpath::convex::ConvexBody;
 use growpath::cost::{evaluate, evaluate_with_gradient, CostWorkspace};
-use growpath::model::park3r;
-use growpath::problem::{ActuatorLimits, Obstacle, PlanningProblem};
-use growpath::spline::{initial_guess, BoundaryState};
-use nalgebra::{Isometry3, Point3, Vector3};
-use std::f64::consts::PI;
+use growpath::problem::paper_example;
+use growpath::spline::initial_guess;
 use std::hint::black_box;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let what = args.get(1).map(String::as_str).unwrap_or("both").to_string();
     let repeats: usize = args.get(2).map(|t| t.parse().expect("repeats")).unwrap_or(1000);
-    let cube = |centre: [f64; 3], seed: [f64; 3]| Obstacle {
-        name: "cube".into(),
-        body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.15, 0.15, 0.15), Point3::from(seed)),
-        pose: Isometry3::translation(centre[0], centre[1], centre[2]),
-    };
-    let problem = PlanningProblem::new(
-        park3r(),
-        vec![cube([0.4722, -0.4308, 0.09835], [-0.1, -0.1, 0.1]), cube([0.4722, 0.4308, 0.9017], [0.1, -0.1, 0.1])],
-        BoundaryState::at_rest(vec![-4.0 * PI / 9.0, -PI / 4.0, -PI / 4.0]),
-        BoundaryState::at_rest(vec![4.0 * PI / 9.0, PI / 4.0, PI / 4.0]),
-        ActuatorLimits { torque: vec![1000.0, 1000.0, 200.0], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] },
-        1.0,
-        20,
-        100,
-    );
+    let problem = paper_example(20, 100);
     let free = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
     let mut ws = CostWorkspace::new(&problem);
     let at_zero = evaluate(&problem, &free, 0.0, &mut ws);

@@ -5,14 +5,9 @@
 //!
 //! Prints J_d, J_o and line searches per combination and the wall time.
 
-use growpath::convex::ConvexBody;
 use growpath::global_search::global_search;
-use growpath::model::park3r;
 use growpath::penalty::{Method, OptimizerOptions};
-use growpath::problem::{ActuatorLimits, Obstacle, PlanningProblem};
-use growpath::spline::BoundaryState;
-use nalgebra::{Isometry3, Point3, Vector3};
-use std::f64::consts::PI;
+use growpath::problem::{paper_example, paper_seed_candidates};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -22,23 +17,9 @@ fn main() {
         Some(other) => panic!("method must be fast or paper, got {other}"),
     };
     let threads: usize = args.get(2).map(|t| t.parse().expect("threads")).unwrap_or(1);
-    let cube = |centre: [f64; 3]| Obstacle {
-        name: "cube".into(),
-        body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.15, 0.15, 0.15), Point3::origin()),
-        pose: Isometry3::translation(centre[0], centre[1], centre[2]),
-    };
-    let problem = PlanningProblem::new(
-        park3r(),
-        vec![cube([0.4722, -0.4308, 0.09835]), cube([0.4722, 0.4308, 0.9017])],
-        BoundaryState::at_rest(vec![-4.0 * PI / 9.0, -PI / 4.0, -PI / 4.0]),
-        BoundaryState::at_rest(vec![4.0 * PI / 9.0, PI / 4.0, PI / 4.0]),
-        ActuatorLimits { torque: vec![1000.0, 1000.0, 200.0], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] },
-        1.0,
-        20,
-        100,
-    );
+    let problem = paper_example(20, 100);
     // Table 3: two seed candidates per obstacle; the combinations in the paper's order.
-    let seeds = vec![vec![Point3::new(-0.1, -0.1, 0.1), Point3::new(0.1, 0.1, -0.1)], vec![Point3::new(0.1, -0.1, 0.1), Point3::new(-0.1, 0.1, -0.1)]];
+    let seeds = paper_seed_candidates();
     let combinations = vec![vec![0, 0], vec![1, 1], vec![0, 1], vec![1, 0]];
     let options = OptimizerOptions { method, ..OptimizerOptions::default() };
     let began = std::time::Instant::now();

@@ -918,26 +918,9 @@ mod tests {
 
     #[test]
     fn samples_side_by_side_give_the_bits_of_one_sample_at_a_time() {
-        use crate::convex::ConvexBody;
-        use crate::problem::Obstacle;
-        use nalgebra::Vector3;
-        let cube = |centre: [f64; 3], seed: [f64; 3]| Obstacle {
-            name: "cube".into(),
-            body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.15, 0.15, 0.15), Point3::from(seed)),
-            pose: Isometry3::translation(centre[0], centre[1], centre[2]),
-        };
         // An odd and an even number of samples (the last pair has one sample or two).
         for samples in [100, 99] {
-            let problem = PlanningProblem::new(
-                park3r(),
-                vec![cube([0.4722, -0.4308, 0.09835], [-0.1, -0.1, 0.1]), cube([0.4722, 0.4308, 0.9017], [0.1, -0.1, 0.1])],
-                BoundaryState::at_rest(vec![-1.4, -0.8, -0.8]),
-                BoundaryState::at_rest(vec![1.4, 0.8, 0.8]),
-                ActuatorLimits { torque: vec![1000.0, 1000.0, 200.0], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] },
-                1.0,
-                20,
-                samples,
-            );
+            let problem = crate::problem::paper_example(20, samples);
             let free: Vec<f64> = crate::spline::initial_guess(problem.space(), &problem.start, &problem.goal, samples).iter().enumerate().map(|(i, c)| c + 0.05 * (1.3 * i as f64).sin()).collect();
             let mut ws = CostWorkspace::new(&problem);
             let (mut side_by_side, mut one_at_a_time) = (vec![0.0; free.len()], vec![0.0; free.len()]);

@@ -1,10 +1,12 @@
 //! The planning problem of Park (1997), section 3: a robot, static obstacles with seed points,
 //! fixed-time boundary states, the spline space and sampling, and the actuator maxima.
 
-use nalgebra::Isometry3;
+use std::f64::consts::PI;
+
+use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::convex::ConvexBody;
-use crate::model::RobotModel;
+use crate::model::{park3r, RobotModel};
 use crate::spline::{local_basis, BoundaryState, LocalBasis, SplineSpace};
 
 /// A static obstacle `O_j`: a convex body (local frame, with its seed point) and its world pose.
@@ -191,4 +193,31 @@ impl PlanningProblem {
         }
         Ok(problem)
     }
+}
+
+/// The seed-point candidates of Table 3 (cube frames), two per obstacle of [`paper_example`].
+pub fn paper_seed_candidates() -> Vec<Vec<Point3<f64>>> {
+    vec![vec![Point3::new(-0.1, -0.1, 0.1), Point3::new(0.1, 0.1, -0.1)], vec![Point3::new(0.1, -0.1, 0.1), Point3::new(-0.1, 0.1, -0.1)]]
+}
+
+/// The example of Park (1997), section 5 (PAPER.md): [`park3r`] from rest to rest in `T = 1 s`,
+/// the two cubes of side 0.3 m, the limits of Table 1, `knot_intervals` and `samples`, and the
+/// seed points of the global path (the first candidate of each obstacle, Table 3).
+pub fn paper_example(knot_intervals: usize, samples: usize) -> PlanningProblem {
+    let seeds = paper_seed_candidates();
+    let cube = |centre: [f64; 3], seed: Point3<f64>| Obstacle {
+        name: "cube".into(),
+        body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.15, 0.15, 0.15), seed),
+        pose: Isometry3::translation(centre[0], centre[1], centre[2]),
+    };
+    PlanningProblem::new(
+        park3r(),
+        vec![cube([0.4722, -0.4308, 0.09835], seeds[0][0]), cube([0.4722, 0.4308, 0.9017], seeds[1][0])],
+        BoundaryState::at_rest(vec![-4.0 * PI / 9.0, -PI / 4.0, -PI / 4.0]),
+        BoundaryState::at_rest(vec![4.0 * PI / 9.0, PI / 4.0, PI / 4.0]),
+        ActuatorLimits { torque: vec![1000.0, 1000.0, 200.0], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] },
+        1.0,
+        knot_intervals,
+        samples,
+    )
 }

@@ -1,31 +1,9 @@
-//! The objective (10) and its gradients on the paper's example.
+//! The objective (10) and its gradients on the paper's example (`problem::paper_example`: the
+//! seed points of the global path, Table 3, first row).
 
-use growpath::convex::ConvexBody;
 use growpath::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostWorkspace};
-use growpath::model::park3r;
-use growpath::problem::{ActuatorLimits, Obstacle, PlanningProblem};
-use growpath::spline::{initial_guess, BoundaryState};
-use nalgebra::{Isometry3, Point3, Vector3};
-use std::f64::consts::PI;
-
-/// The example of section 5 with the seed points of the global path (Table 3, first row).
-fn paper_problem(knot_intervals: usize, samples: usize) -> PlanningProblem {
-    let cube = |centre: [f64; 3], seed: [f64; 3]| Obstacle {
-        name: "cube".into(),
-        body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.15, 0.15, 0.15), Point3::from(seed)),
-        pose: Isometry3::translation(centre[0], centre[1], centre[2]),
-    };
-    PlanningProblem::new(
-        park3r(),
-        vec![cube([0.4722, -0.4308, 0.09835], [-0.1, -0.1, 0.1]), cube([0.4722, 0.4308, 0.9017], [0.1, -0.1, 0.1])],
-        BoundaryState::at_rest(vec![-4.0 * PI / 9.0, -PI / 4.0, -PI / 4.0]),
-        BoundaryState::at_rest(vec![4.0 * PI / 9.0, PI / 4.0, PI / 4.0]),
-        ActuatorLimits { torque: vec![1000.0, 1000.0, 200.0], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] },
-        1.0,
-        knot_intervals,
-        samples,
-    )
-}
+use growpath::problem::{paper_example, PlanningProblem};
+use growpath::spline::initial_guess;
 
 /// A point near the initial guess, moved so that no coefficient sits at a special value.
 fn perturbed_guess(problem: &PlanningProblem) -> Vec<f64> {
@@ -39,7 +17,7 @@ fn perturbed_guess(problem: &PlanningProblem) -> Vec<f64> {
 #[test]
 fn the_initial_guess_collides_with_the_obstacles() {
     // Table 2 puts the obstacles on link 3 of the straight-line path.
-    let problem = paper_problem(20, 100);
+    let problem = paper_example(20, 100);
     let x = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
     let cost = evaluate(&problem, &x, 1.0, &mut CostWorkspace::new(&problem));
     assert!(cost.obstacle > 1e-3, "J_o at the straight line: {}", cost.obstacle);
@@ -48,7 +26,7 @@ fn the_initial_guess_collides_with_the_obstacles() {
 
 #[test]
 fn exact_gradient_matches_central_differences() {
-    let problem = paper_problem(20, 100);
+    let problem = paper_example(20, 100);
     let x = perturbed_guess(&problem);
     let mut ws = CostWorkspace::new(&problem);
     let weight = 30.0;
@@ -72,7 +50,7 @@ fn exact_gradient_matches_central_differences() {
 fn local_support_differences_equal_full_differences() {
     // The paper's finite differences re-evaluate only the samples a coefficient touches: the
     // result must equal central differences of the whole objective with the same step.
-    let problem = paper_problem(12, 60);
+    let problem = paper_example(12, 60);
     let x = perturbed_guess(&problem);
     let mut ws = CostWorkspace::new(&problem);
     let weight = 5.0;
@@ -91,7 +69,7 @@ fn local_support_differences_equal_full_differences() {
 
 #[test]
 fn dynamic_index_is_the_trapezoid_rule_of_the_sampled_trajectory() {
-    let problem = paper_problem(20, 100);
+    let problem = paper_example(20, 100);
     let x = perturbed_guess(&problem);
     let mut ws = CostWorkspace::new(&problem);
     let cost = evaluate(&problem, &x, 1.0, &mut ws);
