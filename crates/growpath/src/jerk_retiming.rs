@@ -82,7 +82,7 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, S
 
 use crate::dynamics::DynamicsData;
 use crate::retiming::{
-    infeasible_error, input_error, joint_label, retime, scaled, solve_lp2, GeometricPath, HalfPlane, PathPoint, RetimedSamples, Retiming, RetimingError, RetimingLimits, RetimingOptions, UNBOUNDED,
+    infeasible_error, input_error, joint_label, retime, scaled, solve_lp2, uniform_times, GeometricPath, HalfPlane, PathPoint, RetimedSamples, Retiming, RetimingError, RetimingLimits, RetimingOptions, UNBOUNDED,
 };
 
 /// Gauss-Legendre nodes and weights on `[0, 1]`, 4 and 8 points.
@@ -387,9 +387,7 @@ impl JerkLimitedRetiming {
 
     /// `count >= 2` evenly spaced instants over `[0, total_time]`.
     pub fn sample_uniform(&self, path: &GeometricPath, count: usize) -> RetimedSamples {
-        let count = count.max(2);
-        let times: Vec<f64> = (0..count).map(|m| self.total_time * m as f64 / (count - 1) as f64).collect();
-        self.sample(path, &times)
+        self.sample(path, &uniform_times(self.total_time, count))
     }
 }
 

@@ -663,8 +663,12 @@ impl Retiming {
 
     /// `count >= 2` evenly spaced instants over `[0, total_time]`.
     pub fn sample_uniform(&self, path: &GeometricPath, count: usize) -> RetimedSamples {
-        let count = count.max(2);
-        let times: Vec<f64> = (0..count).map(|m| self.total_time * m as f64 / (count - 1) as f64).collect();
-        self.sample(path, &times)
+        self.sample(path, &uniform_times(self.total_time, count))
     }
+}
+
+/// `max(count, 2)` evenly spaced instants from 0 to `total_time`.
+pub(crate) fn uniform_times(total_time: f64, count: usize) -> Vec<f64> {
+    let count = count.max(2);
+    (0..count).map(|m| total_time * m as f64 / (count - 1) as f64).collect()
 }
