@@ -20,8 +20,8 @@ except ModuleNotFoundError:  # Python 3.10
 
 from growpath import _core
 from growpath.planner import build_planner, native_obstacle
-from test_problem import DELETE, edit
-from growpath.problem import ProblemError, load_problem, problem_from_dict
+from test_problem import DELETE, edit, expect_error
+from growpath.problem import load_problem, problem_from_dict
 from growpath.results import load_results, search_from_dict
 from growpath.scene import Scene
 
@@ -46,18 +46,6 @@ def base():
     ]
     del data["search"], data["reference"]
     return data
-
-
-def expect_error(data, field, fragment):
-    with pytest.raises(ProblemError) as info:
-        problem_from_dict(data)
-    err = info.value
-    text = str(err)
-    assert err.field == field, text
-    assert fragment in text, text
-    assert "\n" not in text
-    assert text == f"<dict>: {field}: {err.what} (got {err.value!r})"
-    return err
 
 
 # ------------------------------------------------------------------------------------------
