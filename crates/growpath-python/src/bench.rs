@@ -6,8 +6,8 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use growpath::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, CostWorkspace};
-use growpath::growth;
+use growpath::objective::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, CostWorkspace};
+use growpath::geometry::growth;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 

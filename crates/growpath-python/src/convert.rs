@@ -17,7 +17,7 @@
 //! refused (a misspelt key must not silently give a default). [`body_dict`] is the inverse: the
 //! dict spec of a body, which [`body_spec`] accepts again.
 
-use growpath::convex::{ConvexBody, Shape};
+use growpath::geometry::convex::{ConvexBody, Shape};
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -77,7 +77,7 @@ pub fn body_spec(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<ConvexBody> {
                 return Err(PyValueError::new_err(format!("{what}: unknown key {key:?} for a {kind} (allowed: {})", allowed.join(", "))));
             }
         }
-        let err = |e: growpath::convex::ConvexError| PyValueError::new_err(format!("{what}: {e}"));
+        let err = |e: growpath::geometry::convex::ConvexError| PyValueError::new_err(format!("{what}: {e}"));
         return match kind.as_str() {
             "polytope" => {
                 let vertices: Vec<[f64; 3]> = field(d, "vertices", "a list of points [x, y, z]", what)?;

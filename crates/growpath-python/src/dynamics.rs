@@ -1,7 +1,7 @@
 //! Inverse dynamics (Park 1997, eq. (1)) and forward kinematics for Python.
 
-use growpath::dynamics::{rnea as rnea_core, rnea_derivatives as rnea_derivatives_core, DynamicsData};
-use growpath::kinematics::{forward_kinematics as forward_kinematics_core, KinematicsData};
+use growpath::robot::dynamics::{rnea as rnea_core, rnea_derivatives as rnea_derivatives_core, DynamicsData};
+use growpath::robot::kinematics::{forward_kinematics as forward_kinematics_core, KinematicsData};
 use nalgebra::DMatrix;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};

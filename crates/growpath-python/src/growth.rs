@@ -5,8 +5,8 @@
 //! and placed by a 4x4 homogeneous pose (rotation block and translation column); each call
 //! builds the bodies (errors become `ValueError`, wrong types `TypeError`).
 
-use growpath::convex::ConvexBody;
-use growpath::growth::{self, PoseGradient};
+use growpath::geometry::convex::ConvexBody;
+use growpath::geometry::growth::{self, PoseGradient};
 use nalgebra::Isometry3;
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -92,7 +92,7 @@ fn penetration_growth_distance(args: &Bound<'_, PyTuple>) -> PyResult<f64> {
 #[pyo3(signature = (*args))]
 fn distance(args: &Bound<'_, PyTuple>) -> PyResult<(f64, f64)> {
     let (a, pa, b, pb) = pair_args("distance", args)?;
-    let d = growpath::distance::distance(&a, &pa, &b, &pb);
+    let d = growpath::geometry::distance::distance(&a, &pa, &b, &pb);
     Ok((d.lower, d.upper))
 }
 

@@ -1,15 +1,16 @@
 //! `Planner`: one planning problem (eq. (10)) with the optimiser and the global search.
 
-use growpath::bfgs::BfgsStatus;
-use growpath::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostValue, CostWorkspace};
-use growpath::global_search::global_search_with_progress;
-use growpath::penalty::{solve_path, solve_path_from, Method, OptimizerOptions, PathSolution};
-use growpath::certify::{certify, CertifyOptions};
+use growpath::optimize::bfgs::BfgsStatus;
+use growpath::objective::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostValue, CostWorkspace};
+use growpath::search::global_search::global_search_with_progress;
+use growpath::optimize::local_solve::{solve_path, solve_path_from};
+use growpath::optimize::solution::{Method, OptimizerOptions, PathSolution};
+use growpath::search::certify::{certify, CertifyOptions};
 use growpath::problem::{ActuatorLimits, HardConstraints, Obstacle, PairOther, PlanningProblem};
-use growpath::spline::{initial_guess, BoundaryState};
+use growpath::path::spline::{initial_guess, BoundaryState};
 use nalgebra::Point3;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
-use growpath::convex::ConvexBody;
+use growpath::geometry::convex::ConvexBody;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -90,7 +91,7 @@ impl PyPlanner {
             r.set_item("message", run.bfgs.status.message())?;
             r.set_item("evaluations", run.bfgs.evaluations)?;
             let h = &run.bfgs.history;
-            let column = |f: &dyn Fn(&growpath::bfgs::LineSearchRecord) -> f64| h.iter().map(f).collect::<Vec<f64>>().into_pyarray(py);
+            let column = |f: &dyn Fn(&growpath::optimize::bfgs::LineSearchRecord) -> f64| h.iter().map(f).collect::<Vec<f64>>().into_pyarray(py);
             let history = PyDict::new(py);
             history.set_item("J", column(&|r| r.cost.total))?;
             history.set_item("J_d", column(&|r| r.cost.dynamic))?;
@@ -106,7 +107,7 @@ impl PyPlanner {
         if let Some(report) = &solution.constraints {
             let c = PyDict::new(py);
             let violations = PyDict::new(py);
-            for (name, v) in growpath::cost::CONSTRAINT_FAMILIES.iter().zip(report.max_violation) {
+            for (name, v) in growpath::objective::cost::CONSTRAINT_FAMILIES.iter().zip(report.max_violation) {
                 violations.set_item(*name, v)?;
             }
             c.set_item("max_violation", violations)?;
@@ -142,8 +143,8 @@ impl PyPlanner {
                 return Err(PyValueError::new_err(format!("{what}: expected {n} values per vector, got {len}")));
             }
         }
-        if !(time > 0.0 && time.is_finite()) || knot_intervals < growpath::spline::MIN_KNOT_INTERVALS || samples < 1 {
-            return Err(PyValueError::new_err(format!("need time > 0, knot_intervals >= {}, samples >= 1", growpath::spline::MIN_KNOT_INTERVALS)));
+        if !(time > 0.0 && time.is_finite()) || knot_intervals < growpath::path::spline::MIN_KNOT_INTERVALS || samples < 1 {
+            return Err(PyValueError::new_err(format!("need time > 0, knot_intervals >= {}, samples >= 1", growpath::path::spline::MIN_KNOT_INTERVALS)));
         }
         let obstacles = obstacles
             .into_iter()
@@ -228,7 +229,7 @@ impl PyPlanner {
         Ok(d)
     }
 
-    /// Certified clearance of the path `free` over the whole of [0, T] (growpath::certify): dict
+    /// Certified clearance of the path `free` over the whole of [0, T] (growpath::search::certify): dict
     /// with certified, min_clearance (m, certified lower bound on the Euclidean distance),
     /// sample_min_clearance, penetration / undecided (None or (t, pair description)), refinements.
     #[pyo3(signature = (free, max_depth=16, tighten_depth=8))]

@@ -1,9 +1,9 @@
-//! Time-optimal retiming along a solved path (TOPP-RA, `growpath::retiming`) for Python.
+//! Time-optimal retiming along a solved path (TOPP-RA, `growpath::timing::retiming`) for Python.
 
-use growpath::jerk_retiming::{retime_jerk_limited, JerkRetimingOptions};
-use growpath::retiming::{retime as retime_core, GeometricPath, RetimedSamples, Retiming, RetimingError, RetimingLimits, RetimingOptions};
-use growpath::dynamics::DynamicsData;
-use growpath::spline::{SplineSpace, MIN_KNOT_INTERVALS};
+use growpath::timing::jerk_retiming::{retime_jerk_limited, JerkRetimingOptions};
+use growpath::timing::retiming::{retime as retime_core, GeometricPath, RetimedSamples, Retiming, RetimingError, RetimingLimits, RetimingOptions};
+use growpath::robot::dynamics::DynamicsData;
+use growpath::path::spline::{SplineSpace, MIN_KNOT_INTERVALS};
 use nalgebra::DMatrix;
 use numpy::{IntoPyArray, PyArray2};
 use pyo3::exceptions::PyValueError;
@@ -72,7 +72,7 @@ fn set_samples(py: Python<'_>, d: &Bound<'_, PyDict>, trajectory: &RetimedSample
 /// q, qd, qdd, tau` (at `sample_times`, or `samples` evenly spaced instants); if infeasible
 /// `joint` (0-based or None), `s`, `t` (where, on the original path). Bad input raises ValueError.
 ///
-/// With `jerk` (per-joint limits), the jerk-limited retiming of `growpath::jerk_retiming` on a
+/// With `jerk` (per-joint limits), the jerk-limited retiming of `growpath::timing::jerk_retiming` on a
 /// B-spline of `jerk_intervals` intervals: `x, sd, sdd, t` are then its law on TOPP-RA's grid
 /// `s`, the controllable set and maximum-velocity curve TOPP-RA's without jerk limits, and the
 /// dict adds `qddd` (samples), `time_without_jerk`, `sd_without_jerk`, `time_scale`, `iterations`,
@@ -175,7 +175,7 @@ fn path_dynamics<'py>(py: Python<'py>, robot: &PyRobot, coefficients: Vec<Vec<f6
     let mut data = DynamicsData::new(&path.model);
     let points: Vec<_> = s.iter().map(|&s| path.point(&mut data, s)).collect();
     let d = PyDict::new(py);
-    let column = |f: &dyn Fn(&growpath::retiming::PathPoint) -> Vec<f64>| points.iter().map(f).collect::<Vec<_>>();
+    let column = |f: &dyn Fn(&growpath::timing::retiming::PathPoint) -> Vec<f64>| points.iter().map(f).collect::<Vec<_>>();
     d.set_item("q", matrix(py, &column(&|p| p.q.clone()))?)?;
     d.set_item("q_s", matrix(py, &column(&|p| p.q_s.clone()))?)?;
     d.set_item("q_ss", matrix(py, &column(&|p| p.q_ss.clone()))?)?;

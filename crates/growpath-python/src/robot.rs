@@ -1,7 +1,7 @@
 //! `Robot`: a robot model handed between Python and the crate.
 
-use growpath::convex::ConvexBody;
-use growpath::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
+use growpath::geometry::convex::ConvexBody;
+use growpath::robot::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
 use nalgebra::{Matrix3, Point3, Unit, Vector3};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;

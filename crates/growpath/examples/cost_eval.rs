@@ -7,9 +7,9 @@
 //!
 //! Prints J and the gradient's norm, so that a change of the arithmetic shows.
 
-use growpath::cost::{evaluate, evaluate_with_gradient, CostWorkspace};
+use growpath::objective::cost::{evaluate, evaluate_with_gradient, CostWorkspace};
 use growpath::problem::paper_example;
-use growpath::spline::initial_guess;
+use growpath::path::spline::initial_guess;
 use std::hint::black_box;
 
 fn main() {

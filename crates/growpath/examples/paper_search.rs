@@ -5,8 +5,8 @@
 //!
 //! Prints J_d, J_o and line searches per combination and the wall time.
 
-use growpath::global_search::global_search;
-use growpath::penalty::{Method, OptimizerOptions};
+use growpath::search::global_search::global_search;
+use growpath::optimize::solution::{Method, OptimizerOptions};
 use growpath::problem::{paper_example, paper_seed_candidates};
 
 fn main() {
@@ -27,7 +27,7 @@ fn main() {
     let wall = began.elapsed().as_secs_f64();
     for path in &result.paths {
         let s = &path.solution;
-        let searches: Vec<(usize, growpath::bfgs::BfgsStatus)> = s.runs.iter().map(|r| (r.bfgs.history.len(), r.bfgs.status)).collect();
+        let searches: Vec<(usize, growpath::optimize::bfgs::BfgsStatus)> = s.runs.iter().map(|r| (r.bfgs.history.len(), r.bfgs.status)).collect();
         let evaluations: usize = s.runs.iter().map(|r| r.bfgs.evaluations).sum();
         println!("{:?}: J_d = {:.15} J_o = {:.6e} line searches {:?} cost evaluations {} converged {}", path.combination, s.cost.dynamic, s.cost.obstacle, searches, evaluations, s.converged);
     }

@@ -5,9 +5,9 @@ use std::f64::consts::PI;
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
-use crate::convex::ConvexBody;
-use crate::model::{park3r, RobotModel};
-use crate::spline::{local_basis, BoundaryState, LocalBasis, SplineSpace};
+use crate::geometry::convex::ConvexBody;
+use crate::robot::model::{park3r, RobotModel};
+use crate::path::spline::{local_basis, BoundaryState, LocalBasis, SplineSpace};
 
 /// A static obstacle `O_j`: a convex body (local frame, with its seed point) and its world pose.
 #[derive(Clone, Debug)]
@@ -185,7 +185,7 @@ impl PlanningProblem {
     }
 
     /// The same problem with other obstacle seed points (local frames), one per obstacle.
-    pub fn with_obstacle_seeds(&self, seeds: &[nalgebra::Point3<f64>]) -> Result<Self, crate::convex::ConvexError> {
+    pub fn with_obstacle_seeds(&self, seeds: &[nalgebra::Point3<f64>]) -> Result<Self, crate::geometry::convex::ConvexError> {
         assert_eq!(seeds.len(), self.obstacles.len(), "one seed per obstacle");
         let mut problem = self.clone();
         for (obstacle, seed) in problem.obstacles.iter_mut().zip(seeds) {

@@ -1,9 +1,9 @@
 //! The objective (10) and its gradients on the paper's example (`problem::paper_example`: the
 //! seed points of the global path, Table 3, first row).
 
-use growpath::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostWorkspace};
+use growpath::objective::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostWorkspace};
 use growpath::problem::{paper_example, PlanningProblem};
-use growpath::spline::initial_guess;
+use growpath::path::spline::initial_guess;
 
 /// A point near the initial guess, moved so that no coefficient sits at a special value.
 fn perturbed_guess(problem: &PlanningProblem) -> Vec<f64> {

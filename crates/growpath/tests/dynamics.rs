@@ -2,10 +2,10 @@
 //! of `rnea`, symmetry and definiteness of `M`, the gradient of the potential energy, the power
 //! balance of the kinetic energy, and forward kinematics against a direct product of matrices.
 
-use growpath::dynamics::{rnea, rnea_adjoint, rnea_derivatives, rnea_vjp, DynamicsData};
-use growpath::kinematics::{forward_kinematics, KinematicsData};
-use growpath::lanes::{from_lanes, SimdValue, F64x2};
-use growpath::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
+use growpath::robot::dynamics::{rnea, rnea_adjoint, rnea_derivatives, rnea_vjp, DynamicsData};
+use growpath::robot::kinematics::{forward_kinematics, KinematicsData};
+use growpath::robot::lanes::{from_lanes, SimdValue, F64x2};
+use growpath::robot::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Matrix4, Translation3, Unit, UnitQuaternion, Vector3};
 
 /// A small deterministic generator (SplitMix64).

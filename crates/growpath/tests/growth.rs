@@ -1,8 +1,9 @@
 //! Tests of the convex bodies and the growth function (PAPER.md, section 2).
 
-use growpath::convex::{ConvexBody, ConvexError};
-use growpath::growth::{
-    frame, growth_function, growth_function_with_gradient, penetration_growth_distance, penetration_growth_distance_with_gradient, seed_balls_disjoint,
+use growpath::geometry::convex::{ConvexBody, ConvexError};
+use growpath::geometry::frame::frame;
+use growpath::geometry::growth::{
+    growth_function, growth_function_with_gradient, penetration_growth_distance, penetration_growth_distance_with_gradient, seed_balls_disjoint,
     use_closed_form, PairGrowth, PoseGradient,
 };
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};

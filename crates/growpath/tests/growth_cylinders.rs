@@ -3,9 +3,9 @@
 //! on support functions written out here, closed forms of centred configurations, and the
 //! rigorous bracket of inscribed and circumscribed prisms.
 
-use growpath::convex::{ConvexBody, Shape};
-use growpath::growth::growth_function;
-use growpath::raycast::{ray_cast, RayCast};
+use growpath::geometry::convex::{ConvexBody, Shape};
+use growpath::geometry::growth::growth_function;
+use growpath::geometry::growth::raycast::{ray_cast, RayCast};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 mod common;
@@ -253,7 +253,7 @@ fn cylinders_lie_between_their_inscribed_and_circumscribed_prisms() {
 #[test]
 #[ignore]
 fn calls() {
-    use growpath::growth::growth_function_with_gradient;
+    use growpath::geometry::growth::growth_function_with_gradient;
     let var = |k: &str, d: &str| std::env::var(k).unwrap_or_else(|_| d.to_string());
     let pair = var("GROWPATH_PAIR", "cylinder-box");
     let (ka, kb) = pair.split_once('-').unwrap();

@@ -4,9 +4,9 @@
 
 use std::sync::Arc;
 
-use growpath::convex::{ConvexBody, ConvexError, Shape, SupportMap};
-use growpath::growth::{growth_function, growth_function_closed_form, growth_function_closed_form_with_gradient, growth_function_with_gradient, penetration_growth_distance, PoseGradient};
-use growpath::raycast::{ray_cast, ray_cast_exact, ray_cast_with_gradient};
+use growpath::geometry::convex::{ConvexBody, ConvexError, Shape, SupportMap};
+use growpath::geometry::growth::{growth_function, growth_function_closed_form, growth_function_closed_form_with_gradient, growth_function_with_gradient, penetration_growth_distance, PoseGradient};
+use growpath::geometry::growth::raycast::{ray_cast, ray_cast_exact, ray_cast_with_gradient};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 mod common;

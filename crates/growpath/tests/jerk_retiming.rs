@@ -1,10 +1,10 @@
 //! Jerk-limited retiming: the time law's B-spline and time integral against closed forms, every
 //! limit on a dense resampling (jerk also by finite differences of q(t)), TOPP-RA as the limit.
 
-use growpath::jerk_retiming::{retime_jerk_limited, JerkRetimingOptions, TimeLaw};
-use growpath::model::park3r;
-use growpath::retiming::{retime, GeometricPath, RetimingLimits, RetimingOptions};
-use growpath::spline::{initial_guess, BoundaryState, SplineSpace};
+use growpath::timing::jerk_retiming::{retime_jerk_limited, JerkRetimingOptions, TimeLaw};
+use growpath::robot::model::park3r;
+use growpath::timing::retiming::{retime, GeometricPath, RetimingLimits, RetimingOptions};
+use growpath::path::spline::{initial_guess, BoundaryState, SplineSpace};
 
 fn paper_path_from(start: BoundaryState, goal: BoundaryState) -> GeometricPath {
     let space = SplineSpace::new(20, 1.0);
@@ -160,7 +160,7 @@ fn with_speeds(start_speed: f64, end_speed: f64) -> JerkRetimingOptions {
 }
 
 /// Every limit on `count` uniform samples, the jerk also by third differences of q(t).
-fn dense_check(r: &growpath::jerk_retiming::JerkLimitedRetiming, path: &GeometricPath, limits: &RetimingLimits, jerk: &[f64], count: usize) -> [f64; 4] {
+fn dense_check(r: &growpath::timing::jerk_retiming::JerkLimitedRetiming, path: &GeometricPath, limits: &RetimingLimits, jerk: &[f64], count: usize) -> [f64; 4] {
     let samples = r.sample_uniform(path, count);
     let torque = worst(&samples.tau, limits.torque.as_ref().unwrap());
     let velocity = worst(&samples.qd, limits.velocity.as_ref().unwrap());

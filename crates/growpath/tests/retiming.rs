@@ -1,9 +1,9 @@
 //! Time-optimal retiming (TOPP-RA) against brute force, closed forms and its own limits.
 
-use growpath::dynamics::{rnea, DynamicsData};
-use growpath::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
-use growpath::retiming::{retime, solve_lp2, GeometricPath, HalfPlane, RetimingLimits, RetimingOptions};
-use growpath::spline::{initial_guess, BoundaryState, SplineSpace};
+use growpath::robot::dynamics::{rnea, DynamicsData};
+use growpath::robot::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
+use growpath::timing::retiming::{retime, solve_lp2, GeometricPath, HalfPlane, RetimingLimits, RetimingOptions};
+use growpath::path::spline::{initial_guess, BoundaryState, SplineSpace};
 use nalgebra::{DMatrix, Isometry3, Matrix3, Unit, Vector3};
 
 /// A small deterministic generator (xorshift64*), uniform in [lo, hi).

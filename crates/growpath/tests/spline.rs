@@ -1,6 +1,6 @@
 //! The quintic B-spline path against independent formulas.
 
-use growpath::spline::{initial_guess, local_basis, quintic_polynomial, BoundaryState, SplineSpace};
+use growpath::path::spline::{initial_guess, local_basis, quintic_polynomial, BoundaryState, SplineSpace};
 
 /// Cardinal quintic B-spline with support [0, 6], from the truncated-power formula
 /// `N(u) = 1/120 sum_i (-1)^i C(6, i) (u - i)_+^5`, and its derivatives.

@@ -1,7 +1,7 @@
 //! Shared by the growth tests: a small deterministic generator (no extra crate) and random bodies.
 #![allow(dead_code)]
 
-use growpath::convex::ConvexBody;
+use growpath::geometry::convex::ConvexBody;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 /// Small deterministic generator (xorshift64*), so that the tests need no extra crate.

@@ -10,7 +10,7 @@
 //! coefficients that are non-zero there, and the paper's finite-difference gradient re-evaluates
 //! only the samples a perturbed coefficient touches. The work grows linearly with `k` and `l`.
 //! [`evaluate`], [`evaluate_with_gradient`] and [`evaluate_augmented`] run the kinematics and
-//! dynamics of two samples at a time, one per SIMD lane ([`crate::lanes`]), with the bits of one
+//! dynamics of two samples at a time, one per SIMD lane ([`crate::robot::lanes`]), with the bits of one
 //! sample at a time (the paper's finite differences, [`finite_difference_gradient`], one at a time).
 //!
 //! Self-collision: when the problem has self-collision link pairs (`PlanningProblem::
@@ -24,16 +24,16 @@
 //! Powell-Hestenes-Rockafellar term `psi = (max(0, lambda + rho g)^2 - lambda^2) / (2 rho)`;
 //! its exact gradient goes through the same per-sample chain rule.
 
-use crate::convex::ConvexBody;
-use crate::dynamics::{rnea, rnea_adjoint, DynamicsData};
-use crate::distance::{distance_at_least, distance_until, DistanceGradient};
-use crate::growth::{bounding_balls_disjoint, frame, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_at, use_closed_form, PairGrowth, PoseGradient};
-use crate::kinematics::Frame;
-use crate::kinematics::KinematicsData;
-use crate::lanes::{from_lanes, splat, F64x2, Real, SimdValue};
-use crate::model::JointType;
+use crate::geometry::convex::ConvexBody;
+use crate::robot::dynamics::{rnea, rnea_adjoint, DynamicsData};
+use crate::geometry::distance::{distance_at_least, distance_until, DistanceGradient};
+use crate::geometry::growth::{bounding_balls_disjoint, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_at, use_closed_form, PairGrowth, PoseGradient};
+use crate::geometry::frame::{frame, Frame};
+use crate::robot::kinematics::KinematicsData;
+use crate::robot::lanes::{from_lanes, splat, F64x2, Real, SimdValue};
+use crate::robot::model::JointType;
 use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
-use crate::spline::SUPPORT;
+use crate::path::spline::SUPPORT;
 use nalgebra::{Isometry3, Point3};
 
 /// Value of the objective and its two parts.
@@ -810,9 +810,9 @@ pub fn sample_trajectory(problem: &PlanningProblem, free: &[f64], ws: &mut CostW
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::park3r;
+    use crate::robot::model::park3r;
     use crate::problem::ActuatorLimits;
-    use crate::spline::BoundaryState;
+    use crate::path::spline::BoundaryState;
 
     #[test]
     fn samples_touched_matches_the_support_of_each_coefficient() {
@@ -836,7 +836,7 @@ mod tests {
 
     #[test]
     fn obstacles_beyond_reach_meet_no_link_body_in_any_configuration() {
-        use crate::convex::ConvexBody;
+        use crate::geometry::convex::ConvexBody;
         use crate::problem::Obstacle;
         use nalgebra::Vector3;
         let model = park3r();
@@ -854,7 +854,7 @@ mod tests {
         let mut kinematics = KinematicsData::new(&model);
         for step in 0..4000 {
             let q: Vec<f64> = (0..3).map(|j| 7.0 * ((step * (j + 2)) as f64 * 0.37 + j as f64).sin()).collect();
-            crate::kinematics::forward_kinematics(&model, &mut kinematics, &q);
+            crate::robot::kinematics::forward_kinematics(&model, &mut kinematics, &q);
             for (link, frame) in model.links.iter().zip(&kinematics.link_frames) {
                 for b in &link.bodies {
                     for (o, obstacle) in problem.obstacles.iter().enumerate() {
@@ -921,7 +921,7 @@ mod tests {
         // An odd and an even number of samples (the last pair has one sample or two).
         for samples in [100, 99] {
             let problem = crate::problem::paper_example(20, samples);
-            let free: Vec<f64> = crate::spline::initial_guess(problem.space(), &problem.start, &problem.goal, samples).iter().enumerate().map(|(i, c)| c + 0.05 * (1.3 * i as f64).sin()).collect();
+            let free: Vec<f64> = crate::path::spline::initial_guess(problem.space(), &problem.start, &problem.goal, samples).iter().enumerate().map(|(i, c)| c + 0.05 * (1.3 * i as f64).sin()).collect();
             let mut ws = CostWorkspace::new(&problem);
             let (mut side_by_side, mut one_at_a_time) = (vec![0.0; free.len()], vec![0.0; free.len()]);
             let value = evaluate_with_gradient(&problem, &free, 30.0, &mut ws, &mut side_by_side);

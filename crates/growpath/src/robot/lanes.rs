@@ -2,7 +2,7 @@
 //! the values of two samples computed lane by lane with the same operations, so that each lane
 //! holds the bits the `f64` code gives for its sample, at two lanes per SSE2 instruction.
 //!
-//! The cost (`crate::cost`) runs the inverse dynamics and its adjoint of two samples at a time;
+//! The cost (`crate::objective::cost`) runs the inverse dynamics and its adjoint of two samples at a time;
 //! the model's data stay `f64` and are broadcast to every lane where they enter ([`splat`]).
 //! Transcendental functions are taken lane by lane with `f64`'s own ([`sin_cos`]).
 

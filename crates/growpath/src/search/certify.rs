@@ -30,11 +30,11 @@
 
 use nalgebra::{DMatrix, Isometry3};
 
-use crate::convex::ConvexBody;
-use crate::distance::distance;
-use crate::growth::growth_function;
-use crate::kinematics::{forward_kinematics, KinematicsData};
-use crate::model::JointType;
+use crate::geometry::convex::ConvexBody;
+use crate::geometry::distance::distance;
+use crate::geometry::growth::growth_function;
+use crate::robot::kinematics::{forward_kinematics, KinematicsData};
+use crate::robot::model::JointType;
 use crate::problem::{BodyPair, PairOther, PlanningProblem};
 
 /// Settings of the certificate.
@@ -249,10 +249,10 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::convex::ConvexBody;
-    use crate::model::park3r;
+    use crate::geometry::convex::ConvexBody;
+    use crate::robot::model::park3r;
     use crate::problem::{ActuatorLimits, Obstacle};
-    use crate::spline::{initial_guess, BoundaryState};
+    use crate::path::spline::{initial_guess, BoundaryState};
     use nalgebra::{Point3, Vector3};
 
     fn problem(obstacles: Vec<Obstacle>, samples: usize) -> PlanningProblem {
@@ -299,8 +299,8 @@ mod tests {
         // (at 0.6 rad spacing), but passes through it at q_1 = 0.
         let p = problem(vec![plate(0.7)], 3);
         let free = initial_guess(p.space(), &p.start, &p.goal, p.samples());
-        let mut ws = crate::cost::CostWorkspace::new(&p);
-        let j_o = crate::cost::evaluate(&p, &free, 1.0, &mut ws).obstacle;
+        let mut ws = crate::objective::cost::CostWorkspace::new(&p);
+        let j_o = crate::objective::cost::evaluate(&p, &free, 1.0, &mut ws).obstacle;
         assert_eq!(j_o, 0.0, "samples must be clear");
         let cert = certify(&p, &free, &CertifyOptions::default());
         assert!(!cert.certified);

@@ -8,8 +8,9 @@
 use nalgebra::Point3;
 use rayon::prelude::*;
 
-use crate::convex::ConvexError;
-use crate::penalty::{solve_path, OptimizerOptions, PathSolution};
+use crate::geometry::convex::ConvexError;
+use crate::optimize::local_solve::solve_path;
+use crate::optimize::solution::{OptimizerOptions, PathSolution};
 use crate::problem::PlanningProblem;
 
 /// The path of one seed-point combination.

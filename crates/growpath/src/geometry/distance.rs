@@ -18,9 +18,9 @@
 
 use nalgebra::{Isometry3, Vector3};
 
-use crate::convex::ConvexBody;
-use crate::growth::PoseGradient;
-use crate::raycast::{closest, frames, Pair};
+use crate::geometry::convex::ConvexBody;
+use crate::geometry::growth::PoseGradient;
+use crate::geometry::gjk::{closest, frames, Pair};
 
 /// GJK stops when the bounds are this close, relative to the upper bound.
 pub const RELATIVE_TOLERANCE: f64 = 1e-9;

@@ -1,8 +1,4 @@
-//! Growth distance between convex bodies (Gilbert & Ong 1994; Park 1997, section 2).
-//!
-//! `sigma*(A, B) = min { sigma : A(sigma) ∩ B(sigma) ≠ ∅ }`, each body grown about its own seed
-//! point; `sigma* < 1` exactly when the bodies overlap. The penetration growth distance is
-//! `D^P = (d_A + d_B) max(0, 1 - sigma*)` (the avoidance constraint (3) asks `sum D^P^2 = 0`).
+//! The growth function of two polytopes in closed form (Park 1997, section 2).
 //!
 //! # Algorithm
 //! `sigma*` is the gauge of `K = (A - p_A) ⊕ (p_B - B)` at `Δ = p_B - p_A` (world seeds), so
@@ -19,51 +15,13 @@
 //! The gradient differentiates the maximising candidate's ratio with its combinatorics fixed
 //! (support vertices fixed to the bodies, the direction rotating with `A`, with `B`, or being the
 //! cross product of the two rotating edge directions).
-//!
-//! # Which method
-//! The closed form above needs face and edge data, so it serves polytope pairs only; every other
-//! pair (spheres, capsules, cylinders, custom support mappings, and mixed pairs) goes to the
-//! GJK ray cast of [`crate::raycast`], exact to a certified `1e-12` relative. For polytope pairs
-//! [`use_closed_form`] picks whichever is faster: the closed form for two parallelepipeds (boxes),
-//! the ray cast otherwise (its cost grows with the vertex count, not with the edge pairs).
 
-use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
-use crate::convex::{ConvexBody, Cuboid, Parallelepiped};
-use crate::kinematics::{pose_of, Frame};
-use crate::raycast;
+use crate::geometry::convex::{ConvexBody, Cuboid, Parallelepiped};
+use crate::geometry::frame::Frame;
 
-/// Derivative of a scalar with respect to the pose of a body, as the pairing with a world-frame
-/// twist: moving the body with angular velocity `w` and origin velocity `v` (a world point `x`
-/// of the body then moves at `v + w × x`) changes the scalar at rate `angular·w + linear·v`.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct PoseGradient {
-    pub angular: Vector3<f64>,
-    pub linear: Vector3<f64>,
-}
-
-impl std::ops::Mul<f64> for PoseGradient {
-    type Output = PoseGradient;
-    fn mul(self, s: f64) -> PoseGradient {
-        PoseGradient { angular: self.angular * s, linear: self.linear * s }
-    }
-}
-
-/// The growth function with its derivatives with respect to the poses of both bodies.
-#[derive(Clone, Copy, Debug)]
-pub struct Growth {
-    pub sigma: f64,
-    pub grad_a: PoseGradient,
-    pub grad_b: PoseGradient,
-}
-
-/// The penetration growth distance with its derivatives with respect to the poses of both bodies.
-#[derive(Clone, Copy, Debug)]
-pub struct Penetration {
-    pub value: f64,
-    pub grad_a: PoseGradient,
-    pub grad_b: PoseGradient,
-}
+use super::value::{Growth, PoseGradient};
 
 /// Which candidate direction attains `sigma*` (local-frame data, sign included).
 #[derive(Clone, Copy, Debug)]
@@ -79,8 +37,8 @@ enum Winner {
 }
 
 #[derive(Clone, Copy, Debug)]
-struct Best {
-    sigma: f64,
+pub(super) struct Best {
+    pub(super) sigma: f64,
     sign: f64,
     winner: Winner,
 }
@@ -141,7 +99,7 @@ fn eval_candidate(a: &ConvexBody, b: &ConvexBody, m: &Vector3<f64>, to_b: impl F
 /// The closed form for bodies placed by `frame_a` and `frame_b` (rotation matrices). Every
 /// candidate is a lower bound of `sigma*`, so the search stops at the first that reaches
 /// `stop_at`: the result is `sigma*` when below `stop_at`, else a lower bound `>= stop_at`.
-fn solve(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame, stop_at: f64) -> Best {
+pub(super) fn solve(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame, stop_at: f64) -> Best {
     let (ra, rb) = (frame_a.rotation.matrix(), frame_b.rotation.matrix());
     let (ta, tb) = (&frame_a.translation.vector, &frame_b.translation.vector);
     if let (Some(box_a), Some(box_b)) = (&a.parallelepiped, &b.parallelepiped) {
@@ -341,96 +299,8 @@ fn solve_cuboids(a: &ConvexBody, box_a: &Cuboid, ra: &Matrix3<f64>, ta: &Vector3
     best
 }
 
-/// Whether the pair goes to the closed form (both polytopes, and both parallelepipeds) rather
-/// than to the ray cast; both are exact, this is the faster (see benchmarks/RESULTS.md).
-#[inline]
-pub fn use_closed_form(a: &ConvexBody, b: &ConvexBody) -> bool {
-    a.parallelepiped.is_some() && b.parallelepiped.is_some()
-}
-
-/// The [`Frame`] of a pose.
-#[inline]
-pub fn frame(pose: &Isometry3<f64>) -> Frame {
-    Frame::from_parts(pose.translation, pose.rotation.to_rotation_matrix())
-}
-
-/// `sigma*` of bodies `a` and `b` placed in the world by `pose_a` and `pose_b`.
-pub fn growth_function(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
-    if use_closed_form(a, b) {
-        solve(a, &frame(pose_a), b, &frame(pose_b), f64::INFINITY).sigma
-    } else {
-        raycast::ray_cast(a, pose_a, b, pose_b).sigma
-    }
-}
-
-/// `sigma*` of a pair placed by frames when the bodies overlap (`sigma* < 1`), keeping what its
-/// gradient needs: for a closed-form pair the maximising candidate, so that a caller that wants
-/// the gradient only where they overlap (the obstacle term of the cost) solves the pair once,
-/// and stops at the first candidate that proves them apart. A ray-cast pair gets the frames as
-/// quaternion poses.
-pub struct PairGrowth<'a> {
-    pub sigma: f64,
-    a: &'a ConvexBody,
-    frame_a: &'a Frame,
-    b: &'a ConvexBody,
-    frame_b: &'a Frame,
-    /// `None` for a ray-cast pair.
-    best: Option<Best>,
-}
-
-impl<'a> PairGrowth<'a> {
-    /// The pair with its [`growth_function`] when that is below 1, else `None`.
-    pub fn overlapping(a: &'a ConvexBody, frame_a: &'a Frame, b: &'a ConvexBody, frame_b: &'a Frame) -> Option<Self> {
-        let (sigma, best) = if use_closed_form(a, b) {
-            let best = solve(a, frame_a, b, frame_b, 1.0);
-            (best.sigma, Some(best))
-        } else {
-            (raycast::ray_cast(a, &pose_of(frame_a), b, &pose_of(frame_b)).sigma, None)
-        };
-        (sigma < 1.0).then_some(PairGrowth { sigma, a, frame_a, b, frame_b, best })
-    }
-
-    /// [`growth_function_with_gradient`] of the pair, from the same solve for a closed-form pair.
-    pub fn gradient(&self) -> Growth {
-        match &self.best {
-            Some(best) => closed_form_gradient(self.a, self.frame_a, self.b, self.frame_b, best),
-            None => raycast::ray_cast_with_gradient(self.a, &pose_of(self.frame_a), self.b, &pose_of(self.frame_b)),
-        }
-    }
-}
-
-/// `sigma*` of two polytopes by the closed form (whatever `use_closed_form` says).
-///
-/// Panics if a body is not a polytope.
-pub fn growth_function_closed_form(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
-    assert!(a.is_polytope() && b.is_polytope(), "growth_function_closed_form: both bodies must be polytopes");
-    solve(a, &frame(pose_a), b, &frame(pose_b), f64::INFINITY).sigma
-}
-
-/// `sigma*` with its gradient with respect to both poses.
-pub fn growth_function_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Growth {
-    if use_closed_form(a, b) {
-        closed_form_with_gradient(a, pose_a, b, pose_b)
-    } else {
-        raycast::ray_cast_with_gradient(a, pose_a, b, pose_b)
-    }
-}
-
-/// The closed form with its gradient (whatever `use_closed_form` says).
-///
-/// Panics if a body is not a polytope.
-pub fn growth_function_closed_form_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Growth {
-    assert!(a.is_polytope() && b.is_polytope(), "growth_function_closed_form_with_gradient: both bodies must be polytopes");
-    closed_form_with_gradient(a, pose_a, b, pose_b)
-}
-
-fn closed_form_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Growth {
-    let (frame_a, frame_b) = (frame(pose_a), frame(pose_b));
-    closed_form_gradient(a, &frame_a, b, &frame_b, &solve(a, &frame_a, b, &frame_b, f64::INFINITY))
-}
-
 /// The gradient of the closed form's `sigma*` from its solve `best`.
-fn closed_form_gradient(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame, best: &Best) -> Growth {
+pub(super) fn closed_form_gradient(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b: &Frame, best: &Best) -> Growth {
     let (ra, rb) = (frame_a.rotation.matrix(), frame_b.rotation.matrix());
     let s = best.sign;
     // World direction n, and the rotational part of dn as linear maps of w_A and w_B:
@@ -475,53 +345,4 @@ fn closed_form_gradient(a: &ConvexBody, frame_a: &Frame, b: &ConvexBody, frame_b
         grad_a: PoseGradient { angular: ang_a * inv, linear: -n * inv },
         grad_b: PoseGradient { angular: ang_b * inv, linear: n * inv },
     }
-}
-
-/// Whether the balls about the seeds containing the bodies are disjoint: then `sigma* > 1`
-/// (the grown bodies stay inside balls of radius `sigma r` about the seeds, which are disjoint
-/// for every `sigma <= 1`; indeed `sigma* >= |p_B - p_A| / (r_A + r_B) > 1`).
-#[inline]
-pub fn seed_balls_disjoint(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> bool {
-    let dist = ((pose_b * b.seed()) - (pose_a * a.seed())).norm();
-    dist > a.max_vertex_distance_from_seed() + b.max_vertex_distance_from_seed()
-}
-
-/// [`seed_balls_disjoint`] for bodies whose seeds are at the world points `seed_a` and `seed_b`
-/// (compared squared: no square root).
-#[inline]
-pub fn seed_balls_disjoint_at(a: &ConvexBody, seed_a: &Point3<f64>, b: &ConvexBody, seed_b: &Point3<f64>) -> bool {
-    (seed_b - seed_a).norm_squared() > (a.max_vertex_distance_from_seed() + b.max_vertex_distance_from_seed()).powi(2)
-}
-
-/// Whether balls containing the bodies are disjoint, so the bodies are, and then `sigma* > 1`
-/// (for `sigma <= 1` each grown body lies inside the body itself, which is convex and contains
-/// its seed). The broad phase of `D^P`: it tries the balls about the vertex means (tight for
-/// boxes whatever the seed) and then the balls about the seeds.
-#[inline]
-pub fn bounding_balls_disjoint(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> bool {
-    let dist = ((pose_b * b.ball_centre) - (pose_a * a.ball_centre)).norm();
-    dist > a.ball_radius + b.ball_radius || seed_balls_disjoint(a, pose_a, b, pose_b)
-}
-
-/// The penetration growth distance `D^P = (d_A + d_B) max(0, 1 - sigma*)`.
-pub fn penetration_growth_distance(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> f64 {
-    if bounding_balls_disjoint(a, pose_a, b, pose_b) {
-        return 0.0;
-    }
-    let sigma = growth_function(a, pose_a, b, pose_b);
-    (a.half_diameter() + b.half_diameter()) * (1.0 - sigma).max(0.0)
-}
-
-/// `D^P` with its gradient with respect to both poses (zero where `sigma* >= 1`).
-pub fn penetration_growth_distance_with_gradient(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Penetration {
-    let zero = Penetration { value: 0.0, grad_a: PoseGradient::default(), grad_b: PoseGradient::default() };
-    if bounding_balls_disjoint(a, pose_a, b, pose_b) {
-        return zero;
-    }
-    let g = growth_function_with_gradient(a, pose_a, b, pose_b);
-    if g.sigma >= 1.0 {
-        return zero;
-    }
-    let scale = a.half_diameter() + b.half_diameter();
-    Penetration { value: scale * (1.0 - g.sigma), grad_a: g.grad_a * (-scale), grad_b: g.grad_b * (-scale) }
 }

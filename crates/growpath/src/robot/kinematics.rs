@@ -5,15 +5,13 @@
 //! and a revolute joint about a coordinate axis of its frame (the usual case) mixes two columns of
 //! the rotation. Quaternion poses are made on demand ([`KinematicsData::link_pose`]).
 //!
-//! The number type `T` is `f64` or lanes of several samples ([`crate::lanes`]).
+//! The number type `T` is `f64` or lanes of several samples ([`crate::robot::lanes`]).
 
-use nalgebra::{Isometry3, IsometryMatrix3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 
-use crate::lanes::{identity, matrix_by_lane, sin_cos, splat, splat_matrix, splat_vector, zeros, Real};
-use crate::model::{Joint, JointType, RobotModel};
-
-/// A placement by rotation matrix and translation.
-pub type Frame<T = f64> = IsometryMatrix3<T>;
+use crate::geometry::frame::{pose_of, Frame};
+use crate::robot::lanes::{identity, matrix_by_lane, sin_cos, splat, splat_matrix, splat_vector, zeros, Real};
+use crate::robot::model::{Joint, JointType, RobotModel};
 
 /// Workspace of forward kinematics for one model.
 #[derive(Clone, Debug)]
@@ -60,11 +58,6 @@ impl KinematicsData {
     pub fn link_pose(&self, i: usize) -> Isometry3<f64> {
         pose_of(&self.link_frames[i])
     }
-}
-
-/// The pose (unit quaternion rotation) of a frame.
-pub fn pose_of(frame: &Frame) -> Isometry3<f64> {
-    Isometry3::from_parts(frame.translation, UnitQuaternion::from_rotation_matrix(&frame.rotation))
 }
 
 /// The motion of a joint at coordinate `q`: the pose of its child link in the joint frame.

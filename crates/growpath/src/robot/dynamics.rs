@@ -19,14 +19,15 @@
 //! inertia about it) and applied to a motion without forming the 6x6 spatial matrix; only
 //! [`rnea_derivatives`] builds the matrices for its tangent sweeps and composite inertias.
 //!
-//! [`rnea`] and [`rnea_adjoint`] take the number type `T` of [`crate::lanes`]: `f64`, or the lanes
+//! [`rnea`] and [`rnea_adjoint`] take the number type `T` of [`crate::robot::lanes`]: `f64`, or the lanes
 //! of several samples computed side by side.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
 
-use crate::kinematics::{forward_kinematics, Frame, KinematicsData};
-use crate::lanes::{splat, splat_matrix, splat_vector, zeros, Real};
-use crate::model::{Inertia, RobotModel};
+use crate::geometry::frame::Frame;
+use crate::robot::kinematics::{forward_kinematics, KinematicsData};
+use crate::robot::lanes::{splat, splat_matrix, splat_vector, zeros, Real};
+use crate::robot::model::{Inertia, RobotModel};
 
 /// A spatial motion vector `(angular; linear)`, world frame, at the world origin.
 type Motion<T = f64> = Vector6<T>;

@@ -7,7 +7,7 @@
 
 use nalgebra::{Isometry3, Matrix3, Point3, Unit, Vector3};
 
-use crate::convex::ConvexBody;
+use crate::geometry::convex::ConvexBody;
 
 /// How a joint moves its child link.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -1,7 +1,7 @@
 //! Time-optimal motion along a fixed geometric path: the future work of Park (1997), section 6.
 //!
 //! # Problem
-//! The optimal path of [`crate::penalty`] is a quintic B-spline `q(s)`, `s in [0, k]` the paper's
+//! The optimal path of [`crate::optimize::penalty`] is a quintic B-spline `q(s)`, `s in [0, k]` the paper's
 //! path parameter (`s = beta t` on the original fixed-time motion). Here `s` keeps that meaning but
 //! its time law `s(t)` is free: with `x = sdot^2` and `u = sddot`, the joint velocity is
 //! `q_s sdot`, the acceleration `q_s u + q_ss x`, and the torque (eq. (1))
@@ -16,7 +16,7 @@
 //! `|q_s,i| sdot <= omega_i^max` (a bound on `x` alone), optionally `|qdd_i| <= alpha_i^max`; the
 //! path speed is prescribed at both ends (zero by default). Jerk limits are not handled here: they
 //! are not convex in `(u, x)` and the piecewise-constant `u` of this scheme has unbounded jerk at
-//! the grid points; [`crate::jerk_retiming`] adds them with a smooth time law.
+//! the grid points; [`crate::timing::jerk_retiming`] adds them with a smooth time law.
 //!
 //! # Method: TOPP-RA (Pham & Pham 2018, reachability analysis)
 //! The path is cut into `N` equal intervals, `s_0 = 0 < ... < s_N = k`, with `x_i = sdot(s_i)^2`
@@ -51,9 +51,9 @@ use std::fmt;
 
 use nalgebra::DMatrix;
 
-use crate::dynamics::{rnea, DynamicsData};
-use crate::model::RobotModel;
-use crate::spline::SplineSpace;
+use crate::robot::dynamics::{rnea, DynamicsData};
+use crate::robot::model::RobotModel;
+use crate::path::spline::SplineSpace;
 
 /// Stands for "unbounded" in the LPs: `|u| <= UNBOUNDED`, `x <= UNBOUNDED`.
 pub const UNBOUNDED: f64 = 1e12;
@@ -322,7 +322,7 @@ pub struct RetimedSamples {
     pub qd: Vec<Vec<f64>>,
     pub qdd: Vec<Vec<f64>>,
     pub tau: Vec<Vec<f64>>,
-    /// Joint jerk `qddd`: only for time laws with a bounded jerk ([`crate::jerk_retiming`]);
+    /// Joint jerk `qddd`: only for time laws with a bounded jerk ([`crate::timing::jerk_retiming`]);
     /// empty for TOPP-RA, whose jerk is impulsive at the grid points.
     pub qddd: Vec<Vec<f64>>,
 }

@@ -1,4 +1,4 @@
-//! Jerk-limited retiming along a fixed geometric path: the limits of [`crate::retiming`] plus
+//! Jerk-limited retiming along a fixed geometric path: the limits of [`crate::timing::retiming`] plus
 //! `|qddd_i| <= j_i^max`, from rest to rest or with given start and end path speeds.
 //!
 //! # Why not TOPP-RA
@@ -31,7 +31,7 @@
 //!
 //! Held non-zero speeds first pass an exact necessary test at the end itself: some
 //! `(sddot, sdddot)` must meet the jerk, torque and acceleration limits there (a 2-D LP,
-//! [`crate::retiming::solve_lp2`]); a joint with `q_s = q_ss = 0` at the end, say, has the jerk
+//! [`crate::timing::retiming::solve_lp2`]); a joint with `q_s = q_ss = 0` at the end, say, has the jerk
 //! `q_sss sdot^3` there whatever the law. If not, the error names the end and the joint(s).
 //!
 //! # Method: convex-concave procedure (sequential convex programming, feasible iterates)
@@ -80,8 +80,8 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
-use crate::dynamics::DynamicsData;
-use crate::retiming::{
+use crate::robot::dynamics::DynamicsData;
+use crate::timing::retiming::{
     infeasible_error, input_error, joint_label, retime, scaled, solve_lp2, uniform_times, GeometricPath, HalfPlane, PathPoint, RetimedSamples, Retiming, RetimingError, RetimingLimits, RetimingOptions, UNBOUNDED,
 };
 

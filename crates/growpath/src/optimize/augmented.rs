@@ -31,30 +31,14 @@
 //! the measure falling below 0.9 of its best (a local minimum of the violation: reported as not
 //! converged, like a path of the penalty mode that keeps `J_o` above its tolerance).
 
-use crate::bfgs::{minimize, Objective};
-use crate::cost::{constraint_family, constraints_per_sample, evaluate_augmented, AugmentedTerms, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
-use crate::penalty::{bfgs_options, OptimizerOptions, PathSolution, PenaltyRun};
+use crate::optimize::bfgs::{minimize, Objective};
+use crate::objective::cost::{constraint_family, constraints_per_sample, evaluate_augmented, AugmentedTerms, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
+use crate::optimize::solution::{bfgs_options, ConstraintReport, OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
 
 /// The outer loop gives up (infeasible local minimum) after this many outer iterations without
 /// the constraint measure falling below 0.9 of its best.
 const STALL_LIMIT: usize = 6;
-
-/// How well a path meets the hard constraints.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ConstraintReport {
-    /// Largest violation `max(0, g_i)` of the original (untightened, scaled) constraints of each
-    /// family of `CONSTRAINT_FAMILIES`, over all samples.
-    pub max_violation: [f64; 4],
-    /// All of them within the tolerance.
-    pub feasible: bool,
-    /// Smallest clearance (Euclidean distance, or minus the penetration) over the samples and body pairs (m)
-    /// (only pairs the ball bound cannot clear are evaluated; infinite if there are no pairs).
-    pub min_clearance: f64,
-    /// Outer iterations (BFGS runs) and the final penalty `rho`.
-    pub outer_iterations: usize,
-    pub rho: f64,
-}
 
 struct AugmentedCost<'a> {
     problem: &'a PlanningProblem,
@@ -162,14 +146,15 @@ pub fn solve_path_augmented(problem: &PlanningProblem, start: &[f64], options: &
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
-    use crate::cost::{evaluate_augmented, AugmentedTerms};
-    use crate::model::park3r;
+    use crate::objective::cost::{evaluate_augmented, AugmentedTerms};
+    use crate::robot::model::park3r;
     use crate::problem::{ActuatorLimits, HardConstraints};
-    use crate::spline::{initial_guess, BoundaryState};
+    use crate::path::spline::{initial_guess, BoundaryState};
 
-    fn problem() -> PlanningProblem {
+    /// park3r between two rest postures, torque limits on and a 2.5 rad/s velocity limit on joint 1.
+    pub(crate) fn problem() -> PlanningProblem {
         PlanningProblem::new(
             park3r(),
             vec![],
@@ -218,7 +203,7 @@ mod tests {
         // A box near the path and a 0.3 m margin: first apart from every link (Euclidean
         // clearances active), then where a link passes through it (overlaps active too).
         for (centre, overlapping) in [([0.7, 0.0, 0.9], false), ([0.7, 0.0, 0.55], true)] {
-            let cube = crate::convex::ConvexBody::cuboid(&nalgebra::Isometry3::identity(), &nalgebra::Vector3::new(0.1, 0.1, 0.1), nalgebra::Point3::origin());
+            let cube = crate::geometry::convex::ConvexBody::cuboid(&nalgebra::Isometry3::identity(), &nalgebra::Vector3::new(0.1, 0.1, 0.1), nalgebra::Point3::origin());
             let mut p = problem().with_constraints(Some(HardConstraints { clearance: 0.3, ..HardConstraints::default() }));
             p.obstacles = vec![crate::problem::Obstacle { name: "cube".into(), body: cube, pose: nalgebra::Isometry3::translation(centre[0], centre[1], centre[2]) }];
             let p = p.with_self_collision(vec![(0, 2)]);
@@ -254,33 +239,19 @@ mod tests {
         let (without, with) = (make(vec![]), make(vec![(0, 2)]));
         let x = initial_guess(with.space(), &with.start, &with.goal, with.samples());
         let mut ws = CostWorkspace::new(&with);
-        assert_eq!(crate::cost::evaluate(&without, &x, 1.0, &mut ws).obstacle, 0.0);
+        assert_eq!(crate::objective::cost::evaluate(&without, &x, 1.0, &mut ws).obstacle, 0.0);
         let mut g = vec![0.0; x.len()];
-        let value = crate::cost::evaluate_with_gradient(&with, &x, 1.0, &mut ws, &mut g);
+        let value = crate::objective::cost::evaluate_with_gradient(&with, &x, 1.0, &mut ws, &mut g);
         assert!(value.obstacle > 1e-4, "J_o = {}", value.obstacle);
         for i in 0..x.len() {
             let h = 1e-7;
             let mut xp = x.clone();
             xp[i] += h;
-            let fp = crate::cost::evaluate(&with, &xp, 1.0, &mut ws).total;
+            let fp = crate::objective::cost::evaluate(&with, &xp, 1.0, &mut ws).total;
             xp[i] -= 2.0 * h;
-            let fm = crate::cost::evaluate(&with, &xp, 1.0, &mut ws).total;
+            let fm = crate::objective::cost::evaluate(&with, &xp, 1.0, &mut ws).total;
             let fd = (fp - fm) / (2.0 * h);
             assert!((fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "coefficient {i}: exact {} vs differences {fd}", g[i]);
         }
-    }
-
-    #[test]
-    fn velocity_limit_is_met_exactly() {
-        // The straight-line path needs |qd_1| up to 1.875 * 2 = 3.75 rad/s > 2.5: the limit binds.
-        let p = problem();
-        let solution = crate::penalty::solve_path(&p, &OptimizerOptions::default());
-        let report = solution.constraints.clone().unwrap();
-        assert!(solution.converged, "{}", solution.message);
-        assert!(report.feasible && report.max_violation.iter().all(|&v| v <= 0.0), "{report:?}");
-        let mut ws = CostWorkspace::new(&p);
-        let traj = crate::cost::sample_trajectory(&p, &solution.free, &mut ws);
-        let peak = traj.velocity.iter().map(|v| v[0].abs()).fold(0.0, f64::max);
-        assert!(peak <= 2.5 && peak > 2.5 * (1.0 - 1e-4), "peak |qd_1| = {peak}");
     }
 }

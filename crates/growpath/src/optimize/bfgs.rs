@@ -4,8 +4,8 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::cost::CostValue;
-use crate::line_search::{brent, golden_section, strong_wolfe, LineSearchOutcome};
+use crate::objective::cost::CostValue;
+use crate::optimize::line_search::{brent, golden_section, strong_wolfe, LineSearchOutcome};
 
 /// A function to minimise, with the parts of the cost it reports.
 pub trait Objective {
