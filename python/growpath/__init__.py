@@ -9,8 +9,7 @@ Manipulator Dynamics", KSPE, c. 1997).
     path = growpath.solve_seed(problem, (0, 0), method="paper")  # one combination, paper's optimiser
 """
 
-__version__ = "0.1.0"
-
+from growpath._version import __version__  # noqa: F401  (the package version, growpath.__version__)
 from growpath import _core  # noqa: E402
 from growpath.planner import BfgsRun, PathResult, SearchResult, Trajectory, build_planner, global_search, solve_seed  # noqa: E402
 from growpath.problem import Problem, ProblemError, load_problem, paper_example, problem_from_dict  # noqa: E402

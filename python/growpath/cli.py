@@ -3,7 +3,7 @@
     growpath solve FILE [--out DIR] [--method fast|paper] [--threads N] [--retime [--jerk-limit J]]
     growpath demo [--out DIR] [--method fast|paper|both] [--threads N] [--no-retime]
     growpath bench [--quick]
-    growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--jerk-limit ...] [--grid N]   (see growpath.retime)
+    growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--jerk-limit ...] [--grid N]   (growpath.retime)
     growpath plot RESULT.json [--out DIR] [--retimed RETIMED.json]
     growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL]
 
@@ -25,13 +25,16 @@ Bad input gets one line on stderr and exit status 2; nothing is written.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import threading
 import time
+from pathlib import Path
 
 from growpath.planner import SearchResult, global_search
 from growpath.problem import Problem, ProblemError, load_problem, paper_example
-from growpath.results import load_results, write_results
+from growpath.results import REFERENCE_COLUMNS, TABLE_COLUMNS, load_results, table_data, write_results
+from growpath.retime import RetimedTrajectory, load_retimed, retime, retime_results, retime_table, write_retimed
 
 EXIT_INPUT_ERROR = 2
 
@@ -68,96 +71,6 @@ class Progress:
         if self.interactive:
             self.stream.write("\n")
             self.stream.flush()
-
-
-def _fmt_searches(searches) -> str:
-    return " / ".join(str(s) for s in searches) if searches else "-"
-
-
-#: The columns of the Table-4 form: (title, width, alignment) for the text table.
-TABLE_COLUMNS = (("path", 12, "<"), ("seeds", 8, "<"), ("BFGS runs", 9, ">"), ("line searches", 15, ">"),
-                 ("J_d*", 9, ">"), ("J_o*", 9, ">"), ("conv.", 5, ">"))
-REFERENCE_COLUMNS = (("ref. runs", 9, ">"), ("line searches", 15, ">"), ("J_d*", 7, ">"), ("J_o*", 9, ">"), ("dJ_d", 7, ">"))
-
-
-def _mm(metres) -> str:
-    return "-" if metres is None else f"{1000 * metres:.3f}"
-
-
-def _violation(v) -> str:
-    return "-" if v is None else "0" if v == 0 else f"{v:.1e}"
-
-
-def check_cells(constraints: dict | None, certificate: dict | None) -> list[tuple[str, str]]:
-    """A path's hard-constraint report and clearance certificate (as stored in results) as
-    (title, cell) pairs, [] where it has neither: in the constrained mode whether the constraints
-    hold, the largest scaled violation per family and the smallest clearance at the samples;
-    with body pairs to check, whether the clearance over [0, T] is certified and its bound (or
-    where it fails). Shared by the report's table and the viewer's panel."""
-    cells = []
-    if constraints is not None:
-        families = constraints["max_violation"]
-        cells += [("hard constraints met", "yes" if constraints["feasible"] else "NO"),
-                  ("max. scaled violation (" + " / ".join(k.replace("_", " ") for k in families) + ")",
-                   " / ".join(_violation(v) for v in families.values())),
-                  ("clearance at the samples (mm)", _mm(constraints.get("min_clearance")))]
-    if certificate is not None and certificate.get("pairs"):
-        where = certificate.get("penetration") or certificate.get("undecided")
-        bound = (_mm(certificate["min_clearance"]) if certificate["certified"] or where is None else
-                 f"{'overlap' if certificate.get('penetration') else 'undecided'} at t = {where[0]:.4g} s")
-        cells += [("clearance certified over [0, T]", "yes" if certificate["certified"] else "NO"),
-                  ("certified clearance (mm)", bound)]
-    return cells
-
-
-def table_data(result: SearchResult) -> dict:
-    """The cells of the search's Table 4 (formatted numbers, unpadded) and its notes, shared by the
-    text table below and the HTML report: ``rows[r]`` has "cells" (one per :data:`TABLE_COLUMNS`),
-    "reference" (one per :data:`REFERENCE_COLUMNS`, or None), "checks" (one per title of
-    "check_columns": :func:`check_cells`, "-" where a path lacks one; the report shows them, the
-    text table keeps the paper's form and has the best path's in its notes), "label", "best" and
-    "converged"; "has_reference" says whether the problem gives reference numbers at all."""
-    has_reference = bool(result.problem.references)
-    checks = [dict(check_cells(p.constraints, p.certificate)) for p in result.paths]
-    check_columns = list(dict.fromkeys(title for c in checks for title in c))
-    rows = []
-    for i, p in enumerate(result.paths):
-        mark = "*" if i == result.best_index else " "
-        cells = [p.label + mark, str(list(p.combination)), str(p.bfgs_runs), _fmt_searches(p.line_searches),
-                 f"{p.J_d:.4f}", f"{p.J_o:.2e}", "yes" if p.converged else "NO"]
-        ref = result.problem.reference_for(p.combination)
-        reference = None
-        if has_reference and ref is not None:
-            reference = [
-                str(ref.bfgs_runs) if ref.bfgs_runs is not None else "-",
-                _fmt_searches(ref.line_searches),
-                f"{ref.J_d:.3f}" if ref.J_d is not None else "-",
-                f"{ref.J_o:.2e}" if ref.J_o is not None else "-",
-                f"{100 * (p.J_d - ref.J_d) / ref.J_d:+.1f}%" if ref.J_d else "-",
-            ]
-        rows.append({"label": p.label, "best": i == result.best_index, "converged": p.converged, "cells": cells, "reference": reference,
-                     "checks": [checks[i].get(title, "-") for title in check_columns]})
-    best = result.best
-    notes = [f"* global optimum: {best.label!r}, J_d* = {best.J_d:.6f}" if best else "no combination converged"]
-    if best is not None and best.constraints is not None:
-        c = best.constraints
-        worst = ", ".join(f"{k} {v:.1e}" for k, v in c["max_violation"].items())
-        notes.append(f"  hard constraints {'met' if c['feasible'] else 'NOT met'} at the {best.samples} + 1 samples "
-                     f"(largest scaled violation: {worst}); sample clearance >= {1000 * c['min_clearance']:.2f} mm")
-    if best is not None and best.certificate is not None and best.certificate.get("pairs"):
-        cert = best.certificate
-        if cert["certified"]:
-            notes.append(f"  certified clearance over [0, T]: {1000 * cert['min_clearance']:.3f} mm "
-                         f"(Euclidean lower bound, {cert['pairs']} body pairs, {cert['refinements']} instants between samples)")
-        else:
-            where = cert["penetration"] or cert["undecided"]
-            what = "overlap" if cert["penetration"] else "not certified"
-            notes.append(f"  continuous clearance: {what} at t = {where[0]:.4g} s ({where[1]})")
-    for p in result.paths:
-        if not p.converged:
-            notes.append(f"not converged: {p.label!r}: {p.message}")
-    notes.append(f"{result.method}: {len(result.paths)} combinations in {result.wall_time:.3f} s")
-    return {"has_reference": has_reference, "check_columns": check_columns, "rows": rows, "notes": notes}
 
 
 def _cells(cells, columns) -> str:
@@ -199,7 +112,7 @@ def _robot_line(problem: Problem) -> str | None:
             + (f" (SRDF {problem.urdf.srdf})" if problem.urdf.srdf else ""))
 
 
-def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retime: bool = False, jerk_limit=None) -> int:
+def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retiming: bool = False, jerk_limit=None) -> int:
     line = _robot_line(problem)
     if line:
         print(line)
@@ -209,9 +122,7 @@ def _run(problem: Problem, methods: list[str | None], out: str | None, threads: 
         print()
     retimed = [None] * len(results)
     targets = [None if out is None else (out if len(results) == 1 else f"{out}/{r.method}") for r in results]
-    if retime:
-        from growpath.retime import retime_search
-
+    if retiming:
         for n, (result, target) in enumerate(zip(results, targets)):
             status, retimed[n] = retime_search(result, target, jerk_limit)
             if status != 0:
@@ -239,6 +150,120 @@ def _plot(results_file, out, retimed=None, retimed_dir=None, data=None) -> None:
     print("wrote " + ", ".join(str(p) for p in written.values()))
 
 
+# ---------------------------------------------------------------------------------------------
+# growpath retime, and solve/demo --retime (growpath.retime)
+
+
+def add_retime_arguments(parser) -> None:
+    """The options of ``growpath retime RESULT.json``."""
+    parser.add_argument("results", help="results.json written by 'growpath solve' or 'growpath demo'")
+    parser.add_argument("--out", help="folder for retimed.json, retimed_<path>.csv, the figures, and viewer.html and report.html "
+                                      "(both timings of every path)")
+    parser.add_argument("--torque-limit", help="comma-separated per-joint torque limits (default: the problem's tau^c)")
+    parser.add_argument("--velocity-limit", help="comma-separated per-joint velocity limits (default: the problem's omega^c)")
+    parser.add_argument("--acceleration-limit", help="comma-separated per-joint acceleration limits (default: none)")
+    add_jerk_argument(parser)
+    parser.add_argument("--grid", type=int, default=1000, help="grid intervals (default 1000)")
+    parser.add_argument("--safety-factor", type=float, default=1.0, help="scale every limit by this factor in (0, 1]")
+    parser.add_argument("--no-figures", action="store_true", help="skip the figures (viewer.html and report.html are still written)")
+
+
+def add_jerk_argument(parser) -> None:
+    """``--jerk-limit`` (``growpath retime`` and ``growpath solve --retime``)."""
+    parser.add_argument("--jerk-limit", help="comma-separated per-joint jerk limits, or 'problem' for the problem's zeta^c "
+                                             "(default: none, TOPP-RA); the motion is then jerk-limited")
+
+
+def jerk_option(text: str | None, dof: int | None = None):
+    """The value of ``--jerk-limit`` for :func:`retime`: None, "problem" or per-joint numbers
+    (``dof`` of them, if given); ValueError naming the option otherwise."""
+    if text is None or text.strip() == "problem":
+        return None if text is None else "problem"
+    values = _numbers(text, "--jerk-limit")
+    if dof is not None and len(values) != dof:
+        raise ValueError(f"--jerk-limit: expected {dof} values (one per joint) or 'problem', got {text!r}")
+    return values
+
+
+def _numbers(text: str | None, option: str):
+    if text is None:
+        return None
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise ValueError(f"{option}: expected comma-separated numbers, got {text!r}") from None
+
+
+def _show_retimed(retimed: list[RetimedTrajectory], best_label: str | None, out: str | None, figures: bool) -> None:
+    print(retime_table(retimed, best_label))
+    if out is not None:
+        written = write_retimed(retimed, out, figures=figures)
+        print(f"wrote {len(written)} files to {out} (retimed.json, CSV per path" + (", figures)" if figures else ")"))
+
+
+def _check_options(args) -> None:
+    if args.grid < 1:
+        raise ValueError(f"--grid: must be an integer >= 1, got {args.grid}")
+    if not (0.0 < args.safety_factor <= 1.0):
+        raise ValueError(f"--safety-factor: must be in (0, 1], got {args.safety_factor}")
+
+
+def run_retime_command(args) -> int:
+    """``growpath retime RESULT.json``: retime every path; one line and status 2 on bad input.
+    With ``--out``, also viewer.html (both timings) and report.html (with Figs. 3-6) there."""
+    try:
+        _check_options(args)
+        try:
+            results = json.loads(Path(args.results).read_text())
+        except FileNotFoundError:
+            raise ValueError(f"{args.results}: file not found") from None
+        except (UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise ValueError(f"{args.results}: not a results JSON file ({error})") from None
+        if not isinstance(results, dict) or "problem" not in results or not isinstance(results.get("paths"), list) or not results["paths"]:
+            raise ValueError(f"{args.results}: not a growpath results file (needs 'problem' and a non-empty 'paths')")
+        options = dict(
+            torque_limit=_numbers(args.torque_limit, "--torque-limit"), velocity_limit=_numbers(args.velocity_limit, "--velocity-limit"),
+            acceleration_limit=_numbers(args.acceleration_limit, "--acceleration-limit"), grid=args.grid, safety_factor=args.safety_factor,
+            jerk_limit=jerk_option(args.jerk_limit),
+        )
+        retimed = retime_results(results, **options)
+        best = results.get("best")
+        best_label = results["paths"][best]["label"] if isinstance(best, int) else None
+        if args.out is not None:
+            from growpath.scene import Scene
+
+            Scene(results)  # the viewer's geometry: fails here, before anything is written
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as error:
+        text = " ".join(str(error).split()) if not isinstance(error, KeyError) else f"missing field {error}"
+        if not text.startswith("--") and args.results not in text:
+            text = f"{args.results}: {text}"
+        print(f"growpath: error: retime: {text}", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+    _show_retimed(retimed, best_label, args.out, not args.no_figures)
+    if args.out is not None:
+        from growpath.report import write_all
+
+        began = time.perf_counter()
+        written = write_all(results, args.out, progress=lambda step: print(f"plotting {args.out}: {step} ({time.perf_counter() - began:.1f} s)",
+                                                                             file=sys.stderr, flush=True),
+                            retimed=retimed, retimed_dir=args.out, figures=not args.no_figures)
+        print(f"wrote {written['viewer']} (fixed-time and time-optimal motions) and {written['report']}")
+    return 0
+
+
+def retime_search(result, out: str | None, jerk_limit=None) -> tuple[int, list[RetimedTrajectory] | None]:
+    """``growpath solve FILE --retime``: retime every path of a search with the problem's limits
+    (and ``jerk_limit``, see :func:`retime`); writes ``out/retimed/``. Returns (exit status, the
+    retimed paths or None)."""
+    try:
+        retimed = [retime(p, result.problem, jerk_limit=jerk_limit) for p in result.paths]
+    except ValueError as error:
+        print(f"growpath: error: retime: {' '.join(str(error).split())}", file=sys.stderr)
+        return EXIT_INPUT_ERROR, None
+    _show_retimed(retimed, result.best.label if result.best is not None else None, None if out is None else f"{out}/retimed", True)
+    return 0, retimed
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="growpath", description="Global search for the optimal geometric path of a robot arm amid obstacles (Park 1997).")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -251,8 +276,6 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
     solve.add_argument("--retime", action="store_true", help="also retime every path time-optimally under tau^c and omega^c")
     demo.add_argument("--no-retime", action="store_true", help="skip the time-optimal retiming of every path (done by default)")
-    from growpath.retime import add_jerk_argument, add_retime_arguments, jerk_option, run_retime_command
-
     add_jerk_argument(solve)
 
     add_retime_arguments(commands.add_parser("retime", help="time-optimal motion along every path of a results file"))
@@ -304,8 +327,8 @@ def main(argv: list[str] | None = None) -> int:
         else:
             problem = paper_example()
             methods = ["fast", "paper"] if args.method in (None, "both") else [args.method]
-        retime = getattr(args, "retime", False) if args.command == "solve" else not args.no_retime
-        return _run(problem, methods, args.out, args.threads, retime=retime, jerk_limit=jerk_limit)
+        retiming = getattr(args, "retime", False) if args.command == "solve" else not args.no_retime
+        return _run(problem, methods, args.out, args.threads, retiming=retiming, jerk_limit=jerk_limit)
     except ProblemError as error:
         print(f"growpath: error: {error}", file=sys.stderr)
         return EXIT_INPUT_ERROR
@@ -314,10 +337,6 @@ def main(argv: list[str] | None = None) -> int:
 def _plot_command(results: str, out: str | None, retimed_file: str | None = None) -> int:
     """``growpath plot``: every input is checked before anything is written; bad input gets one
     line on stderr and exit status 2."""
-    import json
-    from pathlib import Path
-
-    from growpath.retime import load_retimed
     from growpath.scene import Scene
 
     def fail(text: str) -> int:

@@ -12,6 +12,12 @@
 - Fig. 6 (``fig6_dynamics``): torque, velocity, acceleration and jerk of the best path against time,
   with the actuator limits tau^c, omega^c, zeta^c (the paper sets no acceleration limit).
 
+The time-optimal motion of a path (a :class:`growpath.retime.RetimedTrajectory` ``r``, given as the
+argument: this module does not import growpath.retime, which calls it) gets its own figures:
+``retime_<label>_speed`` (the path speed against the maximum-velocity curve and the controllable
+set), ``_torque``, ``_velocity`` (and ``_jerk`` if jerk-limited) against their limits over time
+(:func:`retime_figures`).
+
 Only the data of the file is used (link poses by the native forward kinematics): nothing is
 re-solved. matplotlib runs on its Agg backend.
 """
@@ -31,7 +37,8 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from growpath.scene import Scene  # noqa: E402
 
-__all__ = ["FIGURES", "DPI", "write_figures", "fig3_paths", "fig4_convergence", "fig5_joints", "fig6_dynamics"]
+__all__ = ["FIGURES", "DPI", "write_figures", "fig3_paths", "fig4_convergence", "fig5_joints", "fig6_dynamics",
+           "retime_figures", "retime_figure_files"]
 
 #: Figure name -> size in inches; PNGs are written at :data:`DPI`.
 FIGURES = {
@@ -281,4 +288,76 @@ def write_figures(data: dict | Scene, out_dir: str | os.PathLike[str], formats=(
                 written[name][fmt] = target
         finally:
             plt.close(fig)
+    return written
+
+
+# ---------------------------------------------------------------------------------------------
+# The time-optimal motion along a path (growpath.retime)
+
+
+def _figure_kinds(r) -> tuple[str, ...]:
+    return ("speed", "torque", "velocity") + (("jerk",) if r.qddd is not None else ())
+
+
+def retime_figure_files(r, out_dir: str | os.PathLike[str], stem: str | None = None) -> list[Path]:
+    """The files :func:`retime_figures` writes for ``r`` into ``out_dir`` (in its order)."""
+    stem = stem or f"retime_{r.file_stem}"
+    return [Path(out_dir) / f"{stem}_{kind}.{ext}" for kind in _figure_kinds(r) for ext in ("png", "svg")]
+
+
+def _joint_figure(r, values: np.ndarray, limits, symbol: str, unit: str, title: str, targets: list[Path]) -> None:
+    """One panel per joint: ``values`` (m, n) over the samples' time against +-``limits``."""
+    n = values.shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True)
+    for j, ax in enumerate(np.atleast_1d(axes)):
+        ax.plot(r.t, values[:, j], color="tab:blue", lw=1.2)
+        if np.isfinite(limits[j]):
+            for sign in (1, -1):
+                ax.axhline(sign * limits[j], color="tab:red", lw=0.8, ls="--")
+        ax.set_ylabel(f"{symbol}{j + 1} ({unit})")
+    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
+    np.atleast_1d(axes)[0].set_title(f"{r.label}: {title}")
+    fig.tight_layout()
+    for target in targets:
+        fig.savefig(target, dpi=130)
+    plt.close(fig)
+
+
+def retime_figures(r, out_dir: str | os.PathLike[str], stem: str | None = None) -> list[Path]:
+    """PNG and SVG each: the path speed sdot(s) against the maximum-velocity curve and the
+    controllable set (and the motion without jerk limits, if jerk-limited), and the joint
+    torques, velocities (and jerks, if jerk-limited) against their limits over time."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = stem or f"retime_{r.file_stem}"
+    written = []
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(r.s, np.where(np.isfinite(r.sd_max), r.sd_max, np.nan), color="tab:red", lw=1, label="maximum-velocity curve (limits at s)")
+    ax.plot(r.s, r.sd_controllable, color="tab:green", lw=1, ls="--", label="controllable set (upper)")
+    if r.sd_without_jerk is not None:
+        ax.plot(r.s, r.sd_without_jerk, color="tab:orange", lw=1, label=r"time-optimal $\dot s(s)$ without jerk limits")
+    ax.plot(r.s, r.sd, color="tab:blue", lw=1.6, label=r"jerk-limited $\dot s(s)$" if r.qddd is not None else r"time-optimal $\dot s(s)$")
+    ax.axhline(r.knot_intervals / r.original_time, color="grey", lw=0.8, ls=":", label=f"original motion (T = {r.original_time:g} s)")
+    ax.set_ylim(0, 2.0 * float(np.max(r.sd)))
+    ax.set_xlim(0, r.knot_intervals)
+    ax.set_xlabel("path parameter s")
+    ax.set_ylabel(r"path speed $\dot s$ (1/s)")
+    ax.set_title(f"{r.label}: minimum time {r.total_time:.4f} s")
+    ax.legend(fontsize=8, loc="upper center")
+    fig.tight_layout()
+    for ext in ("png", "svg"):
+        target = out / f"{stem}_speed.{ext}"
+        fig.savefig(target, dpi=130)
+        written.append(target)
+    plt.close(fig)
+
+    panels = [("torque", r.tau, r.limits["torque"], "tau", "N m", "joint torques (rnea) and limits"),
+              ("velocity", r.qd, r.limits["velocity"], "qd", "rad/s", "joint velocities and limits")]
+    if r.qddd is not None:
+        panels.append(("jerk", r.qddd, r.limits["jerk"], "qddd", "rad/s^3", "joint jerks and limits"))
+    for kind, values, limits, symbol, unit, title in panels:
+        targets = [out / f"{stem}_{kind}.{ext}" for ext in ("png", "svg")]
+        _joint_figure(r, values, limits, symbol, unit, title, targets)
+        written += targets
     return written

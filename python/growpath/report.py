@@ -1,5 +1,5 @@
 """``report.html``: one file to send: the search as the paper's Table 4 (the same cells as the
-command line's table, :func:`growpath.cli.table_data`), Figs. 3-6 embedded as PNG, a link to
+command line's table, :func:`growpath.results.table_data`), Figs. 3-6 embedded as PNG, a link to
 ``viewer.html`` and the problem's parameters; with retiming results (:mod:`growpath.retime`), the
 minimum-time table and, per path, the path speed against the velocity limit curve and the torques
 against their limits.
@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 from typing import Callable
 
-from growpath.results import search_from_dict
+from growpath.results import REFERENCE_COLUMNS, TABLE_COLUMNS, search_from_dict, table_data
 
 __all__ = ["report_html", "write_report", "write_all"]
 
@@ -58,8 +58,6 @@ def _vec(a, digits=4) -> str:
 
 
 def _table_html(search) -> str:
-    from growpath.cli import REFERENCE_COLUMNS, TABLE_COLUMNS, table_data
-
     data = table_data(search)
     head = "".join(f'<th class="{"l" if a == "<" else ""}">{_e(t)}</th>' for t, _, a in TABLE_COLUMNS)
     head += "".join(f'<th class="check">{_e(t)}</th>' for t in data["check_columns"])
@@ -184,7 +182,7 @@ def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, v
     """The report's HTML text; ``figures`` as returned by :func:`growpath.figures.write_figures`
     (their PNGs are embedded), ``viewer`` the relative link to the viewer (None: no link);
     ``retimed`` (RetimedTrajectory list) adds the minimum-time table and ``retimed_figures``
-    ({label: [files]}, as :func:`growpath.retime.retime_figures` writes them) its figures."""
+    ({label: [files]}, as :func:`growpath.figures.retime_figures` writes them) its figures."""
     search = search_from_dict(data)
     best = search.best
     parts = [f"<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>growpath report</title><style>{_STYLE}</style></head><body>",
@@ -261,18 +259,16 @@ def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[s
                 written[f"{name}.{fmt}"] = path
     retimed_figures = None
     if retimed is not None and figs is not None:
-        from growpath.retime import retime_figure_files, retime_figures
-
         retimed_figures = {}
         for r in retimed:
             if not r.feasible:
                 continue
-            existing = retime_figure_files(r, retimed_dir) if retimed_dir is not None else []
+            existing = figures_module.retime_figure_files(r, retimed_dir) if retimed_dir is not None else []
             if existing and all(f.exists() for f in existing):
                 retimed_figures[r.label] = existing
             else:
                 say(f"retiming figures of {r.label!r}")
-                retimed_figures[r.label] = retime_figures(r, out_dir)
+                retimed_figures[r.label] = figures_module.retime_figures(r, out_dir)
                 for f in retimed_figures[r.label]:
                     written[f.name] = f
     say("viewer.html")

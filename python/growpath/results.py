@@ -9,6 +9,10 @@ no body pairs to check), the sampling ``samples`` actually used, the full coeffi
 (with the knot convention stated) and the trajectory at the l + 1 samples; ``robot`` holds the
 joint names and, for a URDF robot, the collision-geometry conversion and its largest inflation. Files are written
 to a temporary name and renamed, so a failed run never leaves a partial file.
+
+The cells of a search's Table 4 (:func:`table_data`, with the constraint report and certificate
+of :func:`check_cells`) are made here too: the command line's table, ``report.html`` and
+``viewer.html`` show the same cells.
 """
 
 from __future__ import annotations
@@ -21,10 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from growpath import __version__
+from growpath._version import __version__
 from growpath.planner import KNOT_CONVENTION, BfgsRun, PathResult, SearchResult, Trajectory, _frozen, robot_model
 
-__all__ = ["search_to_dict", "search_from_dict", "write_results", "load_results", "trajectory_csv"]
+__all__ = ["search_to_dict", "search_from_dict", "write_results", "load_results", "trajectory_csv", "TABLE_COLUMNS",
+           "REFERENCE_COLUMNS", "check_cells", "table_data"]
 
 
 def _path_to_dict(path: PathResult) -> dict:
@@ -154,3 +159,97 @@ def search_from_dict(data: dict) -> SearchResult:
         for p in data["paths"]
     )
     return SearchResult(problem, str(data["method"]), paths, data["best"], float(data.get("wall_time_s", 0.0)))
+
+
+# ---------------------------------------------------------------------------------------------
+# The cells of a search's Table 4, shared by the command line's table, the report and the viewer
+
+
+def _fmt_searches(searches) -> str:
+    return " / ".join(str(s) for s in searches) if searches else "-"
+
+
+#: The columns of the Table-4 form: (title, width, alignment) for the text table.
+TABLE_COLUMNS = (("path", 12, "<"), ("seeds", 8, "<"), ("BFGS runs", 9, ">"), ("line searches", 15, ">"),
+                 ("J_d*", 9, ">"), ("J_o*", 9, ">"), ("conv.", 5, ">"))
+REFERENCE_COLUMNS = (("ref. runs", 9, ">"), ("line searches", 15, ">"), ("J_d*", 7, ">"), ("J_o*", 9, ">"), ("dJ_d", 7, ">"))
+
+
+def _mm(metres) -> str:
+    return "-" if metres is None else f"{1000 * metres:.3f}"
+
+
+def _violation(v) -> str:
+    return "-" if v is None else "0" if v == 0 else f"{v:.1e}"
+
+
+def check_cells(constraints: dict | None, certificate: dict | None) -> list[tuple[str, str]]:
+    """A path's hard-constraint report and clearance certificate (as stored in results) as
+    (title, cell) pairs, [] where it has neither: in the constrained mode whether the constraints
+    hold, the largest scaled violation per family and the smallest clearance at the samples;
+    with body pairs to check, whether the clearance over [0, T] is certified and its bound (or
+    where it fails). Shared by the report's table and the viewer's panel."""
+    cells = []
+    if constraints is not None:
+        families = constraints["max_violation"]
+        cells += [("hard constraints met", "yes" if constraints["feasible"] else "NO"),
+                  ("max. scaled violation (" + " / ".join(k.replace("_", " ") for k in families) + ")",
+                   " / ".join(_violation(v) for v in families.values())),
+                  ("clearance at the samples (mm)", _mm(constraints.get("min_clearance")))]
+    if certificate is not None and certificate.get("pairs"):
+        where = certificate.get("penetration") or certificate.get("undecided")
+        bound = (_mm(certificate["min_clearance"]) if certificate["certified"] or where is None else
+                 f"{'overlap' if certificate.get('penetration') else 'undecided'} at t = {where[0]:.4g} s")
+        cells += [("clearance certified over [0, T]", "yes" if certificate["certified"] else "NO"),
+                  ("certified clearance (mm)", bound)]
+    return cells
+
+
+def table_data(result: SearchResult) -> dict:
+    """The cells of the search's Table 4 (formatted numbers, unpadded) and its notes, shared by the
+    command line's text table (:func:`growpath.cli.table`) and the HTML report: ``rows[r]`` has "cells" (one per :data:`TABLE_COLUMNS`),
+    "reference" (one per :data:`REFERENCE_COLUMNS`, or None), "checks" (one per title of
+    "check_columns": :func:`check_cells`, "-" where a path lacks one; the report shows them, the
+    text table keeps the paper's form and has the best path's in its notes), "label", "best" and
+    "converged"; "has_reference" says whether the problem gives reference numbers at all."""
+    has_reference = bool(result.problem.references)
+    checks = [dict(check_cells(p.constraints, p.certificate)) for p in result.paths]
+    check_columns = list(dict.fromkeys(title for c in checks for title in c))
+    rows = []
+    for i, p in enumerate(result.paths):
+        mark = "*" if i == result.best_index else " "
+        cells = [p.label + mark, str(list(p.combination)), str(p.bfgs_runs), _fmt_searches(p.line_searches),
+                 f"{p.J_d:.4f}", f"{p.J_o:.2e}", "yes" if p.converged else "NO"]
+        ref = result.problem.reference_for(p.combination)
+        reference = None
+        if has_reference and ref is not None:
+            reference = [
+                str(ref.bfgs_runs) if ref.bfgs_runs is not None else "-",
+                _fmt_searches(ref.line_searches),
+                f"{ref.J_d:.3f}" if ref.J_d is not None else "-",
+                f"{ref.J_o:.2e}" if ref.J_o is not None else "-",
+                f"{100 * (p.J_d - ref.J_d) / ref.J_d:+.1f}%" if ref.J_d else "-",
+            ]
+        rows.append({"label": p.label, "best": i == result.best_index, "converged": p.converged, "cells": cells, "reference": reference,
+                     "checks": [checks[i].get(title, "-") for title in check_columns]})
+    best = result.best
+    notes = [f"* global optimum: {best.label!r}, J_d* = {best.J_d:.6f}" if best else "no combination converged"]
+    if best is not None and best.constraints is not None:
+        c = best.constraints
+        worst = ", ".join(f"{k} {v:.1e}" for k, v in c["max_violation"].items())
+        notes.append(f"  hard constraints {'met' if c['feasible'] else 'NOT met'} at the {best.samples} + 1 samples "
+                     f"(largest scaled violation: {worst}); sample clearance >= {1000 * c['min_clearance']:.2f} mm")
+    if best is not None and best.certificate is not None and best.certificate.get("pairs"):
+        cert = best.certificate
+        if cert["certified"]:
+            notes.append(f"  certified clearance over [0, T]: {1000 * cert['min_clearance']:.3f} mm "
+                         f"(Euclidean lower bound, {cert['pairs']} body pairs, {cert['refinements']} instants between samples)")
+        else:
+            where = cert["penetration"] or cert["undecided"]
+            what = "overlap" if cert["penetration"] else "not certified"
+            notes.append(f"  continuous clearance: {what} at t = {where[0]:.4g} s ({where[1]})")
+    for p in result.paths:
+        if not p.converged:
+            notes.append(f"not converged: {p.label!r}: {p.message}")
+    notes.append(f"{result.method}: {len(result.paths)} combinations in {result.wall_time:.3f} s")
+    return {"has_reference": has_reference, "check_columns": check_columns, "rows": rows, "notes": notes}

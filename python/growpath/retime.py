@@ -42,7 +42,7 @@ from growpath.planner import PathResult, _frozen, robot_model
 from growpath.problem import Problem, problem_from_dict
 
 __all__ = ["RetimingError", "RetimedTrajectory", "retime", "retime_results", "retime_table", "retime_table_data", "write_retimed",
-           "retime_figures", "retime_figure_files", "load_retimed"]
+           "load_retimed"]
 
 
 class RetimingError(ValueError):
@@ -96,6 +96,11 @@ class RetimedTrajectory:
     time_without_jerk: float | None = None
     sd_without_jerk: np.ndarray | None = field(default=None, repr=False)
     limit_ratios: dict | None = field(default=None, repr=False)
+
+    @property
+    def file_stem(self) -> str:
+        """The label as a file-name stem (``retimed_<stem>.csv``, the figures' ``retime_<stem>_*``)."""
+        return re.sub(r"[^A-Za-z0-9]+", "_", self.label).strip("_") or "path"
 
     def to_dict(self) -> dict:
         d = {k: getattr(self, k) for k in ("label", "J_d", "feasible", "message", "total_time", "original_time", "knot_intervals")}
@@ -282,87 +287,11 @@ def retime_table(retimed: Sequence[RetimedTrajectory], best_label: str | None = 
     return "\n".join(lines)
 
 
-def _stem(label: str) -> str:
-    return re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_") or "path"
-
-
-def _figure_kinds(r: RetimedTrajectory) -> tuple[str, ...]:
-    return ("speed", "torque", "velocity") + (("jerk",) if r.qddd is not None else ())
-
-
-def retime_figure_files(r: RetimedTrajectory, out_dir: str | os.PathLike[str], stem: str | None = None) -> list[Path]:
-    """The files :func:`retime_figures` writes for ``r`` into ``out_dir`` (in its order)."""
-    stem = stem or f"retime_{_stem(r.label)}"
-    return [Path(out_dir) / f"{stem}_{kind}.{ext}" for kind in _figure_kinds(r) for ext in ("png", "svg")]
-
-
-def _joint_figure(r: RetimedTrajectory, values: np.ndarray, limits, symbol: str, unit: str, title: str, targets: list[Path]) -> None:
-    """One panel per joint: ``values`` (m, n) over the samples' time against +-``limits``."""
-    import matplotlib.pyplot as plt
-
-    n = values.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True)
-    for j, ax in enumerate(np.atleast_1d(axes)):
-        ax.plot(r.t, values[:, j], color="tab:blue", lw=1.2)
-        if np.isfinite(limits[j]):
-            for sign in (1, -1):
-                ax.axhline(sign * limits[j], color="tab:red", lw=0.8, ls="--")
-        ax.set_ylabel(f"{symbol}{j + 1} ({unit})")
-    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
-    np.atleast_1d(axes)[0].set_title(f"{r.label}: {title}")
-    fig.tight_layout()
-    for target in targets:
-        fig.savefig(target, dpi=130)
-    plt.close(fig)
-
-
-def retime_figures(r: RetimedTrajectory, out_dir: str | os.PathLike[str], stem: str | None = None) -> list[Path]:
-    """PNG and SVG each: the path speed sdot(s) against the maximum-velocity curve and the
-    controllable set (and the motion without jerk limits, if jerk-limited), and the joint
-    torques, velocities (and jerks, if jerk-limited) against their limits over time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    stem = stem or f"retime_{_stem(r.label)}"
-    written = []
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(r.s, np.where(np.isfinite(r.sd_max), r.sd_max, np.nan), color="tab:red", lw=1, label="maximum-velocity curve (limits at s)")
-    ax.plot(r.s, r.sd_controllable, color="tab:green", lw=1, ls="--", label="controllable set (upper)")
-    if r.sd_without_jerk is not None:
-        ax.plot(r.s, r.sd_without_jerk, color="tab:orange", lw=1, label=r"time-optimal $\dot s(s)$ without jerk limits")
-    ax.plot(r.s, r.sd, color="tab:blue", lw=1.6, label=r"jerk-limited $\dot s(s)$" if r.qddd is not None else r"time-optimal $\dot s(s)$")
-    ax.axhline(r.knot_intervals / r.original_time, color="grey", lw=0.8, ls=":", label=f"original motion (T = {r.original_time:g} s)")
-    ax.set_ylim(0, 2.0 * float(np.max(r.sd)))
-    ax.set_xlim(0, r.knot_intervals)
-    ax.set_xlabel("path parameter s")
-    ax.set_ylabel(r"path speed $\dot s$ (1/s)")
-    ax.set_title(f"{r.label}: minimum time {r.total_time:.4f} s")
-    ax.legend(fontsize=8, loc="upper center")
-    fig.tight_layout()
-    for ext in ("png", "svg"):
-        target = out / f"{stem}_speed.{ext}"
-        fig.savefig(target, dpi=130)
-        written.append(target)
-    plt.close(fig)
-
-    panels = [("torque", r.tau, r.limits["torque"], "tau", "N m", "joint torques (rnea) and limits"),
-              ("velocity", r.qd, r.limits["velocity"], "qd", "rad/s", "joint velocities and limits")]
-    if r.qddd is not None:
-        panels.append(("jerk", r.qddd, r.limits["jerk"], "qddd", "rad/s^3", "joint jerks and limits"))
-    for kind, values, limits, symbol, unit, title in panels:
-        targets = [out / f"{stem}_{kind}.{ext}" for ext in ("png", "svg")]
-        _joint_figure(r, values, limits, symbol, unit, title, targets)
-        written += targets
-    return written
-
-
 def write_retimed(retimed: Sequence[RetimedTrajectory], out_dir: str | os.PathLike[str], figures: bool = True) -> list[Path]:
-    """``retimed.json`` (every path), ``retimed_<label>.csv`` per path and the figures."""
+    """``retimed.json`` (every path), ``retimed_<label>.csv`` per path and the figures
+    (:func:`growpath.figures.retime_figures`; they need matplotlib)."""
+    if figures:
+        from growpath.figures import retime_figures
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = [out / "retimed.json"]
@@ -370,7 +299,7 @@ def write_retimed(retimed: Sequence[RetimedTrajectory], out_dir: str | os.PathLi
     for r in retimed:
         if not r.feasible:
             continue
-        target = out / f"retimed_{_stem(r.label)}.csv"
+        target = out / f"retimed_{r.file_stem}.csv"
         target.write_text(r.csv())
         written.append(target)
         if figures:
@@ -394,122 +323,3 @@ def load_retimed(file: str | os.PathLike[str], results: Mapping[str, Any] | None
             if r.J_d is not None and abs(r.J_d - float(p["J_d"])) > 1e-9 * max(1.0, abs(float(p["J_d"]))):
                 raise ValueError(f"{file}: path {r.label!r} has J_d = {r.J_d}, the results file's {p['J_d']}: a retiming of another search")
     return retimed
-
-
-# ---------------------------------------------------------------------------------------------
-# Command line (wired into growpath.cli)
-
-
-def add_retime_arguments(parser) -> None:
-    """The options of ``growpath retime RESULT.json``."""
-    parser.add_argument("results", help="results.json written by 'growpath solve' or 'growpath demo'")
-    parser.add_argument("--out", help="folder for retimed.json, retimed_<path>.csv, the figures, and viewer.html and report.html "
-                                      "(both timings of every path)")
-    parser.add_argument("--torque-limit", help="comma-separated per-joint torque limits (default: the problem's tau^c)")
-    parser.add_argument("--velocity-limit", help="comma-separated per-joint velocity limits (default: the problem's omega^c)")
-    parser.add_argument("--acceleration-limit", help="comma-separated per-joint acceleration limits (default: none)")
-    add_jerk_argument(parser)
-    parser.add_argument("--grid", type=int, default=1000, help="grid intervals (default 1000)")
-    parser.add_argument("--safety-factor", type=float, default=1.0, help="scale every limit by this factor in (0, 1]")
-    parser.add_argument("--no-figures", action="store_true", help="skip the figures (viewer.html and report.html are still written)")
-
-
-def add_jerk_argument(parser) -> None:
-    """``--jerk-limit`` (``growpath retime`` and ``growpath solve --retime``)."""
-    parser.add_argument("--jerk-limit", help="comma-separated per-joint jerk limits, or 'problem' for the problem's zeta^c "
-                                             "(default: none, TOPP-RA); the motion is then jerk-limited")
-
-
-def jerk_option(text: str | None, dof: int | None = None):
-    """The value of ``--jerk-limit`` for :func:`retime`: None, "problem" or per-joint numbers
-    (``dof`` of them, if given); ValueError naming the option otherwise."""
-    if text is None or text.strip() == "problem":
-        return None if text is None else "problem"
-    values = _numbers(text, "--jerk-limit")
-    if dof is not None and len(values) != dof:
-        raise ValueError(f"--jerk-limit: expected {dof} values (one per joint) or 'problem', got {text!r}")
-    return values
-
-
-def _numbers(text: str | None, option: str):
-    if text is None:
-        return None
-    try:
-        return [float(x) for x in text.split(",")]
-    except ValueError:
-        raise ValueError(f"{option}: expected comma-separated numbers, got {text!r}") from None
-
-
-def _report(retimed: list[RetimedTrajectory], best_label: str | None, out: str | None, figures: bool) -> None:
-    print(retime_table(retimed, best_label))
-    if out is not None:
-        written = write_retimed(retimed, out, figures=figures)
-        print(f"wrote {len(written)} files to {out} (retimed.json, CSV per path" + (", figures)" if figures else ")"))
-
-
-def _check_options(args) -> None:
-    if args.grid < 1:
-        raise ValueError(f"--grid: must be an integer >= 1, got {args.grid}")
-    if not (0.0 < args.safety_factor <= 1.0):
-        raise ValueError(f"--safety-factor: must be in (0, 1], got {args.safety_factor}")
-
-
-def run_retime_command(args) -> int:
-    """``growpath retime RESULT.json``: retime every path; one line and status 2 on bad input.
-    With ``--out``, also viewer.html (both timings) and report.html (with Figs. 3-6) there."""
-    import sys
-    import time
-
-    try:
-        _check_options(args)
-        try:
-            results = json.loads(Path(args.results).read_text())
-        except FileNotFoundError:
-            raise ValueError(f"{args.results}: file not found") from None
-        except (UnicodeDecodeError, json.JSONDecodeError) as error:
-            raise ValueError(f"{args.results}: not a results JSON file ({error})") from None
-        if not isinstance(results, dict) or "problem" not in results or not isinstance(results.get("paths"), list) or not results["paths"]:
-            raise ValueError(f"{args.results}: not a growpath results file (needs 'problem' and a non-empty 'paths')")
-        options = dict(
-            torque_limit=_numbers(args.torque_limit, "--torque-limit"), velocity_limit=_numbers(args.velocity_limit, "--velocity-limit"),
-            acceleration_limit=_numbers(args.acceleration_limit, "--acceleration-limit"), grid=args.grid, safety_factor=args.safety_factor,
-            jerk_limit=jerk_option(args.jerk_limit),
-        )
-        retimed = retime_results(results, **options)
-        best = results.get("best")
-        best_label = results["paths"][best]["label"] if isinstance(best, int) else None
-        if args.out is not None:
-            from growpath.scene import Scene
-
-            Scene(results)  # the viewer's geometry: fails here, before anything is written
-    except (OSError, ValueError, KeyError, TypeError, IndexError) as error:
-        text = " ".join(str(error).split()) if not isinstance(error, KeyError) else f"missing field {error}"
-        if not text.startswith("--") and args.results not in text:
-            text = f"{args.results}: {text}"
-        print(f"growpath: error: retime: {text}", file=sys.stderr)
-        return 2
-    _report(retimed, best_label, args.out, not args.no_figures)
-    if args.out is not None:
-        from growpath.report import write_all
-
-        began = time.perf_counter()
-        written = write_all(results, args.out, progress=lambda step: print(f"plotting {args.out}: {step} ({time.perf_counter() - began:.1f} s)",
-                                                                             file=sys.stderr, flush=True),
-                            retimed=retimed, retimed_dir=args.out, figures=not args.no_figures)
-        print(f"wrote {written['viewer']} (fixed-time and time-optimal motions) and {written['report']}")
-    return 0
-
-
-def retime_search(result, out: str | None, jerk_limit=None) -> tuple[int, list[RetimedTrajectory] | None]:
-    """``growpath solve FILE --retime``: retime every path of a search with the problem's limits
-    (and ``jerk_limit``, see :func:`retime`); writes ``out/retimed/``. Returns (exit status, the
-    retimed paths or None)."""
-    import sys
-
-    try:
-        retimed = [retime(p, result.problem, jerk_limit=jerk_limit) for p in result.paths]
-    except ValueError as error:
-        print(f"growpath: error: retime: {' '.join(str(error).split())}", file=sys.stderr)
-        return 2, None
-    _report(retimed, result.best.label if result.best is not None else None, None if out is None else f"{out}/retimed", True)
-    return 0, retimed

@@ -12,7 +12,7 @@ obstacles, the arm's collision bodies, the seed points, and on demand the grown 
 link/obstacle pair at the current instant (A(sigma) = p + sigma (x - p) about each seed, with that
 instant's sigma*), with a side panel of J_d, J_o and the clearance (see :mod:`growpath.scene`), and where the results
 have them the hard-constraint report and the clearance certificate of each path
-(:func:`growpath.cli.check_cells`).
+(:func:`growpath.results.check_cells`).
 
 three.js (pinned in ``viewer/package.json`` and ``viewer/package-lock.json``) is inlined into the
 page: its ES modules ``three.module.js``, ``three.core.js`` and ``OrbitControls.js`` become
@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from growpath import __version__
-from growpath.cli import check_cells
+from growpath._version import __version__
+from growpath.results import check_cells
 from growpath.scene import Scene, dynamic_integrand
 
 __all__ = ["three_files", "viewer_data", "viewer_html", "write_viewer", "retimed_time_at"]
