@@ -1,0 +1,536 @@
+"""Reading a problem file: the TOML text into a validated, frozen :class:`Problem` (the format is
+the docstring of :mod:`growpath.problem`), with the dataclasses of the sections ``[motion]``,
+``[limits]``, ``[optimizer]``, ``[constraints]`` and ``[[reference]]`` and their readers; ``[robot]``
+is read by :mod:`growpath.problem.robot` and ``[[obstacles]]`` by :mod:`growpath.problem.obstacles`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.resources
+import itertools
+import os
+import re
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from growpath.problem.fields import ArrayEq, FieldReader, ProblemError, frozen_array, is_integer
+from growpath.problem.obstacles import Obstacle, check_base_link_clear, read_obstacles
+from growpath.problem.robot import UrdfSource, read_robot
+
+try:  # Python >= 3.11
+    import tomllib as _toml
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as _toml  # type: ignore[no-redef]
+
+
+__all__ = ["METHODS", "BoundaryState", "Limits", "OptimizerOptions", "Constraints", "Reference", "Problem",
+           "load_problem", "problem_from_dict", "paper_example"]
+
+#: The optimiser methods.
+METHODS = ("fast", "paper")
+
+_OPTIMIZER_DEFAULTS: dict[str, Any] = {
+    "method": "fast",
+    "relative_decrease": 1e-12,
+    "obstacle_tolerance": 1e-5,
+    "penalty_factor": 100.0,
+    "initial_penalty_ratio": 100.0,
+    "max_bfgs_runs": 8,
+    "max_line_searches": 2000,
+    "threads": 0,
+}
+
+_PAPER_EXAMPLE = "park1997.toml"
+
+
+# --------------------------------------------------------------------------------------------
+# Dataclasses
+
+
+@dataclass(frozen=True, eq=False)
+class BoundaryState(ArrayEq):
+    """Joint position, velocity and acceleration at t = 0 or t = T, each of shape (dof,)."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Limits(ArrayEq):
+    """Actuator maxima tau^c, omega^c, zeta^c, each of shape (dof,), all positive."""
+
+    torque: np.ndarray
+    velocity: np.ndarray
+    jerk: np.ndarray
+
+
+@dataclass(frozen=True)
+class OptimizerOptions:
+    """Settings of the penalty loop (12) around BFGS; see the docstring of :mod:`growpath.problem`."""
+
+    method: str = "fast"
+    relative_decrease: float = 1e-12
+    obstacle_tolerance: float = 1e-5
+    penalty_factor: float = 100.0
+    initial_penalty_ratio: float = 100.0
+    max_bfgs_runs: int = 8
+    max_line_searches: int = 2000
+    threads: int = 0
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Hard constraints of the augmented-Lagrangian mode; see the docstring of :mod:`growpath.problem`."""
+
+    joint_limits: bool = True
+    velocity_limits: bool = True
+    torque_limits: bool = True
+    clearance: float = 0.0
+    tolerance: float = 1e-6
+    refine_samples: int = 2
+
+
+_CONSTRAINT_DEFAULTS = dataclasses.asdict(Constraints())
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Published numbers for one combination (None where not given)."""
+
+    combination: tuple[int, ...]
+    label: str
+    J_d: float | None
+    J_o: float | None
+    bfgs_runs: int | None
+    line_searches: tuple[int, ...] | None
+
+
+@dataclass(frozen=True, eq=False)
+class Problem(ArrayEq):
+    """A validated planning problem. ``source`` names where it came from (file path or "<dict>").
+
+    ``combinations[c]`` holds one seed index per obstacle; ``labels[c]`` names it.
+    """
+
+    source: str
+    robot: str
+    time: float
+    start: BoundaryState
+    goal: BoundaryState
+    knot_intervals: int
+    samples: int
+    limits: Limits
+    obstacles: tuple[Obstacle, ...]
+    combinations: tuple[tuple[int, ...], ...]
+    labels: tuple[str, ...]
+    optimizer: OptimizerOptions
+    references: tuple[Reference, ...]
+    urdf: UrdfSource | None = None  #: set for a URDF robot (``robot`` is then its name)
+    self_collision: bool = False  #: check non-adjacent link pairs for self-collision
+    constraints: Constraints | None = None  #: hard constraints (None: the paper's penalty mode)
+
+    def self_collision_pairs(self) -> list[tuple[int, int]]:
+        """Link index pairs (a, b), a < b, checked for self-collision: none unless
+        ``self_collision``; else every non-adjacent pair with collision bodies, minus the pairs
+        the SRDF disables (``growpath.urdf.UrdfRobot.self_collision_pairs``)."""
+        if not self.self_collision:
+            return []
+        if self.urdf is None:
+            return [(a, b) for a in range(self.dof) for b in range(a + 2, self.dof)]
+        from growpath.urdf import read_srdf_disabled
+
+        disabled = read_srdf_disabled(self.urdf.srdf) if self.urdf.srdf else set()
+        return self.urdf.load().self_collision_pairs(disabled)
+
+    @property
+    def dof(self) -> int:
+        """Number of joints n."""
+        return int(self.start.position.shape[0])
+
+    def reference_for(self, combination: Sequence[int]) -> Reference | None:
+        """The reference entry of ``combination``, or None."""
+        combination = tuple(int(i) for i in combination)
+        for ref in self.references:
+            if ref.combination == combination:
+                return ref
+        return None
+
+    def seed_points(self, combination: Sequence[int]) -> tuple[np.ndarray, ...]:
+        """The chosen seed point of each obstacle (obstacle coordinates) for ``combination``."""
+        return tuple(obs.seeds[i] for obs, i in zip(self.obstacles, combination))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The problem in the file format, as plain Python (JSON- and TOML-serialisable).
+
+        ``problem_from_dict(p.to_dict(), source=p.source) == p``. Combinations are written as an
+        explicit list with their labels.
+        """
+
+        def vec(a: np.ndarray) -> list:
+            return a.tolist()
+
+        def state(s: BoundaryState) -> dict:
+            return {
+                "position": vec(s.position),
+                "velocity": vec(s.velocity),
+                "acceleration": vec(s.acceleration),
+            }
+
+        references = []
+        for ref in self.references:
+            r: dict[str, Any] = {"combination": list(ref.combination), "label": ref.label}
+            for key in ("J_d", "J_o", "bfgs_runs"):
+                if getattr(ref, key) is not None:
+                    r[key] = getattr(ref, key)
+            if ref.line_searches is not None:
+                r["line_searches"] = list(ref.line_searches)
+            references.append(r)
+
+        data: dict[str, Any] = {
+            "robot": {"builtin": self.robot} if self.urdf is None else self.urdf.to_dict(),
+            "motion": {"time": self.time, "start": state(self.start), "goal": state(self.goal)},
+            "path": {"knot_intervals": self.knot_intervals, "samples": self.samples},
+            "limits": {
+                "torque": vec(self.limits.torque),
+                "velocity": vec(self.limits.velocity),
+                "jerk": vec(self.limits.jerk),
+            },
+            "obstacles": [obs.to_dict() for obs in self.obstacles],
+            "search": {
+                "combinations": [list(c) for c in self.combinations],
+                "labels": list(self.labels),
+            },
+            "optimizer": dataclasses.asdict(self.optimizer),
+        }
+        if references:
+            data["reference"] = references
+        if self.self_collision != (self.urdf is not None):
+            data["robot"]["self_collision"] = self.self_collision
+        if self.constraints is not None:
+            data["constraints"] = dataclasses.asdict(self.constraints)
+        return data
+
+
+# --------------------------------------------------------------------------------------------
+# Loading
+
+
+def load_problem(path: str | os.PathLike[str]) -> Problem:
+    """Read and validate a problem file; every failure is a :class:`ProblemError`."""
+    file = os.fspath(path)
+    try:
+        with open(file, "rb") as fh:
+            raw = fh.read()
+    except FileNotFoundError:
+        raise ProblemError(file, "<file>", "file not found", file) from None
+    except OSError as exc:
+        raise ProblemError(file, "<file>", f"cannot read file: {exc.strerror or exc}", file) from None
+    return _problem_from_bytes(raw, file)
+
+
+def paper_example() -> Problem:
+    """The example of section 5 of the paper (the packaged ``problems/park1997.toml``)."""
+    resource = importlib.resources.files("growpath") / "problems" / _PAPER_EXAMPLE
+    with importlib.resources.as_file(resource) as path:
+        return load_problem(path)
+
+
+def _problem_from_bytes(raw: bytes, file: str) -> Problem:
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ProblemError(file, "<file>", f"not UTF-8 text: {exc}", raw[exc.start : exc.end]) from None
+    try:
+        data = _toml.loads(text)
+    except _toml.TOMLDecodeError as exc:
+        message = str(exc)
+        line = None
+        match = re.search(r"at line (\d+)", message)
+        if match:
+            lines = text.splitlines()
+            number = int(match.group(1))
+            if 1 <= number <= len(lines):
+                line = lines[number - 1]
+        raise ProblemError(file, "<file>", f"invalid TOML: {message}", line) from None
+    return problem_from_dict(data, source=file)
+
+
+def problem_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Problem:
+    """Validate a parsed problem table (the TOML document as a dict) into a :class:`Problem`."""
+    return _Parser(str(source)).problem(data)
+
+
+# --------------------------------------------------------------------------------------------
+# Validation
+
+
+class _Parser(FieldReader):
+    """The sections of one problem file, read into a :class:`Problem`."""
+
+    def problem(self, data: Any) -> Problem:
+        top = self.table(
+            data,
+            "",
+            ("robot", "motion", "path", "limits", "obstacles", "search", "optimizer", "constraints", "reference"),
+            ("robot", "motion", "path", "limits"),
+        )
+        robot, dof, bounds, urdf, arm = read_robot(self, top["robot"])
+        self_collision = self.boolean(top["robot"].get("self_collision", urdf is not None), "robot.self_collision")
+        constraints = self.constraints(top["constraints"]) if "constraints" in top else None
+        time, start, goal = self.motion(top["motion"], robot, dof, bounds)
+        k, l = self.path(top["path"])
+        limits = self.limits(top["limits"], robot, dof, arm)
+        obstacles = read_obstacles(self, top.get("obstacles", []))
+        if arm is not None:
+            check_base_link_clear(self, arm, obstacles)
+        combinations, labels = self.search(top.get("search", {}), obstacles)
+        optimizer = self.optimizer(top.get("optimizer", {}))
+        references = self.references(top.get("reference", []), obstacles, combinations, labels)
+        return Problem(
+            source=self.file,
+            robot=robot,
+            time=time,
+            start=start,
+            goal=goal,
+            knot_intervals=k,
+            samples=l,
+            limits=limits,
+            obstacles=obstacles,
+            combinations=combinations,
+            labels=labels,
+            optimizer=optimizer,
+            references=references,
+            urdf=urdf,
+            self_collision=self_collision,
+            constraints=constraints,
+        )
+
+    def constraints(self, value: Any) -> Constraints:
+        t = self.table(value, "constraints", tuple(_CONSTRAINT_DEFAULTS))
+        get = lambda key: t.get(key, _CONSTRAINT_DEFAULTS[key])  # noqa: E731
+        return Constraints(
+            joint_limits=self.boolean(get("joint_limits"), "constraints.joint_limits"),
+            velocity_limits=self.boolean(get("velocity_limits"), "constraints.velocity_limits"),
+            torque_limits=self.boolean(get("torque_limits"), "constraints.torque_limits"),
+            clearance=self.nonnegative(get("clearance"), "constraints.clearance"),
+            tolerance=self.positive(get("tolerance"), "constraints.tolerance"),
+            refine_samples=self.integer(get("refine_samples"), "constraints.refine_samples", 0,
+                                        "re-solves with doubled sampling"),
+        )
+
+    def motion(self, value: Any, robot: str, dof: int, bounds=None):
+        t = self.table(value, "motion", ("time", "start", "goal"), ("time", "start", "goal"))
+        time = self.positive(t["time"], "motion.time")
+        start = self.state(t["start"], "motion.start", robot, dof, bounds)
+        goal = self.state(t["goal"], "motion.goal", robot, dof, bounds)
+        return time, start, goal
+
+    def state(self, value: Any, field: str, robot: str, dof: int, bounds=None) -> BoundaryState:
+        t = self.table(value, field, ("position", "velocity", "acceleration"), ("position",))
+        joints = f"one per joint of {robot}"
+        position = self.vector(t["position"], f"{field}.position", dof, joints)
+        zeros = [0.0] * dof
+        velocity = self.vector(t.get("velocity", zeros), f"{field}.velocity", dof, joints)
+        acceleration = self.vector(t.get("acceleration", zeros), f"{field}.acceleration", dof, joints)
+        if bounds is not None:
+            lower, upper = bounds
+            for i, q in enumerate(position):
+                lo, hi = float(lower[i]), float(upper[i])
+                if not lo <= q <= hi:
+                    raise self.fail(
+                        f"{field}.position[{i}]",
+                        f"outside the limits [{lo!r}, {hi!r}] of joint {i + 1} of {robot}",
+                        float(q),
+                    )
+        return BoundaryState(position, velocity, acceleration)
+
+    def path(self, value: Any) -> tuple[int, int]:
+        t = self.table(value, "path", ("knot_intervals", "samples"), ("knot_intervals", "samples"))
+        k = self.integer(
+            t["knot_intervals"],
+            "path.knot_intervals",
+            3,
+            "the boundary elimination of 3 spline coefficients at each end needs k >= 3",
+        )
+        l = self.integer(t["samples"], "path.samples", 1, "the number of sampling intervals l")
+        return k, l
+
+    def limits(self, value: Any, robot: str, dof: int, arm=None) -> Limits:
+        keys = ("torque", "velocity", "jerk")
+        t = self.table(value, "limits", keys, keys if arm is None else ("jerk",))
+        joints = f"one per joint of {robot}"
+        result = []
+        for key, urdf_key in zip(keys, ("effort", "velocity", None)):
+            if key in t:
+                result.append(self.vector(t[key], f"limits.{key}", dof, joints, self.positive))
+                continue
+            defaults = getattr(arm, urdf_key)
+            for i, x in enumerate(defaults):
+                if not (np.isfinite(x) and x > 0.0):
+                    raise self.fail(
+                        f"limits.{key}",
+                        f"required key {key!r} is missing in [limits], and the URDF gives no positive "
+                        f"{urdf_key} limit for joint {arm.joint_names[i]!r} to default to",
+                        None,
+                    )
+            result.append(frozen_array(defaults))
+        return Limits(*result)
+
+    def combination(self, value: Any, field: str, obstacles: Sequence[Obstacle]) -> tuple[int, ...]:
+        n = len(obstacles)
+        items = self.array(value, field, f"a list of {n} seed indices (one per obstacle)")
+        if len(items) != n:
+            raise self.fail(field, f"must have {n} seed indices (one per obstacle), not {len(items)}", value)
+        result = []
+        for j, (index, obs) in enumerate(zip(items, obstacles)):
+            count = len(obs.seeds)
+            if not is_integer(index):
+                raise self.fail(f"{field}[{j}]", f"must be an integer seed index of obstacles[{j}]", index)
+            if not 0 <= index < count:
+                raise self.fail(
+                    f"{field}[{j}]",
+                    f"seed index out of range: obstacles[{j}] ({obs.name!r}) has {count} seed(s), "
+                    f"indices 0..{count - 1}",
+                    index,
+                )
+            result.append(int(index))
+        return tuple(result)
+
+    def search(self, value: Any, obstacles: tuple[Obstacle, ...]):
+        t = self.table(value, "search", ("combinations", "labels"))
+        spec = t.get("combinations", "all")
+        if isinstance(spec, str):
+            if spec != "all":
+                raise self.fail(
+                    "search.combinations", 'must be "all" or a list of seed-index lists', spec
+                )
+            combinations = tuple(itertools.product(*(range(len(o.seeds)) for o in obstacles)))
+            if "labels" in t:
+                raise self.fail(
+                    "search.labels",
+                    'labels need an explicit list in search.combinations (not "all")',
+                    t["labels"],
+                )
+            return combinations, tuple(f"combination {c + 1}" for c in range(len(combinations)))
+
+        items = self.array(spec, "search.combinations", '"all" or a list of seed-index lists')
+        if not items:
+            raise self.fail("search.combinations", "must not be empty", spec)
+        seen: dict[tuple[int, ...], int] = {}
+        combos = []
+        for c, item in enumerate(items):
+            combo = self.combination(item, f"search.combinations[{c}]", obstacles)
+            if combo in seen:
+                raise self.fail(
+                    f"search.combinations[{c}]",
+                    f"duplicate combination (same as search.combinations[{seen[combo]}])",
+                    item,
+                )
+            seen[combo] = c
+            combos.append(combo)
+        combinations = tuple(combos)
+
+        if "labels" not in t:
+            return combinations, tuple(f"combination {c + 1}" for c in range(len(combinations)))
+        raw = t["labels"]
+        labels = self.array(raw, "search.labels", "a list of strings (one per combination)")
+        if len(labels) != len(combinations):
+            raise self.fail(
+                "search.labels",
+                f"must have one label per combination ({len(combinations)}), not {len(labels)}",
+                raw,
+            )
+        seen_labels: dict[str, int] = {}
+        for c, label in enumerate(labels):
+            self.string(label, f"search.labels[{c}]")
+            if label in seen_labels:
+                raise self.fail(
+                    f"search.labels[{c}]",
+                    f"duplicate label (search.labels[{seen_labels[label]}] has it too)",
+                    label,
+                )
+            seen_labels[label] = c
+        return combinations, tuple(labels)
+
+    def optimizer(self, value: Any) -> OptimizerOptions:
+        t = self.table(value, "optimizer", tuple(_OPTIMIZER_DEFAULTS))
+        get = lambda key: t.get(key, _OPTIMIZER_DEFAULTS[key])  # noqa: E731
+        method = get("method")
+        if not isinstance(method, str) or method not in METHODS:
+            raise self.fail(
+                "optimizer.method", f"must be one of {', '.join(repr(m) for m in METHODS)}", method
+            )
+        penalty_factor = self.positive(get("penalty_factor"), "optimizer.penalty_factor")
+        if penalty_factor <= 1.0:
+            raise self.fail(
+                "optimizer.penalty_factor",
+                "must be greater than 1 (the penalty weight w_o must grow)",
+                get("penalty_factor"),
+            )
+        return OptimizerOptions(
+            method=method,
+            relative_decrease=self.positive(get("relative_decrease"), "optimizer.relative_decrease"),
+            obstacle_tolerance=self.positive(get("obstacle_tolerance"), "optimizer.obstacle_tolerance"),
+            penalty_factor=penalty_factor,
+            initial_penalty_ratio=self.positive(
+                get("initial_penalty_ratio"), "optimizer.initial_penalty_ratio"
+            ),
+            max_bfgs_runs=self.integer(get("max_bfgs_runs"), "optimizer.max_bfgs_runs", 1),
+            max_line_searches=self.integer(
+                get("max_line_searches"), "optimizer.max_line_searches", 1
+            ),
+            threads=self.integer(get("threads"), "optimizer.threads", 0, "0 = all cores"),
+        )
+
+    def references(self, value: Any, obstacles, combinations, labels) -> tuple[Reference, ...]:
+        items = self.array(value, "reference", "an array of tables ([[reference]])")
+        result = []
+        seen: dict[tuple[int, ...], int] = {}
+        for r, item in enumerate(items):
+            field = f"reference[{r}]"
+            t = self.table(
+                item,
+                field,
+                ("combination", "label", "J_d", "J_o", "bfgs_runs", "line_searches"),
+                ("combination",),
+            )
+            combo = self.combination(t["combination"], f"{field}.combination", obstacles)
+            if combo not in combinations:
+                raise self.fail(
+                    f"{field}.combination",
+                    "is not one of the combinations in search.combinations",
+                    t["combination"],
+                )
+            if combo in seen:
+                raise self.fail(
+                    f"{field}.combination",
+                    f"duplicate reference for this combination (reference[{seen[combo]}] has it)",
+                    t["combination"],
+                )
+            seen[combo] = r
+            label = (
+                self.string(t["label"], f"{field}.label")
+                if "label" in t
+                else labels[combinations.index(combo)]
+            )
+            j_d = self.nonnegative(t["J_d"], f"{field}.J_d") if "J_d" in t else None
+            j_o = self.nonnegative(t["J_o"], f"{field}.J_o") if "J_o" in t else None
+            runs = self.integer(t["bfgs_runs"], f"{field}.bfgs_runs", 1) if "bfgs_runs" in t else None
+            searches = None
+            if "line_searches" in t:
+                raw = self.array(t["line_searches"], f"{field}.line_searches", "a list of integers")
+                searches = tuple(
+                    self.integer(x, f"{field}.line_searches[{i}]", 0) for i, x in enumerate(raw)
+                )
+                if runs is not None and len(searches) != runs:
+                    raise self.fail(
+                        f"{field}.line_searches",
+                        f"must have one count per BFGS run (bfgs_runs = {runs}), not {len(searches)}",
+                        t["line_searches"],
+                    )
+            result.append(Reference(combo, label, j_d, j_o, runs, searches))
+        return tuple(result)
