@@ -68,28 +68,36 @@ def import_graph():
     return {name: imported_modules(name, path, known) for name, path in files.items()}
 
 
-def find_cycle(graph):
-    """One import cycle as a list of modules (first == last), or None."""
-    state = {}  # module -> "open" while on the depth-first path, "done" after
+def import_cycles(graph):
+    """The groups of modules that import each other in a circle (strongly connected components of
+    more than one module, Tarjan's algorithm), each sorted; [] for a graph without cycles."""
+    index, low, stack, on_stack, groups = {}, {}, [], set(), []
 
-    def visit(module, path):
-        state[module] = "open"
+    def visit(module):
+        index[module] = low[module] = len(index)
+        stack.append(module)
+        on_stack.add(module)
         for target in sorted(graph.get(module, ())):
-            if state.get(target) == "open":
-                return path[path.index(target):] + [target]
-            if target not in state:
-                cycle = visit(target, path + [target])
-                if cycle:
-                    return cycle
-        state[module] = "done"
-        return None
+            if target not in index:
+                visit(target)
+                low[module] = min(low[module], low[target])
+            elif target in on_stack:
+                low[module] = min(low[module], index[target])
+        if low[module] == index[module]:
+            group = []
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                group.append(member)
+                if member == module:
+                    break
+            if len(group) > 1:
+                groups.append(sorted(group))
 
     for module in sorted(graph):
-        if module not in state:
-            cycle = visit(module, [module])
-            if cycle:
-                return cycle
-    return None
+        if module not in index:
+            visit(module)
+    return sorted(groups)
 
 
 def test_the_graph_sees_the_package():
@@ -98,8 +106,8 @@ def test_the_graph_sees_the_package():
     # The reader finds top-level and lazy (inside a function) imports alike.
     assert f"{PACKAGE}.planner" in graph[f"{PACKAGE}.cli"]
     assert f"{PACKAGE}.report" in graph[f"{PACKAGE}.cli"]  # imported inside a command function
-    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
-    assert find_cycle({"a": {"b"}, "b": set(), "c": {"a", "b"}}) is None
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a", "e"}, "e": {"d"}}) == [["a", "b", "c"], ["d", "e"]]
+    assert import_cycles({"a": {"b"}, "b": set(), "c": {"a", "b"}}) == []
 
 
 def test_nothing_imports_the_cli():
@@ -109,5 +117,7 @@ def test_nothing_imports_the_cli():
 
 
 def test_no_import_cycle():
-    cycle = find_cycle(import_graph())
-    assert cycle is None, "import cycle: " + " -> ".join(cycle)
+    graph = import_graph()
+    cycles = import_cycles(graph)
+    described = ["; ".join(f"{m} -> {', '.join(sorted(graph[m] & set(group)))}" for m in group) for group in cycles]
+    assert cycles == [], "modules importing each other in a circle: " + " | ".join(described)
