@@ -22,6 +22,9 @@ The limits are enforced at ``checks_per_interval`` points of each of the ``grid`
 returned samples are the exact piecewise motion, so the torques recomputed from them by
 ``_core.rnea`` meet the limits densely to about 0.04 % (9 checks), or exactly with a
 ``safety_factor`` slightly below 1.
+
+This module is the retiming API only: the command ``growpath retime`` and ``solve --retime`` are
+:mod:`growpath.cli`'s, the figures of a retimed path :func:`growpath.figures.retime_figures`.
 """
 
 from __future__ import annotations
