@@ -197,7 +197,11 @@ def _numbers(text: str | None, option: str):
 def _show_retimed(retimed: list[RetimedTrajectory], best_label: str | None, out: str | None, figures: bool) -> None:
     print(retime_table(retimed, best_label))
     if out is not None:
-        written = write_retimed(retimed, out, figures=figures)
+        written = write_retimed(retimed, out)
+        if figures:
+            from growpath.figures import retime_figures  # matplotlib: the optional extra "plot"
+
+            written += [f for r in retimed if r.feasible for f in retime_figures(r, out)]
         print(f"wrote {len(written)} files to {out} (retimed.json, CSV per path" + (", figures)" if figures else ")"))
 
 

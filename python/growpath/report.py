@@ -230,7 +230,7 @@ def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[s
     ``progress(text)`` is told each step. With ``retimed`` (RetimedTrajectory objects or entries
     of retimed.json, matched to the paths by label): the viewer plays the time-optimal motions
     too and the report shows the minimum times and the retiming figures, taken from
-    ``retimed_dir`` if :func:`growpath.retime.write_retimed` wrote them there, else drawn into
+    ``retimed_dir`` if ``growpath retime`` (:func:`growpath.figures.retime_figures`) wrote them there, else drawn into
     ``out_dir``. ``figures=False``: no figures at all. Returns {name: path}."""
     from growpath.scene import Scene
     from growpath.viewer import write_viewer

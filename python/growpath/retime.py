@@ -290,11 +290,9 @@ def retime_table(retimed: Sequence[RetimedTrajectory], best_label: str | None = 
     return "\n".join(lines)
 
 
-def write_retimed(retimed: Sequence[RetimedTrajectory], out_dir: str | os.PathLike[str], figures: bool = True) -> list[Path]:
-    """``retimed.json`` (every path), ``retimed_<label>.csv`` per path and the figures
-    (:func:`growpath.figures.retime_figures`; they need matplotlib)."""
-    if figures:
-        from growpath.figures import retime_figures
+def write_retimed(retimed: Sequence[RetimedTrajectory], out_dir: str | os.PathLike[str]) -> list[Path]:
+    """``retimed.json`` (every path) and ``retimed_<label>.csv`` per feasible path (the figures of
+    each are :func:`growpath.figures.retime_figures`)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = [out / "retimed.json"]
@@ -305,8 +303,6 @@ def write_retimed(retimed: Sequence[RetimedTrajectory], out_dir: str | os.PathLi
         target = out / f"retimed_{r.file_stem}.csv"
         target.write_text(r.csv())
         written.append(target)
-        if figures:
-            written += retime_figures(r, out)
     return written
 
 
