@@ -34,21 +34,22 @@ $(BIN)/.deps-installed: pyproject.toml
 # Rebuild the environment when this file's dependency list changes.
 $(BIN)/.deps-installed: Makefile
 
-# three.js for viewer.html, pinned in viewer/package.json + package-lock.json: `npm ci` fetches it and
-# its ES module build is copied into the package (gitignored) so that maturin packages it.
-.PHONY: viewer-asset test-deps
+# three.js for viewer.html: the ES-module build of the version pinned in viewer/package.json +
+# package-lock.json is vendored in python/growpath/assets/three (2.2 MB, MIT), so that a wheel or
+# sdist built by pip needs no npm. After changing the pin, `make three-update` fetches it with
+# `npm ci` and copies it there; tests/test_install.py checks the copy against npm's files.
+.PHONY: three-update
 THREE_ASSETS := python/growpath/assets/three
-install: viewer-asset
-viewer-asset: viewer/node_modules/.growpath-assets-copied
-viewer/node_modules/.growpath-assets-copied: viewer/package.json viewer/package-lock.json
+three-update:
 	cd viewer && npm ci --ignore-scripts --no-audit --no-fund
+	rm -rf $(THREE_ASSETS)
 	mkdir -p $(THREE_ASSETS)/build $(THREE_ASSETS)/examples/jsm/controls
 	cp viewer/node_modules/three/build/three.core.js viewer/node_modules/three/build/three.module.js $(THREE_ASSETS)/build/
 	cp viewer/node_modules/three/examples/jsm/controls/OrbitControls.js $(THREE_ASSETS)/examples/jsm/controls/
 	cp viewer/node_modules/three/LICENSE viewer/node_modules/three/package.json $(THREE_ASSETS)/
-	touch $@
 
 # Headless Chromium and its driver for the viewer's browser test (Debian packages).
+.PHONY: test-deps
 python-test: test-deps
 test-deps:
 	@if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then \

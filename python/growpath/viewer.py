@@ -16,9 +16,10 @@ have them the hard-constraint report and the clearance certificate of each path
 
 three.js (pinned in ``viewer/package.json`` and ``viewer/package-lock.json``) is inlined into the
 page: its ES modules ``three.module.js``, ``three.core.js`` and ``OrbitControls.js`` become
-``data:`` URLs of an import map. ``make install`` copies them from ``viewer/node_modules`` into
-``growpath/assets/three`` so that the built package carries them; in a source checkout without that
-copy they are read from ``viewer/node_modules/three`` directly.
+``data:`` URLs of an import map. They are vendored in ``growpath/assets/three`` with three's
+LICENSE and package.json (``make three-update`` refreshes them from ``npm ci`` after a change of
+the pin; tests/test_install.py checks them against npm's), so every wheel or sdist carries them
+and no npm is needed to install growpath.
 """
 
 from __future__ import annotations
@@ -51,13 +52,12 @@ def _three_roots() -> list[Path]:
     if os.environ.get("GROWPATH_THREE_DIR"):
         roots.append(Path(os.environ["GROWPATH_THREE_DIR"]))
     roots.append(Path(str(resources.files("growpath") / "assets" / "three")))
-    roots.append(Path(__file__).resolve().parents[2] / "viewer" / "node_modules" / "three")
     return roots
 
 
 def three_files() -> dict[str, str]:
     """The text of the three.js files to inline (and "version", "license"). Raises
-    FileNotFoundError naming where it looked if they are not there (run ``make install``)."""
+    FileNotFoundError naming where it looked if they are not there (an incomplete install)."""
     tried = []
     for root in _three_roots():
         paths = {key: root / rel for key, rel in THREE_FILES.items()}
@@ -69,8 +69,8 @@ def three_files() -> dict[str, str]:
             out["license"] = license_file.read_text(encoding="utf-8") if license_file.is_file() else "MIT"
             return out
         tried.append(str(root))
-    raise FileNotFoundError("three.js build files not found (run `make install`, which runs `npm ci` in viewer/ "
-                            "and copies them into the package); looked in: " + ", ".join(tried))
+    raise FileNotFoundError("three.js build files not found: an incomplete growpath package (reinstall it: "
+                            "`pip install .` or `make install` in a source checkout); looked in: " + ", ".join(tried))
 
 
 def _data_url(text: str) -> str:
