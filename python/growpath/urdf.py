@@ -297,7 +297,11 @@ def _refuse_dtd(raw: bytes, file: str) -> None:
 
 
 def _parse_xml(raw: bytes, file: str):
-    from lxml import etree
+    try:
+        from lxml import etree
+    except ImportError:
+        raise UrdfError(file, "<file>", "reading URDF and SRDF files needs the optional package lxml "
+                        "(pip install 'growpath[urdf]')") from None
 
     _refuse_dtd(raw, file)
     parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True, huge_tree=False,
