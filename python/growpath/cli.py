@@ -29,6 +29,8 @@ import sys
 import threading
 import time
 
+from growpath import __version__
+from growpath.extras import MissingExtra
 from growpath.planner import SearchResult, global_search
 from growpath.problem import Problem, ProblemError, load_problem, paper_example
 from growpath.results import load_results, write_results
@@ -240,11 +242,23 @@ def _plot(results_file, out, retimed=None, retimed_dir=None, data=None) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="growpath", description="Global search for the optimal geometric path of a robot arm amid obstacles (Park 1997).")
+    """The ``growpath`` command (also ``python -m growpath``): its exit status. An optional
+    package that a command needs and is not installed (growpath.extras) is one line, status 2."""
+    try:
+        return _command(argv)
+    except MissingExtra as error:
+        print(f"growpath: error: {error}", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+
+
+def _command(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="growpath", description="Global search for the optimal geometric path of a robot arm amid obstacles (Park 1997).",
+                                     epilog="growpath COMMAND --help shows the options of a command.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
-    solve = commands.add_parser("solve", help="run the global search of a problem file")
+    solve = commands.add_parser("solve", help="search a problem file (TOML) for its optimal path")
     solve.add_argument("file", help="problem file (TOML)")
-    demo = commands.add_parser("demo", help="run the paper's example (section 5) without any file")
+    demo = commands.add_parser("demo", help="run the paper's example (section 5), no file needed")
     for sub, methods in ((solve, ["fast", "paper"]), (demo, ["fast", "paper", "both"])):
         sub.add_argument("--out", help="folder for results.json and best_trajectory.csv")
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
@@ -256,13 +270,13 @@ def main(argv: list[str] | None = None) -> int:
     add_jerk_argument(solve)
 
     add_retime_arguments(commands.add_parser("retime", help="time-optimal motion along every path of a results file"))
-    bench = commands.add_parser("bench", help="run the benchmark suite and print one table (growpath.bench)")
+    bench = commands.add_parser("bench", help="run the benchmark suite, print one table")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and smaller grids (CI)")
-    plot = commands.add_parser("plot", help="write the figures, viewer.html and report.html of a results file")
+    plot = commands.add_parser("plot", help="figures, viewer.html and report.html of a results file")
     plot.add_argument("results", help="results.json written by solve or demo")
     plot.add_argument("--out", help="folder for the figures, viewer.html and report.html (default: the results file's)")
     plot.add_argument("--retimed", help="retimed.json of these results (default: retimed/retimed.json beside the results file, if there)")
-    export = commands.add_parser("export", help="resample a solved path for a controller (CSV, JSON, JointTrajectory YAML)")
+    export = commands.add_parser("export", help="resample a path for a controller (CSV, JSON, YAML)")
     export.add_argument("results", help="results.json written by solve or demo")
     export.add_argument("--rate", type=float, required=True, help="control rate (Hz), e.g. 1000")
     export.add_argument("--out", required=True, help="folder for trajectory.csv, trajectory.json, joint_trajectory.yaml")
@@ -341,6 +355,8 @@ def _plot_command(results: str, out: str | None, retimed_file: str | None = None
 
         search_from_dict(data)
         Scene(data)
+    except ProblemError as error:  # a valid problem that cannot be used here (say its URDF robot without growpath[urdf])
+        return fail(f"{results}: {error}")
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as error:
         what = f"missing field {error}" if isinstance(error, KeyError) else f"{type(error).__name__}: {error}"
         return fail(f"{results}: not a complete results file ({what})")
