@@ -264,3 +264,14 @@ def test_cylinders_are_tessellated_for_drawing():
         p = body.vertices[f]
         assert np.cross(p[1] - p[0], p[2] - p[0]) @ (p.mean(axis=0) - np.asarray(spec["centre"])) > 0
     assert body.half_diameter == pytest.approx(np.hypot(0.2, 0.07))
+
+
+def test_figures_of_a_problem_without_obstacles(tmp_path):
+    """No obstacles, so no seed points: Fig. 3 draws the arm and its path all the same."""
+    spec = growpath.paper_example().to_dict()
+    del spec["obstacles"], spec["search"], spec["reference"]
+    result = growpath.global_search(growpath.problem_from_dict(spec), method="fast")
+    assert len(result.paths) == 1 and result.best is not None
+    data = growpath.load_results(growpath.write_results(result, tmp_path)["json"])
+    written = figures.write_figures(data, tmp_path)
+    assert _content(written["fig3_paths"]["png"])[0] > 0.03

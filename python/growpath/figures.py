@@ -127,7 +127,7 @@ def fig3_paths(scene: Scene, instants: int = 6):
         ax.plot(tip[:, 0], tip[:, 1], tip[:, 2], color="black", lw=1.6, label="tip trace", zorder=3)
         ax.scatter(*tip[0], color="black", marker="o", s=18, zorder=4, depthshade=False)
         ax.scatter(*tip[-1], color="black", marker="^", s=24, zorder=4, depthshade=False)
-        seeds = np.array(scene.obstacle_seeds_world(i))
+        seeds = np.array(scene.obstacle_seeds_world(i)).reshape(-1, 3)  # (0, 3) without obstacles
         ax.scatter(seeds[:, 0], seeds[:, 1], seeds[:, 2], color="gold", edgecolor="black", s=40, marker="*", label="obstacle seed points",
                    depthshade=False, zorder=5)
         ax.set_xlim(lo[0], hi[0])
