@@ -6,6 +6,7 @@
     growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--jerk-limit ...] [--grid N]   (see growpath.retime)
     growpath plot RESULT.json [--out DIR] [--retimed RETIMED.json]
     growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL]
+    growpath batch MANIFEST --out DIR [--workers N | --ray auto|ADDRESS] [--retries N] [--resume] [--figures]   (see growpath.batch)
 
 ``solve`` runs the global search of a problem file, shows progress, prints a table in the form
 of the paper's Table 4 (beside the reference numbers the file gives) and, with ``--out``, writes
@@ -256,6 +257,9 @@ def main(argv: list[str] | None = None) -> int:
     add_jerk_argument(solve)
 
     add_retime_arguments(commands.add_parser("retime", help="time-optimal motion along every path of a results file"))
+    from growpath.batch import add_batch_arguments
+
+    add_batch_arguments(commands.add_parser("batch", help="many problems at once: a manifest of tasks on a local pool or a Ray cluster (growpath.batch)"))
     bench = commands.add_parser("bench", help="run the benchmark suite and print one table (growpath.bench)")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and smaller grids (CI)")
     plot = commands.add_parser("plot", help="write the figures, viewer.html and report.html of a results file")
@@ -282,6 +286,10 @@ def main(argv: list[str] | None = None) -> int:
         return _plot_command(args.results, args.out, args.retimed)
     if args.command == "retime":
         return run_retime_command(args)
+    if args.command == "batch":
+        from growpath.batch import run_batch_command
+
+        return run_batch_command(args)
     if args.command == "bench":
         from growpath.bench import run as run_bench
 
