@@ -260,8 +260,19 @@ def test_a_task_table_in_csv(tmp_path):
     assert [(t.id, t.start) for t in tasks] == [("c", None), ("a", (-1.3962634015954636, -0.7853981633974483, -0.7853981633974483)),
                                                 ("b", (-1.3, -0.7, -0.7))]
     assert tasks[0].content_hash != tasks[1].content_hash  # the same problem apart from the goal
-    result = batch.run_batch(tasks, tmp_path / "out", batch.LocalPool(1))
-    assert [r["status"] for r in result.rows] == ["ok"] * 3 and result.ran == ["c", "a", "b"]
+    with batch.LocalPool(1) as pool:
+        result = batch.run_batch(tasks, tmp_path / "out", pool)
+        assert [r["status"] for r in result.rows] == ["ok"] * 3 and result.ran == ["c", "a", "b"]
+        (worker,) = {r["worker"] for r in result.rows}
+        again = batch.run_batch(tasks[:1], tmp_path / "again", pool)  # the same worker serves the next batch
+        assert again.rows[0]["worker"] == worker
+        assert results_without_times(tmp_path / "again", "c") == results_without_times(tmp_path / "out", "c")
+        # --figures: the task's figures, viewer and report, drawn by the worker; the batch report links to it.
+        figures = batch.run_batch(tasks[:1], tmp_path / "figures", pool, figures=True)
+    folder = tmp_path / "figures" / "tasks" / "c"
+    assert figures.rows[0]["status"] == "ok"
+    assert {"report.html", "viewer.html", "fig3_paths.png", "fig6_dynamics.svg"} <= {p.name for p in folder.iterdir()}
+    assert '<a href="tasks/c/report.html">c</a>' in (tmp_path / "figures" / "report.html").read_text()
 
 
 # ---------------------------------------------------------------------------------------------

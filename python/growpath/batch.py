@@ -64,6 +64,7 @@ import multiprocessing
 import multiprocessing.connection
 import os
 import re
+import secrets
 import signal
 import socket
 import sys
@@ -117,17 +118,18 @@ class Task:
     goal: tuple[float, ...] | None = None
     method: str | None = None
 
-    def payload(self, figures: bool = False) -> dict:
+    def payload(self, figures: bool = False, content_hash: str | None = None) -> dict:
         """What a worker receives: plain data, no file access needed but the problem's own
         relative resources (resolved against the folder of ``source``)."""
-        return {**dataclasses.asdict(self), "figures": bool(figures)}
+        return {**dataclasses.asdict(self), "figures": bool(figures),
+                "content_hash": content_hash or self.content_hash}
 
     @property
     def content_hash(self) -> str:
         """SHA-256 of the resolved problem table (the template's with start and goal replaced),
         the problem file's path, the method and the growpath version."""
         try:
-            resolved: Any = resolved_problem_table(self.payload())
+            resolved: Any = resolved_problem_table(dataclasses.asdict(self))
         except ProblemError:
             resolved = self.text  # invalid TOML: the task fails; hash its text
         key = {"problem": resolved, "source": self.source, "method": self.method, "growpath_version": __version__}
@@ -292,8 +294,10 @@ def _summary_of(data: dict) -> dict:
 
 def solve_task(payload: dict) -> dict:
     """Solves one task (a :meth:`Task.payload`) on one thread: {"record": summary cells,
-    "results": results dict or None, "csv": best trajectory CSV or None, "figures": {name: bytes}}.
-    An invalid problem, or any error of the solve, gives a failed record with its one-line error."""
+    "results": the text of results.json (with "batch": id and content hash) or None, "csv": best
+    trajectory CSV or None, "figures": {name: bytes}}. The files' text is made here, in the
+    worker, so that the parent only writes it. An invalid problem, or any error of the solve,
+    gives a failed record with its one-line error."""
     from growpath.planner import global_search
     from growpath.problem import problem_from_dict
     from growpath.results import search_to_dict, trajectory_csv
@@ -305,11 +309,13 @@ def solve_task(payload: dict) -> dict:
     try:
         problem = problem_from_dict(resolved_problem_table(payload), source=payload["source"])
         search = global_search(problem, method=payload.get("method"), threads=1)
-        results = search_to_dict(search)
+        data = search_to_dict(search)
+        data["batch"] = {"id": payload["id"], "content_hash": payload.get("content_hash")}
+        results = json.dumps(data, indent=1)
         trajectory = trajectory_csv(search.best) if search.best is not None else None
-        record.update(_summary_of(results))
+        record.update(_summary_of(data))
         if payload.get("figures"):
-            figures = _figure_files(results)
+            figures = _figure_files(data)
     except ProblemError as exc:
         record.update(status="failed", error=_one_line(exc), cause="input")
     except Exception as exc:  # noqa: BLE001 - a bad task is recorded, the batch runs on
@@ -356,28 +362,41 @@ def _exit_text(code: int | None) -> str:
 class LocalPool:
     """Worker processes on this machine (started by 'spawn': a fresh interpreter each, no
     inherited state), one task each at a time. The pool knows which task each worker runs, so a
-    worker that dies costs an attempt of that task only; a new worker takes its place."""
+    worker that dies costs an attempt of that task only; a new worker takes its place. Workers
+    start with the first run (or :meth:`start`), serve later runs too, and stop with
+    :meth:`close` (or at the end of a ``with`` block); after Ctrl-C the pool is closed."""
 
     name = "local pool"
 
     def __init__(self, workers: int | None = None):
         self.workers = workers or os.cpu_count() or 1
         self._context = multiprocessing.get_context("spawn")
-        self.processes: list = []
+        self._idle: list = []  # (process, connection) waiting for a payload
 
-    def _start(self):
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _spawn(self):
         parent, child = self._context.Pipe()
         process = self._context.Process(target=_worker_loop, args=(child,), daemon=True, name="growpath-batch-worker")
         process.start()
         child.close()
-        self.processes.append(process)
         return process, parent
+
+    def start(self, count: int | None = None) -> None:
+        """Starts workers up to ``count`` (default: the pool's size)."""
+        count = self.workers if count is None else min(count, self.workers)
+        while len(self._idle) < count:
+            self._idle.append(self._spawn())
 
     def run(self, payloads: Sequence[dict], retries: int, done: Callable[[dict], None]) -> None:
         queue = deque(payloads)
         attempts: dict[str, int] = {}
-        idle: list = [self._start() for _ in range(min(self.workers, len(queue)))]
-        busy: dict = {}  # connection -> (process, payload)
+        self.start(len(queue))
+        idle, busy = self._idle, {}  # busy: connection -> (process, payload)
         try:
             while queue or busy:
                 while idle and queue:
@@ -408,7 +427,6 @@ class LocalPool:
                         continue
                     process.join()
                     connection.close()
-                    self.processes.remove(process)
                     n = attempts[payload["id"]]
                     if n <= retries:
                         queue.appendleft(payload)
@@ -417,24 +435,28 @@ class LocalPool:
                         outcome["record"]["attempts"] = n
                         done(outcome)
                     if queue:
-                        idle.append(self._start())
-        finally:
-            self._stop(idle, busy)
+                        idle.append(self._spawn())
+        except BaseException:
+            for process, _ in busy.values():
+                process.kill()  # interrupted: its task is not finished
+                process.join()
+            self.close()
+            raise
 
-    def _stop(self, idle, busy) -> None:
+    def close(self) -> None:
+        """Stops the idle workers (each finishes nothing: it has no task)."""
+        idle, self._idle = self._idle, []
         for _, connection in idle:
             try:
                 connection.send(None)
             except OSError:
                 pass
-        for process, _ in busy.values():
-            process.kill()  # interrupted: its task is not finished
-        for process in self.processes:
+        for process, connection in idle:
             process.join(timeout=5)
             if process.is_alive():
                 process.kill()
                 process.join()
-        self.processes = []
+            connection.close()
 
 
 class RayUnavailable(ValueError):
@@ -470,22 +492,29 @@ class RayExecutor:
 
     name = "ray"
 
-    def __init__(self, address: str, timeout: float = RAY_CONNECT_TIMEOUT_S):
+    def __init__(self, address: str | None, timeout: float = RAY_CONNECT_TIMEOUT_S, num_cpus: int | None = None):
+        """``address`` None starts a local Ray instance of ``num_cpus`` CPUs in this process
+        (benchmarks), on the loopback interface only, with a token of its own."""
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        if address is None:
+            os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")  # Ray's single-machine mode: 127.0.0.1
+            os.environ.setdefault("RAY_AUTH_TOKEN", secrets.token_hex(32))
         try:
             import ray
         except ImportError:
             raise RayUnavailable("--ray: Ray is not installed (pip install growpath[ray])") from None
         self.ray = ray
         self.address = address
-        if address != "auto" and not _address_answers(address, timeout):
+        if address not in (None, "auto") and not _address_answers(address, timeout):
             raise RayUnavailable(f"--ray: no Ray cluster answers at {address} (waited {timeout:g} s)")
         import logging
 
+        where = dict(num_cpus=num_cpus, include_dashboard=False) if address is None else dict(address=address)
         try:
-            ray.init(address=address, logging_level=logging.ERROR, log_to_driver=False, configure_logging=True)
+            ray.init(**where, logging_level=logging.ERROR, log_to_driver=False, configure_logging=True)
         except Exception as exc:  # noqa: BLE001 - ConnectionError, RuntimeError, ... from Ray
             raise RayUnavailable(f"--ray: cannot connect to the Ray cluster at {address}: {_one_line(exc)}") from None
+        address = address or "local"
         self.name = f"ray ({address}, {int(ray.cluster_resources().get('CPU', 0))} CPUs)"
         self._solve = ray.remote(num_cpus=1, max_retries=0)(solve_task)
 
@@ -549,8 +578,7 @@ def write_outcome(out: Path, outcome: dict, content_hash: str) -> dict:
     folder = task_folder(out, record["id"])
     folder.mkdir(parents=True, exist_ok=True)
     if outcome["results"] is not None:
-        results = {**outcome["results"], "batch": {"id": record["id"], "content_hash": content_hash}}
-        _write_atomically(folder / "results.json", json.dumps(results, indent=1))
+        _write_atomically(folder / "results.json", outcome["results"])
     else:
         (folder / "results.json").unlink(missing_ok=True)  # of an earlier run of other content
     if outcome["csv"] is not None:
@@ -749,7 +777,7 @@ def run_batch(tasks: Sequence[Task], out: str | os.PathLike[str], executor, retr
     interrupted = False
     try:
         if todo:
-            executor.run([t.payload(figures) for t in todo], retries, done)
+            executor.run([t.payload(figures, hashes[t.id]) for t in todo], retries, done)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -820,8 +848,7 @@ def run_batch_command(args) -> int:
               f"run again with --resume to finish", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
-        if hasattr(executor, "close"):
-            executor.close()
+        executor.close()
     progress.finish()
     counts = {s: sum(r["status"] == s for r in result.rows) for s in ("ok", "not_converged", "failed")}
     print(f"{len(result.rows)} tasks: {counts['ok']} ok, {counts['not_converged']} not converged, {counts['failed']} failed"

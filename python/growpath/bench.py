@@ -14,10 +14,12 @@ last column says whether the measured figure meets it.
     4. scaling of J+gradient with k, l, the number of obstacles (near and far) and of joints;
     5. the parallel global search, 2 threads vs 1, bit-for-bit identical;
     6. peak memory of the ``growpath demo --method fast`` process;
-    7. a 7-joint Panda (example-robot-data) among 10 boxes, one combination, one thread (issue 5).
+    7. a 7-joint Panda (example-robot-data) among 10 boxes, one combination, one thread (issue 5);
+    8. ``growpath batch`` (issue 15): throughput of the local pool on 1 and 2 workers and of Ray
+       on a local 2-CPU instance, and each one's overhead per task against an in-process loop.
 
 ``--quick`` (CI) uses fewer repeats, smaller scaling grids and only the first combination for the
-paper-mode search, and one repeat of the Panda scene.
+paper-mode search, one repeat of the Panda scene, and 8 batch tasks instead of 24 without Ray.
 """
 
 from __future__ import annotations
@@ -545,6 +547,118 @@ def bench_panda(quick: bool) -> list[Row]:
 
 
 # ---------------------------------------------------------------------------------------------
+# 8. Batches
+
+
+def batch_problem_text() -> str:
+    """The paper's example made small for batches: k = 12, l = 48, combinations global and local
+    (1), without its reference numbers (about 0.1 s per task on one thread)."""
+    from importlib.resources import files
+
+    text = (files("growpath") / "problems" / "park1997.toml").read_text().split("# Table 4")[0]
+    for old, new in (("knot_intervals = 20", "knot_intervals = 12"), ("samples = 100", "samples = 48"),
+                     ("combinations = [[0, 0], [1, 1], [0, 1], [1, 0]]", "combinations = [[0, 0], [1, 1]]"),
+                     ('labels = ["global", "local (1)", "local (2)", "local (3)"]', 'labels = ["global", "local (1)"]')):
+        text = text.replace(old, new)
+    return text
+
+
+def batch_tasks(folder: str, count: int) -> list:
+    """``count`` template tasks of :func:`batch_problem_text`, the start and goal varied."""
+    from growpath.batch import Task
+
+    source = os.path.join(folder, "cell.toml")
+    with open(source, "w") as fh:
+        fh.write(batch_problem_text())
+    text = batch_problem_text()
+    return [Task(f"task-{i}", source, text, (-1.3962634015954636 + 0.01 * i, -0.7853981633974483, -0.7853981633974483),
+                 (1.3962634015954636, 0.7853981633974483, 0.7853981633974483 - 0.01 * i)) for i in range(count)]
+
+
+def _batch_results(out: str, tasks) -> list:
+    import json
+
+    stored = []
+    for task in tasks:
+        with open(os.path.join(out, "tasks", task.id, "results.json")) as fh:
+            data = json.load(fh)
+        data.pop("wall_time_s")
+        stored.append(data)
+    return stored
+
+
+def bench_batch(quick: bool) -> list[Row]:
+    """``growpath batch`` on small tasks: the in-process loop (``batch.solve_task`` one after the
+    other), the local pool on 1 and on 2 workers and (full run, if Ray is installed) Ray on a
+    local instance of 2 CPUs, timed in interleaved rounds with their workers already started
+    (start-up timed apart), output files written. Overhead per task: (wall x workers - loop) / tasks."""
+    import tempfile
+
+    from growpath import batch
+
+    count, repeats = (8, 1) if quick else (24, 3)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="growpath-bench-") as folder:
+        tasks = batch_tasks(folder, count)
+        payloads = [t.payload() for t in tasks]
+        executors, startup = {}, {}
+        for workers in (1, 2):
+            began = time.perf_counter()
+            executors[f"pool {workers}"] = pool = batch.LocalPool(workers)
+            pool.start()
+            batch.run_batch(tasks[:workers], os.path.join(folder, "warm-up"), pool)  # each worker imports what it needs once
+            startup[f"pool {workers}"] = time.perf_counter() - began
+        ray_note = None
+        if quick:
+            ray_note = "skipped in --quick"
+        else:
+            try:
+                began = time.perf_counter()
+                executors["ray 2"] = ray = batch.RayExecutor(None, num_cpus=2)
+                batch.run_batch(tasks[:4], os.path.join(folder, "warm-up"), ray)
+                startup["ray 2"] = time.perf_counter() - began
+            except batch.RayUnavailable as exc:
+                ray_note = f"skipped: {exc}"
+        times = {name: [] for name in ["loop", *executors]}
+        stored = {}
+        try:
+            for round_ in range(repeats):
+                began = time.perf_counter()
+                for payload in payloads:
+                    batch.solve_task(payload)
+                times["loop"].append(time.perf_counter() - began)
+                for name, executor in executors.items():
+                    out = os.path.join(folder, f"{name}-{round_}")
+                    began = time.perf_counter()
+                    batch.run_batch(tasks, out, executor)
+                    times[name].append(time.perf_counter() - began)
+                    stored[name] = _batch_results(out, tasks)
+        finally:
+            for executor in executors.values():
+                executor.close()
+    wall = {name: statistics.median(t) for name, t in times.items()}
+    identical = all(s == stored["pool 1"] for s in stored.values())
+    rate = {name: count / w for name, w in wall.items()}
+    overhead = {name: (wall[name] * int(name.split()[1]) - wall["loop"]) / count for name in executors}
+    speedup = rate["pool 2"] / rate["pool 1"]
+    what = f"{count} tasks (paper's example, k 12, l 48, 2 combinations)"
+    rows.append(Row("8 batch", f"local pool 2 workers vs 1, {what}; identical bits: {identical}", f"{rate['pool 2']:.1f} tasks/s",
+                    f"1 worker {rate['pool 1']:.1f} tasks/s", f"{speedup:.2f}x", ">= 1.8x, identical", _verdict(speedup >= 1.8 and identical)))
+    rows.append(Row("8 batch", f"overhead per task vs the in-process loop ({rate['loop']:.1f} tasks/s): local pool 1 worker, 2 workers",
+                    f"{1000 * overhead['pool 1']:.1f} ms, {1000 * overhead['pool 2']:.1f} ms", "", "", "", "-"))
+    rows.append(Row("8 batch", "start-up of the local pool (spawn, import, a first task each): 1 worker, 2 workers",
+                    f"{startup['pool 1']:.2f} s, {startup['pool 2']:.2f} s", "", "", "(not in the figures above)", "-"))
+    if ray_note is not None:
+        rows.append(Row("8 batch", "Ray on 2 CPUs", ray_note))
+    else:
+        rows.append(Row("8 batch", f"Ray, local instance of 2 CPUs, {what}; identical bits: {identical}", f"{rate['ray 2']:.1f} tasks/s",
+                        f"pool 2 workers {rate['pool 2']:.1f} tasks/s", f"{rate['ray 2'] / rate['pool 2']:.2f}x", "identical", _verdict(identical)))
+        rows.append(Row("8 batch", f"Ray overhead per task vs the in-process loop (start-up {startup['ray 2']:.1f} s not included)",
+                        f"{1000 * overhead['ray 2']:.1f} ms", "", "", "< 50 ms", _verdict(overhead["ray 2"] < 0.05)))
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
 
 
 def format_table(rows: list[Row]) -> str:
@@ -567,7 +681,7 @@ def run(quick: bool = False, stream=sys.stdout) -> list[Row]:
     # Pinocchio and the benchmarks' data are loaded.
     _DEMO_PROCESS["wall"], _DEMO_PROCESS["peak"] = demo_process(1 if quick else 3)
     rows = []
-    for part in (bench_growth, bench_cost, bench_search, bench_scaling, bench_panda):
+    for part in (bench_growth, bench_cost, bench_search, bench_scaling, bench_panda, bench_batch):
         rows += part(quick)
     rows.sort(key=lambda r: r.section)
     print(format_table(rows), file=stream)
