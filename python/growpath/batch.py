@@ -45,8 +45,8 @@ Output folder ``DIR``:
 
 Every file is written to a temporary name and renamed. ``--resume`` skips the tasks whose
 ``task.json`` and ``results.json`` hold the same content hash (of the resolved problem table, its
-file's path, the method and the growpath version); a task that failed because its worker died
-is run again. Ctrl-C stops the batch, keeps the finished tasks and writes the summary (the
+file's path, the method and the growpath version); a task that failed otherwise than by invalid
+input (its worker died, an unexpected error) is run again. Ctrl-C stops the batch, keeps the finished tasks and writes the summary (the
 others listed as failed, "interrupted"): ``--resume`` then finishes it.
 """
 
@@ -392,28 +392,35 @@ class LocalPool:
         while len(self._idle) < count:
             self._idle.append(self._spawn())
 
+    #: Payloads sent to each worker at once (it receives the next one while it solves, so that it
+    #: does not wait for the parent to write the last one's files and send it another).
+    AHEAD = 2
+
     def run(self, payloads: Sequence[dict], retries: int, done: Callable[[dict], None]) -> None:
         queue = deque(payloads)
         attempts: dict[str, int] = {}
         self.start(len(queue))
-        idle, busy = self._idle, {}  # busy: connection -> (process, payload)
+        workers = {connection: (process, deque()) for process, connection in self._idle}  # the payloads sent, in order
+        self._idle = []
         try:
-            while queue or busy:
-                while idle and queue:
-                    process, connection = idle.pop()
-                    payload = queue.popleft()
-                    attempts[payload["id"]] = attempts.get(payload["id"], 0) + 1
-                    busy[connection] = (process, payload)
-                    try:
-                        connection.send(payload)
-                    except OSError:
-                        pass  # the worker has just died: its sentinel says so below
+            while queue or any(sent for _, sent in workers.values()):
+                for connection, (process, sent) in workers.items():
+                    # Ahead only while there are more tasks than workers: at the end, each to a worker with none.
+                    while queue and len(sent) < (self.AHEAD if len(queue) > len(workers) else 1):
+                        payload = queue.popleft()
+                        attempts[payload["id"]] = attempts.get(payload["id"], 0) + 1
+                        sent.append(payload)
+                        try:
+                            connection.send(payload)
+                        except OSError:
+                            break  # the worker has just died: its sentinel says so below
+                busy = {c: w for c, w in workers.items() if w[1]}
                 sentinels = {process.sentinel: connection for connection, (process, _) in busy.items()}
                 for ready in multiprocessing.connection.wait([*busy, *sentinels]):
                     connection = sentinels.get(ready, ready)
-                    if connection not in busy:
-                        continue  # its result and its exit were both ready
-                    process, payload = busy.pop(connection)
+                    if connection not in workers:
+                        continue  # its exit was handled with its connection
+                    process, sent = workers[connection]
                     outcome = None
                     if connection.poll():
                         try:
@@ -421,12 +428,20 @@ class LocalPool:
                         except (EOFError, OSError):
                             outcome = None
                     if outcome is not None:
+                        payload = sent.popleft()
                         outcome["record"]["attempts"] = attempts[payload["id"]]
                         done(outcome)
-                        idle.append((process, connection))
                         continue
+                    if process.is_alive():
+                        continue  # a result still on its way
+                    # The worker died while solving the first payload sent; the others go back.
+                    del workers[connection]
                     process.join()
                     connection.close()
+                    payload, waiting = sent[0], list(sent)[1:]
+                    for other in reversed(waiting):
+                        attempts[other["id"]] -= 1
+                        queue.appendleft(other)
                     n = attempts[payload["id"]]
                     if n <= retries:
                         queue.appendleft(payload)
@@ -435,13 +450,17 @@ class LocalPool:
                         outcome["record"]["attempts"] = n
                         done(outcome)
                     if queue:
-                        idle.append(self._spawn())
+                        replacement, link = self._spawn()
+                        workers[link] = (replacement, deque())
         except BaseException:
-            for process, _ in busy.values():
-                process.kill()  # interrupted: its task is not finished
-                process.join()
+            for process, sent in workers.values():
+                if sent:
+                    process.kill()  # interrupted: its task is not finished
+                    process.join()
+            self._idle = [(process, c) for c, (process, sent) in workers.items() if not sent and process.is_alive()]
             self.close()
             raise
+        self._idle = [(process, c) for c, (process, _) in workers.items()]
 
     def close(self) -> None:
         """Stops the idle workers (each finishes nothing: it has no task)."""
@@ -593,11 +612,11 @@ def write_outcome(out: Path, outcome: dict, content_hash: str) -> dict:
 
 def finished_record(out: Path, task: Task, content_hash: str) -> dict | None:
     """The summary row of an earlier run of this task with the same content, or None if it must
-    run (no output, other content, or its worker died)."""
+    run (no output, other content, its worker died, or it failed otherwise than by invalid input)."""
     folder = task_folder(out, task.id)
     try:
         record = json.loads((folder / "task.json").read_text())
-        if record.get("content_hash") != content_hash or record.get("cause") == "worker":
+        if record.get("content_hash") != content_hash or record.get("cause") in ("worker", "error"):
             return None
         if record["status"] != "failed":
             results = json.loads((folder / "results.json").read_text())
@@ -653,7 +672,7 @@ def _histograms_png(rows: list[dict]) -> str | None:
         axes.set_xlabel(what)
         axes.set_ylabel("tasks")
         axes.set_title(f"{what}: {len(values)} tasks", fontsize=10)
-    figure.tight_layout()
+    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.15, top=0.9, wspace=0.25)
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png")
     return base64.b64encode(buffer.getvalue()).decode()
@@ -745,11 +764,11 @@ class BatchResult:
 
 
 def run_batch(tasks: Sequence[Task], out: str | os.PathLike[str], executor, retries: int = 2, resume: bool = False,
-              figures: bool = False, progress: Callable[[dict], None] | None = None) -> BatchResult:
+              figures: bool = False, progress: Callable[[dict], None] | None = None, summary: bool = True) -> BatchResult:
     """Runs the tasks not already done (with ``resume``) on ``executor`` (a :class:`LocalPool` or
-    :class:`RayExecutor`), writing each task's files as it finishes and the summary at the end,
-    also after Ctrl-C (KeyboardInterrupt: the unfinished tasks are listed as failed,
-    "interrupted", and the exception is raised again)."""
+    :class:`RayExecutor`), writing each task's files as it finishes and (``summary``) the summary
+    and report at the end, also after Ctrl-C (KeyboardInterrupt: the unfinished tasks are listed
+    as failed, "interrupted", and :class:`BatchInterrupted` is raised)."""
     out = Path(out)
     began = time.perf_counter()
     hashes = {t.id: t.content_hash for t in tasks}
@@ -784,7 +803,7 @@ def run_batch(tasks: Sequence[Task], out: str | os.PathLike[str], executor, retr
         rows = summary_rows(records.get(t.id) or {"id": t.id, "status": "failed", "error": "interrupted: not run (run again with --resume)",
                                                    "attempts": 0, "content_hash": hashes[t.id]} for t in tasks)
         wall = time.perf_counter() - began
-        written = write_summary(out, rows, {"executor": executor.name, "wall_time_s": wall})
+        written = write_summary(out, rows, {"executor": executor.name, "wall_time_s": wall}) if summary else {}
     result = BatchResult(rows, written, ran, skipped, interrupted, wall)
     if interrupted:
         raise BatchInterrupted(result)

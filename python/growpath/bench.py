@@ -591,7 +591,8 @@ def bench_batch(quick: bool) -> list[Row]:
     """``growpath batch`` on small tasks: the in-process loop (``batch.solve_task`` one after the
     other), the local pool on 1 and on 2 workers and (full run, if Ray is installed) Ray on a
     local instance of 2 CPUs, timed in interleaved rounds with their workers already started
-    (start-up timed apart), output files written. Overhead per task: (wall x workers - loop) / tasks."""
+    (start-up timed apart), each task's files written (the summary and report, once per batch,
+    timed apart). Overhead per task: (wall x workers - loop) / tasks."""
     import tempfile
 
     from growpath import batch
@@ -630,9 +631,12 @@ def bench_batch(quick: bool) -> list[Row]:
                 for name, executor in executors.items():
                     out = os.path.join(folder, f"{name}-{round_}")
                     began = time.perf_counter()
-                    batch.run_batch(tasks, out, executor)
+                    batch.run_batch(tasks, out, executor, summary=False)
                     times[name].append(time.perf_counter() - began)
                     stored[name] = _batch_results(out, tasks)
+            began = time.perf_counter()
+            rows_of_summary = batch.run_batch(tasks, out, executor, resume=True).rows  # every task done: the summary alone
+            summary_s = time.perf_counter() - began
         finally:
             for executor in executors.values():
                 executor.close()
@@ -648,6 +652,8 @@ def bench_batch(quick: bool) -> list[Row]:
                     f"{1000 * overhead['pool 1']:.1f} ms, {1000 * overhead['pool 2']:.1f} ms", "", "", "", "-"))
     rows.append(Row("8 batch", "start-up of the local pool (spawn, import, a first task each): 1 worker, 2 workers",
                     f"{startup['pool 1']:.2f} s, {startup['pool 2']:.2f} s", "", "", "(not in the figures above)", "-"))
+    rows.append(Row("8 batch", f"summary.json, summary.csv and report.html (histograms) of {len(rows_of_summary)} tasks, once per batch",
+                    f"{summary_s:.2f} s", "", "", "(not in the figures above)", "-"))
     if ray_note is not None:
         rows.append(Row("8 batch", "Ray on 2 CPUs", ray_note))
     else:
