@@ -587,12 +587,37 @@ def _batch_results(out: str, tasks) -> list:
     return stored
 
 
+def _tree_cpu_s() -> float:
+    """CPU time (user + system, s) of this process and of every living process below it (the
+    pool's workers; a local Ray instance's servers and workers), from /proc (Linux)."""
+    children: dict[int, list[int]] = {}
+    ticks: dict[int, int] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(entry))
+        ticks[int(entry)] = int(fields[11]) + int(fields[12])  # utime, stime
+    total, stack = 0, [os.getpid()]
+    while stack:
+        pid = stack.pop()
+        total += ticks.get(pid, 0)
+        stack += children.get(pid, [])
+    return total / os.sysconf("SC_CLK_TCK")
+
+
 def bench_batch(quick: bool) -> list[Row]:
     """``growpath batch`` on small tasks: the in-process loop (``batch.solve_task`` one after the
     other), the local pool on 1 and on 2 workers and (full run, if Ray is installed) Ray on a
     local instance of 2 CPUs, timed in interleaved rounds with their workers already started
     (start-up timed apart), each task's files written (the summary and report, once per batch,
-    timed apart). Overhead per task: (wall x workers - loop) / tasks."""
+    timed apart). Overhead per task: (wall x workers - loop) / tasks, and in CPU time (this
+    process and all below it, so that a busy machine does not count): (CPU of the run - CPU of
+    the loop) / tasks."""
     import tempfile
 
     from growpath import batch
@@ -621,18 +646,21 @@ def bench_batch(quick: bool) -> list[Row]:
             except batch.RayUnavailable as exc:
                 ray_note = f"skipped: {exc}"
         times = {name: [] for name in ["loop", *executors]}
+        cpu = {name: [] for name in ["loop", *executors]}
         stored = {}
         try:
             for round_ in range(repeats):
-                began = time.perf_counter()
+                began, cpu_began = time.perf_counter(), _tree_cpu_s()
                 for payload in payloads:
                     batch.solve_task(payload)
                 times["loop"].append(time.perf_counter() - began)
+                cpu["loop"].append(_tree_cpu_s() - cpu_began)
                 for name, executor in executors.items():
                     out = os.path.join(folder, f"{name}-{round_}")
-                    began = time.perf_counter()
+                    began, cpu_began = time.perf_counter(), _tree_cpu_s()
                     batch.run_batch(tasks, out, executor, summary=False)
                     times[name].append(time.perf_counter() - began)
+                    cpu[name].append(_tree_cpu_s() - cpu_began)
                     stored[name] = _batch_results(out, tasks)
             began = time.perf_counter()
             rows_of_summary = batch.run_batch(tasks, out, executor, resume=True).rows  # every task done: the summary alone
@@ -644,12 +672,16 @@ def bench_batch(quick: bool) -> list[Row]:
     identical = all(s == stored["pool 1"] for s in stored.values())
     rate = {name: count / w for name, w in wall.items()}
     overhead = {name: (wall[name] * int(name.split()[1]) - wall["loop"]) / count for name in executors}
+    cpu = {name: statistics.median(c) for name, c in cpu.items()}
+    cpu_overhead = {name: (cpu[name] - cpu["loop"]) / count for name in executors}
     speedup = rate["pool 2"] / rate["pool 1"]
     what = f"{count} tasks (paper's example, k 12, l 48, 2 combinations)"
     rows.append(Row("8 batch", f"local pool 2 workers vs 1, {what}; identical bits: {identical}", f"{rate['pool 2']:.1f} tasks/s",
                     f"1 worker {rate['pool 1']:.1f} tasks/s", f"{speedup:.2f}x", ">= 1.8x, identical", _verdict(speedup >= 1.8 and identical)))
-    rows.append(Row("8 batch", f"overhead per task vs the in-process loop ({rate['loop']:.1f} tasks/s): local pool 1 worker, 2 workers",
-                    f"{1000 * overhead['pool 1']:.1f} ms, {1000 * overhead['pool 2']:.1f} ms", "", "", "", "-"))
+    rows.append(Row("8 batch", f"overhead per task vs the in-process loop ({rate['loop']:.1f} tasks/s, CPU {1000 * cpu['loop'] / count:.0f} ms per task): "
+                    "local pool 1 worker, 2 workers: wall; CPU",
+                    f"{1000 * overhead['pool 1']:.1f}, {1000 * overhead['pool 2']:.1f} ms; {1000 * cpu_overhead['pool 1']:.1f}, {1000 * cpu_overhead['pool 2']:.1f} ms",
+                    "", "", "", "-"))
     rows.append(Row("8 batch", "start-up of the local pool (spawn, import, a first task each): 1 worker, 2 workers",
                     f"{startup['pool 1']:.2f} s, {startup['pool 2']:.2f} s", "", "", "(not in the figures above)", "-"))
     rows.append(Row("8 batch", f"summary.json, summary.csv and report.html (histograms) of {len(rows_of_summary)} tasks, once per batch",
@@ -659,8 +691,10 @@ def bench_batch(quick: bool) -> list[Row]:
     else:
         rows.append(Row("8 batch", f"Ray, local instance of 2 CPUs, {what}; identical bits: {identical}", f"{rate['ray 2']:.1f} tasks/s",
                         f"pool 2 workers {rate['pool 2']:.1f} tasks/s", f"{rate['ray 2'] / rate['pool 2']:.2f}x", "identical", _verdict(identical)))
-        rows.append(Row("8 batch", f"Ray overhead per task vs the in-process loop (start-up {startup['ray 2']:.1f} s not included)",
-                        f"{1000 * overhead['ray 2']:.1f} ms", "", "", "< 50 ms", _verdict(overhead["ray 2"] < 0.05)))
+        rows.append(Row("8 batch", f"Ray overhead per task vs the in-process loop, wall; CPU of the driver, Ray's servers and workers "
+                        f"(start-up {startup['ray 2']:.1f} s not included)",
+                        f"{1000 * overhead['ray 2']:.1f} ms; {1000 * cpu_overhead['ray 2']:.1f} ms", "", "", "< 50 ms",
+                        _verdict(overhead["ray 2"] < 0.05)))
     return rows
 
 
