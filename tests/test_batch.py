@@ -313,6 +313,7 @@ def test_bad_manifest_gets_one_line_and_status_2(tmp_path, capsys, case):
 @pytest.mark.parametrize("args, message", [
     (["--workers", "0"], "--workers: must be an integer >= 1 (got 0)"),
     (["--retries", "-1"], "--retries: must be an integer >= 0 (got -1)"),
+    (["--ray", "auto", "--ray-timeout", "0"], "--ray-timeout: must be a positive number of seconds (got 0.0)"),
 ])
 def test_bad_command_line_gets_one_line_and_status_2(tmp_path, capsys, args, message):
     file = _manifest(tmp_path, GOOD_TASK)
@@ -343,9 +344,24 @@ def test_a_ray_address_that_does_not_answer(tmp_path):
     file = _manifest(tmp_path, GOOD_TASK)
     port = _free_port()  # nothing listens there
     began = time.monotonic()
-    run = run_cli([file, "--out", tmp_path / "out", "--ray", f"127.0.0.1:{port}"])
-    assert run.returncode == 2 and time.monotonic() - began < 30
-    assert run.stderr == f"growpath: error: --ray: no Ray cluster answers at 127.0.0.1:{port} (waited 10 s)\n"
+    run = run_cli([file, "--out", tmp_path / "out", "--ray", f"127.0.0.1:{port}", "--ray-timeout", 2])
+    assert run.returncode == 2 and time.monotonic() - began < 20
+    assert run.stderr == f"growpath: error: --ray: no Ray cluster answers at 127.0.0.1:{port} (waited 2 s)\n"
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_port_that_answers_but_is_no_ray_cluster(tmp_path):
+    """ray.init would retry for minutes: the bounded wait covers it too, Ray's own messages kept back."""
+    pytest.importorskip("ray")
+    file = _manifest(tmp_path, GOOD_TASK)
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen(8)
+        port = server.getsockname()[1]
+        env = {**os.environ, "RAY_AUTH_TOKEN": secrets.token_hex(32)}  # past the token check, to the GCS connection
+        run = run_cli([file, "--out", tmp_path / "out", "--ray", f"127.0.0.1:{port}", "--ray-timeout", 3], env=env)
+    assert run.returncode == 2
+    assert run.stderr == f"growpath: error: --ray: the Ray cluster at 127.0.0.1:{port} does not answer (waited 3 s for ray.init)\n"
     assert not (tmp_path / "out").exists()
 
 

@@ -58,6 +58,7 @@ import dataclasses
 import hashlib
 import html
 import io
+import ipaddress
 import json
 import math
 import multiprocessing
@@ -482,8 +483,9 @@ class RayUnavailable(ValueError):
     """Ray is not installed, or the cluster does not answer (one line)."""
 
 
-#: How long an explicit Ray address may take to answer.
-RAY_CONNECT_TIMEOUT_S = 10.0
+#: How long (s) a Ray address may take to accept a connection, and ``ray.init`` to finish then
+#: (a port that answers but is no Ray cluster makes Ray retry for minutes); ``--ray-timeout``.
+RAY_CONNECT_TIMEOUT_S = 15.0
 
 
 def _address_answers(address: str, timeout: float) -> bool:
@@ -503,6 +505,49 @@ def _address_answers(address: str, timeout: float) -> bool:
             time.sleep(0.25)
 
 
+def _is_loopback(address: str) -> bool:
+    host = address.split("://", 1)[-1].rpartition(":")[0].strip("[]")
+    try:
+        return host == "localhost" or ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _connect(ray, where: dict, address: str | None, timeout: float) -> None:
+    """``ray.init(**where)`` within ``timeout`` s, Ray's own messages on stderr kept back meanwhile
+    (the C++ core writes its retries there). Raises :class:`RayUnavailable`; ``hung`` is set on it if
+    the attempt is still running (it cannot be stopped: the caller should exit)."""
+    import logging
+    import threading
+
+    outcome: dict = {}
+
+    def init():
+        try:
+            ray.init(**where, logging_level=logging.ERROR, log_to_driver=False, configure_logging=True)
+            outcome["ok"] = True
+        except BaseException as exc:  # noqa: BLE001 - ConnectionError, RuntimeError, ... from Ray
+            outcome["error"] = exc
+
+    sys.stderr.flush()
+    saved, quiet = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    os.dup2(quiet, 2)
+    try:
+        thread = threading.Thread(target=init, name="growpath-ray-connect", daemon=True)
+        thread.start()
+        thread.join(timeout)
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(quiet)
+    if "error" in outcome:
+        raise RayUnavailable(f"--ray: cannot connect to the Ray cluster at {address}: {_one_line(outcome['error'])}")
+    if "ok" not in outcome:
+        error = RayUnavailable(f"--ray: the Ray cluster at {address} does not answer (waited {timeout:g} s for ray.init)")
+        error.hung = True
+        raise error
+
+
 class RayExecutor:
     """Ray tasks on a running cluster (``address``: "auto" or HOST:PORT of its head node), one CPU
     each, with the problem's text in the task's arguments. The executor retries a task whose
@@ -515,6 +560,10 @@ class RayExecutor:
         """``address`` None starts a local Ray instance of ``num_cpus`` CPUs in this process
         (benchmarks), on the loopback interface only, with a token of its own."""
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        if address is not None and _is_loopback(address):
+            # A cluster on this machine's loopback interface: keep Ray from replacing 127.0.0.1 by
+            # the machine's address (which such a cluster does not listen on).
+            os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
         if address is None:
             os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")  # Ray's single-machine mode: 127.0.0.1
             os.environ.setdefault("RAY_AUTH_TOKEN", secrets.token_hex(32))
@@ -526,13 +575,8 @@ class RayExecutor:
         self.address = address
         if address not in (None, "auto") and not _address_answers(address, timeout):
             raise RayUnavailable(f"--ray: no Ray cluster answers at {address} (waited {timeout:g} s)")
-        import logging
-
         where = dict(num_cpus=num_cpus, include_dashboard=False) if address is None else dict(address=address)
-        try:
-            ray.init(**where, logging_level=logging.ERROR, log_to_driver=False, configure_logging=True)
-        except Exception as exc:  # noqa: BLE001 - ConnectionError, RuntimeError, ... from Ray
-            raise RayUnavailable(f"--ray: cannot connect to the Ray cluster at {address}: {_one_line(exc)}") from None
+        _connect(ray, where, address, timeout)
         address = address or "local"
         self.name = f"ray ({address}, {int(ray.cluster_resources().get('CPU', 0))} CPUs)"
         self._solve = ray.remote(num_cpus=1, max_retries=0)(solve_task)
@@ -827,6 +871,8 @@ def add_batch_arguments(parser) -> None:
     parser.add_argument("--out", required=True, help="output folder: tasks/<id>/, summary.json, summary.csv, report.html")
     parser.add_argument("--workers", type=int, help="worker processes of the local pool (default: all cores)")
     parser.add_argument("--ray", metavar="ADDRESS", help="run on a Ray cluster: 'auto' or HOST:PORT of its head node (needs growpath[ray])")
+    parser.add_argument("--ray-timeout", type=float, default=RAY_CONNECT_TIMEOUT_S, metavar="S",
+                        help=f"how long the Ray cluster may take to answer (default {RAY_CONNECT_TIMEOUT_S:g} s)")
     parser.add_argument("--retries", type=int, default=2, help="attempts after a worker died, per task (default 2)")
     parser.add_argument("--resume", action="store_true", help="skip the tasks already done with the same problem content")
     parser.add_argument("--figures", action="store_true", help="also the figures, viewer.html and report.html of every task")
@@ -845,6 +891,8 @@ def run_batch_command(args) -> int:
             raise ManifestError("<command line>", "--workers", "must be an integer >= 1", args.workers)
         if args.workers is not None and args.ray is not None:
             raise ManifestError("<command line>", "--workers", "is for the local pool; Ray uses the cluster's CPUs", args.workers)
+        if not args.ray_timeout > 0:
+            raise ManifestError("<command line>", "--ray-timeout", "must be a positive number of seconds", args.ray_timeout)
         if args.retries < 0:
             raise ManifestError("<command line>", "--retries", "must be an integer >= 0", args.retries)
         if Path(args.out).exists() and not Path(args.out).is_dir():
@@ -853,9 +901,13 @@ def run_batch_command(args) -> int:
     except ProblemError as error:
         return _fail(error)
     try:
-        executor = LocalPool(args.workers) if args.ray is None else RayExecutor(args.ray)
+        executor = LocalPool(args.workers) if args.ray is None else RayExecutor(args.ray, timeout=args.ray_timeout)
     except RayUnavailable as error:
-        return _fail(error)
+        status = _fail(error)
+        if getattr(error, "hung", False):
+            sys.stderr.flush()
+            os._exit(status)  # ray.init is still trying in a thread that nothing can stop
+        return status
     progress = BatchProgress(len(tasks), 0)
     print(f"batch: {len(tasks)} tasks on {executor.name if args.ray else f'a local pool of {executor.workers} workers'}", file=sys.stderr)
     try:

@@ -6,7 +6,7 @@
     growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--jerk-limit ...] [--grid N]   (see growpath.retime)
     growpath plot RESULT.json [--out DIR] [--retimed RETIMED.json]
     growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL]
-    growpath batch MANIFEST --out DIR [--workers N | --ray auto|ADDRESS] [--retries N] [--resume] [--figures]   (see growpath.batch)
+    growpath batch MANIFEST --out DIR [--workers N | --ray auto|ADDRESS [--ray-timeout S]] [--retries N] [--resume] [--figures]   (see growpath.batch)
 
 ``solve`` runs the global search of a problem file, shows progress, prints a table in the form
 of the paper's Table 4 (beside the reference numbers the file gives) and, with ``--out``, writes
