@@ -575,8 +575,13 @@ class RayExecutor:
         self.address = address
         if address not in (None, "auto") and not _address_answers(address, timeout):
             raise RayUnavailable(f"--ray: no Ray cluster answers at {address} (waited {timeout:g} s)")
-        where = dict(num_cpus=num_cpus, include_dashboard=False) if address is None else dict(address=address)
-        _connect(ray, where, address, timeout)
+        if address is None:
+            # In this thread: Ray's servers die with the thread that started them (PR_SET_PDEATHSIG).
+            import logging
+
+            ray.init(num_cpus=num_cpus, include_dashboard=False, logging_level=logging.ERROR, log_to_driver=False)
+        else:
+            _connect(ray, dict(address=address), address, timeout)
         address = address or "local"
         self.name = f"ray ({address}, {int(ray.cluster_resources().get('CPU', 0))} CPUs)"
         self._solve = ray.remote(num_cpus=1, max_retries=0)(solve_task)

@@ -678,6 +678,10 @@ def bench_batch(quick: bool) -> list[Row]:
     what = f"{count} tasks (paper's example, k 12, l 48, 2 combinations)"
     rows.append(Row("8 batch", f"local pool 2 workers vs 1, {what}; identical bits: {identical}", f"{rate['pool 2']:.1f} tasks/s",
                     f"1 worker {rate['pool 1']:.1f} tasks/s", f"{speedup:.2f}x", ">= 1.8x, identical", _verdict(speedup >= 1.8 and identical)))
+    cores = {name: cpu[name] / wall[name] for name in wall}
+    rows.append(Row("8 batch", "CPU cores the runs obtained (CPU time / wall; a busy machine gives a session less than 2): "
+                    + ", ".join(f"{name} {c:.2f}" for name, c in cores.items()), f"bound {cores['pool 2'] / cores['pool 1']:.2f}x",
+                    "", "", "(bounds the pool's ratio above)", "-"))
     rows.append(Row("8 batch", f"overhead per task vs the in-process loop ({rate['loop']:.1f} tasks/s, CPU {1000 * cpu['loop'] / count:.0f} ms per task): "
                     "local pool 1 worker, 2 workers: wall; CPU",
                     f"{1000 * overhead['pool 1']:.1f}, {1000 * overhead['pool 2']:.1f} ms; {1000 * cpu_overhead['pool 1']:.1f}, {1000 * cpu_overhead['pool 2']:.1f} ms",
