@@ -412,3 +412,23 @@ def test_ray_cluster_with_a_worker_killed_gives_the_local_pools_bits(ray_cluster
     assert all(r["attempts"] <= 2 for r in rows)
     assert_same_results(out, local_run, rows)
     assert {r["error"] for r in rows if r["id"] in BAD_IDS} == {r["error"] for r in summary(local_run) if r["id"] in BAD_IDS}
+
+
+def test_ray_ctrl_c_keeps_the_finished_tasks_and_resumes(ray_cluster, manifest, local_run, tmp_path):
+    """Ctrl-C (SIGINT to the process group, as a terminal sends it) during a Ray batch: exit 130, one
+    message, the finished tasks kept; --resume runs the rest (a force-cancel of the pending Ray tasks
+    used to abort the driver in Ray 2.61)."""
+    address, env = ray_cluster
+    out = tmp_path / "out"
+    process = subprocess.Popen(CLI + [str(manifest), "--out", str(out), "--ray", address], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    _wait_for_tasks(process, out, 4)
+    os.killpg(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr and "StackTrace" not in stderr and "--resume" in stderr
+    finished = _task_files(out)
+    run = run_cli([manifest, "--out", out, "--ray", address, "--resume"], env=env)
+    assert run.returncode == 1, run.stderr
+    assert f"({len(finished)} done before, skipped)" in run.stdout
+    assert_same_results(out, local_run, summary(out))

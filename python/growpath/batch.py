@@ -27,7 +27,8 @@ one-line error, and the others run on.
 
 Executors: a local pool of worker processes (``--workers N``, default all cores; each worker
 solves one task at a time on one thread), or a Ray cluster (``--ray auto`` or ``--ray ADDRESS``,
-Ray tasks that receive the problem's text; Ray is imported only then). The problem file's text
+Ray tasks that receive the problem's text; Ray is imported only then; a cluster that does not
+answer within ``--ray-timeout`` seconds, default 15, is one line and exit status 2). The problem file's text
 and its folder are shipped to the workers, which parse and solve it, so a task gives the same
 bits whichever executor runs it. A worker that dies (killed, out of memory) has its task retried
 up to ``--retries`` times, then the task is recorded as failed.
@@ -615,8 +616,10 @@ class RayExecutor:
                 outcome["record"]["attempts"] = attempts[payload["id"]]
                 done(outcome)
         finally:
-            for ref in pending:
-                ray.cancel(ref, force=True)
+            # Unfinished tasks die with this driver (their owner) at close(). No ray.cancel(force=True):
+            # racing a task that just finished, it aborts the driver in Ray 2.61 ("Tried to complete
+            # task that was not pending").
+            pending.clear()
 
     def close(self) -> None:
         self.ray.shutdown()
