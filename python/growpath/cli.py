@@ -355,7 +355,7 @@ def _plot_command(results: str, out: str | None, retimed_file: str | None = None
 
         search_from_dict(data)
         Scene(data)
-    except ProblemError as error:  # a valid problem that cannot be used here (say its URDF robot without growpath[urdf])
+    except ProblemError as error:  # the results' problem refused, e.g. a URDF robot without growpath[urdf]: its own line
         return fail(f"{results}: {error}")
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as error:
         what = f"missing field {error}" if isinstance(error, KeyError) else f"{type(error).__name__}: {error}"
