@@ -300,7 +300,7 @@ def _command(argv: list[str] | None = None) -> int:
     add_retime_arguments(commands.add_parser("retime", help="time-optimal motion along every path of a results file"))
     from growpath.batch import add_batch_arguments
 
-    add_batch_arguments(commands.add_parser("batch", help="many problems at once: a manifest of tasks on all cores or a Ray cluster"))
+    add_batch_arguments(commands.add_parser("batch", help="many problems at once, on all cores or a Ray cluster"))
     bench = commands.add_parser("bench", help="run the benchmark suite, print one table")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and smaller grids (CI)")
     plot = commands.add_parser("plot", help="figures, viewer.html and report.html of a results file")
