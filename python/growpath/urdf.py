@@ -16,9 +16,13 @@ Chain
     ``planar``, ...) and mimic joints on the path are refused.
 Links rigidly attached
     Each moving link of the native model is a *group*: the child link of a chain joint and every
-    link attached below it by a fixed joint, or by a joint that is not on the chain (such a joint
-    is locked at q = 0, or at the limit nearest to 0 if 0 is outside its limits: the Panda's
-    fingers when the tip is ``panda_hand``). Masses, centres of mass and inertias are merged by
+    link attached below it by a fixed joint, or by a joint that is not on the chain. Such a joint
+    is *locked*: at the value ``locked_joints`` gives it (within its limits), by default at
+    q = 0, or at the limit nearest to 0 if 0 is outside its limits (the Panda's fingers, when
+    the tip is ``panda_hand`` or ``panda_link8``, are closed by default: ``locked_joints =
+    {"panda_finger_joint1": 0.04}`` opens them). A locked mimic joint follows its master,
+    ``q = multiplier q_master + offset`` (the Panda's ``panda_finger_joint2``); it cannot be
+    given a value of its own, and a master on the chain is refused. Masses, centres of mass and inertias are merged by
     the parallel-axis theorem; collision elements are all kept. Links above the base and the
     group of the base itself are fixed to the world; they carry no dynamics, and their
     collision geometry is reported in ``base_bodies`` (not part of the native model; problem
@@ -69,11 +73,11 @@ import itertools
 import os
 import re
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["UrdfError", "UrdfRobot", "BodyInfo", "load_urdf", "package_data_dir", "SUPPORTED_JOINTS"]
+__all__ = ["UrdfError", "LockedJointError", "UrdfRobot", "BodyInfo", "load_urdf", "package_data_dir", "SUPPORTED_JOINTS"]
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
 _KNOWN_JOINTS = SUPPORTED_JOINTS + ("floating", "planar")
@@ -91,6 +95,14 @@ class UrdfError(ValueError):
         self.file, self.element = str(file), str(element)
         self.what = " ".join(str(what).split())
         super().__init__(f"{self.file}: {self.element}: {self.what}")
+
+
+class LockedJointError(UrdfError):
+    """A bad ``locked_joints`` entry; ``joint`` names the entry."""
+
+    def __init__(self, file: str, joint: str, what: str):
+        self.joint = str(joint)
+        super().__init__(file, f"locked_joints.{joint}", what)
 
 
 @dataclass(frozen=True)
@@ -115,7 +127,8 @@ class UrdfRobot:
     ``masses``, ``coms``, ``inertias`` are the merged mass properties of each moving group in
     its frame, ``bodies[i]`` its collision bodies as body spec dicts (see the module docstring) and
     ``bodies_info[i]`` what they came from. ``locked_joints`` are the joints off the chain,
-    held at ``locked_positions``. Gravity is in the base frame.
+    held at ``locked_positions``. ``link_frames`` holds, for every link below the base, its
+    group (-1: the base group) and its pose in that group's frame. Gravity is in the base frame.
     """
 
     file: str
@@ -142,6 +155,7 @@ class UrdfRobot:
     gravity: np.ndarray
     max_vertices: int
     base_bodies_info: tuple[BodyInfo, ...] = field(default=(), repr=False)  #: what each base body came from
+    link_frames: tuple[tuple[str, int, np.ndarray], ...] = field(default=(), repr=False)  #: (link, group, pose in the group frame)
 
     @property
     def dof(self) -> int:
@@ -208,8 +222,11 @@ class UrdfRobot:
 
 def load_urdf(file: str | os.PathLike[str], tip: str, base: str | None = None,
               package_dirs: Sequence[str | os.PathLike[str]] = (),
-              gravity: Sequence[float] = DEFAULT_GRAVITY, max_vertices: int = DEFAULT_MAX_VERTICES) -> UrdfRobot:
-    """Reads the chain ``base -> tip`` of a URDF (``base`` defaults to the root link).
+              gravity: Sequence[float] = DEFAULT_GRAVITY, max_vertices: int = DEFAULT_MAX_VERTICES,
+              locked_joints: "Mapping[str, float] | None" = None) -> UrdfRobot:
+    """Reads the chain ``base -> tip`` of a URDF (``base`` defaults to the root link), with the
+    joints off the chain held at ``locked_joints`` (name -> value; others at their default, see
+    the module docstring; a bad entry raises :class:`LockedJointError`).
 
     Results are cached on the file's path, size and modification time and the arguments.
     """
@@ -223,8 +240,9 @@ def load_urdf(file: str | os.PathLike[str], tip: str, base: str | None = None,
     dirs = tuple(os.path.abspath(os.fspath(d)) for d in package_dirs)
     if max_vertices < 8:
         raise ValueError("max_vertices must be at least 8")
+    locked = tuple(sorted((str(k), float(v)) for k, v in (locked_joints or {}).items()))
     return _load_cached(path, st.st_size, st.st_mtime_ns, str(tip), None if base is None else str(base),
-                        dirs, tuple(float(g) for g in gravity), int(max_vertices))
+                        dirs, tuple(float(g) for g in gravity), int(max_vertices), locked)
 
 
 def read_srdf_disabled(file: str | os.PathLike[str]) -> set[frozenset[str]]:
@@ -270,8 +288,8 @@ def package_data_dir(distribution: str) -> str:
 
 
 @functools.lru_cache(maxsize=32)
-def _load_cached(path, _size, _mtime, tip, base, package_dirs, gravity, max_vertices) -> UrdfRobot:
-    return _Loader(path, package_dirs, max_vertices).load(tip, base, np.array(gravity, dtype=float))
+def _load_cached(path, _size, _mtime, tip, base, package_dirs, gravity, max_vertices, locked=()) -> UrdfRobot:
+    return _Loader(path, package_dirs, max_vertices, dict(locked)).load(tip, base, np.array(gravity, dtype=float))
 
 
 _DTD = re.compile(rb"<!\s*(DOCTYPE|ENTITY|ELEMENT|ATTLIST|NOTATION)", re.IGNORECASE)
@@ -342,9 +360,10 @@ def native_spec(body: dict) -> dict:
 
 
 class _Loader:
-    def __init__(self, file: str, package_dirs: tuple[str, ...], max_vertices: int):
+    def __init__(self, file: str, package_dirs: tuple[str, ...], max_vertices: int, locked: dict | None = None):
         self.file, self.package_dirs, self.max_vertices = file, package_dirs, max_vertices
         self.folder = os.path.dirname(file)
+        self.locked_request = dict(locked or {})
 
     def fail(self, element: str, what: str) -> UrdfError:
         return UrdfError(self.file, element, what)
@@ -468,11 +487,7 @@ class _Loader:
                 elif j.type == "fixed":
                     group_of[j.child] = (g, pose @ self.origin(jname))
                 else:
-                    q0 = 0.0
-                    if j.type in ("revolute", "prismatic") and j.limit is not None:
-                        lo = j.limit.lower if j.limit.lower is not None else -np.inf
-                        hi = j.limit.upper if j.limit.upper is not None else np.inf
-                        q0 = float(np.clip(0.0, lo, hi))
+                    q0 = self.locked_value(jname, on_chain)
                     if j.type in ("floating", "planar"):
                         motion = np.eye(4)
                     else:
@@ -482,6 +497,7 @@ class _Loader:
                     locked_at.append(q0)
                 stack.append(j.child)
 
+        self.check_locked_request(on_chain, group_of)
         n = len(moving)
         types, axes, lower, upper, velocity, effort = [], [], [], [], [], []
         for name in moving:
@@ -538,7 +554,75 @@ class _Loader:
             group_links=tuple(tuple(sorted((m[0] for m in members[g]), key=lambda l: self.lines["link", l])) for g in range(n)),
             locked_joints=tuple(locked), locked_positions=tuple(locked_at), base_bodies=base_bodies, gravity=frozen(gravity),
             max_vertices=self.max_vertices, base_bodies_info=base_info,
+            link_frames=tuple((link, g, frozen(pose)) for link, (g, pose) in
+                              sorted(group_of.items(), key=lambda item: self.lines["link", item[0]])),
         )
+
+    # ---- locked joints ---------------------------------------------------------------------
+
+    def joint_limits(self, name: str) -> tuple[float, float]:
+        """A revolute or prismatic joint's position limits (-inf, inf where the file gives none)."""
+        j = self.joints[name]
+        if j.type not in ("revolute", "prismatic") or j.limit is None:
+            return -np.inf, np.inf
+        lo = -np.inf if j.limit.lower is None else float(j.limit.lower)
+        hi = np.inf if j.limit.upper is None else float(j.limit.upper)
+        return lo, hi
+
+    def locked_value(self, name: str, on_chain: set, following: tuple = ()) -> float:
+        """The value a joint off the chain is held at: its master's image for a mimic joint,
+        else the requested value, else 0 clipped into its limits."""
+        j = self.joints[name]
+        if j.type in ("floating", "planar"):
+            if name in self.locked_request:
+                raise LockedJointError(self.file, name, f"is a {j.type} joint: only revolute, continuous and "
+                                       "prismatic joints take a locked value")
+            return 0.0
+        if j.mimic is not None:
+            master = j.mimic.joint
+            if name in self.locked_request:
+                raise LockedJointError(self.file, name, f"is a mimic joint: it follows {master!r} "
+                                       f"(q = multiplier q_{master} + offset); lock {master!r} instead")
+            if master not in self.joints:
+                raise self.fail(self.where("joint", name), f"<mimic> names an unknown joint {master!r}")
+            if master in on_chain:
+                raise self.fail(self.where("joint", name), f"mimic joint off the chain follows the chain joint "
+                                f"{master!r}: not supported (its link would move with that joint)")
+            if master in following:
+                raise self.fail(self.where("joint", name), "mimic joints follow each other in a cycle")
+            multiplier = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
+            offset = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
+            q = multiplier * self.locked_value(master, on_chain, following + (name,)) + offset
+            lo, hi = self.joint_limits(name)
+            if not lo - 1e-12 <= q <= hi + 1e-12:
+                raise LockedJointError(self.file, master, f"puts its mimic joint {name!r} at {q!r}, outside "
+                                       f"that joint's limits [{lo!r}, {hi!r}]")
+            return float(np.clip(q, lo, hi))
+        lo, hi = self.joint_limits(name)
+        if name not in self.locked_request:
+            return float(np.clip(0.0, lo, hi))
+        q = self.locked_request[name]
+        if not np.isfinite(q):
+            raise LockedJointError(self.file, name, f"must be a finite number (got {q!r})")
+        if not lo <= q <= hi:
+            raise LockedJointError(self.file, name, f"value {q!r} is outside the joint's limits [{lo!r}, {hi!r}]")
+        return q
+
+    def check_locked_request(self, on_chain: set, group_of: dict) -> None:
+        """Every requested name is a joint off the chain below the base that takes a value."""
+        for name in self.locked_request:
+            if name not in self.joints:
+                known = sorted(n for n, j in self.joints.items() if n not in on_chain and j.type != "fixed")
+                raise LockedJointError(self.file, name, f"no such joint in the URDF (joints off the chain: {known})")
+            j = self.joints[name]
+            if name in on_chain:
+                raise LockedJointError(self.file, name, "is a joint of the planned chain; only joints off the "
+                                       "chain can be locked")
+            if j.type == "fixed":
+                raise LockedJointError(self.file, name, "is a fixed joint: it has no value to lock")
+            if j.child not in group_of:
+                raise LockedJointError(self.file, name, "is not below the base link: its links are not part "
+                                       "of the model")
 
     def merged_inertia(self, members) -> tuple[float, np.ndarray, np.ndarray]:
         parts = []

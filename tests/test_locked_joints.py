@@ -1,0 +1,126 @@
+"""Locked joints (growpath.urdf ``locked_joints``): joints off the chain held at a value, mimic
+joints following their master, checked against Pinocchio's forward kinematics and dynamics of
+the same URDF at the same joint values; bad values give one clear error."""
+
+import os
+import textwrap
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from growpath.urdf import LockedJointError, UrdfError, load_urdf, package_data_dir
+
+ERD = package_data_dir("example-robot-data")
+PANDA = os.path.join(ERD, "robots/panda_description/urdf/panda.urdf")
+FINGERS = ("panda_leftfinger", "panda_rightfinger")
+
+
+def panda(tip="panda_link8", **locked):
+    return load_urdf(PANDA, tip=tip, base="panda_link0", package_dirs=[ERD], locked_joints=locked)
+
+
+def frames_of(arm):
+    return {link: (group, pose) for link, group, pose in arm.link_frames}
+
+
+@pytest.mark.parametrize("opening", [0.0, 0.013, 0.04])
+def test_finger_links_match_pinocchio(opening):
+    """The fingers' poses in the last moving link's frame equal Pinocchio's with both finger
+    joints set to the opening (finger 2 as the mimic of finger 1: multiplier 1, offset 0)."""
+    arm = panda(panda_finger_joint1=opening)
+    locked = dict(zip(arm.locked_joints, arm.locked_positions))
+    assert locked == {"panda_finger_joint1": opening, "panda_finger_joint2": opening}
+    model = pin.buildModelFromUrdf(PANDA)  # mimic joints as independent joints
+    data = model.createData()
+    q = pin.neutral(model)
+    for name in ("panda_finger_joint1", "panda_finger_joint2"):
+        q[model.joints[model.getJointId(name)].idx_q] = opening
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    link7 = data.oMf[model.getFrameId("panda_link7")]
+    frames = frames_of(arm)
+    for link in FINGERS:
+        group, pose = frames[link]
+        assert group == arm.dof - 1
+        reference = (link7.inverse() * data.oMf[model.getFrameId(link)]).homogeneous
+        assert np.allclose(pose, reference, atol=1e-12), link
+    # the fingers are 2 x opening apart along the hand's y axis
+    gap = np.linalg.norm(frames[FINGERS[0]][1][:3, 3] - frames[FINGERS[1]][1][:3, 3])
+    assert abs(gap - 2 * opening) < 1e-12
+
+
+def test_open_fingers_move_their_collision_boxes_and_mass():
+    closed, open_ = panda(), panda(panda_finger_joint1=0.04)
+    assert dict(zip(closed.locked_joints, closed.locked_positions)) == {
+        "panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}  # the default: 0 (within [0, 0.04])
+    moved = [np.linalg.norm(a["vertices"] - b["vertices"], axis=1)  # every vertex moves by 0.04 m
+             for a, b, info in zip(closed.bodies[-1], open_.bodies[-1], open_.bodies_info[-1])
+             if info.link in FINGERS]
+    assert len(moved) == 8 and np.allclose(np.concatenate(moved), 0.04, atol=1e-12)
+    # the fingers move apart symmetrically: same mass and centre of mass, a larger inertia
+    assert closed.masses[-1] == open_.masses[-1] and np.allclose(closed.coms[-1], open_.coms[-1], atol=1e-12)
+    assert np.trace(open_.inertias[-1]) > np.trace(closed.inertias[-1])
+
+
+def test_open_panda_torques_agree_with_pinocchio():
+    """The merged mass properties with the gripper open: RNEA equals Pinocchio's on the model
+    reduced with the fingers locked at 0.04."""
+    from growpath import _core
+
+    arm = panda(panda_finger_joint1=0.04)
+    full = pin.buildModelFromUrdf(PANDA)
+    reference = pin.neutral(full)
+    for name, q in zip(arm.locked_joints, arm.locked_positions):
+        reference[full.joints[full.getJointId(name)].idx_q] = q
+    lock = [full.getJointId(n) for n in full.names[1:] if n not in arm.joint_names]
+    model = pin.buildReducedModel(full, lock, reference)
+    data = model.createData()
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        q = rng.uniform(arm.lower, arm.upper)
+        qd, qdd = rng.normal(size=7), rng.normal(size=7)
+        tau = _core.rnea(arm.build(), q.tolist(), qd.tolist(), qdd.tolist())
+        ref = pin.rnea(model, data, q, qd, qdd)
+        assert np.max(np.abs(tau - ref)) <= 1e-9 * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize("locked, joint, message", [
+    ({"panda_finger_joint1": 0.05}, "panda_finger_joint1", "outside the joint's limits [0.0, 0.04]"),
+    ({"panda_finger_joint1": -0.01}, "panda_finger_joint1", "outside the joint's limits"),
+    ({"panda_finger_joint2": 0.02}, "panda_finger_joint2", "is a mimic joint: it follows 'panda_finger_joint1'"),
+    ({"panda_joint3": 0.1}, "panda_joint3", "is a joint of the planned chain"),
+    ({"panda_hand_joint": 0.1}, "panda_hand_joint", "is a fixed joint"),
+    ({"gripper": 0.1}, "gripper", "no such joint in the URDF"),
+])
+def test_bad_locked_joints(locked, joint, message):
+    with pytest.raises(LockedJointError) as caught:
+        panda(**locked)
+    assert caught.value.joint == joint and message in str(caught.value)
+    assert "\n" not in str(caught.value)
+
+
+def test_mimic_offset_multiplier_and_chain_master(tmp_path):
+    """A mimic joint off the chain at multiplier q + offset; one following a chain joint is refused."""
+    def robot(master):
+        return textwrap.dedent(f"""\
+            <robot name="m">
+              <link name="base"/><link name="a"/><link name="b"/><link name="c"/>
+              <joint name="j1" type="revolute"><parent link="base"/><child link="a"/>
+                <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+              <joint name="slide" type="prismatic"><parent link="a"/><child link="b"/>
+                <axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+              <joint name="follow" type="prismatic"><parent link="a"/><child link="c"/>
+                <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/>
+                <mimic joint="{master}" multiplier="-2" offset="0.1"/></joint>
+            </robot>""")
+    file = tmp_path / "m.urdf"
+    file.write_text(robot("slide"))
+    arm = load_urdf(file, tip="a", locked_joints={"slide": 0.3})
+    frames = frames_of(arm)
+    assert np.allclose(frames["b"][1][:3, 3], [0.3, 0.0, 0.0]) and np.allclose(frames["c"][1][:3, 3], [0.0, -0.5, 0.0])
+    with pytest.raises(LockedJointError, match=r"puts its mimic joint 'follow' at -1.09"):
+        load_urdf(file, tip="a", locked_joints={"slide": 0.6})
+    file.write_text(robot("j1"))
+    with pytest.raises(UrdfError, match="follows the chain joint 'j1': not supported"):
+        load_urdf(file, tip="a")
