@@ -124,3 +124,53 @@ def test_mimic_offset_multiplier_and_chain_master(tmp_path):
     file.write_text(robot("j1"))
     with pytest.raises(UrdfError, match="follows the chain joint 'j1': not supported"):
         load_urdf(file, tip="a")
+
+
+PROBLEM = """\
+[robot]
+urdf_package = "example-robot-data"
+urdf = "robots/panda_description/urdf/panda.urdf"
+base = "panda_link0"
+tip = "panda_link8"
+max_vertices = 24
+locked_joints = {{ {locked} }}
+[motion]
+time = 2.0
+[motion.start]
+position = [-1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]
+[motion.goal]
+position = [1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]
+[path]
+knot_intervals = 8
+samples = 48
+[limits]
+jerk = [3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0]
+"""
+
+
+def test_problem_file_key_round_trip_and_errors(tmp_path):
+    import subprocess
+    import sys
+
+    from growpath.problem import ProblemError, load_problem, problem_from_dict
+
+    file = tmp_path / "p.toml"
+    file.write_text(PROBLEM.format(locked="panda_finger_joint1 = 0.04"))
+    problem = load_problem(file)
+    assert problem.urdf.locked_joints == (("panda_finger_joint1", 0.04),)
+    assert dict(zip(problem.urdf.load().locked_joints, problem.urdf.load().locked_positions))["panda_finger_joint2"] == 0.04
+    assert problem.to_dict()["robot"]["locked_joints"] == {"panda_finger_joint1": 0.04}
+    assert problem_from_dict(problem.to_dict(), source=problem.source) == problem
+    for locked, field, fragment in [
+        ("panda_finger_joint1 = 0.05", "robot.locked_joints.panda_finger_joint1", "outside the joint's limits [0.0, 0.04]"),
+        ("panda_finger_joint1 = true", "robot.locked_joints.panda_finger_joint1", "must be a number"),
+        ("panda_finger_joint2 = 0.01", "robot.locked_joints.panda_finger_joint2", "is a mimic joint"),
+    ]:
+        file.write_text(PROBLEM.format(locked=locked))
+        with pytest.raises(ProblemError) as caught:
+            load_problem(file)
+        assert caught.value.field == field and fragment in str(caught.value), str(caught.value)
+    file.write_text(PROBLEM.format(locked="panda_finger_joint1 = 0.05"))
+    run = subprocess.run([sys.executable, "-m", "growpath.cli", "solve", str(file)], capture_output=True, text=True)
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and "outside the joint's limits" in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr

@@ -140,7 +140,7 @@ CASES = {
     "missing cylinder axis": ([(Y + ("axis",), DELETE)], "obstacles[2].cylinder.axis", "is missing"),
     "missing half_length": ([(Y + ("half_length",), DELETE)], "obstacles[2].cylinder.half_length", "is missing"),
     "sphere not a table": ([(B, 0.1)], "obstacles[0].sphere", "must be a table"),
-    "two shapes": ([(("obstacles", 0, "box"), {"centre": [0.0] * 3, "size": [0.1] * 3})], "obstacles[0]", "needs exactly one of the keys 'box', 'polytope', 'sphere', 'capsule' and 'cylinder'"),
+    "two shapes": ([(("obstacles", 0, "box"), {"centre": [0.0] * 3, "size": [0.1] * 3})], "obstacles[0]", "needs exactly one of the keys 'box', 'polytope', 'sphere', 'capsule', 'cylinder' and 'mesh'"),
     # radii and lengths: positive, finite numbers
     "sphere radius zero": ([(B + ("radius",), 0.0)], "obstacles[0].sphere.radius", "must be a positive number"),
     "sphere radius negative": ([(B + ("radius",), -0.1)], "obstacles[0].sphere.radius", "must be a positive number"),

@@ -311,13 +311,13 @@ R0 = ("reference", 0)
 
 CASES = {
     # unknown keys, at every level
-    "unknown top-level key": ([(("colour",), "red")], "colour", "unknown key 'colour' at the top level (allowed: robot, motion, path, limits, obstacles, search, optimizer, constraints, reference)"),
+    "unknown top-level key": ([(("colour",), "red")], "colour", "unknown key 'colour' at the top level (allowed: robot, motion, path, limits, obstacles, scene, search, optimizer, constraints, reference)"),
     "unknown robot key": ([(("robot", "file"), "x.urdf")], "robot.file", "unknown key 'file' in [robot] (allowed: builtin, self_collision)"),
     "unknown motion key": ([(("motion", "duration"), 1.0)], "motion.duration", "(allowed: time, start, goal)"),
     "unknown boundary key": ([(("motion", "start", "jerk"), [0.0] * 3)], "motion.start.jerk", "(allowed: position, velocity, acceleration)"),
     "unknown path key": ([(("path", "k"), 20)], "path.k", "(allowed: knot_intervals, samples)"),
     "unknown limits key": ([(("limits", "acceleration"), [1.0] * 3)], "limits.acceleration", "(allowed: torque, velocity, jerk)"),
-    "unknown obstacle key": ([(O0 + ("colour",), "red")], "obstacles[0].colour", "(allowed: name, box, polytope, sphere, capsule, cylinder, seeds)"),
+    "unknown obstacle key": ([(O0 + ("colour",), "red")], "obstacles[0].colour", "(allowed: name, box, polytope, sphere, capsule, cylinder, mesh, seeds, approximation)"),
     "unknown box key": ([(O0 + ("box", "radius"), 1.0)], "obstacles[0].box.radius", "(allowed: centre, size, rpy)"),
     "misspelt centre": ([(O0 + ("box", "center"), [0.0] * 3)], "obstacles[0].box.center", "unknown key 'center'"),
     "unknown polytope key": ([(O1, {"polytope": {"vertices": TETRA, "faces": []}})], "obstacles[1].polytope.faces", "(allowed: vertices)"),
@@ -343,7 +343,7 @@ CASES = {
     "missing box centre": ([(O0 + ("box", "centre"), DELETE)], "obstacles[0].box.centre", "is missing"),
     "missing box size": ([(O0 + ("box", "size"), DELETE)], "obstacles[0].box.size", "is missing"),
     "missing polytope vertices": ([(O1, {"polytope": {}})], "obstacles[1].polytope.vertices", "is missing"),
-    "obstacle without body": ([(O0 + ("box",), DELETE)], "obstacles[0]", "needs exactly one of the keys 'box', 'polytope', 'sphere', 'capsule' and 'cylinder'"),
+    "obstacle without body": ([(O0 + ("box",), DELETE)], "obstacles[0]", "needs exactly one of the keys 'box', 'polytope', 'sphere', 'capsule', 'cylinder' and 'mesh'"),
     "obstacle with two bodies": ([(O0 + ("polytope",), {"vertices": TETRA})], "obstacles[0]", "needs exactly one of"),
     "missing reference combination": ([(R0 + ("combination",), DELETE)], "reference[0].combination", "is missing"),
     # wrong types

@@ -5,7 +5,7 @@
     growpath bench [--quick]
     growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--jerk-limit ...] [--grid N]   (see growpath.retime)
     growpath plot RESULT.json [--out DIR] [--retimed RETIMED.json]
-    growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL]
+    growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL] [--scene SCENE.yaml]
 
 ``solve`` runs the global search of a problem file, shows progress, prints a table in the form
 of the paper's Table 4 (beside the reference numbers the file gives) and, with ``--out``, writes
@@ -18,7 +18,8 @@ optimisers: one folder per method), retiming by default (a fraction of a second;
 (default folder: the file's), with the retiming of ``--retimed FILE`` or, if present, of
 ``retimed/retimed.json`` beside the results file.
 ``export`` resamples a solved path at a control rate into CSV, JSON and a ROS-style
-JointTrajectory YAML (growpath.export).
+JointTrajectory YAML (growpath.export); ``--scene`` writes the obstacles as a MoveIt planning
+scene YAML (with or without --rate and --out).
 Bad input gets one line on stderr and exit status 2; nothing is written.
 """
 
@@ -264,15 +265,26 @@ def main(argv: list[str] | None = None) -> int:
     plot.add_argument("--retimed", help="retimed.json of these results (default: retimed/retimed.json beside the results file, if there)")
     export = commands.add_parser("export", help="resample a solved path for a controller (CSV, JSON, JointTrajectory YAML)")
     export.add_argument("results", help="results.json written by solve or demo")
-    export.add_argument("--rate", type=float, required=True, help="control rate (Hz), e.g. 1000")
-    export.add_argument("--out", required=True, help="folder for trajectory.csv, trajectory.json, joint_trajectory.yaml")
+    export.add_argument("--rate", type=float, help="control rate (Hz), e.g. 1000")
+    export.add_argument("--out", help="folder for trajectory.csv, trajectory.json, joint_trajectory.yaml")
     export.add_argument("--path", default="best", help="the path to export: best (default) or a label")
+    export.add_argument("--scene", help="also (or only) write the obstacles as a MoveIt planning scene YAML file")
     args = parser.parse_args(argv)
     if args.command == "export":
-        from growpath.export import ExportError, export_results
+        from growpath.export import ExportError, export_results, export_scene, read_results, scene_target, scene_text
 
         try:
-            written = export_results(args.results, args.rate, args.out, args.path)
+            if (args.rate is None) != (args.out is None) or args.rate is None and args.scene is None:
+                raise ExportError("<command line>", "--rate/--out", "give --rate and --out together (the trajectory "
+                                  "files), --scene, or both", [args.rate, args.out])
+            written = {}
+            if args.scene is not None:  # checked before anything is written
+                scene_target(args.scene)
+                scene_text(read_results(args.results), args.results)
+            if args.rate is not None:
+                written = export_results(args.results, args.rate, args.out, args.path)
+            if args.scene is not None:
+                written["scene"] = export_scene(args.results, args.scene)
         except ExportError as error:
             print(f"growpath: error: {error}", file=sys.stderr)
             return EXIT_INPUT_ERROR

@@ -2,6 +2,7 @@
 JointTrajectory YAML.
 
     growpath export out/results.json --rate 1000 --out out/export [--path best|LABEL]
+    growpath export out/results.json --scene out/cell.scene.yaml    (the obstacles, for MoveIt)
 
 The path is resampled exactly from its B-spline coefficients in ``results.json`` (the convention
 is the file's ``knot_convention``: uniform quintic B-splines on s = k t / T in [0, k], column c
@@ -20,6 +21,9 @@ Files written into the output folder (each written whole, then renamed):
 - ``joint_trajectory.yaml``: a ``trajectory_msgs/JointTrajectory`` message: ``header``
   (``frame_id`` empty, zero stamp), ``joint_names`` and ``points``, each with ``positions``,
   ``velocities``, ``accelerations``, an empty ``effort`` and ``time_from_start: {sec, nanosec}``.
+
+``--scene FILE`` writes the problem's obstacles as a moveit_msgs/PlanningScene YAML in the
+robot's base frame (growpath.moveit_scene.scene_yaml), which ``[scene] moveit = FILE`` reads back.
 """
 
 from __future__ import annotations
@@ -33,7 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ExportError", "resample", "export_files", "joint_trajectory_yaml", "export_results"]
+__all__ = ["ExportError", "resample", "export_files", "joint_trajectory_yaml", "export_results", "export_scene",
+           "read_results", "scene_target", "scene_text"]
 
 
 class ExportError(ValueError):
@@ -179,14 +184,7 @@ def export_files(results: dict, rate: float, which: str = "best", file="<results
 def export_results(results_file, rate: float, out_dir, which: str = "best") -> dict[str, Path]:
     """Reads ``results_file`` and writes the three export files into ``out_dir``; nothing is
     written if anything fails."""
-    try:
-        results = json.loads(Path(results_file).read_text())
-    except FileNotFoundError:
-        raise ExportError(results_file, "<file>", "file not found", str(results_file)) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ExportError(results_file, "<file>", f"cannot read a results JSON file: {exc}", str(results_file)) from None
-    if not isinstance(results, dict):
-        raise ExportError(results_file, "<document>", "not a growpath results file", type(results).__name__)
+    results = read_results(results_file)
     files = export_files(results, rate, which, results_file)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -195,3 +193,44 @@ def export_results(results_file, rate: float, out_dir, which: str = "best") -> d
         _write(out / name, text)
         written[name] = out / name
     return written
+
+
+def scene_text(results: dict, file="<results>") -> str:
+    """The problem's obstacles as a moveit_msgs/PlanningScene YAML, in the robot's base frame."""
+    from growpath.moveit_scene import scene_yaml
+
+    try:
+        obstacles = results["problem"].get("obstacles", [])
+        frame = results.get("robot", {}).get("base") or ""
+        return scene_yaml(obstacles, frame, name=str(results.get("robot", {}).get("name", "growpath")))
+    except (KeyError, TypeError, AttributeError, ValueError) as exc:
+        raise ExportError(file, "problem.obstacles", f"cannot write them as a planning scene: {exc}", None) from None
+
+
+def scene_target(scene_file) -> Path:
+    """The scene file's path, which must name a file in an existing folder."""
+    target = Path(scene_file)
+    if target.is_dir() or not target.parent.is_dir():
+        raise ExportError("<command line>", "--scene", "must be a file path in an existing folder", str(scene_file))
+    return target
+
+
+def export_scene(results_file, scene_file) -> Path:
+    """Reads ``results_file`` and writes its obstacles to ``scene_file`` (whole, then renamed)."""
+    text = scene_text(read_results(results_file), results_file)
+    target = scene_target(scene_file)
+    _write(target, text)
+    return target
+
+
+def read_results(results_file) -> dict:
+    """A results JSON file as a dict (ExportError if it cannot be read)."""
+    try:
+        results = json.loads(Path(results_file).read_text())
+    except FileNotFoundError:
+        raise ExportError(results_file, "<file>", "file not found", str(results_file)) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ExportError(results_file, "<file>", f"cannot read a results JSON file: {exc}", str(results_file)) from None
+    if not isinstance(results, dict):
+        raise ExportError(results_file, "<document>", "not a growpath results file", type(results).__name__)
+    return results

@@ -334,6 +334,9 @@ class Obstacle(_ArrayEq):
     rpy: np.ndarray | None
     base_vertices: np.ndarray
     parameters: dict[str, Any] | None = None
+    #: for a polytope standing in for another shape (a mesh piece, a cone): what it approximates
+    #: and how closely (growpath.mesh_obstacle); None otherwise
+    approximation: dict[str, Any] | None = None
 
     @property
     def centre(self) -> np.ndarray:
@@ -421,13 +424,14 @@ class UrdfSource:
     tip: str
     max_vertices: int = DEFAULT_MAX_VERTICES
     srdf: str | None = None  #: absolute path of the SRDF, if any
+    locked_joints: tuple[tuple[str, float], ...] = ()  #: joints off the chain and their values
 
     def load(self):
         """The :class:`growpath.urdf.UrdfRobot` (cached)."""
         from growpath.urdf import load_urdf
 
         return load_urdf(self.file, tip=self.tip, base=self.base, package_dirs=self.package_dirs,
-                         max_vertices=self.max_vertices)
+                         max_vertices=self.max_vertices, locked_joints=dict(self.locked_joints))
 
 
 @dataclass(frozen=True, eq=False)
@@ -513,6 +517,8 @@ class Problem(_ArrayEq):
                 }
             elif obs.kind == "polytope":
                 entry["polytope"] = {"vertices": vec(obs.base_vertices)}
+                if obs.approximation is not None:
+                    entry["approximation"] = dict(obs.approximation)
             else:
                 assert obs.parameters is not None
                 entry[obs.kind] = {k: list(v) if isinstance(v, tuple) else v for k, v in obs.parameters.items()}
@@ -551,6 +557,8 @@ class Problem(_ArrayEq):
         }
         if references:
             data["reference"] = references
+        if self.urdf is not None and self.urdf.locked_joints:
+            data["robot"]["locked_joints"] = dict(self.urdf.locked_joints)
         if self.self_collision != (self.urdf is not None):
             data["robot"]["self_collision"] = self.self_collision
         if self.constraints is not None:
@@ -744,7 +752,7 @@ class _Parser:
         top = self.table(
             data,
             "",
-            ("robot", "motion", "path", "limits", "obstacles", "search", "optimizer", "constraints", "reference"),
+            ("robot", "motion", "path", "limits", "obstacles", "scene", "search", "optimizer", "constraints", "reference"),
             ("robot", "motion", "path", "limits"),
         )
         robot, dof, bounds, urdf, arm = self.robot(top["robot"])
@@ -753,7 +761,7 @@ class _Parser:
         time, start, goal = self.motion(top["motion"], robot, dof, bounds)
         k, l = self.path(top["path"])
         limits = self.limits(top["limits"], robot, dof, arm)
-        obstacles = self.obstacles(top.get("obstacles", []))
+        obstacles = self.obstacles(top.get("obstacles", []), self.scene(top["scene"], arm) if "scene" in top else [])
         if arm is not None:
             self.base_link_clear(arm, obstacles)
         combinations, labels = self.search(top.get("search", {}), obstacles)
@@ -817,7 +825,8 @@ class _Parser:
         return name, BUILTIN_ROBOT_DOF[name], BUILTIN_ROBOT_JOINT_LIMITS.get(name), None, None
 
     def urdf_robot(self, value: Mapping):
-        keys = ("urdf", "tip", "base", "package_dirs", "urdf_package", "max_vertices", "srdf", "self_collision")
+        keys = ("urdf", "tip", "base", "package_dirs", "urdf_package", "max_vertices", "srdf", "self_collision",
+                "locked_joints")
         t = self.table(value, "robot", keys, ("urdf", "tip"))
         here = os.path.dirname(os.path.abspath(self.file)) if os.path.exists(self.file) else os.getcwd()
         relative = self.string(t["urdf"], "robot.urdf")
@@ -849,14 +858,24 @@ class _Parser:
                 read_srdf_disabled(srdf)
             except _SrdfError as exc:
                 raise self.fail("robot.srdf", str(exc), t["srdf"]) from None
-        source = UrdfSource(file, tuple(dirs), base, tip, max_vertices, srdf)
+        locked = {}
+        raw_locked = t.get("locked_joints", {})
+        if not isinstance(raw_locked, Mapping):
+            raise self.fail("robot.locked_joints", "must be a table of joint names and values", raw_locked)
+        for name, x in raw_locked.items():
+            locked[str(name)] = self.number(x, f"robot.locked_joints.{name}")
+        source = UrdfSource(file, tuple(dirs), base, tip, max_vertices, srdf, tuple(sorted(locked.items())))
         try:
             from growpath.urdf import UrdfError
         except ImportError as exc:  # pragma: no cover - optional dependencies missing
             raise self.fail("robot.urdf", f"URDF robots need the optional packages yourdfpy, trimesh, lxml "
                             f"and scipy (pip install 'growpath[urdf]'): {exc}", relative) from None
+        from growpath.urdf import LockedJointError
+
         try:
             arm = source.load()
+        except LockedJointError as exc:
+            raise self.fail(f"robot.locked_joints.{exc.joint}", str(exc), locked.get(exc.joint)) from None
         except UrdfError as exc:
             field = "robot.tip" if "tip link" in exc.what else "robot.base" if "base link" in exc.what else "robot.urdf"
             raise self.fail(field, str(exc), {"robot.tip": tip, "robot.base": base}.get(field, relative)) from None
@@ -923,35 +942,89 @@ class _Parser:
             result.append(_frozen_array(defaults))
         return Limits(*result)
 
-    def obstacles(self, value: Any) -> tuple[Obstacle, ...]:
+    def obstacles(self, value: Any, scene: Sequence[tuple[str, dict]] = ()) -> tuple[Obstacle, ...]:
+        """The [[obstacles]] (a mesh entry gives one obstacle per convex piece), then those of
+        the [scene] (``(field, obstacle table)`` pairs)."""
         items = self.array(value, "obstacles", "an array of tables ([[obstacles]])")
-        result: list[Obstacle] = []
-        names: dict[str, int] = {}
+        tables: list[tuple[str, Any]] = []
         for i, item in enumerate(items):
-            obs = self.obstacle(item, i)
+            if isinstance(item, Mapping) and "mesh" in item and not any(k in item for k in OBSTACLE_KINDS):
+                tables += [(f"obstacles[{i}]", entry) for entry in self.mesh_obstacle(item, i)]
+            else:
+                tables.append((f"obstacles[{i}]", item))
+        tables += list(scene)
+        result: list[Obstacle] = []
+        names: dict[str, str] = {}
+        for i, (field, item) in enumerate(tables):
+            obs = self.obstacle(item, i, field)
             if obs.name in names:
                 raise self.fail(
-                    f"obstacles[{i}].name",
-                    f"duplicate obstacle name (obstacles[{names[obs.name]}] has it too)",
+                    f"{field}.name",
+                    f"duplicate obstacle name ({names[obs.name]} has it too)",
                     obs.name,
                 )
-            names[obs.name] = i
+            names[obs.name] = field
             result.append(obs)
         return tuple(result)
 
-    def obstacle(self, value: Any, i: int) -> Obstacle:
+    def mesh_obstacle(self, value: Mapping, i: int) -> list[dict]:
+        """The obstacle tables of one ``mesh = {...}`` entry (growpath.mesh_obstacle)."""
+        from growpath.mesh_obstacle import mesh_obstacles
+
         field = f"obstacles[{i}]"
-        t = self.table(value, field, ("name", *OBSTACLE_KINDS, "seeds"))
+        t = self.table(value, field, ("name", "mesh"), ("mesh",))
         name = self.string(t["name"], f"{field}.name") if "name" in t else f"obstacle {i + 1}"
-        kinds = [k for k in OBSTACLE_KINDS if k in t]
+        return mesh_obstacles(self, t["mesh"], name, field, self.folder())
+
+    def folder(self) -> str:
+        """The problem file's folder (the working directory for a problem without a file)."""
+        return os.path.dirname(os.path.abspath(self.file)) if os.path.exists(self.file) else os.getcwd()
+
+    def scene(self, value: Any, arm) -> list[tuple[str, dict]]:
+        """The obstacle tables of a MoveIt planning scene (growpath.moveit_scene)."""
+        from growpath.moveit_scene import SceneError, scene_obstacles
+        from growpath.mesh_obstacle import MeshError, resolve_inside
+
+        t = self.table(value, "scene", ("moveit", "base_frame"), ("moveit",))
+        relative = self.string(t["moveit"], "scene.moveit")
+        frames = {"": np.eye(4)}
+        if arm is not None:
+            frames.update({link: np.asarray(pose) for link, group, pose in arm.link_frames if group == -1})
+        if "base_frame" in t:
+            frames[self.string(t["base_frame"], "scene.base_frame")] = np.eye(4)
+        try:
+            path = resolve_inside(relative, self.folder())
+            tables = scene_obstacles(path, frames)
+        except MeshError as exc:
+            raise self.fail("scene.moveit", str(exc).replace("mesh file", "scene file"), relative) from None
+        except SceneError as exc:
+            raise self.fail("scene.moveit", str(exc), relative) from None
+        return [(f"scene.moveit object {entry['name']!r}", entry) for entry in tables]
+
+    def obstacle(self, value: Any, i: int, field: str | None = None) -> Obstacle:
+        field = field or f"obstacles[{i}]"
+        t = self.table(value, field, ("name", *OBSTACLE_KINDS, "mesh", "seeds", "approximation"))
+        approximation = None
+        if "approximation" in t:
+            approximation = dict(self.table(t["approximation"], f"{field}.approximation",
+                                            ("source", "method", "piece", "pieces", "deviation", "outside")))
+            if "polytope" not in t:
+                raise self.fail(f"{field}.approximation", "only a polytope can stand in for another shape", approximation)
+            for key in ("deviation", "outside"):
+                if key in approximation:
+                    approximation[key] = self.nonnegative(approximation[key], f"{field}.approximation.{key}")
+        name = self.string(t["name"], f"{field}.name") if "name" in t else f"obstacle {i + 1}"
+        shapes = (*OBSTACLE_KINDS, "mesh")
+        kinds = [k for k in shapes if k in t]
         if len(kinds) != 1:
-            listed = ", ".join(repr(k) for k in OBSTACLE_KINDS[:-1]) + f" and {OBSTACLE_KINDS[-1]!r}"
+            listed = ", ".join(repr(k) for k in shapes[:-1]) + f" and {shapes[-1]!r}"
             raise self.fail(field, f"needs exactly one of the keys {listed}", sorted(kinds))
         seeds_raw = t.get("seeds", [[0.0, 0.0, 0.0]])
         seeds = self.points(seeds_raw, f"{field}.seeds", 1, "seed points in obstacle coordinates")
         kind = kinds[0]
         build = {"box": self.box_obstacle, "polytope": self.polytope_obstacle}.get(kind, self.curved_obstacle)
-        return build(kind, t[kind], name, seeds, _as_list(seeds_raw), field)
+        obstacle = build(kind, t[kind], name, seeds, _as_list(seeds_raw), field)
+        return obstacle if approximation is None else dataclasses.replace(obstacle, approximation=approximation)
 
     def box_obstacle(self, kind, value, name, seeds, seeds_raw, field) -> Obstacle:
         b = self.table(value, f"{field}.box", ("centre", "size", "rpy"), ("centre", "size"))

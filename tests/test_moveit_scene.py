@@ -1,0 +1,263 @@
+"""MoveIt planning scenes (growpath.moveit_scene): a bookshelf in MotionBenchMaker's list form and
+a table with cans in the ROS message's mapping form become the obstacles they describe (boxes,
+cylinders [height, radius], spheres, a cone as a circumscribing pyramid, a mesh), the scene
+written by ``growpath export --scene`` reads back to the same obstacles, and bad scenes get one
+line and exit 2."""
+
+import json
+import math
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from growpath.problem import ProblemError, load_problem
+from growpath.urdf import _rpy
+
+PANDA = textwrap.dedent("""\
+    [robot]
+    urdf_package = "example-robot-data"
+    urdf = "robots/panda_description/urdf/panda.urdf"
+    base = "panda_link0"
+    tip = "panda_link8"
+    max_vertices = 24
+    [motion]
+    time = 2.0
+    [motion.start]
+    position = [-1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]
+    [motion.goal]
+    position = [1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]
+    [path]
+    knot_intervals = 8
+    samples = 48
+    [limits]
+    jerk = [3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0]
+    """)
+
+BOOKSHELF = textwrap.dedent("""\
+    name: bookshelf
+    robot_model_name: panda
+    world:
+      collision_objects:
+        - header: {frame_id: panda_link0}
+          id: shelf
+          primitives:
+            - {type: box, dimensions: [0.3, 0.8, 0.02]}
+            - {type: box, dimensions: [0.3, 0.8, 0.02]}
+            - {type: box, dimensions: [0.3, 0.02, 0.6]}
+          primitive_poses:
+            - {position: [0.7, 0.0, 0.3], orientation: [0, 0, 0, 1]}
+            - {position: [0.7, 0.0, 0.6], orientation: [0, 0, 0, 1]}
+            - {position: [0.7, 0.41, 0.3], orientation: [0, 0, 0.3826834323650898, 0.9238795325112867]}
+        - header: {frame_id: panda_link0}
+          id: book
+          pose: {position: [0.7, -0.2, 0.31], orientation: [0, 0, 0, 1]}
+          primitives:
+            - {type: box, dimensions: [0.2, 0.03, 0.25]}
+          primitive_poses:
+            - {position: [0.0, 0.0, 0.125], orientation: [0, 0, 0.7071067811865476, 0.7071067811865476]}
+    """)
+
+TABLE_WITH_CANS = textwrap.dedent("""\
+    name: table with cans
+    world:
+      collision_objects:
+        - header:
+            frame_id: panda_link0
+          id: table
+          pose:
+            position: {x: 0.5, y: 0.0, z: -0.05}
+            orientation: {x: 0.0, y: 0.0, z: 0.0, w: 1.0}
+          primitives:
+            - type: 1
+              dimensions: [0.8, 1.2, 0.1]
+          primitive_poses:
+            - position: {x: 0.0, y: 0.0, z: 0.0}
+              orientation: {x: 0.0, y: 0.0, z: 0.0, w: 1.0}
+        - header: {frame_id: panda_link0}
+          id: can
+          primitives:
+            - {type: 3, dimensions: [0.12, 0.033]}
+            - {type: 3, dimensions: [0.12, 0.033]}
+            - {type: 4, dimensions: [0.1, 0.04]}
+            - {type: 2, dimensions: [0.05]}
+          primitive_poses:
+            - {position: [0.5, 0.3, 0.06], orientation: [0, 0, 0, 1]}
+            - {position: [0.5, -0.3, 0.1], orientation: [0.7071067811865476, 0, 0, 0.7071067811865476]}
+            - {position: [0.3, -0.4, 0.05], orientation: [0, 0, 0, 1]}
+            - {position: [0.3, 0.4, 0.5], orientation: [0, 0, 0, 1]}
+        - header: {frame_id: panda_link0}
+          id: wedge
+          meshes:
+            - vertices: [[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.1]]
+              triangles: [{vertex_indices: [0, 2, 1]}, {vertex_indices: [0, 1, 3]}, {vertex_indices: [0, 3, 2]}, {vertex_indices: [1, 2, 3]}]
+          mesh_poses:
+            - {position: [0.2, 0.6, 0.0], orientation: [0, 0, 0, 1]}
+    """)
+
+
+@pytest.fixture(autouse=True)
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("GROWPATH_CACHE_DIR", str(tmp_path / "cache"))
+
+
+def scene_problem(folder, scene_text, scene_key="", name="cell.scene.yaml"):
+    (folder / name).write_text(scene_text)
+    path = folder / "problem.toml"
+    path.write_text(PANDA + f'[scene]\nmoveit = "{name}"\n{scene_key}')
+    return path
+
+
+def rotation_xyzw(x, y, z, w):
+    from growpath.mesh_obstacle import quaternion_matrix
+
+    return quaternion_matrix(w, x, y, z)
+
+
+def test_bookshelf(tmp_path):
+    problem = load_problem(scene_problem(tmp_path, BOOKSHELF))
+    by_name = {o.name: o for o in problem.obstacles}
+    assert list(by_name) == ["shelf", "shelf/1", "shelf/2", "book"]
+    board, side = by_name["shelf"], by_name["shelf/2"]
+    assert board.kind == "box" and board.size.tolist() == [0.3, 0.8, 0.02] and board.centre.tolist() == [0.7, 0.0, 0.3]
+    yaw = rotation_xyzw(0, 0, 0.3826834323650898, 0.9238795325112867)
+    assert np.allclose(side.pose[:3, :3], yaw, atol=1e-12) and np.allclose(side.rpy, [0, 0, math.pi / 4], atol=1e-12)
+    # the book: the primitive's pose in the object's pose, turned by 90 degrees about z
+    book = by_name["book"]
+    assert np.allclose(book.centre, [0.7, -0.2, 0.435], atol=1e-15)
+    assert np.allclose(book.pose[:3, :3], [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-12)
+
+
+def test_table_with_cans(tmp_path):
+    problem = load_problem(scene_problem(tmp_path, TABLE_WITH_CANS))
+    by_name = {o.name: o for o in problem.obstacles}
+    assert list(by_name) == ["table", "can", "can/1", "can/2", "can/3", "wedge"]
+    table = by_name["table"]
+    assert table.kind == "box" and np.allclose(table.centre, [0.5, 0.0, -0.05], atol=1e-15)
+    upright, lying = by_name["can"], by_name["can/1"]
+    assert upright.kind == "cylinder" and upright.parameters["half_length"] == 0.06 and upright.parameters["radius"] == 0.033
+    assert np.allclose(upright.parameters["axis"], [0, 0, 1]) and np.allclose(lying.parameters["axis"], [0, -1, 0], atol=1e-12)
+    cone = by_name["can/2"]
+    assert cone.kind == "polytope" and cone.approximation["method"] == "circumscribed 32-gon pyramid"
+    # the pyramid contains the cone (its base circle and tip: the cone is their hull)
+    from scipy.spatial import ConvexHull
+
+    angles = np.linspace(0, 2 * np.pi, 720)
+    circle = np.column_stack([0.04 * np.cos(angles), 0.04 * np.sin(angles), np.zeros_like(angles)]) + [0.3, -0.4, 0.0]
+    faces = ConvexHull(cone.base_vertices).equations
+    cone_points = np.vstack([circle, [[0.3, -0.4, 0.1]]])
+    assert np.all(cone_points @ faces[:, :3].T + faces[:, 3] <= 1e-12)
+    hull_vertices = cone.base_vertices
+    assert np.isclose(hull_vertices[:, 2].min(), 0.0) and np.isclose(hull_vertices[:, 2].max(), 0.1)
+    outer = np.linalg.norm(hull_vertices[:-1, :2] - [0.3, -0.4], axis=1)
+    assert np.allclose(outer, 0.04 / math.cos(math.pi / 32))
+    assert np.isclose(cone.approximation["outside"], 0.04 / math.cos(math.pi / 32) - 0.04)
+    assert by_name["can/3"].kind == "sphere" and by_name["can/3"].parameters["radius"] == 0.05
+    wedge = by_name["wedge"]
+    assert wedge.kind == "polytope" and wedge.approximation["method"] == "convex hull"
+    assert sorted(map(tuple, np.round(wedge.base_vertices, 12))) == [
+        (0.2, 0.6, 0.0), (0.2, 0.6, 0.1), (0.2, 0.7, 0.0), (0.3, 0.6, 0.0)]
+
+
+def _same_obstacles(a, b):
+    assert [o.name for o in a] == [o.name for o in b]
+    for x, y in zip(a, b):
+        assert x.kind == y.kind, x.name
+        if x.kind == "box":
+            assert np.allclose(x.size, y.size, atol=1e-12) and np.allclose(x.pose, y.pose, atol=1e-12), x.name
+        elif x.kind == "polytope":
+            assert sorted(map(tuple, np.round(x.base_vertices, 9))) == sorted(map(tuple, np.round(y.base_vertices, 9))), x.name
+        else:
+            for key, value in x.parameters.items():
+                assert np.allclose(value, y.parameters[key], atol=1e-12), (x.name, key)
+
+
+def test_round_trip_through_export(tmp_path):
+    """scene -> problem -> results.json -> growpath export --scene -> scene -> the same obstacles."""
+    problem = load_problem(scene_problem(tmp_path, TABLE_WITH_CANS))
+    results = tmp_path / "results.json"
+    results.write_text(json.dumps({"robot": {"name": "panda", "base": "panda_link0"}, "problem": problem.to_dict(), "paths": []}))
+    out = tmp_path / "again"
+    out.mkdir()
+    run = subprocess.run([sys.executable, "-m", "growpath.cli", "export", str(results), "--scene", str(out / "cell.scene.yaml")],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    import yaml
+
+    document = yaml.safe_load((out / "cell.scene.yaml").read_text())
+    objects = document["world"]["collision_objects"]
+    # the cone left as a mesh, so the sphere after it is an object of its own (read back first,
+    # a primitive would take the cone's name can/2)
+    assert [o["id"] for o in objects] == ["table", "can", "can/3", "wedge"]
+    assert [len(o.get("primitives", [])) for o in objects] == [1, 2, 1, 0] and len(objects[1]["meshes"]) == 1
+    assert objects[1]["primitives"][0] == {"type": "cylinder", "dimensions": [0.12, 0.033]}
+    assert {o["header"]["frame_id"] for o in objects} == {"panda_link0"}
+    (out / "problem.toml").write_text(PANDA + '[scene]\nmoveit = "cell.scene.yaml"\n')
+    again = load_problem(out / "problem.toml")
+    _same_obstacles(problem.obstacles, again.obstacles)
+
+
+def test_export_of_capsules_and_boxes(tmp_path):
+    """A capsule leaves as a cylinder and two spheres (its exact union); rotated boxes keep their pose."""
+    from growpath.moveit_scene import scene_yaml
+
+    import yaml
+
+    text = scene_yaml([
+        {"name": "pipe", "capsule": {"a": [0.0, 0.0, 0.0], "b": [0.0, 0.3, 0.4], "radius": 0.05}},
+        {"name": "crate", "box": {"centre": [0.5, 0.1, 0.2], "size": [0.1, 0.2, 0.3], "rpy": [0.3, -0.2, 1.1]}},
+    ], "panda_link0")
+    pipe, crate = yaml.safe_load(text)["world"]["collision_objects"]
+    assert [p["type"] for p in pipe["primitives"]] == ["cylinder", "sphere", "sphere"]
+    assert np.allclose(pipe["primitives"][0]["dimensions"], [0.5, 0.05])
+    axis = rotation_xyzw(*pipe["primitive_poses"][0]["orientation"])[:, 2]
+    assert np.allclose(axis, [0, 0.6, 0.8]) and np.allclose(pipe["primitive_poses"][0]["position"], [0, 0.15, 0.2])
+    assert np.allclose(rotation_xyzw(*crate["primitive_poses"][0]["orientation"]), _rpy(0.3, -0.2, 1.1), atol=1e-12)
+
+
+BAD = [
+    ("world: {collision_objects: [{id: a, header: {frame_id: panda_hand}, primitives: [{type: box, dimensions: [1, 1, 1]}], "
+     "primitive_poses: [{position: [2, 0, 0], orientation: [0, 0, 0, 1]}]}]}", "unknown frame 'panda_hand'"),
+    ("world: {collision_objects: [{id: a, primitives: [{type: box, dimensions: [1, 1]}], primitive_poses: [{}]}]}",
+     "primitives[0].dimensions: must have 3 numbers"),
+    ("world: {collision_objects: [{id: a, primitives: [{type: 7, dimensions: [1]}], primitive_poses: [{}]}]}",
+     "must be box, sphere, cylinder or cone"),
+    ("world: {collision_objects: [{id: a, primitives: [{type: sphere, dimensions: [0.1]}], primitive_poses: []}]}",
+     "must have one pose per entry of primitives"),
+    ("world: {collision_objects: [{id: a, primitives: [{type: sphere, dimensions: [-0.1]}], primitive_poses: [{}]}]}",
+     "must be positive"),
+    ("world: {collision_objects: [{id: a, planes: [{coef: [0, 0, 1, 0]}], plane_poses: [{}]}]}", "planes"),
+    ("world: {collision_objects: [{id: a, primitives: [{type: sphere, dimensions: [0.1]}], "
+     "primitive_poses: [{position: [2, 0, 0], orientation: [0, 0, 0, 0]}]}]}", "quaternion must not be zero"),
+    ("world: {collision_objects: [{id: a, meshes: [{vertices: [[0, 0, 0], [1, 0, 0], [0, 1, 0]], "
+     "triangles: [[0, 1, 2]]}], mesh_poses: [{}]}]}", "empty"),
+    ("world: {collision_objects: [{id: a, primitives: [{type: sphere, dimensions: [0.1]}], primitive_poses: [{}]}, "
+     "{id: a, primitives: [{type: sphere, dimensions: [0.1]}], primitive_poses: [{}]}]}", "duplicate object name 'a'"),
+    ("world: {collision_objects: [{id: a, primitives: [{type: sphere, dimensions: [0.1]}], primitive_poses: [{}], "
+     "operation: 1}]}", "only ADD"),
+    ("world: {collision_objects: [{id: a, primitives: [", "invalid YAML"),
+]
+
+
+@pytest.mark.parametrize("scene, fragment", BAD, ids=[f"bad{i}" for i in range(len(BAD))])
+def test_bad_scenes(tmp_path, scene, fragment):
+    with pytest.raises(ProblemError) as caught:
+        load_problem(scene_problem(tmp_path, scene))
+    message = str(caught.value)
+    assert caught.value.field == "scene.moveit" and fragment in message and "\n" not in message, message
+
+
+def test_bad_scene_on_the_command_line_and_outside_the_folder(tmp_path):
+    cell = tmp_path / "cell"
+    cell.mkdir()
+    (tmp_path / "outside.yaml").write_text(BOOKSHELF)
+    problem = scene_problem(cell, BOOKSHELF)
+    problem.write_text(PANDA + '[scene]\nmoveit = "../outside.yaml"\n')
+    run = subprocess.run([sys.executable, "-m", "growpath.cli", "solve", str(problem)], capture_output=True, text=True)
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and "leaves the problem file's folder" in run.stderr, run.stderr
+    problem.write_text(PANDA + '[scene]\nmoveit = "cell.scene.yaml"\nbase_frame = "world"\n')
+    scene = BOOKSHELF.replace("frame_id: panda_link0", "frame_id: /world", 1).replace("frame_id: panda_link0", "frame_id: world")
+    (cell / "cell.scene.yaml").write_text(scene)
+    assert [o.name for o in load_problem(problem).obstacles] == ["shelf", "shelf/1", "shelf/2", "book"]
