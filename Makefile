@@ -28,7 +28,7 @@ install: $(BIN)/.deps-installed
 $(BIN)/.deps-installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet maturin numpy scipy matplotlib pytest pin coal toppra selenium example-robot-data yourdfpy trimesh pyyaml
+	$(BIN)/python -m pip install --quiet maturin numpy scipy matplotlib pytest pin coal toppra selenium example-robot-data yourdfpy trimesh pyyaml coacd
 	touch $@
 
 # Rebuild the environment when this file's dependency list changes.

@@ -1,4 +1,4 @@
-"""The two robot examples of issue 5 solve from the command line: the best path has zero
+"""The robot examples (issues 5 and 14) solve from the command line: the best path has zero
 penetration at the samples, a certified positive continuous clearance and all hard limits met
 to 1e-6. Each takes about a minute of CPU (marked slow: ``pytest -m 'not slow'`` skips them)."""
 
@@ -14,7 +14,7 @@ REPO = pathlib.Path(__file__).resolve().parent.parent
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("example", ["ur5_cell", "panda_table"])
+@pytest.mark.parametrize("example", ["ur5_cell", "panda_table", "moveit_bookshelf"])
 def test_example_solves_feasible_and_certified(example, tmp_path, capsys):
     assert main(["solve", str(REPO / "examples" / f"{example}.toml"), "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out

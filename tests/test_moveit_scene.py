@@ -193,10 +193,15 @@ def test_round_trip_through_export(tmp_path):
     assert [o["id"] for o in objects] == ["table", "can", "can/3", "wedge"]
     assert [len(o.get("primitives", [])) for o in objects] == [1, 2, 1, 0] and len(objects[1]["meshes"]) == 1
     assert objects[1]["primitives"][0] == {"type": "cylinder", "dimensions": [0.12, 0.033]}
-    assert {o["header"]["frame_id"] for o in objects} == {"panda_link0"}
+    assert {o["header"]["frame_id"] for o in objects} == {"panda_link0"} and document["robot_model_name"] == "panda"
     (out / "problem.toml").write_text(PANDA + '[scene]\nmoveit = "cell.scene.yaml"\n')
     again = load_problem(out / "problem.toml")
     _same_obstacles(problem.obstacles, again.obstacles)
+    # a scene path that cannot be written: one line, exit 2, and no trajectory files either
+    run = subprocess.run([sys.executable, "-m", "growpath.cli", "export", str(results), "--scene", str(tmp_path / "no" / "x.yaml"),
+                          "--rate", "100", "--out", str(tmp_path / "trajectory")], capture_output=True, text=True)
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and "--scene" in run.stderr, run.stderr
+    assert not (tmp_path / "trajectory").exists()
 
 
 def test_export_of_capsules_and_boxes(tmp_path):

@@ -202,7 +202,7 @@ def scene_text(results: dict, file="<results>") -> str:
     try:
         obstacles = results["problem"].get("obstacles", [])
         frame = results.get("robot", {}).get("base") or ""
-        return scene_yaml(obstacles, frame, name=str(results.get("robot", {}).get("name", "growpath")))
+        return scene_yaml(obstacles, frame, robot=str(results.get("robot", {}).get("name", "")))
     except (KeyError, TypeError, AttributeError, ValueError) as exc:
         raise ExportError(file, "problem.obstacles", f"cannot write them as a planning scene: {exc}", None) from None
 

@@ -61,8 +61,11 @@ class SceneError(ValueError):
 
 def read_scene(path: str):
     """The parsed YAML document of a scene file (SceneError if unreadable)."""
-    import yaml
-
+    try:
+        import yaml
+    except ImportError:
+        raise SceneError(path, "<file>", "reading planning scenes needs PyYAML (pip install pyyaml, or "
+                         "pip install 'growpath[scene]')") from None
     try:
         with open(path, "rb") as fh:
             text = fh.read().decode("utf-8")
@@ -344,9 +347,9 @@ def _groups(obstacles: list[dict]) -> list[tuple[str, list[dict]]]:
     return groups
 
 
-def scene_yaml(obstacles: list[dict], frame_id: str, name: str = "growpath") -> str:
+def scene_yaml(obstacles: list[dict], frame_id: str, robot: str = "") -> str:
     """A moveit_msgs/PlanningScene YAML (MotionBenchMaker's list form) of obstacle tables
-    (``Problem.to_dict()["obstacles"]``), all in ``frame_id``."""
+    (``Problem.to_dict()["obstacles"]``), all in ``frame_id``, for the robot model ``robot``."""
     import yaml
 
     objects = []
@@ -363,7 +366,8 @@ def scene_yaml(obstacles: list[dict], frame_id: str, name: str = "growpath") -> 
         if meshes:
             obj.update(meshes=meshes, mesh_poses=mesh_poses)
         objects.append(obj)
-    document = {"name": name, "robot_model_name": "", "is_diff": False, "world": {"collision_objects": objects}}
+    document = {"name": "growpath obstacles", "robot_model_name": robot, "is_diff": False,
+                "world": {"collision_objects": objects}}
     return yaml.safe_dump(_plain(document), sort_keys=False, default_flow_style=None, width=1000)
 
 

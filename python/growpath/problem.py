@@ -32,6 +32,10 @@ its default)::
     # self_collision = true            # optional boolean: check every non-adjacent link pair (not
     #                                  #   disabled by the SRDF) for self-collision; default true
     #                                  #   for a URDF robot, false for a built-in one (the paper)
+    # locked_joints = { panda_finger_joint1 = 0.04 }   # optional: joints off the chain held at
+    #                                  #   these values (within their limits); the others at 0,
+    #                                  #   or at their limit nearest 0; mimic joints follow their
+    #                                  #   master and take no value of their own (growpath.urdf)
 
     [motion]
     time = 1.0                         # required; T > 0 (s)
@@ -62,7 +66,17 @@ its default)::
     #   capsule = { a = [x, y, z], b = [x, y, z], radius = r }     (points within r of the segment, a != b)
     #   cylinder = { centre = [x, y, z], axis = [x, y, z], half_length = h, radius = r }
     #                                  # (axis any non-zero vector; the solid of length 2 h along it)
+    #   mesh = { file = "fixture.stl", scale = 1.0, pose = { position = [x, y, z], rpy = [r, p, y] },
+    #            threshold = 0.05 }    # a closed triangle mesh (any format trimesh reads) inside the
+    #                                  # problem file's folder: its hull if convex, else its CoACD
+    #                                  # pieces name, name/1, ... (growpath.mesh_obstacle; no seeds)
     seeds = [[-0.1, -0.1, 0.1], [0.1, 0.1, -0.1]]   # optional, default [[0, 0, 0]]
+
+    [scene]                            # optional: more obstacles from a MoveIt planning scene
+    moveit = "cell.scene.yaml"         # moveit_msgs/PlanningScene YAML inside the problem file's
+                                       # folder; its objects follow the [[obstacles]], named by
+                                       # their ids (growpath.moveit_scene)
+    # base_frame = "world"             # optional: a frame_id that means the robot's base frame
 
     [search]                           # optional
     combinations = "all"               # default: every combination of seeds (Cartesian product of
@@ -129,6 +143,13 @@ given; ``Obstacle.pose`` is that frame in the base frame (a 4x4 homogeneous tran
   axes with the origin at the vertices' centroid (their mean). Seeds must lie strictly inside
   the hull; convexity/degeneracy of the vertex set and the seed points are checked by the native
   ``growpath._core.validate_convex_body``.
+- mesh: each piece is a polytope (vertices in the base frame, as for ``polytope``) whose
+  ``approximation`` records the mesh, the method, the piece count and the *deviation*: the
+  largest distance of a mesh surface point from the pieces. Clearance is certified against the
+  pieces; the clearance to the mesh is at least the certified clearance minus the deviation.
+  ``to_dict()`` writes the pieces as polytopes with their ``approximation``, and a scene's
+  objects inline as obstacles (no ``[scene]``), so a results file does not need the mesh or
+  scene files.
 - sphere, capsule, cylinder: exact curved bodies (the growth distance uses them as they are;
   only drawings tessellate them); obstacle axes parallel to the base axes with the origin at the
   centre (sphere, cylinder) or the midpoint of ``[a, b]`` (capsule); radii and ``half_length``
