@@ -14,7 +14,7 @@ REPO = pathlib.Path(__file__).resolve().parent.parent
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("example", ["ur5_cell", "panda_table", "moveit_bookshelf"])
+@pytest.mark.parametrize("example", ["ur5_cell", "panda_table", "moveit_bookshelf", "panda_pose_goal"])
 def test_example_solves_feasible_and_certified(example, tmp_path, capsys):
     assert main(["solve", str(REPO / "examples" / f"{example}.toml"), "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out

@@ -121,6 +121,10 @@ def test_bracket_pieces_cover_the_mesh_and_are_cached(tmp_path, cache):
             best = min(best, max(res.min_distance, 0.0))
         worst = max(worst, best)
     assert worst <= info["deviation"] + 2e-3, (worst, info["deviation"])
+    from growpath.cli import _approximation_lines  # what `growpath solve` prints
+
+    (line,) = _approximation_lines(problem)
+    assert f"as {len(pieces)} convex piece(s) (CoACD threshold 0.05), deviation {1000 * info['deviation']:.3f} mm" in line
     files = list(cache.glob("mesh-*.npz"))
     assert len(files) == 1
     again = load_problem(write_problem(tmp_path, BRACKET))

@@ -314,7 +314,7 @@ CASES = {
     "unknown top-level key": ([(("colour",), "red")], "colour", "unknown key 'colour' at the top level (allowed: robot, motion, path, limits, obstacles, scene, search, optimizer, constraints, reference)"),
     "unknown robot key": ([(("robot", "file"), "x.urdf")], "robot.file", "unknown key 'file' in [robot] (allowed: builtin, self_collision)"),
     "unknown motion key": ([(("motion", "duration"), 1.0)], "motion.duration", "(allowed: time, start, goal)"),
-    "unknown boundary key": ([(("motion", "start", "jerk"), [0.0] * 3)], "motion.start.jerk", "(allowed: position, velocity, acceleration)"),
+    "unknown boundary key": ([(("motion", "start", "jerk"), [0.0] * 3)], "motion.start.jerk", "(allowed: position, pose, velocity, acceleration)"),
     "unknown path key": ([(("path", "k"), 20)], "path.k", "(allowed: knot_intervals, samples)"),
     "unknown limits key": ([(("limits", "acceleration"), [1.0] * 3)], "limits.acceleration", "(allowed: torque, velocity, jerk)"),
     "unknown obstacle key": ([(O0 + ("colour",), "red")], "obstacles[0].colour", "(allowed: name, box, polytope, sphere, capsule, cylinder, mesh, seeds, approximation)"),

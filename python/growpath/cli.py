@@ -200,9 +200,25 @@ def _robot_line(problem: Problem) -> str | None:
             + (f" (SRDF {problem.urdf.srdf})" if problem.urdf.srdf else ""))
 
 
+def _approximation_lines(problem: Problem) -> list[str]:
+    """One line per mesh or cone that obstacles stand in for: pieces and deviation."""
+    lines, seen = [], set()
+    for obstacle in problem.obstacles:
+        a = obstacle.approximation
+        if a is None or (a.get("source"), obstacle.name.split("/")[0]) in seen:
+            continue
+        seen.add((a.get("source"), obstacle.name.split("/")[0]))
+        lines.append(f"obstacle {obstacle.name!r}: {a.get('source')} as {a.get('pieces')} convex piece(s) ({a.get('method')}), "
+                     f"deviation {1000 * a.get('deviation', 0.0):.3f} mm (clearance is certified against the pieces), "
+                     f"sticking out by <= {1000 * a.get('outside', 0.0):.3f} mm")
+    return lines
+
+
 def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retime: bool = False, jerk_limit=None) -> int:
     line = _robot_line(problem)
     if line:
+        print(line)
+    for line in _approximation_lines(problem):
         print(line)
     results = [_search(problem, m, threads) for m in methods]
     for result in results:

@@ -779,7 +779,7 @@ class _Parser:
         robot, dof, bounds, urdf, arm = self.robot(top["robot"])
         self_collision = self.boolean(top["robot"].get("self_collision", urdf is not None), "robot.self_collision")
         constraints = self.constraints(top["constraints"]) if "constraints" in top else None
-        time, start, goal = self.motion(top["motion"], robot, dof, bounds)
+        time, start, goal = self.motion(top["motion"], robot, dof, bounds, arm)
         k, l = self.path(top["path"])
         limits = self.limits(top["limits"], robot, dof, arm)
         obstacles = self.obstacles(top.get("obstacles", []), self.scene(top["scene"], arm) if "scene" in top else [])
@@ -905,17 +905,30 @@ class _Parser:
                             f"and scipy (pip install 'growpath[urdf]'): {exc}", relative) from None
         return arm.name, arm.dof, (arm.lower.tolist(), arm.upper.tolist()), source, arm
 
-    def motion(self, value: Any, robot: str, dof: int, bounds=None):
+    def motion(self, value: Any, robot: str, dof: int, bounds=None, arm=None):
         t = self.table(value, "motion", ("time", "start", "goal"), ("time", "start", "goal"))
         time = self.positive(t["time"], "motion.time")
-        start = self.state(t["start"], "motion.start", robot, dof, bounds)
-        goal = self.state(t["goal"], "motion.goal", robot, dof, bounds)
+        start = self.state(t["start"], "motion.start", robot, dof, bounds, arm)
+        goal = self.state(t["goal"], "motion.goal", robot, dof, bounds, arm, start.position)
         return time, start, goal
 
-    def state(self, value: Any, field: str, robot: str, dof: int, bounds=None) -> BoundaryState:
-        t = self.table(value, field, ("position", "velocity", "acceleration"), ("position",))
+    def state(self, value: Any, field: str, robot: str, dof: int, bounds=None, arm=None, near=None) -> BoundaryState:
+        """A boundary state; its position is a joint vector, or a tool ``pose`` solved by IK
+        (growpath.pose_goal) from ``near`` (default the middle of the joint limits)."""
+        t = self.table(value, field, ("position", "pose", "velocity", "acceleration"))
         joints = f"one per joint of {robot}"
-        position = self.vector(t["position"], f"{field}.position", dof, joints)
+        if "position" in t and "pose" in t:
+            raise self.fail(field, "give either position (joint values) or pose (a frame's pose), not both", sorted(t))
+        if "position" not in t and "pose" not in t:
+            raise self.fail(f"{field}.position", f"required key 'position' is missing in [{field}] "
+                            "(or give pose = {frame, position, quaternion | rpy})", None)
+        if "pose" in t:
+            from growpath.pose_goal import middle_of_limits, pose_positions
+
+            start = near if near is not None or arm is None else middle_of_limits(arm)
+            position = _frozen_array(pose_positions(self, t["pose"], f"{field}.pose", arm, start))
+        else:
+            position = self.vector(t["position"], f"{field}.position", dof, joints)
         zeros = [0.0] * dof
         velocity = self.vector(t.get("velocity", zeros), f"{field}.velocity", dof, joints)
         acceleration = self.vector(t.get("acceleration", zeros), f"{field}.acceleration", dof, joints)

@@ -7,6 +7,7 @@ mod bench;
 mod convert;
 mod dynamics;
 mod growth;
+mod inverse_kinematics;
 mod planner;
 mod retiming;
 mod robot;
@@ -21,5 +22,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     planner::register(m)?;
     bench::register(m)?;
     retiming::register(m)?;
+    inverse_kinematics::register(m)?;
     Ok(())
 }
