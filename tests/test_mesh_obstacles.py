@@ -1,4 +1,4 @@
-"""Mesh obstacles (growpath.mesh_obstacle): a convex mesh is its hull, a non-convex one (an
+"""Mesh obstacles (growpath.problem.mesh): a convex mesh is its hull, a non-convex one (an
 L-shaped bracket) is split by CoACD into pieces that cover it to the reported deviation, the
 decomposition is cached by content hash, the paper's arm plans around the bracket with Coal's
 BVH distance to the original mesh at 2 kHz >= the certified clearance - the deviation, and bad

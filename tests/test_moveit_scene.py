@@ -1,4 +1,4 @@
-"""MoveIt planning scenes (growpath.moveit_scene): a bookshelf in MotionBenchMaker's list form and
+"""MoveIt planning scenes (growpath.problem.moveit): a bookshelf in MotionBenchMaker's list form and
 a table with cans in the ROS message's mapping form become the obstacles they describe (boxes,
 cylinders [height, radius], spheres, a cone as a circumscribing pyramid, a mesh), the scene
 written by ``growpath export --scene`` reads back to the same obstacles, and bad scenes get one
@@ -111,7 +111,7 @@ def scene_problem(folder, scene_text, scene_key="", name="cell.scene.yaml"):
 
 
 def rotation_xyzw(x, y, z, w):
-    from growpath.mesh_obstacle import quaternion_matrix
+    from growpath.problem.mesh import quaternion_matrix
 
     return quaternion_matrix(w, x, y, z)
 
@@ -206,7 +206,7 @@ def test_round_trip_through_export(tmp_path):
 
 def test_export_of_capsules_and_boxes(tmp_path):
     """A capsule leaves as a cylinder and two spheres (its exact union); rotated boxes keep their pose."""
-    from growpath.moveit_scene import scene_yaml
+    from growpath.problem.moveit import scene_yaml
 
     import yaml
 

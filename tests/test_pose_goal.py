@@ -1,4 +1,4 @@
-"""Tool-pose goals (growpath.pose_goal, the core's damped least squares IK): the posture found for
+"""Tool-pose goals (growpath.problem.pose_goal, the core's damped least squares IK): the posture found for
 ``[motion.goal] pose`` puts the frame at the requested pose to the tolerance, with Pinocchio's
 forward kinematics of the same URDF as the reference, for chain links, folded links and a
 locked finger, with quaternions and rpy; the IK is deterministic and within the joint limits;

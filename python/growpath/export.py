@@ -23,7 +23,7 @@ Files written into the output folder (each written whole, then renamed):
   ``velocities``, ``accelerations``, an empty ``effort`` and ``time_from_start: {sec, nanosec}``.
 
 ``--scene FILE`` writes the problem's obstacles as a moveit_msgs/PlanningScene YAML in the
-robot's base frame (growpath.moveit_scene.scene_yaml), which ``[scene] moveit = FILE`` reads back.
+robot's base frame (growpath.problem.moveit.scene_yaml), which ``[scene] moveit = FILE`` reads back.
 """
 
 from __future__ import annotations
@@ -197,7 +197,7 @@ def export_results(results_file, rate: float, out_dir, which: str = "best") -> d
 
 def scene_text(results: dict, file="<results>") -> str:
     """The problem's obstacles as a moveit_msgs/PlanningScene YAML, in the robot's base frame."""
-    from growpath.moveit_scene import scene_yaml
+    from growpath.problem.moveit import scene_yaml
 
     try:
         obstacles = results["problem"].get("obstacles", [])

@@ -37,7 +37,7 @@ def _frames(arm) -> dict[str, tuple[int, np.ndarray]]:
 def pose_positions(parser, value, field: str, arm, q_start) -> np.ndarray:
     """The joint vector that puts ``value``'s frame at its pose (``parser``: the problem parser)."""
     from growpath import _core
-    from growpath.mesh_obstacle import MeshError, quaternion_matrix
+    from growpath.problem.mesh import MeshError, quaternion_matrix
     from growpath.urdf import _rpy
 
     if arm is None:

@@ -21,7 +21,7 @@ What they become, in the base frame of the robot: a box a ``box``, a sphere a ``
 cylinder a ``cylinder`` (exact); a cone its circumscribing pyramid over a regular
 :data:`CONE_SIDES`-gon (a polytope containing the cone; it sticks out by at most
 ``radius (1/cos(pi/n) - 1)``, 0.5 % of the radius, recorded as its approximation); a mesh as a
-``mesh`` obstacle (its hull if convex, else CoACD pieces: see growpath.mesh_obstacle). The
+``mesh`` obstacle (its hull if convex, else CoACD pieces: see growpath.problem.mesh). The
 obstacles are named by the object's id; an object with several shapes (or a mesh of several
 pieces) gives ``id``, ``id/1``, ``id/2``, ... in the order primitives then meshes.
 
@@ -43,7 +43,7 @@ import os
 
 import numpy as np
 
-__all__ = ["SceneError", "CONE_SIDES", "read_scene", "scene_obstacles", "scene_yaml"]
+__all__ = ["SceneError", "CONE_SIDES", "read_scene", "scene_obstacles", "scene_tables", "scene_yaml"]
 
 #: Sides of the regular polygon whose pyramid circumscribes a cone.
 CONE_SIDES = 32
@@ -113,7 +113,7 @@ class _Reader:
         return np.array(out)
 
     def pose(self, value, field):
-        from growpath.mesh_obstacle import MeshError, quaternion_matrix
+        from growpath.problem.mesh import MeshError, quaternion_matrix
 
         t = self.mapping(value, field)
         unknown = set(t) - {"position", "orientation"}
@@ -224,7 +224,7 @@ class _Reader:
     def mesh(self, value, pose, name, field):
         import trimesh
 
-        from growpath.mesh_obstacle import DEFAULT_THRESHOLD, MeshError, checked, decompose, pieces_obstacles
+        from growpath.problem.mesh import DEFAULT_THRESHOLD, MeshError, checked, decompose, pieces_obstacles
 
         t = self.mapping(value, field)
         vertices = [self.numbers(v, f"{field}.vertices[{i}]", 3, ("x", "y", "z"))
@@ -262,6 +262,29 @@ def scene_obstacles(path: str, frames: dict) -> list[dict]:
     """The obstacle tables of the scene file at ``path``; ``frames`` maps each accepted frame_id
     to its 4x4 pose in the base frame."""
     return _Reader(path, frames, os.path.dirname(path)).objects(read_scene(path))
+
+
+def scene_tables(fields, value, arm) -> list[tuple[str, dict]]:
+    """``[scene]`` of a problem file: ``(field, obstacle table)`` of each object of its scene file
+    (``fields`` is the problem's FieldReader, ``arm`` the UrdfRobot or None)."""
+    from growpath.problem.mesh import MeshError, resolve_inside
+    from growpath.problem.obstacles import problem_folder
+
+    t = fields.table(value, "scene", ("moveit", "base_frame"), ("moveit",))
+    relative = fields.string(t["moveit"], "scene.moveit")
+    frames = {"": np.eye(4)}
+    if arm is not None:
+        frames.update({link: np.asarray(pose) for link, group, pose in arm.link_frames if group == -1})
+    if "base_frame" in t:
+        frames[fields.string(t["base_frame"], "scene.base_frame")] = np.eye(4)
+    try:
+        path = resolve_inside(relative, problem_folder(fields))
+        tables = scene_obstacles(path, frames)
+    except MeshError as exc:
+        raise fields.fail("scene.moveit", str(exc).replace("mesh file", "scene file"), relative) from None
+    except SceneError as exc:
+        raise fields.fail("scene.moveit", str(exc), relative) from None
+    return [(f"scene.moveit object {entry['name']!r}", entry) for entry in tables]
 
 
 # --------------------------------------------------------------------------------------------
