@@ -266,3 +266,16 @@ def test_bad_scene_on_the_command_line_and_outside_the_folder(tmp_path):
     scene = BOOKSHELF.replace("frame_id: panda_link0", "frame_id: /world", 1).replace("frame_id: panda_link0", "frame_id: world")
     (cell / "cell.scene.yaml").write_text(scene)
     assert [o.name for o in load_problem(problem).obstacles] == ["shelf", "shelf/1", "shelf/2", "book"]
+
+
+def test_box_orientations_round_trip_through_rpy():
+    """A box's orientation (quaternion) becomes rpy whose R = Rz Ry Rx is the same rotation,
+    also at the gimbal lock (pitch +-90 degrees)."""
+    from growpath.problem.moveit import _matrix_rpy, _quaternion_xyzw
+
+    rng = np.random.default_rng(3)
+    rotations = [rotation_xyzw(*q) for q in rng.normal(size=(50, 4))]
+    rotations += [_rpy(0.4, math.pi / 2, -0.3), _rpy(-1.0, -math.pi / 2, 0.7)]
+    for r in rotations:
+        assert np.allclose(_rpy(*_matrix_rpy(r)), r, atol=1e-12)
+        assert np.allclose(rotation_xyzw(*_quaternion_xyzw(r)), r, atol=1e-12)

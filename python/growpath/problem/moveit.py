@@ -161,7 +161,7 @@ class _Reader:
         if not isinstance(name, str) or not name.strip():
             raise self.fail(f"{field}.id", f"must be a non-empty string (got {name!r})")
         operation = t.get("operation", 0)
-        if operation not in (0, "add", "ADD", b"\x00"):
+        if operation not in (0, "add", "ADD"):
             raise self.fail(f"{field}.operation", f"only ADD (0) is supported (got {operation!r})")
         if t.get("planes"):
             raise self.fail(f"{field}.planes", "planes (infinite half-spaces) are not supported")
@@ -201,10 +201,7 @@ class _Reader:
             raise self.fail(f"{field}.dimensions", f"must be positive (got {d.tolist()})")
         r, centre = pose[:3, :3], pose[:3, 3]
         if kind == "box":
-            from growpath.urdf import _rpy
-
             rpy = _matrix_rpy(r)
-            assert np.allclose(_rpy(*rpy), r, atol=1e-9)
             return [{"name": name, "box": {"centre": centre.tolist(), "size": d.tolist(), "rpy": rpy}}]
         if kind == "sphere":
             return [{"name": name, "sphere": {"centre": centre.tolist(), "radius": float(d[0])}}]
