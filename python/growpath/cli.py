@@ -5,7 +5,7 @@
     growpath bench [--quick]
     growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--jerk-limit ...] [--grid N]   (growpath.retime)
     growpath plot RESULT.json [--out DIR] [--retimed RETIMED.json]
-    growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL]
+    growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL] [--scene SCENE.yaml]
     growpath batch MANIFEST --out DIR [--workers N | --ray auto|ADDRESS [--ray-timeout S]] [--retries N] [--resume] [--figures]   (see growpath.batch)
 
 ``solve`` runs the global search of a problem file, shows progress, prints a table in the form
@@ -19,7 +19,8 @@ optimisers: one folder per method), retiming by default (a fraction of a second;
 (default folder: the file's), with the retiming of ``--retimed FILE`` or, if present, of
 ``retimed/retimed.json`` beside the results file.
 ``export`` resamples a solved path at a control rate into CSV, JSON and a ROS-style
-JointTrajectory YAML (growpath.export).
+JointTrajectory YAML (growpath.export); ``--scene`` writes the obstacles as a MoveIt planning
+scene YAML (with or without --rate and --out).
 Bad input gets one line on stderr and exit status 2; nothing is written.
 """
 
@@ -115,9 +116,25 @@ def _robot_line(problem: Problem) -> str | None:
             + (f" (SRDF {problem.urdf.srdf})" if problem.urdf.srdf else ""))
 
 
+def _approximation_lines(problem: Problem) -> list[str]:
+    """One line per mesh or cone that obstacles stand in for: pieces and deviation."""
+    lines, seen = [], set()
+    for obstacle in problem.obstacles:
+        a = obstacle.approximation
+        if a is None or (a.get("source"), obstacle.name.split("/")[0]) in seen:
+            continue
+        seen.add((a.get("source"), obstacle.name.split("/")[0]))
+        lines.append(f"obstacle {obstacle.name!r}: {a.get('source')} as {a.get('pieces')} convex piece(s) ({a.get('method')}), "
+                     f"deviation {1000 * a.get('deviation', 0.0):.3f} mm (clearance is certified against the pieces), "
+                     f"sticking out by <= {1000 * a.get('outside', 0.0):.3f} mm")
+    return lines
+
+
 def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retiming: bool = False, jerk_limit=None) -> int:
     line = _robot_line(problem)
     if line:
+        print(line)
+    for line in _approximation_lines(problem):
         print(line)
     results = [_search(problem, m, threads) for m in methods]
     for result in results:
@@ -309,15 +326,26 @@ def _command(argv: list[str] | None = None) -> int:
     plot.add_argument("--retimed", help="retimed.json of these results (default: retimed/retimed.json beside the results file, if there)")
     export = commands.add_parser("export", help="resample a path for a controller (CSV, JSON, YAML)")
     export.add_argument("results", help="results.json written by solve or demo")
-    export.add_argument("--rate", type=float, required=True, help="control rate (Hz), e.g. 1000")
-    export.add_argument("--out", required=True, help="folder for trajectory.csv, trajectory.json, joint_trajectory.yaml")
+    export.add_argument("--rate", type=float, help="control rate (Hz), e.g. 1000")
+    export.add_argument("--out", help="folder for trajectory.csv, trajectory.json, joint_trajectory.yaml")
     export.add_argument("--path", default="best", help="the path to export: best (default) or a label")
+    export.add_argument("--scene", help="also (or only) write the obstacles as a MoveIt planning scene YAML file")
     args = parser.parse_args(argv)
     if args.command == "export":
-        from growpath.export import ExportError, export_results
+        from growpath.export import ExportError, export_results, export_scene, read_results, scene_target, scene_text
 
         try:
-            written = export_results(args.results, args.rate, args.out, args.path)
+            if (args.rate is None) != (args.out is None) or args.rate is None and args.scene is None:
+                raise ExportError("<command line>", "--rate/--out", "give --rate and --out together (the trajectory "
+                                  "files), --scene, or both", [args.rate, args.out])
+            written = {}
+            if args.scene is not None:  # checked before anything is written
+                scene_target(args.scene)
+                scene_text(read_results(args.results), args.results)
+            if args.rate is not None:
+                written = export_results(args.results, args.rate, args.out, args.path)
+            if args.scene is not None:
+                written["scene"] = export_scene(args.results, args.scene)
         except ExportError as error:
             print(f"growpath: error: {error}", file=sys.stderr)
             return EXIT_INPUT_ERROR

@@ -4,8 +4,9 @@ naming the extra, ``pip install 'growpath[urdf]'``, and exit status 2, never a t
 :func:`require` raises :class:`MissingExtra`, which ``growpath.cli`` reports.
 
 The default commands (solve, demo, retime, plot, export, bench) need none of them; a problem
-with a URDF robot needs ``urdf`` (its ``ProblemError`` names the extra), and batches on a Ray
-cluster need ``ray``.
+with a URDF robot needs ``urdf`` (its ``ProblemError`` names the extra), mesh obstacles need
+``mesh`` (and MoveIt scenes ``scene``: PyYAML besides, not listed here since its module is
+``yaml``), and batches on a Ray cluster need ``ray``.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import importlib
 #: The modules each extra provides, in the order they are imported.
 EXTRAS = {
     "urdf": ("yourdfpy", "trimesh", "lxml"),
+    "mesh": ("trimesh", "coacd"),
     "ray": ("ray",),
 }
 

@@ -275,16 +275,21 @@ class _Parser(FieldReader):
         top = self.table(
             data,
             "",
-            ("robot", "motion", "path", "limits", "obstacles", "search", "optimizer", "constraints", "reference"),
+            ("robot", "motion", "path", "limits", "obstacles", "scene", "search", "optimizer", "constraints", "reference"),
             ("robot", "motion", "path", "limits"),
         )
         robot, dof, bounds, urdf, arm = read_robot(self, top["robot"])
         self_collision = self.boolean(top["robot"].get("self_collision", urdf is not None), "robot.self_collision")
         constraints = self.constraints(top["constraints"]) if "constraints" in top else None
-        time, start, goal = self.motion(top["motion"], robot, dof, bounds)
+        time, start, goal = self.motion(top["motion"], robot, dof, bounds, arm)
         k, l = self.path(top["path"])
         limits = self.limits(top["limits"], robot, dof, arm)
-        obstacles = read_obstacles(self, top.get("obstacles", []))
+        scene = []
+        if "scene" in top:
+            from growpath.problem.moveit import scene_tables
+
+            scene = scene_tables(self, top["scene"], arm)
+        obstacles = read_obstacles(self, top.get("obstacles", []), scene)
         if arm is not None:
             check_base_link_clear(self, arm, obstacles)
         combinations, labels = self.search(top.get("search", {}), obstacles)
@@ -322,17 +327,30 @@ class _Parser(FieldReader):
                                         "re-solves with doubled sampling"),
         )
 
-    def motion(self, value: Any, robot: str, dof: int, bounds=None):
+    def motion(self, value: Any, robot: str, dof: int, bounds=None, arm=None):
         t = self.table(value, "motion", ("time", "start", "goal"), ("time", "start", "goal"))
         time = self.positive(t["time"], "motion.time")
-        start = self.state(t["start"], "motion.start", robot, dof, bounds)
-        goal = self.state(t["goal"], "motion.goal", robot, dof, bounds)
+        start = self.state(t["start"], "motion.start", robot, dof, bounds, arm)
+        goal = self.state(t["goal"], "motion.goal", robot, dof, bounds, arm, start.position)
         return time, start, goal
 
-    def state(self, value: Any, field: str, robot: str, dof: int, bounds=None) -> BoundaryState:
-        t = self.table(value, field, ("position", "velocity", "acceleration"), ("position",))
+    def state(self, value: Any, field: str, robot: str, dof: int, bounds=None, arm=None, near=None) -> BoundaryState:
+        """A boundary state; its position is a joint vector, or a frame's ``pose`` solved by IK
+        (growpath.problem.pose_goal) from ``near`` (default the middle of the joint limits)."""
+        t = self.table(value, field, ("position", "pose", "velocity", "acceleration"))
         joints = f"one per joint of {robot}"
-        position = self.vector(t["position"], f"{field}.position", dof, joints)
+        if "position" in t and "pose" in t:
+            raise self.fail(field, "give either position (joint values) or pose (a frame's pose), not both", sorted(t))
+        if "position" not in t and "pose" not in t:
+            raise self.fail(f"{field}.position", f"required key 'position' is missing in [{field}] "
+                            "(or give pose = {frame, position, quaternion | rpy})", None)
+        if "pose" in t:
+            from growpath.problem.pose_goal import middle_of_limits, pose_positions
+
+            start = near if near is not None or arm is None else middle_of_limits(arm)
+            position = frozen_array(pose_positions(self, t["pose"], f"{field}.pose", arm, start))
+        else:
+            position = self.vector(t["position"], f"{field}.position", dof, joints)
         zeros = [0.0] * dof
         velocity = self.vector(t.get("velocity", zeros), f"{field}.velocity", dof, joints)
         acceleration = self.vector(t.get("acceleration", zeros), f"{field}.acceleration", dof, joints)

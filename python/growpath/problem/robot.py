@@ -35,20 +35,22 @@ class UrdfSource:
     tip: str
     max_vertices: int = DEFAULT_MAX_VERTICES
     srdf: str | None = None  #: absolute path of the SRDF, if any
+    locked_joints: tuple[tuple[str, float], ...] = ()  #: joints off the chain and their values
 
     def load(self):
         """The :class:`growpath.urdf.UrdfRobot` (cached)."""
         from growpath.urdf import load_urdf
 
         return load_urdf(self.file, tip=self.tip, base=self.base, package_dirs=self.package_dirs,
-                         max_vertices=self.max_vertices)
+                         max_vertices=self.max_vertices, locked_joints=dict(self.locked_joints))
 
     def to_dict(self) -> dict[str, Any]:
         """The ``[robot]`` table of the file format (resolved absolute paths, no ``urdf_package``)."""
         return {key: value for key, value in (
             ("urdf", self.file), ("package_dirs", list(self.package_dirs)),
             ("base", self.base), ("tip", self.tip),
-            ("max_vertices", self.max_vertices), ("srdf", self.srdf)) if value is not None}
+            ("max_vertices", self.max_vertices), ("srdf", self.srdf),
+            ("locked_joints", dict(self.locked_joints) or None)) if value is not None}
 
 
 def read_robot(fields: FieldReader, value: Any):
@@ -74,7 +76,8 @@ def read_robot(fields: FieldReader, value: Any):
 
 
 def _urdf_robot(fields: FieldReader, value: Mapping):
-    keys = ("urdf", "tip", "base", "package_dirs", "urdf_package", "max_vertices", "srdf", "self_collision")
+    keys = ("urdf", "tip", "base", "package_dirs", "urdf_package", "max_vertices", "srdf", "self_collision",
+            "locked_joints")
     t = fields.table(value, "robot", keys, ("urdf", "tip"))
     here = os.path.dirname(os.path.abspath(fields.file)) if os.path.exists(fields.file) else os.getcwd()
     relative = fields.string(t["urdf"], "robot.urdf")
@@ -106,14 +109,19 @@ def _urdf_robot(fields: FieldReader, value: Mapping):
             read_srdf_disabled(srdf)
         except _SrdfError as exc:
             raise fields.fail("robot.srdf", str(exc), t["srdf"]) from None
-    source = UrdfSource(file, tuple(dirs), base, tip, max_vertices, srdf)
+    locked = _locked_joints(fields, t.get("locked_joints", {}))
+    source = UrdfSource(file, tuple(dirs), base, tip, max_vertices, srdf, tuple(sorted(locked.items())))
     try:
         from growpath.urdf import UrdfError
     except ImportError as exc:  # pragma: no cover - optional dependencies missing
         raise fields.fail("robot.urdf", f"URDF robots need the optional packages yourdfpy, trimesh, lxml "
                           f"and scipy (pip install 'growpath[urdf]'): {exc}", relative) from None
+    from growpath.urdf import LockedJointError
+
     try:
         arm = source.load()
+    except LockedJointError as exc:
+        raise fields.fail(f"robot.locked_joints.{exc.joint}", str(exc), locked.get(exc.joint)) from None
     except UrdfError as exc:
         field = "robot.tip" if "tip link" in exc.what else "robot.base" if "base link" in exc.what else "robot.urdf"
         raise fields.fail(field, str(exc), {"robot.tip": tip, "robot.base": base}.get(field, relative)) from None
@@ -121,3 +129,11 @@ def _urdf_robot(fields: FieldReader, value: Mapping):
         raise fields.fail("robot.urdf", f"URDF robots need the optional packages yourdfpy, trimesh, lxml "
                           f"and scipy (pip install 'growpath[urdf]'): {exc}", relative) from None
     return arm.name, arm.dof, (arm.lower.tolist(), arm.upper.tolist()), source, arm
+
+
+def _locked_joints(fields: FieldReader, value: Any) -> dict[str, float]:
+    """``locked_joints = { name = value, ... }``: numbers here; names and limits are checked by
+    the URDF import (growpath.urdf.LockedJointError)."""
+    if not isinstance(value, Mapping):
+        raise fields.fail("robot.locked_joints", "must be a table of joint names and values", value)
+    return {str(name): fields.number(x, f"robot.locked_joints.{name}") for name, x in value.items()}
