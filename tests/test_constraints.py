@@ -191,7 +191,8 @@ def test_certified_clearance_is_a_lower_bound_of_the_true_distance(constrained_g
 
 def test_overlap_between_samples_is_found_and_refined_away():
     # Four sampling intervals: the straight-line path is clear at the samples but sweeps through
-    # a thin plate between them; the certificate finds it, the planner doubles l and re-solves.
+    # a thin plate between them; the certificate finds it, and the planner adds constraint
+    # instants there (issue 13) or doubles l, and re-solves.
     d = base_dict()
     d["path"] = {"knot_intervals": 6, "samples": 3}
     d["motion"]["start"]["position"] = [-1.2, 0.3, 0.2]
@@ -208,4 +209,4 @@ def test_overlap_between_samples_is_found_and_refined_away():
     assert not cert["certified"] and cert["penetration"] is not None and "plate" in cert["penetration"][1]
     d["constraints"] = {"clearance": 0.005, "refine_samples": 4}
     refined = solve_seed(problem_from_dict(d))
-    assert refined.samples > 3 and refined.certificate["certified"], (refined.samples, refined.certificate)
+    assert (refined.samples > 3 or refined.constraints["instants"] > 0) and refined.certificate["certified"], (refined.samples, refined.certificate)

@@ -12,12 +12,12 @@ Manipulator Dynamics", KSPE, c. 1997).
 __version__ = "0.1.0"
 
 from growpath import _core  # noqa: E402
-from growpath.planner import BfgsRun, PathResult, SearchResult, Trajectory, build_planner, global_search, solve_seed  # noqa: E402
+from growpath.planner import BfgsRun, InadmissibleProblem, PathResult, SearchResult, Trajectory, build_planner, check_problem, global_search, solve_seed  # noqa: E402
 from growpath.problem import Problem, ProblemError, load_problem, paper_example, problem_from_dict  # noqa: E402
 from growpath.results import load_results, write_results  # noqa: E402
 
 __all__ = [
-    "BfgsRun", "PathResult", "Problem", "ProblemError", "SearchResult", "Trajectory",
-    "build_planner", "global_search", "load_problem", "load_results", "paper_example",
+    "BfgsRun", "InadmissibleProblem", "PathResult", "Problem", "ProblemError", "SearchResult", "Trajectory",
+    "build_planner", "check_problem", "global_search", "load_problem", "load_results", "paper_example",
     "problem_from_dict", "solve_seed", "write_results", "_core",
 ]

@@ -29,7 +29,7 @@ import sys
 import threading
 import time
 
-from growpath.planner import SearchResult, global_search
+from growpath.planner import SearchResult, check_problem, global_search
 from growpath.problem import Problem, ProblemError, load_problem, paper_example
 from growpath.results import load_results, write_results
 
@@ -305,6 +305,7 @@ def main(argv: list[str] | None = None) -> int:
             problem = paper_example()
             methods = ["fast", "paper"] if args.method in (None, "both") else [args.method]
         retime = getattr(args, "retime", False) if args.command == "solve" else not args.no_retime
+        check_problem(problem, args.threads)  # start / goal postures and sizes, before any output
         return _run(problem, methods, args.out, args.threads, retime=retime, jerk_limit=jerk_limit)
     except ProblemError as error:
         print(f"growpath: error: {error}", file=sys.stderr)

@@ -13,6 +13,7 @@ objects that carry their own diagnostics, like scipy's ``OptimizeResult``.
 
 from __future__ import annotations
 
+import os as _os
 import time as _time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -20,9 +21,10 @@ from typing import Callable, Sequence
 import numpy as np
 
 from growpath import _core
-from growpath.problem import Problem
+from growpath.problem import Problem, ProblemError
 
-__all__ = ["Trajectory", "BfgsRun", "PathResult", "SearchResult", "robot_model", "native_obstacle", "build_planner", "solve_seed", "global_search"]
+__all__ = ["Trajectory", "BfgsRun", "PathResult", "SearchResult", "InadmissibleProblem", "robot_model", "native_obstacle", "build_planner",
+           "check_problem", "solve_seed", "global_search"]
 
 #: How the columns of a coefficient matrix map to the paper's B-spline indices.
 KNOT_CONVENTION = (
@@ -148,6 +150,13 @@ class SearchResult:
         return all(p.converged for p in self.paths)
 
 
+class InadmissibleProblem(ProblemError):
+    """A valid problem that no solve can satisfy or this machine cannot hold (raised by
+    :func:`check_problem` before any solve): a start or goal posture in which a checked body pair
+    overlaps or lies closer than the clearance margin (``field`` "motion.start" / "motion.goal"),
+    or sizes whose buffers exceed the memory available ("path.samples" / "path.knot_intervals")."""
+
+
 def robot_model(problem: Problem) -> "_core.Robot":
     """The native robot model of a problem: a built-in robot, or the problem's URDF chain."""
     if problem.urdf is not None:
@@ -180,6 +189,36 @@ def build_planner(problem: Problem, combination: Sequence[int] | None = None, sa
     )
 
 
+def body_pair_count(problem: Problem, robot=None) -> int:
+    """Checked body pairs: each link body with each obstacle, and the body pairs of the
+    self-collision link pairs (the order of the native ``PlanningProblem::body_pairs``)."""
+    bodies = [len(b) for b in (robot or robot_model(problem)).link_bodies()]
+    return sum(bodies) * len(problem.obstacles) + sum(bodies[a] * bodies[b] for a, b in problem.self_collision_pairs())
+
+
+def check_problem(problem: Problem, threads: int | None = None, combinations: int | None = None) -> None:
+    """Raises :class:`InadmissibleProblem` (one line) before any solve when the sizes l, k and the
+    body pairs would need more memory than the machine has (``growpath._core.check_memory_fits``,
+    estimated before anything is allocated), or when the start or goal posture puts a checked body
+    pair in collision or closer than the clearance margin (``Planner.check_boundary_postures``:
+    the worst pair with its penetration growth distance or distance)."""
+    threads = problem.optimizer.threads if threads is None else threads
+    combinations = len(problem.combinations) if combinations is None else combinations
+    parallel = min(combinations, threads or _os.cpu_count() or 1)
+    robot = robot_model(problem)
+    refused = _core.check_memory_fits(problem.dof, problem.knot_intervals, problem.samples, body_pair_count(problem, robot),
+                                 combinations, parallel, problem.constraints is not None)
+    if refused is not None:
+        field, what = refused
+        value = problem.samples if field == "samples" else problem.knot_intervals
+        raise InadmissibleProblem(problem.source, f"path.{field}", what, value)
+    fault = build_planner(problem).check_boundary_postures()
+    if fault is not None:
+        boundary, what = fault
+        state = problem.start if boundary == "start" else problem.goal
+        raise InadmissibleProblem(problem.source, f"motion.{boundary}.position", what, [round(float(x), 6) for x in state.position])
+
+
 def _options(problem: Problem, method: str | None) -> dict:
     o = problem.optimizer
     return dict(
@@ -190,9 +229,10 @@ def _options(problem: Problem, method: str | None) -> dict:
 
 
 def _certified(problem: Problem, combination, planner, solution: dict, method: str | None, samples: int):
-    """Certifies a solution; in the constrained mode, re-solves a converged solution with the sampling doubled
-    (from its own coefficients) while the certificate finds an overlap between the samples, up
-    to ``constraints.refine_samples`` times. Returns (planner, solution, certificate, samples)."""
+    """Certifies a solution (for the problem's certified margin); in the constrained mode, where the
+    native solve's constraint instants left an overlap between the samples, re-solves a converged
+    solution with the sampling doubled (from its own coefficients), up to
+    ``constraints.refine_samples`` times. Returns (planner, solution, certificate, samples)."""
     certificate = dict(planner.certify(np.asarray(solution["free"])))
     refinements = problem.constraints.refine_samples if problem.constraints is not None else 0
     while certificate["penetration"] is not None and refinements > 0 and solution["converged"]:
@@ -204,9 +244,14 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
     if problem.constraints is not None and not certificate["certified"]:
         solution = dict(solution)
         solution["converged"] = False
-        where = certificate["penetration"] or certificate["undecided"]
-        what = "overlap" if certificate["penetration"] else "clearance not certified"
-        solution["message"] = f"{solution['message']}; {what} between samples at t = {where[0]:.4g} s ({where[1]})"
+        if certificate["penetration"] or certificate["undecided"]:
+            where = certificate["penetration"] or certificate["undecided"]
+            what = "overlap" if certificate["penetration"] else "clearance not certified"
+            solution["message"] = f"{solution['message']}; {what} between samples at t = {where[0]:.4g} s ({where[1]})"
+        else:
+            t, pair, clearance = certificate["violation"] or (float("nan"), "?", float("nan"))
+            solution["message"] = (f"{solution['message']}; clearance {1e3 * clearance:.3f} mm below the certified margin "
+                                   f"{1e3 * certificate['required']:.3f} mm at t = {t:.4g} s ({pair})")
     return planner, solution, certificate, samples
 
 
@@ -246,6 +291,7 @@ def solve_seed(problem: Problem, combination: Sequence[int] | None = None, metho
     """Optimises the path for one choice of seed points (one index per obstacle into its seed
     candidates; default the problem's first combination) from the paper's initial guess."""
     combination = tuple(problem.combinations[0] if combination is None else combination)
+    check_problem(problem, threads=1, combinations=1)
     planner = build_planner(problem, combination)
     return _finish(problem, combination, planner, planner.solve(**_options(problem, method)), method)
 
@@ -254,7 +300,9 @@ def global_search(problem: Problem, method: str | None = None, threads: int | No
                   on_solved: Callable[[int], None] | None = None) -> SearchResult:
     """Solves every combination of the problem in parallel (``threads``: default the problem's
     setting, 0 = all cores) and ranks the converged paths by J_d. ``on_solved(index)`` is called as
-    each combination finishes. The result is the same, bit for bit, whatever the thread count."""
+    each combination finishes. The result is the same, bit for bit, whatever the thread count.
+    Raises :class:`InadmissibleProblem` first where :func:`check_problem` does."""
+    check_problem(problem, threads)
     planner = build_planner(problem)
     seeds = [o.seeds.tolist() for o in problem.obstacles]
     combinations = [list(c) for c in problem.combinations]

@@ -3,9 +3,9 @@
 use growpath::optimize::bfgs::BfgsStatus;
 use growpath::objective::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostValue, CostWorkspace};
 use growpath::search::global_search::global_search_with_progress;
-use growpath::optimize::local_solve::{solve_path, solve_path_from};
 use growpath::optimize::solution::{Method, OptimizerOptions, PathSolution};
-use growpath::search::certify::{certify, CertifyOptions};
+use growpath::search::admissible::{check_boundary_postures, check_memory, describe_pair, memory_available, ProblemSizes, SizeField};
+use growpath::search::certify::{certify, solve_path_certified, solve_path_certified_from, CertifyOptions};
 use growpath::problem::{ActuatorLimits, HardConstraints, Obstacle, PairOther, PlanningProblem};
 use growpath::path::spline::{initial_guess, BoundaryState};
 use nalgebra::Point3;
@@ -115,6 +115,9 @@ impl PyPlanner {
             c.set_item("min_clearance", report.min_clearance)?;
             c.set_item("outer_iterations", report.outer_iterations)?;
             c.set_item("rho", report.rho)?;
+            c.set_item("instants", report.instants)?;
+            c.set_item("pair_evaluations", report.pair_evaluations)?;
+            c.set_item("evaluations", report.evaluations)?;
             d.set_item("constraints", c)?;
         }
         Ok(d)
@@ -146,6 +149,10 @@ impl PyPlanner {
         if !(time > 0.0 && time.is_finite()) || knot_intervals < growpath::path::spline::MIN_KNOT_INTERVALS || samples < 1 {
             return Err(PyValueError::new_err(format!("need time > 0, knot_intervals >= {}, samples >= 1", growpath::path::spline::MIN_KNOT_INTERVALS)));
         }
+        let bodies: Vec<usize> = robot.model.links.iter().map(|l| l.bodies.len()).collect();
+        let body_pairs = bodies.iter().sum::<usize>() * obstacles.len() + self_collision_pairs.iter().filter(|&&(a, b)| a < b && b < n).map(|&(a, b)| bodies[a] * bodies[b]).sum::<usize>();
+        let sizes = ProblemSizes { dof: n, knot_intervals, samples, body_pairs, combinations: 1, parallel: 1, constrained: constraints.is_some() };
+        check_memory(&sizes, memory_available()).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let obstacles = obstacles
             .into_iter()
             .map(|(name, body, placement, seed)| {
@@ -232,11 +239,14 @@ impl PyPlanner {
     /// Certified clearance of the path `free` over the whole of [0, T] (growpath::search::certify): dict
     /// with certified, min_clearance (m, certified lower bound on the Euclidean distance),
     /// sample_min_clearance, penetration / undecided (None or (t, pair description)), refinements.
-    #[pyo3(signature = (free, max_depth=16, tighten_depth=8))]
-    fn certify<'py>(&self, py: Python<'py>, free: PyReadonlyArray1<'py, f64>, max_depth: usize, tighten_depth: usize) -> PyResult<Bound<'py, PyDict>> {
+    /// `required`: the margin to prove (m; default the problem's certified margin,
+    /// `HardConstraints::certified_margin`, 0 in the penalty mode).
+    #[pyo3(signature = (free, max_depth=16, tighten_depth=8, required=None))]
+    fn certify<'py>(&self, py: Python<'py>, free: PyReadonlyArray1<'py, f64>, max_depth: usize, tighten_depth: usize, required: Option<f64>) -> PyResult<Bound<'py, PyDict>> {
         let free = free.as_slice()?.to_vec();
         self.check_free(&free)?;
-        let cert = py.detach(|| certify(&self.problem, &free, &CertifyOptions { max_depth, tighten_depth }));
+        let required = required.unwrap_or_else(|| CertifyOptions::for_problem(&self.problem).required);
+        let cert = py.detach(|| certify(&self.problem, &free, &CertifyOptions { max_depth, tighten_depth, required }));
         let describe = |p: usize| {
             let pair = &self.problem.body_pairs()[p];
             let first = format!("{} body {}", self.problem.model.links[pair.link].name, pair.body);
@@ -253,7 +263,24 @@ impl PyPlanner {
         d.set_item("undecided", cert.undecided.map(|(t, p)| (t, describe(p))))?;
         d.set_item("refinements", cert.refinements)?;
         d.set_item("pairs", self.problem.body_pairs().len())?;
+        d.set_item("required", cert.required)?;
+        d.set_item("violations", cert.violations.len())?;
+        d.set_item("violation", cert.violations.first().map(|v| (v.time, describe(v.pair), v.clearance)))?;
         Ok(d)
+    }
+
+    /// The start and goal postures against every checked body pair (growpath::search::admissible):
+    /// None, or (posture "start" / "goal", one-line description with the pair and the depth or distance).
+    fn check_boundary_postures(&self) -> Option<(String, String)> {
+        check_boundary_postures(&self.problem).err().map(|fault| (fault.boundary.name().to_string(), fault.to_string()))
+    }
+
+    /// Pair `index` of the checked body pairs in words.
+    fn describe_pair(&self, index: usize) -> PyResult<String> {
+        if index >= self.problem.body_pairs().len() {
+            return Err(PyValueError::new_err(format!("pair {index}: there are {} pairs", self.problem.body_pairs().len())));
+        }
+        Ok(describe_pair(&self.problem, index))
     }
 
     /// Optimises one path from `start` (free coefficients; default the paper's initial guess).
@@ -263,11 +290,13 @@ impl PyPlanner {
         let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches)?;
         // From the initial guess: `solve_path`, as the global search (in the constrained mode the
         // penalty loop first); from a given start (a re-solve): that start as it is.
+        // Both hold the clearance margin between the samples (constraint instants where the
+        // certificate finds the path closer: `solve_path_certified`).
         let solution = match start {
-            None => py.detach(|| solve_path(&self.problem, &options)),
+            None => py.detach(|| solve_path_certified(&self.problem, &options)),
             Some(start) => {
                 self.check_free(&start)?;
-                py.detach(|| solve_path_from(&self.problem, &start, &options))
+                py.detach(|| solve_path_certified_from(&self.problem, &start, &options))
             }
         };
         self.solution_dict(py, &solution)
@@ -321,6 +350,29 @@ impl PyPlanner {
     }
 }
 
+/// Estimated bytes a global search of these sizes allocates (growpath::search::admissible).
+#[pyfunction]
+fn memory_needed(dof: usize, knot_intervals: usize, samples: usize, body_pairs: usize, combinations: usize, parallel: usize, constrained: bool) -> f64 {
+    growpath::search::admissible::memory_needed(&ProblemSizes { dof, knot_intervals, samples, body_pairs, combinations, parallel, constrained })
+}
+
+/// None when a global search of these sizes fits the memory available, else (the size that
+/// dominates, "samples" or "knot_intervals"; a one-line message saying how much it needs).
+#[pyfunction]
+fn check_memory_fits(dof: usize, knot_intervals: usize, samples: usize, body_pairs: usize, combinations: usize, parallel: usize, constrained: bool) -> Option<(String, String)> {
+    let sizes = ProblemSizes { dof, knot_intervals, samples, body_pairs, combinations, parallel, constrained };
+    check_memory(&sizes, memory_available()).err().map(|e| {
+        let field = match e.field {
+            SizeField::Samples => "samples",
+            SizeField::KnotIntervals => "knot_intervals",
+        };
+        (field.to_string(), e.to_string())
+    })
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyPlanner>()
+    m.add_class::<PyPlanner>()?;
+    m.add_function(wrap_pyfunction!(memory_needed, m)?)?;
+    m.add_function(wrap_pyfunction!(check_memory_fits, m)?)?;
+    Ok(())
 }

@@ -63,6 +63,25 @@ pub struct HardConstraints {
     pub tolerance: f64,
 }
 
+/// The margin of the sampled constraints is at least this (m), and the certificate proves
+/// `clearance` less this at every instant ([`HardConstraints::certified_margin`]).
+pub const CONTINUOUS_SLACK: f64 = 1e-4;
+
+impl HardConstraints {
+    /// The margin the solve imposes at the samples and constraint instants: `clearance`, at least
+    /// [`CONTINUOUS_SLACK`] (a path held at exactly 0 touches at the samples, and no certificate
+    /// can prove it apart between them).
+    pub fn solved_margin(&self) -> f64 {
+        self.clearance.max(CONTINUOUS_SLACK)
+    }
+
+    /// The Euclidean distance the certificate proves for every pair at every instant of `[0, T]`:
+    /// `clearance - CONTINUOUS_SLACK`, at least half the solved margin (so positive).
+    pub fn certified_margin(&self) -> f64 {
+        (self.clearance - CONTINUOUS_SLACK).max(0.5 * self.solved_margin())
+    }
+}
+
 impl Default for HardConstraints {
     fn default() -> Self {
         HardConstraints { joint_limits: true, velocity_limits: true, torque_limits: true, clearance: 0.0, tolerance: 1e-6 }

@@ -22,18 +22,21 @@
 //! Hard constraints (`evaluate_augmented`): the augmented-Lagrangian function of the constrained
 //! mode, `L = J_d + sum_i psi(g_i)`, with per-sample constraints `g_i(q, qd, tau) <= 0` and the
 //! Powell-Hestenes-Rockafellar term `psi = (max(0, lambda + rho g)^2 - lambda^2) / (2 rho)`;
-//! its exact gradient goes through the same per-sample chain rule.
+//! its exact gradient goes through the same per-sample chain rule. Constraint instants
+//! ([`ConstraintInstant`]) add clearance constraints between the samples, each at the instant of
+//! least clearance of its pair within its window (located at every evaluation), so that the
+//! margin holds where the sampled path would cut a corner.
 
 use crate::geometry::convex::ConvexBody;
 use crate::robot::dynamics::{rnea, rnea_adjoint, DynamicsData};
-use crate::geometry::distance::{distance_at_least, distance_until, DistanceGradient};
+use crate::geometry::distance::{distance, distance_at_least, distance_until, DistanceGradient};
 use crate::geometry::growth::{bounding_balls_disjoint, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_at, use_closed_form, PairGrowth, PoseGradient};
 use crate::geometry::frame::{frame, Frame};
-use crate::robot::kinematics::KinematicsData;
+use crate::robot::kinematics::{forward_kinematics, KinematicsData};
 use crate::robot::lanes::{from_lanes, splat, F64x2, Real, SimdValue};
 use crate::robot::model::JointType;
 use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
-use crate::path::spline::SUPPORT;
+use crate::path::spline::{local_basis, LocalBasis, SUPPORT};
 use nalgebra::{Isometry3, Point3};
 
 /// Value of the objective and its two parts.
@@ -97,6 +100,8 @@ pub struct CostWorkspace {
     link_poses: Vec<Isometry3<f64>>,
     body_balls: Vec<(Point3<f64>, f64)>,
     obstacles_near_arm: Vec<usize>,
+    /// Exact pair evaluations (GJK runs) of the clearance constraints so far.
+    pub pair_evaluations: u64,
 }
 
 impl CostWorkspace {
@@ -119,6 +124,7 @@ impl CostWorkspace {
             link_poses: Vec::with_capacity(n),
             body_balls: Vec::with_capacity(problem.model.links.iter().map(|l| l.bodies.len()).sum()),
             obstacles_near_arm: Vec::with_capacity(problem.obstacles.len()),
+            pair_evaluations: 0,
         }
     }
 }
@@ -596,11 +602,132 @@ pub fn constraint_family(problem: &PlanningProblem, i: usize) -> usize {
     if i < 6 * n { i / (2 * n) } else { 3 }
 }
 
-/// Multipliers `lambda` (one per constraint, `constraints_per_sample * (l + 1)`) and penalty `rho`.
+/// Multipliers `lambda` and penalty `rho`: one multiplier per constraint, the samples' blocks
+/// (`constraints_per_sample * (l + 1)`) first, then one per pair of each constraint instant.
 #[derive(Clone, Debug)]
 pub struct AugmentedTerms {
     pub multipliers: Vec<f64>,
     pub rho: f64,
+    /// Instants between the samples with clearance constraints of their own (see [`ConstraintInstant`]).
+    pub instants: Vec<ConstraintInstant>,
+    /// BFGS's inverse-Hessian approximation at the end of the last run (warm start of the next).
+    pub inverse_hessian: Option<nalgebra::DMatrix<f64>>,
+}
+
+impl AugmentedTerms {
+    /// Zero multipliers for the samples' constraints, no instants.
+    pub fn new(problem: &PlanningProblem, rho: f64) -> Self {
+        AugmentedTerms { multipliers: vec![0.0; constraints_per_sample(problem) * (problem.samples() + 1)], rho, instants: Vec::new(), inverse_hessian: None }
+    }
+
+    /// Number of constraints (and multipliers): the samples' and the instants'.
+    pub fn constraint_count(&self) -> usize {
+        self.multipliers.len()
+    }
+
+    /// Adds an instant (its multiplier zero) unless the same window of the same pair is there.
+    pub fn add_instant(&mut self, instant: ConstraintInstant) -> bool {
+        if self.instants.contains(&instant) {
+            return false;
+        }
+        self.multipliers.push(0.0);
+        self.instants.push(instant);
+        true
+    }
+
+    /// The body pair (index into `body_pairs`) of clearance constraint `index`, if it is one.
+    pub fn clearance_pair(&self, problem: &PlanningProblem, index: usize) -> Option<usize> {
+        let per_sample = constraints_per_sample(problem);
+        let samples_block = per_sample * (problem.samples() + 1);
+        if index < samples_block {
+            let i = index % per_sample;
+            return (constraint_family(problem, i) == 3).then(|| i - 6 * problem.dof());
+        }
+        self.instants.get(index - samples_block).map(|w| w.pair)
+    }
+}
+
+/// A clearance constraint between the samples: the pair's clearance at the instant of least
+/// clearance within the window `[start, end]` (one sampling interval, where the certificate found
+/// the pair closer than the margin) is at least the margin. The instant is located anew at every
+/// evaluation (a grid of [`WINDOW_POINTS`], then golden section), so the constraint is
+/// `min_t c(t) >= c_min` over the window (a semi-infinite constraint): a fixed instant would let
+/// the least clearance move beside it, and near contact the clearance of polytopes has sharp
+/// minima (an edge passing an edge). Its gradient is that of `c` at the located instant
+/// (the envelope theorem).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConstraintInstant {
+    pub start: f64,
+    pub end: f64,
+    /// Index into `PlanningProblem::body_pairs`.
+    pub pair: usize,
+}
+
+/// Grid intervals, then golden-section steps, locating the instant of least clearance in a window.
+pub const WINDOW_POINTS: usize = 12;
+pub const WINDOW_STEPS: usize = 24;
+
+/// The spline basis at instant `t`.
+fn basis_at(problem: &PlanningProblem, t: f64) -> LocalBasis {
+    let space = problem.space();
+    let k = space.knot_intervals();
+    local_basis(k, (t * space.beta()).clamp(0.0, k as f64))
+}
+
+/// Places the arm at the instant of `basis`: `ws.state.q`, its kinematics and `ws.link_poses`.
+fn place_at(problem: &PlanningProblem, ws: &mut CostWorkspace, basis: &LocalBasis) {
+    let space = problem.space();
+    let f = space.full_len();
+    for joint in 0..problem.dof() {
+        ws.state.q[joint] = space.evaluate_basis(&ws.full[joint * f..(joint + 1) * f], basis)[0];
+    }
+    forward_kinematics(&problem.model, &mut ws.dynamics.kinematics, &ws.state.q);
+    refresh_link_poses(ws);
+}
+
+/// The clearance of pair `p_index` at instant `t` (the constraint's `c`: distance, or minus the
+/// penetration growth distance on overlap).
+fn clearance_at(problem: &PlanningProblem, ws: &mut CostWorkspace, p_index: usize, t: f64) -> f64 {
+    place_at(problem, ws, &basis_at(problem, t));
+    let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, &problem.body_pairs()[p_index]);
+    let d = distance(a, &pose_a, b, &pose_b).lower;
+    if d > 0.0 { d } else { (growth_function(a, &pose_a, b, &pose_b) - 1.0) * (a.half_diameter() + b.half_diameter()) }
+}
+
+/// The instant of least clearance of the window's pair in the window.
+fn least_clearance_instant(problem: &PlanningProblem, ws: &mut CostWorkspace, w: &ConstraintInstant) -> f64 {
+    let h = (w.end - w.start) / WINDOW_POINTS as f64;
+    let mut best = (w.start, f64::INFINITY);
+    for i in 0..=WINDOW_POINTS {
+        let t = w.start + h * i as f64;
+        let c = clearance_at(problem, ws, w.pair, t);
+        if c < best.1 {
+            best = (t, c);
+        }
+    }
+    let (mut lo, mut hi) = ((best.0 - h).max(w.start), (best.0 + h).min(w.end));
+    let ratio = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut x1, mut x2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
+    let (mut c1, mut c2) = (clearance_at(problem, ws, w.pair, x1), clearance_at(problem, ws, w.pair, x2));
+    for _ in 0..WINDOW_STEPS {
+        if c1 < c2 {
+            hi = x2;
+            (x2, c2) = (x1, c1);
+            x1 = hi - ratio * (hi - lo);
+            c1 = clearance_at(problem, ws, w.pair, x1);
+        } else {
+            lo = x1;
+            (x1, c1) = (x2, c2);
+            x2 = lo + ratio * (hi - lo);
+            c2 = clearance_at(problem, ws, w.pair, x2);
+        }
+    }
+    for (t, c) in [(x1, c1), (x2, c2)] {
+        if c < best.1 {
+            best = (t, c);
+        }
+    }
+    best.0
 }
 
 /// PHR term `psi(g) = (max(0, lambda + rho g)^2 - lambda^2) / (2 rho)` and `dpsi/dg`.
@@ -705,48 +832,83 @@ fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut
     }
     // Clearance: g = (c_min - c) / (d_A + d_B) + tol, c the pair's clearance (`pair_clearance`).
     refresh_link_poses(ws);
-    let kinematics = &ws.dynamics.kinematics;
-    for (p_index, pair) in problem.body_pairs().iter().enumerate() {
+    for p_index in 0..problem.body_pairs().len() {
         let slot = 6 * n + p_index;
-        let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
-        let scale = a.half_diameter() + b.half_diameter();
-        let required = hard.clearance + tol * scale;
-        // Without a multiplier, a lower bound of the distance of at least `required` (the balls',
-        // else GJK's, stopped as soon as it proves one) means psi = 0 exactly, and g is at most
-        // this (negative) value; a GJK run that does not prove it is the full one, used below.
-        let inactive = lambda[slot] == 0.0;
-        if inactive {
-            let balls = bounding_ball_distance(a, &pose_a, b, &pose_b);
-            if balls >= required {
-                if record { out[slot] = (required - balls) / scale; }
-                continue;
-            }
-        }
-        let gjk = distance_until(a, &pose_a, b, &pose_b, if inactive { required } else { f64::INFINITY }, gradient);
-        if inactive && gjk.distance.lower >= required {
-            if record { out[slot] = (required - gjk.distance.lower) / scale; }
-            continue;
-        }
-        let (clearance, pose_gradients) = pair_clearance(a, &pose_a, b, &pose_b, &gjk, gradient);
-        if clearance < 0.0 {
-            obstacle += clearance * clearance;
-        }
-        let g = (required - clearance) / scale;
+        let (g, p, o) = clearance_constraint(problem, hard, ws, p_index, lambda[slot], rho, gradient);
         if record { out[slot] = g; }
-        let (p, d) = phr(g, lambda[slot], rho);
         psi += p;
-        if let (Some((grad_a, grad_b)), true) = (pose_gradients, d != 0.0) {
-            add_pair_gradient(kinematics, pair, &grad_a, &grad_b, -d / scale, &mut ws.sample_gradient.q);
-        }
+        obstacle += o;
     }
     (psi, obstacle)
+}
+
+/// The clearance constraint `g = (c_min - c) / (d_A + d_B) + tol` of pair `p_index` at the link
+/// poses in `ws.link_poses` (`c_min` = `HardConstraints::solved_margin`): `(g, psi, its J_o part)`,
+/// with `gradient` adding `dpsi/dq` into `ws.sample_gradient.q`. Without a multiplier, a lower
+/// bound of the distance of at least the required one (the balls', else GJK's, stopped as soon as
+/// it proves one) means psi = 0 exactly, and `g` is at most this (negative) value; a GJK run that
+/// does not prove it is the full one.
+fn clearance_constraint(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut CostWorkspace, p_index: usize, lambda: f64, rho: f64, gradient: bool) -> (f64, f64, f64) {
+    let pair = &problem.body_pairs()[p_index];
+    let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
+    let scale = a.half_diameter() + b.half_diameter();
+    let required = hard.solved_margin() + hard.tolerance * scale;
+    let inactive = lambda == 0.0;
+    if inactive {
+        let balls = bounding_ball_distance(a, &pose_a, b, &pose_b);
+        if balls >= required {
+            return ((required - balls) / scale, 0.0, 0.0);
+        }
+    }
+    ws.pair_evaluations += 1;
+    let gjk = distance_until(a, &pose_a, b, &pose_b, if inactive { required } else { f64::INFINITY }, gradient);
+    if inactive && gjk.distance.lower >= required {
+        return ((required - gjk.distance.lower) / scale, 0.0, 0.0);
+    }
+    let (clearance, pose_gradients) = pair_clearance(a, &pose_a, b, &pose_b, &gjk, gradient);
+    let obstacle = if clearance < 0.0 { clearance * clearance } else { 0.0 };
+    let g = (required - clearance) / scale;
+    let (p, d) = phr(g, lambda, rho);
+    if let (Some((grad_a, grad_b)), true) = (pose_gradients, d != 0.0) {
+        add_pair_gradient(&ws.dynamics.kinematics, pair, &grad_a, &grad_b, -d / scale, &mut ws.sample_gradient.q);
+    }
+    (g, p, obstacle)
+}
+
+/// The clearance constraints of the constraint instants (after the samples' blocks in
+/// `values`): psi summed, with `gradient` added into `ws.full_gradient`.
+fn instant_constraints(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut CostWorkspace, terms: &AugmentedTerms, gradient: bool, mut values: Option<&mut [f64]>) -> f64 {
+    let f = problem.space().full_len();
+    let offset = constraints_per_sample(problem) * (problem.samples() + 1);
+    let mut psi = 0.0;
+    for (j, w) in terms.instants.iter().enumerate() {
+        let t = least_clearance_instant(problem, ws, w);
+        let basis = basis_at(problem, t);
+        place_at(problem, ws, &basis);
+        ws.sample_gradient.q.iter_mut().for_each(|g| *g = 0.0);
+        let (g, p, _) = clearance_constraint(problem, hard, ws, w.pair, terms.multipliers[offset + j], terms.rho, gradient);
+        if let Some(v) = values.as_deref_mut() {
+            v[offset + j] = g;
+        }
+        psi += p;
+        if gradient {
+            let g = &ws.sample_gradient;
+            for joint in 0..problem.dof() {
+                let row = &mut ws.full_gradient[joint * f + basis.first..joint * f + basis.first + SUPPORT];
+                for (r, b) in row.iter_mut().zip(&basis.derivatives[0]) {
+                    *r += g.q[joint] * b;
+                }
+            }
+        }
+    }
+    psi
 }
 
 /// The augmented-Lagrangian function of the constrained mode at `free`:
 /// `total = J_d + sum psi`, `dynamic = J_d`, `obstacle = J_o` (all body pairs, the paper's
 /// `sum D^P^2`, reported, not weighted). With `gradient`, its exact gradient; with `values`
 /// (length `constraints_per_sample * (l + 1)`), every constraint value (a pair that the ball
-/// bound shows clear gets that bound, not its exact value).
+/// bound shows clear gets that bound, not its exact value), the instants' after the samples'.
 pub fn evaluate_augmented(problem: &PlanningProblem, free: &[f64], terms: &AugmentedTerms, ws: &mut CostWorkspace, mut gradient: Option<&mut [f64]>, mut values: Option<&mut [f64]>) -> CostValue {
     let hard = problem.constraints.clone().unwrap_or_default();
     let per_sample = constraints_per_sample(problem);
@@ -773,6 +935,7 @@ pub fn evaluate_augmented(problem: &PlanningProblem, free: &[f64], terms: &Augme
             }
         }
     }
+    psi += instant_constraints(problem, &hard, ws, terms, with_gradient, values);
     if let Some(g) = gradient.as_deref_mut() {
         pull_back(problem, ws, g);
     }
@@ -935,7 +1098,7 @@ mod tests {
             let problem = problem.with_constraints(Some(HardConstraints { clearance: 0.05, ..HardConstraints::default() }));
             let count = constraints_per_sample(&problem) * (samples + 1);
             // (g is about -0.8 for the torques here: multipliers up to 18.5 make lambda + rho g > 0.)
-            let terms = AugmentedTerms { multipliers: (0..count).map(|i| 0.5 + 3.0 * (i % 7) as f64).collect(), rho: 10.0 };
+            let terms = AugmentedTerms { multipliers: (0..count).map(|i| 0.5 + 3.0 * (i % 7) as f64).collect(), rho: 10.0, instants: Vec::new(), inverse_hessian: None };
             let mut ws = CostWorkspace::new(&problem);
             let (mut values, mut reference_values) = (vec![0.0; count], vec![0.0; count]);
             let value = evaluate_augmented(&problem, &free, &terms, &mut ws, Some(&mut side_by_side), Some(&mut values));

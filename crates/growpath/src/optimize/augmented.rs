@@ -31,7 +31,7 @@
 //! the measure falling below 0.9 of its best (a local minimum of the violation: reported as not
 //! converged, like a path of the penalty mode that keeps `J_o` above its tolerance).
 
-use crate::optimize::bfgs::{minimize, Objective};
+use crate::optimize::bfgs::{minimize_from, Objective};
 use crate::objective::cost::{constraint_family, constraints_per_sample, evaluate_augmented, AugmentedTerms, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
 use crate::optimize::solution::{bfgs_options, ConstraintReport, OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
@@ -53,26 +53,46 @@ impl Objective for AugmentedCost<'_> {
     fn value_and_gradient(&mut self, x: &[f64], gradient: &mut [f64]) -> CostValue {
         evaluate_augmented(self.problem, x, &self.terms, &mut self.workspace, Some(gradient), None)
     }
+
+    /// Central differences with the relative steps of [`KINK_STEPS`] (as the penalty loop's
+    /// `fast` mode): the augmented Lagrangian has kinks too (the growth distance's active facet,
+    /// the instant of least clearance of a constraint instant moving to another local minimum).
+    fn kink_gradient(&mut self, x: &[f64], gradient: &mut [f64], attempt: usize) -> Option<CostValue> {
+        let step = KINK_STEPS.get(attempt)? * x.iter().map(|v| v * v).sum::<f64>().sqrt().max(1.0);
+        let mut probe = x.to_vec();
+        for i in 0..x.len() {
+            probe[i] = x[i] + step;
+            let plus = self.value(&probe);
+            probe[i] = x[i] - step;
+            let minus = self.value(&probe);
+            probe[i] = x[i];
+            gradient[i] = (plus - minus) / (2.0 * step);
+        }
+        Some(evaluate_augmented(self.problem, x, &self.terms, &mut self.workspace, None, None))
+    }
 }
+
+/// Relative steps of the central differences BFGS falls back on where its line search finds no
+/// decrease (the penalty loop's, `optimize::penalty`).
+const KINK_STEPS: [f64; 3] = [1e-7, 1e-5, 1e-3];
 
 /// The constraint values at `x` (tightened, scaled) with the current terms.
 fn values_at(objective: &mut AugmentedCost, x: &[f64], values: &mut [f64]) -> CostValue {
     evaluate_augmented(objective.problem, x, &objective.terms, &mut objective.workspace, None, Some(values))
 }
 
-/// The report of the original constraints from tightened values.
-pub fn report(problem: &PlanningProblem, values: &[f64], outer_iterations: usize, rho: f64) -> ConstraintReport {
+/// The report of the original constraints from tightened values (the samples' and the instants').
+pub fn report(problem: &PlanningProblem, values: &[f64], terms: &AugmentedTerms, outer_iterations: usize, rho: f64) -> ConstraintReport {
     let hard = problem.constraints.clone().unwrap_or_default();
     let per_sample = constraints_per_sample(problem);
-    let n = problem.dof();
+    let samples_block = per_sample * (problem.samples() + 1);
     let mut max_violation = [0.0f64; 4];
     let mut min_clearance = f64::INFINITY;
     for (index, g) in values.iter().enumerate() {
-        let i = index % per_sample;
-        let family = constraint_family(problem, i);
+        let family = if index < samples_block { constraint_family(problem, index % per_sample) } else { 3 };
         max_violation[family] = max_violation[family].max(g - hard.tolerance);
-        if family == 3 {
-            let pair = &problem.body_pairs()[i - 6 * n];
+        if let Some(p) = terms.clearance_pair(problem, index) {
+            let pair = &problem.body_pairs()[p];
             let a = &problem.model.links[pair.link].bodies[pair.body];
             let b = match pair.other {
                 crate::problem::PairOther::Obstacle(j) => &problem.obstacles[j].body,
@@ -80,22 +100,36 @@ pub fn report(problem: &PlanningProblem, values: &[f64], outer_iterations: usize
             };
             let scale = a.half_diameter() + b.half_diameter();
             // g = (c_min - c)/scale + tol.
-            min_clearance = min_clearance.min(hard.clearance - (g - hard.tolerance) * scale);
+            if index < samples_block {
+                min_clearance = min_clearance.min(hard.solved_margin() - (g - hard.tolerance) * scale);
+            }
         }
     }
     let feasible = max_violation.iter().all(|&v| v <= hard.tolerance);
-    ConstraintReport { max_violation, feasible, min_clearance, outer_iterations, rho }
+    ConstraintReport { max_violation, feasible, min_clearance, outer_iterations, rho, instants: terms.instants.len(), pair_evaluations: 0, evaluations: 0 }
 }
 
 /// The augmented-Lagrangian solve of one constrained problem from the free coefficients `start`.
 pub fn solve_path_augmented(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    solve_path_augmented_with(problem, start, options, None)
+}
+
+/// [`solve_path_augmented`] continuing from `terms` (multipliers, `rho` and constraint instants
+/// of an earlier solve, extended by new instants: the certificate's re-solve), or from zero
+/// multipliers and the initial `rho` of the module documentation. The solution keeps its final
+/// terms (`PathSolution::terms`).
+pub fn solve_path_augmented_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, terms: Option<AugmentedTerms>) -> PathSolution {
     let hard = problem.constraints.clone().unwrap_or_default();
-    let count = constraints_per_sample(problem) * (problem.samples() + 1);
-    let mut objective = AugmentedCost { problem, workspace: CostWorkspace::new(problem), terms: AugmentedTerms { multipliers: vec![0.0; count], rho: 1.0 } };
+    let warm = terms.is_some();
+    let terms = terms.unwrap_or_else(|| AugmentedTerms::new(problem, 1.0));
+    let count = terms.constraint_count();
+    let mut objective = AugmentedCost { problem, workspace: CostWorkspace::new(problem), terms };
     let mut values = vec![0.0; count];
     let initial = values_at(&mut objective, start, &mut values);
-    let squared_violation: f64 = values.iter().map(|g| g.max(0.0).powi(2)).sum();
-    objective.terms.rho = (2.0 * options.initial_penalty_ratio * initial.dynamic.max(1e-12) / squared_violation.max(1e-2)).max(1e-8);
+    if !warm {
+        let squared_violation: f64 = values.iter().map(|g| g.max(0.0).powi(2)).sum();
+        objective.terms.rho = (2.0 * options.initial_penalty_ratio * initial.dynamic.max(1e-12) / squared_violation.max(1e-2)).max(1e-8);
+    }
     let initial_cost = values_at(&mut objective, start, &mut values);
     let bfgs_options = bfgs_options(options);
     let mut x = start.to_vec();
@@ -104,7 +138,9 @@ pub fn solve_path_augmented(problem: &PlanningProblem, start: &[f64], options: &
     // Stall detection: outer iterations since the measure last fell below 0.9 of its best.
     let (mut best_measure, mut stalled) = (f64::INFINITY, 0usize);
     loop {
-        let bfgs = minimize(&mut objective, &x, &bfgs_options);
+        let warm = objective.terms.inverse_hessian.take();
+        let (bfgs, inverse_hessian) = minimize_from(&mut objective, &x, &bfgs_options, warm);
+        objective.terms.inverse_hessian = Some(inverse_hessian);
         x.clone_from(&bfgs.x);
         let run_converged = bfgs.status.converged();
         let rho = objective.terms.rho;
@@ -116,7 +152,7 @@ pub fn solve_path_augmented(problem: &PlanningProblem, start: &[f64], options: &
             *lambda = (*lambda + rho * g).max(0.0);
             measure = measure.max((-g).min(*lambda / rho).abs());
         }
-        let report = report(problem, &values, runs.len(), rho);
+        let mut report = report(problem, &values, &objective.terms, runs.len(), rho);
         let done = measure <= hard.tolerance && run_converged;
         if measure < 0.9 * best_measure {
             best_measure = measure;
@@ -136,7 +172,9 @@ pub fn solve_path_augmented(problem: &PlanningProblem, start: &[f64], options: &
                 format!("constraints met but not converged after {} outer iterations (measure {measure:.2e}, last BFGS run: {})", runs.len(), runs.last().unwrap().bfgs.status.message())
             };
             // `total` with the multipliers the last run used would differ; report J_d + psi now.
-            return PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(report) };
+            report.pair_evaluations = objective.workspace.pair_evaluations;
+            report.evaluations = runs.iter().map(|r| r.bfgs.evaluations as u64).sum();
+            return PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(report), terms: Some(objective.terms) };
         }
         if measure > 0.25 * previous_measure {
             objective.terms.rho = (rho * 10.0).min(1e12);
@@ -194,7 +232,7 @@ pub(crate) mod tests {
         p.limits.torque = vec![1000.0, 150.0, 50.0];
         let x: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
         let count = constraints_per_sample(&p) * (p.samples() + 1);
-        let terms = AugmentedTerms { multipliers: (0..count).map(|i| if i % 3 == 0 { 0.3 } else { 0.0 }).collect(), rho: 50.0 };
+        let terms = AugmentedTerms { multipliers: (0..count).map(|i| if i % 3 == 0 { 0.3 } else { 0.0 }).collect(), rho: 50.0, instants: Vec::new(), inverse_hessian: None };
         assert_gradient_matches_central_differences(&p, &x, &terms, "torque limits");
     }
 
@@ -209,7 +247,7 @@ pub(crate) mod tests {
             let p = p.with_self_collision(vec![(0, 2)]);
             let x: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
             let count = constraints_per_sample(&p) * (p.samples() + 1);
-            let terms = AugmentedTerms { multipliers: vec![0.5; count], rho: 50.0 };
+            let terms = AugmentedTerms { multipliers: vec![0.5; count], rho: 50.0, instants: Vec::new(), inverse_hessian: None };
             let mut ws = CostWorkspace::new(&p);
             let mut values = vec![0.0; count];
             let value = evaluate_augmented(&p, &x, &terms, &mut ws, None, Some(&mut values));

@@ -115,13 +115,20 @@ pub struct BfgsResult {
 
 /// Minimises `objective` from `x0` by BFGS.
 pub fn minimize(objective: &mut impl Objective, x0: &[f64], options: &BfgsOptions) -> BfgsResult {
+    minimize_from(objective, x0, options, None).0
+}
+
+/// [`minimize`] from an inverse-Hessian approximation `warm` (the last one of a run on a nearby
+/// objective: the augmented Lagrangian's next outer iteration), or from the identity; returns the
+/// final approximation too.
+pub fn minimize_from(objective: &mut impl Objective, x0: &[f64], options: &BfgsOptions, warm: Option<DMatrix<f64>>) -> (BfgsResult, DMatrix<f64>) {
     let dim = x0.len();
     let mut x = DVector::from_column_slice(x0);
     let mut gradient = DVector::zeros(dim);
     let mut cost = objective.value_and_gradient(x.as_slice(), gradient.as_mut_slice());
     let mut evaluations = 1;
-    let mut inverse_hessian = DMatrix::<f64>::identity(dim, dim);
-    let mut fresh_hessian = true;
+    let mut fresh_hessian = warm.is_none();
+    let mut inverse_hessian = warm.unwrap_or_else(|| DMatrix::<f64>::identity(dim, dim));
     let mut history = Vec::new();
     let mut trial = DVector::zeros(dim);
     let mut trial_gradient = DVector::zeros(dim);
@@ -188,7 +195,7 @@ pub fn minimize(objective: &mut impl Objective, x0: &[f64], options: &BfgsOption
             break BfgsStatus::Converged;
         }
     };
-    BfgsResult { x: x.as_slice().to_vec(), cost, status, history, evaluations }
+    (BfgsResult { x: x.as_slice().to_vec(), cost, status, history, evaluations }, inverse_hessian)
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -81,6 +81,9 @@ pub struct PathSolution {
     pub message: String,
     /// Hard-constraint report of the constrained mode (`None` in the paper's penalty mode).
     pub constraints: Option<ConstraintReport>,
+    /// The augmented Lagrangian's final multipliers, `rho`, constraint instants and BFGS state
+    /// (constrained mode), from which a re-solve continues.
+    pub terms: Option<crate::objective::cost::AugmentedTerms>,
 }
 
 /// How well a path meets the hard constraints.
@@ -97,6 +100,11 @@ pub struct ConstraintReport {
     /// Outer iterations (BFGS runs) and the final penalty `rho`.
     pub outer_iterations: usize,
     pub rho: f64,
+    /// Constraint instants between the samples (`cost::ConstraintInstant`, added by the certificate).
+    pub instants: usize,
+    /// Exact pair evaluations (GJK runs) and cost evaluations of the augmented Lagrangian.
+    pub pair_evaluations: u64,
+    pub evaluations: u64,
 }
 
 /// BFGS settings of a method. Both search along each BFGS direction for the line minimum (the

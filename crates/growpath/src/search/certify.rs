@@ -27,12 +27,22 @@
 //!
 //! The certified minimum clearance is the smallest interval bound over all pairs and intervals:
 //! a lower bound on the Euclidean distance between any two checked bodies over `[0, T]`.
+//!
+//! With a margin to prove (`CertifyOptions::required`, in the constrained mode
+//! `HardConstraints::certified_margin`: the clearance less 0.1 mm), an interval is bisected until
+//! its bound reaches the margin, or an instant below it is found: a [`Violation`], its least
+//! clearance located in the sampling interval. [`solve_path_certified`] adds a constraint instant
+//! for each and solves again until none is left.
 
 use nalgebra::{DMatrix, Isometry3};
 
 use crate::geometry::convex::ConvexBody;
 use crate::geometry::distance::distance;
 use crate::geometry::growth::growth_function;
+use crate::objective::cost::ConstraintInstant;
+use crate::optimize::augmented::solve_path_augmented_with;
+use crate::optimize::local_solve::{solve_path, solve_path_from};
+use crate::optimize::solution::{OptimizerOptions, PathSolution};
 use crate::robot::kinematics::{forward_kinematics, KinematicsData};
 use crate::robot::model::JointType;
 use crate::problem::{BodyPair, PairOther, PlanningProblem};
@@ -45,13 +55,41 @@ pub struct CertifyOptions {
     /// Extra bisections of intervals whose bound is positive but below half the end values
     /// (for a tighter certified minimum).
     pub tighten_depth: usize,
+    /// The clearance the certificate must prove (m): every interval bound at least this (and
+    /// positive). 0: no overlap only.
+    pub required: f64,
 }
 
 impl Default for CertifyOptions {
     fn default() -> Self {
-        CertifyOptions { max_depth: 16, tighten_depth: 8 }
+        CertifyOptions { max_depth: 16, tighten_depth: 8, required: 0.0 }
     }
 }
+
+impl CertifyOptions {
+    /// The default options proving the problem's certified margin
+    /// (`HardConstraints::certified_margin`; 0 in the penalty mode).
+    pub fn for_problem(problem: &PlanningProblem) -> Self {
+        CertifyOptions { required: problem.constraints.as_ref().map_or(0.0, |c| c.certified_margin()), ..CertifyOptions::default() }
+    }
+}
+
+/// An instant where a pair's clearance is below the required margin: the least clearance found
+/// in its sampling interval (a local minimum located to `LOCATE_TOLERANCE`), negative where the
+/// bodies overlap (`(sigma* - 1)(d_A + d_B)`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Violation {
+    pub time: f64,
+    /// Index into `PlanningProblem::body_pairs`.
+    pub pair: usize,
+    pub clearance: f64,
+}
+
+/// At most this many violations are collected (the rest are found after they are fixed).
+pub const MAX_VIOLATIONS: usize = 256;
+/// Uniform points per sampling interval, then golden-section steps, that locate a violation's minimum.
+const LOCATE_POINTS: usize = 16;
+const LOCATE_STEPS: usize = 24;
 
 /// The outcome of the certificate.
 #[derive(Clone, Debug, PartialEq)]
@@ -69,6 +107,11 @@ pub struct Certificate {
     pub undecided: Option<(f64, usize)>,
     /// Instants evaluated between the samples.
     pub refinements: usize,
+    /// The margin proven (`CertifyOptions::required`).
+    pub required: f64,
+    /// Where a pair comes closer than `required` (or overlaps), at most one per pair and sampling
+    /// interval, in pair-major order.
+    pub violations: Vec<Violation>,
 }
 
 struct Certifier<'a> {
@@ -160,43 +203,87 @@ impl<'a> Certifier<'a> {
         }
     }
 
-    /// Euclidean lower bound of the pair at the placed configuration; `None` on overlap.
-    fn clearance(&self, pair: &BodyPair) -> Option<f64> {
+    /// Euclidean lower bound of the pair at the placed configuration; `Err((sigma* - 1)(d_A + d_B))`
+    /// (negative) on overlap.
+    fn clearance(&self, pair: &BodyPair) -> Result<f64, f64> {
         let (a, pose_a, b, pose_b) = self.bodies(pair);
         let gjk = distance(a, &pose_a, b, &pose_b).lower;
         if gjk > 0.0 {
-            return Some(gjk);
+            return Ok(gjk);
         }
         let sigma = growth_function(a, &pose_a, b, &pose_b);
-        (sigma >= 1.0).then(|| gjk.max((sigma - 1.0) * (a.inner_radius + b.inner_radius)))
+        if sigma >= 1.0 { Ok(gjk.max((sigma - 1.0) * (a.inner_radius + b.inner_radius))) } else { Err((sigma - 1.0) * (a.half_diameter() + b.half_diameter())) }
     }
 
-    fn clearance_at(&mut self, pair: &BodyPair, t: f64) -> Option<f64> {
+    fn clearance_at(&mut self, pair: &BodyPair, t: f64) -> Result<f64, f64> {
         self.place(t);
         self.clearance(pair)
     }
 
-    /// Lower bound over `[ta, tb]`: Ok(bound) (bound <= 0: undecided at `Err`-free depth limit),
-    /// Err(t) on an overlap at `t`.
+    /// The clearance at `t` as one number (negative on overlap).
+    fn signed_clearance_at(&mut self, pair: &BodyPair, t: f64) -> f64 {
+        self.clearance_at(pair, t).unwrap_or_else(|overlap| overlap)
+    }
+
+    /// The least clearance of the pair over `[ta, tb]` near `hint` (a point below the margin):
+    /// the best of uniform points and `hint`, refined by golden section between its neighbours.
+    fn locate_minimum(&mut self, pair: &BodyPair, ta: f64, tb: f64, hint: f64, pair_index: usize) -> Violation {
+        let h = (tb - ta) / LOCATE_POINTS as f64;
+        let mut best = (hint, self.signed_clearance_at(pair, hint));
+        for i in 0..=LOCATE_POINTS {
+            let t = ta + h * i as f64;
+            let c = self.signed_clearance_at(pair, t);
+            if c < best.1 {
+                best = (t, c);
+            }
+        }
+        let (mut lo, mut hi) = ((best.0 - h).max(ta), (best.0 + h).min(tb));
+        let ratio = 0.5 * (5f64.sqrt() - 1.0);
+        for _ in 0..LOCATE_STEPS {
+            let (x1, x2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
+            let (c1, c2) = (self.signed_clearance_at(pair, x1), self.signed_clearance_at(pair, x2));
+            for (t, c) in [(x1, c1), (x2, c2)] {
+                if c < best.1 {
+                    best = (t, c);
+                }
+            }
+            if c1 < c2 { hi = x2 } else { lo = x1 }
+        }
+        self.refinements += LOCATE_POINTS + 2 + 2 * LOCATE_STEPS;
+        Violation { time: best.0, pair: pair_index, clearance: best.1 }
+    }
+
+    /// Whether a bound proves the required margin.
+    fn proves(&self, bound: f64) -> bool {
+        bound > 0.0 && bound >= self.options.required
+    }
+
+    /// Lower bound over `[ta, tb]`: Ok(bound) (not proving the margin: undecided at the depth
+    /// limit), Err(t) at an instant `t` whose clearance is below the required margin (or an overlap).
     fn interval(&mut self, pair: &BodyPair, ta: f64, tb: f64, ca: f64, cb: f64, depth: usize, undecided: &mut Option<f64>) -> Result<f64, f64> {
         let bound = interval_bound(ca, cb, tb - ta, self.pair_speed(pair, ta, tb));
         let tighten = bound < 0.5 * ca.min(cb) && depth < self.options.tighten_depth;
-        if (bound > 0.0 && !tighten) || depth >= self.options.max_depth {
-            if bound <= 0.0 && undecided.is_none() {
+        if (self.proves(bound) && !tighten) || depth >= self.options.max_depth {
+            if !self.proves(bound) && undecided.is_none() {
                 *undecided = Some(0.5 * (ta + tb));
             }
             return Ok(bound);
         }
         let tm = 0.5 * (ta + tb);
         self.refinements += 1;
-        let cm = self.clearance_at(pair, tm).ok_or(tm)?;
+        let cm = self.clearance_at(pair, tm).map_err(|_| tm)?;
+        if !(cm > 0.0 && cm >= self.options.required) {
+            return Err(tm);
+        }
         let left = self.interval(pair, ta, tm, ca, cm, depth + 1, undecided)?;
         let right = self.interval(pair, tm, tb, cm, cb, depth + 1, undecided)?;
         Ok(left.min(right))
     }
 }
 
-/// Certifies the path `free` of `problem` (see the module documentation).
+/// Certifies the path `free` of `problem` (see the module documentation) for the margin
+/// `options.required`: every pair and sampling interval is proven at least that far apart, or
+/// yields a [`Violation`] (its least clearance located in that interval).
 pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions) -> Certificate {
     let mut c = Certifier::new(problem, free, *options);
     let pairs = problem.body_pairs().to_vec();
@@ -205,14 +292,15 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
     // Clearance lower bounds at the samples, pair-major.
     let mut at_samples = vec![vec![0.0; l + 1]; pairs.len()];
     let mut penetration = None;
+    let mut violations = Vec::new();
     for (m, &t) in times.iter().enumerate() {
         c.place(t);
         for (p, pair) in pairs.iter().enumerate() {
             match c.clearance(pair) {
-                Some(v) => at_samples[p][m] = v,
-                None => {
+                Ok(v) => at_samples[p][m] = v,
+                Err(overlap) => {
                     penetration = penetration.or(Some((t, p)));
-                    at_samples[p][m] = 0.0;
+                    at_samples[p][m] = overlap;
                 }
             }
         }
@@ -220,21 +308,35 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
     let sample_min_clearance = at_samples.iter().flatten().cloned().fold(f64::INFINITY, f64::min);
     let mut min_clearance = f64::INFINITY;
     let mut undecided = None;
-    if penetration.is_none() {
-        'pairs: for (p, pair) in pairs.iter().enumerate() {
-            for m in 0..l {
-                let mut open = None;
-                match c.interval(pair, times[m], times[m + 1], at_samples[p][m], at_samples[p][m + 1], 0, &mut open) {
-                    Ok(bound) => {
-                        min_clearance = min_clearance.min(bound);
-                        if let (Some(t), None) = (open, undecided) {
-                            undecided = Some((t, p));
-                        }
+    for (p, pair) in pairs.iter().enumerate() {
+        for m in 0..l {
+            if violations.len() >= MAX_VIOLATIONS {
+                break;
+            }
+            let (ca, cb) = (at_samples[p][m], at_samples[p][m + 1]);
+            let at_ends = ca.min(cb);
+            if !c.proves(at_ends) {
+                // Below the margin at a sample (the solve's tolerance, or an overlap).
+                min_clearance = min_clearance.min(at_ends);
+                let hint = if ca <= cb { times[m] } else { times[m + 1] };
+                violations.push(c.locate_minimum(pair, times[m], times[m + 1], hint, p));
+                continue;
+            }
+            let mut open = None;
+            match c.interval(pair, times[m], times[m + 1], ca, cb, 0, &mut open) {
+                Ok(bound) => {
+                    min_clearance = min_clearance.min(bound);
+                    if let (Some(t), None) = (open, undecided) {
+                        undecided = Some((t, p));
                     }
-                    Err(t) => {
-                        penetration = Some((t, p));
-                        break 'pairs;
+                }
+                Err(t) => {
+                    let violation = c.locate_minimum(pair, times[m], times[m + 1], t, p);
+                    min_clearance = min_clearance.min(violation.clearance);
+                    if violation.clearance < 0.0 && penetration.is_none() {
+                        penetration = Some((violation.time, p));
                     }
+                    violations.push(violation);
                 }
             }
         }
@@ -242,8 +344,84 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
     if penetration.is_some() {
         min_clearance = min_clearance.min(0.0);
     }
-    let certified = penetration.is_none() && undecided.is_none() && min_clearance > 0.0;
-    Certificate { certified, min_clearance, sample_min_clearance, penetration, undecided, refinements: c.refinements }
+    let required = options.required;
+    let certified = penetration.is_none() && undecided.is_none() && violations.is_empty() && min_clearance > 0.0 && min_clearance >= required;
+    Certificate { certified, min_clearance, sample_min_clearance, penetration, undecided, refinements: c.refinements, required, violations }
+}
+
+/// Re-solves of [`solve_path_certified`] with added constraint instants, at most.
+pub const MAX_INSTANT_ROUNDS: usize = 8;
+
+/// A local solve whose clearance margin holds at every instant of `[0, T]`, not only at the
+/// samples: [`solve_path`], then (constrained mode) while the certificate finds a pair closer than
+/// `HardConstraints::certified_margin` between the samples, a constraint instant
+/// (`objective::cost::ConstraintInstant`: the least clearance of that pair over the sampling
+/// interval and its neighbours) for each, and the augmented Lagrangian again, warm (multipliers,
+/// `rho`, earlier instants and the BFGS matrix kept), up to [`MAX_INSTANT_ROUNDS`] times. The
+/// sampled constraints hold the margin at the samples; between them the path may cut a corner
+/// (near contact the clearance of two polytopes has sharp minima, an edge passing an edge), and
+/// each instant holds the deepest cut of one pair wherever it moves within its window. The
+/// paper's penalty mode is [`solve_path`] unchanged. The runs are the first solve's, then each
+/// re-solve's.
+pub fn solve_path_certified(problem: &PlanningProblem, options: &OptimizerOptions) -> PathSolution {
+    let solution = solve_path(problem, options);
+    if problem.constraints.is_none() {
+        return solution;
+    }
+    refine_by_instants(problem, solution, options)
+}
+
+/// [`solve_path_certified`] from the free coefficients `start` ([`solve_path_from`]).
+pub fn solve_path_certified_from(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    let solution = solve_path_from(problem, start, options);
+    if problem.constraints.is_none() {
+        return solution;
+    }
+    refine_by_instants(problem, solution, options)
+}
+
+fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, options: &OptimizerOptions) -> PathSolution {
+    let certify_options = CertifyOptions::for_problem(problem);
+    let h = problem.time() / problem.samples() as f64;
+    for _ in 0..MAX_INSTANT_ROUNDS {
+        let certificate = certify(problem, &solution.free, &certify_options);
+        if certificate.certified || certificate.violations.is_empty() || !solution.converged {
+            break;
+        }
+        let Some(mut terms) = solution.terms.take() else { break };
+        let mut added = 0;
+        for v in &certificate.violations {
+            // The window: the sampling interval of the violation and its two neighbours; where
+            // the pair has that window already (its least clearance there was another local
+            // minimum), the interval alone, then narrower windows about the violation.
+            let m = ((v.time / h).floor() as usize).min(problem.samples() - 1);
+            let (ta, tb) = (m as f64 * h, (m + 1) as f64 * h);
+            let windows = [(ta - h, tb + h), (ta, tb), (v.time - h / 8.0, v.time + h / 8.0), (v.time - h / 64.0, v.time + h / 64.0)];
+            for (start, end) in windows {
+                if terms.add_instant(ConstraintInstant { start: start.max(0.0), end: end.min(problem.time()), pair: v.pair }) {
+                    added += 1;
+                    break;
+                }
+            }
+        }
+        if added == 0 {
+            solution.terms = Some(terms);
+            break;
+        }
+        let mut next = solve_path_augmented_with(problem, &solution.free, options, Some(terms));
+        let mut runs = std::mem::take(&mut solution.runs);
+        runs.append(&mut next.runs);
+        next.runs = runs;
+        next.initial_cost = solution.initial_cost;
+        if let (Some(before), Some(after)) = (&solution.constraints, &mut next.constraints) {
+            after.pair_evaluations += before.pair_evaluations;
+            after.evaluations += before.evaluations;
+            after.outer_iterations += before.outer_iterations;
+        }
+        next.message = format!("{} (after adding constraint instants)", next.message);
+        solution = next;
+    }
+    solution
 }
 
 #[cfg(test)]
@@ -318,3 +496,4 @@ mod tests {
         assert!(cert.min_clearance > 0.0 && cert.min_clearance.is_finite());
     }
 }
+

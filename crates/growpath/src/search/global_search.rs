@@ -9,7 +9,7 @@ use nalgebra::Point3;
 use rayon::prelude::*;
 
 use crate::geometry::convex::ConvexError;
-use crate::optimize::local_solve::solve_path;
+use crate::search::certify::solve_path_certified;
 use crate::optimize::solution::{OptimizerOptions, PathSolution};
 use crate::problem::PlanningProblem;
 
@@ -63,7 +63,8 @@ pub fn global_search_with_progress(
         .par_iter()
         .enumerate()
         .map(|(index, p)| {
-            let solution = solve_path(p, options);
+            // In the constrained mode, with the margin held between the samples too.
+            let solution = solve_path_certified(p, options);
             on_solved(index);
             solution
         })

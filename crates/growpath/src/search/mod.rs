@@ -3,7 +3,10 @@
 //! motion. Uses the optimisers and everything below them.
 //!
 //! - [`global_search`]: the combinations on all cores (rayon), deterministic;
-//! - [`certify`]: certified clearance over all of `[0, T]`, not only at the samples.
+//! - [`certify`]: certified clearance over all of `[0, T]`, not only at the samples, and the local
+//!   solve that holds the margin there ([`certify::solve_path_certified`]);
+//! - [`admissible`]: what a problem must satisfy before any solve (boundary postures, memory).
 
+pub mod admissible;
 pub mod certify;
 pub mod global_search;

@@ -1,0 +1,50 @@
+"""One local solve per problem file, timed: run by ``growpath.bench_base`` under the interpreter of
+the tree being measured (this tree, or the reference commit's, by PYTHONPATH), so it uses only
+the API both have: ``load_problem``, ``planner.build_planner`` / ``_options``, ``Planner.solve`` and
+``Planner.certify``. Prints one JSON object per file: the solve's and the certificate's wall time,
+BFGS runs, line searches, cost evaluations, exact pair evaluations (where the tree counts them),
+J_d and the checks.
+
+    python benchmarks/solve_worker.py FILE [FILE ...]
+"""
+
+import json
+import sys
+import time
+
+import numpy as np
+
+from growpath.planner import _options, build_planner
+from growpath.problem import load_problem
+
+
+def measure(file: str) -> dict:
+    problem = load_problem(file)
+    planner = build_planner(problem, problem.combinations[0])
+    began = time.perf_counter()
+    solution = planner.solve(**_options(problem, None))
+    solved = time.perf_counter()
+    certificate = dict(planner.certify(np.asarray(solution["free"])))
+    done = time.perf_counter()
+    runs = solution["runs"]
+    constraints = solution.get("constraints") or {}
+    return {
+        "file": file,
+        "solve": solved - began,
+        "certify": done - solved,
+        "bfgs_runs": len(runs),
+        "line_searches": sum(len(r["history"]["J"]) for r in runs),
+        "evaluations": sum(int(r["evaluations"]) for r in runs),
+        "pair_evaluations": constraints.get("pair_evaluations"),
+        "J_d": float(solution["cost"]["J_d"]),
+        "converged": bool(solution["converged"]),
+        "feasible": constraints.get("feasible"),
+        "certified": bool(certificate["certified"]),
+        "min_clearance": float(certificate["min_clearance"]),
+        "sample_min_clearance": float(certificate["sample_min_clearance"]),
+    }
+
+
+if __name__ == "__main__":
+    for f in sys.argv[1:]:
+        print(json.dumps(measure(f)), flush=True)
