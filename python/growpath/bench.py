@@ -14,7 +14,10 @@ last column says whether the measured figure meets it.
     4. scaling of J+gradient with k, l, the number of obstacles (near and far) and of joints;
     5. the parallel global search, 2 threads vs 1, bit-for-bit identical;
     6. peak memory of the ``growpath demo --method fast`` process;
-    7. a 7-joint Panda (example-robot-data) among 10 boxes, one combination, one thread (issue 5).
+    7. a 7-joint Panda (example-robot-data) among 10 boxes, one combination, one thread (issue 5);
+    8. one constrained local solve (hard limits, 1 cm margin) on examples/panda_table.toml and the
+       cells of benchmarks/cells/, against commit 92b8edd built apart (growpath.bench_base; not in
+       ``--quick``).
 
 ``--quick`` (CI) uses fewer repeats, smaller scaling grids and only the first combination for the
 paper-mode search, and one repeat of the Panda scene.
@@ -544,6 +547,16 @@ def bench_panda(quick: bool) -> list[Row]:
     return rows
 
 
+def bench_local_solve(quick: bool) -> list[Row]:
+    """8. One constrained local solve on real cells against commit 92b8edd, in interleaved rounds
+    (growpath.bench_base; skipped in --quick and where the reference tree is not built)."""
+    if quick:
+        return []
+    from growpath import bench_base
+
+    return [Row(*row) for row in bench_base.rows(3)]
+
+
 # ---------------------------------------------------------------------------------------------
 
 
@@ -567,7 +580,7 @@ def run(quick: bool = False, stream=sys.stdout) -> list[Row]:
     # Pinocchio and the benchmarks' data are loaded.
     _DEMO_PROCESS["wall"], _DEMO_PROCESS["peak"] = demo_process(1 if quick else 3)
     rows = []
-    for part in (bench_growth, bench_cost, bench_search, bench_scaling, bench_panda):
+    for part in (bench_growth, bench_cost, bench_search, bench_scaling, bench_panda, bench_local_solve):
         rows += part(quick)
     rows.sort(key=lambda r: r.section)
     print(format_table(rows), file=stream)
