@@ -35,7 +35,7 @@ from pathlib import Path
 
 from growpath import __version__
 from growpath.extras import MissingExtra
-from growpath.planner import SearchResult, global_search
+from growpath.planner import SearchResult, check_problem, global_search
 from growpath.problem import Problem, ProblemError, load_problem, paper_example
 from growpath.results import REFERENCE_COLUMNS, TABLE_COLUMNS, load_results, table_data, write_results
 from growpath.retime import RetimedTrajectory, load_retimed, retime, retime_results, retime_table, write_retimed
@@ -382,6 +382,7 @@ def _command(argv: list[str] | None = None) -> int:
             problem = paper_example()
             methods = ["fast", "paper"] if args.method in (None, "both") else [args.method]
         retiming = getattr(args, "retime", False) if args.command == "solve" else not args.no_retime
+        check_problem(problem, args.threads)  # start / goal postures and sizes, before any output
         return _run(problem, methods, args.out, args.threads, retiming=retiming, jerk_limit=jerk_limit)
     except ProblemError as error:
         print(f"growpath: error: {error}", file=sys.stderr)
