@@ -2,6 +2,7 @@
 
 use growpath::optimize::bfgs::BfgsStatus;
 use growpath::objective::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostValue, CostWorkspace};
+use growpath::search::automatic::{automatic_search, AutomaticSearchOptions, Budget};
 use growpath::search::global_search::global_search_with_progress;
 use growpath::optimize::local_solve::{solve_path, solve_path_from};
 use growpath::optimize::solution::{Method, OptimizerOptions, PathSolution};
@@ -318,6 +319,67 @@ impl PyPlanner {
             .map_err(|e| PyValueError::new_err(format!("seed candidates: {e}")))?;
         let paths = result.paths.iter().map(|p| self.solution_dict(py, &p.solution)).collect::<PyResult<Vec<_>>>()?;
         Ok((paths, result.best))
+    }
+
+    /// The automatic global search (`growpath::search::automatic`): returns a dict with
+    /// "optima" (one dict per distinct optimum: the solution's keys plus "class", "origin",
+    /// "origin_kind", "seeds", "merged"), "failures", the counts and "stopped_by".
+    #[pyo3(signature = (max_candidates, time_budget, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, threads=0, on_solved=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn automatic_search<'py>(
+        &self,
+        py: Python<'py>,
+        max_candidates: usize,
+        time_budget: f64,
+        method: &str,
+        relative_decrease: f64,
+        obstacle_tolerance: f64,
+        penalty_factor: f64,
+        initial_penalty_ratio: f64,
+        max_bfgs_runs: usize,
+        max_line_searches: usize,
+        threads: usize,
+        on_solved: Option<Py<PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches)?;
+        if max_candidates < 1 || !(time_budget > 0.0) {
+            return Err(PyValueError::new_err(format!("automatic search: max_candidates >= 1 and time_budget > 0 (got {max_candidates}, {time_budget})")));
+        }
+        let search = AutomaticSearchOptions { max_candidates, time_budget, screen_samples: None };
+        let callback = |what: &str| {
+            if let Some(f) = &on_solved {
+                Python::attach(|py| {
+                    if let Err(e) = f.call1(py, (what,)) {
+                        e.print(py);
+                    }
+                });
+            }
+        };
+        let result = py.detach(|| automatic_search(&self.problem, &options, &search, threads, &callback)).map_err(|e| PyValueError::new_err(format!("automatic search: {e}")))?;
+        let names: Vec<String> = self.problem.obstacles.iter().map(|o| o.name.clone()).collect();
+        let out = PyDict::new(py);
+        let mut optima = Vec::new();
+        for o in &result.optima {
+            let d = self.solution_dict(py, &o.solution)?;
+            d.set_item("class", o.class)?;
+            d.set_item("origin", o.origin.describe(&names))?;
+            d.set_item("origin_kind", o.origin.kind())?;
+            d.set_item("seeds", o.seeds.iter().map(|p| [p.x, p.y, p.z]).collect::<Vec<_>>())?;
+            d.set_item("merged", o.merged)?;
+            optima.push(d);
+        }
+        out.set_item("optima", optima)?;
+        let failures: Vec<(String, String, f64, String)> = result.failures.iter().map(|f| (f.origin.describe(&names), f.phase.to_string(), f.dynamic, f.message.clone())).collect();
+        out.set_item("failures", failures)?;
+        out.set_item("candidates_screened", result.candidates_screened)?;
+        out.set_item("full_solves", result.full_solves)?;
+        out.set_item("candidates_left_out", result.candidates_left_out)?;
+        out.set_item("jobs_skipped", result.jobs_skipped)?;
+        out.set_item("penetrated_obstacles", result.penetrated_obstacles.clone())?;
+        out.set_item("screen_samples", result.screen_samples)?;
+        out.set_item("centre_class", result.centre_class)?;
+        out.set_item("stopped_by", result.stopped_by.map(|b| match b { Budget::MaxCandidates => "max_candidates", Budget::TimeBudget => "time_budget" }))?;
+        Ok(out)
     }
 }
 

@@ -2,8 +2,10 @@
 //! local optima ranked (Park 1997, section 5), and a certificate of clearance over the whole
 //! motion. Uses the optimisers and everything below them.
 //!
+//! - [`automatic`]: the automatic search without hand-picked seeds (candidate seeds and initial paths, classes, restarts);
 //! - [`global_search`]: the combinations on all cores (rayon), deterministic;
 //! - [`certify`]: certified clearance over all of `[0, T]`, not only at the samples.
 
+pub mod automatic;
 pub mod certify;
 pub mod global_search;

@@ -1,0 +1,760 @@
+//! The automatic global search: the distinct local optima of a problem without hand-picked seed
+//! points (Park 1997, section 4, made automatic).
+//!
+//! # Why this method
+//! The paper's global search varies the obstacles' seed points: the penetration growth distance
+//! grows each body about its seed, so the seed decides on which side BFGS pushes an arm link out
+//! of an obstacle, and different seed choices end in different local optima. Two observations
+//! decide how to do that without a user:
+//! - A seed only matters for an obstacle that a path penetrates (`J_o` is zero elsewhere), and
+//!   what matters is roughly the direction from the seed to the penetrating link: a seed near one
+//!   face or vertex pushes the link out on the opposite side. So candidate seeds are needed only
+//!   for the obstacles the initial path penetrates, one near each face (6) and each vertex (8) of
+//!   the obstacle's bounding box in its own frame (at `SEED_FRACTION` of the way from the centre,
+//!   pulled inwards where that point is not inside the body). On the paper's example these 14
+//!   include the paper's own seeds (Table 3 lies at 2/3 of the way to the cubes' vertices).
+//! - For bodies that are thin compared with the links (a wall, a beam, a pillar), the link's own
+//!   seed dominates the direction of the push and the obstacle's seed changes little; the arm then
+//!   needs another *initial path* to reach the other route. The initial path is the paper's
+//!   (minimum-jerk line) plus a half-sine bump `A sin(pi s / k)` on one joint, `+A` or `-A`
+//!   (`2 n` paths): each moves the whole middle of the motion to one side in joint space.
+//!
+//! A Cartesian product of 14 seeds per obstacle is out of the question beyond two obstacles, so
+//! the search works in phases, each solving a list of candidates in parallel (rayon):
+//! 1. Screening: the centre candidate (every seed at the obstacle's centre, the paper's initial
+//!    path), the `2 n` bumped initial paths, and the single seed changes (one obstacle's seed
+//!    moved, the others at their centres), ordered round-robin over the penetrated obstacles so
+//!    that `max_candidates` cuts evenly. Each is solved by the penalty loop (12) alone at a coarse
+//!    sampling (`screen_samples`, about two samples per knot interval): the free coefficients do
+//!    not depend on `l`, so a screened optimum is a starting point of the full problem.
+//! 2. Combination: the screened optima are grouped into classes (below); for each obstacle, the
+//!    seed candidates that reached a class other than the centre candidate's are that obstacle's
+//!    representatives (the best of each class). Combinations of two or more representatives of
+//!    different obstacles are screened next, fewest changes first: a greedy walk through the
+//!    product, not the product. (The paper's local (2) needs both cubes' seeds moved.)
+//! 3. Refinement: the best screened candidate of each of the best `REFINED_CLASSES` classes (by
+//!    screened `J_d`) is solved at the problem's own sampling and mode (penalty loop, then the
+//!    augmented Lagrangian when the problem has hard constraints) from its own initial path, with
+//!    its seeds: the same solve a user would get with those seeds (warm starts from the screened
+//!    optimum were tried: on the paper's local (2) they end at 0.339 instead of 0.3026). The centre candidate
+//!    is solved in full as well, from the paper's initial guess exactly as a single solve does, so
+//!    the search never ends worse than the single solve from the centres.
+//! 4. Polish: the best class is restarted `RESTARTS` times from its optimum perturbed by
+//!    Gaussian noise of `PERTURBATION` or twice that (rad) per coefficient (a fixed pseudo-random
+//!    sequence), with the seeds of the class's screened candidates in turn; a restart that
+//!    converges in the same class with a lower `J_d` replaces it, and another round runs (up to
+//!    `POLISH_ROUNDS`) while a round improves. The growth distance has kinks where the active facet or
+//!    the penetrating sample changes, so a class holds several nearby local optima (on the
+//!    paper's global class 0.21595, 0.21411, 0.21368, 0.21337): restarts step between them.
+//!
+//! # When two optima are the same class
+//! Two converged paths with free coefficients `a` and `b` are in the same class when every path
+//! on the straight segment between them, `(1 - t) a + t b` for `t = 1/8, ..., 7/8`, keeps the
+//! growth function `sigma* >= CLASS_GROWTH = 1/2` for every link body and obstacle at every
+//! sample (`sigma* < 1` is an overlap; `sigma* < 1/2` means the bodies overlap even when both are
+//! shrunk to half about their seeds). The segment deforms one path into the other; paths that
+//! pass an obstacle on different sides have to cross its middle on the way (`sigma*` near 0), while
+//! paths on the same side only cut the corners they both hug (a straight segment in coefficient
+//! space is a chord: the zero-overlap test `sigma* >= 1` split every class of the paper's example).
+//! Measured on the paper's example: within a class the segment keeps `sigma* >= 0.93`, between
+//! classes it reaches 0.03-0.19. Classes are formed greedily in a fixed order (ascending `J_d`,
+//! ties by candidate order): a path joins the first class whose best path it is connected to.
+//! Within a class, optima whose `J_d` agree to `SAME_OPTIMUM` (relative) are the same optimum
+//! (counted in `merged`); the others are listed as distinct optima of the class.
+//!
+//! # Ranking, failures, budgets, determinism
+//! Only converged solutions are classed and ranked (by `J_d`); a candidate that did not converge
+//! is reported with its message and never counted as the best. `max_candidates` bounds the
+//! screened candidates (phases 1-2) and `time_budget` the wall time: a job that would start after
+//! the budget is spent is skipped, the later phases are skipped, and the result names the budget
+//! that stopped the search (`stopped_by`). Every job is solved on one thread from inputs fixed
+//! before its phase, and results are gathered in candidate order, so the result is the same bits
+//! whatever the number of threads, unless the time budget actually stops the search (which job
+//! is skipped then depends on timing).
+
+use std::time::Instant;
+
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+
+use crate::geometry::convex::{ConvexBody, ConvexError};
+use crate::geometry::growth::{bounding_balls_disjoint, growth_function};
+use crate::robot::kinematics::{forward_kinematics, KinematicsData};
+use crate::objective::cost::{evaluate, CostWorkspace};
+use crate::optimize::local_solve::{solve_path, solve_path_from};
+use crate::optimize::solution::{OptimizerOptions, PathSolution};
+use crate::path::spline::initial_guess;
+use crate::problem::PlanningProblem;
+
+/// Where a candidate seed lies between the obstacle's centre (0) and its face centre or vertex (1).
+pub const SEED_FRACTION: f64 = 2.0 / 3.0;
+/// Amplitude (rad, or m for a prismatic joint) of the half-sine bump of the bumped initial paths.
+pub const BUMP_AMPLITUDE: f64 = 0.6;
+/// Classes refined at the problem's own sampling (besides the centre candidate's full solve).
+pub const REFINED_CLASSES: usize = 6;
+/// Perturbed restarts per polish round of the best class.
+pub const RESTARTS: usize = 8;
+/// Standard deviation of the perturbation of each free coefficient of a restart (rad or m); odd
+/// restarts use twice this.
+pub const PERTURBATION: f64 = 0.05;
+/// Polish rounds at most (a round runs only if the previous one improved the best class).
+pub const POLISH_ROUNDS: usize = 4;
+/// Intermediate paths `t = i / SEGMENT_POINTS` of the class test.
+const SEGMENT_POINTS: usize = 8;
+/// The least growth function `sigma*` along the segment between two paths of one class.
+pub const CLASS_GROWTH: f64 = 0.5;
+/// Two optima of one class whose `J_d` differ by at most this (relative) are the same optimum.
+pub const SAME_OPTIMUM: f64 = 1e-4;
+
+/// Budgets of the automatic search.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AutomaticSearchOptions {
+    /// Screened candidates at most (phases 1 and 2), >= 1.
+    pub max_candidates: usize,
+    /// Wall time (s) after which no new job starts, > 0 (infinite: none).
+    pub time_budget: f64,
+    /// Sampling intervals of the screening solves (`None`: `min(l, max(2 k, 12))`).
+    pub screen_samples: Option<usize>,
+}
+
+impl Default for AutomaticSearchOptions {
+    fn default() -> Self {
+        AutomaticSearchOptions { max_candidates: DEFAULT_MAX_CANDIDATES, time_budget: DEFAULT_TIME_BUDGET, screen_samples: None }
+    }
+}
+
+/// Default `max_candidates`: all 35 single changes of the paper's example plus its combinations,
+/// and 14 bumps + 2-3 obstacles' 14 seeds on a 7-joint arm.
+pub const DEFAULT_MAX_CANDIDATES: usize = 64;
+/// Default `time_budget` (s).
+pub const DEFAULT_TIME_BUDGET: f64 = 120.0;
+
+/// How a candidate was made.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Origin {
+    /// Every seed at its obstacle's centre, the paper's initial path.
+    Centre,
+    /// Seeds moved for these obstacles: `(obstacle, direction)`, the direction in the obstacle
+    /// frame in units of its half extents (each entry -1, 0 or 1).
+    Seeds(Vec<(usize, [i8; 3])>),
+    /// The paper's initial path with a bump of `sign * BUMP_AMPLITUDE` on `joint`, centre seeds.
+    InitialPath { joint: usize, sign: i8 },
+    /// Restart `index` from the perturbed optimum of a candidate of this origin.
+    Restart { from: Box<Origin>, index: usize },
+}
+
+impl Origin {
+    /// A short description, e.g. "seeds: obstacle 1 at (-1, 0, 1)" (obstacles counted from 1).
+    pub fn describe(&self, obstacle_names: &[String]) -> String {
+        match self {
+            Origin::Centre => "centre seeds, initial path".to_string(),
+            Origin::Seeds(changes) => {
+                let parts: Vec<String> = changes.iter().map(|(j, d)| format!("{} ({:+}, {:+}, {:+})", obstacle_names.get(*j).cloned().unwrap_or_else(|| format!("obstacle {}", j + 1)), d[0], d[1], d[2])).collect();
+                format!("seeds: {}", parts.join(", "))
+            }
+            Origin::InitialPath { joint, sign } => format!("initial path: joint {} {}", joint + 1, if *sign > 0 { "+" } else { "-" }),
+            Origin::Restart { from, index } => format!("restart {} of [{}]", index + 1, from.describe(obstacle_names)),
+        }
+    }
+    /// "seeds", "initial path", "centre" or "restart".
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Origin::Centre => "centre",
+            Origin::Seeds(_) => "seeds",
+            Origin::InitialPath { .. } => "initial path",
+            Origin::Restart { .. } => "restart",
+        }
+    }
+}
+
+/// A candidate: seeds (obstacle frames, one per obstacle) and an initial path (free coefficients).
+#[derive(Clone, Debug)]
+struct Candidate {
+    origin: Origin,
+    seeds: Vec<Point3<f64>>,
+    start: Vec<f64>,
+}
+
+/// One distinct local optimum (the best path of its class).
+#[derive(Clone, Debug)]
+pub struct FoundOptimum {
+    pub origin: Origin,
+    /// The seed point of each obstacle it was solved with (obstacle frames).
+    pub seeds: Vec<Point3<f64>>,
+    /// The solution at the problem's own sampling and mode.
+    pub solution: PathSolution,
+    /// Class number: 0 for the class of the least `J_d`, then by ascending best `J_d`.
+    pub class: usize,
+    /// Other converged candidates (screened or refined) that fell into this class.
+    pub merged: usize,
+}
+
+/// A candidate that did not converge (at the screening or at the problem's sampling).
+#[derive(Clone, Debug)]
+pub struct FailedCandidate {
+    pub origin: Origin,
+    /// "screening", "refinement" or "restart".
+    pub phase: &'static str,
+    pub dynamic: f64,
+    pub message: String,
+}
+
+/// The budget that stopped a search early.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Budget {
+    MaxCandidates,
+    TimeBudget,
+}
+
+/// The outcome of the automatic search.
+#[derive(Clone, Debug)]
+pub struct AutomaticSearchResult {
+    /// Distinct optima (several per class where a class holds several), by ascending `J_d`; all converged.
+    pub optima: Vec<FoundOptimum>,
+    pub failures: Vec<FailedCandidate>,
+    /// Screened candidates (phases 1-2) and full solves (refinements and restarts) done.
+    pub candidates_screened: usize,
+    pub full_solves: usize,
+    /// Candidates generated but left out by `max_candidates`, and jobs skipped by the time budget.
+    pub candidates_left_out: usize,
+    pub jobs_skipped: usize,
+    /// Obstacles the initial path penetrates (they got seed candidates).
+    pub penetrated_obstacles: Vec<usize>,
+    pub screen_samples: usize,
+    pub stopped_by: Option<Budget>,
+    /// The class of the centre candidate's full solve (if it converged).
+    pub centre_class: Option<usize>,
+}
+
+impl AutomaticSearchResult {
+    /// The best optimum (least `J_d`), if any candidate converged.
+    pub fn best(&self) -> Option<&FoundOptimum> {
+        self.optima.first()
+    }
+}
+
+/// The problem at another sampling `l` (same everything else).
+pub fn resampled(problem: &PlanningProblem, samples: usize) -> PlanningProblem {
+    PlanningProblem::new(problem.model.clone(), problem.obstacles.clone(), problem.start.clone(), problem.goal.clone(), problem.limits.clone(), problem.time(), problem.space().knot_intervals(), samples)
+        .with_self_collision(problem.self_collision_pairs.clone())
+        .with_constraints(problem.constraints.clone())
+}
+
+/// The centre of an obstacle's bounding box in its own frame and its half extents.
+fn bounding_box(body: &ConvexBody) -> (Vector3<f64>, Vector3<f64>) {
+    let seed = body.seed().coords;
+    let mut centre = Vector3::zeros();
+    let mut half = Vector3::zeros();
+    for axis in 0..3 {
+        let mut e = Vector3::zeros();
+        e[axis] = 1.0;
+        let high = body.support_value_rel(&e) + seed[axis];
+        let low = -body.support_value_rel(&-e) + seed[axis];
+        centre[axis] = 0.5 * (high + low);
+        half[axis] = 0.5 * (high - low);
+    }
+    (centre, half)
+}
+
+/// The 14 seed directions: the 6 faces, then the 8 vertices of the bounding box.
+fn seed_directions() -> Vec<[i8; 3]> {
+    let mut directions = Vec::with_capacity(14);
+    for axis in 0..3 {
+        for sign in [-1i8, 1] {
+            let mut d = [0i8; 3];
+            d[axis] = sign;
+            directions.push(d);
+        }
+    }
+    for x in [-1i8, 1] {
+        for y in [-1i8, 1] {
+            for z in [-1i8, 1] {
+                directions.push([x, y, z]);
+            }
+        }
+    }
+    directions
+}
+
+/// The seed point of an obstacle for a direction (obstacle frame): `SEED_FRACTION` of the way
+/// from the bounding box's centre to its face centre or vertex, or of the way to where that ray
+/// leaves the body if it leaves earlier (bisection). `[0, 0, 0]`: the centre.
+pub fn seed_point(body: &ConvexBody, direction: [i8; 3]) -> Point3<f64> {
+    let (centre, half) = bounding_box(body);
+    let offset = Vector3::new(direction[0] as f64 * half[0], direction[1] as f64 * half[1], direction[2] as f64 * half[2]);
+    let centre_point = Point3::from(centre);
+    if direction == [0, 0, 0] || !body.contains_in_interior(&centre_point) {
+        return if body.contains_in_interior(&centre_point) { centre_point } else { *body.seed() };
+    }
+    let (mut inside, mut outside) = (0.0f64, 1.0f64);
+    if body.contains_in_interior(&Point3::from(centre + offset * (1.0 - 1e-9))) {
+        inside = 1.0;
+    } else {
+        for _ in 0..40 {
+            let middle = 0.5 * (inside + outside);
+            if body.contains_in_interior(&Point3::from(centre + offset * middle)) {
+                inside = middle;
+            } else {
+                outside = middle;
+            }
+        }
+    }
+    Point3::from(centre + offset * (SEED_FRACTION * inside))
+}
+
+/// The centre seed of every obstacle.
+fn centre_seeds(problem: &PlanningProblem) -> Vec<Point3<f64>> {
+    problem.obstacles.iter().map(|o| seed_point(&o.body, [0, 0, 0])).collect()
+}
+
+/// Obstacles that the path `free` penetrates at some sample (each obstacle alone, no self-collision).
+pub fn penetrated_obstacles(problem: &PlanningProblem, free: &[f64]) -> Vec<usize> {
+    (0..problem.obstacles.len())
+        .filter(|&j| {
+            let single = PlanningProblem::new(problem.model.clone(), vec![problem.obstacles[j].clone()], problem.start.clone(), problem.goal.clone(), problem.limits.clone(), problem.time(), problem.space().knot_intervals(), problem.samples());
+            let mut workspace = CostWorkspace::new(&single);
+            evaluate(&single, free, 1.0, &mut workspace).obstacle > 0.0
+        })
+        .collect()
+}
+
+/// The paper's initial guess with a half-sine bump on one joint's free coefficients.
+fn bumped(problem: &PlanningProblem, start: &[f64], joint: usize, sign: i8) -> Vec<f64> {
+    let k = problem.space().knot_intervals();
+    let mut x = start.to_vec();
+    for c in 1..k {
+        x[joint * (k - 1) + c - 1] += sign as f64 * BUMP_AMPLITUDE * (std::f64::consts::PI * c as f64 / k as f64).sin();
+    }
+    x
+}
+
+/// Whether two paths are in the same class (module doc): every path on the straight segment
+/// between their free coefficients keeps `sigma* >= CLASS_GROWTH` for every link body and obstacle.
+pub fn same_class(checker: &PlanningProblem, kinematics: &mut KinematicsData, a: &[f64], b: &[f64]) -> bool {
+    let mut x = vec![0.0; a.len()];
+    (1..SEGMENT_POINTS).all(|i| {
+        let t = i as f64 / SEGMENT_POINTS as f64;
+        for ((xi, ai), bi) in x.iter_mut().zip(a).zip(b) {
+            *xi = (1.0 - t) * ai + t * bi;
+        }
+        least_growth(checker, &x, kinematics) >= CLASS_GROWTH
+    })
+}
+
+/// The least growth function `sigma*` over the samples, the link bodies and the obstacles of the
+/// path `free` (1 when no pair's bounding balls meet; below 1 where a link penetrates).
+pub fn least_growth(problem: &PlanningProblem, free: &[f64], kinematics: &mut KinematicsData) -> f64 {
+    let space = problem.space();
+    let full = space.expand(free, &problem.start, &problem.goal);
+    let rows: Vec<Vec<f64>> = (0..problem.dof()).map(|i| full.row(i).iter().copied().collect()).collect();
+    let k = space.knot_intervals() as f64;
+    let mut q = vec![0.0; problem.dof()];
+    let mut least = 1.0f64;
+    for m in 0..=problem.samples() {
+        let s = k * m as f64 / problem.samples() as f64;
+        for (qi, row) in q.iter_mut().zip(&rows) {
+            *qi = space.evaluate_row(row, s)[0];
+        }
+        forward_kinematics(&problem.model, kinematics, &q);
+        for (i, link) in problem.model.links.iter().enumerate() {
+            let pose = kinematics.link_pose(i);
+            for body in &link.bodies {
+                for obstacle in &problem.obstacles {
+                    if !bounding_balls_disjoint(body, &pose, &obstacle.body, &obstacle.pose) {
+                        least = least.min(growth_function(body, &pose, &obstacle.body, &obstacle.pose));
+                    }
+                }
+            }
+        }
+    }
+    least
+}
+
+/// A solve from the free coefficients `start`: in the constrained mode with `penalty_warm_start`,
+/// the penalty loop first (as `solve_path` does from the initial guess), then the augmented Lagrangian.
+fn solve_from(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    if problem.constraints.is_some() && options.penalty_warm_start {
+        let unconstrained = problem.clone().with_constraints(None);
+        let warm = solve_path_from(&unconstrained, start, options);
+        let mut solution = solve_path_from(problem, &warm.free, options);
+        let mut runs = warm.runs;
+        runs.append(&mut solution.runs);
+        solution.runs = runs;
+        solution.initial_cost = warm.initial_cost;
+        solution.message = format!("{} (from the penalty loop's optimum: {})", solution.message, warm.message);
+        return solution;
+    }
+    solve_path_from(problem, start, options)
+}
+
+/// Deterministic standard normal numbers (splitmix64 and Box-Muller).
+struct Gaussian(u64);
+
+impl Gaussian {
+    fn uniform(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+    fn next(&mut self) -> f64 {
+        let (u, v) = (self.uniform(), self.uniform());
+        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+    }
+}
+
+/// What a job returns: the solution, or `None` when the time budget skipped it.
+type JobResult = Option<PathSolution>;
+
+/// Runs `solve` over `jobs` in parallel, in order; a job starting after `deadline` is skipped.
+fn run_jobs<J: Sync>(pool: &rayon::ThreadPool, jobs: &[J], began: Instant, budget: f64, solve: &(dyn Fn(&J) -> PathSolution + Sync)) -> Vec<JobResult> {
+    pool.install(|| jobs.par_iter().map(|job| if began.elapsed().as_secs_f64() > budget { None } else { Some(solve(job)) }).collect())
+}
+
+/// A converged path waiting to be classed.
+struct Classed {
+    order: usize,
+    candidate: Candidate,
+    solution: PathSolution,
+}
+
+/// Greedy classes (module doc): indices into `paths`, each class's best first.
+fn classes(checker: &PlanningProblem, paths: &[(Vec<f64>, f64, usize)]) -> Vec<Vec<usize>> {
+    let mut order: Vec<usize> = (0..paths.len()).collect();
+    order.sort_by(|&a, &b| paths[a].1.total_cmp(&paths[b].1).then(paths[a].2.cmp(&paths[b].2)));
+    let mut kinematics = KinematicsData::new(&checker.model);
+    let mut result: Vec<Vec<usize>> = Vec::new();
+    for i in order {
+        match result.iter_mut().find(|class| same_class(checker, &mut kinematics, &paths[class[0]].0, &paths[i].0)) {
+            Some(class) => class.push(i),
+            None => result.push(vec![i]),
+        }
+    }
+    result
+}
+
+/// The automatic global search of `problem` (its obstacles' seeds are ignored) on `threads`
+/// threads (0: all cores). See the module documentation.
+pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, search: &AutomaticSearchOptions, threads: usize, on_solved: &(dyn Fn(&str) + Sync)) -> Result<AutomaticSearchResult, ConvexError> {
+    let began = Instant::now();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool for the automatic search");
+    let k = problem.space().knot_intervals();
+    let screen_samples = search.screen_samples.unwrap_or_else(|| problem.samples().min((2 * k).max(12))).max(1);
+    let centre = centre_seeds(problem);
+    let full = problem.with_obstacle_seeds(&centre)?;
+    let screen = resampled(&full, screen_samples).with_constraints(None);
+    let start = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
+    let penetrated = penetrated_obstacles(&full, &start);
+    let directions = seed_directions();
+
+    // Phase 1: the centre, the bumped initial paths, the single seed changes (round-robin).
+    let mut generated = vec![Candidate { origin: Origin::Centre, seeds: centre.clone(), start: start.clone() }];
+    for joint in 0..problem.dof() {
+        for sign in [1i8, -1] {
+            generated.push(Candidate { origin: Origin::InitialPath { joint, sign }, seeds: centre.clone(), start: bumped(problem, &start, joint, sign) });
+        }
+    }
+    for &direction in &directions {
+        for &j in &penetrated {
+            let mut seeds = centre.clone();
+            seeds[j] = seed_point(&problem.obstacles[j].body, direction);
+            generated.push(Candidate { origin: Origin::Seeds(vec![(j, direction)]), seeds, start: start.clone() });
+        }
+    }
+    let mut left_out = generated.len().saturating_sub(search.max_candidates);
+    generated.truncate(search.max_candidates);
+
+    let mut failures = Vec::new();
+    let mut skipped = 0usize;
+    let mut screened: Vec<Classed> = Vec::new();
+    let names: Vec<String> = problem.obstacles.iter().map(|o| o.name.clone()).collect();
+    let screen_batch = |candidates: &[Candidate]| -> Result<Vec<JobResult>, ConvexError> {
+        let problems = candidates.iter().map(|c| screen.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
+        let jobs: Vec<(usize, &Candidate)> = (0..candidates.len()).zip(candidates).collect();
+        Ok(run_jobs(&pool, &jobs, began, search.time_budget, &|(i, c)| {
+            let solution = solve_path_from(&problems[*i], &c.start, options);
+            on_solved(&format!("screened {}", c.origin.describe(&names)));
+            solution
+        }))
+    };
+    // The centre's full solve runs with phase 1 (exactly the single solve from the centres).
+    let centre_full = std::thread::scope(|scope| -> Result<(JobResult, Vec<JobResult>), ConvexError> {
+        let handle = scope.spawn(|| pool.install(|| if began.elapsed().as_secs_f64() > search.time_budget { None } else { Some(solve_path(&full, options)) }));
+        let results = screen_batch(&generated)?;
+        Ok((handle.join().expect("the centre solve"), results))
+    })?;
+    let (centre_solution, phase1) = centre_full;
+    let collect = |candidates: Vec<Candidate>, results: Vec<JobResult>, screened: &mut Vec<Classed>, failures: &mut Vec<FailedCandidate>, skipped: &mut usize| {
+        for (candidate, result) in candidates.into_iter().zip(results) {
+            match result {
+                None => *skipped += 1,
+                Some(solution) if solution.converged => screened.push(Classed { order: screened.len() + failures.len(), candidate, solution }),
+                Some(solution) => failures.push(FailedCandidate { origin: candidate.origin, phase: "screening", dynamic: solution.cost.dynamic, message: solution.message }),
+            }
+        }
+    };
+    let mut candidates_screened = generated.len();
+    collect(generated, phase1, &mut screened, &mut failures, &mut skipped);
+
+    // Phase 2: combinations of the obstacles' representatives, fewest changes first.
+    let class_of = |screened: &[Classed]| -> Vec<usize> {
+        let keys: Vec<(Vec<f64>, f64, usize)> = screened.iter().map(|c| (c.solution.free.clone(), c.solution.cost.dynamic, c.order)).collect();
+        let mut class = vec![0; screened.len()];
+        for (index, members) in classes(&screen, &keys).iter().enumerate() {
+            for &m in members {
+                class[m] = index;
+            }
+        }
+        class
+    };
+    if skipped == 0 && search.max_candidates > candidates_screened {
+        let class = class_of(&screened);
+        let centre_class = screened.iter().position(|c| c.candidate.origin == Origin::Centre).map(|i| class[i]);
+        // Representatives per penetrated obstacle: (class, direction), best J_d of each class.
+        let mut representatives: Vec<Vec<[i8; 3]>> = Vec::new();
+        for &j in &penetrated {
+            let mut best: Vec<(usize, f64, [i8; 3])> = Vec::new();
+            for (i, c) in screened.iter().enumerate() {
+                if let Origin::Seeds(changes) = &c.candidate.origin {
+                    if changes.len() == 1 && changes[0].0 == j && Some(class[i]) != centre_class {
+                        match best.iter_mut().find(|b| b.0 == class[i]) {
+                            Some(b) if c.solution.cost.dynamic < b.1 => *b = (class[i], c.solution.cost.dynamic, changes[0].1),
+                            Some(_) => {}
+                            None => best.push((class[i], c.solution.cost.dynamic, changes[0].1)),
+                        }
+                    }
+                }
+            }
+            representatives.push(best.into_iter().map(|b| b.2).collect());
+        }
+        let mut combinations: Vec<Vec<(usize, [i8; 3])>> = Vec::new();
+        let mut partial: Vec<Vec<(usize, [i8; 3])>> = vec![Vec::new()];
+        for (slot, &j) in penetrated.iter().enumerate() {
+            let mut next = Vec::new();
+            for p in &partial {
+                next.push(p.clone());
+                for &d in &representatives[slot] {
+                    let mut q = p.clone();
+                    q.push((j, d));
+                    next.push(q);
+                }
+            }
+            partial = next;
+        }
+        for p in partial {
+            if p.len() >= 2 {
+                combinations.push(p);
+            }
+        }
+        combinations.sort_by_key(|c| c.len());
+        let room = search.max_candidates - candidates_screened;
+        left_out += combinations.len().saturating_sub(room);
+        combinations.truncate(room);
+        let phase2: Vec<Candidate> = combinations
+            .into_iter()
+            .map(|changes| {
+                let mut seeds = centre.clone();
+                for &(j, d) in &changes {
+                    seeds[j] = seed_point(&problem.obstacles[j].body, d);
+                }
+                Candidate { origin: Origin::Seeds(changes), seeds, start: start.clone() }
+            })
+            .collect();
+        candidates_screened += phase2.len();
+        let results = screen_batch(&phase2)?;
+        collect(phase2, results, &mut screened, &mut failures, &mut skipped);
+    }
+
+    // Phase 3: refine the best classes at the problem's own sampling.
+    let class = class_of(&screened);
+    let class_count = class.iter().map(|c| c + 1).max().unwrap_or(0);
+    let mut refine: Vec<Candidate> = Vec::new();
+    for c in 0..class_count.min(REFINED_CLASSES) {
+        // Classes are numbered by ascending best J_d, so class c's best member is its first.
+        // The class's best screened candidate other than the centre (solved in full already),
+        // solved in full from its own initial path.
+        let best = (0..screened.len())
+            .filter(|&i| class[i] == c && screened[i].candidate.origin != Origin::Centre)
+            .min_by(|&a, &b| screened[a].solution.cost.dynamic.total_cmp(&screened[b].solution.cost.dynamic).then(screened[a].order.cmp(&screened[b].order)));
+        if let Some(i) = best {
+            refine.push(screened[i].candidate.clone());
+        }
+    }
+    let refine_problems = refine.iter().map(|c| full.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
+    let jobs: Vec<usize> = (0..refine.len()).collect();
+    let refined_results = if skipped == 0 { run_jobs(&pool, &jobs, began, search.time_budget, &|&i| {
+        let solution = solve_from(&refine_problems[i], &refine[i].start, options);
+        // (the candidate's own initial path: the same solve as a user's with these seeds)
+        on_solved(&format!("refined {}", refine[i].origin.describe(&names)));
+        solution
+    }) } else { vec![None; refine.len()] };
+    let mut full_solves = refined_results.iter().filter(|r| r.is_some()).count() + usize::from(centre_solution.is_some());
+    let mut finals: Vec<Classed> = Vec::new();
+    let push_final = |candidate: Candidate, result: JobResult, phase: &'static str, finals: &mut Vec<Classed>, failures: &mut Vec<FailedCandidate>, skipped: &mut usize| match result {
+        None => *skipped += 1,
+        Some(solution) if solution.converged => finals.push(Classed { order: finals.len(), candidate, solution }),
+        Some(solution) => failures.push(FailedCandidate { origin: candidate.origin, phase, dynamic: solution.cost.dynamic, message: solution.message }),
+    };
+    push_final(Candidate { origin: Origin::Centre, seeds: centre.clone(), start: start.clone() }, centre_solution, "refinement", &mut finals, &mut failures, &mut skipped);
+    for (candidate, result) in refine.into_iter().zip(refined_results) {
+        push_final(candidate, result, "refinement", &mut finals, &mut failures, &mut skipped);
+    }
+
+    // Phase 4: polish the best class by perturbed restarts.
+    let checker = full.clone().with_constraints(None);
+    let mut kinematics_pool = KinematicsData::new(&checker.model);
+    for round in 0..POLISH_ROUNDS {
+        if skipped > 0 || finals.is_empty() {
+            break;
+        }
+        let best = (0..finals.len()).min_by(|&a, &b| finals[a].solution.cost.dynamic.total_cmp(&finals[b].solution.cost.dynamic).then(finals[a].order.cmp(&finals[b].order))).unwrap();
+        let base = finals[best].candidate.clone();
+        let base_free = finals[best].solution.free.clone();
+        let base_dynamic = finals[best].solution.cost.dynamic;
+        // Seeds of the restarts: the base's, then those of the other screened candidates whose
+        // optimum lies in the base's class (by screened J_d), in turn.
+        let mut seed_pool: Vec<&Candidate> = vec![&base];
+        let mut members: Vec<&Classed> = screened.iter().filter(|c| c.candidate.seeds != base.seeds && same_class(&checker, &mut kinematics_pool, &base_free, &c.solution.free)).collect();
+        members.sort_by(|a, b| a.solution.cost.dynamic.total_cmp(&b.solution.cost.dynamic).then(a.order.cmp(&b.order)));
+        for m in members {
+            if !seed_pool.iter().any(|c| c.seeds == m.candidate.seeds) {
+                seed_pool.push(&m.candidate);
+            }
+        }
+        let restarts: Vec<Candidate> = (0..RESTARTS)
+            .map(|r| {
+                let mut noise = Gaussian(0x5EED_0000 + (round * RESTARTS + r) as u64);
+                let scale = PERTURBATION * (1 + r % 2) as f64;
+                let start = base_free.iter().map(|x| x + scale * noise.next()).collect();
+                let seeds = seed_pool[r % seed_pool.len()].seeds.clone();
+                Candidate { origin: Origin::Restart { from: Box::new(base.origin.clone()), index: round * RESTARTS + r }, seeds, start }
+            })
+            .collect();
+        let restart_problems = restarts.iter().map(|c| full.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
+        let jobs: Vec<usize> = (0..restarts.len()).collect();
+        let results = run_jobs(&pool, &jobs, began, search.time_budget, &|&i| {
+            let solution = solve_from(&restart_problems[i], &restarts[i].start, options);
+            on_solved(&format!("restart {} of the best class", i + 1));
+            solution
+        });
+        full_solves += results.iter().filter(|r| r.is_some()).count();
+        let mut kinematics = KinematicsData::new(&checker.model);
+        let mut improved = false;
+        for (candidate, result) in restarts.into_iter().zip(results) {
+            let better = matches!(&result, Some(s) if s.converged && s.cost.dynamic < base_dynamic && same_class(&checker, &mut kinematics, &base_free, &s.free));
+            improved |= better;
+            match result {
+                Some(s) if !s.converged => failures.push(FailedCandidate { origin: candidate.origin, phase: "restart", dynamic: s.cost.dynamic, message: s.message }),
+                None => skipped += 1,
+                // A converged restart that is not better in the same class is merged away below
+                // (or forms its own class if it left the class).
+                Some(s) => finals.push(Classed { order: finals.len(), candidate, solution: s }),
+            }
+        }
+        if !improved {
+            break;
+        }
+    }
+
+    // Phase 5: the distinct optima, by class, each class's optima by ascending J_d.
+    let keys: Vec<(Vec<f64>, f64, usize)> = finals.iter().map(|c| (c.solution.free.clone(), c.solution.cost.dynamic, c.order)).collect();
+    let final_classes = classes(&checker, &keys);
+    let mut centre_class = None;
+    let mut optima: Vec<FoundOptimum> = Vec::new();
+    for (index, members) in final_classes.iter().enumerate() {
+        if members.iter().any(|&m| finals[m].candidate.origin == Origin::Centre) {
+            centre_class = Some(index);
+        }
+        let first = optima.len();
+        for &m in members {
+            let dynamic = finals[m].solution.cost.dynamic;
+            match optima[first..].iter_mut().find(|o| (o.solution.cost.dynamic - dynamic).abs() <= SAME_OPTIMUM * dynamic) {
+                Some(o) => o.merged += 1,
+                None => optima.push(FoundOptimum { origin: finals[m].candidate.origin.clone(), seeds: finals[m].candidate.seeds.clone(), solution: finals[m].solution.clone(), class: index, merged: 0 }),
+            }
+        }
+    }
+    optima.sort_by(|a, b| a.solution.cost.dynamic.total_cmp(&b.solution.cost.dynamic).then(a.class.cmp(&b.class)));
+    let stopped_by = if skipped > 0 { Some(Budget::TimeBudget) } else if left_out > 0 { Some(Budget::MaxCandidates) } else { None };
+    Ok(AutomaticSearchResult {
+        optima,
+        failures,
+        candidates_screened,
+        full_solves,
+        candidates_left_out: left_out,
+        jobs_skipped: skipped,
+        penetrated_obstacles: penetrated,
+        screen_samples,
+        stopped_by,
+        centre_class,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problem::paper_example;
+
+    /// The paper's example with its seeds ignored: all four classes of Table 4, the global one
+    /// below the paper's printed 0.214, and the same bits on one thread and on two.
+    #[test]
+    fn paper_example_without_seeds_finds_table_4() {
+        let problem = paper_example(20, 100);
+        let options = OptimizerOptions::default();
+        let result = automatic_search(&problem, &options, &AutomaticSearchOptions::default(), 2, &|_| {}).unwrap();
+        let names: Vec<String> = problem.obstacles.iter().map(|o| o.name.clone()).collect();
+        for o in &result.optima {
+            println!("class {} J_d {:.5} merged {} {}", o.class, o.solution.cost.dynamic, o.merged, o.origin.describe(&names));
+        }
+        assert!(result.optima.iter().all(|o| o.solution.converged));
+        assert_eq!(result.stopped_by, None);
+        // Table 4's local optima each matched by a listed optimum within 1 %, in distinct classes
+        // other than the best one; the best class below the paper's printed 0.214.
+        let mut classes = vec![0];
+        for table in [0.26018, 0.30259, 0.49513] {
+            let found = result.optima.iter().find(|o| (o.solution.cost.dynamic - table).abs() <= 0.01 * table);
+            let found = found.unwrap_or_else(|| panic!("Table 4's {table} not found"));
+            assert!(!classes.contains(&found.class), "{table} in a class already matched");
+            classes.push(found.class);
+        }
+        let best = result.best().unwrap();
+        assert!(best.solution.cost.dynamic <= 0.2140, "global class {}", best.solution.cost.dynamic);
+        assert_eq!(result.best().unwrap().class, 0);
+        let one = automatic_search(&problem, &options, &AutomaticSearchOptions::default(), 1, &|_| {}).unwrap();
+        assert_eq!(one.optima.len(), result.optima.len());
+        for (a, b) in one.optima.iter().zip(&result.optima) {
+            assert_eq!(a.solution.free, b.solution.free);
+            assert_eq!(a.origin, b.origin);
+        }
+    }
+
+    #[test]
+    fn a_spent_budget_says_so() {
+        let problem = paper_example(20, 100);
+        let options = OptimizerOptions::default();
+        let few = AutomaticSearchOptions { max_candidates: 5, ..AutomaticSearchOptions::default() };
+        let result = automatic_search(&problem, &options, &few, 0, &|_| {}).unwrap();
+        assert_eq!(result.stopped_by, Some(Budget::MaxCandidates));
+        assert_eq!(result.candidates_screened, 5);
+        assert!(result.candidates_left_out > 0);
+        let instant = AutomaticSearchOptions { time_budget: 1e-9, ..AutomaticSearchOptions::default() };
+        let result = automatic_search(&problem, &options, &instant, 0, &|_| {}).unwrap();
+        assert_eq!(result.stopped_by, Some(Budget::TimeBudget));
+        assert!(result.jobs_skipped > 0);
+    }
+
+    #[test]
+    fn seed_points_lie_inside_near_faces_and_vertices() {
+        let problem = paper_example(20, 100);
+        let cube = &problem.obstacles[0].body;
+        assert!((seed_point(cube, [-1, -1, 1]) - Point3::new(-0.1, -0.1, 0.1)).norm() < 1e-12);
+        assert!((seed_point(cube, [0, 1, 0]) - Point3::new(0.0, 0.1, 0.0)).norm() < 1e-12);
+        let sphere = ConvexBody::sphere(Point3::new(0.0, 0.0, 0.0), 1.0, Point3::origin()).unwrap();
+        for d in seed_directions() {
+            let p = seed_point(&sphere, d);
+            assert!(sphere.contains_in_interior(&p) && (p.coords.norm() - SEED_FRACTION).abs() < 1e-9, "{d:?}: {p}");
+        }
+    }
+}
