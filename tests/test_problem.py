@@ -321,7 +321,7 @@ CASES = {
     "unknown box key": ([(O0 + ("box", "radius"), 1.0)], "obstacles[0].box.radius", "(allowed: centre, size, rpy)"),
     "misspelt centre": ([(O0 + ("box", "center"), [0.0] * 3)], "obstacles[0].box.center", "unknown key 'center'"),
     "unknown polytope key": ([(O1, {"polytope": {"vertices": TETRA, "faces": []}})], "obstacles[1].polytope.faces", "(allowed: vertices)"),
-    "unknown search key": ([(("search", "order"), "random")], "search.order", "(allowed: combinations, labels)"),
+    "unknown search key": ([(("search", "order"), "random")], "search.order", "(allowed: combinations, labels, automatic, max_candidates, time_budget)"),
     "unknown optimizer key": ([(("optimizer", "tolerance"), 1e-9)], "optimizer.tolerance", "(allowed: method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, threads)"),
     "unknown reference key": ([(R0 + ("J",), 0.2)], "reference[0].J", "(allowed: combination, label, J_d, J_o, bfgs_runs, line_searches)"),
     # missing required keys

@@ -11,12 +11,12 @@ Manipulator Dynamics", KSPE, c. 1997).
 
 from growpath._version import __version__  # noqa: F401  (the package version, growpath.__version__)
 from growpath import _core  # noqa: E402
-from growpath.planner import BfgsRun, PathResult, SearchResult, Trajectory, build_planner, global_search, solve_seed  # noqa: E402
+from growpath.planner import BfgsRun, PathResult, SearchResult, Trajectory, automatic_search, build_planner, global_search, solve_seed  # noqa: E402
 from growpath.problem import Problem, ProblemError, load_problem, paper_example, problem_from_dict  # noqa: E402
 from growpath.results import load_results, write_results  # noqa: E402
 
 __all__ = [
     "BfgsRun", "PathResult", "Problem", "ProblemError", "SearchResult", "Trajectory",
-    "build_planner", "global_search", "load_problem", "load_results", "paper_example",
+    "automatic_search", "build_planner", "global_search", "load_problem", "load_results", "paper_example",
     "problem_from_dict", "solve_seed", "write_results", "_core",
 ]

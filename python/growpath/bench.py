@@ -544,6 +544,55 @@ def bench_panda(quick: bool) -> list[Row]:
     return rows
 
 
+def _seedless_paper_problem():
+    from growpath.problem import problem_from_dict
+
+    data = paper_example().to_dict()
+    for obstacle in data["obstacles"]:
+        del obstacle["seeds"]
+    del data["search"]
+    data.pop("reference", None)
+    return problem_from_dict(data, source="paper example without seeds")
+
+
+def _automatic_row(name, problem) -> Row:
+    """One problem's automatic search on 2 threads and on 1 against the centre-seed single solve."""
+    from growpath.planner import automatic_search, solve_seed
+
+    began = time.perf_counter()
+    centre = solve_seed(problem)
+    centre_s = time.perf_counter() - began
+    two = automatic_search(problem, threads=2)
+    one = automatic_search(problem, threads=1)
+    identical = [p.free.tobytes() for p in two.paths] == [p.free.tobytes() for p in one.paths]
+    a = two.automatic
+    best = two.best.J_d if two.best is not None else float("nan")
+    ok = two.best is not None and (not centre.converged or best <= centre.J_d) and identical
+    stopped = f", stopped by {a['stopped_by']}" if a["stopped_by"] else ""
+    return Row("8 automatic", f"{name}: {a['candidates_screened']} candidates (l = {a['screen_samples']}), {a['full_solves']} full solves, "
+               f"{a['distinct_optima']} optima in {a['classes']} classes{stopped}; best J_d {best:.4f} vs centre seeds {centre.J_d:.4f} "
+               f"({centre_s:.2f} s); 1 thread {one.wall_time:.2f} s; identical {identical}",
+               f"{two.wall_time:.2f} s", f"centre {centre_s:.2f} s", f"{one.wall_time / two.wall_time:.2f}x", "best <= centre, identical", _verdict(ok))
+
+
+def bench_automatic(quick: bool) -> list[Row]:
+    """The automatic search (no seeds): the paper's example, and (full run) every cell of
+    benchmarks/cells. A Panda cell's single constrained solve alone takes seconds (penalty loop,
+    augmented Lagrangian, certificate); the search adds the screening (penalty loop at a coarse
+    sampling), one full solve per refined class and the restarts of the best class, so it takes
+    several single solves' time: that is why a 10-box Panda cell exceeds 4 s here."""
+    rows = [_automatic_row("paper example without seeds", _seedless_paper_problem())]
+    if not quick:
+        from pathlib import Path
+
+        from growpath.problem import load_problem
+
+        cells = Path(__file__).resolve().parents[2] / "benchmarks" / "cells"
+        for file in sorted(cells.glob("*.toml")):
+            rows.append(_automatic_row(file.stem, load_problem(file)))
+    return rows
+
+
 # ---------------------------------------------------------------------------------------------
 
 
@@ -567,7 +616,7 @@ def run(quick: bool = False, stream=sys.stdout) -> list[Row]:
     # Pinocchio and the benchmarks' data are loaded.
     _DEMO_PROCESS["wall"], _DEMO_PROCESS["peak"] = demo_process(1 if quick else 3)
     rows = []
-    for part in (bench_growth, bench_cost, bench_search, bench_scaling, bench_panda):
+    for part in (bench_growth, bench_cost, bench_search, bench_scaling, bench_panda, bench_automatic):
         rows += part(quick)
     rows.sort(key=lambda r: r.section)
     print(format_table(rows), file=stream)

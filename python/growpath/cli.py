@@ -26,12 +26,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import dataclasses
+import math
 import sys
 import threading
 import time
 from pathlib import Path
 
-from growpath.planner import SearchResult, global_search
+from growpath.planner import SearchResult, automatic_search, global_search
 from growpath.problem import Problem, ProblemError, load_problem, paper_example
 from growpath.results import REFERENCE_COLUMNS, TABLE_COLUMNS, load_results, table_data, write_results
 from growpath.retime import RetimedTrajectory, load_retimed, retime, retime_results, retime_table, write_retimed
@@ -93,11 +95,49 @@ def table(result: SearchResult) -> str:
 
 
 def _search(problem: Problem, method: str | None, threads: int | None) -> SearchResult:
+    if problem.automatic is not None:
+        began = time.perf_counter()
+        lock = threading.Lock()
+        done = [0]
+
+        def step(what: str) -> None:
+            with lock:
+                done[0] += 1
+                print(f"[{done[0]}] {what}, {time.perf_counter() - began:.2f} s", file=sys.stderr, flush=True)
+
+        print(f"automatic search ({method or problem.optimizer.method}): max {problem.automatic.max_candidates} candidates, "
+              f"time budget {problem.automatic.time_budget:g} s", file=sys.stderr)
+        return automatic_search(problem, method=method, threads=threads, on_solved=step)
     progress = Progress(problem, method or problem.optimizer.method)
     try:
         return global_search(problem, method=method, threads=threads, on_solved=progress)
     finally:
         progress.finish()
+
+
+def _with_budgets(problem: Problem, max_candidates: str | None, time_budget: str | None) -> Problem:
+    """The problem with the command line's automatic-search budgets (ProblemError on bad ones)."""
+    if max_candidates is None and time_budget is None:
+        return problem
+    if problem.automatic is None:
+        flag = "--max-candidates" if max_candidates is not None else "--time-budget"
+        raise ProblemError("<command line>", flag, "the problem gives seeds or search.combinations, so it runs no automatic search",
+                           max_candidates if max_candidates is not None else time_budget)
+    budgets = problem.automatic
+    if max_candidates is not None:
+        text = max_candidates.strip()
+        if not text.isdigit() or int(text) < 1:
+            raise ProblemError("<command line>", "--max-candidates", "must be an integer >= 1", max_candidates)
+        budgets = dataclasses.replace(budgets, max_candidates=int(text))
+    if time_budget is not None:
+        try:
+            seconds = float(time_budget)
+        except ValueError:
+            seconds = math.nan
+        if not math.isfinite(seconds) or seconds <= 0:
+            raise ProblemError("<command line>", "--time-budget", "must be a positive number of seconds", time_budget)
+        budgets = dataclasses.replace(budgets, time_budget=seconds)
+    return dataclasses.replace(problem, automatic=budgets)
 
 
 def _robot_line(problem: Problem) -> str | None:
@@ -278,6 +318,8 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--out", help="folder for results.json and best_trajectory.csv")
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
         sub.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
+    solve.add_argument("--max-candidates", help="automatic search: screened candidates at most (integer >= 1)")
+    solve.add_argument("--time-budget", help="automatic search: wall time budget in seconds (> 0)")
     solve.add_argument("--retime", action="store_true", help="also retime every path time-optimally under tau^c and omega^c")
     demo.add_argument("--no-retime", action="store_true", help="skip the time-optimal retiming of every path (done by default)")
     add_jerk_argument(solve)
@@ -319,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ProblemError("<command line>", "--threads", "must be an integer >= 0 (0 = all cores)", args.threads)
         jerk_limit = None
         if args.command == "solve":
-            problem = load_problem(args.file)
+            problem = _with_budgets(load_problem(args.file), args.max_candidates, args.time_budget)
             methods = [args.method]
             try:
                 if args.jerk_limit is not None and not args.retime:

@@ -13,6 +13,7 @@ objects that carry their own diagnostics, like scipy's ``OptimizeResult``.
 
 from __future__ import annotations
 
+import dataclasses
 import time as _time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -22,7 +23,7 @@ import numpy as np
 from growpath import _core
 from growpath.problem import Problem
 
-__all__ = ["Trajectory", "BfgsRun", "PathResult", "SearchResult", "robot_model", "native_obstacle", "build_planner", "solve_seed", "global_search"]
+__all__ = ["Trajectory", "BfgsRun", "PathResult", "SearchResult", "robot_model", "native_obstacle", "build_planner", "solve_seed", "global_search", "automatic_search"]
 
 #: How the columns of a coefficient matrix map to the paper's B-spline indices.
 KNOT_CONVENTION = (
@@ -109,6 +110,10 @@ class PathResult:
     certificate: dict | None = None
     #: sampling intervals l of the solve (more than the problem's after refinement)
     samples: int | None = None
+    #: automatic search: the optimum's class (0 = the class of least J_d) and how it was found
+    #: ("seeds: ...", "initial path: joint 3 +", "centre seeds, initial path", "restart ...")
+    path_class: int | None = None
+    found_by: str | None = None
 
     @property
     def feasible(self) -> bool | None:
@@ -138,6 +143,10 @@ class SearchResult:
     paths: tuple[PathResult, ...]
     best_index: int | None
     wall_time: float
+    #: automatic search only: candidates_screened, full_solves, candidates_left_out, jobs_skipped,
+    #: penetrated_obstacles, screen_samples, stopped_by (None, "max_candidates" or "time_budget"),
+    #: failures (list of (found_by, phase, J_d, message): candidates that did not converge)
+    automatic: dict | None = None
 
     @property
     def best(self) -> PathResult | None:
@@ -255,6 +264,8 @@ def global_search(problem: Problem, method: str | None = None, threads: int | No
     """Solves every combination of the problem in parallel (``threads``: default the problem's
     setting, 0 = all cores) and ranks the converged paths by J_d. ``on_solved(index)`` is called as
     each combination finishes. The result is the same, bit for bit, whatever the thread count."""
+    if problem.automatic is not None:
+        return automatic_search(problem, method, threads, on_solved=None if on_solved is None else (lambda _what: on_solved(-1)))
     planner = build_planner(problem)
     seeds = [o.seeds.tolist() for o in problem.obstacles]
     combinations = [list(c) for c in problem.combinations]
@@ -269,3 +280,47 @@ def global_search(problem: Problem, method: str | None = None, threads: int | No
         ranked = [i for i, p in enumerate(paths) if p.converged]
         best = min(ranked, key=lambda i: paths[i].J_d) if ranked else None
     return SearchResult(problem, method or problem.optimizer.method, paths, best, wall)
+
+
+def _with_seeds(problem: Problem, seeds) -> Problem:
+    """The problem with one seed per obstacle (these points) and the single combination of them."""
+    obstacles = tuple(dataclasses.replace(o, seeds=_frozen([list(p)])) for o, p in zip(problem.obstacles, seeds))
+    zero = (0,) * len(obstacles)
+    return dataclasses.replace(problem, obstacles=obstacles, combinations=(zero,), labels=("combination 1",), automatic=None)
+
+
+def automatic_search(problem: Problem, method: str | None = None, threads: int | None = None,
+                     max_candidates: int | None = None, time_budget: float | None = None,
+                     on_solved: Callable[[str], None] | None = None) -> SearchResult:
+    """The automatic global search (``growpath::search::automatic``; the problem's seeds are
+    ignored): candidate seed points near the faces and vertices of the obstacles the initial path
+    penetrates, bumped initial paths, combinations, classes, restarts. Its ``paths`` are the
+    distinct optima by ascending J_d (``path_class``, ``found_by``); ``automatic`` holds the
+    counts, the budget that stopped it (if any) and the candidates that did not converge.
+    Budgets default to the problem's ``[search]`` (or its defaults)."""
+    from growpath.problem import AutomaticSearch
+
+    budgets = problem.automatic or AutomaticSearch()
+    max_candidates = budgets.max_candidates if max_candidates is None else max_candidates
+    time_budget = budgets.time_budget if time_budget is None else time_budget
+    threads = problem.optimizer.threads if threads is None else threads
+    began = _time.perf_counter()
+    planner = build_planner(problem, (0,) * len(problem.obstacles))
+    out = planner.automatic_search(int(max_candidates), float(time_budget), threads=threads, on_solved=on_solved, **_options(problem, method))
+    paths = []
+    for optimum in out["optima"]:
+        seeded = _with_seeds(problem, optimum["seeds"])
+        zero = seeded.combinations[0]
+        result = _finish(seeded, zero, build_planner(seeded, zero), optimum, method)
+        label = f"class {optimum['class'] + 1}"
+        same = sum(1 for p in paths if p.path_class == optimum["class"])
+        paths.append(dataclasses.replace(result, label=label if same == 0 else f"{label} ({same + 1})",
+                                         path_class=int(optimum["class"]), found_by=str(optimum["origin"])))
+    ranked = [i for i, p in enumerate(paths) if p.converged]
+    best = min(ranked, key=lambda i: paths[i].J_d) if ranked else None
+    info = {k: out[k] for k in ("candidates_screened", "full_solves", "candidates_left_out", "jobs_skipped",
+                                "penetrated_obstacles", "screen_samples", "stopped_by")}
+    info["failures"] = [list(f) for f in out["failures"]]
+    info["distinct_optima"] = len(paths)
+    info["classes"] = len({p.path_class for p in paths})
+    return SearchResult(problem, method or problem.optimizer.method, tuple(paths), best, _time.perf_counter() - began, info)

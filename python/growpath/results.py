@@ -62,6 +62,8 @@ def _path_to_dict(path: PathResult) -> dict:
         "samples": path.samples,
         "constraints": _json_safe(path.constraints),
         "certificate": _json_safe(path.certificate),
+        "class": path.path_class,
+        "found_by": path.found_by,
     }
 
 
@@ -94,6 +96,7 @@ def search_to_dict(result: SearchResult) -> dict:
         "knot_convention": KNOT_CONVENTION,
         "problem": result.problem.to_dict(),
         "paths": [_path_to_dict(p) for p in result.paths],
+        "automatic": _json_safe(result.automatic),
     }
 
 
@@ -155,10 +158,12 @@ def search_from_dict(data: dict) -> SearchResult:
             constraints=p.get("constraints"),
             certificate=p.get("certificate"),
             samples=p.get("samples"),
+            path_class=p.get("class"),
+            found_by=p.get("found_by"),
         )
         for p in data["paths"]
     )
-    return SearchResult(problem, str(data["method"]), paths, data["best"], float(data.get("wall_time_s", 0.0)))
+    return SearchResult(problem, str(data["method"]), paths, data["best"], float(data.get("wall_time_s", 0.0)), data.get("automatic"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -218,7 +223,7 @@ def table_data(result: SearchResult) -> dict:
     rows = []
     for i, p in enumerate(result.paths):
         mark = "*" if i == result.best_index else " "
-        cells = [p.label + mark, str(list(p.combination)), str(p.bfgs_runs), _fmt_searches(p.line_searches),
+        cells = [p.label + mark, p.found_by if p.found_by is not None else str(list(p.combination)), str(p.bfgs_runs), _fmt_searches(p.line_searches),
                  f"{p.J_d:.4f}", f"{p.J_o:.2e}", "yes" if p.converged else "NO"]
         ref = result.problem.reference_for(p.combination)
         reference = None
@@ -251,5 +256,14 @@ def table_data(result: SearchResult) -> dict:
     for p in result.paths:
         if not p.converged:
             notes.append(f"not converged: {p.label!r}: {p.message}")
-    notes.append(f"{result.method}: {len(result.paths)} combinations in {result.wall_time:.3f} s")
+    if result.automatic is not None:
+        a = result.automatic
+        notes.append(f"  automatic search: {a['candidates_screened']} candidates screened (l = {a['screen_samples']}), "
+                     f"{a['full_solves']} full solves, {a['distinct_optima']} distinct optima in {a['classes']} classes"
+                     + (f"; stopped by {a['stopped_by']} ({a['candidates_left_out']} candidates left out, {a['jobs_skipped']} jobs skipped)" if a["stopped_by"] else ""))
+        for found_by, phase, J_d, message in a["failures"]:
+            notes.append(f"  not converged ({phase}): {found_by}: J_d {J_d:.4f}: {message}")
+        notes.append(f"{result.method}: automatic search in {result.wall_time:.3f} s")
+    else:
+        notes.append(f"{result.method}: {len(result.paths)} combinations in {result.wall_time:.3f} s")
     return {"has_reference": has_reference, "check_columns": check_columns, "rows": rows, "notes": notes}

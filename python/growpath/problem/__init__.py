@@ -160,6 +160,7 @@ from growpath.problem.fields import ProblemError
 from growpath.problem.format import (
     METHODS,
     BoundaryState,
+    AutomaticSearch,
     Constraints,
     Limits,
     OptimizerOptions,
@@ -182,6 +183,7 @@ __all__ = [
     "Obstacle",
     "Limits",
     "OptimizerOptions",
+    "AutomaticSearch",
     "Constraints",
     "Reference",
     "Problem",

@@ -109,6 +109,22 @@ class Reference:
     line_searches: tuple[int, ...] | None
 
 
+_SEARCH_KEYS = ("combinations", "labels", "automatic", "max_candidates", "time_budget")
+
+#: Defaults of the automatic search's budgets (growpath::search::automatic).
+AUTOMATIC_MAX_CANDIDATES = 64
+AUTOMATIC_TIME_BUDGET = 120.0
+
+
+@dataclass(frozen=True)
+class AutomaticSearch:
+    """Budgets of the automatic global search (the default when no obstacle gives seeds and
+    ``[search]`` gives no combinations): screened candidates at most, wall time (s)."""
+
+    max_candidates: int = AUTOMATIC_MAX_CANDIDATES
+    time_budget: float = AUTOMATIC_TIME_BUDGET
+
+
 @dataclass(frozen=True, eq=False)
 class Problem(ArrayEq):
     """A validated planning problem. ``source`` names where it came from (file path or "<dict>").
@@ -132,6 +148,8 @@ class Problem(ArrayEq):
     urdf: UrdfSource | None = None  #: set for a URDF robot (``robot`` is then its name)
     self_collision: bool = False  #: check non-adjacent link pairs for self-collision
     constraints: Constraints | None = None  #: hard constraints (None: the paper's penalty mode)
+    #: the automatic search's budgets (None: the search solves ``combinations``)
+    automatic: AutomaticSearch | None = None
 
     def self_collision_pairs(self) -> list[tuple[int, int]]:
         """Link index pairs (a, b), a < b, checked for self-collision: none unless
@@ -199,11 +217,11 @@ class Problem(ArrayEq):
                 "velocity": vec(self.limits.velocity),
                 "jerk": vec(self.limits.jerk),
             },
-            "obstacles": [obs.to_dict() for obs in self.obstacles],
+            "obstacles": [obs.to_dict() if self.automatic is None else {k: v for k, v in obs.to_dict().items() if k != "seeds"} for obs in self.obstacles],
             "search": {
                 "combinations": [list(c) for c in self.combinations],
                 "labels": list(self.labels),
-            },
+            } if self.automatic is None else {"automatic": True, **dataclasses.asdict(self.automatic)},
             "optimizer": dataclasses.asdict(self.optimizer),
         }
         if references:
@@ -287,6 +305,8 @@ class _Parser(FieldReader):
         obstacles = read_obstacles(self, top.get("obstacles", []))
         if arm is not None:
             check_base_link_clear(self, arm, obstacles)
+        seeds_given = [j for j, o in enumerate(top.get("obstacles", [])) if isinstance(o, dict) and "seeds" in o]
+        automatic = self.automatic(top.get("search", {}), seeds_given)
         combinations, labels = self.search(top.get("search", {}), obstacles)
         optimizer = self.optimizer(top.get("optimizer", {}))
         references = self.references(top.get("reference", []), obstacles, combinations, labels)
@@ -307,6 +327,7 @@ class _Parser(FieldReader):
             urdf=urdf,
             self_collision=self_collision,
             constraints=constraints,
+            automatic=automatic,
         )
 
     def constraints(self, value: Any) -> Constraints:
@@ -400,8 +421,29 @@ class _Parser(FieldReader):
             result.append(int(index))
         return tuple(result)
 
+    def automatic(self, value: Any, seeds_given: list[int]) -> AutomaticSearch | None:
+        """The automatic search's budgets, or None when the search solves seed combinations."""
+        t = self.table(value, "search", _SEARCH_KEYS)
+        explicit = "combinations" in t or "labels" in t
+        wanted = t.get("automatic", not explicit and not seeds_given)
+        if not isinstance(wanted, bool):
+            raise self.fail("search.automatic", "must be true or false", wanted)
+        if wanted and explicit:
+            key = "combinations" if "combinations" in t else "labels"
+            raise self.fail(f"search.{key}", "contradicts search.automatic = true (the automatic search makes its own seed points)", t[key])
+        if wanted and seeds_given:
+            raise self.fail(f"obstacles[{seeds_given[0]}].seeds", "contradicts search.automatic = true (the automatic search makes its own seed points)", None)
+        if not wanted:
+            for key in ("max_candidates", "time_budget"):
+                if key in t:
+                    raise self.fail(f"search.{key}", "is a budget of the automatic search, which this problem does not run (it gives seeds or combinations)", t[key])
+            return None
+        max_candidates = self.integer(t.get("max_candidates", AUTOMATIC_MAX_CANDIDATES), "search.max_candidates", 1)
+        time_budget = self.positive(t.get("time_budget", AUTOMATIC_TIME_BUDGET), "search.time_budget")
+        return AutomaticSearch(max_candidates, time_budget)
+
     def search(self, value: Any, obstacles: tuple[Obstacle, ...]):
-        t = self.table(value, "search", ("combinations", "labels"))
+        t = self.table(value, "search", _SEARCH_KEYS)
         spec = t.get("combinations", "all")
         if isinstance(spec, str):
             if spec != "all":
