@@ -111,8 +111,9 @@ def test_the_graph_sees_the_package():
 
 
 def test_nothing_imports_the_cli():
+    # Only the entry point of ``python -m growpath`` stands above the command line.
     graph = import_graph()
-    importers = sorted(module for module, targets in graph.items() if f"{PACKAGE}.cli" in targets)
+    importers = sorted(module for module, targets in graph.items() if f"{PACKAGE}.cli" in targets and module != f"{PACKAGE}.__main__")
     assert importers == [], f"{PACKAGE}.cli is the top layer, yet imported by {importers}"
 
 

@@ -14,10 +14,12 @@ last column says whether the measured figure meets it.
     4. scaling of J+gradient with k, l, the number of obstacles (near and far) and of joints;
     5. the parallel global search, 2 threads vs 1, bit-for-bit identical;
     6. peak memory of the ``growpath demo --method fast`` process;
-    7. a 7-joint Panda (example-robot-data) among 10 boxes, one combination, one thread (issue 5).
+    7. a 7-joint Panda (example-robot-data) among 10 boxes, one combination, one thread (issue 5);
+    8. ``growpath batch`` (issue 15): throughput of the local pool on 1 and 2 workers and of Ray
+       on a local 2-CPU instance, and each one's overhead per task against an in-process loop.
 
 ``--quick`` (CI) uses fewer repeats, smaller scaling grids and only the first combination for the
-paper-mode search, and one repeat of the Panda scene.
+paper-mode search, one repeat of the Panda scene, and 8 batch tasks instead of 24 without Ray.
 """
 
 from __future__ import annotations
@@ -569,7 +571,7 @@ def _automatic_row(name, problem) -> Row:
     best = two.best.J_d if two.best is not None else float("nan")
     ok = two.best is not None and (not centre.converged or best <= centre.J_d) and identical
     stopped = f", stopped by {a['stopped_by']}" if a["stopped_by"] else ""
-    return Row("8 automatic", f"{name}: {a['candidates_screened']} candidates (l = {a['screen_samples']}), {a['full_solves']} full solves, "
+    return Row("9 automatic", f"{name}: {a['candidates_screened']} candidates (l = {a['screen_samples']}), {a['full_solves']} full solves, "
                f"{a['distinct_optima']} optima in {a['classes']} classes{stopped}; best J_d {best:.4f} vs centre seeds {centre.J_d:.4f} "
                f"({centre_s:.2f} s); 1 thread {one.wall_time:.2f} s; identical {identical}",
                f"{two.wall_time:.2f} s", f"centre {centre_s:.2f} s", f"{one.wall_time / two.wall_time:.2f}x", "best <= centre, identical", _verdict(ok))
@@ -590,6 +592,162 @@ def bench_automatic(quick: bool) -> list[Row]:
         cells = Path(__file__).resolve().parents[2] / "benchmarks" / "cells"
         for file in sorted(cells.glob("*.toml")):
             rows.append(_automatic_row(file.stem, load_problem(file)))
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# 8. Batches
+
+
+def batch_problem_text() -> str:
+    """The paper's example made small for batches: k = 12, l = 48, combinations global and local
+    (1), without its reference numbers (about 0.1 s per task on one thread)."""
+    from importlib.resources import files
+
+    text = (files("growpath") / "problems" / "park1997.toml").read_text().split("# Table 4")[0]
+    for old, new in (("knot_intervals = 20", "knot_intervals = 12"), ("samples = 100", "samples = 48"),
+                     ("combinations = [[0, 0], [1, 1], [0, 1], [1, 0]]", "combinations = [[0, 0], [1, 1]]"),
+                     ('labels = ["global", "local (1)", "local (2)", "local (3)"]', 'labels = ["global", "local (1)"]')):
+        text = text.replace(old, new)
+    return text
+
+
+def batch_tasks(folder: str, count: int) -> list:
+    """``count`` template tasks of :func:`batch_problem_text`, the start and goal varied."""
+    from growpath.batch import Task
+
+    source = os.path.join(folder, "cell.toml")
+    with open(source, "w") as fh:
+        fh.write(batch_problem_text())
+    text = batch_problem_text()
+    return [Task(f"task-{i}", source, text, (-1.3962634015954636 + 0.01 * i, -0.7853981633974483, -0.7853981633974483),
+                 (1.3962634015954636, 0.7853981633974483, 0.7853981633974483 - 0.01 * i)) for i in range(count)]
+
+
+def _batch_results(out: str, tasks) -> list:
+    import json
+
+    stored = []
+    for task in tasks:
+        with open(os.path.join(out, "tasks", task.id, "results.json")) as fh:
+            data = json.load(fh)
+        data.pop("wall_time_s")
+        stored.append(data)
+    return stored
+
+
+def _tree_cpu_s() -> float:
+    """CPU time (user + system, s) of this process and of every living process below it (the
+    pool's workers; a local Ray instance's servers and workers), from /proc (Linux)."""
+    children: dict[int, list[int]] = {}
+    ticks: dict[int, int] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(entry))
+        ticks[int(entry)] = int(fields[11]) + int(fields[12])  # utime, stime
+    total, stack = 0, [os.getpid()]
+    while stack:
+        pid = stack.pop()
+        total += ticks.get(pid, 0)
+        stack += children.get(pid, [])
+    return total / os.sysconf("SC_CLK_TCK")
+
+
+def bench_batch(quick: bool) -> list[Row]:
+    """``growpath batch`` on small tasks: the in-process loop (``batch.solve_task`` one after the
+    other), the local pool on 1 and on 2 workers and (full run, if Ray is installed) Ray on a
+    local instance of 2 CPUs, timed in interleaved rounds with their workers already started
+    (start-up timed apart), each task's files written (the summary and report, once per batch,
+    timed apart). Overhead per task: (wall x workers - loop) / tasks, and in CPU time (this
+    process and all below it, so that a busy machine does not count): (CPU of the run - CPU of
+    the loop) / tasks."""
+    import tempfile
+
+    from growpath import batch
+
+    count, repeats = (8, 1) if quick else (24, 3)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="growpath-bench-") as folder:
+        tasks = batch_tasks(folder, count)
+        payloads = [t.payload() for t in tasks]
+        executors, startup = {}, {}
+        for workers in (1, 2):
+            began = time.perf_counter()
+            executors[f"pool {workers}"] = pool = batch.LocalPool(workers)
+            pool.start()
+            batch.run_batch(tasks[:workers], os.path.join(folder, "warm-up"), pool)  # each worker imports what it needs once
+            startup[f"pool {workers}"] = time.perf_counter() - began
+        ray_note = None
+        if quick:
+            ray_note = "skipped in --quick"
+        else:
+            try:
+                began = time.perf_counter()
+                executors["ray 2"] = ray = batch.RayExecutor(None, num_cpus=2)
+                batch.run_batch(tasks[:4], os.path.join(folder, "warm-up"), ray)
+                startup["ray 2"] = time.perf_counter() - began
+            except batch.RayUnavailable as exc:
+                ray_note = f"skipped: {exc}"
+        times = {name: [] for name in ["loop", *executors]}
+        cpu = {name: [] for name in ["loop", *executors]}
+        stored = {}
+        try:
+            for round_ in range(repeats):
+                began, cpu_began = time.perf_counter(), _tree_cpu_s()
+                for payload in payloads:
+                    batch.solve_task(payload)
+                times["loop"].append(time.perf_counter() - began)
+                cpu["loop"].append(_tree_cpu_s() - cpu_began)
+                for name, executor in executors.items():
+                    out = os.path.join(folder, f"{name}-{round_}")
+                    began, cpu_began = time.perf_counter(), _tree_cpu_s()
+                    batch.run_batch(tasks, out, executor, summary=False)
+                    times[name].append(time.perf_counter() - began)
+                    cpu[name].append(_tree_cpu_s() - cpu_began)
+                    stored[name] = _batch_results(out, tasks)
+            began = time.perf_counter()
+            rows_of_summary = batch.run_batch(tasks, out, executor, resume=True).rows  # every task done: the summary alone
+            summary_s = time.perf_counter() - began
+        finally:
+            for executor in executors.values():
+                executor.close()
+    wall = {name: statistics.median(t) for name, t in times.items()}
+    identical = all(s == stored["pool 1"] for s in stored.values())
+    rate = {name: count / w for name, w in wall.items()}
+    overhead = {name: (wall[name] * int(name.split()[1]) - wall["loop"]) / count for name in executors}
+    cpu = {name: statistics.median(c) for name, c in cpu.items()}
+    cpu_overhead = {name: (cpu[name] - cpu["loop"]) / count for name in executors}
+    speedup = rate["pool 2"] / rate["pool 1"]
+    what = f"{count} tasks (paper's example, k 12, l 48, 2 combinations)"
+    rows.append(Row("8 batch", f"local pool 2 workers vs 1, {what}; identical bits: {identical}", f"{rate['pool 2']:.1f} tasks/s",
+                    f"1 worker {rate['pool 1']:.1f} tasks/s", f"{speedup:.2f}x", ">= 1.8x, identical", _verdict(speedup >= 1.8 and identical)))
+    cores = {name: cpu[name] / wall[name] for name in wall}
+    rows.append(Row("8 batch", "CPU cores the runs obtained (CPU time / wall; a busy machine gives a session less than 2): "
+                    + ", ".join(f"{name} {c:.2f}" for name, c in cores.items()), f"bound {cores['pool 2'] / cores['pool 1']:.2f}x",
+                    "", "", "(bounds the pool's ratio above)", "-"))
+    rows.append(Row("8 batch", f"overhead per task vs the in-process loop ({rate['loop']:.1f} tasks/s, CPU {1000 * cpu['loop'] / count:.0f} ms per task): "
+                    "local pool 1 worker, 2 workers: wall; CPU",
+                    f"{1000 * overhead['pool 1']:.1f}, {1000 * overhead['pool 2']:.1f} ms; {1000 * cpu_overhead['pool 1']:.1f}, {1000 * cpu_overhead['pool 2']:.1f} ms",
+                    "", "", "", "-"))
+    rows.append(Row("8 batch", "start-up of the local pool (spawn, import, a first task each): 1 worker, 2 workers",
+                    f"{startup['pool 1']:.2f} s, {startup['pool 2']:.2f} s", "", "", "(not in the figures above)", "-"))
+    rows.append(Row("8 batch", f"summary.json, summary.csv and report.html (histograms) of {len(rows_of_summary)} tasks, once per batch",
+                    f"{summary_s:.2f} s", "", "", "(not in the figures above)", "-"))
+    if ray_note is not None:
+        rows.append(Row("8 batch", "Ray on 2 CPUs", ray_note))
+    else:
+        rows.append(Row("8 batch", f"Ray, local instance of 2 CPUs, {what}; identical bits: {identical}", f"{rate['ray 2']:.1f} tasks/s",
+                        f"pool 2 workers {rate['pool 2']:.1f} tasks/s", f"{rate['ray 2'] / rate['pool 2']:.2f}x", "identical", _verdict(identical)))
+        rows.append(Row("8 batch", f"Ray overhead per task vs the in-process loop, wall; CPU of the driver, Ray's servers and workers "
+                        f"(start-up {startup['ray 2']:.1f} s not included)",
+                        f"{1000 * overhead['ray 2']:.1f} ms; {1000 * cpu_overhead['ray 2']:.1f} ms", "", "", "< 50 ms",
+                        _verdict(overhead["ray 2"] < 0.05)))
     return rows
 
 
@@ -616,7 +774,7 @@ def run(quick: bool = False, stream=sys.stdout) -> list[Row]:
     # Pinocchio and the benchmarks' data are loaded.
     _DEMO_PROCESS["wall"], _DEMO_PROCESS["peak"] = demo_process(1 if quick else 3)
     rows = []
-    for part in (bench_growth, bench_cost, bench_search, bench_scaling, bench_panda, bench_automatic):
+    for part in (bench_growth, bench_cost, bench_search, bench_scaling, bench_panda, bench_batch, bench_automatic):
         rows += part(quick)
     rows.sort(key=lambda r: r.section)
     print(format_table(rows), file=stream)

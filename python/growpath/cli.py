@@ -5,7 +5,8 @@
     growpath bench [--quick]
     growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--jerk-limit ...] [--grid N]   (growpath.retime)
     growpath plot RESULT.json [--out DIR] [--retimed RETIMED.json]
-    growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL]
+    growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL] [--scene SCENE.yaml]
+    growpath batch MANIFEST --out DIR [--workers N | --ray auto|ADDRESS [--ray-timeout S]] [--retries N] [--resume] [--figures]   (see growpath.batch)
 
 ``solve`` runs the global search of a problem file, shows progress, prints a table in the form
 of the paper's Table 4 (beside the reference numbers the file gives) and, with ``--out``, writes
@@ -18,7 +19,8 @@ optimisers: one folder per method), retiming by default (a fraction of a second;
 (default folder: the file's), with the retiming of ``--retimed FILE`` or, if present, of
 ``retimed/retimed.json`` beside the results file.
 ``export`` resamples a solved path at a control rate into CSV, JSON and a ROS-style
-JointTrajectory YAML (growpath.export).
+JointTrajectory YAML (growpath.export); ``--scene`` writes the obstacles as a MoveIt planning
+scene YAML (with or without --rate and --out).
 Bad input gets one line on stderr and exit status 2; nothing is written.
 """
 
@@ -33,6 +35,8 @@ import threading
 import time
 from pathlib import Path
 
+from growpath import __version__
+from growpath.extras import MissingExtra
 from growpath.planner import SearchResult, automatic_search, global_search
 from growpath.problem import Problem, ProblemError, load_problem, paper_example
 from growpath.results import REFERENCE_COLUMNS, TABLE_COLUMNS, load_results, table_data, write_results
@@ -152,9 +156,25 @@ def _robot_line(problem: Problem) -> str | None:
             + (f" (SRDF {problem.urdf.srdf})" if problem.urdf.srdf else ""))
 
 
+def _approximation_lines(problem: Problem) -> list[str]:
+    """One line per mesh or cone that obstacles stand in for: pieces and deviation."""
+    lines, seen = [], set()
+    for obstacle in problem.obstacles:
+        a = obstacle.approximation
+        if a is None or (a.get("source"), obstacle.name.split("/")[0]) in seen:
+            continue
+        seen.add((a.get("source"), obstacle.name.split("/")[0]))
+        lines.append(f"obstacle {obstacle.name!r}: {a.get('source')} as {a.get('pieces')} convex piece(s) ({a.get('method')}), "
+                     f"deviation {1000 * a.get('deviation', 0.0):.3f} mm (clearance is certified against the pieces), "
+                     f"sticking out by <= {1000 * a.get('outside', 0.0):.3f} mm")
+    return lines
+
+
 def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retiming: bool = False, jerk_limit=None) -> int:
     line = _robot_line(problem)
     if line:
+        print(line)
+    for line in _approximation_lines(problem):
         print(line)
     results = [_search(problem, m, threads) for m in methods]
     for result in results:
@@ -309,11 +329,23 @@ def retime_search(result, out: str | None, jerk_limit=None) -> tuple[int, list[R
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="growpath", description="Global search for the optimal geometric path of a robot arm amid obstacles (Park 1997).")
+    """The ``growpath`` command (also ``python -m growpath``): its exit status. An optional
+    package that a command needs and is not installed (growpath.extras) is one line, status 2."""
+    try:
+        return _command(argv)
+    except MissingExtra as error:
+        print(f"growpath: error: {error}", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+
+
+def _command(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="growpath", description="Global search for the optimal geometric path of a robot arm amid obstacles (Park 1997).",
+                                     epilog="growpath COMMAND --help shows the options of a command.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
-    solve = commands.add_parser("solve", help="run the global search of a problem file")
+    solve = commands.add_parser("solve", help="search a problem file (TOML) for its optimal path")
     solve.add_argument("file", help="problem file (TOML)")
-    demo = commands.add_parser("demo", help="run the paper's example (section 5) without any file")
+    demo = commands.add_parser("demo", help="run the paper's example (section 5), no file needed")
     for sub, methods in ((solve, ["fast", "paper"]), (demo, ["fast", "paper", "both"])):
         sub.add_argument("--out", help="folder for results.json and best_trajectory.csv")
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
@@ -325,23 +357,37 @@ def main(argv: list[str] | None = None) -> int:
     add_jerk_argument(solve)
 
     add_retime_arguments(commands.add_parser("retime", help="time-optimal motion along every path of a results file"))
-    bench = commands.add_parser("bench", help="run the benchmark suite and print one table (growpath.bench)")
+    from growpath.batch import add_batch_arguments
+
+    add_batch_arguments(commands.add_parser("batch", help="many problems at once, on all cores or a Ray cluster"))
+    bench = commands.add_parser("bench", help="run the benchmark suite, print one table")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and smaller grids (CI)")
-    plot = commands.add_parser("plot", help="write the figures, viewer.html and report.html of a results file")
+    plot = commands.add_parser("plot", help="figures, viewer.html and report.html of a results file")
     plot.add_argument("results", help="results.json written by solve or demo")
     plot.add_argument("--out", help="folder for the figures, viewer.html and report.html (default: the results file's)")
     plot.add_argument("--retimed", help="retimed.json of these results (default: retimed/retimed.json beside the results file, if there)")
-    export = commands.add_parser("export", help="resample a solved path for a controller (CSV, JSON, JointTrajectory YAML)")
+    export = commands.add_parser("export", help="resample a path for a controller (CSV, JSON, YAML)")
     export.add_argument("results", help="results.json written by solve or demo")
-    export.add_argument("--rate", type=float, required=True, help="control rate (Hz), e.g. 1000")
-    export.add_argument("--out", required=True, help="folder for trajectory.csv, trajectory.json, joint_trajectory.yaml")
+    export.add_argument("--rate", type=float, help="control rate (Hz), e.g. 1000")
+    export.add_argument("--out", help="folder for trajectory.csv, trajectory.json, joint_trajectory.yaml")
     export.add_argument("--path", default="best", help="the path to export: best (default) or a label")
+    export.add_argument("--scene", help="also (or only) write the obstacles as a MoveIt planning scene YAML file")
     args = parser.parse_args(argv)
     if args.command == "export":
-        from growpath.export import ExportError, export_results
+        from growpath.export import ExportError, export_results, export_scene, read_results, scene_target, scene_text
 
         try:
-            written = export_results(args.results, args.rate, args.out, args.path)
+            if (args.rate is None) != (args.out is None) or args.rate is None and args.scene is None:
+                raise ExportError("<command line>", "--rate/--out", "give --rate and --out together (the trajectory "
+                                  "files), --scene, or both", [args.rate, args.out])
+            written = {}
+            if args.scene is not None:  # checked before anything is written
+                scene_target(args.scene)
+                scene_text(read_results(args.results), args.results)
+            if args.rate is not None:
+                written = export_results(args.results, args.rate, args.out, args.path)
+            if args.scene is not None:
+                written["scene"] = export_scene(args.results, args.scene)
         except ExportError as error:
             print(f"growpath: error: {error}", file=sys.stderr)
             return EXIT_INPUT_ERROR
@@ -351,6 +397,10 @@ def main(argv: list[str] | None = None) -> int:
         return _plot_command(args.results, args.out, args.retimed)
     if args.command == "retime":
         return run_retime_command(args)
+    if args.command == "batch":
+        from growpath.batch import run_batch_command
+
+        return run_batch_command(args)
     if args.command == "bench":
         from growpath.bench import run as run_bench
 
@@ -406,6 +456,8 @@ def _plot_command(results: str, out: str | None, retimed_file: str | None = None
 
         search_from_dict(data)
         Scene(data)
+    except ProblemError as error:  # the results' problem refused, e.g. a URDF robot without growpath[urdf]: its own line
+        return fail(f"{results}: {error}")
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as error:
         what = f"missing field {error}" if isinstance(error, KeyError) else f"{type(error).__name__}: {error}"
         return fail(f"{results}: not a complete results file ({what})")

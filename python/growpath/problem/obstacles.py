@@ -7,10 +7,12 @@ the native ``growpath._core`` (imported when first needed).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
+import os
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -58,6 +60,9 @@ class Obstacle(ArrayEq):
     rpy: np.ndarray | None
     base_vertices: np.ndarray
     parameters: dict[str, Any] | None = None
+    #: for a polytope standing in for another shape (a mesh piece, a cone): what it approximates
+    #: and how closely (growpath.problem.mesh); None otherwise
+    approximation: dict[str, Any] | None = None
 
     @property
     def centre(self) -> np.ndarray:
@@ -97,6 +102,8 @@ class Obstacle(ArrayEq):
             }
         elif self.kind == "polytope":
             entry["polytope"] = {"vertices": self.base_vertices.tolist()}
+            if self.approximation is not None:
+                entry["approximation"] = dict(self.approximation)
         else:
             assert self.parameters is not None
             entry[self.kind] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.parameters.items()}
@@ -122,37 +129,77 @@ def _rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return rz @ ry @ rx
 
 
-def read_obstacles(fields: FieldReader, value: Any) -> tuple[Obstacle, ...]:
-    """The ``[[obstacles]]`` array: every obstacle checked, their names unique."""
+def read_obstacles(fields: FieldReader, value: Any, scene: Sequence[tuple[str, dict]] = ()) -> tuple[Obstacle, ...]:
+    """The ``[[obstacles]]`` array (a ``mesh`` entry gives one obstacle per convex piece), then
+    the obstacles of a ``[scene]`` (``(field, obstacle table)`` pairs): every obstacle checked,
+    their names unique."""
     items = fields.array(value, "obstacles", "an array of tables ([[obstacles]])")
-    result: list[Obstacle] = []
-    names: dict[str, int] = {}
+    tables: list[tuple[str, Any]] = []
     for i, item in enumerate(items):
-        obs = _obstacle(fields, item, i)
+        if isinstance(item, Mapping) and "mesh" in item and not any(k in item for k in OBSTACLE_KINDS):
+            tables += [(f"obstacles[{i}]", entry) for entry in _mesh_tables(fields, item, i)]
+        else:
+            tables.append((f"obstacles[{i}]", item))
+    tables += list(scene)
+    result: list[Obstacle] = []
+    names: dict[str, str] = {}
+    for i, (field, item) in enumerate(tables):
+        obs = _obstacle(fields, item, i, field)
         if obs.name in names:
             raise fields.fail(
-                f"obstacles[{i}].name",
-                f"duplicate obstacle name (obstacles[{names[obs.name]}] has it too)",
+                f"{field}.name",
+                f"duplicate obstacle name ({names[obs.name]} has it too)",
                 obs.name,
             )
-        names[obs.name] = i
+        names[obs.name] = field
         result.append(obs)
     return tuple(result)
 
 
-def _obstacle(fields: FieldReader, value: Any, i: int) -> Obstacle:
+def problem_folder(fields: FieldReader) -> str:
+    """The problem file's folder (the working directory for a problem without a file)."""
+    return os.path.dirname(os.path.abspath(fields.file)) if os.path.exists(fields.file) else os.getcwd()
+
+
+def _mesh_tables(fields: FieldReader, value: Mapping, i: int) -> list[dict]:
+    """The obstacle tables of one ``mesh = {...}`` entry (growpath.problem.mesh)."""
+    from growpath.problem.mesh import mesh_obstacles
+
     field = f"obstacles[{i}]"
-    t = fields.table(value, field, ("name", *OBSTACLE_KINDS, "seeds"))
+    t = fields.table(value, field, ("name", "mesh"), ("mesh",))
     name = fields.string(t["name"], f"{field}.name") if "name" in t else f"obstacle {i + 1}"
-    kinds = [k for k in OBSTACLE_KINDS if k in t]
+    return mesh_obstacles(fields, t["mesh"], name, field, problem_folder(fields))
+
+
+def _approximation(fields: FieldReader, value: Any, field: str) -> dict[str, Any]:
+    """An obstacle's ``approximation`` table (written by ``to_dict`` for mesh pieces and cones)."""
+    t = dict(fields.table(value, field, ("source", "method", "piece", "pieces", "deviation", "outside")))
+    for key in ("deviation", "outside"):
+        if key in t:
+            t[key] = fields.nonnegative(t[key], f"{field}.{key}")
+    return t
+
+
+def _obstacle(fields: FieldReader, value: Any, i: int, field: str | None = None) -> Obstacle:
+    field = field or f"obstacles[{i}]"
+    t = fields.table(value, field, ("name", *OBSTACLE_KINDS, "mesh", "seeds", "approximation"))
+    name = fields.string(t["name"], f"{field}.name") if "name" in t else f"obstacle {i + 1}"
+    shapes = (*OBSTACLE_KINDS, "mesh")
+    kinds = [k for k in shapes if k in t]
     if len(kinds) != 1:
-        listed = ", ".join(repr(k) for k in OBSTACLE_KINDS[:-1]) + f" and {OBSTACLE_KINDS[-1]!r}"
+        listed = ", ".join(repr(k) for k in shapes[:-1]) + f" and {shapes[-1]!r}"
         raise fields.fail(field, f"needs exactly one of the keys {listed}", sorted(kinds))
+    approximation = None
+    if "approximation" in t:
+        if "polytope" not in t:
+            raise fields.fail(f"{field}.approximation", "only a polytope can stand in for another shape", t["approximation"])
+        approximation = _approximation(fields, t["approximation"], f"{field}.approximation")
     seeds_raw = t.get("seeds", [[0.0, 0.0, 0.0]])
     seeds = fields.points(seeds_raw, f"{field}.seeds", 1, "seed points in obstacle coordinates")
     kind = kinds[0]
     build = {"box": _box_obstacle, "polytope": _polytope_obstacle}.get(kind, _curved_obstacle)
-    return build(fields, kind, t[kind], name, seeds, as_list(seeds_raw), field)
+    obstacle = build(fields, kind, t[kind], name, seeds, as_list(seeds_raw), field)
+    return obstacle if approximation is None else dataclasses.replace(obstacle, approximation=approximation)
 
 
 def _box_obstacle(fields: FieldReader, kind, value, name, seeds, seeds_raw, field) -> Obstacle:
