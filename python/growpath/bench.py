@@ -17,7 +17,9 @@ last column says whether the measured figure meets it.
     7. a 7-joint Panda (example-robot-data) among 10 boxes, one combination, one thread (issue 5);
     8. ``growpath batch`` (issue 15): throughput of the local pool on 1 and 2 workers and of Ray
        on a local 2-CPU instance, and each one's overhead per task against an in-process loop.
-    9. one constrained local solve (hard limits, 1 cm margin) on examples/panda_table.toml and the
+    9. the automatic global search (issue 12): candidates, optima and classes, 2 threads vs 1, best
+       J_d against the centre-seed single solve (--quick: the paper's example without seeds);
+    10. one constrained local solve (hard limits, 1 cm margin) on examples/panda_table.toml and the
        cells of benchmarks/cells/, against commit 92b8edd built apart (growpath.bench_base; not in
        ``--quick``).
 
@@ -550,13 +552,62 @@ def bench_panda(quick: bool) -> list[Row]:
 
 
 def bench_local_solve(quick: bool) -> list[Row]:
-    """8. One constrained local solve on real cells against commit 92b8edd, in interleaved rounds
+    """10. One constrained local solve on real cells against commit 92b8edd, in interleaved rounds
     (growpath.bench_base; skipped in --quick and where the reference tree is not built)."""
     if quick:
         return []
     from growpath import bench_base
 
     return [Row(*row) for row in bench_base.rows(3)]
+
+
+def _seedless_paper_problem():
+    from growpath.problem import problem_from_dict
+
+    data = paper_example().to_dict()
+    for obstacle in data["obstacles"]:
+        del obstacle["seeds"]
+    del data["search"]
+    data.pop("reference", None)
+    return problem_from_dict(data, source="paper example without seeds")
+
+
+def _automatic_row(name, problem) -> Row:
+    """One problem's automatic search on 2 threads and on 1 against the centre-seed single solve."""
+    from growpath.planner import automatic_search, solve_seed
+
+    began = time.perf_counter()
+    centre = solve_seed(problem)
+    centre_s = time.perf_counter() - began
+    two = automatic_search(problem, threads=2)
+    one = automatic_search(problem, threads=1)
+    identical = [p.free.tobytes() for p in two.paths] == [p.free.tobytes() for p in one.paths]
+    a = two.automatic
+    best = two.best.J_d if two.best is not None else float("nan")
+    ok = two.best is not None and (not centre.converged or best <= centre.J_d) and identical
+    stopped = f", stopped by {a['stopped_by']}" if a["stopped_by"] else ""
+    return Row("9 automatic", f"{name}: {a['candidates_screened']} candidates (l = {a['screen_samples']}), {a['full_solves']} full solves, "
+               f"{a['distinct_optima']} optima in {a['classes']} classes{stopped}; best J_d {best:.4f} vs centre seeds {centre.J_d:.4f} "
+               f"({centre_s:.2f} s); 1 thread {one.wall_time:.2f} s; identical {identical}",
+               f"{two.wall_time:.2f} s", f"centre {centre_s:.2f} s", f"{one.wall_time / two.wall_time:.2f}x", "best <= centre, identical", _verdict(ok))
+
+
+def bench_automatic(quick: bool) -> list[Row]:
+    """The automatic search (no seeds): the paper's example, and (full run) every cell of
+    benchmarks/cells. A Panda cell's single constrained solve alone takes seconds (penalty loop,
+    augmented Lagrangian, certificate); the search adds the screening (penalty loop at a coarse
+    sampling), one full solve per refined class and the restarts of the best class, so it takes
+    several single solves' time: that is why a 10-box Panda cell exceeds 4 s here."""
+    rows = [_automatic_row("paper example without seeds", _seedless_paper_problem())]
+    if not quick:
+        from pathlib import Path
+
+        from growpath.problem import load_problem
+
+        cells = Path(__file__).resolve().parents[2] / "benchmarks" / "cells"
+        for file in sorted(cells.glob("*.toml")):
+            rows.append(_automatic_row(file.stem, load_problem(file)))
+    return rows
 
 
 # ---------------------------------------------------------------------------------------------
@@ -738,7 +789,7 @@ def run(quick: bool = False, stream=sys.stdout) -> list[Row]:
     # Pinocchio and the benchmarks' data are loaded.
     _DEMO_PROCESS["wall"], _DEMO_PROCESS["peak"] = demo_process(1 if quick else 3)
     rows = []
-    for part in (bench_growth, bench_cost, bench_search, bench_scaling, bench_panda, bench_batch, bench_local_solve):
+    for part in (bench_growth, bench_cost, bench_search, bench_scaling, bench_panda, bench_batch, bench_automatic, bench_local_solve):
         rows += part(quick)
     rows.sort(key=lambda r: r.section)
     print(format_table(rows), file=stream)

@@ -70,7 +70,7 @@ def rows(rounds: int = 3):
     """The bench table's rows: (section, measure, ours, reference, ratio, goal, met) tuples."""
     runs = measure(rounds)
     if "skipped" in runs:
-        return [("9 local solve", "one constrained local solve vs 92b8edd", "skipped", runs["skipped"], "", ">= 8x", "")]
+        return [("10 local solve", "one constrained local solve vs 92b8edd", "skipped", runs["skipped"], "", ">= 8x", "")]
     out = []
     ratios = []
     for i, first in enumerate(runs["ours"][0]):
@@ -89,9 +89,9 @@ def rows(rounds: int = 3):
                 f"({1e3 * b['min_clearance']:.2f} mm); J_d {j_d:.5g} vs {j_base:.5g} ({100 * (j_d - j_base) / j_base:+.2f} %), "
                 f"converged {first['converged']} / {b['converged']}")
         met = ratio >= 8.0 and first["converged"] and first["certified"] and j_d <= 1.01 * j_base
-        out.append(("9 local solve", what, f"{ours:.3f} s", f"{base:.3f} s", f"{ratio:.2f}x", ">= 8x, J_d within 1 %", "yes" if met else "no"))
+        out.append(("10 local solve", what, f"{ours:.3f} s", f"{base:.3f} s", f"{ratio:.2f}x", ">= 8x, J_d within 1 %", "yes" if met else "no"))
     if ratios:
-        out.append(("9 local solve", f"geometric mean over {len(ratios)} cells, {rounds} interleaved rounds", "", "",
+        out.append(("10 local solve", f"geometric mean over {len(ratios)} cells, {rounds} interleaved rounds", "", "",
                     f"{statistics.geometric_mean(ratios):.2f}x", ">= 8x", "yes" if min(ratios) >= 8.0 else "no"))
     return out
 

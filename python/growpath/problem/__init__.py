@@ -184,6 +184,7 @@ from growpath.problem.fields import ProblemError
 from growpath.problem.format import (
     METHODS,
     BoundaryState,
+    AutomaticSearch,
     Constraints,
     Limits,
     OptimizerOptions,
@@ -206,6 +207,7 @@ __all__ = [
     "Obstacle",
     "Limits",
     "OptimizerOptions",
+    "AutomaticSearch",
     "Constraints",
     "Reference",
     "Problem",

@@ -18,9 +18,16 @@ use crate::problem::PlanningProblem;
 /// the augmented Lagrangian's, and `initial_cost` is the penalty loop's.
 pub fn solve_path(problem: &PlanningProblem, options: &OptimizerOptions) -> PathSolution {
     let start = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
+    solve_path_warm_started(problem, &start, options)
+}
+
+/// [`solve_path`] from the free coefficients `start` instead of the initial guess: in the
+/// constrained mode with `penalty_warm_start`, the penalty loop from `start` first, then the
+/// augmented Lagrangian from its optimum.
+pub fn solve_path_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
     if problem.constraints.is_some() && options.penalty_warm_start {
         let unconstrained = problem.clone().with_constraints(None);
-        let warm = solve_path_from(&unconstrained, &start, options);
+        let warm = solve_path_from(&unconstrained, start, options);
         let mut solution = solve_path_augmented(problem, &warm.free, options);
         let mut runs = warm.runs;
         runs.append(&mut solution.runs);
@@ -29,7 +36,7 @@ pub fn solve_path(problem: &PlanningProblem, options: &OptimizerOptions) -> Path
         solution.message = format!("{} (from the penalty loop's optimum: {})", solution.message, warm.message);
         return solution;
     }
-    solve_path_from(problem, &start, options)
+    solve_path_from(problem, start, options)
 }
 
 /// Optimises the path of one problem from the free coefficients `start`: the paper's penalty

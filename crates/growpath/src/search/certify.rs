@@ -364,16 +364,18 @@ pub const MAX_INSTANT_ROUNDS: usize = 8;
 /// paper's penalty mode is [`solve_path`] unchanged. The runs are the first solve's, then each
 /// re-solve's.
 pub fn solve_path_certified(problem: &PlanningProblem, options: &OptimizerOptions) -> PathSolution {
-    let solution = solve_path(problem, options);
-    if problem.constraints.is_none() {
-        return solution;
-    }
-    refine_by_instants(problem, solution, options)
+    hold_margin(problem, solve_path(problem, options), options)
 }
 
 /// [`solve_path_certified`] from the free coefficients `start` ([`solve_path_from`]).
 pub fn solve_path_certified_from(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
-    let solution = solve_path_from(problem, start, options);
+    hold_margin(problem, solve_path_from(problem, start, options), options)
+}
+
+/// A solution of the constrained mode made to hold the margin at every instant: certified, and
+/// re-solved warm with constraint windows where the certificate finds the path too close
+/// (up to `MAX_INSTANT_ROUNDS` rounds). The penalty mode's solution is returned as it is.
+pub fn hold_margin(problem: &PlanningProblem, solution: PathSolution, options: &OptimizerOptions) -> PathSolution {
     if problem.constraints.is_none() {
         return solution;
     }
