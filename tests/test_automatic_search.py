@@ -2,6 +2,7 @@
 seeds, the two-route cells of benchmarks/cells, bad input."""
 
 import copy
+import dataclasses
 import json
 import math
 import subprocess
@@ -179,4 +180,20 @@ def test_two_route_cell_finds_both_routes_and_beats_the_centre_solve():
     assert result.best is not None and result.best.J_d <= centre.J_d
     heights = [_tip_height_at_the_middle(problem, p) for p in result.paths if p.converged]
     assert max(heights) > 0.5 and min(heights) < 0.3, heights
+    assert len({p.path_class for p in result.paths}) >= 2
+
+
+@pytest.mark.slow
+def test_pillar_cell_keeps_the_screened_low_route():
+    """panda_pillar: the hand low between the robot and the pillar, or over its top (z 0.8 m).
+    The low route's full solve from its own initial path ends over the top; it is kept by the
+    full solve warm from its screened optimum (time budget raised so that no job is skipped)."""
+    problem = load_problem(CELLS / "panda_pillar.toml")
+    problem = dataclasses.replace(problem, automatic=dataclasses.replace(problem.automatic, time_budget=1200.0))
+    result = growpath.global_search(problem)
+    assert result.automatic["stopped_by"] is None and not result.automatic["failures"], result.automatic
+    centre = [p for p in result.paths if p.found_by == "centre seeds, initial path"]
+    assert len(centre) == 1 and result.best.J_d <= centre[0].J_d
+    heights = [_tip_height_at_the_middle(problem, p) for p in result.paths if p.converged]
+    assert max(heights) > 0.8 and min(heights) < 0.3, heights
     assert len({p.path_class for p in result.paths}) >= 2

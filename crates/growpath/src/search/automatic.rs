@@ -38,7 +38,10 @@
 //!    its seeds: the same solve a user would get with those seeds (warm starts from the screened
 //!    optimum were tried: on the paper's local (2) they end at 0.339 instead of 0.3026). The centre candidate
 //!    is solved in full as well, from the paper's initial guess exactly as a single solve does, so
-//!    the search never ends worse than the single solve from the centres.
+//!    the search never ends worse than the single solve from the centres. A refined class that no
+//!    full solve kept (beside a pillar, the own-start solve of the low route ends over the top) is
+//!    solved in full once more, warm from its screened optimum, and that solution counts only if
+//!    it stays in the screened class (phase 3b; it solves nothing where every class was kept).
 //! 4. Polish: the best class is restarted `RESTARTS` times from its optimum perturbed by
 //!    Gaussian noise of `PERTURBATION` or twice that (rad) per coefficient (a fixed pseudo-random
 //!    sequence), with the seeds of the class's screened candidates in turn; a restart that
@@ -562,6 +565,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     let class = class_of(&screened);
     let class_count = class.iter().map(|c| c + 1).max().unwrap_or(0);
     let mut refine: Vec<Candidate> = Vec::new();
+    let mut refined_from: Vec<usize> = Vec::new();
     for c in 0..class_count.min(REFINED_CLASSES) {
         // Classes are numbered by ascending best J_d, so class c's best member is its first.
         // The class's best screened candidate other than the centre (solved in full already),
@@ -571,6 +575,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
             .min_by(|&a, &b| screened[a].solution.cost.dynamic.total_cmp(&screened[b].solution.cost.dynamic).then(screened[a].order.cmp(&screened[b].order)));
         if let Some(i) = best {
             refine.push(screened[i].candidate.clone());
+            refined_from.push(i);
         }
     }
     let refine_problems = refine.iter().map(|c| full.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
@@ -589,12 +594,36 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         Some(solution) => failures.push(FailedCandidate { origin: candidate.origin, phase, dynamic: solution.cost.dynamic, message: solution.message }),
     };
     push_final(Candidate { origin: Origin::Centre, seeds: centre.clone(), start: start.clone() }, centre_solution, "refinement", &mut finals, &mut failures, &mut skipped);
-    for (candidate, result) in refine.into_iter().zip(refined_results) {
+    for (candidate, result) in refine.iter().cloned().zip(refined_results) {
         push_final(candidate, result, "refinement", &mut finals, &mut failures, &mut skipped);
     }
 
-    // Phase 4: polish the best class by perturbed restarts.
+    // Phase 3b: a refined class that no full solve kept (the full solve from the candidate's own
+    // initial path ended in another class, as beside a pillar, where the fine sampling's cost
+    // pulls the path over the top) is solved in full again, warm from its screened optimum (the
+    // free coefficients do not depend on `l`); the solution counts only if it stays in the
+    // screened class. Solves nothing when every refined class was kept.
     let checker = full.clone().with_constraints(None);
+    let mut kinematics = KinematicsData::new(&checker.model);
+    let lost: Vec<usize> = (0..refine.len())
+        .filter(|&r| skipped == 0 && !finals.iter().any(|f| same_class(&checker, &mut kinematics, &screened[refined_from[r]].solution.free, &f.solution.free)))
+        .collect();
+    let kept_results = run_jobs(&pool, &lost, began, search.time_budget, &|&r| {
+        let solution = solve_from(&refine_problems[r], &screened[refined_from[r]].solution.free, options);
+        on_solved(&format!("refined {} warm from its screened optimum", refine[r].origin.describe(&names)));
+        solution
+    });
+    full_solves += kept_results.iter().filter(|r| r.is_some()).count();
+    for (&r, result) in lost.iter().zip(kept_results) {
+        let stays = matches!(&result, Some(s) if !s.converged || same_class(&checker, &mut kinematics, &screened[refined_from[r]].solution.free, &s.free));
+        if stays {
+            push_final(refine[r].clone(), result, "refinement", &mut finals, &mut failures, &mut skipped);
+        } else if result.is_none() {
+            skipped += 1;
+        }
+    }
+
+    // Phase 4: polish the best class by perturbed restarts.
     let mut kinematics_pool = KinematicsData::new(&checker.model);
     for round in 0..POLISH_ROUNDS {
         if skipped > 0 || finals.is_empty() {
