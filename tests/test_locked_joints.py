@@ -11,6 +11,8 @@ import pytest
 
 from growpath.urdf import LockedJointError, UrdfError, load_urdf, package_data_dir
 
+from panda_problem import panda_problem
+
 ERD = package_data_dir("example-robot-data")
 PANDA = os.path.join(ERD, "robots/panda_description/urdf/panda.urdf")
 FINGERS = ("panda_leftfinger", "panda_rightfinger")
@@ -126,26 +128,7 @@ def test_mimic_offset_multiplier_and_chain_master(tmp_path):
         load_urdf(file, tip="a")
 
 
-PROBLEM = """\
-[robot]
-urdf_package = "example-robot-data"
-urdf = "robots/panda_description/urdf/panda.urdf"
-base = "panda_link0"
-tip = "panda_link8"
-max_vertices = 24
-locked_joints = {{ {locked} }}
-[motion]
-time = 2.0
-[motion.start]
-position = [-1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]
-[motion.goal]
-position = [1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]
-[path]
-knot_intervals = 8
-samples = 48
-[limits]
-jerk = [3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0]
-"""
+PROBLEM = panda_problem("locked_joints = {{ {locked} }}")
 
 
 def test_problem_file_key_round_trip_and_errors(tmp_path):

@@ -16,25 +16,9 @@ import pytest
 from growpath.problem import ProblemError, load_problem
 from growpath.urdf import _rpy
 
-PANDA = textwrap.dedent("""\
-    [robot]
-    urdf_package = "example-robot-data"
-    urdf = "robots/panda_description/urdf/panda.urdf"
-    base = "panda_link0"
-    tip = "panda_link8"
-    max_vertices = 24
-    [motion]
-    time = 2.0
-    [motion.start]
-    position = [-1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]
-    [motion.goal]
-    position = [1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]
-    [path]
-    knot_intervals = 8
-    samples = 48
-    [limits]
-    jerk = [3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0]
-    """)
+from panda_problem import panda_problem
+
+PANDA = panda_problem()
 
 BOOKSHELF = textwrap.dedent("""\
     name: bookshelf

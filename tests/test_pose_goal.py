@@ -16,30 +16,13 @@ from growpath import _core
 from growpath.problem import ProblemError, load_problem
 from growpath.urdf import _rpy, load_urdf, package_data_dir
 
+from panda_problem import panda_problem
+
 ERD = package_data_dir("example-robot-data")
 PANDA = os.path.join(ERD, "robots/panda_description/urdf/panda.urdf")
 START = [-1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]
 
-PROBLEM = """\
-[robot]
-urdf_package = "example-robot-data"
-urdf = "robots/panda_description/urdf/panda.urdf"
-base = "panda_link0"
-tip = "panda_link8"
-max_vertices = 24
-locked_joints = {{ panda_finger_joint1 = 0.03 }}
-[motion]
-time = 2.0
-[motion.start]
-position = [-1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]
-[motion.goal]
-pose = {{ {pose} }}
-[path]
-knot_intervals = 8
-samples = 48
-[limits]
-jerk = [3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0]
-"""
+PROBLEM = panda_problem("locked_joints = {{ panda_finger_joint1 = 0.03 }}", goal="pose = {{ {pose} }}")
 
 
 def pinocchio_frame(q, frame, opening=0.03):
