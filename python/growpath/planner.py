@@ -311,9 +311,9 @@ def global_search(problem: Problem, method: str | None = None, threads: int | No
     setting, 0 = all cores) and ranks the converged paths by J_d. ``on_solved(index)`` is called as
     each combination finishes. The result is the same, bit for bit, whatever the thread count.
     Raises :class:`InadmissibleProblem` first where :func:`check_problem` does."""
-    check_problem(problem, threads)
-    if problem.automatic is not None:
+    if problem.automatic is not None:  # checked there
         return automatic_search(problem, method, threads, on_solved=None if on_solved is None else (lambda _what: on_solved(-1)))
+    check_problem(problem, threads)
     planner = build_planner(problem)
     seeds = [o.seeds.tolist() for o in problem.obstacles]
     combinations = [list(c) for c in problem.combinations]
