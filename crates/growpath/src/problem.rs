@@ -6,6 +6,7 @@ use std::f64::consts::PI;
 use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::geometry::convex::ConvexBody;
+use crate::robot::inverse_kinematics::PoseTarget;
 use crate::robot::model::{park3r, RobotModel};
 use crate::path::spline::{local_basis, BoundaryState, LocalBasis, SplineSpace};
 
@@ -45,6 +46,21 @@ pub struct PlanningProblem {
     /// Every pair of bodies whose clearance is constrained / certified: each link body with
     /// each obstacle (link-major, then obstacle), then each body pair of the self-collision pairs.
     pairs: Vec<BodyPair>,
+    /// Tool-pose boundaries whose posture is a variable of the optimisation (`objective::
+    /// pose_goal`): `[start, goal]`, `None` where the boundary posture is the fixed
+    /// `start.position` / `goal.position` (there the initial value of the variable).
+    pub free_postures: [Option<PoseBoundary>; 2],
+}
+
+/// A boundary posture left free on a tool-pose manifold: the frame's pose at `t = 0` (start) or
+/// `t = T` (goal) is an equality constraint of the augmented Lagrangian, met to the tolerances.
+#[derive(Clone, Debug)]
+pub struct PoseBoundary {
+    pub target: PoseTarget,
+    /// Largest position error of the reached pose (m).
+    pub position_tolerance: f64,
+    /// Largest orientation error (the angle of `R(q) R*^T`, rad).
+    pub orientation_tolerance: f64,
 }
 
 /// Hard constraints of the constrained mode, imposed at every sample `t_m`.
@@ -79,6 +95,15 @@ impl HardConstraints {
     /// `clearance - CONTINUOUS_SLACK`, at least half the solved margin (so positive).
     pub fn certified_margin(&self) -> f64 {
         (self.clearance - CONTINUOUS_SLACK).max(0.5 * self.solved_margin())
+    }
+}
+
+impl HardConstraints {
+    /// The constraints a problem of the penalty mode gets with a free boundary posture: joint
+    /// limits (which the free posture must keep) and contact-free clearance (margin 0, the
+    /// penalty mode's `J_o = 0`); no velocity or torque limits.
+    pub fn for_free_postures() -> Self {
+        HardConstraints { joint_limits: true, velocity_limits: false, torque_limits: false, clearance: 0.0, tolerance: 1e-6 }
     }
 }
 
@@ -125,7 +150,7 @@ impl PlanningProblem {
         assert!(samples >= 1, "at least one sampling interval");
         let space = SplineSpace::new(knot_intervals, time);
         let sample_basis = (0..=samples).map(|m| local_basis(knot_intervals, knot_intervals as f64 * m as f64 / samples as f64)).collect();
-        let mut problem = PlanningProblem { model, obstacles, start, goal, limits, space, samples, sample_basis, self_collision_pairs: Vec::new(), constraints: None, pairs: Vec::new() };
+        let mut problem = PlanningProblem { model, obstacles, start, goal, limits, space, samples, sample_basis, self_collision_pairs: Vec::new(), constraints: None, pairs: Vec::new(), free_postures: [None, None] };
         problem.pairs = problem.build_pairs();
         problem
     }
@@ -146,6 +171,42 @@ impl PlanningProblem {
     pub fn with_constraints(mut self, constraints: Option<HardConstraints>) -> Self {
         self.constraints = constraints;
         self
+    }
+
+    /// The same problem with free boundary postures (`[start, goal]`, see [`PoseBoundary`]); their
+    /// initial values are `start.position` and `goal.position` (the IK solutions). A free
+    /// posture is a constraint, so a problem of the penalty mode becomes a constrained one with
+    /// [`HardConstraints::for_free_postures`] (documented in `objective::pose_goal`). Panics on
+    /// a frame that is not a link of the model.
+    pub fn with_free_postures(mut self, postures: [Option<PoseBoundary>; 2]) -> Self {
+        for p in postures.iter().flatten() {
+            assert!(p.target.link < self.dof(), "free posture: no link {}", p.target.link);
+            assert!(p.position_tolerance > 0.0 && p.orientation_tolerance > 0.0, "free posture: tolerances must be positive");
+        }
+        if postures.iter().any(Option::is_some) && self.constraints.is_none() {
+            self.constraints = Some(HardConstraints::for_free_postures());
+        }
+        self.free_postures = postures;
+        self
+    }
+
+    /// Whether a boundary posture is a variable of the optimisation.
+    pub fn has_free_postures(&self) -> bool {
+        self.free_postures.iter().any(Option::is_some)
+    }
+
+    /// Number of optimisation variables: the free coefficients, then `n` per free posture.
+    pub fn variable_len(&self) -> usize {
+        self.free_len() + self.dof() * self.free_postures.iter().flatten().count()
+    }
+
+    /// The same problem at the boundary postures `start` and `goal` (positions; velocities and
+    /// accelerations kept), the free postures still free (from there).
+    pub fn at_postures(&self, start: &[f64], goal: &[f64]) -> Self {
+        let mut problem = self.clone();
+        problem.start.position.copy_from_slice(start);
+        problem.goal.position.copy_from_slice(goal);
+        problem
     }
 
     fn build_pairs(&self) -> Vec<BodyPair> {

@@ -36,7 +36,7 @@ use crate::robot::kinematics::{forward_kinematics, KinematicsData};
 use crate::robot::lanes::{from_lanes, splat, F64x2, Real, SimdValue};
 use crate::robot::model::JointType;
 use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
-use crate::path::spline::{local_basis, LocalBasis, SUPPORT};
+use crate::path::spline::{local_basis, BoundaryState, LocalBasis, SUPPORT};
 use nalgebra::{Isometry3, Point3};
 
 /// Value of the objective and its two parts.
@@ -102,6 +102,9 @@ pub struct CostWorkspace {
     obstacles_near_arm: Vec<usize>,
     /// Exact pair evaluations (GJK runs) of the clearance constraints so far.
     pub pair_evaluations: u64,
+    /// Boundary states `[start, goal]` that replace the problem's in the expansion of the
+    /// coefficients (the free postures of `objective::pose_goal`); `None`: the problem's.
+    pub boundary: Option<[BoundaryState; 2]>,
 }
 
 impl CostWorkspace {
@@ -125,6 +128,7 @@ impl CostWorkspace {
             body_balls: Vec::with_capacity(problem.model.links.iter().map(|l| l.bodies.len()).sum()),
             obstacles_near_arm: Vec::with_capacity(problem.obstacles.len()),
             pair_evaluations: 0,
+            boundary: None,
         }
     }
 }
@@ -181,7 +185,22 @@ fn expand_all(problem: &PlanningProblem, free: &[f64], ws: &mut CostWorkspace) {
 fn expand_one(problem: &PlanningProblem, free: &[f64], ws: &mut CostWorkspace, joint: usize) {
     let space = problem.space();
     let (m, f) = (space.free_len(), space.full_len());
-    space.expand_joint(&free[joint * m..(joint + 1) * m], &problem.start, &problem.goal, joint, &mut ws.full[joint * f..(joint + 1) * f]);
+    let (start, goal) = match &ws.boundary {
+        Some([start, goal]) => (start, goal),
+        None => (&problem.start, &problem.goal),
+    };
+    space.expand_joint(&free[joint * m..(joint + 1) * m], start, goal, joint, &mut ws.full[joint * f..(joint + 1) * f]);
+}
+
+/// After an evaluation with gradient: the derivatives of the evaluated function with respect to
+/// the boundary positions `theta(0)` and `theta(T)` of every joint (exact, through the boundary
+/// elimination, `SplineSpace::pull_back_boundary_positions`), into `start` and `goal`.
+pub fn boundary_position_gradients(problem: &PlanningProblem, ws: &CostWorkspace, start: &mut [f64], goal: &mut [f64]) {
+    let space = problem.space();
+    let f = space.full_len();
+    for joint in 0..problem.dof() {
+        (start[joint], goal[joint]) = space.pull_back_boundary_positions(&ws.full_gradient[joint * f..(joint + 1) * f]);
+    }
 }
 
 /// Joint positions and time derivatives at sample `m` (eqs. (5), (7)-(9)) of the full
@@ -612,12 +631,16 @@ pub struct AugmentedTerms {
     pub instants: Vec<ConstraintInstant>,
     /// BFGS's inverse-Hessian approximation at the end of the last run (warm start of the next).
     pub inverse_hessian: Option<nalgebra::DMatrix<f64>>,
+    /// Multipliers of the pose equality constraints of free boundary postures
+    /// (`objective::pose_goal`; empty without free postures).
+    pub pose_multipliers: Vec<f64>,
 }
 
 impl AugmentedTerms {
     /// Zero multipliers for the samples' constraints, no instants.
     pub fn new(problem: &PlanningProblem, rho: f64) -> Self {
-        AugmentedTerms { multipliers: vec![0.0; constraints_per_sample(problem) * (problem.samples() + 1)], rho, instants: Vec::new(), inverse_hessian: None }
+        let pose_multipliers = vec![0.0; crate::objective::pose_goal::pose_constraint_count(problem)];
+        AugmentedTerms { multipliers: vec![0.0; constraints_per_sample(problem) * (problem.samples() + 1)], rho, instants: Vec::new(), inverse_hessian: None, pose_multipliers }
     }
 
     /// Number of constraints (and multipliers): the samples' and the instants'.
@@ -1098,7 +1121,7 @@ mod tests {
             let problem = problem.with_constraints(Some(HardConstraints { clearance: 0.05, ..HardConstraints::default() }));
             let count = constraints_per_sample(&problem) * (samples + 1);
             // (g is about -0.8 for the torques here: multipliers up to 18.5 make lambda + rho g > 0.)
-            let terms = AugmentedTerms { multipliers: (0..count).map(|i| 0.5 + 3.0 * (i % 7) as f64).collect(), rho: 10.0, instants: Vec::new(), inverse_hessian: None };
+            let terms = AugmentedTerms { multipliers: (0..count).map(|i| 0.5 + 3.0 * (i % 7) as f64).collect(), rho: 10.0, instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() };
             let mut ws = CostWorkspace::new(&problem);
             let (mut values, mut reference_values) = (vec![0.0; count], vec![0.0; count]);
             let value = evaluate_augmented(&problem, &free, &terms, &mut ws, Some(&mut side_by_side), Some(&mut values));

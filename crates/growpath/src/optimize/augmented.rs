@@ -30,10 +30,16 @@
 //! squared violation counted at least `1e-2`. The loop gives up after 6 outer iterations without
 //! the measure falling below 0.9 of its best (a local minimum of the violation: reported as not
 //! converged, like a path of the penalty mode that keeps `J_o` above its tolerance).
+//!
+//! Free boundary postures (`objective::pose_goal`): the variables are the free coefficients
+//! followed by the free postures (from the problem's boundary positions), the pose errors are
+//! equality constraints `h = 0` with `lambda <- lambda + rho h` and `|h|` in the measure `V`, and
+//! `converged` also needs each reached pose within its tolerances (`PathSolution::postures`).
 
 use crate::optimize::bfgs::{minimize_from, Objective};
-use crate::objective::cost::{constraint_family, constraints_per_sample, evaluate_augmented, AugmentedTerms, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
-use crate::optimize::solution::{bfgs_options, ConstraintReport, OptimizerOptions, PathSolution, PenaltyRun};
+use crate::objective::cost::{constraint_family, constraints_per_sample, AugmentedTerms, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
+use crate::objective::pose_goal::{evaluate_with_free_postures, initial_variables, pose_constraint_count, pose_constraint_values, postures, reached_pose_error};
+use crate::optimize::solution::{bfgs_options, BoundaryPostures, ConstraintReport, OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
 
 /// The outer loop gives up (infeasible local minimum) after this many outer iterations without
@@ -48,10 +54,10 @@ struct AugmentedCost<'a> {
 
 impl Objective for AugmentedCost<'_> {
     fn value(&mut self, x: &[f64]) -> f64 {
-        evaluate_augmented(self.problem, x, &self.terms, &mut self.workspace, None, None).total
+        evaluate_with_free_postures(self.problem, x, &self.terms, &mut self.workspace, None, None).total
     }
     fn value_and_gradient(&mut self, x: &[f64], gradient: &mut [f64]) -> CostValue {
-        evaluate_augmented(self.problem, x, &self.terms, &mut self.workspace, Some(gradient), None)
+        evaluate_with_free_postures(self.problem, x, &self.terms, &mut self.workspace, Some(gradient), None)
     }
 
     /// Central differences with the relative steps of [`KINK_STEPS`] (as the penalty loop's
@@ -68,7 +74,7 @@ impl Objective for AugmentedCost<'_> {
             probe[i] = x[i];
             gradient[i] = (plus - minus) / (2.0 * step);
         }
-        Some(evaluate_augmented(self.problem, x, &self.terms, &mut self.workspace, None, None))
+        Some(evaluate_with_free_postures(self.problem, x, &self.terms, &mut self.workspace, None, None))
     }
 }
 
@@ -78,7 +84,7 @@ const KINK_STEPS: [f64; 3] = [1e-7, 1e-5, 1e-3];
 
 /// The constraint values at `x` (tightened, scaled) with the current terms.
 fn values_at(objective: &mut AugmentedCost, x: &[f64], values: &mut [f64]) -> CostValue {
-    evaluate_augmented(objective.problem, x, &objective.terms, &mut objective.workspace, None, Some(values))
+    evaluate_with_free_postures(objective.problem, x, &objective.terms, &mut objective.workspace, None, Some(values))
 }
 
 /// The report of the original constraints from tightened values (the samples' and the instants').
@@ -121,7 +127,9 @@ pub fn solve_path_augmented(problem: &PlanningProblem, start: &[f64], options: &
 pub fn solve_path_augmented_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, terms: Option<AugmentedTerms>) -> PathSolution {
     let hard = problem.constraints.clone().unwrap_or_default();
     let warm = terms.is_some();
-    let terms = terms.unwrap_or_else(|| AugmentedTerms::new(problem, 1.0));
+    let mut terms = terms.unwrap_or_else(|| AugmentedTerms::new(problem, 1.0));
+    terms.pose_multipliers.resize(pose_constraint_count(problem), 0.0);
+    let start = &initial_variables(problem, start)[..];
     let count = terms.constraint_count();
     let mut objective = AugmentedCost { problem, workspace: CostWorkspace::new(problem), terms };
     let mut values = vec![0.0; count];
@@ -152,6 +160,10 @@ pub fn solve_path_augmented_with(problem: &PlanningProblem, start: &[f64], optio
             *lambda = (*lambda + rho * g).max(0.0);
             measure = measure.max((-g).min(*lambda / rho).abs());
         }
+        for (lambda, h) in objective.terms.pose_multipliers.iter_mut().zip(pose_constraint_values(problem, &x, hard.tolerance)) {
+            *lambda += rho * h;
+            measure = measure.max(h.abs());
+        }
         let mut report = report(problem, &values, &objective.terms, runs.len(), rho);
         let done = measure <= hard.tolerance && run_converged;
         if measure < 0.9 * best_measure {
@@ -163,8 +175,12 @@ pub fn solve_path_augmented_with(problem: &PlanningProblem, start: &[f64], optio
         if done || runs.len() >= options.max_outer_iterations || stalled >= STALL_LIMIT {
             let worst = report.max_violation.iter().cloned().fold(0.0, f64::max);
             let worst_family = CONSTRAINT_FAMILIES[report.max_violation.iter().enumerate().fold(0, |b, (i, v)| if *v > report.max_violation[b] { i } else { b })];
-            let converged = report.feasible && run_converged && done;
-            let message = if converged {
+            let reached = reached_postures(problem, &x);
+            let poses_met = reached.as_ref().is_none_or(|r| r.within_tolerance);
+            let converged = report.feasible && run_converged && done && poses_met;
+            let message = if !poses_met {
+                format!("the pose of a free boundary posture is not reached to its tolerance after {} outer iterations: {}", runs.len(), describe_pose_errors(reached.as_ref().unwrap()))
+            } else if converged {
                 format!("hard constraints met (augmented Lagrangian, {} outer iterations, largest violation {worst:.1e})", runs.len())
             } else if !report.feasible {
                 format!("hard constraints not met after {} outer iterations: largest violation {worst:.3e} ({worst_family}) above the tolerance {:.0e}", runs.len(), hard.tolerance)
@@ -174,13 +190,38 @@ pub fn solve_path_augmented_with(problem: &PlanningProblem, start: &[f64], optio
             // `total` with the multipliers the last run used would differ; report J_d + psi now.
             report.pair_evaluations = objective.workspace.pair_evaluations;
             report.evaluations = runs.iter().map(|r| r.bfgs.evaluations as u64).sum();
-            return PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(report), terms: Some(objective.terms) };
+            x.truncate(problem.free_len());
+            return PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(report), terms: Some(objective.terms), postures: reached };
         }
         if measure > 0.25 * previous_measure {
             objective.terms.rho = (rho * 10.0).min(1e12);
         }
         previous_measure = measure;
     }
+}
+
+/// The boundary postures at the variables `x` and their reached pose errors (`None` without free
+/// postures).
+fn reached_postures(problem: &PlanningProblem, x: &[f64]) -> Option<BoundaryPostures> {
+    if !problem.has_free_postures() {
+        return None;
+    }
+    let [start, goal] = postures(problem, x);
+    let mut pose_errors = [None, None];
+    let mut within_tolerance = true;
+    for (end, free) in problem.free_postures.iter().enumerate() {
+        if let Some(boundary) = free {
+            let (position, orientation) = reached_pose_error(&problem.model, boundary, if end == 0 { &start } else { &goal });
+            within_tolerance &= position <= boundary.position_tolerance && orientation <= boundary.orientation_tolerance;
+            pose_errors[end] = Some((position, orientation));
+        }
+    }
+    Some(BoundaryPostures { start, goal, pose_errors, within_tolerance })
+}
+
+fn describe_pose_errors(postures: &BoundaryPostures) -> String {
+    let parts: Vec<String> = ["start", "goal"].iter().zip(&postures.pose_errors).filter_map(|(name, e)| e.map(|(p, o)| format!("{name} {p:.2e} m, {o:.2e} rad"))).collect();
+    parts.join("; ")
 }
 
 #[cfg(test)]
@@ -232,7 +273,7 @@ pub(crate) mod tests {
         p.limits.torque = vec![1000.0, 150.0, 50.0];
         let x: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
         let count = constraints_per_sample(&p) * (p.samples() + 1);
-        let terms = AugmentedTerms { multipliers: (0..count).map(|i| if i % 3 == 0 { 0.3 } else { 0.0 }).collect(), rho: 50.0, instants: Vec::new(), inverse_hessian: None };
+        let terms = AugmentedTerms { multipliers: (0..count).map(|i| if i % 3 == 0 { 0.3 } else { 0.0 }).collect(), rho: 50.0, instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() };
         assert_gradient_matches_central_differences(&p, &x, &terms, "torque limits");
     }
 
@@ -247,7 +288,7 @@ pub(crate) mod tests {
             let p = p.with_self_collision(vec![(0, 2)]);
             let x: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
             let count = constraints_per_sample(&p) * (p.samples() + 1);
-            let terms = AugmentedTerms { multipliers: vec![0.5; count], rho: 50.0, instants: Vec::new(), inverse_hessian: None };
+            let terms = AugmentedTerms { multipliers: vec![0.5; count], rho: 50.0, instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() };
             let mut ws = CostWorkspace::new(&p);
             let mut values = vec![0.0; count];
             let value = evaluate_augmented(&p, &x, &terms, &mut ws, None, Some(&mut values));

@@ -26,7 +26,9 @@ pub fn solve_path(problem: &PlanningProblem, options: &OptimizerOptions) -> Path
 /// augmented Lagrangian from its optimum.
 pub fn solve_path_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
     if problem.constraints.is_some() && options.penalty_warm_start {
-        let unconstrained = problem.clone().with_constraints(None);
+        // (Free boundary postures stay at their initial values, the IK solutions, here.)
+        let mut unconstrained = problem.clone().with_constraints(None);
+        unconstrained.free_postures = [None, None];
         let warm = solve_path_from(&unconstrained, start, options);
         let mut solution = solve_path_augmented(problem, &warm.free, options);
         let mut runs = warm.runs;
@@ -66,5 +68,35 @@ mod tests {
         let traj = crate::objective::cost::sample_trajectory(&p, &solution.free, &mut ws);
         let peak = traj.velocity.iter().map(|v| v[0].abs()).fold(0.0, f64::max);
         assert!(peak <= 2.5 && peak > 2.5 * (1.0 - 1e-4), "peak |qd_1| = {peak}");
+    }
+
+    #[test]
+    fn a_free_goal_posture_meets_the_pose_and_lowers_j_d() {
+        use crate::problem::PoseBoundary;
+        use crate::robot::inverse_kinematics::{frame_pose, PoseTarget};
+        // A frame on the second link: its pose fixes joints 1 and 2 and leaves joint 3 to J_d.
+        let fixed = problem();
+        let offset = nalgebra::Isometry3::translation(0.2, 0.0, 0.1);
+        let target = PoseTarget { link: 1, offset, pose: frame_pose(&fixed.model, 1, &offset, &fixed.goal.position) };
+        let free = fixed.clone().with_free_postures([None, Some(PoseBoundary { target: target.clone(), position_tolerance: 1e-6, orientation_tolerance: 1e-6 })]);
+        let options = OptimizerOptions::default();
+        let (at_ik, chosen) = (solve_path(&fixed, &options), solve_path(&free, &options));
+        assert!(at_ik.converged && chosen.converged, "{} / {}", at_ik.message, chosen.message);
+        let postures = chosen.postures.clone().expect("the solved postures");
+        assert!(postures.within_tolerance, "{postures:?}");
+        let reached = frame_pose(&free.model, 1, &offset, &postures.goal);
+        assert!((reached.translation.vector - target.pose.translation.vector).norm() <= 1e-6);
+        assert!(reached.rotation.angle_to(&target.pose.rotation) <= 1e-6);
+        assert_eq!(postures.start, free.start.position);
+        assert!((postures.goal[2] - fixed.goal.position[2]).abs() > 1e-2, "joint 3 moved: {:?}", postures.goal);
+        assert!(chosen.cost.dynamic < at_ik.cost.dynamic * (1.0 - 1e-3), "J_d free {} vs fixed {}", chosen.cost.dynamic, at_ik.cost.dynamic);
+        // The path ends at the solved posture, at rest.
+        let at = chosen.problem_at_postures(&free);
+        let mut ws = CostWorkspace::new(&at);
+        let traj = crate::objective::cost::sample_trajectory(&at, &chosen.free, &mut ws);
+        let last = traj.position.last().unwrap();
+        assert!(last.iter().zip(&postures.goal).all(|(a, b)| (a - b).abs() < 1e-12), "{last:?} vs {:?}", postures.goal);
+        assert!(traj.velocity.last().unwrap().iter().all(|v| v.abs() < 1e-9));
+        println!("J_d fixed at IK {:.6}, free {:.6}; goal {:?} -> {:?}", at_ik.cost.dynamic, chosen.cost.dynamic, fixed.goal.position, postures.goal);
     }
 }

@@ -70,11 +70,11 @@ pub fn penalty_loop(problem: &PlanningProblem, start: &[f64], options: &Optimize
                 (_, true) => format!("J_o within tolerance (penalty loop (12)); last BFGS run: {}", status.message()),
                 (_, false) => format!("J_o within tolerance, but the last BFGS run stopped early: {}", status.message()),
             };
-            return PathSolution { free: x, cost, initial_cost, runs, converged: run_converged, message, constraints: None, terms: None };
+            return PathSolution { free: x, cost, initial_cost, runs, converged: run_converged, message, constraints: None, terms: None, postures: None };
         }
         if runs.len() >= options.max_bfgs_runs {
             let message = format!("J_o = {:.3e} still above the tolerance {:.1e} after {} BFGS runs", cost.obstacle, options.obstacle_tolerance, runs.len());
-            return PathSolution { free: x, cost, initial_cost, runs, converged: false, message, constraints: None, terms: None };
+            return PathSolution { free: x, cost, initial_cost, runs, converged: false, message, constraints: None, terms: None, postures: None };
         }
         objective.obstacle_weight *= options.penalty_factor;
     }

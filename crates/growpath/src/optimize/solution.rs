@@ -84,6 +84,31 @@ pub struct PathSolution {
     /// The augmented Lagrangian's final multipliers, `rho`, constraint instants and BFGS state
     /// (constrained mode), from which a re-solve continues.
     pub terms: Option<crate::objective::cost::AugmentedTerms>,
+    /// The boundary postures the path ends at, when a posture was free (`objective::pose_goal`).
+    pub postures: Option<BoundaryPostures>,
+}
+
+impl PathSolution {
+    /// The problem whose boundary positions are this path's: `problem` itself, or with free
+    /// postures a copy at the solved postures (what sampling or certifying the path needs).
+    pub fn problem_at_postures<'a>(&self, problem: &'a crate::problem::PlanningProblem) -> std::borrow::Cow<'a, crate::problem::PlanningProblem> {
+        match &self.postures {
+            Some(p) => std::borrow::Cow::Owned(problem.at_postures(&p.start, &p.goal)),
+            None => std::borrow::Cow::Borrowed(problem),
+        }
+    }
+}
+
+/// The boundary postures of a solve with free postures, and how well they meet their poses.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BoundaryPostures {
+    /// `theta(0)` and `theta(T)` of the path (a fixed one is the problem's).
+    pub start: Vec<f64>,
+    pub goal: Vec<f64>,
+    /// `(|e_pos| m, |e_rot| rad)` of each free posture's frame (`[start, goal]`; `None`: fixed).
+    pub pose_errors: [Option<(f64, f64)>; 2],
+    /// Every free posture's errors within its tolerances.
+    pub within_tolerance: bool,
 }
 
 /// How well a path meets the hard constraints.

@@ -191,6 +191,18 @@ impl SplineSpace {
         free_gradient[k - 2] += tail_free[1];
     }
 
+    /// Chain rule through the elimination to the boundary positions: from the gradient with
+    /// respect to a joint's full coefficient row to `(d/d theta(0), d/d theta(T))` of that joint
+    /// (the boundary velocities and accelerations held). The eliminated coefficients are affine in
+    /// the boundary state (`[C_a, C_a+1, C_a+2] = from_state [theta, ...] + from_free [...]`), so
+    /// this is exact: the first column of `from_state` against the three eliminated entries.
+    pub fn pull_back_boundary_positions(&self, full_gradient: &[f64]) -> (f64, f64) {
+        let k = self.knot_intervals;
+        let head = Vector3::new(full_gradient[0], full_gradient[1], full_gradient[2]);
+        let tail = Vector3::new(full_gradient[k + 2], full_gradient[k + 3], full_gradient[k + 4]);
+        (self.start.from_state.column(0).dot(&head), self.end.from_state.column(0).dot(&tail))
+    }
+
     /// Joint value and time derivatives up to the third at path parameter `s`, from a full row.
     pub fn evaluate_row(&self, full: &[f64], s: f64) -> [f64; 4] {
         self.evaluate_basis(full, &local_basis(self.knot_intervals, s))

@@ -64,7 +64,7 @@ pub struct IkSolution {
 
 /// The frame's pose at `q`, and the 6 x n geometric Jacobian (linear rows first) of the frame's
 /// origin velocity and angular velocity.
-fn frame_pose_and_jacobian(model: &RobotModel, data: &mut KinematicsData, target: &PoseTarget, q: &[f64]) -> (Isometry3<f64>, DMatrix<f64>) {
+pub fn frame_pose_and_jacobian(model: &RobotModel, data: &mut KinematicsData, target: &PoseTarget, q: &[f64]) -> (Isometry3<f64>, DMatrix<f64>) {
     forward_kinematics(model, data, q);
     let pose = data.link_pose(target.link) * target.offset;
     let origin = pose.translation.vector;

@@ -386,6 +386,10 @@ fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, opt
     let certify_options = CertifyOptions::for_problem(problem);
     let h = problem.time() / problem.samples() as f64;
     for _ in 0..MAX_INSTANT_ROUNDS {
+        // With free boundary postures, the path ends where the solve left them (and a re-solve
+        // frees them again from there).
+        let at_postures = solution.problem_at_postures(problem);
+        let problem: &PlanningProblem = &at_postures;
         let certificate = certify(problem, &solution.free, &certify_options);
         if certificate.certified || certificate.violations.is_empty() || !solution.converged {
             break;

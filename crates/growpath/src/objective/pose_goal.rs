@@ -1,0 +1,293 @@
+//! Free boundary postures of tool-pose goals: the posture at `t = T` (and at `t = 0` for a
+//! `[motion.start] pose`) is a variable of the optimisation, constrained to put a frame at the
+//! requested pose, so that `J_d` chooses the posture on the pose's manifold (for the Panda's 7
+//! joints and a 6-D pose, a curve of self-motions) instead of the IK solution.
+//!
+//! Variables: `x = [C (the free coefficients, n (k - 1)) | q_start (n, if free) | q_goal (n, if
+//! free)]` ([`PlanningProblem::variable_len`]). A boundary position enters the path only through
+//! the boundary elimination of eq. (6) (`[C_k, C_k+1, C_k+2] = from_state [theta(T), 0, 0] +
+//! from_free [C_k-2, C_k-1]` at rest), which is affine, so the gradient of `J_d` and of every
+//! sampled constraint with respect to `q_goal` is the chain rule through the same elimination
+//! (`SplineSpace::pull_back_boundary_positions`): exact, with no new sweep over the samples.
+//! The cost is evaluated by `cost::evaluate_augmented` with the boundary states replaced in the
+//! workspace (`CostWorkspace::boundary`), so the samples at `t = 0` and `t = T` (which are the
+//! boundary postures) carry the joint limits and the clearance margin of the posture too.
+//!
+//! Constraints: the pose error `e(q) = (p(q) - p*, log(R(q) R*^T))` (position in m, rotation
+//! vector in the world frame, rad) is six equality constraints `h_i = s_i e_i = 0` of the
+//! Powell-Hestenes-Rockafellar augmented Lagrangian (`psi = lambda h + rho h^2 / 2`, update
+//! `lambda <- lambda + rho h`; `optimize::augmented`), scaled by `s_i = sqrt(3) tol / tol_i`
+//! (`tol` the constraints' tolerance, `tol_i` the pose's position or orientation tolerance):
+//! the augmented Lagrangian stops at `|h_i| <= tol`, which then means `|e_pos| <= tol_pos` and
+//! `|e_rot| <= tol_rot`. Equalities rather than `|e| <= tol_i` inequalities: the tolerances
+//! default to 1e-6 and an inequality that tight is as stiff as an equality, with a kink. The
+//! Jacobian: `de_pos/dq = J_v` (the frame origin's linear velocity per joint, from the joint
+//! twists), `de_rot/dq = J_l^-1(e_rot) J_w` with `J_l^-1(phi) = I - [phi]/2 + (1/theta^2 -
+//! (1 + cos theta) / (2 theta sin theta)) [phi]^2`, the inverse left Jacobian of SO(3) (`dE =
+//! [w] E dt` for `E = R R*^T`), exact away from `theta = pi`.
+//!
+//! A free posture is a constraint, so a problem of the paper's penalty mode with one is solved
+//! in the constrained mode (`PlanningProblem::with_free_postures`, `HardConstraints::
+//! for_free_postures`: joint limits and contact-free clearance, no velocity or torque limits).
+//! The penalty warm start (`optimize::local_solve`) keeps the postures at their initial values
+//! (the IK solutions); the augmented Lagrangian then frees them.
+
+use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
+
+use crate::objective::cost::{boundary_position_gradients, evaluate_augmented, AugmentedTerms, CostValue, CostWorkspace};
+use crate::problem::{PlanningProblem, PoseBoundary};
+use crate::robot::inverse_kinematics::frame_pose_and_jacobian;
+use crate::robot::kinematics::KinematicsData;
+use crate::robot::model::RobotModel;
+
+/// Pose constraints per free posture (position, then orientation).
+pub const POSE_CONSTRAINTS: usize = 6;
+
+/// Number of pose equality constraints of a problem (six per free posture).
+pub fn pose_constraint_count(problem: &PlanningProblem) -> usize {
+    POSE_CONSTRAINTS * problem.free_postures.iter().flatten().count()
+}
+
+/// `J_l^-1(phi)`, the inverse left Jacobian of SO(3) at the rotation vector `phi`.
+fn left_jacobian_inverse(phi: &Vector3<f64>) -> Matrix3<f64> {
+    let theta = phi.norm();
+    let k = phi.cross_matrix();
+    // 1/theta^2 - (1 + cos)/(2 theta sin) = 1/12 + theta^2/720 + O(theta^4).
+    let c = if theta < 1e-4 { 1.0 / 12.0 + theta * theta / 720.0 } else { 1.0 / (theta * theta) - (1.0 + theta.cos()) / (2.0 * theta * theta.sin()) };
+    Matrix3::identity() - 0.5 * k + c * k * k
+}
+
+/// The pose error `e(q) = (p(q) - p*, log(R(q) R*^T))` of a boundary's frame and its Jacobian
+/// `de/dq` (6 x n, position rows first).
+pub fn pose_error_with_jacobian(model: &RobotModel, boundary: &PoseBoundary, q: &[f64]) -> (Vector6<f64>, DMatrix<f64>) {
+    let mut data = KinematicsData::new(model);
+    let (pose, mut jacobian) = frame_pose_and_jacobian(model, &mut data, &boundary.target, q);
+    let position = pose.translation.vector - boundary.target.pose.translation.vector;
+    let rotation: Vector3<f64> = (pose.rotation * boundary.target.pose.rotation.inverse()).scaled_axis();
+    let to_log = left_jacobian_inverse(&rotation);
+    for j in 0..model.dof() {
+        let w = Vector3::new(jacobian[(3, j)], jacobian[(4, j)], jacobian[(5, j)]);
+        jacobian.fixed_view_mut::<3, 1>(3, j).copy_from(&(to_log * w));
+    }
+    (Vector6::new(position.x, position.y, position.z, rotation.x, rotation.y, rotation.z), jacobian)
+}
+
+/// Reached pose errors `(|e_pos| m, |e_rot| rad)` of a boundary at `q`.
+pub fn reached_pose_error(model: &RobotModel, boundary: &PoseBoundary, q: &[f64]) -> (f64, f64) {
+    let (e, _) = pose_error_with_jacobian(model, boundary, q);
+    (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm())
+}
+
+/// The scales `s_i = sqrt(3) tolerance / tol_i` of the six constraints of a boundary.
+fn constraint_scales(boundary: &PoseBoundary, tolerance: f64) -> [f64; POSE_CONSTRAINTS] {
+    let (p, r) = (3f64.sqrt() * tolerance / boundary.position_tolerance, 3f64.sqrt() * tolerance / boundary.orientation_tolerance);
+    [p, p, p, r, r, r]
+}
+
+/// The boundary postures `[q_start, q_goal]` of the variables `x`: a free one from `x`, a fixed
+/// one the problem's.
+pub fn postures(problem: &PlanningProblem, x: &[f64]) -> [Vec<f64>; 2] {
+    let n = problem.dof();
+    let mut offset = problem.free_len();
+    let fixed = [&problem.start.position, &problem.goal.position];
+    let mut out = [Vec::new(), Vec::new()];
+    for (end, free) in problem.free_postures.iter().enumerate() {
+        out[end] = match free {
+            Some(_) => {
+                offset += n;
+                x[offset - n..offset].to_vec()
+            }
+            None => fixed[end].clone(),
+        };
+    }
+    out
+}
+
+/// The variables of a solve from the free coefficients `coefficients`: they, then the problem's
+/// boundary positions of the free postures (their initial values).
+pub fn initial_variables(problem: &PlanningProblem, coefficients: &[f64]) -> Vec<f64> {
+    assert_eq!(coefficients.len(), problem.free_len(), "initial_variables: expected the free coefficients");
+    let mut x = coefficients.to_vec();
+    for (end, free) in problem.free_postures.iter().enumerate() {
+        if free.is_some() {
+            x.extend_from_slice(if end == 0 { &problem.start.position } else { &problem.goal.position });
+        }
+    }
+    x
+}
+
+/// The scaled pose constraint values `h` at `x` (six per free posture, start first).
+pub fn pose_constraint_values(problem: &PlanningProblem, x: &[f64], tolerance: f64) -> Vec<f64> {
+    let q = postures(problem, x);
+    let mut out = Vec::with_capacity(pose_constraint_count(problem));
+    for (end, free) in problem.free_postures.iter().enumerate() {
+        if let Some(boundary) = free {
+            let (e, _) = pose_error_with_jacobian(&problem.model, boundary, &q[end]);
+            out.extend(constraint_scales(boundary, tolerance).iter().zip(e.iter()).map(|(s, e)| s * e));
+        }
+    }
+    out
+}
+
+/// The augmented-Lagrangian function of the constrained mode over the variables `x` (the free
+/// coefficients, then the free postures): `cost::evaluate_augmented` at the boundary postures of
+/// `x`, plus the pose terms `sum lambda h + rho h^2 / 2`, with its exact gradient; `values` are
+/// `evaluate_augmented`'s (the sampled constraints and instants). Without free postures it is
+/// `evaluate_augmented`, bit for bit.
+pub fn evaluate_with_free_postures(problem: &PlanningProblem, x: &[f64], terms: &AugmentedTerms, ws: &mut CostWorkspace, gradient: Option<&mut [f64]>, values: Option<&mut [f64]>) -> CostValue {
+    if !problem.has_free_postures() {
+        return evaluate_augmented(problem, x, terms, ws, gradient, values);
+    }
+    let (n, c) = (problem.dof(), problem.free_len());
+    assert_eq!(x.len(), problem.variable_len(), "evaluate_with_free_postures: x has the wrong length");
+    let [q_start, q_goal] = postures(problem, x);
+    let (mut start, mut goal) = (problem.start.clone(), problem.goal.clone());
+    start.position.clone_from(&q_start);
+    goal.position.clone_from(&q_goal);
+    ws.boundary = Some([start, goal]);
+    let coefficients = &x[..c];
+    let mut value;
+    let mut gradient = gradient;
+    match gradient.as_deref_mut() {
+        Some(g) => {
+            let (g_coefficients, g_postures) = g.split_at_mut(c);
+            value = evaluate_augmented(problem, coefficients, terms, ws, Some(g_coefficients), values);
+            let (mut g_start, mut g_goal) = (vec![0.0; n], vec![0.0; n]);
+            boundary_position_gradients(problem, ws, &mut g_start, &mut g_goal);
+            let mut offset = 0;
+            for (end, free) in problem.free_postures.iter().enumerate() {
+                if free.is_some() {
+                    g_postures[offset..offset + n].copy_from_slice(if end == 0 { &g_start } else { &g_goal });
+                    offset += n;
+                }
+            }
+        }
+        None => value = evaluate_augmented(problem, coefficients, terms, ws, None, values),
+    }
+    ws.boundary = None;
+    let tolerance = problem.constraints.as_ref().map_or(1e-6, |h| h.tolerance);
+    let (mut slot, mut offset) = (0, c);
+    for (end, free) in problem.free_postures.iter().enumerate() {
+        let Some(boundary) = free else { continue };
+        let q = if end == 0 { &q_start } else { &q_goal };
+        let (e, jacobian) = pose_error_with_jacobian(&problem.model, boundary, q);
+        for (i, s) in constraint_scales(boundary, tolerance).iter().enumerate() {
+            let h = s * e[i];
+            let lambda = terms.pose_multipliers[slot + i];
+            value.total += lambda * h + 0.5 * terms.rho * h * h;
+            if let Some(g) = gradient.as_deref_mut() {
+                let d = (lambda + terms.rho * h) * s;
+                for j in 0..n {
+                    g[offset + j] += d * jacobian[(i, j)];
+                }
+            }
+        }
+        slot += POSE_CONSTRAINTS;
+        offset += n;
+    }
+    value
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::path::spline::{initial_guess, BoundaryState};
+    use crate::problem::{ActuatorLimits, HardConstraints, Obstacle};
+    use crate::robot::inverse_kinematics::{frame_pose, PoseTarget};
+    use crate::robot::model::park3r;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+
+    fn offset() -> Isometry3<f64> {
+        Isometry3::from_parts(Translation3::new(0.3, 0.05, 0.0), UnitQuaternion::from_euler_angles(0.2, -0.1, 0.3))
+    }
+
+    /// park3r from rest to rest with the goal a pose of a frame on link 3 (reached at `q_goal`),
+    /// a box near the path, joint limits that bind, and the margin 0.05 m.
+    fn problem(start_free: bool) -> PlanningProblem {
+        let model = park3r();
+        let q_goal = vec![1.0, 0.5, 0.5];
+        let q_start = vec![-1.0, -0.5, -0.5];
+        let boundary = |q: &[f64]| PoseBoundary { target: PoseTarget { link: 2, offset: offset(), pose: frame_pose(&model, 2, &offset(), q) }, position_tolerance: 1e-6, orientation_tolerance: 1e-6 };
+        let cube = crate::geometry::convex::ConvexBody::cuboid(&Isometry3::identity(), &nalgebra::Vector3::new(0.1, 0.1, 0.1), nalgebra::Point3::origin());
+        let mut p = PlanningProblem::new(
+            model.clone(),
+            vec![Obstacle { name: "cube".into(), body: cube, pose: Isometry3::translation(0.7, 0.0, 0.9) }],
+            BoundaryState::at_rest(q_start.clone()),
+            BoundaryState::at_rest(q_goal.clone()),
+            ActuatorLimits { torque: vec![1000.0, 150.0, 50.0], velocity: vec![2.5, 12.0, 12.0], jerk: vec![1000.0; 3] },
+            1.0,
+            8,
+            24,
+        )
+        .with_constraints(Some(HardConstraints { clearance: 0.3, ..HardConstraints::default() }));
+        for joint in &mut p.model.joints {
+            (joint.lower, joint.upper) = (-3.0, 3.0);
+        }
+        p.with_free_postures([start_free.then(|| boundary(&q_start)), Some(boundary(&q_goal))])
+    }
+
+    #[test]
+    fn the_rotation_log_jacobian_matches_central_differences() {
+        let p = problem(false);
+        let boundary = p.free_postures[1].as_ref().unwrap();
+        // Away from the target (a rotation error of about 0.6 rad), and at it.
+        for q in [vec![0.7, 0.1, 0.9], vec![1.0, 0.5, 0.5]] {
+            let (_, jacobian) = pose_error_with_jacobian(&p.model, boundary, &q);
+            for j in 0..3 {
+                let h = 1e-6;
+                let (mut plus, mut minus) = (q.clone(), q.clone());
+                plus[j] += h;
+                minus[j] -= h;
+                let fd = (pose_error_with_jacobian(&p.model, boundary, &plus).0 - pose_error_with_jacobian(&p.model, boundary, &minus).0) / (2.0 * h);
+                for i in 0..6 {
+                    assert!((fd[i] - jacobian[(i, j)]).abs() <= 1e-8 * (1.0 + fd[i].abs()), "q {q:?}, row {i}, joint {j}: exact {} vs differences {}", jacobian[(i, j)], fd[i]);
+                }
+            }
+        }
+        assert!(reached_pose_error(&p.model, boundary, &[1.0, 0.5, 0.5]).0 < 1e-12);
+    }
+
+    #[test]
+    fn the_extended_gradient_matches_central_differences() {
+        for start_free in [false, true] {
+            let p = problem(start_free);
+            let coefficients = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+            // Postures off the pose (pose terms active) and coefficients off the initial guess.
+            let mut x = initial_variables(&p, &coefficients);
+            for (i, v) in x.iter_mut().enumerate() {
+                *v += 0.05 * ((i * 7) as f64).sin();
+            }
+            assert_eq!(x.len(), p.variable_len());
+            let mut terms = AugmentedTerms::new(&p, 50.0);
+            terms.multipliers.iter_mut().enumerate().for_each(|(i, m)| *m = if i % 3 == 0 { 0.4 } else { 0.0 });
+            terms.pose_multipliers.iter_mut().enumerate().for_each(|(i, m)| *m = 0.1 * i as f64 - 0.3);
+            let mut ws = CostWorkspace::new(&p);
+            let mut g = vec![0.0; x.len()];
+            let value = evaluate_with_free_postures(&p, &x, &terms, &mut ws, Some(&mut g), None);
+            assert!(value.total != value.dynamic);
+            for i in 0..x.len() {
+                let h = 1e-6;
+                let mut xp = x.clone();
+                xp[i] += h;
+                let fp = evaluate_with_free_postures(&p, &xp, &terms, &mut ws, None, None).total;
+                xp[i] -= 2.0 * h;
+                let fm = evaluate_with_free_postures(&p, &xp, &terms, &mut ws, None, None).total;
+                let fd = (fp - fm) / (2.0 * h);
+                assert!((fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "start free {start_free}, variable {i} of {}: exact {} vs differences {fd}", x.len(), g[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn without_free_postures_it_is_evaluate_augmented_bit_for_bit() {
+        let p = problem(false).with_free_postures([None, None]);
+        let x: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().map(|v| v + 0.01).collect();
+        let terms = AugmentedTerms::new(&p, 10.0);
+        let mut ws = CostWorkspace::new(&p);
+        let (mut a, mut b) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+        let va = evaluate_with_free_postures(&p, &x, &terms, &mut ws, Some(&mut a), None);
+        let vb = evaluate_augmented(&p, &x, &terms, &mut ws, Some(&mut b), None);
+        assert_eq!(va, vb);
+        assert_eq!(a, b);
+    }
+}
