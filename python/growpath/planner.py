@@ -116,6 +116,10 @@ class PathResult:
     #: ("seeds: ...", "initial path: joint 3 +", "centre seeds, initial path", "restart ...")
     path_class: int | None = None
     found_by: str | None = None
+    #: free boundary postures (growpath.problem.pose_goal): start and goal (the path's joint
+    #: vectors at t = 0 and T), pose_errors {"start", "goal": (position m, orientation rad) or
+    #: None for a fixed end}, within_tolerance
+    postures: dict | None = None
 
     @property
     def feasible(self) -> bool | None:
@@ -195,7 +199,24 @@ def build_planner(problem: Problem, combination: Sequence[int] | None = None, sa
         problem.time, problem.knot_intervals, problem.samples if samples is None else int(samples),
         self_collision_pairs=problem.self_collision_pairs(),
         constraints=None if c is None else (c.joint_limits, c.velocity_limits, c.torque_limits, c.clearance, c.tolerance),
+        free_start=_free_posture(problem.start), free_goal=_free_posture(problem.goal),
     )
+
+
+def _free_posture(state) -> tuple | None:
+    """A boundary's free posture as the native planner takes it, or None (a joint vector, or a
+    pose with ``free = false``)."""
+    return state.pose.native() if state.pose is not None and state.pose.free else None
+
+
+def at_postures(problem: Problem, solution: dict) -> Problem:
+    """The problem whose boundary positions are a solution's (its free postures solved), else
+    ``problem`` itself; its poses stay free, with the solved postures as initial values."""
+    postures = solution.get("postures")
+    if postures is None:
+        return problem
+    replace = lambda s, q: dataclasses.replace(s, position=_frozen(q))  # noqa: E731
+    return dataclasses.replace(problem, start=replace(problem.start, postures["start"]), goal=replace(problem.goal, postures["goal"]))
 
 
 def body_pair_count(problem: Problem, robot=None) -> int:
@@ -241,14 +262,17 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
     """Certifies a solution (for the problem's certified margin); in the constrained mode, where the
     native solve's constraint instants left an overlap between the samples, re-solves a converged
     solution with the sampling doubled (from its own coefficients), up to
-    ``constraints.refine_samples`` times. Returns (planner, solution, certificate, samples)."""
+    ``constraints.refine_samples`` times. With free boundary postures the path is certified (and
+    re-solved) at the postures the solve chose. Returns (planner, solution, certificate, samples)."""
+    planner = _planner_at_postures(problem, combination, planner, solution, samples)
     certificate = dict(planner.certify(np.asarray(solution["free"])))
     refinements = problem.constraints.refine_samples if problem.constraints is not None else 0
     while certificate["penetration"] is not None and refinements > 0 and solution["converged"]:
         refinements -= 1
         samples *= 2
-        planner = build_planner(problem, combination, samples=samples)
+        planner = build_planner(at_postures(problem, solution), combination, samples=samples)
         solution = planner.solve(start=np.asarray(solution["free"]).tolist(), **_options(problem, method))
+        planner = _planner_at_postures(problem, combination, planner, solution, samples)
         certificate = dict(planner.certify(np.asarray(solution["free"])))
     if problem.constraints is not None and not certificate["certified"]:
         solution = dict(solution)
@@ -262,6 +286,13 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
             solution["message"] = (f"{solution['message']}; clearance {1e3 * clearance:.3f} mm below the certified margin "
                                    f"{1e3 * certificate['required']:.3f} mm at t = {t:.4g} s ({pair})")
     return planner, solution, certificate, samples
+
+
+def _planner_at_postures(problem: Problem, combination, planner, solution: dict, samples: int):
+    """``planner``, or with free postures the planner of the problem at the solution's postures."""
+    if solution.get("postures") is None:
+        return planner
+    return build_planner(at_postures(problem, solution), combination, samples=samples)
 
 
 def _path_result(problem: Problem, planner, combination, solution: dict, certificate: dict | None = None,
@@ -284,6 +315,7 @@ def _path_result(problem: Problem, planner, combination, solution: dict, certifi
         constraints=None if solution.get("constraints") is None else _plain(solution["constraints"]),
         certificate=None if certificate is None else _plain(certificate),
         samples=problem.samples if samples is None else int(samples),
+        postures=None if solution.get("postures") is None else _plain(solution["postures"]),
     )
 
 

@@ -64,6 +64,7 @@ def _path_to_dict(path: PathResult) -> dict:
         "certificate": _json_safe(path.certificate),
         "class": path.path_class,
         "found_by": path.found_by,
+        "postures": path.postures,
     }
 
 
@@ -160,10 +161,24 @@ def search_from_dict(data: dict) -> SearchResult:
             samples=p.get("samples"),
             path_class=p.get("class"),
             found_by=p.get("found_by"),
+            postures=p.get("postures"),
         )
         for p in data["paths"]
     )
     return SearchResult(problem, str(data["method"]), paths, data["best"], float(data.get("wall_time_s", 0.0)), data.get("automatic"))
+
+
+def posture_notes(postures: dict) -> list[str]:
+    """The table's notes on free boundary postures: each free end's final posture and the
+    reached pose error."""
+    lines = []
+    for end in ("start", "goal"):
+        error = postures["pose_errors"].get(end)
+        if error is not None:
+            q = ", ".join(f"{x:.4f}" for x in postures[end])
+            lines.append(f"  free {end} posture [{q}]: pose reached to {error[0]:.1e} m, {error[1]:.1e} rad"
+                         f"{'' if postures['within_tolerance'] else ' (NOT within the tolerances)'}")
+    return lines
 
 
 # ---------------------------------------------------------------------------------------------
@@ -253,6 +268,8 @@ def table_data(result: SearchResult) -> dict:
             where = cert["penetration"] or cert["undecided"]
             what = "overlap" if cert["penetration"] else "not certified"
             notes.append(f"  continuous clearance: {what} at t = {where[0]:.4g} s ({where[1]})")
+    if best is not None and best.postures is not None:
+        notes.extend(posture_notes(best.postures))
     for p in result.paths:
         if not p.converged:
             notes.append(f"not converged: {p.label!r}: {p.message}")

@@ -7,7 +7,8 @@ use growpath::search::global_search::global_search_with_progress;
 use growpath::optimize::solution::{Method, OptimizerOptions, PathSolution};
 use growpath::search::admissible::{check_boundary_postures, check_memory, describe_pair, memory_available, ProblemSizes, SizeField};
 use growpath::search::certify::{certify, solve_path_certified, solve_path_certified_from, CertifyOptions};
-use growpath::problem::{ActuatorLimits, HardConstraints, Obstacle, PairOther, PlanningProblem};
+use growpath::problem::{ActuatorLimits, HardConstraints, Obstacle, PairOther, PlanningProblem, PoseBoundary};
+use growpath::robot::inverse_kinematics::PoseTarget;
 use growpath::path::spline::{initial_guess, BoundaryState};
 use nalgebra::Point3;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
@@ -25,6 +26,21 @@ type StateSpec = (Vec<f64>, Vec<f64>, Vec<f64>);
 /// body a list of vertices (a polytope) or a body spec dict (`convert`), whose seed the fourth
 /// entry replaces.
 type ObstacleSpec<'py> = (String, Bound<'py, PyAny>, [[f64; 4]; 4], [f64; 3]);
+/// A free boundary posture as (moving link index, 4x4 frame offset in that link, 4x4 target
+/// pose in the base frame, position tolerance m, orientation tolerance rad).
+type PoseSpec = (usize, [[f64; 4]; 4], [[f64; 4]; 4], f64, f64);
+
+fn pose_boundary(spec: Option<PoseSpec>, n: usize, what: &str) -> PyResult<Option<PoseBoundary>> {
+    let Some((link, offset, target, position_tolerance, orientation_tolerance)) = spec else { return Ok(None) };
+    if link >= n {
+        return Err(PyValueError::new_err(format!("{what}: link must be a moving link index 0..{}, got {link}", n - 1)));
+    }
+    if !(position_tolerance > 0.0 && orientation_tolerance > 0.0 && position_tolerance.is_finite() && orientation_tolerance.is_finite()) {
+        return Err(PyValueError::new_err(format!("{what}: tolerances must be positive, got {position_tolerance}, {orientation_tolerance}")));
+    }
+    let target = PoseTarget { link, offset: pose(offset, &format!("{what} offset"))?, pose: pose(target, &format!("{what} target"))? };
+    Ok(Some(PoseBoundary { target, position_tolerance, orientation_tolerance }))
+}
 
 /// The obstacle body of a spec, grown about `seed`.
 fn obstacle_body(body: &Bound<'_, PyAny>, seed: [f64; 3], what: &str) -> PyResult<ConvexBody> {
@@ -121,6 +137,18 @@ impl PyPlanner {
             c.set_item("evaluations", report.evaluations)?;
             d.set_item("constraints", c)?;
         }
+        if let Some(postures) = &solution.postures {
+            let p = PyDict::new(py);
+            p.set_item("start", postures.start.clone())?;
+            p.set_item("goal", postures.goal.clone())?;
+            let errors = PyDict::new(py);
+            for (name, e) in ["start", "goal"].iter().zip(&postures.pose_errors) {
+                errors.set_item(*name, e.map(|(position, orientation)| (position, orientation)))?;
+            }
+            p.set_item("pose_errors", errors)?;
+            p.set_item("within_tolerance", postures.within_tolerance)?;
+            d.set_item("postures", p)?;
+        }
         Ok(d)
     }
 
@@ -137,10 +165,14 @@ impl PyPlanner {
     #[new]
     /// `self_collision_pairs`: link index pairs (a, b), a < b, checked for self-collision;
     /// `constraints`: (joint_limits, velocity_limits, torque_limits, clearance, tolerance) for
-    /// the hard-constraint mode (augmented Lagrangian), None for the paper's penalty mode.
-    #[pyo3(signature = (robot, obstacles, start, goal, torque_limit, velocity_limit, jerk_limit, time, knot_intervals, samples, self_collision_pairs=Vec::new(), constraints=None))]
+    /// the hard-constraint mode (augmented Lagrangian), None for the paper's penalty mode;
+    /// `free_start` / `free_goal`: (link, offset, target, position tolerance, orientation
+    /// tolerance) of a tool pose whose boundary posture is a variable of the optimisation, from
+    /// the start / goal position (growpath::objective::pose_goal; a problem of the penalty mode
+    /// then gets the constraints `HardConstraints::for_free_postures`).
+    #[pyo3(signature = (robot, obstacles, start, goal, torque_limit, velocity_limit, jerk_limit, time, knot_intervals, samples, self_collision_pairs=Vec::new(), constraints=None, free_start=None, free_goal=None))]
     #[allow(clippy::too_many_arguments)]
-    fn new(robot: &PyRobot, obstacles: Vec<ObstacleSpec<'_>>, start: StateSpec, goal: StateSpec, torque_limit: Vec<f64>, velocity_limit: Vec<f64>, jerk_limit: Vec<f64>, time: f64, knot_intervals: usize, samples: usize, self_collision_pairs: Vec<(usize, usize)>, constraints: Option<(bool, bool, bool, f64, f64)>) -> PyResult<Self> {
+    fn new(robot: &PyRobot, obstacles: Vec<ObstacleSpec<'_>>, start: StateSpec, goal: StateSpec, torque_limit: Vec<f64>, velocity_limit: Vec<f64>, jerk_limit: Vec<f64>, time: f64, knot_intervals: usize, samples: usize, self_collision_pairs: Vec<(usize, usize)>, constraints: Option<(bool, bool, bool, f64, f64)>, free_start: Option<PoseSpec>, free_goal: Option<PoseSpec>) -> PyResult<Self> {
         let n = robot.model.dof();
         for (what, len) in [("start", start.0.len()), ("start", start.1.len()), ("start", start.2.len()), ("goal", goal.0.len()), ("goal", goal.1.len()), ("goal", goal.2.len()), ("torque_limit", torque_limit.len()), ("velocity_limit", velocity_limit.len()), ("jerk_limit", jerk_limit.len())] {
             if len != n {
@@ -152,7 +184,7 @@ impl PyPlanner {
         }
         let bodies: Vec<usize> = robot.model.links.iter().map(|l| l.bodies.len()).collect();
         let body_pairs = bodies.iter().sum::<usize>() * obstacles.len() + self_collision_pairs.iter().filter(|&&(a, b)| a < b && b < n).map(|&(a, b)| bodies[a] * bodies[b]).sum::<usize>();
-        let sizes = ProblemSizes { dof: n, knot_intervals, samples, body_pairs, combinations: 1, parallel: 1, constrained: constraints.is_some() };
+        let sizes = ProblemSizes { dof: n, knot_intervals, samples, body_pairs, combinations: 1, parallel: 1, constrained: constraints.is_some() || free_start.is_some() || free_goal.is_some() };
         check_memory(&sizes, memory_available()).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let obstacles = obstacles
             .into_iter()
@@ -176,7 +208,8 @@ impl PyPlanner {
                 Some(HardConstraints { joint_limits, velocity_limits, torque_limits, clearance, tolerance })
             }
         };
-        let problem = PlanningProblem::new(robot.model.clone(), obstacles, state(start), state(goal), limits, time, knot_intervals, samples).with_self_collision(self_collision_pairs).with_constraints(constraints);
+        let free_postures = [pose_boundary(free_start, n, "free_start")?, pose_boundary(free_goal, n, "free_goal")?];
+        let problem = PlanningProblem::new(robot.model.clone(), obstacles, state(start), state(goal), limits, time, knot_intervals, samples).with_self_collision(self_collision_pairs).with_constraints(constraints).with_free_postures(free_postures);
         Ok(PyPlanner { problem })
     }
 

@@ -57,6 +57,9 @@ class BoundaryState(ArrayEq):
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+    #: the frame's pose this boundary was given as (``position`` is then its IK solution, the
+    #: initial value of a free posture; growpath.problem.pose_goal), else None
+    pose: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,6 +95,12 @@ class Constraints:
     clearance: float = 0.0
     tolerance: float = 1e-6
     refine_samples: int = 2
+
+    @classmethod
+    def for_free_postures(cls) -> "Constraints":
+        """What a problem without ``[constraints]`` is solved with when a pose boundary is free
+        (the native ``HardConstraints::for_free_postures``): joint limits and clearance 0."""
+        return cls(joint_limits=True, velocity_limits=False, torque_limits=False, clearance=0.0)
 
 
 _CONSTRAINT_DEFAULTS = dataclasses.asdict(Constraints())
@@ -192,11 +201,14 @@ class Problem(ArrayEq):
             return a.tolist()
 
         def state(s: BoundaryState) -> dict:
-            return {
+            d = {
                 "position": vec(s.position),
                 "velocity": vec(s.velocity),
                 "acceleration": vec(s.acceleration),
             }
+            if s.pose is not None:
+                d["pose"] = s.pose.to_dict()
+            return d
 
         references = []
         for ref in self.references:
@@ -300,6 +312,8 @@ class _Parser(FieldReader):
         self_collision = self.boolean(top["robot"].get("self_collision", urdf is not None), "robot.self_collision")
         constraints = self.constraints(top["constraints"]) if "constraints" in top else None
         time, start, goal = self.motion(top["motion"], robot, dof, bounds, arm)
+        if constraints is None and any(s.pose is not None and s.pose.free for s in (start, goal)):
+            constraints = Constraints.for_free_postures()  # a free pose is a constraint (pose_goal)
         k, l = self.path(top["path"])
         limits = self.limits(top["limits"], robot, dof, arm)
         scene = []
@@ -360,16 +374,17 @@ class _Parser(FieldReader):
         (growpath.problem.pose_goal) from ``near`` (default the middle of the joint limits)."""
         t = self.table(value, field, ("position", "pose", "velocity", "acceleration"))
         joints = f"one per joint of {robot}"
-        if "position" in t and "pose" in t:
-            raise self.fail(field, "give either position (joint values) or pose (a frame's pose), not both", sorted(t))
         if "position" not in t and "pose" not in t:
             raise self.fail(f"{field}.position", f"required key 'position' is missing in [{field}] "
                             "(or give pose = {frame, position, quaternion | rpy})", None)
+        pose = None
         if "pose" in t:
             from growpath.problem.pose_goal import middle_of_limits, pose_positions
 
             start = near if near is not None or arm is None else middle_of_limits(arm)
-            position = frozen_array(pose_positions(self, t["pose"], f"{field}.pose", arm, start))
+            initial = self.vector(t["position"], f"{field}.position", dof, joints) if "position" in t else None
+            position, pose = pose_positions(self, t["pose"], f"{field}.pose", arm, start, initial)
+            position = frozen_array(position)
         else:
             position = self.vector(t["position"], f"{field}.position", dof, joints)
         zeros = [0.0] * dof
@@ -385,7 +400,7 @@ class _Parser(FieldReader):
                         f"outside the limits [{lo!r}, {hi!r}] of joint {i + 1} of {robot}",
                         float(q),
                     )
-        return BoundaryState(position, velocity, acceleration)
+        return BoundaryState(position, velocity, acceleration, pose)
 
     def path(self, value: Any) -> tuple[int, int]:
         t = self.table(value, "path", ("knot_intervals", "samples"), ("knot_intervals", "samples"))

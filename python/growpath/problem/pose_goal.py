@@ -1,30 +1,87 @@
-"""Tool-pose goals: ``[motion.goal] pose = {...}`` solved by inverse kinematics to a joint vector.
+"""Tool-pose goals: ``[motion.goal] pose = {...}``, the goal posture free on the pose's manifold.
 
     [motion.goal]
     pose = { frame = "panda_hand", position = [0.3, 0.5, 0.35], quaternion = [0.0, 1.0, 0.0, 0.0] }
     # or rpy = [roll, pitch, yaw] instead of quaternion = [w, x, y, z];
-    # optional: position_tolerance = 1e-6 (m), orientation_tolerance = 1e-6 (rad)
+    # optional: position_tolerance = 1e-6 (m), orientation_tolerance = 1e-6 (rad),
+    #           free = true (false: the goal posture stays at the IK solution)
 
 ``frame`` is any URDF link below the base that moves with the chain (a chain link, or a link
 fixed or locked to one, e.g. ``panda_hand`` or a finger when the tip is ``panda_link8``). The
-pose is reached by the core's damped least squares IK (growpath._core.inverse_kinematics,
+pose is first reached by the core's damped least squares IK (growpath._core.inverse_kinematics,
 ``crates/growpath/src/robot/inverse_kinematics.rs``) within the joint limits, from the start
 posture (for the goal; from the middle of the limits for ``[motion.start] pose``) and 8
 deterministic restarts; the converged solution nearest to that posture becomes the boundary
 position. A pose that no start reaches within the tolerances is an error (one line, exit 2).
 
-This is a first step: the goal posture is then *fixed* at the IK solution. Letting J_d choose the
-posture on the pose's manifold (the pose as a constraint at t = T) is left for later.
-``Problem.to_dict()`` writes the solved joint vector as ``position``.
+With ``free = true`` (the default) that IK posture is only the initial value: the posture is a
+variable of the optimisation, the frame's pose at t = T (or t = 0) an equality constraint of the
+augmented Lagrangian with its exact gradient (``crates/growpath/src/objective/pose_goal.rs``),
+so that J_d chooses the posture on the pose's manifold near the IK solution (for the Panda, its
+self-motion), within the joint limits and the clearance margin (the samples at t = 0 and T are
+the postures). A free pose is a constraint, so a problem without ``[constraints]`` is solved in
+the constrained mode with joint limits and clearance 0 only (``Constraints.for_free_postures``),
+not in the paper's penalty mode. ``free = false`` keeps the posture at the IK solution (the
+first step of issue 14; the comparison in tests/test_pose_goal.py). The path's final posture and
+its reached pose error are in the results (``PathResult.postures``, results.json ``postures``).
+
+``Problem.to_dict()`` writes the IK posture as ``position`` beside ``pose``; given both, the
+position is the posture (the initial value of a free one) and must put the frame at the pose to
+the tolerances (no IK runs), so that a stored problem reads back to the same posture.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
-__all__ = ["POSE_KEYS", "pose_positions"]
+from growpath.problem.fields import ArrayEq, frozen_array
 
-POSE_KEYS = ("frame", "position", "quaternion", "rpy", "position_tolerance", "orientation_tolerance")
+
+@dataclass(frozen=True, eq=False)
+class PoseGoal(ArrayEq):
+    """A boundary given as a frame's pose: the request, where the frame sits on the chain, and
+    the IK's converged postures (distinct, nearest to the reference posture first)."""
+
+    frame: str
+    position: np.ndarray  #: (3,) in the base frame (m)
+    rotation: np.ndarray  #: (3, 3)
+    position_tolerance: float
+    orientation_tolerance: float
+    free: bool  #: the posture is a variable of the optimisation (else fixed at the IK solution)
+    link: int  #: index of the moving link that carries the frame
+    offset: np.ndarray = field(repr=False)  #: (4, 4) the frame's pose in that link's frame
+    ik_solutions: tuple[np.ndarray, ...] = field(default=(), repr=False)
+
+    @property
+    def target(self) -> np.ndarray:
+        """The requested pose as a 4 x 4 matrix."""
+        t = np.eye(4)
+        t[:3, :3], t[:3, 3] = self.rotation, self.position
+        return t
+
+    def native(self) -> tuple:
+        """As ``growpath._core.Planner`` takes a free posture (link, offset, target, tolerances)."""
+        return (self.link, self.offset.tolist(), self.target.tolist(), self.position_tolerance, self.orientation_tolerance)
+
+    def to_dict(self) -> dict:
+        w, x, y, z = _quaternion(self.rotation)
+        return {"frame": self.frame, "position": self.position.tolist(), "quaternion": [w, x, y, z],
+                "position_tolerance": self.position_tolerance, "orientation_tolerance": self.orientation_tolerance,
+                "free": self.free}
+
+
+def _quaternion(rotation: np.ndarray) -> list[float]:
+    """[w, x, y, z] of a rotation matrix (Shepperd's method, w >= 0)."""
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(rotation).as_quat()
+    return [float(v) for v in ((w, x, y, z) if w >= 0 else (-w, -x, -y, -z))]
+
+__all__ = ["POSE_KEYS", "PoseGoal", "pose_positions"]
+
+POSE_KEYS = ("frame", "position", "quaternion", "rpy", "position_tolerance", "orientation_tolerance", "free")
 #: Restarts besides the first start.
 RESTARTS = 8
 
@@ -34,8 +91,9 @@ def _frames(arm) -> dict[str, tuple[int, np.ndarray]]:
     return {link: (group, np.asarray(pose)) for link, group, pose in arm.link_frames if group >= 0}
 
 
-def pose_positions(parser, value, field: str, arm, q_start) -> np.ndarray:
-    """The joint vector that puts ``value``'s frame at its pose (``parser``: the problem parser)."""
+def pose_positions(parser, value, field: str, arm, q_start, initial=None) -> tuple[np.ndarray, PoseGoal]:
+    """The joint vector that puts ``value``'s frame at its pose (``parser``: the problem parser),
+    and the :class:`PoseGoal`; ``initial``: a given initial posture (the IK refines it alone)."""
     from growpath import _core
     from growpath.problem.mesh import MeshError, quaternion_matrix
     from growpath.urdf import _rpy
@@ -60,18 +118,32 @@ def pose_positions(parser, value, field: str, arm, q_start) -> np.ndarray:
         except MeshError as exc:
             raise parser.fail(f"{field}.quaternion", str(exc), t["quaternion"]) from None
     tolerances = [parser.positive(t.get(key, 1e-6), f"{field}.{key}") for key in ("position_tolerance", "orientation_tolerance")]
+    free = parser.boolean(t.get("free", True), f"{field}.free")
     link, offset = frames[frame]
-    solutions = _core.inverse_kinematics(arm.build(), link, offset.tolist(), target.tolist(), [float(x) for x in q_start],
-                                         tolerances[0], tolerances[1], RESTARTS)
+    reference = q_start if initial is None else initial
+    solutions = _core.inverse_kinematics(arm.build(), link, offset.tolist(), target.tolist(), [float(x) for x in reference],
+                                         tolerances[0], tolerances[1], RESTARTS if initial is None else 0,
+                                         500 if initial is None else 0)
     converged = [s for s in solutions if s["converged"]]
     if not converged:
         best = min(solutions, key=lambda s: (s["position_error"], s["orientation_error"]))
-        raise parser.fail(field, f"no joint vector within the joint limits reaches this pose of {frame!r} "
-                          f"({len(solutions)} IK starts; the closest misses it by {best['position_error']:.3g} m and "
-                          f"{best['orientation_error']:.3g} rad)", t["position"])
+        miss = f"{best['position_error']:.3g} m and {best['orientation_error']:.3g} rad"
+        if initial is None:
+            what = (f"no joint vector within the joint limits reaches this pose of {frame!r} "
+                    f"({len(solutions)} IK starts; the closest misses it by {miss})")
+        else:
+            what = f"the given position does not put {frame!r} at this pose to the tolerances (it misses it by {miss})"
+        raise parser.fail(field, what, t["position"])
     start = np.asarray(q_start, dtype=float)
-    nearest = min(converged, key=lambda s: (float(np.sum((np.asarray(s["q"]) - start) ** 2)), s["start"]))
-    return np.asarray(nearest["q"], dtype=float)
+    ranked = sorted(converged, key=lambda s: (float(np.sum((np.asarray(s["q"]) - start) ** 2)), s["start"]))
+    distinct: list[np.ndarray] = []
+    for s in ranked:
+        q = np.asarray(s["q"], dtype=float)
+        if all(np.max(np.abs(q - other)) > 1e-3 for other in distinct):
+            distinct.append(q)
+    goal = PoseGoal(frame, frozen_array(target[:3, 3]), frozen_array(target[:3, :3]), tolerances[0], tolerances[1], free,
+                    int(link), frozen_array(offset), tuple(frozen_array(q) for q in distinct))
+    return np.asarray(ranked[0]["q"], dtype=float), goal
 
 
 def middle_of_limits(arm) -> np.ndarray:
