@@ -652,7 +652,9 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
                 Candidate { origin: Origin::Restart { from: Box::new(base.origin.clone()), index: round * RESTARTS + r }, seeds, start }
             })
             .collect();
-        let restart_problems = restarts.iter().map(|c| full.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
+        // With free boundary postures, from the base's postures as well as its coefficients.
+        let base_problem = finals[best].solution.problem_at_postures(&full);
+        let restart_problems = restarts.iter().map(|c| base_problem.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
         let jobs: Vec<usize> = (0..restarts.len()).collect();
         let results = run_jobs(&pool, &jobs, began, search.time_budget, &|&i| {
             let solution = solve_from(&restart_problems[i], &restarts[i].start, options);
