@@ -47,7 +47,9 @@ its default)::
     position = [1.3962634015954636, 0.7853981633974483, 0.7853981633974483]     # same keys
     # or, for a URDF robot, instead of position (start or goal): a frame's pose, solved by IK
     # pose = { frame = "panda_hand", position = [x, y, z], quaternion = [w, x, y, z] }  # or rpy
-    #                                  # (growpath.problem.pose_goal; the posture is then fixed)
+    #   (growpath.problem.pose_goal; the IK posture is the initial value, the posture is free on
+    #   the pose's manifold, chosen by J_d; free = false keeps it; position beside pose gives the
+    #   posture, which must meet the pose; without [constraints] the problem is solved constrained)
 
     [path]
     knot_intervals = 20                # required; k, integer >= 3 (the boundary conditions
