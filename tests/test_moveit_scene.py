@@ -263,3 +263,64 @@ def test_box_orientations_round_trip_through_rpy():
     for r in rotations:
         assert np.allclose(_rpy(*_matrix_rpy(r)), r, atol=1e-12)
         assert np.allclose(rotation_xyzw(*_quaternion_xyzw(r)), r, atol=1e-12)
+
+
+def test_builtin_robot_scene_export_names_the_world_frame(tmp_path):
+    """A built-in robot's obstacles leave in frame_id "world" (not empty), which reads back."""
+    import importlib.resources
+
+    from growpath.problem import paper_example
+
+    problem = paper_example()
+    results = tmp_path / "results.json"
+    results.write_text(json.dumps({"robot": {"name": problem.robot}, "problem": problem.to_dict(), "paths": []}))
+    run = subprocess.run([sys.executable, "-m", "growpath.cli", "export", str(results), "--scene", str(tmp_path / "cell.scene.yaml")],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    import yaml
+
+    objects = yaml.safe_load((tmp_path / "cell.scene.yaml").read_text())["world"]["collision_objects"]
+    assert len(objects) == 2 and {o["header"]["frame_id"] for o in objects} == {"world"}
+    # the paper's problem up to its obstacles, then the scene (the automatic search: no seeds)
+    text = (importlib.resources.files("growpath") / "problems" / "park1997.toml").read_text()
+    (tmp_path / "problem.toml").write_text(text[:text.index("[[obstacles]]")] + '[scene]\nmoveit = "cell.scene.yaml"\n')
+    again = load_problem(tmp_path / "problem.toml")
+    _same_obstacles(problem.obstacles, again.obstacles)
+
+
+def l_prism(a=0.3, h=0.3, t=0.06, w=0.3):
+    """An L-shaped prism (closed, non-convex) as shape_msgs/Mesh vertices and triangles."""
+    outline = [(0, 0), (a, 0), (a, h), (a - t, h), (a - t, t), (0, t)]
+    vertices = [[x, y, z] for z in (0.0, w) for x, y in outline]
+    cap = [(0, 1, 4), (1, 2, 3), (1, 3, 4), (0, 4, 5)]  # the L in two rectangles, counter-clockwise
+    triangles = [[i, k, j] for i, j, k in cap] + [[i + 6, j + 6, k + 6] for i, j, k in cap]
+    for i in range(6):
+        j = (i + 1) % 6
+        triangles += [[i, j, j + 6], [i, j + 6, i + 6]]
+    return vertices, triangles
+
+
+def test_scene_mesh_threshold(tmp_path, threshold=0.2):
+    """The scene's non-convex mesh is split by CoACD with [scene] mesh_threshold (not the default)."""
+    vertices, triangles = l_prism()
+    scene = {"world": {"collision_objects": [{"header": {"frame_id": "panda_link0"}, "id": "bracket",
+                                              "meshes": [{"vertices": vertices, "triangles": triangles}],
+                                              "mesh_poses": [{"position": [0.4, -0.5, 0.0], "orientation": [0, 0, 0, 1]}]}]}}
+    problem = load_problem(scene_problem(tmp_path, json.dumps(scene), f"mesh_threshold = {threshold}\n"))
+    pieces = [o for o in problem.obstacles if o.name.startswith("bracket")]
+    assert len(pieces) >= 2 and pieces[0].approximation["method"] == "CoACD threshold 0.2"
+    cached = list((tmp_path / "cache").glob("mesh-*.npz"))
+    assert len(cached) == 1  # one decomposition, keyed by the threshold too (growpath.problem.mesh)
+    print(f"threshold {threshold}: {len(pieces)} pieces, deviation {max(p.approximation['deviation'] for p in pieces):.2e} m")
+
+
+@pytest.mark.parametrize("value, fragment", [("0.0", "must be a positive number"), ("1.5", "must be in (0, 1]"), ('"fine"', "must be a number")])
+def test_bad_scene_mesh_threshold(tmp_path, value, fragment):
+    path = scene_problem(tmp_path, BOOKSHELF, f"mesh_threshold = {value}\n")
+    with pytest.raises(ProblemError) as caught:
+        load_problem(path)
+    assert caught.value.field == "scene.mesh_threshold" and fragment in str(caught.value), str(caught.value)
+    if value != "1.5":
+        return
+    run = subprocess.run([sys.executable, "-m", "growpath.cli", "solve", str(path)], capture_output=True, text=True)
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and "scene.mesh_threshold" in run.stderr, run.stderr

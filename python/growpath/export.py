@@ -197,11 +197,12 @@ def export_results(results_file, rate: float, out_dir, which: str = "best") -> d
 
 def scene_text(results: dict, file="<results>") -> str:
     """The problem's obstacles as a moveit_msgs/PlanningScene YAML, in the robot's base frame."""
-    from growpath.problem.moveit import scene_yaml
+    from growpath.problem.moveit import BUILTIN_BASE_FRAME, scene_yaml
 
     try:
         obstacles = results["problem"].get("obstacles", [])
-        frame = results.get("robot", {}).get("base") or ""
+        # A URDF robot's base link; a built-in robot's base frame is "world" (it has no links).
+        frame = results.get("robot", {}).get("base") or BUILTIN_BASE_FRAME
         return scene_yaml(obstacles, frame, robot=str(results.get("robot", {}).get("name", "")))
     except (KeyError, TypeError, AttributeError, ValueError) as exc:
         raise ExportError(file, "problem.obstacles", f"cannot write them as a planning scene: {exc}", None) from None

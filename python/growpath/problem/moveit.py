@@ -4,6 +4,7 @@ obstacle tables, and obstacles back to such a YAML.
     [scene]
     moveit = "cell.scene.yaml"      # relative to the problem file, inside its folder
     # base_frame = "world"          # optional: another frame_id that names the robot's base frame
+    # mesh_threshold = 0.05         # optional: CoACD's concavity threshold for the scene's meshes
 
 What is read (moveit_msgs/CollisionObject, shape_msgs/SolidPrimitive and shape_msgs/Mesh):
 ``world.collision_objects``, each with ``header.frame_id``, ``id``, an optional object ``pose``
@@ -26,7 +27,9 @@ obstacles are named by the object's id; an object with several shapes (or a mesh
 pieces) gives ``id``, ``id/1``, ``id/2``, ... in the order primitives then meshes.
 
 The frame_id must be the robot's base link, a link fixed to it (its pose applies), empty (the
-base frame), or ``base_frame``. Planes, octomaps, attached objects and operations other than
+base frame), ``base_frame``, or for a built-in robot (which has no URDF links) ``world``, its
+base frame (what ``growpath export --scene`` writes for one). The scene's non-convex meshes are
+split by CoACD with ``mesh_threshold`` (default 0.05, in (0, 1]; see growpath.problem.mesh). Planes, octomaps, attached objects and operations other than
 ADD are refused: every refusal is one line naming the scene file and the field.
 
 ``scene_yaml`` writes obstacles the other way: obstacles ``X``, ``X/1``, ... in a row become one
@@ -80,8 +83,8 @@ def read_scene(path: str):
 
 
 class _Reader:
-    def __init__(self, file: str, frames: dict, mesh_folder: str):
-        self.file, self.frames, self.mesh_folder = file, frames, mesh_folder
+    def __init__(self, file: str, frames: dict, mesh_folder: str, mesh_threshold: float):
+        self.file, self.frames, self.mesh_folder, self.mesh_threshold = file, frames, mesh_folder, mesh_threshold
 
     def fail(self, field, what):
         return SceneError(self.file, field, what)
@@ -221,7 +224,7 @@ class _Reader:
     def mesh(self, value, pose, name, field):
         import trimesh
 
-        from growpath.problem.mesh import DEFAULT_THRESHOLD, MeshError, checked, decompose, pieces_obstacles
+        from growpath.problem.mesh import MeshError, checked, decompose, pieces_obstacles
 
         t = self.mapping(value, field)
         vertices = [self.numbers(v, f"{field}.vertices[{i}]", 3, ("x", "y", "z"))
@@ -239,10 +242,10 @@ class _Reader:
         try:
             mesh = checked(trimesh.Trimesh(v, f, process=True), name)
             content = b"shape_msgs/Mesh\0" + v.astype("<f8").tobytes() + f.astype("<i8").tobytes()
-            result = decompose(mesh, content, np.ones(3), DEFAULT_THRESHOLD, name)
+            result = decompose(mesh, content, np.ones(3), self.mesh_threshold, name)
         except MeshError as exc:
             raise self.fail(field, str(exc)) from None
-        method = "convex hull" if result.convex else f"CoACD threshold {DEFAULT_THRESHOLD:g}"
+        method = "convex hull" if result.convex else f"CoACD threshold {self.mesh_threshold:g}"
         pieces = pieces_obstacles(result, pose, name, f"scene mesh {name!r}", method)
         return pieces
 
@@ -255,28 +258,36 @@ def _matrix_rpy(r: np.ndarray) -> list[float]:
     return [math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])]
 
 
-def scene_obstacles(path: str, frames: dict) -> list[dict]:
+def scene_obstacles(path: str, frames: dict, mesh_threshold: float | None = None) -> list[dict]:
     """The obstacle tables of the scene file at ``path``; ``frames`` maps each accepted frame_id
-    to its 4x4 pose in the base frame."""
-    return _Reader(path, frames, os.path.dirname(path)).objects(read_scene(path))
+    to its 4x4 pose in the base frame; ``mesh_threshold``: CoACD's (default the mesh default)."""
+    from growpath.problem.mesh import DEFAULT_THRESHOLD
+
+    threshold = DEFAULT_THRESHOLD if mesh_threshold is None else mesh_threshold
+    return _Reader(path, frames, os.path.dirname(path), threshold).objects(read_scene(path))
 
 
 def scene_tables(fields, value, arm) -> list[tuple[str, dict]]:
     """``[scene]`` of a problem file: ``(field, obstacle table)`` of each object of its scene file
     (``fields`` is the problem's FieldReader, ``arm`` the UrdfRobot or None)."""
-    from growpath.problem.mesh import MeshError, resolve_inside
+    from growpath.problem.mesh import DEFAULT_THRESHOLD, MeshError, resolve_inside
     from growpath.problem.obstacles import problem_folder
 
-    t = fields.table(value, "scene", ("moveit", "base_frame"), ("moveit",))
+    t = fields.table(value, "scene", ("moveit", "base_frame", "mesh_threshold"), ("moveit",))
     relative = fields.string(t["moveit"], "scene.moveit")
+    threshold = fields.positive(t.get("mesh_threshold", DEFAULT_THRESHOLD), "scene.mesh_threshold")
+    if not threshold <= 1.0:
+        raise fields.fail("scene.mesh_threshold", "must be in (0, 1] (CoACD's concavity threshold)", threshold)
     frames = {"": np.eye(4)}
     if arm is not None:
         frames.update({link: np.asarray(pose) for link, group, pose in arm.link_frames if group == -1})
+    else:
+        frames[BUILTIN_BASE_FRAME] = np.eye(4)
     if "base_frame" in t:
         frames[fields.string(t["base_frame"], "scene.base_frame")] = np.eye(4)
     try:
         path = resolve_inside(relative, problem_folder(fields))
-        tables = scene_obstacles(path, frames)
+        tables = scene_obstacles(path, frames, threshold)
     except MeshError as exc:
         raise fields.fail("scene.moveit", str(exc).replace("mesh file", "scene file"), relative) from None
     except SceneError as exc:
@@ -365,6 +376,10 @@ def _groups(obstacles: list[dict]) -> list[tuple[str, list[dict]]]:
                 continue
         groups.append((entry["name"], [entry]))
     return groups
+
+
+#: The frame_id of a built-in robot's base frame in a scene (it has no URDF links to name it).
+BUILTIN_BASE_FRAME = "world"
 
 
 def scene_yaml(obstacles: list[dict], frame_id: str, robot: str = "") -> str:
