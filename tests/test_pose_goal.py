@@ -231,3 +231,16 @@ def test_bad_free_poses(tmp_path, pose, position, field, fragment):
     assert caught.value.field == field and fragment in str(caught.value), str(caught.value)
     run = subprocess.run([sys.executable, "-m", "growpath.cli", "solve", str(file)], capture_output=True, text=True)
     assert run.returncode == 2 and run.stderr.count("\n") == 1 and fragment in run.stderr, run.stderr
+
+
+def test_free_goal_keeps_the_joint_limits_without_sampled_joint_limits(tmp_path):
+    """[constraints] joint_limits = false: the free posture still carries the limits itself."""
+    file = tmp_path / "p.toml"
+    file.write_text(pose_problem_text(constraints=CONSTRAINTS.replace("joint_limits = true", "joint_limits = false")))
+    problem = load_problem(file)
+    result = solve_seed(problem)
+    assert not problem.constraints.joint_limits and result.converged, result.message
+    arm = problem.urdf.load()
+    q_end = np.asarray(result.postures["goal"])
+    assert np.all(q_end >= arm.lower) and np.all(q_end <= arm.upper)
+    assert max(pose_errors(q_end)) <= 1e-6

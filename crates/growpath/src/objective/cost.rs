@@ -755,7 +755,7 @@ fn least_clearance_instant(problem: &PlanningProblem, ws: &mut CostWorkspace, w:
 
 /// PHR term `psi(g) = (max(0, lambda + rho g)^2 - lambda^2) / (2 rho)` and `dpsi/dg`.
 #[inline]
-fn phr(g: f64, lambda: f64, rho: f64) -> (f64, f64) {
+pub(crate) fn phr(g: f64, lambda: f64, rho: f64) -> (f64, f64) {
     let t = lambda + rho * g;
     if t > 0.0 { ((t * t - lambda * lambda) / (2.0 * rho), t) } else { (-lambda * lambda / (2.0 * rho), 0.0) }
 }

@@ -26,6 +26,12 @@
 //! (1 + cos theta) / (2 theta sin theta)) [phi]^2`, the inverse left Jacobian of SO(3) (`dE =
 //! [w] E dt` for `E = R R*^T`), exact away from `theta = pi`.
 //!
+//! Joint limits: the samples at `t = 0` and `t = T` are the postures, so with the joint limits
+//! constrained (`HardConstraints::joint_limits`) they hold for a free posture too; without, each
+//! free posture gets the limits as `2 n` inequality constraints of its own (`(q_i - upper_i)/s_i
+//! + tol <= 0`, `(lower_i - q_i)/s_i + tol <= 0`, as in `cost`), so that a free posture never
+//! leaves the limits the IK kept.
+//!
 //! A free posture is a constraint, so a problem of the paper's penalty mode with one is solved
 //! in the constrained mode (`PlanningProblem::with_free_postures`, `HardConstraints::
 //! for_free_postures`: joint limits and contact-free clearance, no velocity or torque limits).
@@ -34,7 +40,7 @@
 
 use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
 
-use crate::objective::cost::{boundary_position_gradients, evaluate_augmented, AugmentedTerms, CostValue, CostWorkspace};
+use crate::objective::cost::{boundary_position_gradients, evaluate_augmented, phr, AugmentedTerms, CostValue, CostWorkspace};
 use crate::problem::{PlanningProblem, PoseBoundary};
 use crate::robot::inverse_kinematics::frame_pose_and_jacobian;
 use crate::robot::kinematics::KinematicsData;
@@ -43,9 +49,91 @@ use crate::robot::model::RobotModel;
 /// Pose constraints per free posture (position, then orientation).
 pub const POSE_CONSTRAINTS: usize = 6;
 
-/// Number of pose equality constraints of a problem (six per free posture).
+/// Whether the free postures carry the joint limits as constraints of their own (the sampled
+/// joint limits are off).
+fn own_joint_limits(problem: &PlanningProblem) -> bool {
+    !problem.constraints.as_ref().is_some_and(|h| h.joint_limits)
+}
+
+/// Number of constraints of the free postures (and of their multipliers): per free posture the
+/// six pose equalities, then with [`own_joint_limits`] `2 n` joint-limit inequalities.
 pub fn pose_constraint_count(problem: &PlanningProblem) -> usize {
-    POSE_CONSTRAINTS * problem.free_postures.iter().flatten().count()
+    let per_posture = POSE_CONSTRAINTS + if own_joint_limits(problem) { 2 * problem.dof() } else { 0 };
+    per_posture * problem.free_postures.iter().flatten().count()
+}
+
+/// One constraint of a free posture: a pose equality `h = 0` or a joint-limit inequality `g <= 0`,
+/// its value and its gradient with respect to the posture (`variable` is the index of the
+/// posture's first joint in `x`).
+#[derive(Clone, Debug)]
+pub struct PostureConstraint {
+    pub value: f64,
+    pub equality: bool,
+    pub variable: usize,
+    /// `d value / d q_j` of the posture's joints.
+    pub gradient: Vec<f64>,
+}
+
+/// Every constraint of the free postures at `x`, start first (the order of the multipliers).
+pub fn posture_constraints(problem: &PlanningProblem, x: &[f64]) -> Vec<PostureConstraint> {
+    let n = problem.dof();
+    let tolerance = problem.constraints.as_ref().map_or(1e-6, |h| h.tolerance);
+    let q = postures(problem, x);
+    let mut out = Vec::with_capacity(pose_constraint_count(problem));
+    let mut variable = problem.free_len();
+    for (end, free) in problem.free_postures.iter().enumerate() {
+        let Some(boundary) = free else { continue };
+        let (e, jacobian) = pose_error_with_jacobian(&problem.model, boundary, &q[end]);
+        for (i, s) in constraint_scales(boundary, tolerance).iter().enumerate() {
+            out.push(PostureConstraint { value: s * e[i], equality: true, variable, gradient: (0..n).map(|j| s * jacobian[(i, j)]).collect() });
+        }
+        if own_joint_limits(problem) {
+            for (i, joint) in problem.model.joints.iter().enumerate() {
+                let scale = joint.upper.abs().max(joint.lower.abs()).max(1.0);
+                let scale = if scale.is_finite() { scale } else { 1.0 };
+                for (limit, sign) in [(joint.upper, 1.0), (joint.lower, -1.0)] {
+                    let mut gradient = vec![0.0; n];
+                    // An infinite limit: -1, constant (as `cost` leaves it out).
+                    let value = if limit.is_finite() {
+                        gradient[i] = sign / scale;
+                        sign * (q[end][i] - limit) / scale + tolerance
+                    } else {
+                        -1.0
+                    };
+                    out.push(PostureConstraint { value, equality: false, variable, gradient });
+                }
+            }
+        }
+        variable += n;
+    }
+    out
+}
+
+/// The PHR term of a posture constraint and its derivative by the value: `lambda h + rho h^2 / 2`
+/// for an equality, `cost`'s inequality term otherwise.
+fn posture_term(c: &PostureConstraint, lambda: f64, rho: f64) -> (f64, f64) {
+    if c.equality {
+        (lambda * c.value + 0.5 * rho * c.value * c.value, lambda + rho * c.value)
+    } else {
+        phr(c.value, lambda, rho)
+    }
+}
+
+/// The multiplier update of the free postures' constraints at `x` (`lambda <- lambda + rho h`,
+/// `lambda <- max(0, lambda + rho g)`), returning their part of the measure `V` (`|h|`,
+/// `|min(-g, lambda / rho)|`).
+pub fn update_posture_multipliers(problem: &PlanningProblem, x: &[f64], multipliers: &mut [f64], rho: f64) -> f64 {
+    let mut measure: f64 = 0.0;
+    for (lambda, c) in multipliers.iter_mut().zip(posture_constraints(problem, x)) {
+        if c.equality {
+            *lambda += rho * c.value;
+            measure = measure.max(c.value.abs());
+        } else {
+            *lambda = (*lambda + rho * c.value).max(0.0);
+            measure = measure.max((-c.value).min(*lambda / rho).abs());
+        }
+    }
+    measure
 }
 
 /// `J_l^-1(phi)`, the inverse left Jacobian of SO(3) at the rotation vector `phi`.
@@ -116,23 +204,11 @@ pub fn initial_variables(problem: &PlanningProblem, coefficients: &[f64]) -> Vec
     x
 }
 
-/// The scaled pose constraint values `h` at `x` (six per free posture, start first).
-pub fn pose_constraint_values(problem: &PlanningProblem, x: &[f64], tolerance: f64) -> Vec<f64> {
-    let q = postures(problem, x);
-    let mut out = Vec::with_capacity(pose_constraint_count(problem));
-    for (end, free) in problem.free_postures.iter().enumerate() {
-        if let Some(boundary) = free {
-            let (e, _) = pose_error_with_jacobian(&problem.model, boundary, &q[end]);
-            out.extend(constraint_scales(boundary, tolerance).iter().zip(e.iter()).map(|(s, e)| s * e));
-        }
-    }
-    out
-}
-
 /// The augmented-Lagrangian function of the constrained mode over the variables `x` (the free
 /// coefficients, then the free postures): `cost::evaluate_augmented` at the boundary postures of
-/// `x`, plus the pose terms `sum lambda h + rho h^2 / 2`, with its exact gradient; `values` are
-/// `evaluate_augmented`'s (the sampled constraints and instants). Without free postures it is
+/// `x`, plus the terms of the postures' constraints ([`posture_constraints`]: `lambda h + rho h^2
+/// / 2` of each pose equality, the PHR term of each own joint limit), with its exact gradient;
+/// `values` are `evaluate_augmented`'s (the sampled constraints and instants). Without free postures it is
 /// `evaluate_augmented`, bit for bit.
 pub fn evaluate_with_free_postures(problem: &PlanningProblem, x: &[f64], terms: &AugmentedTerms, ws: &mut CostWorkspace, gradient: Option<&mut [f64]>, values: Option<&mut [f64]>) -> CostValue {
     if !problem.has_free_postures() {
@@ -165,25 +241,14 @@ pub fn evaluate_with_free_postures(problem: &PlanningProblem, x: &[f64], terms: 
         None => value = evaluate_augmented(problem, coefficients, terms, ws, None, values),
     }
     ws.boundary = None;
-    let tolerance = problem.constraints.as_ref().map_or(1e-6, |h| h.tolerance);
-    let (mut slot, mut offset) = (0, c);
-    for (end, free) in problem.free_postures.iter().enumerate() {
-        let Some(boundary) = free else { continue };
-        let q = if end == 0 { &q_start } else { &q_goal };
-        let (e, jacobian) = pose_error_with_jacobian(&problem.model, boundary, q);
-        for (i, s) in constraint_scales(boundary, tolerance).iter().enumerate() {
-            let h = s * e[i];
-            let lambda = terms.pose_multipliers[slot + i];
-            value.total += lambda * h + 0.5 * terms.rho * h * h;
-            if let Some(g) = gradient.as_deref_mut() {
-                let d = (lambda + terms.rho * h) * s;
-                for j in 0..n {
-                    g[offset + j] += d * jacobian[(i, j)];
-                }
+    for (c, lambda) in posture_constraints(problem, x).iter().zip(&terms.pose_multipliers) {
+        let (psi, d) = posture_term(c, *lambda, terms.rho);
+        value.total += psi;
+        if let (Some(g), true) = (gradient.as_deref_mut(), d != 0.0) {
+            for (j, dc) in c.gradient.iter().enumerate() {
+                g[c.variable + j] += d * dc;
             }
         }
-        slot += POSE_CONSTRAINTS;
-        offset += n;
     }
     value
 }
@@ -204,6 +269,10 @@ mod tests {
     /// park3r from rest to rest with the goal a pose of a frame on link 3 (reached at `q_goal`),
     /// a box near the path, joint limits that bind, and the margin 0.05 m.
     fn problem(start_free: bool) -> PlanningProblem {
+        problem_with(start_free, true)
+    }
+
+    fn problem_with(start_free: bool, joint_limits: bool) -> PlanningProblem {
         let model = park3r();
         let q_goal = vec![1.0, 0.5, 0.5];
         let q_start = vec![-1.0, -0.5, -0.5];
@@ -219,10 +288,12 @@ mod tests {
             8,
             24,
         )
-        .with_constraints(Some(HardConstraints { clearance: 0.3, ..HardConstraints::default() }));
+        .with_constraints(Some(HardConstraints { clearance: 0.3, joint_limits, ..HardConstraints::default() }));
         for joint in &mut p.model.joints {
             (joint.lower, joint.upper) = (-3.0, 3.0);
         }
+        // Joint 3's upper limit just above the goal (its limit constraint active at the goal).
+        p.model.joints[2].upper = 0.5 + 1e-3;
         p.with_free_postures([start_free.then(|| boundary(&q_start)), Some(boundary(&q_goal))])
     }
 
@@ -249,8 +320,9 @@ mod tests {
 
     #[test]
     fn the_extended_gradient_matches_central_differences() {
-        for start_free in [false, true] {
-            let p = problem(start_free);
+        for (start_free, joint_limits) in [(false, true), (true, true), (true, false)] {
+            let p = problem_with(start_free, joint_limits);
+            assert_eq!(pose_constraint_count(&p), (1 + start_free as usize) * if joint_limits { 6 } else { 12 });
             let coefficients = initial_guess(p.space(), &p.start, &p.goal, p.samples());
             // Postures off the pose (pose terms active) and coefficients off the initial guess.
             let mut x = initial_variables(&p, &coefficients);
@@ -260,7 +332,9 @@ mod tests {
             assert_eq!(x.len(), p.variable_len());
             let mut terms = AugmentedTerms::new(&p, 50.0);
             terms.multipliers.iter_mut().enumerate().for_each(|(i, m)| *m = if i % 3 == 0 { 0.4 } else { 0.0 });
-            terms.pose_multipliers.iter_mut().enumerate().for_each(|(i, m)| *m = 0.1 * i as f64 - 0.3);
+            let constraints = posture_constraints(&p, &x);
+            terms.pose_multipliers.iter_mut().zip(&constraints).enumerate().for_each(|(i, (m, c))| *m = if c.equality { 0.1 * i as f64 - 0.3 } else { 0.2 });
+            assert!(joint_limits || constraints.iter().any(|c| !c.equality && c.value > -0.2 / 50.0), "a joint-limit term is active");
             let mut ws = CostWorkspace::new(&p);
             let mut g = vec![0.0; x.len()];
             let value = evaluate_with_free_postures(&p, &x, &terms, &mut ws, Some(&mut g), None);
@@ -273,7 +347,7 @@ mod tests {
                 xp[i] -= 2.0 * h;
                 let fm = evaluate_with_free_postures(&p, &xp, &terms, &mut ws, None, None).total;
                 let fd = (fp - fm) / (2.0 * h);
-                assert!((fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "start free {start_free}, variable {i} of {}: exact {} vs differences {fd}", x.len(), g[i]);
+                assert!((fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "start free {start_free}, joint limits {joint_limits}, variable {i} of {}: exact {} vs differences {fd}", x.len(), g[i]);
             }
         }
     }

@@ -33,12 +33,13 @@
 //!
 //! Free boundary postures (`objective::pose_goal`): the variables are the free coefficients
 //! followed by the free postures (from the problem's boundary positions), the pose errors are
-//! equality constraints `h = 0` with `lambda <- lambda + rho h` and `|h|` in the measure `V`, and
+//! equality constraints `h = 0` with `lambda <- lambda + rho h` and `|h|` in the measure `V` (and,
+//! without sampled joint limits, the postures' own limits, inequalities as above), and
 //! `converged` also needs each reached pose within its tolerances (`PathSolution::postures`).
 
 use crate::optimize::bfgs::{minimize_from, Objective};
 use crate::objective::cost::{constraint_family, constraints_per_sample, AugmentedTerms, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
-use crate::objective::pose_goal::{evaluate_with_free_postures, initial_variables, pose_constraint_count, pose_constraint_values, postures, reached_pose_error};
+use crate::objective::pose_goal::{evaluate_with_free_postures, initial_variables, pose_constraint_count, postures, reached_pose_error, update_posture_multipliers};
 use crate::optimize::solution::{bfgs_options, BoundaryPostures, ConstraintReport, OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
 
@@ -160,10 +161,7 @@ pub fn solve_path_augmented_with(problem: &PlanningProblem, start: &[f64], optio
             *lambda = (*lambda + rho * g).max(0.0);
             measure = measure.max((-g).min(*lambda / rho).abs());
         }
-        for (lambda, h) in objective.terms.pose_multipliers.iter_mut().zip(pose_constraint_values(problem, &x, hard.tolerance)) {
-            *lambda += rho * h;
-            measure = measure.max(h.abs());
-        }
+        measure = measure.max(update_posture_multipliers(problem, &x, &mut objective.terms.pose_multipliers, rho));
         let mut report = report(problem, &values, &objective.terms, runs.len(), rho);
         let done = measure <= hard.tolerance && run_converged;
         if measure < 0.9 * best_measure {
