@@ -96,8 +96,16 @@ def _parameters_html(search) -> str:
     n = p.dof
     rows = [("robot", p.robot), ("motion time T (s)", f"{p.time:g}"), ("knot intervals k", p.knot_intervals),
             ("sampling intervals l", p.samples)]
+    best = search.best
     for name, s in (("start", p.start), ("goal", p.goal)):
-        rows.append((f"{name}: position (rad)", _vec(s.position)))
+        if s.pose is not None:
+            pose = s.pose
+            rows.append((f"{name}: pose of {pose.frame}", f"position {_vec(pose.position)}, "
+                         f"{'free posture' if pose.free else 'posture fixed at the IK solution'}"))
+        rows.append((f"{name}: position (rad)" + (" (IK, initial)" if s.pose is not None and s.pose.free else ""), _vec(s.position)))
+        if best is not None and best.postures is not None and best.postures["pose_errors"].get(name) is not None:
+            error = best.postures["pose_errors"][name]
+            rows.append((f"{name}: best path's posture (rad)", f"{_vec(best.postures[name])}, pose reached to {error[0]:.1e} m, {error[1]:.1e} rad"))
         rows.append((f"{name}: velocity, acceleration", f"{_vec(s.velocity)}, {_vec(s.acceleration)}"))
     general = "".join(f'<tr><td class="l">{_e(k)}</td><td class="l">{_e(v)}</td></tr>' for k, v in rows)
     limits = "".join(
