@@ -631,16 +631,15 @@ pub struct AugmentedTerms {
     pub instants: Vec<ConstraintInstant>,
     /// BFGS's inverse-Hessian approximation at the end of the last run (warm start of the next).
     pub inverse_hessian: Option<nalgebra::DMatrix<f64>>,
-    /// Multipliers of the pose equality constraints of free boundary postures
-    /// (`objective::pose_goal`; empty without free postures).
+    /// Multipliers of the constraints of free boundary postures (`objective::pose_goal`; `new`
+    /// leaves them empty, which counts as zeros; the augmented Lagrangian sizes them).
     pub pose_multipliers: Vec<f64>,
 }
 
 impl AugmentedTerms {
     /// Zero multipliers for the samples' constraints, no instants.
     pub fn new(problem: &PlanningProblem, rho: f64) -> Self {
-        let pose_multipliers = vec![0.0; crate::objective::pose_goal::pose_constraint_count(problem)];
-        AugmentedTerms { multipliers: vec![0.0; constraints_per_sample(problem) * (problem.samples() + 1)], rho, instants: Vec::new(), inverse_hessian: None, pose_multipliers }
+        AugmentedTerms { multipliers: vec![0.0; constraints_per_sample(problem) * (problem.samples() + 1)], rho, instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() }
     }
 
     /// Number of constraints (and multipliers): the samples' and the instants'.

@@ -241,8 +241,9 @@ pub fn evaluate_with_free_postures(problem: &PlanningProblem, x: &[f64], terms: 
         None => value = evaluate_augmented(problem, coefficients, terms, ws, None, values),
     }
     ws.boundary = None;
-    for (c, lambda) in posture_constraints(problem, x).iter().zip(&terms.pose_multipliers) {
-        let (psi, d) = posture_term(c, *lambda, terms.rho);
+    for (i, c) in posture_constraints(problem, x).iter().enumerate() {
+        let lambda = terms.pose_multipliers.get(i).copied().unwrap_or(0.0);
+        let (psi, d) = posture_term(c, lambda, terms.rho);
         value.total += psi;
         if let (Some(g), true) = (gradient.as_deref_mut(), d != 0.0) {
             for (j, dc) in c.gradient.iter().enumerate() {
@@ -333,6 +334,7 @@ mod tests {
             let mut terms = AugmentedTerms::new(&p, 50.0);
             terms.multipliers.iter_mut().enumerate().for_each(|(i, m)| *m = if i % 3 == 0 { 0.4 } else { 0.0 });
             let constraints = posture_constraints(&p, &x);
+            terms.pose_multipliers.resize(pose_constraint_count(&p), 0.0);
             terms.pose_multipliers.iter_mut().zip(&constraints).enumerate().for_each(|(i, (m, c))| *m = if c.equality { 0.1 * i as f64 - 0.3 } else { 0.2 });
             assert!(joint_limits || constraints.iter().any(|c| !c.equality && c.value > -0.2 / 50.0), "a joint-limit term is active");
             let mut ws = CostWorkspace::new(&p);
