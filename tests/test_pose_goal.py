@@ -144,16 +144,24 @@ def pose_errors(q, target=FREE_TARGET):
     return np.linalg.norm(reached.translation - target.translation), np.linalg.norm(pin.log3(reached.rotation @ target.rotation.T))
 
 
-@pytest.fixture(scope="module")
-def free_goal(tmp_path_factory):
+#: The cells of the free-goal tests: open space, and a block the straight line from the start
+#: to the IK posture passes through (the hand's position halfway, joint 1 at 0).
+CELLS = {
+    "open": "",
+    "block": '\n[[obstacles]]\nname = "block"\nbox = { centre = [0.62, 0.0, 0.34], size = [0.12, 0.12, 0.12] }\n',
+}
+
+
+@pytest.fixture(scope="module", params=sorted(CELLS))
+def free_goal(request, tmp_path_factory):
     file = tmp_path_factory.mktemp("free") / "p.toml"
-    file.write_text(pose_problem_text())
+    file.write_text(pose_problem_text() + CELLS[request.param])
     problem = load_problem(file)
-    return problem, solve_seed(problem)
+    return problem, solve_seed(problem), CELLS[request.param]
 
 
 def test_free_goal_reaches_the_pose_to_the_tolerance(free_goal):
-    problem, result = free_goal
+    problem, result, _ = free_goal
     assert problem.goal.pose.free and result.converged, result.message
     q_end = result.trajectory.q[-1]
     assert np.allclose(q_end, result.postures["goal"], rtol=0, atol=1e-12)
@@ -169,12 +177,15 @@ def test_free_goal_reaches_the_pose_to_the_tolerance(free_goal):
 
 
 def test_free_goal_is_no_worse_than_the_goal_fixed_at_each_ik_solution(free_goal, tmp_path):
-    problem, free = free_goal
+    problem, free, cell = free_goal
     solutions = problem.goal.pose.ik_solutions
+    if cell:  # the block is in the way: the hand's origin halfway along the straight line lies inside it
+        halfway = pinocchio_frame((np.asarray(problem.start.position) + solutions[0]) / 2, "panda_hand").translation
+        assert np.all(np.abs(halfway - [0.62, 0.0, 0.34]) < 0.06), halfway
     assert len(solutions) >= 3 and np.array_equal(solutions[0], problem.goal.position)
     for i, q in enumerate(solutions):
         file = tmp_path / f"fixed{i}.toml"
-        file.write_text(pose_problem_text(free=False, position=q))
+        file.write_text(pose_problem_text(free=False, position=q) + cell)
         fixed_problem = load_problem(file)
         assert np.array_equal(fixed_problem.goal.position, q) and not fixed_problem.goal.pose.free
         fixed = solve_seed(fixed_problem)
