@@ -28,9 +28,9 @@
 //!
 //! Joint limits: the samples at `t = 0` and `t = T` are the postures, so with the joint limits
 //! constrained (`HardConstraints::joint_limits`) they hold for a free posture too; without, each
-//! free posture gets the limits as `2 n` inequality constraints of its own (`(q_i - upper_i)/s_i
-//! + tol <= 0`, `(lower_i - q_i)/s_i + tol <= 0`, as in `cost`), so that a free posture never
-//! leaves the limits the IK kept.
+//! free posture gets the limits as `2 n` inequality constraints of its own
+//! (`(q_i - upper_i)/s_i + tol <= 0` and `(lower_i - q_i)/s_i + tol <= 0`, as in `cost`), so
+//! that a free posture never leaves the limits the IK kept.
 //!
 //! A free posture is a constraint, so a problem of the paper's penalty mode with one is solved
 //! in the constrained mode (`PlanningProblem::with_free_postures`, `HardConstraints::
