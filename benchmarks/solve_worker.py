@@ -3,9 +3,10 @@ the tree being measured (this tree, or the reference commit's, by PYTHONPATH), s
 the API both have: ``load_problem``, ``planner.build_planner`` / ``_options``, ``Planner.solve`` and
 ``Planner.certify``. Prints one JSON object per file: the solve's and the certificate's wall time,
 BFGS runs, line searches, cost evaluations, exact pair evaluations (where the tree counts them),
-J_d and the checks.
+J_d and the checks. ``--solver NAME`` sets ``[optimizer] constrained_solver`` (this tree only: the
+reference has no such key); a file the tree cannot read or solve prints ``{"file", "error"}``.
 
-    python benchmarks/solve_worker.py FILE [FILE ...]
+    python benchmarks/solve_worker.py [--solver augmented|sqp] FILE [FILE ...]
 """
 
 import json
@@ -18,11 +19,14 @@ from growpath.planner import _options, build_planner
 from growpath.problem import load_problem
 
 
-def measure(file: str) -> dict:
+def measure(file: str, solver: str | None = None) -> dict:
     problem = load_problem(file)
     planner = build_planner(problem, problem.combinations[0])
+    options = _options(problem, None)
+    if solver is not None:
+        options["constrained_solver"] = solver
     began = time.perf_counter()
-    solution = planner.solve(**_options(problem, None))
+    solution = planner.solve(**options)
     solved = time.perf_counter()
     certificate = dict(planner.certify(np.asarray(solution["free"])))
     done = time.perf_counter()
@@ -46,5 +50,12 @@ def measure(file: str) -> dict:
 
 
 if __name__ == "__main__":
-    for f in sys.argv[1:]:
-        print(json.dumps(measure(f)), flush=True)
+    args = sys.argv[1:]
+    solver = None
+    if args[:1] == ["--solver"]:
+        solver, args = args[1], args[2:]
+    for f in args:
+        try:
+            print(json.dumps(measure(f, solver)), flush=True)
+        except Exception as error:  # noqa: BLE001 - reported in the bench table
+            print(json.dumps({"file": f, "error": f"{type(error).__name__}: {str(error).splitlines()[0][:200]}"}), flush=True)

@@ -322,7 +322,7 @@ CASES = {
     "misspelt centre": ([(O0 + ("box", "center"), [0.0] * 3)], "obstacles[0].box.center", "unknown key 'center'"),
     "unknown polytope key": ([(O1, {"polytope": {"vertices": TETRA, "faces": []}})], "obstacles[1].polytope.faces", "(allowed: vertices)"),
     "unknown search key": ([(("search", "order"), "random")], "search.order", "(allowed: combinations, labels, automatic, max_candidates, time_budget)"),
-    "unknown optimizer key": ([(("optimizer", "tolerance"), 1e-9)], "optimizer.tolerance", "(allowed: method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, threads)"),
+    "unknown optimizer key": ([(("optimizer", "tolerance"), 1e-9)], "optimizer.tolerance", "(allowed: method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, constrained_solver, threads)"),
     "unknown reference key": ([(R0 + ("J",), 0.2)], "reference[0].J", "(allowed: combination, label, J_d, J_o, bfgs_runs, line_searches)"),
     # missing required keys
     "missing robot": ([(("robot",), DELETE)], "robot", "required key 'robot' is missing at the top level"),
@@ -446,6 +446,8 @@ CASES = {
     "labels with all": ([(("search", "combinations"), "all")], "search.labels", 'labels need an explicit list in search.combinations (not "all")'),
     "duplicate labels": ([(("search", "labels", 2), "global")], "search.labels[2]", "duplicate label (search.labels[0] has it too)"),
     "unknown method": ([(("optimizer", "method"), "slow")], "optimizer.method", "must be one of 'fast', 'paper'"),
+    "unknown constrained_solver": ([(("optimizer", "constrained_solver"), "interior")], "optimizer.constrained_solver", "must be one of 'augmented', 'sqp'"),
+    "constrained_solver not a string": ([(("optimizer", "constrained_solver"), 1)], "optimizer.constrained_solver", "must be one of 'augmented', 'sqp'"),
     "relative_decrease zero": ([(("optimizer", "relative_decrease"), 0.0)], "optimizer.relative_decrease", "must be a positive number"),
     "obstacle_tolerance negative": ([(("optimizer", "obstacle_tolerance"), -1e-5)], "optimizer.obstacle_tolerance", "must be a positive number"),
     "penalty_factor zero": ([(("optimizer", "penalty_factor"), 0.0)], "optimizer.penalty_factor", "must be a positive number"),

@@ -13,7 +13,9 @@ certificate per problem file, first combination, one thread) in child processes 
 interpreter, alternating round by round (the machine's speed drifts), on
 ``examples/panda_table.toml`` and the constrained cells of ``benchmarks/cells/``. The table has,
 per cell, the median wall time of each tree and their ratio, line searches, cost evaluations,
-exact pair evaluations per evaluation and the certificate's time, and J_d of both.
+exact pair evaluations per evaluation and the certificate's time, and J_d of both. This tree runs twice, with each constrained solver of
+``[optimizer] constrained_solver`` (the augmented Lagrangian, the default, and the SQP), and each
+has its rows. A file the reference cannot read (a key it does not know) gets a row saying so.
 """
 
 from __future__ import annotations
@@ -42,22 +44,27 @@ def cells() -> list[Path]:
     return [f for f in files if f.is_file() and "[constraints]" in f.read_text()]
 
 
-def _run(python_path: Path, files: list[Path]) -> list[dict]:
+SOLVERS = ("augmented", "sqp")
+
+
+def _run(python_path: Path, files: list[Path], solver: str | None = None) -> list[dict]:
     env = dict(os.environ, PYTHONPATH=str(python_path), RAYON_NUM_THREADS="1")
-    out = subprocess.run([sys.executable, str(WORKER), *map(str, files)], env=env, check=True, capture_output=True, text=True, cwd=REPO)
+    flags = [] if solver is None else ["--solver", solver]
+    out = subprocess.run([sys.executable, str(WORKER), *flags, *map(str, files)], env=env, check=True, capture_output=True, text=True, cwd=REPO)
     return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
 
 
 def measure(rounds: int = 3, files: list[Path] | None = None) -> dict:
-    """{"base": [[per file] per round], "ours": ...} or {"skipped": why}."""
+    """{"base": [[per file] per round], "augmented": ..., "sqp": ...} or {"skipped": why}."""
     base = base_tree()
     if base is None:
         return {"skipped": f"reference tree not built (set GROWPATH_BENCH_BASE; see {__name__}'s docstring)"}
     files = cells() if files is None else files
-    runs = {"base": [], "ours": []}
+    runs = {"base": [], **{solver: [] for solver in SOLVERS}}
     for _ in range(rounds):
         runs["base"].append(_run(base, files))
-        runs["ours"].append(_run(REPO / "python", files))
+        for solver in SOLVERS:
+            runs[solver].append(_run(REPO / "python", files, solver))
     return runs
 
 
@@ -72,26 +79,40 @@ def rows(rounds: int = 3):
     if "skipped" in runs:
         return [("10 local solve", "one constrained local solve vs 92b8edd", "skipped", runs["skipped"], "", ">= 8x", "")]
     out = []
+    for solver in SOLVERS:
+        out += _solver_rows(runs, solver, rounds)
+    return out
+
+
+def _solver_rows(runs: dict, solver: str, rounds: int) -> list[tuple]:
+    """The rows of this tree with one constrained solver against the reference."""
+    section = f"10 local solve ({solver})"
+    out = []
     ratios = []
-    for i, first in enumerate(runs["ours"][0]):
+    for i, first in enumerate(runs[solver][0]):
         name = Path(first["file"]).stem
-        ours, base = _median(runs["ours"], i, "solve") + _median(runs["ours"], i, "certify"), _median(runs["base"], i, "solve") + _median(runs["base"], i, "certify")
+        b = runs["base"][0][i]
+        if "error" in first or "error" in b:
+            which, error = ("ours", first["error"]) if "error" in first else ("92b8edd", b["error"])
+            out.append((section, f"{name}: {which} cannot solve it: {error}", "", "", "", ">= 8x, J_d within 1 %", "no" if which == "ours" else ""))
+            continue
+        ours = _median(runs[solver], i, "solve") + _median(runs[solver], i, "certify")
+        base = _median(runs["base"], i, "solve") + _median(runs["base"], i, "certify")
         ratio = base / ours
         ratios.append(ratio)
-        evaluations = _median(runs["ours"], i, "evaluations")
-        pairs = _median(runs["ours"], i, "pair_evaluations")
-        b = runs["base"][0][i]
+        evaluations = _median(runs[solver], i, "evaluations")
+        pairs = _median(runs[solver], i, "pair_evaluations")
         j_d, j_base = first["J_d"], b["J_d"]
-        what = (f"{name}: one local solve + certificate (hard limits, margin); ours {first['line_searches']} line searches, "
+        what = (f"{name}: one local solve + certificate (hard limits, margin); ours {first['line_searches']} line searches or SQP steps, "
                 f"{evaluations:.0f} evaluations, {'-' if pairs is None else f'{pairs / evaluations:.1f}'} exact pair evaluations per evaluation, "
-                f"certificate {1e3 * _median(runs['ours'], i, 'certify'):.1f} ms (certified {first['certified']}, {1e3 * first['min_clearance']:.2f} mm); "
+                f"certificate {1e3 * _median(runs[solver], i, 'certify'):.1f} ms (certified {first['certified']}, {1e3 * first['min_clearance']:.2f} mm); "
                 f"92b8edd {b['line_searches']} line searches, {b['evaluations']} evaluations, certificate {1e3 * _median(runs['base'], i, 'certify'):.1f} ms "
                 f"({1e3 * b['min_clearance']:.2f} mm); J_d {j_d:.5g} vs {j_base:.5g} ({100 * (j_d - j_base) / j_base:+.2f} %), "
                 f"converged {first['converged']} / {b['converged']}")
         met = ratio >= 8.0 and first["converged"] and first["certified"] and j_d <= 1.01 * j_base
-        out.append(("10 local solve", what, f"{ours:.3f} s", f"{base:.3f} s", f"{ratio:.2f}x", ">= 8x, J_d within 1 %", "yes" if met else "no"))
+        out.append((section, what, f"{ours:.3f} s", f"{base:.3f} s", f"{ratio:.2f}x", ">= 8x, J_d within 1 %", "yes" if met else "no"))
     if ratios:
-        out.append(("10 local solve", f"geometric mean over {len(ratios)} cells, {rounds} interleaved rounds", "", "",
+        out.append((section, f"geometric mean over {len(ratios)} cells, {rounds} interleaved rounds", "", "",
                     f"{statistics.geometric_mean(ratios):.2f}x", ">= 8x", "yes" if min(ratios) >= 8.0 else "no"))
     return out
 

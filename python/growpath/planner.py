@@ -234,6 +234,7 @@ def _options(problem: Problem, method: str | None) -> dict:
         method=method or o.method, relative_decrease=o.relative_decrease, obstacle_tolerance=o.obstacle_tolerance,
         penalty_factor=o.penalty_factor, initial_penalty_ratio=o.initial_penalty_ratio,
         max_bfgs_runs=o.max_bfgs_runs, max_line_searches=o.max_line_searches,
+        constrained_solver=o.constrained_solver,
     )
 
 

@@ -4,7 +4,7 @@ use growpath::optimize::bfgs::BfgsStatus;
 use growpath::objective::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostValue, CostWorkspace};
 use growpath::search::automatic::{automatic_search, AutomaticSearchOptions, Budget};
 use growpath::search::global_search::global_search_with_progress;
-use growpath::optimize::solution::{Method, OptimizerOptions, PathSolution};
+use growpath::optimize::solution::{ConstrainedSolver, Method, OptimizerOptions, PathSolution};
 use growpath::search::admissible::{check_boundary_postures, check_memory, describe_pair, memory_available, ProblemSizes, SizeField};
 use growpath::search::certify::{certify, solve_path_certified, solve_path_certified_from, CertifyOptions};
 use growpath::problem::{ActuatorLimits, HardConstraints, Obstacle, PairOther, PlanningProblem};
@@ -47,13 +47,15 @@ pub struct PyPlanner {
     pub(crate) problem: PlanningProblem,
 }
 
-fn options_from(method: &str, relative_decrease: f64, obstacle_tolerance: f64, penalty_factor: f64, initial_penalty_ratio: f64, max_bfgs_runs: usize, max_line_searches: usize) -> PyResult<OptimizerOptions> {
+#[allow(clippy::too_many_arguments)]
+fn options_from(method: &str, relative_decrease: f64, obstacle_tolerance: f64, penalty_factor: f64, initial_penalty_ratio: f64, max_bfgs_runs: usize, max_line_searches: usize, constrained_solver: &str) -> PyResult<OptimizerOptions> {
     let method = match method {
         "fast" => Method::Fast,
         "paper" => Method::Paper,
         other => return Err(PyValueError::new_err(format!("method must be 'fast' or 'paper', got {other:?}"))),
     };
-    Ok(OptimizerOptions { method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, ..OptimizerOptions::default() })
+    let constrained_solver = ConstrainedSolver::from_name(constrained_solver).ok_or_else(|| PyValueError::new_err(format!("constrained_solver must be 'augmented' or 'sqp', got {constrained_solver:?}")))?;
+    Ok(OptimizerOptions { method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, constrained_solver, ..OptimizerOptions::default() })
 }
 
 fn cost_dict<'py>(py: Python<'py>, cost: &CostValue) -> PyResult<Bound<'py, PyDict>> {
@@ -285,10 +287,10 @@ impl PyPlanner {
     }
 
     /// Optimises one path from `start` (free coefficients; default the paper's initial guess).
-    #[pyo3(signature = (method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, start=None))]
+    #[pyo3(signature = (method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, constrained_solver="augmented", start=None))]
     #[allow(clippy::too_many_arguments)]
-    fn solve<'py>(&self, py: Python<'py>, method: &str, relative_decrease: f64, obstacle_tolerance: f64, penalty_factor: f64, initial_penalty_ratio: f64, max_bfgs_runs: usize, max_line_searches: usize, start: Option<Vec<f64>>) -> PyResult<Bound<'py, PyDict>> {
-        let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches)?;
+    fn solve<'py>(&self, py: Python<'py>, method: &str, relative_decrease: f64, obstacle_tolerance: f64, penalty_factor: f64, initial_penalty_ratio: f64, max_bfgs_runs: usize, max_line_searches: usize, constrained_solver: &str, start: Option<Vec<f64>>) -> PyResult<Bound<'py, PyDict>> {
+        let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, constrained_solver)?;
         // From the initial guess: `solve_path`, as the global search (in the constrained mode the
         // penalty loop first); from a given start (a re-solve): that start as it is.
         // Both hold the clearance margin between the samples (constraint instants where the
@@ -306,7 +308,7 @@ impl PyPlanner {
     /// The global search: solves every combination (one seed index per obstacle into
     /// `seed_candidates`, obstacle frames) on `threads` threads (0: all cores), calling
     /// `on_solved(index)` as each finishes. Returns (list of solution dicts, index of the best or None).
-    #[pyo3(signature = (seed_candidates, combinations, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, threads=0, on_solved=None))]
+    #[pyo3(signature = (seed_candidates, combinations, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, constrained_solver="augmented", threads=0, on_solved=None))]
     #[allow(clippy::too_many_arguments)]
     fn global_search<'py>(
         &self,
@@ -320,10 +322,11 @@ impl PyPlanner {
         initial_penalty_ratio: f64,
         max_bfgs_runs: usize,
         max_line_searches: usize,
+        constrained_solver: &str,
         threads: usize,
         on_solved: Option<Py<PyAny>>,
     ) -> PyResult<(Vec<Bound<'py, PyDict>>, Option<usize>)> {
-        let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches)?;
+        let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, constrained_solver)?;
         let obstacles = self.problem.obstacles.len();
         if seed_candidates.len() != obstacles {
             return Err(PyValueError::new_err(format!("seed_candidates: expected one list per obstacle ({obstacles}), got {}", seed_candidates.len())));
@@ -353,7 +356,7 @@ impl PyPlanner {
     /// The automatic global search (`growpath::search::automatic`): returns a dict with
     /// "optima" (one dict per distinct optimum: the solution's keys plus "class", "origin",
     /// "origin_kind", "seeds", "merged"), "failures", the counts and "stopped_by".
-    #[pyo3(signature = (max_candidates, time_budget, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, threads=0, on_solved=None))]
+    #[pyo3(signature = (max_candidates, time_budget, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, constrained_solver="augmented", threads=0, on_solved=None))]
     #[allow(clippy::too_many_arguments)]
     fn automatic_search<'py>(
         &self,
@@ -367,10 +370,11 @@ impl PyPlanner {
         initial_penalty_ratio: f64,
         max_bfgs_runs: usize,
         max_line_searches: usize,
+        constrained_solver: &str,
         threads: usize,
         on_solved: Option<Py<PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches)?;
+        let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, constrained_solver)?;
         if max_candidates < 1 || !(time_budget > 0.0) {
             return Err(PyValueError::new_err(format!("automatic search: max_candidates >= 1 and time_budget > 0 (got {max_candidates}, {time_budget})")));
         }

@@ -31,6 +31,7 @@ __all__ = ["METHODS", "BoundaryState", "Limits", "OptimizerOptions", "Constraint
 
 #: The optimiser methods.
 METHODS = ("fast", "paper")
+CONSTRAINED_SOLVERS = ("augmented", "sqp")
 
 _OPTIMIZER_DEFAULTS: dict[str, Any] = {
     "method": "fast",
@@ -40,6 +41,7 @@ _OPTIMIZER_DEFAULTS: dict[str, Any] = {
     "initial_penalty_ratio": 100.0,
     "max_bfgs_runs": 8,
     "max_line_searches": 2000,
+    "constrained_solver": "augmented",
     "threads": 0,
 }
 
@@ -79,6 +81,7 @@ class OptimizerOptions:
     initial_penalty_ratio: float = 100.0
     max_bfgs_runs: int = 8
     max_line_searches: int = 2000
+    constrained_solver: str = "augmented"
     threads: int = 0
 
 
@@ -524,6 +527,13 @@ class _Parser(FieldReader):
             raise self.fail(
                 "optimizer.method", f"must be one of {', '.join(repr(m) for m in METHODS)}", method
             )
+        solver = get("constrained_solver")
+        if not isinstance(solver, str) or solver not in CONSTRAINED_SOLVERS:
+            raise self.fail(
+                "optimizer.constrained_solver",
+                f"must be one of {', '.join(repr(m) for m in CONSTRAINED_SOLVERS)}",
+                solver,
+            )
         penalty_factor = self.positive(get("penalty_factor"), "optimizer.penalty_factor")
         if penalty_factor <= 1.0:
             raise self.fail(
@@ -543,6 +553,7 @@ class _Parser(FieldReader):
             max_line_searches=self.integer(
                 get("max_line_searches"), "optimizer.max_line_searches", 1
             ),
+            constrained_solver=solver,
             threads=self.integer(get("threads"), "optimizer.threads", 0, "0 = all cores"),
         )
 

@@ -942,6 +942,225 @@ pub fn evaluate_augmented(problem: &PlanningProblem, free: &[f64], terms: &Augme
     CostValue { total: dynamic + psi, dynamic, obstacle }
 }
 
+// ------------------------------------------------------------------------------------------
+// Hard constraints linearised: values with gradient rows (the sequential quadratic programme,
+// `optimize::sqp`).
+
+/// One constraint linearised at a path: its value `g` (scaled and tightened as in
+/// [`evaluate_augmented`]), its index in the layout of [`evaluate_augmented`]'s `values` (the
+/// samples' blocks, then the instants), and its gradient row with respect to the free coefficients.
+#[derive(Clone, Debug)]
+pub struct ConstraintRow {
+    pub index: usize,
+    pub value: f64,
+    pub gradient: Vec<f64>,
+}
+
+/// `J_d` of eq. (2) at a path with its exact gradient, the Gauss-Newton approximation of its
+/// Hessian, and the near-active constraints with their gradient rows.
+#[derive(Clone, Debug)]
+pub struct Linearization {
+    /// `total = dynamic = J_d`; `obstacle` the paper's `J_o` over the rows' overlapping pairs.
+    pub cost: CostValue,
+    pub gradient: Vec<f64>,
+    /// `2 sum_r grad r grad r^T` over the residuals `r` of `J_d = sum_r r^2`:
+    /// `sqrt(h_m) tau_i / tau^c_i`, `sqrt(h_m) omega_i / omega^c_i`, `sqrt(h_m) zeta_i / zeta^c_i`.
+    pub gauss_newton: nalgebra::DMatrix<f64>,
+    /// Every constraint with `g > -near` (limits) or a clearance within `near_clearance` of the
+    /// margin, and every constraint instant; a constraint left out has `g <= -near < 0`.
+    pub rows: Vec<ConstraintRow>,
+}
+
+impl Linearization {
+    /// `sum_i max(0, g_i)` over all constraints (the rows hold every positive one).
+    pub fn violation(&self) -> f64 {
+        self.rows.iter().map(|r| r.value.max(0.0)).sum()
+    }
+    /// `max_i g_i`, at most 0 without a violated row.
+    pub fn max_value(&self) -> f64 {
+        self.rows.iter().map(|r| r.value).fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+/// Which constraints [`linearize`] returns as rows.
+#[derive(Clone, Copy, Debug)]
+pub struct NearActive {
+    /// Joint, velocity and torque limits with `g > -limits` (scaled units).
+    pub limits: f64,
+    /// Clearance constraints of pairs closer than the margin plus this (m).
+    pub clearance: f64,
+}
+
+/// Adds `factor` times the chain rule of one instant's state derivatives (`by_order[joint]` with
+/// respect to q, qd, qdd, jerk) into the full coefficient row `full_row` (as `accumulate_sample_gradient`).
+fn add_state_row(problem: &PlanningProblem, basis: &LocalBasis, joint: usize, by_order: [f64; 4], full_row: &mut [f64]) {
+    let space = problem.space();
+    let (f, beta) = (space.full_len(), space.beta());
+    let scaled = [by_order[0], by_order[1] * beta, by_order[2] * beta * beta, by_order[3] * beta * beta * beta];
+    let row = &mut full_row[joint * f + basis.first..joint * f + basis.first + SUPPORT];
+    for (order, weight) in scaled.iter().enumerate() {
+        if *weight != 0.0 {
+            for (r, b) in row.iter_mut().zip(&basis.derivatives[order]) {
+                *r += weight * b;
+            }
+        }
+    }
+}
+
+/// The free-coefficient row of a full coefficient row (its pull-back through the boundary
+/// elimination), and `full_row` cleared.
+fn free_row(problem: &PlanningProblem, full_row: &mut [f64]) -> Vec<f64> {
+    let space = problem.space();
+    let (m, f) = (space.free_len(), space.full_len());
+    let mut out = vec![0.0; problem.dof() * m];
+    for joint in 0..problem.dof() {
+        space.pull_back_joint(&full_row[joint * f..(joint + 1) * f], &mut out[joint * m..(joint + 1) * m]);
+    }
+    full_row.iter_mut().for_each(|v| *v = 0.0);
+    out
+}
+
+/// The clearance constraint of pair `p_index` at the link poses in `ws.link_poses` as a row
+/// (value `g = (c_min - c)/(d_A + d_B) + tol` as in `clearance_constraint`, and `dg/dq` in `g_q`),
+/// or `None` when the balls or GJK prove the pair at least `near` beyond the margin.
+fn clearance_row(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut CostWorkspace, p_index: usize, near: f64, g_q: &mut [f64]) -> Option<(f64, f64)> {
+    let pair = &problem.body_pairs()[p_index];
+    let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
+    let scale = a.half_diameter() + b.half_diameter();
+    let required = hard.solved_margin() + hard.tolerance * scale;
+    let far = required + near;
+    if bounding_ball_distance(a, &pose_a, b, &pose_b) >= far {
+        return None;
+    }
+    ws.pair_evaluations += 1;
+    let gjk = distance_until(a, &pose_a, b, &pose_b, far, true);
+    if gjk.distance.lower >= far {
+        return None;
+    }
+    let (clearance, pose_gradients) = pair_clearance(a, &pose_a, b, &pose_b, &gjk, true);
+    g_q.iter_mut().for_each(|v| *v = 0.0);
+    if let Some((grad_a, grad_b)) = pose_gradients {
+        add_pair_gradient(&ws.dynamics.kinematics, pair, &grad_a, &grad_b, -1.0 / scale, g_q);
+    }
+    let obstacle = if clearance < 0.0 { clearance * clearance } else { 0.0 };
+    Some(((required - clearance) / scale, obstacle))
+}
+
+/// `J_d` (eq. (2)) at `free` with its exact gradient and Gauss-Newton Hessian, and the
+/// near-active hard constraints (`near`) at the samples plus every constraint instant of
+/// `instants` (each at its window's instant of least clearance, located anew), with their
+/// gradient rows (`optimize::sqp`). The rows' values are those of [`evaluate_augmented`]'s
+/// `values` (same scaling, tightening and indices). One sample at a time; a torque row and the
+/// torque residuals take one adjoint sweep of the dynamics each (`dtau_i / d(q, qd, qdd)`).
+pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[ConstraintInstant], near: NearActive, ws: &mut CostWorkspace) -> Linearization {
+    let hard = problem.constraints.clone().unwrap_or_default();
+    let n = problem.dof();
+    let per_sample = constraints_per_sample(problem);
+    let variables = free.len();
+    expand_all(problem, free, ws);
+    ws.full_gradient.iter_mut().for_each(|g| *g = 0.0);
+    let mut full_row = vec![0.0; ws.full.len()];
+    let mut gauss_newton = nalgebra::DMatrix::<f64>::zeros(variables, variables);
+    let mut rows = Vec::new();
+    let mut g_q = vec![0.0; n];
+    let (mut dynamic, mut obstacle) = (0.0, 0.0);
+    let mut unit = vec![0.0; n];
+    let (mut dq, mut dqd, mut dqdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for m in 0..=problem.samples() {
+        evaluate_state(problem, &ws.full, m, &mut ws.state);
+        for v in [&mut ws.sample_gradient.q, &mut ws.sample_gradient.qd, &mut ws.sample_gradient.qdd, &mut ws.sample_gradient.jerk] {
+            v.iter_mut().for_each(|x| *x = 0.0);
+        }
+        let weight = problem.trapezoid_weight(m);
+        dynamic += weight * dynamic_integrand(problem, ws, Some(weight));
+        accumulate_sample_gradient(problem, ws, m);
+        let basis = problem.sample_basis(m).clone();
+        let root = weight.sqrt();
+        let block = m * per_sample;
+        // Torque residuals and limits: dtau_i/d(q, qd, qdd) by one adjoint sweep each.
+        for i in 0..n {
+            unit.iter_mut().for_each(|u| *u = 0.0);
+            unit[i] = 1.0;
+            rnea_adjoint(&problem.model, &mut ws.dynamics, &ws.state.qd, &unit, &mut dq, &mut dqd, &mut dqdd);
+            for j in 0..n {
+                add_state_row(problem, &basis, j, [dq[j], dqd[j], dqdd[j], 0.0], &mut full_row);
+            }
+            let tau_row = free_row(problem, &mut full_row);
+            let limit = problem.limits.torque[i];
+            let r_row = nalgebra::DVector::from_iterator(variables, tau_row.iter().map(|v| v * root / limit));
+            gauss_newton.ger(2.0, &r_row, &r_row, 1.0);
+            if hard.torque_limits {
+                let tau = ws.dynamics.tau[i];
+                for (slot, sign) in [(4 * n + i, 1.0), (5 * n + i, -1.0)] {
+                    let g = sign * tau / limit - 1.0 + hard.tolerance;
+                    if g > -near.limits {
+                        rows.push(ConstraintRow { index: block + slot, value: g, gradient: tau_row.iter().map(|v| sign * v / limit).collect() });
+                    }
+                }
+            }
+        }
+        // Velocity and jerk residuals (linear in the coefficients), joint and velocity limits.
+        for i in 0..n {
+            let (v_limit, j_limit) = (problem.limits.velocity[i], problem.limits.jerk[i]);
+            add_state_row(problem, &basis, i, [0.0, 1.0, 0.0, 0.0], &mut full_row);
+            let qd_row = free_row(problem, &mut full_row);
+            add_state_row(problem, &basis, i, [0.0, 0.0, 0.0, root / j_limit], &mut full_row);
+            let jerk_row = nalgebra::DVector::from_vec(free_row(problem, &mut full_row));
+            let r_row = nalgebra::DVector::from_iterator(variables, qd_row.iter().map(|v| v * root / v_limit));
+            gauss_newton.ger(2.0, &r_row, &r_row, 1.0);
+            gauss_newton.ger(2.0, &jerk_row, &jerk_row, 1.0);
+            if hard.velocity_limits {
+                let qd = ws.state.qd[i];
+                for (slot, sign) in [(2 * n + i, 1.0), (3 * n + i, -1.0)] {
+                    let g = sign * qd / v_limit - 1.0 + hard.tolerance;
+                    if g > -near.limits {
+                        rows.push(ConstraintRow { index: block + slot, value: g, gradient: qd_row.iter().map(|v| sign * v / v_limit).collect() });
+                    }
+                }
+            }
+            let joint = &problem.model.joints[i];
+            if hard.joint_limits {
+                let scale = joint.upper.abs().max(joint.lower.abs()).max(1.0);
+                let scale = if scale.is_finite() { scale } else { 1.0 };
+                let q = ws.state.q[i];
+                for (slot, finite, g, sign) in [(i, joint.upper.is_finite(), (q - joint.upper) / scale + hard.tolerance, 1.0), (n + i, joint.lower.is_finite(), (joint.lower - q) / scale + hard.tolerance, -1.0)] {
+                    if finite && g > -near.limits {
+                        add_state_row(problem, &basis, i, [sign / scale, 0.0, 0.0, 0.0], &mut full_row);
+                        rows.push(ConstraintRow { index: block + slot, value: g, gradient: free_row(problem, &mut full_row) });
+                    }
+                }
+            }
+        }
+        // Clearance: the pairs within `near.clearance` of the margin.
+        refresh_link_poses(ws);
+        for p_index in 0..problem.body_pairs().len() {
+            if let Some((g, o)) = clearance_row(problem, &hard, ws, p_index, near.clearance, &mut g_q) {
+                obstacle += o;
+                for j in 0..n {
+                    add_state_row(problem, &basis, j, [g_q[j], 0.0, 0.0, 0.0], &mut full_row);
+                }
+                rows.push(ConstraintRow { index: block + 6 * n + p_index, value: g, gradient: free_row(problem, &mut full_row) });
+            }
+        }
+    }
+    // The constraint instants, each a row (however far).
+    let offset = per_sample * (problem.samples() + 1);
+    for (j, w) in instants.iter().enumerate() {
+        let t = least_clearance_instant(problem, ws, w);
+        let basis = basis_at(problem, t);
+        place_at(problem, ws, &basis);
+        if let Some((g, _)) = clearance_row(problem, &hard, ws, w.pair, f64::INFINITY, &mut g_q) {
+            for joint in 0..n {
+                add_state_row(problem, &basis, joint, [g_q[joint], 0.0, 0.0, 0.0], &mut full_row);
+            }
+            rows.push(ConstraintRow { index: offset + j, value: g, gradient: free_row(problem, &mut full_row) });
+        }
+    }
+    let mut gradient = vec![0.0; variables];
+    pull_back(problem, ws, &mut gradient);
+    Linearization { cost: CostValue { total: dynamic, dynamic, obstacle }, gradient, gauss_newton, rows }
+}
+
 /// The sampled trajectory of a path: for each sample `t`, `q`, `qd`, `qdd`, jerk and torques.
 #[derive(Clone, Debug, Default)]
 pub struct SampledTrajectory {
@@ -1077,6 +1296,74 @@ mod tests {
         }
         pull_back(problem, ws, gradient);
         CostValue { total: dynamic + psi, dynamic, obstacle }
+    }
+
+    #[test]
+    fn linearized_rows_match_central_differences() {
+        // park3r near a box with a 0.3 m margin (clearance rows active, some overlapping), torque
+        // limits below the gravity torques (torque rows), a constraint instant, and the exact
+        // values of `evaluate_augmented` (positive multipliers: every pair evaluated in full).
+        let cube = ConvexBody::cuboid(&Isometry3::identity(), &nalgebra::Vector3::new(0.1, 0.1, 0.1), Point3::origin());
+        let mut p = crate::optimize::augmented::tests::problem().with_constraints(Some(HardConstraints { clearance: 0.3, ..HardConstraints::default() }));
+        p.limits.torque = vec![1000.0, 150.0, 50.0];
+        p.obstacles = vec![crate::problem::Obstacle { name: "cube".into(), body: cube, pose: Isometry3::translation(0.7, 0.0, 0.7) }];
+        let p = p.with_self_collision(vec![(0, 2)]);
+        let x: Vec<f64> = crate::path::spline::initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
+        let mut terms = AugmentedTerms::new(&p, 1.0);
+        terms.add_instant(ConstraintInstant { start: 0.4, end: 0.6, pair: 0 });
+        terms.multipliers.iter_mut().for_each(|m| *m = 1.0);
+        let mut ws = CostWorkspace::new(&p);
+        let near = NearActive { limits: 0.5, clearance: 0.2 };
+        let lin = linearize(&p, &x, &terms.instants, near, &mut ws);
+        let count = terms.constraint_count();
+        let mut values = vec![0.0; count];
+        let value = evaluate_augmented(&p, &x, &terms, &mut ws, None, Some(&mut values));
+        assert!((lin.cost.dynamic - value.dynamic).abs() <= 1e-12 * value.dynamic, "J_d {} vs {}", lin.cost.dynamic, value.dynamic);
+        let families: std::collections::BTreeSet<usize> = lin.rows.iter().filter(|r| r.index < count - 1).map(|r| constraint_family(&p, r.index % constraints_per_sample(&p))).collect();
+        assert_eq!(families.len(), 3, "rows of the velocity, torque and clearance families (no joint limits in park3r): {families:?}");
+        assert!(lin.rows.iter().any(|r| r.index == count - 1), "the instant's row");
+        assert!(lin.rows.iter().any(|r| r.value > 0.0) && lin.rows.iter().any(|r| r.value < 0.0));
+        for row in &lin.rows {
+            // (One sample at a time against two side by side: equal to rounding.)
+            assert!((row.value - values[row.index]).abs() <= 1e-14 * (1.0 + row.value.abs()), "row {}: {} vs {}", row.index, row.value, values[row.index]);
+        }
+        let h = 1e-6;
+        let mut plus = vec![0.0; count];
+        let mut minus = vec![0.0; count];
+        for i in 0..x.len() {
+            let mut xp = x.clone();
+            xp[i] += h;
+            let fp = evaluate_augmented(&p, &xp, &terms, &mut ws, None, Some(&mut plus)).dynamic;
+            xp[i] -= 2.0 * h;
+            let fm = evaluate_augmented(&p, &xp, &terms, &mut ws, None, Some(&mut minus)).dynamic;
+            let fd = (fp - fm) / (2.0 * h);
+            assert!((fd - lin.gradient[i]).abs() <= 1e-6 * (1.0 + fd.abs()), "J_d, coefficient {i}: exact {} vs differences {fd}", lin.gradient[i]);
+            for row in &lin.rows {
+                let fd = (plus[row.index] - minus[row.index]) / (2.0 * h);
+                assert!((fd - row.gradient[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "row {} (value {}), coefficient {i}: exact {} vs differences {fd}", row.index, row.value, row.gradient[i]);
+            }
+        }
+        // The Gauss-Newton matrix: symmetric, positive semi-definite, and exact on the velocity and
+        // jerk parts: with torque limits so high that the torque terms vanish, it is J_d's Hessian.
+        let gn = &lin.gauss_newton;
+        assert!((gn - gn.transpose()).abs().max() <= 1e-12 * gn.abs().max());
+        assert!(gn.clone().symmetric_eigenvalues().min() >= -1e-9 * gn.abs().max());
+        let mut free_of_torque = p.clone();
+        free_of_torque.limits.torque = vec![1e9; 3];
+        let gn = linearize(&free_of_torque, &x, &[], near, &mut ws).gauss_newton;
+        let mut g_plus = vec![0.0; x.len()];
+        let mut g_minus = vec![0.0; x.len()];
+        for i in 0..x.len() {
+            let mut xp = x.clone();
+            xp[i] += 1e-4;
+            g_plus.copy_from_slice(&linearize(&free_of_torque, &xp, &[], near, &mut ws).gradient);
+            xp[i] -= 2e-4;
+            g_minus.copy_from_slice(&linearize(&free_of_torque, &xp, &[], near, &mut ws).gradient);
+            for j in 0..x.len() {
+                let fd = (g_plus[j] - g_minus[j]) / 2e-4;
+                assert!((fd - gn[(j, i)]).abs() <= 1e-6 * (1.0 + fd.abs()), "Hessian ({j}, {i}): Gauss-Newton {} vs differences {fd}", gn[(j, i)]);
+            }
+        }
     }
 
     #[test]

@@ -4,7 +4,8 @@
 
 use crate::optimize::augmented::solve_path_augmented;
 use crate::optimize::penalty::penalty_loop;
-use crate::optimize::solution::{OptimizerOptions, PathSolution};
+use crate::optimize::solution::{ConstrainedSolver, OptimizerOptions, PathSolution};
+use crate::optimize::sqp::solve_path_sqp;
 use crate::path::spline::initial_guess;
 use crate::problem::PlanningProblem;
 
@@ -25,6 +26,9 @@ pub fn solve_path(problem: &PlanningProblem, options: &OptimizerOptions) -> Path
 /// constrained mode with `penalty_warm_start`, the penalty loop from `start` first, then the
 /// augmented Lagrangian from its optimum.
 pub fn solve_path_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    if problem.constraints.is_some() && options.constrained_solver == ConstrainedSolver::Sqp {
+        return solve_path_sqp_warm_started(problem, start, options);
+    }
     if problem.constraints.is_some() && options.penalty_warm_start {
         let unconstrained = problem.clone().with_constraints(None);
         let warm = solve_path_from(&unconstrained, start, options);
@@ -39,11 +43,39 @@ pub fn solve_path_warm_started(problem: &PlanningProblem, start: &[f64], options
     solve_path_from(problem, start, options)
 }
 
+/// The SQP of the constrained mode from `start`: with `penalty_warm_start`, first a short penalty
+/// loop (12) without the hard constraints (its BFGS runs stopped at the relative decrease
+/// [`SQP_WARM_START_DECREASE`] instead of `relative_decrease`), which moves the path out of the
+/// obstacles the way the paper's method does (the seed points' growth distances), then the SQP
+/// from its end. From the straight-line guess alone, the SQP's l1 merit stalled in the beam and
+/// pillar cells of `benchmarks/cells` (the clearance of deeply overlapping polytopes has kinks)
+/// and found worse optima in the shelf cells (+19 % and +22 % J_d).
+fn solve_path_sqp_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    if !options.penalty_warm_start {
+        return solve_path_sqp(problem, start, options);
+    }
+    let unconstrained = problem.clone().with_constraints(None);
+    let warm = penalty_loop(&unconstrained, start, &OptimizerOptions { relative_decrease: SQP_WARM_START_DECREASE, ..*options });
+    let mut solution = solve_path_sqp(problem, &warm.free, options);
+    let mut runs = warm.runs;
+    runs.append(&mut solution.runs);
+    solution.runs = runs;
+    solution.initial_cost = warm.initial_cost;
+    solution.message = format!("{} (from a short penalty loop: {})", solution.message, warm.message);
+    solution
+}
+
+/// The stop rule (11)'s `epsilon` in the SQP's warm start ([`solve_path_sqp_warm_started`]).
+pub const SQP_WARM_START_DECREASE: f64 = 1e-3;
+
 /// Optimises the path of one problem from the free coefficients `start`: the paper's penalty
 /// loop, or with hard constraints (`problem.constraints`) the augmented Lagrangian.
 pub fn solve_path_from(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
     if problem.constraints.is_some() {
-        return solve_path_augmented(problem, start, options);
+        return match options.constrained_solver {
+            ConstrainedSolver::Augmented => solve_path_augmented(problem, start, options),
+            ConstrainedSolver::Sqp => solve_path_sqp(problem, start, options),
+        };
     }
     penalty_loop(problem, start, options)
 }

@@ -5,6 +5,7 @@
 //! - [`solution`]: method, settings and the solution with its diagnostics;
 //! - [`penalty`]: the penalty loop (12);
 //! - [`augmented`]: hard limits and a clearance margin by an augmented Lagrangian;
+//! - [`sqp`]: the same constraints by trust-region sequential quadratic programming (TrajOpt's method);
 //! - [`local_solve`]: one local optimum of a problem: the penalty loop, then in the constrained
 //!   mode the augmented Lagrangian from its optimum.
 
@@ -14,3 +15,4 @@ pub mod line_search;
 pub mod local_solve;
 pub mod penalty;
 pub mod solution;
+pub mod sqp;

@@ -15,6 +15,26 @@ pub enum Method {
     Paper,
 }
 
+/// The solver of the constrained mode's hard constraints.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConstrainedSolver {
+    /// The penalty loop (12) as a warm start, then the augmented Lagrangian over BFGS ([`super::augmented`]).
+    Augmented,
+    /// Trust-region sequential quadratic programming with an l1 merit function ([`super::sqp`]).
+    Sqp,
+}
+
+impl ConstrainedSolver {
+    /// The solver of a problem file's `optimizer.constrained_solver` value.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "augmented" => Some(ConstrainedSolver::Augmented),
+            "sqp" => Some(ConstrainedSolver::Sqp),
+            _ => None,
+        }
+    }
+}
+
 /// Settings of the whole optimisation of one path.
 #[derive(Clone, Copy, Debug)]
 pub struct OptimizerOptions {
@@ -37,6 +57,8 @@ pub struct OptimizerOptions {
     /// Constrained mode, from the initial guess: run the penalty loop (12) first (without the
     /// hard constraints) and start the augmented Lagrangian from its optimum.
     pub penalty_warm_start: bool,
+    /// The solver of the hard constraints (constrained mode only).
+    pub constrained_solver: ConstrainedSolver,
 }
 
 impl Default for OptimizerOptions {
@@ -52,6 +74,7 @@ impl Default for OptimizerOptions {
             finite_difference_step: 1e-10,
             max_outer_iterations: 40,
             penalty_warm_start: true,
+            constrained_solver: ConstrainedSolver::Augmented,
         }
     }
 }

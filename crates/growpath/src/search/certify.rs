@@ -42,7 +42,8 @@ use crate::geometry::growth::growth_function;
 use crate::objective::cost::ConstraintInstant;
 use crate::optimize::augmented::solve_path_augmented_with;
 use crate::optimize::local_solve::{solve_path, solve_path_from};
-use crate::optimize::solution::{OptimizerOptions, PathSolution};
+use crate::optimize::solution::{ConstrainedSolver, OptimizerOptions, PathSolution};
+use crate::optimize::sqp::solve_path_sqp_with;
 use crate::robot::kinematics::{forward_kinematics, KinematicsData};
 use crate::robot::model::JointType;
 use crate::problem::{BodyPair, PairOther, PlanningProblem};
@@ -410,7 +411,10 @@ fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, opt
             solution.terms = Some(terms);
             break;
         }
-        let mut next = solve_path_augmented_with(problem, &solution.free, options, Some(terms));
+        let mut next = match options.constrained_solver {
+            ConstrainedSolver::Augmented => solve_path_augmented_with(problem, &solution.free, options, Some(terms)),
+            ConstrainedSolver::Sqp => solve_path_sqp_with(problem, &solution.free, options, Some(terms)),
+        };
         let mut runs = std::mem::take(&mut solution.runs);
         runs.append(&mut next.runs);
         next.runs = runs;

@@ -1,0 +1,341 @@
+//! Hard constraints by trust-region sequential quadratic programming on the constraint Jacobians,
+//! with an l1 penalty merit function: the method of TrajOpt (Schulman et al., "Motion planning
+//! with sequential convex optimization and convex collision checking", IJRR 2014), here with the
+//! paper's dynamic cost `J_d` (eq. (2)) instead of a path-length cost.
+//!
+//! The constraints are those of [`super::augmented`] (joint, velocity and torque limits and the
+//! clearance margin at every sample, plus the certificate's constraint instants), in the same
+//! scaled, tightened form `g_i(x) <= 0`. The merit function is the exact l1 penalty
+//!
+//! `phi(x) = J_d(x) + mu sum_i max(0, g_i(x))`,
+//!
+//! exact for `mu` above the largest multiplier. Each iteration linearises at `x`
+//! ([`crate::objective::cost::linearize`]): `J_d` with its exact gradient `g` and the
+//! Gauss-Newton Hessian `H = 2 R^T R` of its residuals (torques, velocities and jerks over their
+//! limits, each weighted by the root of its trapezoid weight; the torques' Jacobian rows take one
+//! adjoint sweep of the dynamics each), and the near-active constraints with their gradient rows
+//! (limits within 0.1 of binding, pairs within [`NEAR_CLEARANCE`] of the margin: one full GJK run
+//! with its gradient each). The convex subproblem
+//!
+//! `min_d g^T d + 1/2 d^T H d + mu sum_j t_j  s.t.  g_j + G_j d <= t_j, t_j >= 0, |d|_inf <= Delta`
+//!
+//! (the linearised constraints with slacks, a box trust region) is a QP solved by Clarabel. Its
+//! optimum predicts the merit's decrease; the step is kept when the true decrease is at least
+//! [`ACCEPT_RATIO`] of it, and the trust region grows or shrinks with the ratio. When the
+//! predicted decrease falls below [`STATIONARY`] (relative), the penalty is multiplied by
+//! [`PENALTY_FACTOR`] if a constraint is still violated, else the solve has converged.
+//!
+//! Why this instead of the augmented Lagrangian: the augmented Lagrangian's outer loop solves a
+//! BFGS problem to its stop rule for each multiplier update, each with tens of line searches of
+//! about 9 evaluations; here each iteration is one linearisation, and the QP (49 free
+//! coefficients for the Panda cells, a few hundred rows) costs milliseconds. Gauss-Newton is the
+//! curvature of `J_d` directly, without BFGS's warm-up. It starts from the initial guess, without
+//! the penalty loop's warm start: the l1 penalty and the slacks take an infeasible start.
+//!
+//! Not handled here: the margin between the samples (`search::certify::hold_margin` adds
+//! constraint instants and calls [`solve_path_sqp_with`] again, warm).
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::DMatrix;
+
+use crate::objective::cost::{evaluate_augmented, linearize, AugmentedTerms, ConstraintRow, CostValue, CostWorkspace, Linearization, NearActive};
+use crate::optimize::augmented::report;
+use crate::optimize::bfgs::{BfgsResult, BfgsStatus, LineSearchRecord};
+use crate::optimize::solution::{OptimizerOptions, PathSolution, PenaltyRun};
+use crate::problem::PlanningProblem;
+
+/// Initial penalty `mu`, its factor and its largest value.
+pub const INITIAL_PENALTY: f64 = 10.0;
+pub const PENALTY_FACTOR: f64 = 10.0;
+pub const MAX_PENALTY: f64 = 1e6;
+/// Trust region (box half-width on the free coefficients, rad or m): initial, least, largest.
+pub const INITIAL_TRUST: f64 = 0.1;
+pub const MIN_TRUST: f64 = 1e-7;
+pub const MAX_TRUST: f64 = 1.0;
+/// A step is kept when the merit's true decrease is at least this fraction of the predicted one.
+pub const ACCEPT_RATIO: f64 = 0.1;
+/// The trust region doubles after a step at its bound with at least this ratio, and is
+/// quartered after a ratio below [`SHRINK_RATIO`].
+pub const EXPAND_RATIO: f64 = 0.75;
+pub const SHRINK_RATIO: f64 = 0.25;
+/// Stationary: the predicted decrease is below this times `1 + phi`.
+pub const STATIONARY: f64 = 1e-9;
+/// Pairs within this distance of the margin are linearised (m).
+pub const NEAR_CLEARANCE: f64 = 0.05;
+/// Limits within this (scaled) distance of binding are linearised.
+pub const NEAR_LIMITS: f64 = 0.1;
+/// QP iterations at most per solve.
+pub const MAX_ITERATIONS: usize = 400;
+
+/// The optimum of the convex subproblem.
+#[derive(Clone, Debug)]
+pub struct QpStep {
+    /// The step `d` in the free coefficients.
+    pub step: Vec<f64>,
+    /// The slacks `t_j` of the rows (their linearised violations).
+    pub slacks: Vec<f64>,
+    /// The multipliers of the rows `g_j + G_j d <= t_j` (at most `mu`).
+    pub multipliers: Vec<f64>,
+    /// `g^T d + 1/2 d^T H d + mu sum t_j` at the optimum.
+    pub objective: f64,
+    /// Interior-point iterations.
+    pub iterations: u32,
+}
+
+/// Solves `min_d gradient^T d + 1/2 d^T hessian d + penalty sum_j t_j` subject to
+/// `row_j.value + row_j.gradient^T d <= t_j`, `t_j >= 0` and `|d_i| <= trust`, by Clarabel.
+/// A row that no step in the box can violate (`value + trust |gradient|_1 <= 0`) has `t_j = 0`
+/// and no multiplier whatever `d`: it is left out of the QP (its slack and multiplier are 0).
+/// `None` when the solver does not report a solution.
+pub fn solve_qp(hessian: &DMatrix<f64>, gradient: &[f64], rows: &[ConstraintRow], penalty: f64, trust: f64) -> Option<QpStep> {
+    let reachable: Vec<usize> = (0..rows.len()).filter(|&j| rows[j].value + trust * rows[j].gradient.iter().map(|g| g.abs()).sum::<f64>() > 0.0).collect();
+    let kept: Vec<ConstraintRow> = reachable.iter().map(|&j| rows[j].clone()).collect();
+    let step = solve_box_qp(hessian, gradient, &kept, penalty, trust)?;
+    let mut multipliers = vec![0.0; rows.len()];
+    for (k, &j) in reachable.iter().enumerate() {
+        multipliers[j] = step.multipliers[k];
+    }
+    let slacks = rows.iter().map(|row| (row.value + row.gradient.iter().zip(&step.step).map(|(g, d)| g * d).sum::<f64>()).max(0.0)).collect();
+    Some(QpStep { slacks, multipliers, ..step })
+}
+
+fn solve_box_qp(hessian: &DMatrix<f64>, gradient: &[f64], rows: &[ConstraintRow], penalty: f64, trust: f64) -> Option<QpStep> {
+    let n = gradient.len();
+    let r = rows.len();
+    let variables = n + r;
+    // P: the upper triangle of the Hessian (slightly regularised), zero on the slacks.
+    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    let regular = 1e-10 * (1.0 + (0..n).map(|i| hessian[(i, i)].abs()).fold(0.0, f64::max));
+    for j in 0..n {
+        for i in 0..=j {
+            let v = hessian[(i, j)] + if i == j { regular } else { 0.0 };
+            if v != 0.0 {
+                pi.push(i);
+                pj.push(j);
+                pv.push(v);
+            }
+        }
+    }
+    let p = CscMatrix::new_from_triplets(variables, variables, pi, pj, pv);
+    let mut q = gradient.to_vec();
+    q.extend(std::iter::repeat_n(penalty, r));
+    // A x + s = b, s >= 0: rows, slacks' signs, the trust box.
+    let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (j, row) in rows.iter().enumerate() {
+        for (i, v) in row.gradient.iter().enumerate() {
+            if *v != 0.0 {
+                ai.push(j);
+                aj.push(i);
+                av.push(*v);
+            }
+        }
+        ai.push(j);
+        aj.push(n + j);
+        av.push(-1.0);
+        b.push(-row.value);
+    }
+    for j in 0..r {
+        ai.push(r + j);
+        aj.push(n + j);
+        av.push(-1.0);
+        b.push(0.0);
+    }
+    for i in 0..n {
+        for (k, sign) in [(0, 1.0), (1, -1.0)] {
+            ai.push(2 * r + 2 * i + k);
+            aj.push(i);
+            av.push(sign);
+            b.push(trust);
+        }
+    }
+    let constraints = b.len();
+    let a = CscMatrix::new_from_triplets(constraints, variables, ai, aj, av);
+    let cones = [SupportedConeT::NonnegativeConeT(constraints)];
+    let settings = DefaultSettings { verbose: false, max_iter: 200, ..DefaultSettings::default() };
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+    solver.solve();
+    let solution = &solver.solution;
+    if !matches!(solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+        return None;
+    }
+    let step: Vec<f64> = solution.x[..n].iter().map(|d| d.clamp(-trust, trust)).collect();
+    // The slacks at the (clamped) step: the linearised violations.
+    let slacks: Vec<f64> = rows.iter().map(|row| (row.value + row.gradient.iter().zip(&step).map(|(g, d)| g * d).sum::<f64>()).max(0.0)).collect();
+    let quadratic: f64 = (0..n).map(|i| step[i] * (gradient[i] + 0.5 * (0..n).map(|j| hessian[(i, j)] * step[j]).sum::<f64>())).sum();
+    let objective = quadratic + penalty * slacks.iter().sum::<f64>();
+    Some(QpStep { step, slacks, multipliers: solution.z[..r].to_vec(), objective, iterations: solution.iterations })
+}
+
+/// The SQP solve of one constrained problem from the free coefficients `start`.
+pub fn solve_path_sqp(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    solve_path_sqp_with(problem, start, options, None)
+}
+
+fn merit(lin: &Linearization, penalty: f64) -> f64 {
+    lin.cost.dynamic + penalty * lin.violation()
+}
+
+/// [`solve_path_sqp`] continuing from `terms` (its penalty `rho` as `mu`, and its constraint
+/// instants: the certificate's re-solve), or from [`INITIAL_PENALTY`] without instants. The
+/// solution keeps its final terms (zero multipliers, `rho = mu`) for a re-solve.
+pub fn solve_path_sqp_with(problem: &PlanningProblem, start: &[f64], _options: &OptimizerOptions, terms: Option<AugmentedTerms>) -> PathSolution {
+    let hard = problem.constraints.clone().unwrap_or_default();
+    let warm = terms.is_some();
+    let mut terms = terms.unwrap_or_else(|| AugmentedTerms::new(problem, INITIAL_PENALTY));
+    terms.multipliers.iter_mut().for_each(|m| *m = 0.0);
+    terms.inverse_hessian = None;
+    let mut penalty = if warm { terms.rho.max(INITIAL_PENALTY) } else { INITIAL_PENALTY };
+    let near = NearActive { limits: NEAR_LIMITS, clearance: NEAR_CLEARANCE };
+    let mut ws = CostWorkspace::new(problem);
+    let mut x = start.to_vec();
+    let mut lin = linearize(problem, &x, &terms.instants, near, &mut ws);
+    let mut evaluations = 1usize;
+    let initial_cost = lin.cost;
+    let mut trust = if warm { 0.1 * INITIAL_TRUST } else { INITIAL_TRUST };
+    let mut runs: Vec<PenaltyRun> = Vec::new();
+    let mut history: Vec<LineSearchRecord> = Vec::new();
+    let mut round_evaluations = 1usize;
+    let mut iterations = 0usize;
+    let mut qp_iterations = 0u64;
+    let mut failure: Option<String> = None;
+    let mut converged = false;
+    let finish_round = |runs: &mut Vec<PenaltyRun>, history: &mut Vec<LineSearchRecord>, round_evaluations: &mut usize, x: &[f64], cost: CostValue, penalty: f64, status: BfgsStatus| {
+        runs.push(PenaltyRun { obstacle_weight: penalty, augmented: true, bfgs: BfgsResult { x: x.to_vec(), cost, status, history: std::mem::take(history), evaluations: *round_evaluations } });
+        *round_evaluations = 0;
+    };
+    loop {
+        if iterations >= MAX_ITERATIONS {
+            failure = Some(format!("iteration limit ({MAX_ITERATIONS}) reached"));
+            break;
+        }
+        iterations += 1;
+        let phi = merit(&lin, penalty);
+        let Some(qp) = solve_qp(&lin.gauss_newton, &lin.gradient, &lin.rows, penalty, trust) else {
+            trust *= SHRINK_RATIO;
+            if trust < MIN_TRUST {
+                failure = Some("the QP solver failed at every trust region".to_string());
+                break;
+            }
+            continue;
+        };
+        qp_iterations += qp.iterations as u64;
+        let predicted = penalty * lin.violation() - qp.objective;
+        if predicted <= STATIONARY * (1.0 + phi.abs()) || trust < MIN_TRUST {
+            // Stationary for this penalty.
+            let cost = CostValue { total: phi, ..lin.cost };
+            if lin.max_value() <= hard.tolerance {
+                finish_round(&mut runs, &mut history, &mut round_evaluations, &x, cost, penalty, BfgsStatus::Converged);
+                converged = true;
+                break;
+            }
+            finish_round(&mut runs, &mut history, &mut round_evaluations, &x, cost, penalty, BfgsStatus::Converged);
+            if penalty >= MAX_PENALTY {
+                failure = Some(format!("constraints violated at the largest penalty {MAX_PENALTY:.0e}"));
+                break;
+            }
+            penalty *= PENALTY_FACTOR;
+            trust = trust.max(1e-3);
+            continue;
+        }
+        let trial: Vec<f64> = x.iter().zip(&qp.step).map(|(a, d)| a + d).collect();
+        let next = linearize(problem, &trial, &terms.instants, near, &mut ws);
+        evaluations += 1;
+        round_evaluations += 1;
+        let actual = phi - merit(&next, penalty);
+        let ratio = actual / predicted;
+        let step_size = qp.step.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        if ratio >= ACCEPT_RATIO {
+            x = trial;
+            lin = next;
+            history.push(LineSearchRecord { cost: CostValue { total: merit(&lin, penalty), ..lin.cost }, gradient_norm: lin.gradient.iter().map(|g| g * g).sum::<f64>().sqrt(), decrease: actual, step: step_size, evaluations: 1 });
+            if ratio >= EXPAND_RATIO && step_size >= 0.5 * trust {
+                trust = (2.0 * trust).min(MAX_TRUST);
+            }
+        }
+        if ratio < SHRINK_RATIO {
+            trust = SHRINK_RATIO * step_size.min(trust);
+        }
+    }
+    if failure.is_some() {
+        let cost = CostValue { total: merit(&lin, penalty), ..lin.cost };
+        finish_round(&mut runs, &mut history, &mut round_evaluations, &x, cost, penalty, BfgsStatus::MaxLineSearches);
+    }
+    // The report from every constraint's value (the instants' after the samples').
+    terms.rho = penalty;
+    let mut values = vec![0.0; terms.constraint_count()];
+    let value = evaluate_augmented(problem, &x, &terms, &mut ws, None, Some(&mut values));
+    let mut constraint_report = report(problem, &values, &terms, runs.len(), penalty);
+    constraint_report.pair_evaluations = ws.pair_evaluations;
+    constraint_report.evaluations = evaluations as u64;
+    let converged = converged && constraint_report.feasible;
+    let worst = constraint_report.max_violation.iter().cloned().fold(0.0, f64::max);
+    let message = match (&failure, converged) {
+        (None, true) => format!("hard constraints met (SQP, {iterations} QP iterations, {evaluations} evaluations, {qp_iterations} interior-point iterations, penalty {penalty:.0e}, largest violation {worst:.1e})"),
+        (Some(why), _) => format!("hard constraints not met by the SQP: {why} (largest violation {worst:.3e}, {iterations} QP iterations)"),
+        (None, false) => format!("hard constraints not met by the SQP: largest violation {worst:.3e} above the tolerance {:.0e}", hard.tolerance),
+    };
+    let cost = CostValue { total: value.dynamic, dynamic: value.dynamic, obstacle: value.obstacle };
+    PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(constraint_report), terms: Some(terms) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::optimize::solution::ConstrainedSolver;
+    use crate::problem::{paper_example, HardConstraints};
+    use crate::search::certify::{certify, solve_path_certified, CertifyOptions};
+
+    #[test]
+    fn paper_example_with_a_centimetre_margin_meets_every_constraint() {
+        // The paper's example (global path's seeds), hard limits and a 1 cm margin: the SQP meets
+        // every constraint at the samples, the margin is certified over [0, T] to within 0.1 mm,
+        // and J_d is within 1 % of the augmented Lagrangian's, in far fewer evaluations.
+        let p = paper_example(20, 100).with_constraints(Some(HardConstraints { clearance: 0.01, ..HardConstraints::default() }));
+        let sqp = solve_path_certified(&p, &OptimizerOptions { constrained_solver: ConstrainedSolver::Sqp, ..OptimizerOptions::default() });
+        let augmented = solve_path_certified(&p, &OptimizerOptions::default());
+        let report = sqp.constraints.clone().unwrap();
+        assert!(sqp.converged && report.feasible, "{}: {report:?}", sqp.message);
+        assert!(report.max_violation.iter().all(|v| *v <= 0.0), "{report:?}");
+        let certificate = certify(&p, &sqp.free, &CertifyOptions::for_problem(&p));
+        assert!(certificate.certified && certificate.min_clearance >= 0.01 - 1e-4, "{certificate:?}");
+        let (ours, theirs) = (sqp.cost.dynamic, augmented.cost.dynamic);
+        assert!(augmented.converged, "{}", augmented.message);
+        assert!(ours <= 1.01 * theirs, "J_d {ours} (SQP) vs {theirs} (augmented Lagrangian)");
+        let evaluations = |s: &PathSolution| s.runs.iter().map(|r| r.bfgs.evaluations).sum::<usize>();
+        assert!(evaluations(&sqp) * 4 < evaluations(&augmented), "evaluations {} (SQP) vs {} (augmented)", evaluations(&sqp), evaluations(&augmented));
+    }
+
+    #[test]
+    fn the_same_bits_on_every_run() {
+        let p = paper_example(8, 40).with_constraints(Some(HardConstraints { clearance: 0.01, ..HardConstraints::default() }));
+        let options = OptimizerOptions { constrained_solver: ConstrainedSolver::Sqp, ..OptimizerOptions::default() };
+        let (one, two) = (solve_path_certified(&p, &options), solve_path_certified(&p, &options));
+        assert_eq!(one.free, two.free);
+        assert_eq!(one.cost, two.cost);
+    }
+
+    #[test]
+    fn qp_meets_its_kkt_conditions_on_a_tiny_problem() {
+        // min (d1 - 1)^2 + (d2 - 2)^2 (as g^T d + 1/2 d^T H d) s.t. d1 + d2 <= 1 (row value -1,
+        // gradient (1, 1)), a large penalty and a wide trust region: d = (0, 1), multiplier 2.
+        let hessian = DMatrix::from_row_slice(2, 2, &[2.0, 0.0, 0.0, 2.0]);
+        let gradient = [-2.0, -4.0];
+        let rows = [ConstraintRow { index: 0, value: -1.0, gradient: vec![1.0, 1.0] }];
+        let qp = solve_qp(&hessian, &gradient, &rows, 100.0, 10.0).unwrap();
+        assert!((qp.step[0] - 0.0).abs() < 1e-6 && (qp.step[1] - 1.0).abs() < 1e-6, "{qp:?}");
+        // Stationarity: g + H d + lambda G = 0; complementarity; feasibility.
+        for i in 0..2 {
+            let residual = gradient[i] + 2.0 * qp.step[i] + qp.multipliers[0] * rows[0].gradient[i];
+            assert!(residual.abs() < 1e-6, "stationarity {i}: {residual}");
+        }
+        assert!((qp.multipliers[0] - 2.0).abs() < 1e-6, "{qp:?}");
+        assert!(qp.slacks[0] < 1e-9);
+        // A small penalty: the constraint is given up where its price exceeds mu = 1.
+        let qp = solve_qp(&hessian, &gradient, &rows, 1.0, 10.0).unwrap();
+        assert!((qp.multipliers[0] - 1.0).abs() < 1e-6 && qp.slacks[0] > 0.1, "{qp:?}");
+        // The trust region binds: |d| <= 0.25.
+        let qp = solve_qp(&hessian, &gradient, &[], 1.0, 0.25).unwrap();
+        assert!(qp.step.iter().all(|d| (d - 0.25).abs() < 1e-6), "{qp:?}");
+    }
+}
