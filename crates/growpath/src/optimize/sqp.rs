@@ -25,22 +25,36 @@
 //! predicted decrease falls below [`STATIONARY`] (relative), the penalty is multiplied by
 //! [`PENALTY_FACTOR`] if a constraint is still violated, else the solve has converged.
 //!
+//! Each iteration costs one linearisation (the trial point's: its values decide the ratio, and
+//! when the step is kept its rows are the next model's), so evaluations = iterations + 1. A row
+//! that no step in the trust box can violate is left out of the QP (exact: [`solve_qp`]).
+//!
 //! Why this instead of the augmented Lagrangian: the augmented Lagrangian's outer loop solves a
-//! BFGS problem to its stop rule for each multiplier update, each with tens of line searches of
-//! about 9 evaluations; here each iteration is one linearisation, and the QP (49 free
-//! coefficients for the Panda cells, a few hundred rows) costs milliseconds. Gauss-Newton is the
-//! curvature of `J_d` directly, without BFGS's warm-up. It starts from the initial guess, without
-//! the penalty loop's warm start: the l1 penalty and the slacks take an infeasible start.
+//! BFGS problem to its stop rule for each multiplier update, tens of line searches of about 9
+//! evaluations each, and the first from a BFGS matrix that knows nothing of `J_d`'s curvature;
+//! here Gauss-Newton is that curvature from the first step, the constraints enter the step
+//! through their Jacobians instead of through penalty terms BFGS must learn, and the QP (49 free
+//! coefficients for the Panda cells, tens to a few hundred rows) costs milliseconds. Measured on
+//! examples/panda_table.toml (hard limits, 1 cm margin, one local solve with the certificate's
+//! rounds): 93 evaluations (54 of them the short penalty loop's) against the augmented
+//! Lagrangian's 3302, J_d 1.16288 against 1.16289.
+//!
+//! Start: `local_solve` runs a short penalty loop (12) first (stop rule at 1e-3): from the
+//! straight-line initial guess alone, the l1 merit stalled inside the beam and pillar of
+//! `benchmarks/cells` (the clearance of deeply overlapping polytopes has kinks, and at a kink
+//! the linearisation predicts a decrease no step achieves) and found worse optima in the shelf
+//! cells (+19 %, +22 % J_d). Where the SQP still does not converge, the augmented Lagrangian
+//! continues from its end ([`solve_path_sqp_with`]).
 //!
 //! Not handled here: the margin between the samples (`search::certify::hold_margin` adds
-//! constraint instants and calls [`solve_path_sqp_with`] again, warm).
+//! constraint instants and calls [`solve_path_sqp_with`] again, warm: the instants are rows).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::DMatrix;
 
 use crate::objective::cost::{evaluate_augmented, linearize, AugmentedTerms, ConstraintRow, CostValue, CostWorkspace, Linearization, NearActive};
-use crate::optimize::augmented::report;
+use crate::optimize::augmented::{report, solve_path_augmented_with};
 use crate::optimize::bfgs::{BfgsResult, BfgsStatus, LineSearchRecord};
 use crate::optimize::solution::{OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
@@ -66,7 +80,7 @@ pub const NEAR_CLEARANCE: f64 = 0.05;
 /// Limits within this (scaled) distance of binding are linearised.
 pub const NEAR_LIMITS: f64 = 0.1;
 /// QP iterations at most per solve.
-pub const MAX_ITERATIONS: usize = 400;
+pub const MAX_ITERATIONS: usize = 150;
 
 /// The optimum of the convex subproblem.
 #[derive(Clone, Debug)]
@@ -179,7 +193,37 @@ fn merit(lin: &Linearization, penalty: f64) -> f64 {
 /// [`solve_path_sqp`] continuing from `terms` (its penalty `rho` as `mu`, and its constraint
 /// instants: the certificate's re-solve), or from [`INITIAL_PENALTY`] without instants. The
 /// solution keeps its final terms (zero multipliers, `rho = mu`) for a re-solve.
-pub fn solve_path_sqp_with(problem: &PlanningProblem, start: &[f64], _options: &OptimizerOptions, terms: Option<AugmentedTerms>) -> PathSolution {
+///
+/// Where the SQP does not converge (it crawls with a tiny trust region where a violated
+/// clearance has a kink: two polytopes' closest features changing, or a window's instant of least
+/// clearance jumping; seen on the paper's example with `clearance = 0`), the augmented Lagrangian
+/// continues from its end ([`solve_path_augmented_with`], with the SQP's instants and the initial
+/// `rho` of [`super::augmented`] at that point), and the solution says so.
+pub fn solve_path_sqp_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, terms: Option<AugmentedTerms>) -> PathSolution {
+    let sqp = sqp_solve(problem, start, terms);
+    if sqp.converged {
+        return sqp;
+    }
+    let mut terms = sqp.terms.clone().expect("the SQP keeps its terms");
+    let mut values = vec![0.0; terms.constraint_count()];
+    let value = evaluate_augmented(problem, &sqp.free, &terms, &mut CostWorkspace::new(problem), None, Some(&mut values));
+    let squared_violation: f64 = values.iter().map(|g| g.max(0.0).powi(2)).sum();
+    terms.rho = (2.0 * options.initial_penalty_ratio * value.dynamic.max(1e-12) / squared_violation.max(1e-2)).max(1e-8);
+    let mut augmented = solve_path_augmented_with(problem, &sqp.free, options, Some(terms));
+    let mut runs = sqp.runs;
+    runs.append(&mut augmented.runs);
+    augmented.runs = runs;
+    augmented.initial_cost = sqp.initial_cost;
+    if let (Some(before), Some(after)) = (&sqp.constraints, &mut augmented.constraints) {
+        after.pair_evaluations += before.pair_evaluations;
+        after.evaluations += before.evaluations;
+        after.outer_iterations += before.outer_iterations;
+    }
+    augmented.message = format!("{} (after the SQP: {})", augmented.message, sqp.message);
+    augmented
+}
+
+fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>) -> PathSolution {
     let hard = problem.constraints.clone().unwrap_or_default();
     let warm = terms.is_some();
     let mut terms = terms.unwrap_or_else(|| AugmentedTerms::new(problem, INITIAL_PENALTY));
