@@ -41,7 +41,7 @@ def assert_holds_the_margin(problem, path, c):
 def test_paper_example_with_a_centimetre_margin_all_four_combinations():
     problem = dataclasses.replace(growpath.paper_example(), constraints=Constraints(clearance=0.01))
     sqp = growpath.global_search(with_solver(problem, "sqp"), threads=2)
-    augmented = growpath.global_search(problem, threads=2)
+    augmented = growpath.global_search(with_solver(problem, "augmented"), threads=2)
     for ours, theirs in zip(sqp.paths, augmented.paths):
         distance = assert_holds_the_margin(problem, ours, 0.01)
         print(f"{ours.label}: J_d {ours.J_d:.5f} (augmented {theirs.J_d:.5f}), evaluations {evaluations(ours)} "
@@ -54,7 +54,7 @@ def test_panda_table_meets_every_constraint():
     problem = load_problem(EXAMPLES / "panda_table.toml")
     combination = problem.combinations[0]
     ours = growpath.solve_seed(with_solver(problem, "sqp"), combination)
-    theirs = growpath.solve_seed(problem, combination)
+    theirs = growpath.solve_seed(with_solver(problem, "augmented"), combination)
     distance = assert_holds_the_margin(problem, ours, problem.constraints.clearance)
     print(f"panda_table: J_d {ours.J_d:.5f} (augmented {theirs.J_d:.5f}), evaluations {evaluations(ours)} "
           f"(augmented {evaluations(theirs)}), Coal {1e3 * distance:.4f} mm")

@@ -337,7 +337,7 @@ mod tests {
         // and J_d is within 1 % of the augmented Lagrangian's, in far fewer evaluations.
         let p = paper_example(20, 100).with_constraints(Some(HardConstraints { clearance: 0.01, ..HardConstraints::default() }));
         let sqp = solve_path_certified(&p, &OptimizerOptions { constrained_solver: ConstrainedSolver::Sqp, ..OptimizerOptions::default() });
-        let augmented = solve_path_certified(&p, &OptimizerOptions::default());
+        let augmented = solve_path_certified(&p, &OptimizerOptions { constrained_solver: ConstrainedSolver::Augmented, ..OptimizerOptions::default() });
         let report = sqp.constraints.clone().unwrap();
         assert!(sqp.converged && report.feasible, "{}: {report:?}", sqp.message);
         assert!(report.max_violation.iter().all(|v| *v <= 0.0), "{report:?}");
