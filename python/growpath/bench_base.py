@@ -14,7 +14,7 @@ interpreter, alternating round by round (the machine's speed drifts), on
 ``examples/panda_table.toml`` and the constrained cells of ``benchmarks/cells/``. The table has,
 per cell, the median wall time of each tree and their ratio, line searches, cost evaluations,
 exact pair evaluations per evaluation and the certificate's time, and J_d of both. This tree runs twice, with each constrained solver of
-``[optimizer] constrained_solver`` (the augmented Lagrangian, the default, and the SQP), and each
+``[optimizer] constrained_solver`` (the SQP, the default, and the augmented Lagrangian), and each
 has its rows. A file the reference cannot read (a key it does not know) gets a row saying so.
 """
 

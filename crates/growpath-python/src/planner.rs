@@ -320,7 +320,7 @@ impl PyPlanner {
     }
 
     /// Optimises one path from `start` (free coefficients; default the paper's initial guess).
-    #[pyo3(signature = (method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, constrained_solver="augmented", start=None))]
+    #[pyo3(signature = (method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, constrained_solver="sqp", start=None))]
     #[allow(clippy::too_many_arguments)]
     fn solve<'py>(&self, py: Python<'py>, method: &str, relative_decrease: f64, obstacle_tolerance: f64, penalty_factor: f64, initial_penalty_ratio: f64, max_bfgs_runs: usize, max_line_searches: usize, constrained_solver: &str, start: Option<Vec<f64>>) -> PyResult<Bound<'py, PyDict>> {
         let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, constrained_solver)?;
@@ -341,7 +341,7 @@ impl PyPlanner {
     /// The global search: solves every combination (one seed index per obstacle into
     /// `seed_candidates`, obstacle frames) on `threads` threads (0: all cores), calling
     /// `on_solved(index)` as each finishes. Returns (list of solution dicts, index of the best or None).
-    #[pyo3(signature = (seed_candidates, combinations, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, constrained_solver="augmented", threads=0, on_solved=None))]
+    #[pyo3(signature = (seed_candidates, combinations, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, constrained_solver="sqp", threads=0, on_solved=None))]
     #[allow(clippy::too_many_arguments)]
     fn global_search<'py>(
         &self,
@@ -389,7 +389,7 @@ impl PyPlanner {
     /// The automatic global search (`growpath::search::automatic`): returns a dict with
     /// "optima" (one dict per distinct optimum: the solution's keys plus "class", "origin",
     /// "origin_kind", "seeds", "merged"), "failures", the counts and "stopped_by".
-    #[pyo3(signature = (max_candidates, time_budget, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, constrained_solver="augmented", threads=0, on_solved=None))]
+    #[pyo3(signature = (max_candidates, time_budget, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, constrained_solver="sqp", threads=0, on_solved=None))]
     #[allow(clippy::too_many_arguments)]
     fn automatic_search<'py>(
         &self,

@@ -102,11 +102,12 @@ its default)::
                                        # at the initial guess
     max_bfgs_runs = 8                  # integer >= 1
     max_line_searches = 2000           # integer >= 1, per BFGS run
-    constrained_solver = "augmented"   # with [constraints]: "augmented" (penalty loop, then the
-                                       # augmented Lagrangian over BFGS) or "sqp" (a short penalty
-                                       # loop, then trust-region sequential quadratic programming
-                                       # on the constraint Jacobians; exact gradients, `method`
-                                       # applies to its penalty loop only)
+    constrained_solver = "sqp"         # with [constraints]: "sqp" (a short penalty loop, then
+                                       # trust-region sequential quadratic programming on the
+                                       # constraint Jacobians; exact gradients, `method` applies
+                                       # to its penalty loop only; free pose postures fall back
+                                       # to "augmented") or "augmented" (penalty loop, then the
+                                       # augmented Lagrangian over BFGS)
     threads = 0                        # integer >= 0, 0 = all cores
 
     [constraints]                      # optional: hard constraints at every sample (the augmented-

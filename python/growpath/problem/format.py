@@ -41,7 +41,7 @@ _OPTIMIZER_DEFAULTS: dict[str, Any] = {
     "initial_penalty_ratio": 100.0,
     "max_bfgs_runs": 8,
     "max_line_searches": 2000,
-    "constrained_solver": "augmented",
+    "constrained_solver": "sqp",
     "threads": 0,
 }
 
@@ -84,7 +84,7 @@ class OptimizerOptions:
     initial_penalty_ratio: float = 100.0
     max_bfgs_runs: int = 8
     max_line_searches: int = 2000
-    constrained_solver: str = "augmented"
+    constrained_solver: str = "sqp"
     threads: int = 0
 
 

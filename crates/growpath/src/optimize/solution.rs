@@ -84,7 +84,7 @@ impl Default for OptimizerOptions {
             finite_difference_step: 1e-10,
             max_outer_iterations: 40,
             penalty_warm_start: true,
-            constrained_solver: ConstrainedSolver::Augmented,
+            constrained_solver: ConstrainedSolver::Sqp,
         }
     }
 }
