@@ -367,3 +367,84 @@ def test_viewer_shows_the_certificate_of_the_penalty_mode(stored, browser):
     best = stored["data"]["paths"][stored["data"]["best"]]
     assert "hard constraints met" not in rows
     assert rows["clearance certified over [0, T]"] == ("yes" if best["certificate"]["certified"] else "NO")
+
+
+@pytest.fixture(scope="module")
+def automatic(tmp_path_factory):
+    """An automatic search (the paper's example without its seeds, 12 candidates: a few seconds),
+    its results file with one failure added (none of its candidates fails), its viewer and report."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_automatic_search import seedless
+
+    out = tmp_path_factory.mktemp("automatic")
+    result = growpath.automatic_search(growpath.problem.problem_from_dict(seedless()), max_candidates=12)
+    data = growpath.load_results(growpath.write_results(result, out)["json"])
+    data["automatic"]["failures"].append(["seeds: obstacle 2 (+1, <x>, +0)", "restart", 0.5, "line search failed"])
+    from growpath.report import write_all
+
+    written = write_all(data, out, figures=False)
+    return {"result": result, "data": data, "viewer": written["viewer"], "report": written["report"]}
+
+
+def _optima_rows(browser) -> list[list[str]]:
+    return browser.execute_script(
+        "return [...document.querySelectorAll('#optima tr.row')].map((r) => [...r.cells].map((c) => c.textContent));")
+
+
+def test_viewer_lists_the_optima_of_an_automatic_search(automatic, browser):
+    from selenium.webdriver.common.by import By
+
+    result, data = automatic["result"], automatic["data"]
+    assert len(result.paths) >= 4 and len({p.path_class for p in result.paths}) >= 3  # several optima and classes to list
+    _open(browser, automatic["viewer"])
+    assert browser.find_element(By.ID, "automatic-section").is_displayed()
+    rows = _optima_rows(browser)
+    assert len(rows) == len(data["paths"])
+    for row, p, i in zip(rows, data["paths"], range(len(rows))):
+        best = " ★" if i == data["best"] else ""
+        assert row == [p["label"] + best, str(p["class"] + 1), f"{p['J_d']:.6f}", p["found_by"], p["found_in"] or "-"], (row, p["label"])
+    summary = dict(browser.execute_script(
+        "return [...document.querySelectorAll('#automatic-summary tr')].map((r) => [r.cells[0].textContent, r.cells[1].textContent]);"))
+    a = data["automatic"]
+    assert summary["candidates tried (screened)"] == f"12 at l = {a['screen_samples']}"
+    assert summary["full solves"] == str(a["full_solves"])
+    assert summary["distinct optima / classes"] == f"{len(data['paths'])} / {len({p['class'] for p in data['paths']})}"
+    assert summary["stopped by"].startswith("max_candidates (") and "time_budget 120 s" in summary["budgets"]
+    failures = browser.execute_script("return [...document.querySelectorAll('#automatic-failures tr.failure')].map((r) => [...r.cells].map((c) => c.textContent));")
+    assert failures == [["seeds: obstacle 2 (+1, <x>, +0)", "restart", "0.5000", "line search failed"]]  # escaped, shown as text
+    # A click on an optimum's row shows that path; the panel says its class and how it was found.
+    last = len(rows) - 1
+    browser.find_element(By.ID, f"optimum-{last}").click()
+    assert browser.execute_script("return window.growpathViewer.state()")["path"] == last
+    panel = _panel_rows(browser)
+    assert panel["class"] == str(data["paths"][last]["class"] + 1) and panel["found by"] == data["paths"][last]["found_by"]
+    assert "seed combination" not in panel
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
+
+
+def test_viewer_of_seed_combinations_has_no_automatic_section(stored, browser):
+    from selenium.webdriver.common.by import By
+
+    _open(browser, stored["viewer"])
+    assert not browser.find_element(By.ID, "automatic-section").is_displayed()
+    assert _optima_rows(browser) == [] and "seed combination" in _panel_rows(browser)
+
+
+def test_report_lists_the_optima_of_an_automatic_search(automatic):
+    import html as html_module
+
+    text = automatic["report"].read_text()
+    data = automatic["data"]
+    table = re.search(r'<table class="results" id="optima">(.*?)</table>', text, re.S).group(1)
+    rows = [[html_module.unescape(c) for c in re.findall(r"<td[^>]*>(.*?)</td>", r)] for r in re.findall(r"<tr[^>]*>(.*?)</tr>", table)[1:]]
+    assert rows == [[p["label"], str(p["class"] + 1), f"{p['J_d']:.6f}", "yes" if p["converged"] else "NO", p["found_by"], p["found_in"] or "-"]
+                    for p in data["paths"]]
+    summary = re.search(r'<table id="automatic-summary">(.*?)</table>', text, re.S).group(1)
+    assert f"<td class=\"l\">candidates tried (screened)</td><td class=\"l\">12 at l = {data['automatic']['screen_samples']}</td>" in summary
+    assert "stopped by</td><td class=\"l\">max_candidates (" in summary
+    failures = re.search(r'<table id="automatic-failures">(.*?)</table>', text, re.S).group(1)
+    assert "seeds: obstacle 2 (+1, &lt;x&gt;, +0)" in failures and "line search failed" in failures
+    assert f"Automatic global search ({len(data['paths'])} distinct optima)" in text
+    assert "Seed points of each optimum (automatic search)" in text and "Seed-point combinations searched" not in text

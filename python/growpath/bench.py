@@ -586,9 +586,11 @@ def _automatic_row(name, problem) -> Row:
     best = two.best.J_d if two.best is not None else float("nan")
     ok = two.best is not None and (not centre.converged or best <= centre.J_d) and identical
     stopped = f", stopped by {a['stopped_by']}" if a["stopped_by"] else ""
-    return Row("9 automatic", f"{name}: {a['candidates_screened']} candidates (l = {a['screen_samples']}), {a['full_solves']} full solves, "
-               f"{a['distinct_optima']} optima in {a['classes']} classes{stopped}; best J_d {best:.4f} vs centre seeds {centre.J_d:.4f} "
-               f"({centre_s:.2f} s); 1 thread {one.wall_time:.2f} s; identical {identical}",
+    phases = ", ".join(f"{phase} {seconds:.1f}" for phase, seconds in a["phase_seconds"].items() if seconds >= 0.05)
+    return Row("9 automatic", f"{name}: {a['candidates_screened']} candidates (l = {a['screen_samples']}), {a['full_solves']} full solves"
+               + (f" ({a['restarts_screened']} restarts screened)" if a["restarts_screened"] else "")
+               + f", {a['distinct_optima']} optima in {a['classes']} classes{stopped}; best J_d {best:.4f} vs centre seeds {centre.J_d:.4f} "
+               f"({centre_s:.2f} s); 1 thread {one.wall_time:.2f} s; identical {identical}; 2 threads' phases (s): {phases}",
                f"{two.wall_time:.2f} s", f"centre {centre_s:.2f} s", f"{one.wall_time / two.wall_time:.2f}x", "best <= centre, identical", _verdict(ok))
 
 
@@ -596,8 +598,10 @@ def bench_automatic(quick: bool) -> list[Row]:
     """The automatic search (no seeds): the paper's example, and (full run) every cell of
     benchmarks/cells. A Panda cell's single constrained solve alone takes seconds (penalty loop,
     augmented Lagrangian, certificate); the search adds the screening (penalty loop at a coarse
-    sampling), one full solve per refined class and the restarts of the best class, so it takes
-    several single solves' time: that is why a 10-box Panda cell exceeds 4 s here."""
+    sampling), one full solve per refined class and the restarts of the best class (with hard
+    constraints only the two most promising restarts of a round, chosen by screening), so it
+    takes several single solves' time: that is why a 10-box Panda cell exceeds 4 s here. The row
+    gives the wall time of each phase of the 2-thread run."""
     rows = [_automatic_row("paper example without seeds", _seedless_paper_problem())]
     if not quick:
         from pathlib import Path

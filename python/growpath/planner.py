@@ -116,6 +116,9 @@ class PathResult:
     #: ("seeds: ...", "initial path: joint 3 +", "centre seeds, initial path", "restart ...")
     path_class: int | None = None
     found_by: str | None = None
+    #: automatic search: the phase that produced it ("centre solve", "refinement", "warm
+    #: refinement" from its screened optimum, "polish restart")
+    found_in: str | None = None
 
     @property
     def feasible(self) -> bool | None:
@@ -147,7 +150,9 @@ class SearchResult:
     wall_time: float
     #: automatic search only: candidates_screened, full_solves, candidates_left_out, jobs_skipped,
     #: penetrated_obstacles, screen_samples, stopped_by (None, "max_candidates" or "time_budget"),
-    #: failures (list of (found_by, phase, J_d, message): candidates that did not converge)
+    #: failures (list of (found_by, phase, J_d, message): candidates that did not converge),
+    #: distinct_optima, classes, screened_classes, restarts_screened, phase_seconds ({phase: wall
+    #: s}), and the budgets max_candidates and time_budget (s) it ran with
     automatic: dict | None = None
 
     @property
@@ -365,12 +370,16 @@ def automatic_search(problem: Problem, method: str | None = None, threads: int |
         label = f"class {optimum['class'] + 1}"
         same = sum(1 for p in paths if p.path_class == optimum["class"])
         paths.append(dataclasses.replace(result, label=label if same == 0 else f"{label} ({same + 1})",
-                                         path_class=int(optimum["class"]), found_by=str(optimum["origin"])))
+                                         path_class=int(optimum["class"]), found_by=str(optimum["origin"]),
+                                         found_in=optimum.get("phase")))
     ranked = [i for i, p in enumerate(paths) if p.converged]
     best = min(ranked, key=lambda i: paths[i].J_d) if ranked else None
-    info = {k: out[k] for k in ("candidates_screened", "full_solves", "candidates_left_out", "jobs_skipped",
-                                "penetrated_obstacles", "screen_samples", "stopped_by")}
+    info = {k: out[k] for k in ("candidates_screened", "full_solves", "restarts_screened", "candidates_left_out", "jobs_skipped",
+                                "penetrated_obstacles", "screen_samples", "screened_classes", "stopped_by")}
+    info["phase_seconds"] = {name: float(seconds) for name, seconds in out["phase_seconds"]}
     info["failures"] = [list(f) for f in out["failures"]]
+    info["max_candidates"] = int(max_candidates)
+    info["time_budget"] = float(time_budget)
     info["distinct_optima"] = len(paths)
     info["classes"] = len({p.path_class for p in paths})
     return SearchResult(problem, method or problem.optimizer.method, tuple(paths), best, _time.perf_counter() - began, info)

@@ -1,5 +1,7 @@
 """``report.html``: one file to send: the search as the paper's Table 4 (the same cells as the
-command line's table, :func:`growpath.results.table_data`), Figs. 3-6 embedded as PNG, a link to
+command line's table, :func:`growpath.results.table_data`), for an automatic search the list of its
+distinct optima (J_d, class, how and in which phase each was found) and its summary (candidates
+tried, budgets, failures with their reasons; :func:`growpath.results.automatic_cells`), Figs. 3-6 embedded as PNG, a link to
 ``viewer.html`` and the problem's parameters; with retiming results (:mod:`growpath.retime`), the
 minimum-time table and, per path, the path speed against the velocity limit curve and the torques
 against their limits.
@@ -18,7 +20,7 @@ import os
 from pathlib import Path
 from typing import Callable
 
-from growpath.results import REFERENCE_COLUMNS, TABLE_COLUMNS, search_from_dict, table_data
+from growpath.results import FAILURE_COLUMNS, OPTIMA_COLUMNS, REFERENCE_COLUMNS, TABLE_COLUMNS, automatic_cells, search_from_dict, table_data
 
 __all__ = ["report_html", "write_report", "write_all"]
 
@@ -81,6 +83,34 @@ def _table_html(search) -> str:
     return f"<table class=\"results\">{group}<tr>{head}</tr>{''.join(rows)}</table><ul class=\"note\">{notes}</ul>"
 
 
+def _automatic_html(search) -> str:
+    """The automatic search's distinct optima, its summary and its failures ("" for a search of
+    seed combinations)."""
+    cells = automatic_cells(search)
+    if cells is None:
+        return ""
+    head = "".join(f'<th class="l">{_e(t)}</th>' for t in OPTIMA_COLUMNS)
+    rows = "".join(f'<tr class="{"best" if row["best"] else ""}">' + "".join(f'<td class="l">{_e(c)}</td>' for c in row["cells"]) + "</tr>"
+                   for row in cells["optima"])
+    summary = "".join(f'<tr><td class="l">{_e(t)}</td><td class="l">{_e(c)}</td></tr>' for t, c in cells["summary"])
+    parts = ["<h2>Automatic search: the distinct optima</h2>",
+             "<p>No seed points were given, so the planner searched for them (<code>growpath::search::automatic</code>): "
+             "candidate seed points near the faces and vertices of the obstacles the initial path penetrates and bumped "
+             "initial paths, screened at a coarse sampling, the best classes solved in full, the best class polished by "
+             "perturbed restarts. Two optima are in the same class when the straight segment between their coefficients "
+             "keeps every link and obstacle apart by the growth function σ* ≥ 1/2; only converged paths are ranked.</p>",
+             f'<table class="results" id="optima"><tr>{head}</tr>{rows}</table>',
+             '<p class="note">class: 1 = the class of the least J<sub>d</sub>; found by: the candidate (seed points moved '
+             'towards a face (±1 on one axis) or a vertex of an obstacle, or the initial path bumped on one joint); found in: '
+             'the phase of the search whose full solve gave it.</p>',
+             f'<table id="automatic-summary">{summary}</table>']
+    if cells["failures"]:
+        fhead = "".join(f'<th class="l">{_e(t)}</th>' for t in FAILURE_COLUMNS)
+        frows = "".join("<tr>" + "".join(f'<td class="l">{_e(c)}</td>' for c in row) + "</tr>" for row in cells["failures"])
+        parts.append(f'<h3>Candidates that did not converge</h3><table id="automatic-failures"><tr>{fhead}</tr>{frows}</table>')
+    return "\n".join(parts)
+
+
 def _shape_text(o) -> str:
     """An obstacle's shape in one line (base frame, m)."""
     if o.kind == "box":
@@ -111,13 +141,18 @@ def _parameters_html(search) -> str:
     combos = "".join(
         f'<tr><td class="l">{_e(label)}</td><td class="l">{_e(list(c))}</td><td class="l">'
         f'{_e("; ".join(_vec(s) for s in p.seed_points(c)))}</td></tr>' for label, c in zip(p.labels, p.combinations))
+    if search.automatic is not None:  # the seeds of each optimum, as the search chose them
+        combos = "".join(
+            f'<tr><td class="l">{_e(q.label)}</td><td class="l">{_e(q.found_by or "-")}</td><td class="l">'
+            f'{_e("; ".join(_vec(s) for s in q.seeds))}</td></tr>' for q in search.paths)
     opt = json.dumps({k: v for k, v in vars(p.optimizer).items()}, indent=None)
     return (f"<table>{general}</table>"
             f"<h3>Actuator limits</h3><table><tr><th class=\"l\">joint</th><th>τ<sup>c</sup> (N m)</th><th>ω<sup>c</sup> (rad/s)</th>"
             f"<th>ζ<sup>c</sup> (rad/s³)</th></tr>{limits}</table>"
             f"<h3>Obstacles</h3><table><tr><th class=\"l\">name</th><th class=\"l\">shape (base frame, m)</th>"
             f"<th class=\"l\">seed candidates (obstacle frame)</th></tr>{''.join(obstacles)}</table>"
-            f"<h3>Seed-point combinations searched</h3><table><tr><th class=\"l\">path</th><th class=\"l\">combination</th>"
+            f"<h3>{'Seed points of each optimum (automatic search)' if search.automatic is not None else 'Seed-point combinations searched'}</h3>"
+            f"<table><tr><th class=\"l\">path</th><th class=\"l\">{'found by' if search.automatic is not None else 'combination'}</th>"
             f"<th class=\"l\">seed points (obstacle frames)</th></tr>{combos}</table>"
             f"<h3>Optimiser</h3><p><code>{_e(opt)}</code> (method of this search: <code>{_e(search.method)}</code>)</p>")
 
@@ -185,9 +220,11 @@ def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, v
     ({label: [files]}, as :func:`growpath.figures.retime_figures` writes them) its figures."""
     search = search_from_dict(data)
     best = search.best
+    what = (f"Automatic global search ({len(search.paths)} distinct optima)" if search.automatic is not None
+            else f"Global search over {len(search.paths)} seed-point combinations")
     parts = [f"<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>growpath report</title><style>{_STYLE}</style></head><body>",
              "<h1>growpath: optimal paths amid obstacles (Park 1997)</h1>",
-             f"<p>Global search over {len(search.paths)} seed-point combinations with the <code>{_e(search.method)}</code> optimiser "
+             f"<p>{what} with the <code>{_e(search.method)}</code> optimiser "
              f"(growpath {_e(data.get('growpath_version', '?'))}); global optimum: <b>{_e(best.label) if best else 'none converged'}</b>"
              + (f", J<sub>d</sub>* = {best.J_d:.6f}" if best else "") + ".</p>"]
     if viewer:
@@ -195,6 +232,7 @@ def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, v
     parts.append("<h2>Results (the paper's Table 4)</h2>")
     parts.append(_table_html(search))
     parts.append('<p class="note">Line searches per BFGS run; J<sub>o</sub> in m²; dJ<sub>d</sub>: our J<sub>d</sub>* relative to the reference.</p>')
+    parts.append(_automatic_html(search))
     if figures:
         parts.append("<h2>Figures</h2>")
         for name, files in figures.items():

@@ -29,7 +29,7 @@ from growpath._version import __version__
 from growpath.planner import KNOT_CONVENTION, BfgsRun, PathResult, SearchResult, Trajectory, _frozen, robot_model
 
 __all__ = ["search_to_dict", "search_from_dict", "write_results", "load_results", "trajectory_csv", "TABLE_COLUMNS",
-           "REFERENCE_COLUMNS", "check_cells", "table_data"]
+           "REFERENCE_COLUMNS", "check_cells", "table_data", "automatic_cells"]
 
 
 def _path_to_dict(path: PathResult) -> dict:
@@ -64,6 +64,7 @@ def _path_to_dict(path: PathResult) -> dict:
         "certificate": _json_safe(path.certificate),
         "class": path.path_class,
         "found_by": path.found_by,
+        "found_in": path.found_in,
     }
 
 
@@ -160,6 +161,7 @@ def search_from_dict(data: dict) -> SearchResult:
             samples=p.get("samples"),
             path_class=p.get("class"),
             found_by=p.get("found_by"),
+            found_in=p.get("found_in"),
         )
         for p in data["paths"]
     )
@@ -267,3 +269,58 @@ def table_data(result: SearchResult) -> dict:
     else:
         notes.append(f"{result.method}: {len(result.paths)} combinations in {result.wall_time:.3f} s")
     return {"has_reference": has_reference, "check_columns": check_columns, "rows": rows, "notes": notes}
+
+
+#: The columns of the list of an automatic search's distinct optima (:func:`automatic_cells`).
+OPTIMA_COLUMNS = ("path", "class", "J_d*", "converged", "found by", "found in")
+#: The columns of its failures.
+FAILURE_COLUMNS = ("candidate", "phase", "J_d", "reason")
+
+
+def _screened_classes(bests) -> str:
+    """The screened classes' count and best J_d (coarse sampling)."""
+    if bests is None:
+        return "-"
+    return f"{len(bests)}" + (" (best J_d " + ", ".join(f"{b:.4f}" for b in bests) + ")" if bests else "")
+
+
+def automatic_cells(result: SearchResult) -> dict | None:
+    """The cells of an automatic search (None for a search of seed combinations), shared by the
+    report and the viewer: ``summary`` (title, cell) pairs (candidates tried, full solves, distinct
+    optima and classes, the budgets and the one that stopped the search, failures); ``optima``
+    one row per distinct optimum (:data:`OPTIMA_COLUMNS`: its label, class counted from 1, J_d,
+    convergence, the candidate it was found from (seed points or initial path) and the phase of
+    the search that produced it) with "best" and "index" (its path); ``failures`` one row per
+    candidate that did not converge (:data:`FAILURE_COLUMNS`), with its reason."""
+    a = result.automatic
+    if a is None:
+        return None
+    names = [o.name for o in result.problem.obstacles]
+    penetrated = ", ".join(names[j] if 0 <= j < len(names) else str(j) for j in a.get("penetrated_obstacles", [])) or "none"
+    budgets = []
+    if a.get("max_candidates") is not None:
+        budgets.append(f"max_candidates {a['max_candidates']}")
+    if a.get("time_budget") is not None:
+        budgets.append(f"time_budget {a['time_budget']:g} s")
+    stopped = a.get("stopped_by")
+    stop_cell = "no budget (every candidate tried)" if stopped is None else (
+        f"{stopped} ({a.get('candidates_left_out', 0)} candidates left out, {a.get('jobs_skipped', 0)} jobs skipped)")
+    summary = [
+        ("candidates tried (screened)", f"{a['candidates_screened']} at l = {a['screen_samples']}"),
+        ("classes among the screened candidates", _screened_classes(a.get("screened_classes"))),
+        ("full solves", str(a["full_solves"]) + (f" (restarts chosen from {a['restarts_screened']} screened)" if a.get("restarts_screened") else "")),
+        ("distinct optima / classes", f"{a.get('distinct_optima', len(result.paths))} / {a.get('classes', len({p.path_class for p in result.paths}))}"),
+        ("obstacles the initial path penetrates", penetrated),
+        ("budgets", ", ".join(budgets) or "-"),
+        ("stopped by", stop_cell),
+        ("not converged (listed below)", str(len(a.get("failures", [])))),
+        ("wall time (s)", f"{result.wall_time:.3f}"
+         + (" (" + ", ".join(f"{name} {seconds:.1f}" for name, seconds in a["phase_seconds"].items()) + ")" if a.get("phase_seconds") else "")),
+    ]
+    optima = []
+    for i, p in enumerate(result.paths):
+        cells = [p.label, "-" if p.path_class is None else str(p.path_class + 1), f"{p.J_d:.6f}", "yes" if p.converged else "NO",
+                 p.found_by or "-", p.found_in or "-"]
+        optima.append({"index": i, "best": i == result.best_index, "cells": cells})
+    failures = [[str(found_by), str(phase), f"{J_d:.4f}", str(message)] for found_by, phase, J_d, message in a.get("failures", [])]
+    return {"summary": summary, "optima": optima, "failures": failures}

@@ -12,7 +12,9 @@ obstacles, the arm's collision bodies, the seed points, and on demand the grown 
 link/obstacle pair at the current instant (A(sigma) = p + sigma (x - p) about each seed, with that
 instant's sigma*), with a side panel of J_d, J_o and the clearance (see :mod:`growpath.scene`), and where the results
 have them the hard-constraint report and the clearance certificate of each path
-(:func:`growpath.results.check_cells`).
+(:func:`growpath.results.check_cells`). For an automatic search the panel lists every distinct
+optimum (J_d, class, how and in which phase it was found; a click shows it) and the search's
+summary and failures (:func:`growpath.results.automatic_cells`, the report's cells).
 
 three.js (pinned in ``viewer/package.json`` and ``viewer/package-lock.json``) is inlined into the
 page: its ES modules ``three.module.js``, ``three.core.js`` and ``OrbitControls.js`` become
@@ -34,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from growpath._version import __version__
-from growpath.results import check_cells
+from growpath.results import automatic_cells, check_cells, search_from_dict
 from growpath.scene import Scene, dynamic_integrand
 
 __all__ = ["three_files", "viewer_data", "viewer_html", "write_viewer", "retimed_time_at"]
@@ -200,6 +202,7 @@ def viewer_data(scene: Scene, retimed=None, frames_per_sample: int = FRAMES_PER_
         paths.append({
             "label": p["label"],
             "combination": p["combination"],
+            "path_class": p.get("class"), "found_by": p.get("found_by"), "found_in": p.get("found_in"),
             "J_d": p["J_d"], "J_o": p["J_o"], "converged": p["converged"],
             "checks": check_cells(p.get("constraints"), p.get("certificate")),
             "bfgs_runs": p["bfgs_runs"], "line_searches": p["line_searches"],
@@ -226,6 +229,7 @@ def viewer_data(scene: Scene, retimed=None, frames_per_sample: int = FRAMES_PER_
                  "retimed": retimed is not None,
                  "method": scene.data.get("method"), "growpath_version": scene.data.get("growpath_version", __version__)},
         "best": scene.best,
+        "automatic": automatic_cells(search_from_dict(scene.data)) if scene.data.get("automatic") is not None else None,
         "view": {"target": _r(centre), "camera": _r(centre + radius * np.array([0.55, -0.95, 0.5]))},
         "bodies": [{"name": b.name, "link": link, "vertices": _r(b.vertices), "triangles": b.triangles(),
                     "seed": _r(b.seed), "d": b.half_diameter, "type": b.kind, "smooth": b.smooth}
@@ -249,7 +253,8 @@ def viewer_html(data: dict | Scene, title: str | None = None, retimed=None) -> s
     three = three_files()
     template = (resources.files("growpath") / "templates" / "viewer.html").read_text(encoding="utf-8")
     method = scene.data.get("method", "?")
-    title = title or f"{len(scene.paths)} paths ({method})"
+    automatic = scene.data.get("automatic") is not None
+    title = title or (f"automatic search, {len(scene.paths)} distinct optima ({method})" if automatic else f"{len(scene.paths)} paths ({method})")
     best = scene.paths[scene.best]["label"] if scene.best is not None else "none converged"
     subtitle = (f"robot {scene.problem.robot}, {len(scene.obstacles)} obstacles, T = {scene.problem.time:g} s, "
                 f"k = {scene.problem.knot_intervals}, l = {scene.problem.samples}; global optimum: {best}. "

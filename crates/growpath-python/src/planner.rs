@@ -352,7 +352,8 @@ impl PyPlanner {
 
     /// The automatic global search (`growpath::search::automatic`): returns a dict with
     /// "optima" (one dict per distinct optimum: the solution's keys plus "class", "origin",
-    /// "origin_kind", "seeds", "merged"), "failures", the counts and "stopped_by".
+    /// "origin_kind", "seeds", "merged", "phase"), "failures", the counts, "phase_seconds" and
+    /// "stopped_by".
     #[pyo3(signature = (max_candidates, time_budget, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, threads=0, on_solved=None))]
     #[allow(clippy::too_many_arguments)]
     fn automatic_search<'py>(
@@ -395,6 +396,7 @@ impl PyPlanner {
             d.set_item("origin_kind", o.origin.kind())?;
             d.set_item("seeds", o.seeds.iter().map(|p| [p.x, p.y, p.z]).collect::<Vec<_>>())?;
             d.set_item("merged", o.merged)?;
+            d.set_item("phase", o.found_in)?;
             optima.push(d);
         }
         out.set_item("optima", optima)?;
@@ -402,6 +404,9 @@ impl PyPlanner {
         out.set_item("failures", failures)?;
         out.set_item("candidates_screened", result.candidates_screened)?;
         out.set_item("full_solves", result.full_solves)?;
+        out.set_item("restarts_screened", result.restarts_screened)?;
+        out.set_item("screened_classes", result.screened_classes.clone())?;
+        out.set_item("phase_seconds", result.phase_seconds.iter().map(|(name, seconds)| (name.to_string(), *seconds)).collect::<Vec<_>>())?;
         out.set_item("candidates_left_out", result.candidates_left_out)?;
         out.set_item("jobs_skipped", result.jobs_skipped)?;
         out.set_item("penetrated_obstacles", result.penetrated_obstacles.clone())?;

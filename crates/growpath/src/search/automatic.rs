@@ -49,6 +49,30 @@
 //!    `POLISH_ROUNDS`) while a round improves. The growth distance has kinks where the active facet or
 //!    the penetrating sample changes, so a class holds several nearby local optima (on the
 //!    paper's global class 0.21595, 0.21411, 0.21368, 0.21337): restarts step between them.
+//!    With hard constraints a full solve (penalty loop, augmented Lagrangian, margin held between
+//!    the samples) costs some 10-20 screenings, so each restart is first screened from its
+//!    perturbed start, and only the `CONSTRAINED_RESTARTS_SOLVED` whose screening ended with the
+//!    least `J_d` are solved in full (from the same start, as every restart): on the 10-box
+//!    panda_bins this cut the polish from 24 full solves (137 s of a 220 s search) to 4 full
+//!    solves and 16 screenings (75 s), the same best optimum (1.06932).
+//!
+//! Each optimum says which candidate it came from (its [`Origin`]: the seed points moved or the
+//! initial path bumped) and which phase's full solve gave it (`found_in`), and the result gives
+//! the wall time of each phase (`phase_seconds`): the viewer and the report list both.
+//!
+//! # Where a second route does not exist: ur5_pillar
+//! The cell `benchmarks/cells/ur5_pillar.toml` was built with two routes in mind (between the
+//! robot and the pillar, or over it), and the search finds one class. Its screening shows more
+//! (at `l = 12` some screened optima pass the thin pillar between samples: their `J_o` at the
+//! problem's `l = 36` is 0.19-0.30), but full solves from initial paths built by hand through via
+//! points at mid-time end in that one optimum: a via point with the arm folded low on the
+//! pillar's near side (a collision-free initial path, `J_o = 0`), one with the tool over the
+//! pillar (0.52 m from the base axis, z 0.85 m), and bumps of -1.0 to +1.1 rad on joints 2-4 all
+//! converge to the arm raised to the pillar's top on its near side (tool 0.36-0.38 m from the
+//! axis, z 0.72-0.77 m; J_d 0.5050-0.5063, Coal clearance 10.0 mm). Going round the far side is
+//! not possible (the arm would have to cross the pillar), and base rotation must pass the
+//! pillar's azimuth. So the low and the high near-side passages are one basin of `J_d`, not two
+//! routes; this cell has one route under these limits.
 //!
 //! # When two optima are the same class
 //! Two converged paths with free coefficients `a` and `b` are in the same class when every path
@@ -103,6 +127,9 @@ pub const RESTARTS: usize = 8;
 pub const PERTURBATION: f64 = 0.05;
 /// Polish rounds at most (a round runs only if the previous one improved the best class).
 pub const POLISH_ROUNDS: usize = 4;
+/// With hard constraints (a full solve costs many screenings), the restarts of a polish round
+/// solved in full: those whose screening from the same start ended with the least `J_d`.
+pub const CONSTRAINED_RESTARTS_SOLVED: usize = 2;
 /// Intermediate paths `t = i / SEGMENT_POINTS` of the class test.
 const SEGMENT_POINTS: usize = 8;
 /// The least growth function `sigma*` along the segment between two paths of one class.
@@ -191,7 +218,19 @@ pub struct FoundOptimum {
     pub class: usize,
     /// Other converged candidates (screened or refined) that fell into this class.
     pub merged: usize,
+    /// The phase whose full solve gave it: [`CENTRE_SOLVE`], [`REFINEMENT`],
+    /// [`WARM_REFINEMENT`] or [`POLISH_RESTART`].
+    pub found_in: &'static str,
 }
+
+/// The centre candidate's full solve (the single solve from the centres), phase 3.
+pub const CENTRE_SOLVE: &str = "centre solve";
+/// A class's best screened candidate solved in full from its own initial path, phase 3.
+pub const REFINEMENT: &str = "refinement";
+/// A lost class solved in full warm from its screened optimum, phase 3b.
+pub const WARM_REFINEMENT: &str = "warm refinement";
+/// A perturbed restart of the best class, phase 4.
+pub const POLISH_RESTART: &str = "polish restart";
 
 /// A candidate that did not converge (at the screening or at the problem's sampling).
 #[derive(Clone, Debug)]
@@ -210,7 +249,7 @@ pub enum Budget {
     TimeBudget,
 }
 
-/// The outcome of the automatic search.
+/// The outcome of the automatic search (see the module doc).
 #[derive(Clone, Debug)]
 pub struct AutomaticSearchResult {
     /// Distinct optima (several per class where a class holds several), by ascending `J_d`; all converged.
@@ -219,6 +258,8 @@ pub struct AutomaticSearchResult {
     /// Screened candidates (phases 1-2) and full solves (refinements and restarts) done.
     pub candidates_screened: usize,
     pub full_solves: usize,
+    /// Restarts screened to choose the ones solved in full (hard constraints only, phase 4).
+    pub restarts_screened: usize,
     /// Candidates generated but left out by `max_candidates`, and jobs skipped by the time budget.
     pub candidates_left_out: usize,
     pub jobs_skipped: usize,
@@ -228,6 +269,11 @@ pub struct AutomaticSearchResult {
     pub stopped_by: Option<Budget>,
     /// The class of the centre candidate's full solve (if it converged).
     pub centre_class: Option<usize>,
+    /// The best screened `J_d` of each class among the screened candidates (phases 1-2), ascending.
+    pub screened_classes: Vec<f64>,
+    /// Wall time (s) of each phase that ran: "screening" (phases 1-2; the centre's full solve runs
+    /// beside it), "refinement" (3), "warm refinement" (3b), "polish" (4), "classes" (5).
+    pub phase_seconds: Vec<(&'static str, f64)>,
 }
 
 impl AutomaticSearchResult {
@@ -412,6 +458,8 @@ struct Classed {
     order: usize,
     candidate: Candidate,
     solution: PathSolution,
+    /// The phase that solved it ("screening" for a screened candidate).
+    phase: &'static str,
 }
 
 /// Greedy classes (module doc): indices into `paths`, each class's best first.
@@ -474,17 +522,33 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         }))
     };
     // The centre's full solve runs with phase 1 (exactly the single solve from the centres).
-    let centre_full = std::thread::scope(|scope| -> Result<(JobResult, Vec<JobResult>), ConvexError> {
-        let handle = scope.spawn(|| pool.install(|| if began.elapsed().as_secs_f64() > search.time_budget { None } else { Some(solve_path_certified(&full, options)) }));
-        let results = screen_batch(&generated)?;
-        Ok((handle.join().expect("the centre solve"), results))
-    })?;
-    let (centre_solution, phase1) = centre_full;
+    // It is the first job of the batch, so that it starts at once and the screenings share the
+    // threads with it (run after them, it would leave a thread idle for a full solve's time).
+    let (centre_solution, phase1) = {
+        let problems = generated.iter().map(|c| screen.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
+        let jobs: Vec<Option<usize>> = std::iter::once(None).chain((0..generated.len()).map(Some)).collect();
+        let mut results = run_jobs(&pool, &jobs, began, search.time_budget, &|job| match *job {
+            None => solve_path_certified(&full, options),
+            Some(i) => {
+                let solution = solve_path_from(&problems[i], &generated[i].start, options);
+                on_solved(&format!("screened {}", generated[i].origin.describe(&names)));
+                solution
+            }
+        });
+        let centre_solution = results.remove(0);
+        (centre_solution, results)
+    };
+    let mut phase_seconds: Vec<(&'static str, f64)> = Vec::new();
+    let mut phase_began = began;
+    let mut lap = |name: &'static str, phase_seconds: &mut Vec<(&'static str, f64)>| {
+        phase_seconds.push((name, phase_began.elapsed().as_secs_f64()));
+        phase_began = Instant::now();
+    };
     let collect = |candidates: Vec<Candidate>, results: Vec<JobResult>, screened: &mut Vec<Classed>, failures: &mut Vec<FailedCandidate>, skipped: &mut usize| {
         for (candidate, result) in candidates.into_iter().zip(results) {
             match result {
                 None => *skipped += 1,
-                Some(solution) if solution.converged => screened.push(Classed { order: screened.len() + failures.len(), candidate, solution }),
+                Some(solution) if solution.converged => screened.push(Classed { order: screened.len() + failures.len(), candidate, solution, phase: "screening" }),
                 Some(solution) => failures.push(FailedCandidate { origin: candidate.origin, phase: "screening", dynamic: solution.cost.dynamic, message: solution.message }),
             }
         }
@@ -564,6 +628,11 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     // Phase 3: refine the best classes at the problem's own sampling.
     let class = class_of(&screened);
     let class_count = class.iter().map(|c| c + 1).max().unwrap_or(0);
+    lap("screening", &mut phase_seconds);
+    let mut screened_classes = vec![f64::INFINITY; class_count];
+    for (c, member) in class.iter().zip(&screened) {
+        screened_classes[*c] = screened_classes[*c].min(member.solution.cost.dynamic);
+    }
     let mut refine: Vec<Candidate> = Vec::new();
     let mut refined_from: Vec<usize> = Vec::new();
     for c in 0..class_count.min(REFINED_CLASSES) {
@@ -588,15 +657,18 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     }) } else { vec![None; refine.len()] };
     let mut full_solves = refined_results.iter().filter(|r| r.is_some()).count() + usize::from(centre_solution.is_some());
     let mut finals: Vec<Classed> = Vec::new();
-    let push_final = |candidate: Candidate, result: JobResult, phase: &'static str, finals: &mut Vec<Classed>, failures: &mut Vec<FailedCandidate>, skipped: &mut usize| match result {
+    // (found_in: the phase of a converged one; a failure is listed under "refinement")
+    let push_final = |candidate: Candidate, result: JobResult, found_in: &'static str, finals: &mut Vec<Classed>, failures: &mut Vec<FailedCandidate>, skipped: &mut usize| match result {
         None => *skipped += 1,
-        Some(solution) if solution.converged => finals.push(Classed { order: finals.len(), candidate, solution }),
-        Some(solution) => failures.push(FailedCandidate { origin: candidate.origin, phase, dynamic: solution.cost.dynamic, message: solution.message }),
+        Some(solution) if solution.converged => finals.push(Classed { order: finals.len(), candidate, solution, phase: found_in }),
+        Some(solution) => failures.push(FailedCandidate { origin: candidate.origin, phase: "refinement", dynamic: solution.cost.dynamic, message: solution.message }),
     };
-    push_final(Candidate { origin: Origin::Centre, seeds: centre.clone(), start: start.clone() }, centre_solution, "refinement", &mut finals, &mut failures, &mut skipped);
+    push_final(Candidate { origin: Origin::Centre, seeds: centre.clone(), start: start.clone() }, centre_solution, CENTRE_SOLVE, &mut finals, &mut failures, &mut skipped);
     for (candidate, result) in refine.iter().cloned().zip(refined_results) {
-        push_final(candidate, result, "refinement", &mut finals, &mut failures, &mut skipped);
+        push_final(candidate, result, REFINEMENT, &mut finals, &mut failures, &mut skipped);
     }
+
+    lap("refinement", &mut phase_seconds);
 
     // Phase 3b: a refined class that no full solve kept (the full solve from the candidate's own
     // initial path ended in another class, as beside a pillar, where the fine sampling's cost
@@ -617,14 +689,17 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     for (&r, result) in lost.iter().zip(kept_results) {
         let stays = matches!(&result, Some(s) if !s.converged || same_class(&checker, &mut kinematics, &screened[refined_from[r]].solution.free, &s.free));
         if stays {
-            push_final(refine[r].clone(), result, "refinement", &mut finals, &mut failures, &mut skipped);
+            push_final(refine[r].clone(), result, WARM_REFINEMENT, &mut finals, &mut failures, &mut skipped);
         } else if result.is_none() {
             skipped += 1;
         }
     }
 
+    lap("warm refinement", &mut phase_seconds);
+
     // Phase 4: polish the best class by perturbed restarts.
     let mut kinematics_pool = KinematicsData::new(&checker.model);
+    let mut restarts_screened = 0usize;
     for round in 0..POLISH_ROUNDS {
         if skipped > 0 || finals.is_empty() {
             break;
@@ -652,17 +727,35 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
                 Candidate { origin: Origin::Restart { from: Box::new(base.origin.clone()), index: round * RESTARTS + r }, seeds, start }
             })
             .collect();
-        let restart_problems = restarts.iter().map(|c| full.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
-        let jobs: Vec<usize> = (0..restarts.len()).collect();
-        let results = run_jobs(&pool, &jobs, began, search.time_budget, &|&i| {
-            let solution = solve_from(&restart_problems[i], &restarts[i].start, options);
-            on_solved(&format!("restart {} of the best class", i + 1));
+        // With hard constraints, only the restarts whose screening from the same start ends
+        // lowest are solved in full (from that start, as every restart).
+        let jobs: Vec<usize> = if full.constraints.is_some() {
+            let screenings = screen_batch(&restarts)?;
+            restarts_screened += screenings.iter().filter(|r| r.is_some()).count();
+            if screenings.iter().any(|r| r.is_none()) {
+                skipped += screenings.iter().filter(|r| r.is_none()).count();
+                break;
+            }
+            let mut promising: Vec<(f64, usize)> = screenings.iter().enumerate().filter_map(|(i, r)| r.as_ref().filter(|s| s.converged).map(|s| (s.cost.dynamic, i))).collect();
+            promising.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            let mut chosen: Vec<usize> = promising.into_iter().take(CONSTRAINED_RESTARTS_SOLVED).map(|(_, i)| i).collect();
+            chosen.sort_unstable();
+            chosen
+        } else {
+            (0..restarts.len()).collect()
+        };
+        let restart_problems = jobs.iter().map(|&i| full.with_obstacle_seeds(&restarts[i].seeds)).collect::<Result<Vec<_>, _>>()?;
+        let slots: Vec<usize> = (0..jobs.len()).collect();
+        let results = run_jobs(&pool, &slots, began, search.time_budget, &|&j| {
+            let solution = solve_from(&restart_problems[j], &restarts[jobs[j]].start, options);
+            on_solved(&format!("restart {} of the best class", jobs[j] + 1));
             solution
         });
         full_solves += results.iter().filter(|r| r.is_some()).count();
         let mut kinematics = KinematicsData::new(&checker.model);
         let mut improved = false;
-        for (candidate, result) in restarts.into_iter().zip(results) {
+        let solved: Vec<Candidate> = jobs.iter().map(|&i| restarts[i].clone()).collect();
+        for (candidate, result) in solved.into_iter().zip(results) {
             let better = matches!(&result, Some(s) if s.converged && s.cost.dynamic < base_dynamic && same_class(&checker, &mut kinematics, &base_free, &s.free));
             improved |= better;
             match result {
@@ -670,13 +763,15 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
                 None => skipped += 1,
                 // A converged restart that is not better in the same class is merged away below
                 // (or forms its own class if it left the class).
-                Some(s) => finals.push(Classed { order: finals.len(), candidate, solution: s }),
+                Some(s) => finals.push(Classed { order: finals.len(), candidate, solution: s, phase: POLISH_RESTART }),
             }
         }
         if !improved {
             break;
         }
     }
+
+    lap("polish", &mut phase_seconds);
 
     // Phase 5: the distinct optima, by class, each class's optima by ascending J_d.
     let keys: Vec<(Vec<f64>, f64, usize)> = finals.iter().map(|c| (c.solution.free.clone(), c.solution.cost.dynamic, c.order)).collect();
@@ -692,11 +787,12 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
             let dynamic = finals[m].solution.cost.dynamic;
             match optima[first..].iter_mut().find(|o| (o.solution.cost.dynamic - dynamic).abs() <= SAME_OPTIMUM * dynamic) {
                 Some(o) => o.merged += 1,
-                None => optima.push(FoundOptimum { origin: finals[m].candidate.origin.clone(), seeds: finals[m].candidate.seeds.clone(), solution: finals[m].solution.clone(), class: index, merged: 0 }),
+                None => optima.push(FoundOptimum { origin: finals[m].candidate.origin.clone(), seeds: finals[m].candidate.seeds.clone(), solution: finals[m].solution.clone(), class: index, merged: 0, found_in: finals[m].phase }),
             }
         }
     }
     optima.sort_by(|a, b| a.solution.cost.dynamic.total_cmp(&b.solution.cost.dynamic).then(a.class.cmp(&b.class)));
+    lap("classes", &mut phase_seconds);
     let stopped_by = if skipped > 0 { Some(Budget::TimeBudget) } else if left_out > 0 { Some(Budget::MaxCandidates) } else { None };
     Ok(AutomaticSearchResult {
         optima,
@@ -709,6 +805,9 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         screen_samples,
         stopped_by,
         centre_class,
+        screened_classes,
+        restarts_screened,
+        phase_seconds,
     })
 }
 
