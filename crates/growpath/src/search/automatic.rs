@@ -41,20 +41,25 @@
 //!    the search never ends worse than the single solve from the centres. A refined class that no
 //!    full solve kept (beside a pillar, the own-start solve of the low route ends over the top) is
 //!    solved in full once more, warm from its screened optimum, and that solution counts only if
-//!    it stays in the screened class (phase 3b; it solves nothing where every class was kept).
+//!    it stays in the screened class (phase 3b; it solves nothing where every class was kept, nor
+//!    for a screened optimum that at the problem's own sampling cuts an obstacle to below half its
+//!    size, `sigma* < CLASS_GROWTH`: it passed the obstacle between the coarse samples).
 //! 4. Polish: the best class is restarted `RESTARTS` times from its optimum perturbed by
 //!    Gaussian noise of `PERTURBATION` or twice that (rad) per coefficient (a fixed pseudo-random
 //!    sequence), with the seeds of the class's screened candidates in turn; a restart that
 //!    converges in the same class with a lower `J_d` replaces it, and another round runs (up to
-//!    `POLISH_ROUNDS`) while a round improves. The growth distance has kinks where the active facet or
+//!    `POLISH_ROUNDS`) while a round improves by more than `SAME_OPTIMUM` (a smaller step is the
+//!    same optimum: on panda_bins a second round of 2 constrained solves went after such a step
+//!    and found nothing; the paper example's rounds are unchanged). The growth distance has kinks where the active facet or
 //!    the penetrating sample changes, so a class holds several nearby local optima (on the
 //!    paper's global class 0.21595, 0.21411, 0.21368, 0.21337): restarts step between them.
 //!    With hard constraints a full solve (penalty loop, augmented Lagrangian, margin held between
 //!    the samples) costs some 10-20 screenings, so each restart is first screened from its
 //!    perturbed start, and only the `CONSTRAINED_RESTARTS_SOLVED` whose screening ended with the
-//!    least `J_d` are solved in full (from the same start, as every restart): on the 10-box
-//!    panda_bins this cut the polish from 24 full solves (137 s of a 220 s search) to 4 full
-//!    solves and 16 screenings (75 s), the same best optimum (1.06932).
+//!    least `J_d` are solved in full (from the same start, as every restart; solving them warm
+//!    from their screened optimum was tried: no faster, and one of the two failed the margin): on
+//!    the 10-box panda_bins this cut the polish from 24 full solves (137 s of a 220 s search, 2
+//!    threads, loaded machine) to 2 full solves and 8 screenings, the same best optimum (1.06932).
 //!
 //! Each optimum says which candidate it came from (its [`Origin`]: the seed points moved or the
 //! initial path bumped) and which phase's full solve gave it (`found_in`), and the result gives
@@ -674,11 +679,19 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     // initial path ended in another class, as beside a pillar, where the fine sampling's cost
     // pulls the path over the top) is solved in full again, warm from its screened optimum (the
     // free coefficients do not depend on `l`); the solution counts only if it stays in the
-    // screened class. Solves nothing when every refined class was kept.
+    // screened class. Solves nothing when every refined class was kept. A screened optimum that
+    // at the problem's own sampling cuts an obstacle to below half its size (`sigma* <
+    // CLASS_GROWTH`, the class test's bound) passed it between the coarse samples: it is no
+    // route, and is not solved again (on ur5_pillar all 5 lost classes were such).
     let checker = full.clone().with_constraints(None);
     let mut kinematics = KinematicsData::new(&checker.model);
     let lost: Vec<usize> = (0..refine.len())
-        .filter(|&r| skipped == 0 && !finals.iter().any(|f| same_class(&checker, &mut kinematics, &screened[refined_from[r]].solution.free, &f.solution.free)))
+        .filter(|&r| {
+            let screened_free = &screened[refined_from[r]].solution.free;
+            skipped == 0
+                && !finals.iter().any(|f| same_class(&checker, &mut kinematics, screened_free, &f.solution.free))
+                && least_growth(&checker, screened_free, &mut kinematics) >= CLASS_GROWTH
+        })
         .collect();
     let kept_results = run_jobs(&pool, &lost, began, search.time_budget, &|&r| {
         let solution = solve_from(&refine_problems[r], &screened[refined_from[r]].solution.free, options);
@@ -756,7 +769,8 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         let mut improved = false;
         let solved: Vec<Candidate> = jobs.iter().map(|&i| restarts[i].clone()).collect();
         for (candidate, result) in solved.into_iter().zip(results) {
-            let better = matches!(&result, Some(s) if s.converged && s.cost.dynamic < base_dynamic && same_class(&checker, &mut kinematics, &base_free, &s.free));
+            // Better: lower by more than SAME_OPTIMUM (closer, it is the same optimum).
+            let better = matches!(&result, Some(s) if s.converged && s.cost.dynamic < base_dynamic * (1.0 - SAME_OPTIMUM) && same_class(&checker, &mut kinematics, &base_free, &s.free));
             improved |= better;
             match result {
                 Some(s) if !s.converged => failures.push(FailedCandidate { origin: candidate.origin, phase: "restart", dynamic: s.cost.dynamic, message: s.message }),
