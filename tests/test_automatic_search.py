@@ -62,6 +62,12 @@ def test_paper_example_without_seeds_finds_the_four_classes_of_table_4():
     assert bests[0] <= 0.2140, bests
     assert result.best.path_class == 0 and result.best.J_d == bests[0]
     assert all(p.found_by for p in result.paths)
+    # each optimum names the phase whose full solve gave it; the centre's is the single solve
+    assert {p.found_in for p in result.paths} <= {"centre solve", "refinement", "warm refinement", "polish restart"}
+    assert [p.found_in for p in result.paths if p.found_by == "centre seeds, initial path"] == ["centre solve"]
+    assert result.paths[result.best_index].found_in == "polish restart"  # the restarts step down to 0.2134
+    assert set(result.automatic["phase_seconds"]) == {"screening", "refinement", "warm refinement", "polish", "classes"}
+    assert result.automatic["restarts_screened"] == 0  # no hard constraints: every restart is solved in full
     # the centre-seed single solve (what the seedless file gave before) is local (3)
     centre = growpath.solve_seed(problem_from_dict(seedless()))
     assert result.best.J_d <= centre.J_d
@@ -192,6 +198,9 @@ def test_pillar_cell_keeps_the_screened_low_route():
     problem = dataclasses.replace(problem, automatic=dataclasses.replace(problem.automatic, time_budget=1200.0))
     result = growpath.global_search(problem)
     assert result.automatic["stopped_by"] is None and not result.automatic["failures"], result.automatic
+    # hard constraints: each polish round screens its 8 restarts and solves at most 2 in full
+    assert result.automatic["restarts_screened"] % 8 == 0 and result.automatic["restarts_screened"] >= 8
+    assert sum(p.found_in == "polish restart" for p in result.paths) <= result.automatic["restarts_screened"] // 4
     centre = [p for p in result.paths if p.found_by == "centre seeds, initial path"]
     assert len(centre) == 1 and result.best.J_d <= centre[0].J_d
     heights = [_tip_height_at_the_middle(problem, p) for p in result.paths if p.converged]
