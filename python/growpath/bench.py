@@ -572,6 +572,10 @@ def _seedless_paper_problem():
     return problem_from_dict(data, source="paper example without seeds")
 
 
+#: The automatic search's time budget in the bench (s): none in effect.
+UNBOUNDED_TIME_BUDGET = 1e9
+
+
 def _automatic_row(name, problem) -> Row:
     """One problem's automatic search on 2 threads and on 1 against the centre-seed single solve."""
     from growpath.planner import automatic_search, solve_seed
@@ -579,13 +583,16 @@ def _automatic_row(name, problem) -> Row:
     began = time.perf_counter()
     centre = solve_seed(problem)
     centre_s = time.perf_counter() - began
-    two = automatic_search(problem, threads=2)
-    one = automatic_search(problem, threads=1)
+    # No time budget here: a run the budget stops is not the search's time, and which job it
+    # skips depends on timing (so 2 threads and 1 could not be compared bit for bit).
+    two = automatic_search(problem, threads=2, time_budget=UNBOUNDED_TIME_BUDGET)
+    one = automatic_search(problem, threads=1, time_budget=UNBOUNDED_TIME_BUDGET)
     identical = [p.free.tobytes() for p in two.paths] == [p.free.tobytes() for p in one.paths]
     a = two.automatic
     best = two.best.J_d if two.best is not None else float("nan")
     ok = two.best is not None and (not centre.converged or best <= centre.J_d) and identical
-    stopped = f", stopped by {a['stopped_by']}" if a["stopped_by"] else ""
+    stopped = "".join(f", {threads} stopped by {r.automatic['stopped_by']}" for threads, r in (("2 threads", two), ("1 thread", one))
+                      if r.automatic["stopped_by"])
     phases = ", ".join(f"{phase} {seconds:.1f}" for phase, seconds in a["phase_seconds"].items() if seconds >= 0.05)
     return Row("9 automatic", f"{name}: {a['candidates_screened']} candidates (l = {a['screen_samples']}), {a['full_solves']} full solves"
                + (f" ({a['restarts_screened']} restarts screened)" if a["restarts_screened"] else "")
@@ -601,7 +608,8 @@ def bench_automatic(quick: bool) -> list[Row]:
     sampling), one full solve per refined class and the restarts of the best class (with hard
     constraints only the two most promising restarts of a round, chosen by screening), so it
     takes several single solves' time: that is why a 10-box Panda cell exceeds 4 s here. The row
-    gives the wall time of each phase of the 2-thread run."""
+    gives the wall time of each phase of the 2-thread run. Both runs have no time budget
+    (:data:`UNBOUNDED_TIME_BUDGET`), so that they are complete and comparable bit for bit."""
     rows = [_automatic_row("paper example without seeds", _seedless_paper_problem())]
     if not quick:
         from pathlib import Path
