@@ -72,9 +72,11 @@
 //! problem's `l = 36` is 0.19-0.30), but full solves from initial paths built by hand through via
 //! points at mid-time end in that one optimum: a via point with the arm folded low on the
 //! pillar's near side (a collision-free initial path, `J_o = 0`), one with the tool over the
-//! pillar (0.52 m from the base axis, z 0.85 m), and bumps of -1.0 to +1.1 rad on joints 2-4 all
-//! converge to the arm raised to the pillar's top on its near side (tool 0.36-0.38 m from the
-//! axis, z 0.72-0.77 m; J_d 0.5050-0.5063, Coal clearance 10.0 mm). Going round the far side is
+//! pillar (0.52 m from the base axis, z 0.85 m), and three bumps of joints 2-4 (up to -1.0, +1.1
+//! and -0.53 rad) all converge to the arm raised to the pillar's top on its near side (tool
+//! 0.36-0.38 m from the axis, z 0.72-0.77 m; J_d 0.5050-0.5063, Coal clearance 9.98-10.00 mm;
+//! `benchmarks/ur5_pillar_routes.py`), and of 27 screenings from bumps of joints 2-4 (+-0.8,
+//! +-1.0, +-0.8 rad) every one whose optimum stays clear at `l = 36` lies there too. Going round the far side is
 //! not possible (the arm would have to cross the pillar), and base rotation must pass the
 //! pillar's azimuth. So the low and the high near-side passages are one basin of `J_d`, not two
 //! routes; this cell has one route under these limits.
