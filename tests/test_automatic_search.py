@@ -201,8 +201,10 @@ def test_pillar_cell_keeps_the_screened_low_route():
     # hard constraints: each polish round screens its 8 restarts and solves at most 2 in full
     assert result.automatic["restarts_screened"] % 8 == 0 and result.automatic["restarts_screened"] >= 8
     assert sum(p.found_in == "polish restart" for p in result.paths) <= result.automatic["restarts_screened"] // 4
-    centre = [p for p in result.paths if p.found_by == "centre seeds, initial path"]
-    assert len(centre) == 1 and result.best.J_d <= centre[0].J_d
+    # the centre's full solve converged; it is listed, or merged into an optimum of the same J_d
+    centre = result.automatic["centre_J_d"]
+    assert centre is not None and result.best.J_d <= centre
+    assert any(abs(p.J_d - centre) <= 1e-4 * centre for p in result.paths), (centre, [p.J_d for p in result.paths])
     heights = [_tip_height_at_the_middle(problem, p) for p in result.paths if p.converged]
     assert max(heights) > 0.8 and min(heights) < 0.3, heights
     assert len({p.path_class for p in result.paths}) >= 2

@@ -156,7 +156,7 @@ class SearchResult:
     #: penetrated_obstacles, screen_samples, stopped_by (None, "max_candidates" or "time_budget"),
     #: failures (list of (found_by, phase, J_d, message): candidates that did not converge),
     #: distinct_optima, classes, screened_classes, restarts_screened, phase_seconds ({phase: wall
-    #: s}), and the budgets max_candidates and time_budget (s) it ran with
+    #: s}), centre_J_d (the single solve from the centres, None if it failed), and the budgets max_candidates and time_budget (s) it ran with
     automatic: dict | None = None
 
     @property
@@ -408,7 +408,7 @@ def automatic_search(problem: Problem, method: str | None = None, threads: int |
     ranked = [i for i, p in enumerate(paths) if p.converged]
     best = min(ranked, key=lambda i: paths[i].J_d) if ranked else None
     info = {k: out[k] for k in ("candidates_screened", "full_solves", "restarts_screened", "candidates_left_out", "jobs_skipped",
-                                "penetrated_obstacles", "screen_samples", "screened_classes", "stopped_by")}
+                                "penetrated_obstacles", "screen_samples", "screened_classes", "stopped_by", "centre_J_d")}
     info["phase_seconds"] = {name: float(seconds) for name, seconds in out["phase_seconds"]}
     info["failures"] = [list(f) for f in out["failures"]]
     info["max_candidates"] = int(max_candidates)

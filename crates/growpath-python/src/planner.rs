@@ -449,6 +449,7 @@ impl PyPlanner {
         out.set_item("penetrated_obstacles", result.penetrated_obstacles.clone())?;
         out.set_item("screen_samples", result.screen_samples)?;
         out.set_item("centre_class", result.centre_class)?;
+        out.set_item("centre_J_d", result.centre_dynamic)?;
         out.set_item("stopped_by", result.stopped_by.map(|b| match b { Budget::MaxCandidates => "max_candidates", Budget::TimeBudget => "time_budget" }))?;
         Ok(out)
     }

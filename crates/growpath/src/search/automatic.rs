@@ -276,6 +276,9 @@ pub struct AutomaticSearchResult {
     pub stopped_by: Option<Budget>,
     /// The class of the centre candidate's full solve (if it converged).
     pub centre_class: Option<usize>,
+    /// `J_d` of the centre candidate's full solve, the single solve from the centres (if it
+    /// converged; it may be merged into an optimum of the same class and `J_d`).
+    pub centre_dynamic: Option<f64>,
     /// The best screened `J_d` of each class among the screened candidates (phases 1-2), ascending.
     pub screened_classes: Vec<f64>,
     /// Wall time (s) of each phase that ran: "screening" (phases 1-2; the centre's full solve runs
@@ -795,6 +798,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     let keys: Vec<(Vec<f64>, f64, usize)> = finals.iter().map(|c| (c.solution.free.clone(), c.solution.cost.dynamic, c.order)).collect();
     let final_classes = classes(&checker, &keys);
     let mut centre_class = None;
+    let centre_dynamic = finals.iter().find(|c| c.candidate.origin == Origin::Centre).map(|c| c.solution.cost.dynamic);
     let mut optima: Vec<FoundOptimum> = Vec::new();
     for (index, members) in final_classes.iter().enumerate() {
         if members.iter().any(|&m| finals[m].candidate.origin == Origin::Centre) {
@@ -823,6 +827,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         screen_samples,
         stopped_by,
         centre_class,
+        centre_dynamic,
         screened_classes,
         restarts_screened,
         phase_seconds,
