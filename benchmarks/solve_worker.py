@@ -6,6 +6,10 @@ BFGS runs, line searches, cost evaluations, exact pair evaluations (where the tr
 J_d and the checks.
 
     python benchmarks/solve_worker.py FILE [FILE ...]
+    python benchmarks/solve_worker.py --check FILE [FILE ...]
+
+``--check`` only loads each file and prints ``{"file", "error"}`` (``error`` null when this tree
+reads it), so that the bench can give a tree the problem in a form it knows.
 """
 
 import json
@@ -45,6 +49,18 @@ def measure(file: str) -> dict:
     }
 
 
+def check(file: str) -> dict:
+    try:
+        load_problem(file)
+    except Exception as error:  # the reference tree's ProblemError, whatever its module
+        return {"file": file, "error": str(error).splitlines()[0]}
+    return {"file": file, "error": None}
+
+
 if __name__ == "__main__":
-    for f in sys.argv[1:]:
-        print(json.dumps(measure(f)), flush=True)
+    if sys.argv[1:2] == ["--check"]:
+        for f in sys.argv[2:]:
+            print(json.dumps(check(f)), flush=True)
+    else:
+        for f in sys.argv[1:]:
+            print(json.dumps(measure(f)), flush=True)

@@ -14,6 +14,10 @@ interpreter, alternating round by round (the machine's speed drifts), on
 ``examples/panda_table.toml`` and the constrained cells of ``benchmarks/cells/``. The table has,
 per cell, the median wall time of each tree and their ratio, line searches, cost evaluations,
 exact pair evaluations per evaluation and the certificate's time, and J_d of both.
+
+A file the reference cannot read (a key added since, such as ``robot.locked_joints``) is replaced,
+for both trees, by the reference's own version of it (the same path in the reference worktree),
+so that both solve the same problem; the table names such a cell "(92b8edd's file)".
 """
 
 from __future__ import annotations
@@ -42,10 +46,29 @@ def cells() -> list[Path]:
     return [f for f in files if f.is_file() and "[constraints]" in f.read_text()]
 
 
-def _run(python_path: Path, files: list[Path]) -> list[dict]:
+def _run(python_path: Path, files: list[Path], *flags: str) -> list[dict]:
     env = dict(os.environ, PYTHONPATH=str(python_path), RAYON_NUM_THREADS="1")
-    out = subprocess.run([sys.executable, str(WORKER), *map(str, files)], env=env, check=True, capture_output=True, text=True, cwd=REPO)
+    out = subprocess.run([sys.executable, str(WORKER), *flags, *map(str, files)], env=env, check=True, capture_output=True, text=True, cwd=REPO)
     return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+
+
+def readable_files(base: Path, files: list[Path]) -> list[Path]:
+    """`files`, each one the reference tree cannot read replaced by the reference's own version
+    of it (dropped where it has none)."""
+    out = []
+    for f, result in zip(files, _run(base, files, "--check")):
+        if result["error"] is None:
+            out.append(f)
+            continue
+        own = base.parent / f.resolve().relative_to(REPO)
+        if own.is_file() and not _run(base, [own], "--check")[0]["error"]:
+            out.append(own)
+    return out
+
+
+def cell_name(file: str) -> str:
+    path = Path(file).resolve()
+    return path.stem if path.is_relative_to(REPO) else f"{path.stem} (92b8edd's file)"
 
 
 def measure(rounds: int = 3, files: list[Path] | None = None) -> dict:
@@ -53,7 +76,7 @@ def measure(rounds: int = 3, files: list[Path] | None = None) -> dict:
     base = base_tree()
     if base is None:
         return {"skipped": f"reference tree not built (set GROWPATH_BENCH_BASE; see {__name__}'s docstring)"}
-    files = cells() if files is None else files
+    files = readable_files(base, cells() if files is None else files)
     runs = {"base": [], "ours": []}
     for _ in range(rounds):
         runs["base"].append(_run(base, files))
@@ -74,7 +97,7 @@ def rows(rounds: int = 3):
     out = []
     ratios = []
     for i, first in enumerate(runs["ours"][0]):
-        name = Path(first["file"]).stem
+        name = cell_name(first["file"])
         ours, base = _median(runs["ours"], i, "solve") + _median(runs["ours"], i, "certify"), _median(runs["base"], i, "solve") + _median(runs["base"], i, "certify")
         ratio = base / ours
         ratios.append(ratio)

@@ -28,6 +28,7 @@
 //! margin holds where the sampled path would cut a corner.
 
 use crate::geometry::convex::ConvexBody;
+use crate::objective::far_pairs::{FarPairCache, SKIP_SLACK};
 use crate::robot::dynamics::{rnea, rnea_adjoint, DynamicsData};
 use crate::geometry::distance::{distance, distance_at_least, distance_until, DistanceGradient};
 use crate::geometry::growth::{bounding_balls_disjoint, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_at, use_closed_form, PairGrowth, PoseGradient};
@@ -102,6 +103,9 @@ pub struct CostWorkspace {
     obstacles_near_arm: Vec<usize>,
     /// Exact pair evaluations (GJK runs) of the clearance constraints so far.
     pub pair_evaluations: u64,
+    /// Distance bounds of the clearance constraints at the samples, from earlier evaluations
+    /// (constrained mode; empty otherwise).
+    pub far_pairs: FarPairCache,
 }
 
 impl CostWorkspace {
@@ -125,6 +129,7 @@ impl CostWorkspace {
             body_balls: Vec::with_capacity(problem.model.links.iter().map(|l| l.bodies.len()).sum()),
             obstacles_near_arm: Vec::with_capacity(problem.obstacles.len()),
             pair_evaluations: 0,
+            far_pairs: if problem.constraints.is_some() { FarPairCache::new(problem) } else { FarPairCache::default() },
         }
     }
 }
@@ -355,6 +360,16 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
 /// `sigma*` to 1e-12 many more; closed-form (box) pairs are cheaper as they are.
 fn proven_apart(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> bool {
     distance_at_least(a, pose_a, b, pose_b, f64::MIN_POSITIVE).is_some()
+}
+
+/// `d_A + d_B` of a pair, the scale of its clearance constraint.
+fn pair_scale(problem: &PlanningProblem, pair: &BodyPair) -> f64 {
+    let a = &problem.model.links[pair.link].bodies[pair.body];
+    let b = match pair.other {
+        PairOther::Obstacle(j) => &problem.obstacles[j].body,
+        PairOther::Body { link, body } => &problem.model.links[link].bodies[body],
+    };
+    a.half_diameter() + b.half_diameter()
 }
 
 /// The two bodies of a pair and their world poses at the current sample.
@@ -730,6 +745,16 @@ fn least_clearance_instant(problem: &PlanningProblem, ws: &mut CostWorkspace, w:
     best.0
 }
 
+/// How a clearance constraint uses the far-pair cache ([`FarPairCache`]): not at all (the
+/// constraint instants, between the samples), recording its bound at sample `m`, or also
+/// skipping the pair where the cache proves it beyond the margin.
+#[derive(Clone, Copy, Debug)]
+enum SampleCache {
+    None,
+    Record(usize),
+    SkipAndRecord(usize),
+}
+
 /// PHR term `psi(g) = (max(0, lambda + rho g)^2 - lambda^2) / (2 rho)` and `dpsi/dg`.
 #[inline]
 fn phr(g: f64, lambda: f64, rho: f64) -> (f64, f64) {
@@ -831,10 +856,12 @@ fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut
         }
     }
     // Clearance: g = (c_min - c) / (d_A + d_B) + tol, c the pair's clearance (`pair_clearance`).
+    // Where the values are recorded, every pair is computed (their bounds kept for later).
     refresh_link_poses(ws);
+    let cache = if record { SampleCache::Record(m) } else { SampleCache::SkipAndRecord(m) };
     for p_index in 0..problem.body_pairs().len() {
         let slot = 6 * n + p_index;
-        let (g, p, o) = clearance_constraint(problem, hard, ws, p_index, lambda[slot], rho, gradient);
+        let (g, p, o) = clearance_constraint(problem, hard, ws, p_index, lambda[slot], rho, gradient, cache);
         if record { out[slot] = g; }
         psi += p;
         obstacle += o;
@@ -848,20 +875,33 @@ fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut
 /// bound of the distance of at least the required one (the balls', else GJK's, stopped as soon as
 /// it proves one) means psi = 0 exactly, and `g` is at most this (negative) value; a GJK run that
 /// does not prove it is the full one.
-fn clearance_constraint(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut CostWorkspace, p_index: usize, lambda: f64, rho: f64, gradient: bool) -> (f64, f64, f64) {
+fn clearance_constraint(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut CostWorkspace, p_index: usize, lambda: f64, rho: f64, gradient: bool, sample: SampleCache) -> (f64, f64, f64) {
     let pair = &problem.body_pairs()[p_index];
-    let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
-    let scale = a.half_diameter() + b.half_diameter();
+    let scale = pair_scale(problem, pair);
     let required = hard.solved_margin() + hard.tolerance * scale;
     let inactive = lambda == 0.0;
+    if let (SampleCache::SkipAndRecord(m), true) = (sample, inactive) {
+        if ws.far_pairs.proves_beyond(m, p_index, &ws.state.q, required) {
+            // psi = 0 and no gradient, as below; g is below -SKIP_SLACK / scale (not recorded).
+            return (-SKIP_SLACK / scale, 0.0, 0.0);
+        }
+    }
+    let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
+    let record = |ws: &mut CostWorkspace, lower: f64| {
+        if let SampleCache::Record(m) | SampleCache::SkipAndRecord(m) = sample {
+            ws.far_pairs.record(m, p_index, &ws.state.q, lower);
+        }
+    };
     if inactive {
         let balls = bounding_ball_distance(a, &pose_a, b, &pose_b);
         if balls >= required {
+            record(ws, balls);
             return ((required - balls) / scale, 0.0, 0.0);
         }
     }
     ws.pair_evaluations += 1;
     let gjk = distance_until(a, &pose_a, b, &pose_b, if inactive { required } else { f64::INFINITY }, gradient);
+    record(ws, gjk.distance.lower);
     if inactive && gjk.distance.lower >= required {
         return ((required - gjk.distance.lower) / scale, 0.0, 0.0);
     }
@@ -886,7 +926,7 @@ fn instant_constraints(problem: &PlanningProblem, hard: &HardConstraints, ws: &m
         let basis = basis_at(problem, t);
         place_at(problem, ws, &basis);
         ws.sample_gradient.q.iter_mut().for_each(|g| *g = 0.0);
-        let (g, p, _) = clearance_constraint(problem, hard, ws, w.pair, terms.multipliers[offset + j], terms.rho, gradient);
+        let (g, p, _) = clearance_constraint(problem, hard, ws, w.pair, terms.multipliers[offset + j], terms.rho, gradient, SampleCache::None);
         if let Some(v) = values.as_deref_mut() {
             v[offset + j] = g;
         }

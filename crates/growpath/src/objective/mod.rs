@@ -3,3 +3,4 @@
 //! [`crate::problem::PlanningProblem`]. Uses the robot, the geometry and the path.
 
 pub mod cost;
+pub mod far_pairs;

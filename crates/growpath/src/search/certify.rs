@@ -40,6 +40,7 @@ use crate::geometry::convex::ConvexBody;
 use crate::geometry::distance::distance;
 use crate::geometry::growth::growth_function;
 use crate::objective::cost::ConstraintInstant;
+use crate::objective::far_pairs::body_reach;
 use crate::optimize::augmented::solve_path_augmented_with;
 use crate::optimize::local_solve::{solve_path, solve_path_from};
 use crate::optimize::solution::{OptimizerOptions, PathSolution};
@@ -120,7 +121,7 @@ struct Certifier<'a> {
     kinematics: KinematicsData,
     /// Per link: `|o_i - o_{i-1}|` bound (link lengths).
     lengths: Vec<f64>,
-    /// Per link, per body: largest vertex distance from the link origin.
+    /// Per link, per body: largest distance of a point of the body from the link origin.
     reach: Vec<Vec<f64>>,
     options: CertifyOptions,
     refinements: usize,
@@ -152,7 +153,8 @@ impl<'a> Certifier<'a> {
                 }
             })
             .collect();
-        let reach = model.links.iter().map(|l| l.bodies.iter().map(|b| b.vertices().iter().map(|v| v.coords.norm()).fold(0.0, f64::max)).collect()).collect();
+        // (Spheres, capsules and cylinders have no vertices: their bounding balls bound them.)
+        let reach = model.links.iter().map(|l| l.bodies.iter().map(body_reach).collect()).collect();
         Certifier { problem, full, kinematics: KinematicsData::new(model), lengths, reach, options, refinements: 0 }
     }
 
@@ -486,6 +488,33 @@ mod tests {
         assert!(!cert.certified);
         let (t, _) = cert.penetration.expect("the overlap between samples");
         assert!((t - 0.5).abs() < 0.1, "overlap found at t = {t}");
+    }
+
+    #[test]
+    fn the_speed_bound_of_a_ball_covers_its_distance_rate() {
+        // The last link's body a ball at its far end (no vertices: its arm comes from its
+        // bounding ball), joint 3 sweeping it past a cube: the distance never changes faster
+        // than the pair's speed bound.
+        let cube = Obstacle { name: "cube".into(), body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.1, 0.1, 0.1), Point3::origin()), pose: Isometry3::translation(0.9, 0.25, 0.2) };
+        let mut model = park3r();
+        model.links[2].bodies = vec![ConvexBody::sphere(Point3::new(0.5, 0.0, 0.0), 0.05, Point3::new(0.5, 0.0, 0.0)).unwrap()];
+        let limits = ActuatorLimits { torque: vec![1000.0; 3], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] };
+        let p = PlanningProblem::new(model, vec![cube], BoundaryState::at_rest(vec![0.0, 0.3, -1.5]), BoundaryState::at_rest(vec![0.05, 0.3, 1.5]), limits, 1.0, 6, 10);
+        let free = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let mut c = Certifier::new(&p, &free, CertifyOptions::default());
+        let pair = p.body_pairs().iter().find(|q| q.link == 2).unwrap().clone();
+        let mut fastest: f64 = 0.0;
+        for m in 0..10 {
+            let (ta, tb) = (m as f64 * 0.1, (m + 1) as f64 * 0.1);
+            let bound = c.pair_speed(&pair, ta, tb);
+            let d: Vec<f64> = (0..=40).map(|r| c.clearance_at(&pair, ta + (tb - ta) * r as f64 / 40.0).unwrap()).collect();
+            for w in d.windows(2) {
+                let rate = (w[1] - w[0]).abs() / ((tb - ta) / 40.0);
+                assert!(rate <= bound * (1.0 + 1e-9), "interval {m}: rate {rate} > bound {bound}");
+                fastest = fastest.max(rate / bound);
+            }
+        }
+        assert!(fastest > 0.5, "the check must come near the bound: {fastest}");
     }
 
     #[test]

@@ -1,0 +1,201 @@
+//! The far-pair cache of the clearance constraints: pairs proven beyond the margin at a sample
+//! without a distance computation, from an earlier evaluation's bound and how far the arm can
+//! have moved since.
+//!
+//! For every sample `m` and body pair `p` the cache keeps a certified lower bound `L` of the
+//! pair's Euclidean distance (a bounding-ball distance or GJK's lower bound) and the joint
+//! positions `q_a` it was proven at. At the same sample of a later evaluation, with positions `q`,
+//! no point of a body on link `i` has moved (relative to the pair's other body) by more than
+//! `M = sum_j |q_j - q_a,j| r_ij` along the straight joint-space path from `q_a` to `q`: a point at
+//! distance `r` from a revolute joint's axis travels `r |dq_j|` at most, and `r_ij` bounds it by
+//! the body's largest distance from its link origin plus the link lengths `|o_k - o_k-1|` from
+//! joint `j` to link `i` (configuration-independent for revolute joints; the certificate's speed
+//! bound, `search::certify`, with finite steps in place of velocities). For an obstacle pair the
+//! joints are `0..=i`; for a link-link pair `(a, b)`, `a < b`, only `a < j <= b` move the bodies
+//! relative to each other. The distance is 1-Lipschitz in that displacement, so it is at least
+//! `L - M`, and a pair whose `L - M` exceeds the constraint's required distance (by
+//! [`SKIP_SLACK`]) has `psi = 0` and no gradient, exactly what the distance computation would
+//! give: the results are the same bits with or without the cache, whatever it holds.
+//!
+//! The cache is a workspace (per solve and thread, like the cost's other buffers), kept apart
+//! from the problem. Chains with a prismatic joint (whose link lengths vary) get no cache.
+
+use crate::geometry::convex::ConvexBody;
+use crate::problem::{BodyPair, PairOther, PlanningProblem};
+use crate::robot::model::JointType;
+
+/// How far (m) beyond the required distance a bound must prove a pair before its distance is
+/// skipped: GJK, run, would prove the required distance (its lower bound converges to the
+/// distance to a relative 1e-9), so the skipped pair is one the computation sends to `psi = 0`.
+pub const SKIP_SLACK: f64 = 1e-6;
+
+/// The largest distance from a body's link origin to a point of the body (link frame): its
+/// farthest vertex for a polytope, else the far side of its bounding ball.
+pub fn body_reach(body: &ConvexBody) -> f64 {
+    if body.is_polytope() && !body.vertices().is_empty() {
+        body.vertices().iter().map(|v| v.coords.norm()).fold(0.0, f64::max)
+    } else {
+        body.ball_centre.coords.norm() + body.ball_radius
+    }
+}
+
+/// The joints that move a pair's bodies relative to each other, with each one's arm `r_j`
+/// (a point of the moving body is at most `r_j` from joint `j`'s axis; revolute joints only).
+pub fn pair_arms(problem: &PlanningProblem, pair: &BodyPair) -> Vec<(usize, f64)> {
+    let model = &problem.model;
+    let (first, link, body) = match pair.other {
+        PairOther::Obstacle(_) => (0, pair.link, pair.body),
+        PairOther::Body { link, body } => (pair.link + 1, link, body),
+    };
+    let reach = body_reach(&model.links[link].bodies[body]);
+    (first..=link)
+        .map(|j| (j, reach + model.joints[j + 1..=link].iter().map(|k| k.placement.translation.vector.norm()).sum::<f64>()))
+        .collect()
+}
+
+/// Per sample and body pair, a distance lower bound and the joint positions it holds at (see the
+/// module documentation).
+#[derive(Clone, Debug, Default)]
+pub struct FarPairCache {
+    dof: usize,
+    pairs: usize,
+    /// Per pair, `dof` arms (0 for the joints that do not move it).
+    arms: Vec<f64>,
+    /// Per sample and pair (sample-major): the bound, `-inf` where there is none.
+    lower: Vec<f64>,
+    /// Per sample and pair, the `dof` joint positions of its bound.
+    anchors: Vec<f64>,
+    /// Pairs skipped so far.
+    pub skips: u64,
+}
+
+impl FarPairCache {
+    /// An empty cache for the samples and pairs of `problem`; none (it proves nothing) for a
+    /// chain with a prismatic joint.
+    pub fn new(problem: &PlanningProblem) -> Self {
+        let model = &problem.model;
+        if model.joints.iter().any(|j| j.joint_type == JointType::Prismatic) {
+            return FarPairCache::default();
+        }
+        let (dof, pairs, samples) = (problem.dof(), problem.body_pairs().len(), problem.samples() + 1);
+        let mut arms = vec![0.0; pairs * dof];
+        for (p, pair) in problem.body_pairs().iter().enumerate() {
+            for (j, arm) in pair_arms(problem, pair) {
+                arms[p * dof + j] = arm;
+            }
+        }
+        FarPairCache { dof, pairs, arms, lower: vec![f64::NEG_INFINITY; samples * pairs], anchors: vec![0.0; samples * pairs * dof], skips: 0 }
+    }
+
+    /// Bytes a cache of these sizes holds.
+    pub fn bytes(dof: usize, pairs: usize, samples: usize) -> f64 {
+        8.0 * (pairs * dof + samples * pairs * (dof + 1)) as f64
+    }
+
+    /// Whether pair `p` at sample `m`, at joint positions `q`, is proven farther apart than
+    /// `required + SKIP_SLACK` by its bound.
+    #[inline]
+    pub fn proves_beyond(&mut self, m: usize, p: usize, q: &[f64], required: f64) -> bool {
+        let slot = m * self.pairs + p;
+        let Some(&lower) = self.lower.get(slot) else { return false };
+        let threshold = required + SKIP_SLACK;
+        if lower <= threshold {
+            return false;
+        }
+        let anchor = &self.anchors[slot * self.dof..(slot + 1) * self.dof];
+        let arms = &self.arms[p * self.dof..(p + 1) * self.dof];
+        let mut motion = 0.0;
+        for ((q, a), r) in q.iter().zip(anchor).zip(arms) {
+            motion += (q - a).abs() * r;
+        }
+        // The rounding of the sum, well below the slack, is covered by its relative widening.
+        let proven = lower - motion * (1.0 + 1e-12) > threshold;
+        self.skips += proven as u64;
+        proven
+    }
+
+    /// Records `lower`, a lower bound of pair `p`'s distance at sample `m` at joint positions `q`.
+    #[inline]
+    pub fn record(&mut self, m: usize, p: usize, q: &[f64], lower: f64) {
+        let slot = m * self.pairs + p;
+        if slot < self.lower.len() {
+            self.lower[slot] = lower;
+            self.anchors[slot * self.dof..(slot + 1) * self.dof].copy_from_slice(q);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::distance::distance;
+    use crate::objective::cost::{constraints_per_sample, evaluate_augmented, AugmentedTerms, CostWorkspace};
+    use crate::path::spline::initial_guess;
+    use crate::problem::{paper_example, HardConstraints};
+    use crate::robot::kinematics::{forward_kinematics, KinematicsData};
+
+    fn constrained(clearance: f64) -> PlanningProblem {
+        paper_example(8, 24).with_self_collision(vec![(0, 2)]).with_constraints(Some(HardConstraints { clearance, ..HardConstraints::default() }))
+    }
+
+    #[test]
+    fn the_motion_bound_covers_the_change_of_every_distance() {
+        // Random pairs of configurations, near and far apart: no pair's distance falls by more
+        // than the arms times the joint steps.
+        let p = constrained(0.01);
+        let cache = FarPairCache::new(&p);
+        let mut ks = [KinematicsData::new(&p.model), KinematicsData::new(&p.model)];
+        let mut tight: f64 = 0.0;
+        for trial in 0..400 {
+            let spread = [0.01, 0.1, 1.0][trial % 3];
+            let q0: Vec<f64> = (0..3).map(|j| 2.0 * ((trial * 7 + j * 3) as f64 * 0.731).sin()).collect();
+            let q1: Vec<f64> = q0.iter().enumerate().map(|(j, q)| q + spread * ((trial * 5 + j) as f64 * 1.37).cos()).collect();
+            forward_kinematics(&p.model, &mut ks[0], &q0);
+            forward_kinematics(&p.model, &mut ks[1], &q1);
+            for (index, pair) in p.body_pairs().iter().enumerate() {
+                let d = |k: &KinematicsData| {
+                    let a = &p.model.links[pair.link].bodies[pair.body];
+                    match pair.other {
+                        PairOther::Obstacle(o) => distance(a, &k.link_pose(pair.link), &p.obstacles[o].body, &p.obstacles[o].pose).lower,
+                        PairOther::Body { link, body } => distance(a, &k.link_pose(pair.link), &p.model.links[link].bodies[body], &k.link_pose(link)).lower,
+                    }
+                };
+                let (d0, d1) = (d(&ks[0]), d(&ks[1]));
+                if d0 <= 0.0 {
+                    continue;
+                }
+                let motion: f64 = (0..3).map(|j| (q1[j] - q0[j]).abs() * cache.arms[index * 3 + j]).sum();
+                assert!(d1 >= d0 - motion - 1e-9, "trial {trial}, pair {index}: {d1} < {d0} - {motion}");
+                if motion > 0.0 {
+                    tight = tight.max((d0 - d1) / motion);
+                }
+            }
+        }
+        assert!(tight > 0.3, "the bound is far from tight: {tight}");
+    }
+
+    #[test]
+    fn evaluations_are_the_same_bits_with_the_cache_and_skip_pairs() {
+        // Points along directions, as line searches take them, small steps and large; some
+        // multipliers positive. With the cache and without, the same value and gradient bits.
+        let p = constrained(0.05);
+        let x0: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, c)| c + 0.05 * (1.3 * i as f64).sin()).collect();
+        let count = constraints_per_sample(&p) * (p.samples() + 1);
+        let terms = AugmentedTerms { multipliers: (0..count).map(|i| if i % 11 == 0 { 0.4 } else { 0.0 }).collect(), rho: 30.0, instants: Vec::new(), inverse_hessian: None };
+        let mut cached = CostWorkspace::new(&p);
+        let mut plain = CostWorkspace::new(&p);
+        plain.far_pairs = FarPairCache::default();
+        let (mut g_cached, mut g_plain) = (vec![0.0; x0.len()], vec![0.0; x0.len()]);
+        for step in 0..30 {
+            let size = [1e-4, 1e-3, 1e-2, 0.1][step % 4];
+            let x: Vec<f64> = x0.iter().enumerate().map(|(i, c)| c + size * ((step * 13 + i) as f64 * 0.9).sin()).collect();
+            let with = evaluate_augmented(&p, &x, &terms, &mut cached, Some(&mut g_cached), None);
+            let without = evaluate_augmented(&p, &x, &terms, &mut plain, Some(&mut g_plain), None);
+            assert_eq!(with, without, "step {step}");
+            assert_eq!(g_cached, g_plain, "step {step}");
+            assert_eq!(evaluate_augmented(&p, &x, &terms, &mut cached, None, None), evaluate_augmented(&p, &x, &terms, &mut plain, None, None), "step {step}, value only");
+        }
+        assert!(cached.far_pairs.skips > 0 && plain.far_pairs.skips == 0, "skips {}", cached.far_pairs.skips);
+        assert!(cached.pair_evaluations < plain.pair_evaluations, "{} vs {}", cached.pair_evaluations, plain.pair_evaluations);
+    }
+}
