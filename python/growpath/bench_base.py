@@ -11,7 +11,7 @@ and found by ``GROWPATH_BENCH_BASE`` (its ``python`` folder; default ``../base-9
 beside this repository). Both trees run ``benchmarks/solve_worker.py`` (one solve and one
 certificate per problem file, first combination, one thread) in child processes under this
 interpreter, alternating round by round (the machine's speed drifts), on
-``examples/panda_table.toml`` and the constrained cells of ``benchmarks/cells/``. The table has,
+``examples/panda_table.toml``, ``examples/ur5_cell.toml`` and the constrained cells of ``benchmarks/cells/``. The table has,
 per cell, the median wall time of each tree and their ratio, line searches, cost evaluations,
 exact pair evaluations per evaluation and the certificate's time, and J_d of both.
 
@@ -41,8 +41,9 @@ def base_tree() -> Path | None:
 
 
 def cells() -> list[Path]:
-    """examples/panda_table.toml and the cells of benchmarks/cells/ with hard constraints."""
-    files = [REPO / "examples" / "panda_table.toml"] + sorted((REPO / "benchmarks" / "cells").glob("*.toml"))
+    """examples/panda_table.toml, examples/ur5_cell.toml and the cells of benchmarks/cells/ with
+    hard constraints."""
+    files = [REPO / "examples" / "panda_table.toml", REPO / "examples" / "ur5_cell.toml"] + sorted((REPO / "benchmarks" / "cells").glob("*.toml"))
     return [f for f in files if f.is_file() and "[constraints]" in f.read_text()]
 
 

@@ -30,7 +30,7 @@
 use crate::geometry::convex::ConvexBody;
 use crate::objective::far_pairs::{FarPairCache, SKIP_SLACK};
 use crate::robot::dynamics::{rnea, rnea_adjoint, DynamicsData};
-use crate::geometry::distance::{distance, distance_at_least, distance_until, DistanceGradient};
+use crate::geometry::distance::{distance_at_least, distance_until, DistanceGradient};
 use crate::geometry::growth::{bounding_balls_disjoint, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_at, use_closed_form, PairGrowth, PoseGradient};
 use crate::geometry::frame::{frame, Frame};
 use crate::robot::kinematics::{forward_kinematics, KinematicsData};
@@ -129,7 +129,7 @@ impl CostWorkspace {
             body_balls: Vec::with_capacity(problem.model.links.iter().map(|l| l.bodies.len()).sum()),
             obstacles_near_arm: Vec::with_capacity(problem.obstacles.len()),
             pair_evaluations: 0,
-            far_pairs: if problem.constraints.is_some() { FarPairCache::new(problem) } else { FarPairCache::default() },
+            far_pairs: FarPairCache::new(problem),
         }
     }
 }
@@ -300,10 +300,13 @@ fn take_lane(problem: &PlanningProblem, ws: &mut CostWorkspace, lane: usize, gra
     }
 }
 
-/// `sum_j sum_i D^P(R_i, O_j)^2` at the state in `ws`, whose link poses the inverse dynamics of
-/// the same sample left in `ws.dynamics.kinematics` (so `dynamic_integrand` or `take_lane` runs first); with
-/// `gradient`, adds its derivative with respect to `q`, scaled by `scale`, into `ws.sample_gradient.q`.
-fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Option<f64>) -> f64 {
+/// `sum_j sum_i D^P(R_i, O_j)^2` at the state in `ws` (sample `m`, joint positions `ws.state.q`),
+/// whose link poses the inverse dynamics of the same sample left in `ws.dynamics.kinematics` (so
+/// `dynamic_integrand` or `take_lane` runs first); with `gradient`, adds its derivative with
+/// respect to `q`, scaled by `scale`, into `ws.sample_gradient.q`. A pair that the far-pair cache
+/// proves apart is skipped (`D^P = 0`, as computed); the bounds of the tests that prove a pair
+/// apart are kept for the next evaluation.
+fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize, gradient: Option<f64>) -> f64 {
     if problem.obstacles.is_empty() {
         return 0.0;
     }
@@ -311,6 +314,8 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
     let kinematics = &ws.dynamics.kinematics;
     let mut value = 0.0;
     let mut body_index = 0;
+    let obstacles = problem.obstacles.len();
+    let q = &ws.state.q;
     for (link_index, link) in problem.model.links.iter().enumerate() {
         let link_frame = &kinematics.link_frames[link_index];
         // Its pose, made when a ray-cast pair of this link first needs it.
@@ -320,19 +325,30 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
             body_index += 1;
             let body_seed = link_frame * body.seed();
             for &obstacle_index in &ws.obstacles_near_arm {
+                // Pairs are link body-major, then obstacle (`PlanningProblem::body_pairs`).
+                let p_index = (body_index - 1) * obstacles + obstacle_index;
+                if ws.far_pairs.proves_beyond(m, p_index, q, 0.0) {
+                    continue;
+                }
                 let obstacle = &problem.obstacles[obstacle_index];
                 // Disjoint bounding balls: D^P = 0 exactly, as penetration_growth_distance would find.
                 let (obstacle_centre, obstacle_radius) = ws.obstacle_balls[obstacle_index];
-                if (body_centre - obstacle_centre).norm_squared() > (body_radius + obstacle_radius).powi(2) {
+                let centres = (body_centre - obstacle_centre).norm_squared();
+                if centres > (body_radius + obstacle_radius).powi(2) {
+                    ws.far_pairs.record(m, p_index, q, centres.sqrt() - body_radius - obstacle_radius);
                     continue;
                 }
                 // The rest of penetration_growth_distance (its vertex-mean ball test is the one above).
                 if seed_balls_disjoint_at(body, &body_seed, &obstacle.body, &ws.obstacle_seeds[obstacle_index]) {
+                    ws.far_pairs.record(m, p_index, q, (body_seed - ws.obstacle_seeds[obstacle_index]).norm() - body.max_vertex_distance_from_seed() - obstacle.body.max_vertex_distance_from_seed());
                     continue;
                 }
                 let obstacle_frame = &ws.obstacle_frames[obstacle_index];
-                if !use_closed_form(body, &obstacle.body) && proven_apart(body, link_pose.get_or_insert_with(|| kinematics.link_pose(link_index)), &obstacle.body, &obstacle.pose) {
-                    continue;
+                if !use_closed_form(body, &obstacle.body) {
+                    if let Some(lower) = proven_apart(body, link_pose.get_or_insert_with(|| kinematics.link_pose(link_index)), &obstacle.body, &obstacle.pose) {
+                        ws.far_pairs.record(m, p_index, q, lower);
+                        continue;
+                    }
                 }
                 let size = body.half_diameter() + obstacle.body.half_diameter();
                 let Some(pair) = PairGrowth::overlapping(body, link_frame, &obstacle.body, obstacle_frame) else {
@@ -355,11 +371,12 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Op
     value
 }
 
-/// Whether GJK proves two bodies apart (`sigma* > 1`, `D^P = 0`). Used before the ray cast of a
-/// pair (not `use_closed_form`): a separating plane takes a few support points, the ray cast's
-/// `sigma*` to 1e-12 many more; closed-form (box) pairs are cheaper as they are.
-fn proven_apart(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> bool {
-    distance_at_least(a, pose_a, b, pose_b, f64::MIN_POSITIVE).is_some()
+/// GJK's positive lower bound of the distance of two bodies, where it proves them apart
+/// (`sigma* > 1`, `D^P = 0`). Used before the ray cast of a pair (not `use_closed_form`): a
+/// separating plane takes a few support points, the ray cast's `sigma*` to 1e-12 many more;
+/// closed-form (box) pairs are cheaper as they are.
+fn proven_apart(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>) -> Option<f64> {
+    distance_at_least(a, pose_a, b, pose_b, f64::MIN_POSITIVE)
 }
 
 /// `d_A + d_B` of a pair, the scale of its clearance constraint.
@@ -409,16 +426,25 @@ fn add_pair_gradient(kinematics: &KinematicsData, pair: &BodyPair, grad_a: &Pose
 /// (link poses from the inverse dynamics of the same sample); with `gradient`, adds its
 /// derivative with respect to `q`, scaled by `scale`, into `ws.sample_gradient.q`. Zero, exactly,
 /// when the problem has no self-collision pairs.
-fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, gradient: Option<f64>) -> f64 {
+fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize, gradient: Option<f64>) -> f64 {
     if problem.self_collision_pairs.is_empty() {
         return 0.0;
     }
     refresh_link_poses(ws);
     let kinematics = &ws.dynamics.kinematics;
+    let q = &ws.state.q;
     let mut value = 0.0;
-    for pair in problem.body_pairs().iter().filter(|p| matches!(p.other, PairOther::Body { .. })) {
+    for (p_index, pair) in problem.body_pairs().iter().enumerate().filter(|(_, p)| matches!(p.other, PairOther::Body { .. })) {
+        if ws.far_pairs.proves_beyond(m, p_index, q, 0.0) {
+            continue;
+        }
         let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
-        if bounding_balls_disjoint(a, &pose_a, b, &pose_b) || (!use_closed_form(a, b) && proven_apart(a, &pose_a, b, &pose_b)) {
+        if bounding_balls_disjoint(a, &pose_a, b, &pose_b) {
+            ws.far_pairs.record(m, p_index, q, bounding_ball_distance(a, &pose_a, b, &pose_b));
+            continue;
+        }
+        if let Some(lower) = (!use_closed_form(a, b)).then(|| proven_apart(a, &pose_a, b, &pose_b)).flatten() {
+            ws.far_pairs.record(m, p_index, q, lower);
             continue;
         }
         let depth = penetration_growth_distance(a, &pose_a, b, &pose_b);
@@ -492,7 +518,7 @@ fn broad_phase(problem: &PlanningProblem, ws: &mut CostWorkspace) {
 fn sample_contribution(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize) -> (f64, f64) {
     evaluate_state(problem, &ws.full, m, &mut ws.state);
     let dynamic = problem.trapezoid_weight(m) * dynamic_integrand(problem, ws, None);
-    let obstacle = obstacle_term(problem, ws, None) + self_collision_term(problem, ws, None);
+    let obstacle = obstacle_term(problem, ws, m, None) + self_collision_term(problem, ws, m, None);
     (dynamic, obstacle)
 }
 
@@ -505,8 +531,9 @@ pub fn evaluate(problem: &PlanningProblem, free: &[f64], obstacle_weight: f64, w
         let integrands = dynamic_integrands_side_by_side(problem, ws, first, None);
         for (lane, m) in (first..=last.min(first + 1)).enumerate() {
             take_lane(problem, ws, lane, false);
+            ws.state.q.copy_from_slice(&ws.pair.states[lane].q);
             dynamic += problem.trapezoid_weight(m) * integrands[lane];
-            obstacle += obstacle_term(problem, ws, None) + self_collision_term(problem, ws, None);
+            obstacle += obstacle_term(problem, ws, m, None) + self_collision_term(problem, ws, m, None);
         }
     }
     CostValue { total: dynamic + obstacle_weight * obstacle, dynamic, obstacle }
@@ -523,8 +550,9 @@ pub fn evaluate_with_gradient(problem: &PlanningProblem, free: &[f64], obstacle_
         let integrands = dynamic_integrands_side_by_side(problem, ws, first, Some(weights));
         for (lane, m) in (first..=last.min(first + 1)).enumerate() {
             take_lane(problem, ws, lane, true);
+            ws.state.q.copy_from_slice(&ws.pair.states[lane].q);
             dynamic += weights[lane] * integrands[lane];
-            obstacle += obstacle_term(problem, ws, Some(obstacle_weight)) + self_collision_term(problem, ws, Some(obstacle_weight));
+            obstacle += obstacle_term(problem, ws, m, Some(obstacle_weight)) + self_collision_term(problem, ws, m, Some(obstacle_weight));
             accumulate_sample_gradient(problem, ws, m);
         }
     }
@@ -701,21 +729,42 @@ fn place_at(problem: &PlanningProblem, ws: &mut CostWorkspace, basis: &LocalBasi
 }
 
 /// The clearance of pair `p_index` at instant `t` (the constraint's `c`: distance, or minus the
-/// penetration growth distance on overlap).
-fn clearance_at(problem: &PlanningProblem, ws: &mut CostWorkspace, p_index: usize, t: f64) -> f64 {
-    place_at(problem, ws, &basis_at(problem, t));
-    let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, &problem.body_pairs()[p_index]);
-    let d = distance(a, &pose_a, b, &pose_b).lower;
+/// penetration growth distance on overlap), or `f64::INFINITY` where GJK proves it at least
+/// `at_least` (> 0; its run stopped there: the instant is not the least, so its value is not needed).
+fn clearance_at(problem: &PlanningProblem, ws: &mut CostWorkspace, p_index: usize, t: f64, at_least: f64) -> f64 {
+    let space = problem.space();
+    let (f, basis) = (space.full_len(), basis_at(problem, t));
+    for joint in 0..problem.dof() {
+        ws.state.q[joint] = space.evaluate_basis(&ws.full[joint * f..(joint + 1) * f], &basis)[0];
+    }
+    forward_kinematics(&problem.model, &mut ws.dynamics.kinematics, &ws.state.q);
+    // Only the pair's link poses.
+    let pair = &problem.body_pairs()[p_index];
+    let kinematics = &ws.dynamics.kinematics;
+    let a = &problem.model.links[pair.link].bodies[pair.body];
+    let pose_a = kinematics.link_pose(pair.link);
+    let (b, pose_b) = match pair.other {
+        PairOther::Obstacle(j) => (&problem.obstacles[j].body, problem.obstacles[j].pose),
+        PairOther::Body { link, body } => (&problem.model.links[link].bodies[body], kinematics.link_pose(link)),
+    };
+    let stop_at = if at_least > 0.0 { at_least } else { f64::INFINITY };
+    let d = distance_until(a, &pose_a, b, &pose_b, stop_at, false).distance.lower;
+    if d >= stop_at {
+        return f64::INFINITY;
+    }
     if d > 0.0 { d } else { (growth_function(a, &pose_a, b, &pose_b) - 1.0) * (a.half_diameter() + b.half_diameter()) }
 }
 
-/// The instant of least clearance of the window's pair in the window.
+/// The instant of least clearance of the window's pair in the window. A new point's GJK stops
+/// once it proves the point beaten: at the grid's best so far, and in the golden section just
+/// above the point it is compared with (so every comparison, and the instant, is that of full
+/// runs; the value of a beaten point is never used).
 fn least_clearance_instant(problem: &PlanningProblem, ws: &mut CostWorkspace, w: &ConstraintInstant) -> f64 {
     let h = (w.end - w.start) / WINDOW_POINTS as f64;
     let mut best = (w.start, f64::INFINITY);
     for i in 0..=WINDOW_POINTS {
         let t = w.start + h * i as f64;
-        let c = clearance_at(problem, ws, w.pair, t);
+        let c = clearance_at(problem, ws, w.pair, t, best.1);
         if c < best.1 {
             best = (t, c);
         }
@@ -723,18 +772,19 @@ fn least_clearance_instant(problem: &PlanningProblem, ws: &mut CostWorkspace, w:
     let (mut lo, mut hi) = ((best.0 - h).max(w.start), (best.0 + h).min(w.end));
     let ratio = 0.5 * (5f64.sqrt() - 1.0);
     let (mut x1, mut x2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
-    let (mut c1, mut c2) = (clearance_at(problem, ws, w.pair, x1), clearance_at(problem, ws, w.pair, x2));
+    let mut c1 = clearance_at(problem, ws, w.pair, x1, f64::INFINITY);
+    let mut c2 = clearance_at(problem, ws, w.pair, x2, c1.next_up());
     for _ in 0..WINDOW_STEPS {
         if c1 < c2 {
             hi = x2;
             (x2, c2) = (x1, c1);
             x1 = hi - ratio * (hi - lo);
-            c1 = clearance_at(problem, ws, w.pair, x1);
+            c1 = clearance_at(problem, ws, w.pair, x1, c2.next_up());
         } else {
             lo = x1;
             (x1, c1) = (x2, c2);
             x2 = lo + ratio * (hi - lo);
-            c2 = clearance_at(problem, ws, w.pair, x2);
+            c2 = clearance_at(problem, ws, w.pair, x2, c1.next_up());
         }
     }
     for (t, c) in [(x1, c1), (x2, c2)] {
@@ -1091,7 +1141,7 @@ mod tests {
             clear(&mut ws.sample_gradient);
             let weight = problem.trapezoid_weight(m);
             dynamic += weight * dynamic_integrand(problem, ws, Some(weight));
-            obstacle += obstacle_term(problem, ws, Some(obstacle_weight)) + self_collision_term(problem, ws, Some(obstacle_weight));
+            obstacle += obstacle_term(problem, ws, m, Some(obstacle_weight)) + self_collision_term(problem, ws, m, Some(obstacle_weight));
             accumulate_sample_gradient(problem, ws, m);
         }
         pull_back(problem, ws, gradient);

@@ -32,7 +32,7 @@
 //! converged, like a path of the penalty mode that keeps `J_o` above its tolerance).
 
 use crate::optimize::bfgs::{minimize_from, Objective};
-use crate::objective::cost::{constraint_family, constraints_per_sample, evaluate_augmented, AugmentedTerms, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
+use crate::objective::cost::{constraint_family, constraints_per_sample, evaluate_augmented, AugmentedTerms, ConstraintInstant, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
 use crate::optimize::solution::{bfgs_options, ConstraintReport, OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
 
@@ -119,9 +119,23 @@ pub fn solve_path_augmented(problem: &PlanningProblem, start: &[f64], options: &
 /// multipliers and the initial `rho` of the module documentation. The solution keeps its final
 /// terms (`PathSolution::terms`).
 pub fn solve_path_augmented_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, terms: Option<AugmentedTerms>) -> PathSolution {
-    let hard = problem.constraints.clone().unwrap_or_default();
     let warm = terms.is_some();
-    let terms = terms.unwrap_or_else(|| AugmentedTerms::new(problem, 1.0));
+    solve(problem, start, options, terms.unwrap_or_else(|| AugmentedTerms::new(problem, 1.0)), warm)
+}
+
+/// [`solve_path_augmented`] with constraint instants from the start (zero multipliers, the
+/// initial `rho` of the module documentation).
+pub fn solve_path_augmented_with_instants(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, instants: Vec<ConstraintInstant>) -> PathSolution {
+    let mut terms = AugmentedTerms::new(problem, 1.0);
+    for instant in instants {
+        terms.add_instant(instant);
+    }
+    solve(problem, start, options, terms, false)
+}
+
+/// The outer loop from `terms`; `warm`: keep their `rho` (else set it from the start's violation).
+fn solve(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, terms: AugmentedTerms, warm: bool) -> PathSolution {
+    let hard = problem.constraints.clone().unwrap_or_default();
     let count = terms.constraint_count();
     let mut objective = AugmentedCost { problem, workspace: CostWorkspace::new(problem), terms };
     let mut values = vec![0.0; count];

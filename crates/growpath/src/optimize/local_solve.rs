@@ -2,7 +2,8 @@
 //! ([`super::penalty`]), or in the constrained mode the penalty loop as a warm start followed by
 //! the augmented Lagrangian of the hard constraints ([`super::augmented`]).
 
-use crate::optimize::augmented::solve_path_augmented;
+use crate::objective::cost::ConstraintInstant;
+use crate::optimize::augmented::{solve_path_augmented, solve_path_augmented_with_instants};
 use crate::optimize::penalty::penalty_loop;
 use crate::optimize::solution::{OptimizerOptions, PathSolution};
 use crate::path::spline::initial_guess;
@@ -25,10 +26,17 @@ pub fn solve_path(problem: &PlanningProblem, options: &OptimizerOptions) -> Path
 /// constrained mode with `penalty_warm_start`, the penalty loop from `start` first, then the
 /// augmented Lagrangian from its optimum.
 pub fn solve_path_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    solve_path_warm_started_with(problem, start, options, &|_| Vec::new())
+}
+
+/// [`solve_path_warm_started`] whose augmented Lagrangian has, from its start, the constraint
+/// instants `instants` gives for the penalty loop's optimum (`search::certify` places them where
+/// that path cuts a corner between the samples).
+pub fn solve_path_warm_started_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, instants: &dyn Fn(&[f64]) -> Vec<ConstraintInstant>) -> PathSolution {
     if problem.constraints.is_some() && options.penalty_warm_start {
         let unconstrained = problem.clone().with_constraints(None);
         let warm = solve_path_from(&unconstrained, start, options);
-        let mut solution = solve_path_augmented(problem, &warm.free, options);
+        let mut solution = solve_path_augmented_with_instants(problem, &warm.free, options, instants(&warm.free));
         let mut runs = warm.runs;
         runs.append(&mut solution.runs);
         solution.runs = runs;

@@ -204,9 +204,9 @@ pub fn memory_parts(s: &ProblemSizes) -> (f64, f64) {
     let fit_points = l1.max(2.0 * k);
     let fit_samples = 3.0 * F64 * l1 * (k - 1.0).max(1.0);
     let fit_knots = 3.0 * F64 * (fit_points - l1) * (k - 1.0).max(1.0);
-    // With the far-pair cache of the clearance constraints: a bound and n joint positions per
-    // sample and pair.
-    let constraints = if s.constrained { 2.0 * F64 * (6.0 * n + pairs) * l1 + F64 * pairs * l1 + F64 * pairs * l1 * (n + 1.0) } else { 0.0 };
+    // And the far-pair cache of the cost (objective::far_pairs): a bound and n joint positions
+    // per sample and pair.
+    let constraints = if s.constrained { 2.0 * F64 * (6.0 * n + pairs) * l1 + F64 * pairs * l1 } else { 0.0 } + F64 * pairs * l1 * (n + 1.0);
     // The BFGS inverse Hessian and a few vectors of the free coefficients.
     let hessian = F64 * free * free + 16.0 * F64 * free;
     let samples_part = combinations * (problem + trajectory) + parallel * (fit_samples + constraints);

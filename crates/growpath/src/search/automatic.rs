@@ -84,8 +84,8 @@ use crate::geometry::convex::{ConvexBody, ConvexError};
 use crate::geometry::growth::{bounding_balls_disjoint, growth_function};
 use crate::robot::kinematics::{forward_kinematics, KinematicsData};
 use crate::objective::cost::{evaluate, CostWorkspace};
-use crate::optimize::local_solve::{solve_path_from, solve_path_warm_started};
-use crate::search::certify::{hold_margin, solve_path_certified};
+use crate::optimize::local_solve::solve_path_from;
+use crate::search::certify::{solve_path_certified, solve_path_certified_warm_started};
 use crate::optimize::solution::{OptimizerOptions, PathSolution};
 use crate::path::spline::initial_guess;
 use crate::problem::PlanningProblem;
@@ -375,10 +375,9 @@ pub fn least_growth(problem: &PlanningProblem, free: &[f64], kinematics: &mut Ki
 }
 
 /// A full solve from the free coefficients `start`: the penalty loop and then the augmented
-/// Lagrangian ([`solve_path_warm_started`]), with the margin held at every instant
-/// ([`hold_margin`]).
+/// Lagrangian, with the margin held at every instant ([`solve_path_certified_warm_started`]).
 fn solve_from(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
-    hold_margin(problem, solve_path_warm_started(problem, start, options), options)
+    solve_path_certified_warm_started(problem, start, options)
 }
 
 /// Deterministic standard normal numbers (splitmix64 and Box-Muller).

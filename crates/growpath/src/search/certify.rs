@@ -42,7 +42,8 @@ use crate::geometry::growth::growth_function;
 use crate::objective::cost::ConstraintInstant;
 use crate::objective::far_pairs::body_reach;
 use crate::optimize::augmented::solve_path_augmented_with;
-use crate::optimize::local_solve::{solve_path, solve_path_from};
+use crate::optimize::local_solve::{solve_path_from, solve_path_warm_started_with};
+use crate::path::spline::initial_guess;
 use crate::optimize::solution::{OptimizerOptions, PathSolution};
 use crate::robot::kinematics::{forward_kinematics, KinematicsData};
 use crate::robot::model::JointType;
@@ -84,6 +85,8 @@ pub struct Violation {
     /// Index into `PlanningProblem::body_pairs`.
     pub pair: usize,
     pub clearance: f64,
+    /// The smaller clearance bound at the two samples of its sampling interval.
+    pub sampled: f64,
 }
 
 /// At most this many violations are collected (the rest are found after they are fixed).
@@ -252,7 +255,7 @@ impl<'a> Certifier<'a> {
             if c1 < c2 { hi = x2 } else { lo = x1 }
         }
         self.refinements += LOCATE_POINTS + 2 + 2 * LOCATE_STEPS;
-        Violation { time: best.0, pair: pair_index, clearance: best.1 }
+        Violation { time: best.0, pair: pair_index, clearance: best.1, sampled: f64::NAN }
     }
 
     /// Whether a bound proves the required margin.
@@ -321,7 +324,7 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
                 // Below the margin at a sample (the solve's tolerance, or an overlap).
                 min_clearance = min_clearance.min(at_ends);
                 let hint = if ca <= cb { times[m] } else { times[m + 1] };
-                violations.push(c.locate_minimum(pair, times[m], times[m + 1], hint, p));
+                violations.push(Violation { sampled: at_ends, ..c.locate_minimum(pair, times[m], times[m + 1], hint, p) });
                 continue;
             }
             let mut open = None;
@@ -333,7 +336,7 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
                     }
                 }
                 Err(t) => {
-                    let violation = c.locate_minimum(pair, times[m], times[m + 1], t, p);
+                    let violation = Violation { sampled: at_ends, ..c.locate_minimum(pair, times[m], times[m + 1], t, p) };
                     min_clearance = min_clearance.min(violation.clearance);
                     if violation.clearance < 0.0 && penetration.is_none() {
                         penetration = Some((violation.time, p));
@@ -355,7 +358,8 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
 pub const MAX_INSTANT_ROUNDS: usize = 8;
 
 /// A local solve whose clearance margin holds at every instant of `[0, T]`, not only at the
-/// samples: [`solve_path`], then (constrained mode) while the certificate finds a pair closer than
+/// samples: [`crate::optimize::local_solve::solve_path`] (its augmented Lagrangian starting with the
+/// windows of [`windows_up_front`]), then (constrained mode) while the certificate finds a pair closer than
 /// `HardConstraints::certified_margin` between the samples, a constraint instant
 /// (`objective::cost::ConstraintInstant`: the least clearance of that pair over the sampling
 /// interval and its neighbours) for each, and the augmented Lagrangian again, warm (multipliers,
@@ -366,12 +370,45 @@ pub const MAX_INSTANT_ROUNDS: usize = 8;
 /// paper's penalty mode is [`solve_path`] unchanged. The runs are the first solve's, then each
 /// re-solve's.
 pub fn solve_path_certified(problem: &PlanningProblem, options: &OptimizerOptions) -> PathSolution {
-    hold_margin(problem, solve_path(problem, options), options)
+    let start = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
+    solve_path_certified_warm_started(problem, &start, options)
+}
+
+/// [`solve_path_certified`] from the free coefficients `start`: the penalty loop from there
+/// (`optimize::local_solve::solve_path_warm_started`), the augmented Lagrangian with the
+/// constraint windows of [`windows_up_front`] from its start, and then [`hold_margin`].
+pub fn solve_path_certified_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    hold_margin(problem, solve_path_warm_started_with(problem, start, options, &|warm| windows_up_front(problem, warm)), options)
 }
 
 /// [`solve_path_certified`] from the free coefficients `start` ([`solve_path_from`]).
 pub fn solve_path_certified_from(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
     hold_margin(problem, solve_path_from(problem, start, options), options)
+}
+
+/// How much deeper than at its samples a sampling interval's least clearance must be for a
+/// constraint window to be placed there before the first augmented solve (m).
+pub const CORNER_CUT: f64 = 1e-4;
+/// At most this many windows are placed before the first augmented solve (the deepest cuts).
+pub const MAX_WINDOWS_UP_FRONT: usize = 16;
+
+/// Constraint windows for the augmented Lagrangian's start `free` (the penalty loop's optimum):
+/// where the certificate finds a pair below the margin between the samples and deeper than at
+/// them (by [`CORNER_CUT`]): a corner the sampled constraints alone would let the path cut.
+pub fn windows_up_front(problem: &PlanningProblem, free: &[f64]) -> Vec<ConstraintInstant> {
+    let certificate = certify(problem, free, &CertifyOptions::for_problem(problem));
+    let mut cuts: Vec<&Violation> = certificate.violations.iter().filter(|v| v.clearance < v.sampled - CORNER_CUT).collect();
+    cuts.sort_by(|a, b| (a.clearance - a.sampled).total_cmp(&(b.clearance - b.sampled)));
+    let h = problem.time() / problem.samples() as f64;
+    let mut windows: Vec<ConstraintInstant> = Vec::new();
+    for v in cuts.into_iter().take(MAX_WINDOWS_UP_FRONT) {
+        let m = ((v.time / h).floor() as usize).min(problem.samples() - 1);
+        let window = ConstraintInstant { start: (m as f64 * h - h).max(0.0), end: ((m + 1) as f64 * h + h).min(problem.time()), pair: v.pair };
+        if !windows.contains(&window) {
+            windows.push(window);
+        }
+    }
+    windows
 }
 
 /// A solution of the constrained mode made to hold the margin at every instant: certified, and
@@ -515,6 +552,23 @@ mod tests {
             }
         }
         assert!(fastest > 0.5, "the check must come near the bound: {fastest}");
+    }
+
+    #[test]
+    fn windows_are_placed_up_front_where_the_path_cuts_a_corner() {
+        // The thin plate passed between the samples: a window for the pair that meets it, around
+        // the sampling interval of the pass; the plate beyond reach: none.
+        let margin = Some(crate::problem::HardConstraints { clearance: 0.01, ..crate::problem::HardConstraints::default() });
+        let p = problem(vec![plate(0.7)], 3).with_constraints(margin.clone());
+        let free = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let windows = windows_up_front(&p, &free);
+        assert!(!windows.is_empty() && windows.len() <= MAX_WINDOWS_UP_FRONT, "{windows:?}");
+        for w in &windows {
+            assert!(w.start < 0.5 && 0.5 < w.end, "{w:?}");
+            assert!(matches!(p.body_pairs()[w.pair].other, PairOther::Obstacle(0)));
+        }
+        let far = problem(vec![plate(1.3)], 20).with_constraints(margin);
+        assert!(windows_up_front(&far, &initial_guess(far.space(), &far.start, &far.goal, far.samples())).is_empty());
     }
 
     #[test]
