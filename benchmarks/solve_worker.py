@@ -7,6 +7,10 @@ J_d and the checks. ``--solver NAME`` sets ``[optimizer] constrained_solver`` (t
 reference has no such key); a file the tree cannot read or solve prints ``{"file", "error"}``.
 
     python benchmarks/solve_worker.py [--solver augmented|sqp] FILE [FILE ...]
+    python benchmarks/solve_worker.py --check FILE [FILE ...]
+
+``--check`` only loads each file and prints ``{"file", "error"}`` (``error`` null when this tree
+reads it), so that the bench can give a tree the problem in a form it knows.
 """
 
 import json
@@ -49,8 +53,20 @@ def measure(file: str, solver: str | None = None) -> dict:
     }
 
 
+def check(file: str) -> dict:
+    try:
+        load_problem(file)
+    except Exception as error:  # the reference tree's ProblemError, whatever its module
+        return {"file": file, "error": str(error).splitlines()[0]}
+    return {"file": file, "error": None}
+
+
 if __name__ == "__main__":
     args = sys.argv[1:]
+    if args[:1] == ["--check"]:
+        for f in args[1:]:
+            print(json.dumps(check(f)), flush=True)
+        sys.exit(0)
     solver = None
     if args[:1] == ["--solver"]:
         solver, args = args[1], args[2:]

@@ -11,11 +11,16 @@ and found by ``GROWPATH_BENCH_BASE`` (its ``python`` folder; default ``../base-9
 beside this repository). Both trees run ``benchmarks/solve_worker.py`` (one solve and one
 certificate per problem file, first combination, one thread) in child processes under this
 interpreter, alternating round by round (the machine's speed drifts), on
-``examples/panda_table.toml`` and the constrained cells of ``benchmarks/cells/``. The table has,
+``examples/panda_table.toml``, ``examples/ur5_cell.toml`` and the constrained cells of ``benchmarks/cells/``. The table has,
 per cell, the median wall time of each tree and their ratio, line searches, cost evaluations,
 exact pair evaluations per evaluation and the certificate's time, and J_d of both. This tree runs twice, with each constrained solver of
 ``[optimizer] constrained_solver`` (the SQP, the default, and the augmented Lagrangian), and each
-has its rows. A file the reference cannot read (a key it does not know) gets a row saying so.
+has its rows.
+
+A file the reference cannot read (a key added since, such as ``robot.locked_joints``) is replaced,
+for both trees, by the reference's own version of it (the same path in the reference worktree),
+so that both solve the same problem; the table names such a cell "(92b8edd's file)". A file
+either tree cannot solve gets a row saying so.
 """
 
 from __future__ import annotations
@@ -39,19 +44,38 @@ def base_tree() -> Path | None:
 
 
 def cells() -> list[Path]:
-    """examples/panda_table.toml and the cells of benchmarks/cells/ with hard constraints."""
-    files = [REPO / "examples" / "panda_table.toml"] + sorted((REPO / "benchmarks" / "cells").glob("*.toml"))
+    """examples/panda_table.toml, examples/ur5_cell.toml and the cells of benchmarks/cells/ with
+    hard constraints."""
+    files = [REPO / "examples" / "panda_table.toml", REPO / "examples" / "ur5_cell.toml"] + sorted((REPO / "benchmarks" / "cells").glob("*.toml"))
     return [f for f in files if f.is_file() and "[constraints]" in f.read_text()]
 
 
 SOLVERS = ("augmented", "sqp")
 
 
-def _run(python_path: Path, files: list[Path], solver: str | None = None) -> list[dict]:
+def _run(python_path: Path, files: list[Path], *flags: str) -> list[dict]:
     env = dict(os.environ, PYTHONPATH=str(python_path), RAYON_NUM_THREADS="1")
-    flags = [] if solver is None else ["--solver", solver]
     out = subprocess.run([sys.executable, str(WORKER), *flags, *map(str, files)], env=env, check=True, capture_output=True, text=True, cwd=REPO)
     return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+
+
+def readable_files(base: Path, files: list[Path]) -> list[Path]:
+    """`files`, each one the reference tree cannot read replaced by the reference's own version
+    of it (dropped where it has none)."""
+    out = []
+    for f, result in zip(files, _run(base, files, "--check")):
+        if result["error"] is None:
+            out.append(f)
+            continue
+        own = base.parent / f.resolve().relative_to(REPO)
+        if own.is_file() and not _run(base, [own], "--check")[0]["error"]:
+            out.append(own)
+    return out
+
+
+def cell_name(file: str) -> str:
+    path = Path(file).resolve()
+    return path.stem if path.is_relative_to(REPO) else f"{path.stem} (92b8edd's file)"
 
 
 def measure(rounds: int = 3, files: list[Path] | None = None) -> dict:
@@ -59,12 +83,12 @@ def measure(rounds: int = 3, files: list[Path] | None = None) -> dict:
     base = base_tree()
     if base is None:
         return {"skipped": f"reference tree not built (set GROWPATH_BENCH_BASE; see {__name__}'s docstring)"}
-    files = cells() if files is None else files
+    files = readable_files(base, cells() if files is None else files)
     runs = {"base": [], **{solver: [] for solver in SOLVERS}}
     for _ in range(rounds):
         runs["base"].append(_run(base, files))
         for solver in SOLVERS:
-            runs[solver].append(_run(REPO / "python", files, solver))
+            runs[solver].append(_run(REPO / "python", files, "--solver", solver))
     return runs
 
 
@@ -90,7 +114,7 @@ def _solver_rows(runs: dict, solver: str, rounds: int) -> list[tuple]:
     out = []
     ratios = []
     for i, first in enumerate(runs[solver][0]):
-        name = Path(first["file"]).stem
+        name = cell_name(first["file"])
         b = runs["base"][0][i]
         if "error" in first or "error" in b:
             which, error = ("ours", first["error"]) if "error" in first else ("92b8edd", b["error"])

@@ -4,4 +4,5 @@
 //! ([`pose_goal`]). Uses the robot, the geometry and the path.
 
 pub mod cost;
+pub mod far_pairs;
 pub mod pose_goal;

@@ -38,7 +38,7 @@
 //! `converged` also needs each reached pose within its tolerances (`PathSolution::postures`).
 
 use crate::optimize::bfgs::{minimize_from, Objective};
-use crate::objective::cost::{constraint_family, constraints_per_sample, AugmentedTerms, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
+use crate::objective::cost::{constraint_family, constraints_per_sample, AugmentedTerms, ConstraintInstant, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
 use crate::objective::pose_goal::{evaluate_with_free_postures, initial_variables, pose_constraint_count, postures, reached_pose_error, update_posture_multipliers};
 use crate::optimize::solution::{bfgs_options, BoundaryPostures, ConstraintReport, OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
@@ -126,9 +126,23 @@ pub fn solve_path_augmented(problem: &PlanningProblem, start: &[f64], options: &
 /// multipliers and the initial `rho` of the module documentation. The solution keeps its final
 /// terms (`PathSolution::terms`).
 pub fn solve_path_augmented_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, terms: Option<AugmentedTerms>) -> PathSolution {
-    let hard = problem.constraints.clone().unwrap_or_default();
     let warm = terms.is_some();
-    let mut terms = terms.unwrap_or_else(|| AugmentedTerms::new(problem, 1.0));
+    solve(problem, start, options, terms.unwrap_or_else(|| AugmentedTerms::new(problem, 1.0)), warm)
+}
+
+/// [`solve_path_augmented`] with constraint instants from the start (zero multipliers, the
+/// initial `rho` of the module documentation).
+pub fn solve_path_augmented_with_instants(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, instants: Vec<ConstraintInstant>) -> PathSolution {
+    let mut terms = AugmentedTerms::new(problem, 1.0);
+    for instant in instants {
+        terms.add_instant(instant);
+    }
+    solve(problem, start, options, terms, false)
+}
+
+/// The outer loop from `terms`; `warm`: keep their `rho` (else set it from the start's violation).
+fn solve(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, mut terms: AugmentedTerms, warm: bool) -> PathSolution {
+    let hard = problem.constraints.clone().unwrap_or_default();
     terms.pose_multipliers.resize(pose_constraint_count(problem), 0.0);
     let start = &initial_variables(problem, start)[..];
     let count = terms.constraint_count();

@@ -40,10 +40,12 @@ use crate::geometry::convex::ConvexBody;
 use crate::geometry::distance::distance;
 use crate::geometry::growth::growth_function;
 use crate::objective::cost::ConstraintInstant;
+use crate::objective::far_pairs::body_reach;
 use crate::optimize::augmented::solve_path_augmented_with;
-use crate::optimize::local_solve::{solve_path, solve_path_from};
+use crate::optimize::local_solve::{solve_path_from, solve_path_warm_started_with};
 use crate::optimize::solution::{ConstrainedSolver, OptimizerOptions, PathSolution};
 use crate::optimize::sqp::solve_path_sqp_with;
+use crate::path::spline::initial_guess;
 use crate::robot::kinematics::{forward_kinematics, KinematicsData};
 use crate::robot::model::JointType;
 use crate::problem::{BodyPair, PairOther, PlanningProblem};
@@ -84,6 +86,8 @@ pub struct Violation {
     /// Index into `PlanningProblem::body_pairs`.
     pub pair: usize,
     pub clearance: f64,
+    /// The smaller clearance bound at the two samples of its sampling interval.
+    pub sampled: f64,
 }
 
 /// At most this many violations are collected (the rest are found after they are fixed).
@@ -121,7 +125,7 @@ struct Certifier<'a> {
     kinematics: KinematicsData,
     /// Per link: `|o_i - o_{i-1}|` bound (link lengths).
     lengths: Vec<f64>,
-    /// Per link, per body: largest vertex distance from the link origin.
+    /// Per link, per body: largest distance of a point of the body from the link origin.
     reach: Vec<Vec<f64>>,
     options: CertifyOptions,
     refinements: usize,
@@ -153,7 +157,8 @@ impl<'a> Certifier<'a> {
                 }
             })
             .collect();
-        let reach = model.links.iter().map(|l| l.bodies.iter().map(|b| b.vertices().iter().map(|v| v.coords.norm()).fold(0.0, f64::max)).collect()).collect();
+        // (Spheres, capsules and cylinders have no vertices: their bounding balls bound them.)
+        let reach = model.links.iter().map(|l| l.bodies.iter().map(body_reach).collect()).collect();
         Certifier { problem, full, kinematics: KinematicsData::new(model), lengths, reach, options, refinements: 0 }
     }
 
@@ -251,7 +256,7 @@ impl<'a> Certifier<'a> {
             if c1 < c2 { hi = x2 } else { lo = x1 }
         }
         self.refinements += LOCATE_POINTS + 2 + 2 * LOCATE_STEPS;
-        Violation { time: best.0, pair: pair_index, clearance: best.1 }
+        Violation { time: best.0, pair: pair_index, clearance: best.1, sampled: f64::NAN }
     }
 
     /// Whether a bound proves the required margin.
@@ -320,7 +325,7 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
                 // Below the margin at a sample (the solve's tolerance, or an overlap).
                 min_clearance = min_clearance.min(at_ends);
                 let hint = if ca <= cb { times[m] } else { times[m + 1] };
-                violations.push(c.locate_minimum(pair, times[m], times[m + 1], hint, p));
+                violations.push(Violation { sampled: at_ends, ..c.locate_minimum(pair, times[m], times[m + 1], hint, p) });
                 continue;
             }
             let mut open = None;
@@ -332,7 +337,7 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
                     }
                 }
                 Err(t) => {
-                    let violation = c.locate_minimum(pair, times[m], times[m + 1], t, p);
+                    let violation = Violation { sampled: at_ends, ..c.locate_minimum(pair, times[m], times[m + 1], t, p) };
                     min_clearance = min_clearance.min(violation.clearance);
                     if violation.clearance < 0.0 && penetration.is_none() {
                         penetration = Some((violation.time, p));
@@ -354,7 +359,8 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
 pub const MAX_INSTANT_ROUNDS: usize = 8;
 
 /// A local solve whose clearance margin holds at every instant of `[0, T]`, not only at the
-/// samples: [`solve_path`], then (constrained mode) while the certificate finds a pair closer than
+/// samples: [`crate::optimize::local_solve::solve_path`] (its augmented Lagrangian starting with the
+/// windows of [`windows_up_front`]), then (constrained mode) while the certificate finds a pair closer than
 /// `HardConstraints::certified_margin` between the samples, a constraint instant
 /// (`objective::cost::ConstraintInstant`: the least clearance of that pair over the sampling
 /// interval and its neighbours) for each, and the augmented Lagrangian again, warm (multipliers,
@@ -365,12 +371,45 @@ pub const MAX_INSTANT_ROUNDS: usize = 8;
 /// paper's penalty mode is [`solve_path`] unchanged. The runs are the first solve's, then each
 /// re-solve's.
 pub fn solve_path_certified(problem: &PlanningProblem, options: &OptimizerOptions) -> PathSolution {
-    hold_margin(problem, solve_path(problem, options), options)
+    let start = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
+    solve_path_certified_warm_started(problem, &start, options)
+}
+
+/// [`solve_path_certified`] from the free coefficients `start`: the penalty loop from there
+/// (`optimize::local_solve::solve_path_warm_started`), the augmented Lagrangian with the
+/// constraint windows of [`windows_up_front`] from its start, and then [`hold_margin`].
+pub fn solve_path_certified_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    hold_margin(problem, solve_path_warm_started_with(problem, start, options, &|warm| windows_up_front(problem, warm)), options)
 }
 
 /// [`solve_path_certified`] from the free coefficients `start` ([`solve_path_from`]).
 pub fn solve_path_certified_from(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
     hold_margin(problem, solve_path_from(problem, start, options), options)
+}
+
+/// How much deeper than at its samples a sampling interval's least clearance must be for a
+/// constraint window to be placed there before the first augmented solve (m).
+pub const CORNER_CUT: f64 = 1e-4;
+/// At most this many windows are placed before the first augmented solve (the deepest cuts).
+pub const MAX_WINDOWS_UP_FRONT: usize = 16;
+
+/// Constraint windows for the augmented Lagrangian's start `free` (the penalty loop's optimum):
+/// where the certificate finds a pair below the margin between the samples and deeper than at
+/// them (by [`CORNER_CUT`]): a corner the sampled constraints alone would let the path cut.
+pub fn windows_up_front(problem: &PlanningProblem, free: &[f64]) -> Vec<ConstraintInstant> {
+    let certificate = certify(problem, free, &CertifyOptions::for_problem(problem));
+    let mut cuts: Vec<&Violation> = certificate.violations.iter().filter(|v| v.clearance < v.sampled - CORNER_CUT).collect();
+    cuts.sort_by(|a, b| (a.clearance - a.sampled).total_cmp(&(b.clearance - b.sampled)));
+    let h = problem.time() / problem.samples() as f64;
+    let mut windows: Vec<ConstraintInstant> = Vec::new();
+    for v in cuts.into_iter().take(MAX_WINDOWS_UP_FRONT) {
+        let m = ((v.time / h).floor() as usize).min(problem.samples() - 1);
+        let window = ConstraintInstant { start: (m as f64 * h - h).max(0.0), end: ((m + 1) as f64 * h + h).min(problem.time()), pair: v.pair };
+        if !windows.contains(&window) {
+            windows.push(window);
+        }
+    }
+    windows
 }
 
 /// A solution of the constrained mode made to hold the margin at every instant: certified, and
@@ -494,6 +533,50 @@ mod tests {
         assert!(!cert.certified);
         let (t, _) = cert.penetration.expect("the overlap between samples");
         assert!((t - 0.5).abs() < 0.1, "overlap found at t = {t}");
+    }
+
+    #[test]
+    fn the_speed_bound_of_a_ball_covers_its_distance_rate() {
+        // The last link's body a ball at its far end (no vertices: its arm comes from its
+        // bounding ball), joint 3 sweeping it past a cube: the distance never changes faster
+        // than the pair's speed bound.
+        let cube = Obstacle { name: "cube".into(), body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.1, 0.1, 0.1), Point3::origin()), pose: Isometry3::translation(0.9, 0.25, 0.2) };
+        let mut model = park3r();
+        model.links[2].bodies = vec![ConvexBody::sphere(Point3::new(0.5, 0.0, 0.0), 0.05, Point3::new(0.5, 0.0, 0.0)).unwrap()];
+        let limits = ActuatorLimits { torque: vec![1000.0; 3], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] };
+        let p = PlanningProblem::new(model, vec![cube], BoundaryState::at_rest(vec![0.0, 0.3, -1.5]), BoundaryState::at_rest(vec![0.05, 0.3, 1.5]), limits, 1.0, 6, 10);
+        let free = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let mut c = Certifier::new(&p, &free, CertifyOptions::default());
+        let pair = p.body_pairs().iter().find(|q| q.link == 2).unwrap().clone();
+        let mut fastest: f64 = 0.0;
+        for m in 0..10 {
+            let (ta, tb) = (m as f64 * 0.1, (m + 1) as f64 * 0.1);
+            let bound = c.pair_speed(&pair, ta, tb);
+            let d: Vec<f64> = (0..=40).map(|r| c.clearance_at(&pair, ta + (tb - ta) * r as f64 / 40.0).unwrap()).collect();
+            for w in d.windows(2) {
+                let rate = (w[1] - w[0]).abs() / ((tb - ta) / 40.0);
+                assert!(rate <= bound * (1.0 + 1e-9), "interval {m}: rate {rate} > bound {bound}");
+                fastest = fastest.max(rate / bound);
+            }
+        }
+        assert!(fastest > 0.5, "the check must come near the bound: {fastest}");
+    }
+
+    #[test]
+    fn windows_are_placed_up_front_where_the_path_cuts_a_corner() {
+        // The thin plate passed between the samples: a window for the pair that meets it, around
+        // the sampling interval of the pass; the plate beyond reach: none.
+        let margin = Some(crate::problem::HardConstraints { clearance: 0.01, ..crate::problem::HardConstraints::default() });
+        let p = problem(vec![plate(0.7)], 3).with_constraints(margin.clone());
+        let free = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let windows = windows_up_front(&p, &free);
+        assert!(!windows.is_empty() && windows.len() <= MAX_WINDOWS_UP_FRONT, "{windows:?}");
+        for w in &windows {
+            assert!(w.start < 0.5 && 0.5 < w.end, "{w:?}");
+            assert!(matches!(p.body_pairs()[w.pair].other, PairOther::Obstacle(0)));
+        }
+        let far = problem(vec![plate(1.3)], 20).with_constraints(margin);
+        assert!(windows_up_front(&far, &initial_guess(far.space(), &far.start, &far.goal, far.samples())).is_empty());
     }
 
     #[test]
