@@ -239,7 +239,10 @@ def test_viewer_plays_the_time_optimal_motion(stored, browser, tmp_path):
     # Playing the time-optimal motion runs without errors; a screenshot shows the scene.
     browser.find_element(By.ID, "timing-optimal").click()
     browser.find_element(By.ID, "play").click()
-    browser.execute_script("return new Promise((done) => setTimeout(done, 300))")
+    # The animation frames come when the (possibly busy) machine gives them: wait until the time
+    # has advanced, up to 20 s, instead of a fixed delay.
+    from selenium.webdriver.support.ui import WebDriverWait
+    WebDriverWait(browser, 20, poll_frequency=0.1).until(lambda b: b.execute_script(v + "state()")["time"] > 0)
     browser.find_element(By.ID, "play").click()
     assert browser.execute_script(v + "state()")["time"] > 0
     browser.execute_script("window.growpathViewer.setFraction(0.45); window.growpathViewer.render();")
