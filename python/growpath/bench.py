@@ -603,12 +603,13 @@ def _automatic_row(name, problem) -> Row:
 
 def bench_automatic(quick: bool) -> list[Row]:
     """The automatic search (no seeds): the paper's example, and (full run) every cell of
-    benchmarks/cells. A Panda cell's single constrained solve alone takes seconds (penalty loop,
-    augmented Lagrangian, certificate); the search adds the screening (penalty loop at a coarse
-    sampling), one full solve per refined class and the restarts of the best class (with hard
-    constraints only the two most promising restarts of a round, chosen by screening), so it
-    takes several single solves' time: that is why a 10-box Panda cell exceeds 4 s here. The row
-    gives the wall time of each phase of the 2-thread run. Both runs have no time budget
+    benchmarks/cells. The search is the screening (a penalty loop at a coarse sampling per
+    candidate: 64 on the 10-box panda_bins), one full constrained solve per refined class (SQP and
+    certificate, 0.2-1 s each on a Panda cell) and the restarts of the best class (with hard
+    constraints only the two most promising of a round's 8, chosen by screening): on panda_bins
+    the screening alone takes about half of the 15 s measured on 2026-12-17, the polish a third,
+    which is why a 10-box Panda cell exceeds the 4 s guide here. The row gives the wall time of
+    each phase of the 2-thread run. Both runs have no time budget
     (:data:`UNBOUNDED_TIME_BUDGET`), so that they are complete and comparable bit for bit."""
     rows = [_automatic_row("paper example without seeds", _seedless_paper_problem())]
     if not quick:
