@@ -25,15 +25,15 @@ pub fn solve_path(problem: &PlanningProblem, options: &OptimizerOptions) -> Path
 
 /// [`solve_path`] from the free coefficients `start` instead of the initial guess: in the
 /// constrained mode with `penalty_warm_start`, the penalty loop from `start` first, then the
-/// augmented Lagrangian from its optimum.
+/// constrained solver (`OptimizerOptions::constrained_solver`) from its optimum.
 pub fn solve_path_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
     solve_path_warm_started_with(problem, start, options, &|_| Vec::new())
 }
 
 /// [`solve_path_warm_started`] whose augmented Lagrangian has, from its start, the constraint
 /// instants `instants` gives for the penalty loop's optimum (`search::certify` places them where
-/// that path cuts a corner between the samples).
-/// (The SQP starts without them: [`solve_path_sqp_warm_started`].)
+/// that path cuts a corner between the samples); the SQP starts without them
+/// ([`solve_path_sqp_warm_started`]).
 pub fn solve_path_warm_started_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, instants: &dyn Fn(&[f64]) -> Vec<ConstraintInstant>) -> PathSolution {
     if problem.constraints.is_some() && options.constrained_solver.for_problem(problem) == ConstrainedSolver::Sqp {
         return solve_path_sqp_warm_started(problem, start, options);
@@ -43,13 +43,9 @@ pub fn solve_path_warm_started_with(problem: &PlanningProblem, start: &[f64], op
         let mut unconstrained = problem.clone().with_constraints(None);
         unconstrained.free_postures = [None, None];
         let warm = solve_path_from(&unconstrained, start, options);
-        let mut solution = solve_path_augmented_with_instants(problem, &warm.free, options, instants(&warm.free));
-        let mut runs = warm.runs;
-        runs.append(&mut solution.runs);
-        solution.runs = runs;
-        solution.initial_cost = warm.initial_cost;
-        solution.message = format!("{} (from the penalty loop's optimum: {})", solution.message, warm.message);
-        return solution;
+        let solution = solve_path_augmented_with_instants(problem, &warm.free, options, instants(&warm.free));
+        let message = format!("{} (from the penalty loop's optimum: {})", solution.message, warm.message);
+        return PathSolution { message, ..solution.continuing(warm) };
     }
     solve_path_from(problem, start, options)
 }
@@ -67,13 +63,9 @@ fn solve_path_sqp_warm_started(problem: &PlanningProblem, start: &[f64], options
     }
     let unconstrained = problem.clone().with_constraints(None);
     let warm = penalty_loop(&unconstrained, start, &OptimizerOptions { relative_decrease: SQP_WARM_START_DECREASE, ..*options });
-    let mut solution = solve_path_sqp(problem, &warm.free, options);
-    let mut runs = warm.runs;
-    runs.append(&mut solution.runs);
-    solution.runs = runs;
-    solution.initial_cost = warm.initial_cost;
-    solution.message = format!("{} (from a short penalty loop: {})", solution.message, warm.message);
-    solution
+    let solution = solve_path_sqp(problem, &warm.free, options);
+    let message = format!("{} (from a short penalty loop: {})", solution.message, warm.message);
+    PathSolution { message, ..solution.continuing(warm) }
 }
 
 /// The stop rule (11)'s `epsilon` in the SQP's warm start ([`solve_path_sqp_warm_started`]).

@@ -122,6 +122,22 @@ pub struct PathSolution {
 }
 
 impl PathSolution {
+    /// This solution as the continuation of `earlier` (a warm start, or an earlier round of the
+    /// same solve): `earlier`'s runs first, its initial cost, and its constraint counts
+    /// (evaluations, pair evaluations, outer iterations) added to this one's.
+    pub fn continuing(mut self, earlier: PathSolution) -> Self {
+        let mut runs = earlier.runs;
+        runs.append(&mut self.runs);
+        self.runs = runs;
+        self.initial_cost = earlier.initial_cost;
+        if let (Some(before), Some(after)) = (&earlier.constraints, &mut self.constraints) {
+            after.pair_evaluations += before.pair_evaluations;
+            after.evaluations += before.evaluations;
+            after.outer_iterations += before.outer_iterations;
+        }
+        self
+    }
+
     /// The problem whose boundary positions are this path's: `problem` itself, or with free
     /// postures a copy at the solved postures (what sampling or certifying the path needs).
     pub fn problem_at_postures<'a>(&self, problem: &'a crate::problem::PlanningProblem) -> std::borrow::Cow<'a, crate::problem::PlanningProblem> {

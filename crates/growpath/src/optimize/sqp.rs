@@ -209,18 +209,9 @@ pub fn solve_path_sqp_with(problem: &PlanningProblem, start: &[f64], options: &O
     let value = evaluate_augmented(problem, &sqp.free, &terms, &mut CostWorkspace::new(problem), None, Some(&mut values));
     let squared_violation: f64 = values.iter().map(|g| g.max(0.0).powi(2)).sum();
     terms.rho = (2.0 * options.initial_penalty_ratio * value.dynamic.max(1e-12) / squared_violation.max(1e-2)).max(1e-8);
-    let mut augmented = solve_path_augmented_with(problem, &sqp.free, options, Some(terms));
-    let mut runs = sqp.runs;
-    runs.append(&mut augmented.runs);
-    augmented.runs = runs;
-    augmented.initial_cost = sqp.initial_cost;
-    if let (Some(before), Some(after)) = (&sqp.constraints, &mut augmented.constraints) {
-        after.pair_evaluations += before.pair_evaluations;
-        after.evaluations += before.evaluations;
-        after.outer_iterations += before.outer_iterations;
-    }
-    augmented.message = format!("{} (after the SQP: {})", augmented.message, sqp.message);
-    augmented
+    let augmented = solve_path_augmented_with(problem, &sqp.free, options, Some(terms));
+    let message = format!("{} (after the SQP: {})", augmented.message, sqp.message);
+    PathSolution { message, ..augmented.continuing(sqp) }
 }
 
 fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>) -> PathSolution {

@@ -454,21 +454,12 @@ fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, opt
             solution.terms = Some(terms);
             break;
         }
-        let mut next = match options.constrained_solver.for_problem(problem) {
+        let next = match options.constrained_solver.for_problem(problem) {
             ConstrainedSolver::Augmented => solve_path_augmented_with(problem, &solution.free, options, Some(terms)),
             ConstrainedSolver::Sqp => solve_path_sqp_with(problem, &solution.free, options, Some(terms)),
         };
-        let mut runs = std::mem::take(&mut solution.runs);
-        runs.append(&mut next.runs);
-        next.runs = runs;
-        next.initial_cost = solution.initial_cost;
-        if let (Some(before), Some(after)) = (&solution.constraints, &mut next.constraints) {
-            after.pair_evaluations += before.pair_evaluations;
-            after.evaluations += before.evaluations;
-            after.outer_iterations += before.outer_iterations;
-        }
-        next.message = format!("{} (after adding constraint instants)", next.message);
-        solution = next;
+        let message = format!("{} (after adding constraint instants)", next.message);
+        solution = PathSolution { message, ..next.continuing(solution) };
     }
     solution
 }
