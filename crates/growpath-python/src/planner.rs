@@ -63,15 +63,37 @@ pub struct PyPlanner {
     pub(crate) problem: PlanningProblem,
 }
 
-#[allow(clippy::too_many_arguments)]
-fn options_from(method: &str, relative_decrease: f64, obstacle_tolerance: f64, penalty_factor: f64, initial_penalty_ratio: f64, max_bfgs_runs: usize, max_line_searches: usize, constrained_solver: &str) -> PyResult<OptimizerOptions> {
-    let method = match method {
-        "fast" => Method::Fast,
-        "paper" => Method::Paper,
-        other => return Err(PyValueError::new_err(format!("method must be 'fast' or 'paper', got {other:?}"))),
-    };
-    let constrained_solver = ConstrainedSolver::from_name(constrained_solver).ok_or_else(|| PyValueError::new_err(format!("constrained_solver must be 'augmented' or 'sqp', got {constrained_solver:?}")))?;
-    Ok(OptimizerOptions { method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, constrained_solver, ..OptimizerOptions::default() })
+/// The optimiser options of `solve`, `global_search` and `automatic_search`, given as keywords
+/// (`method`, `relative_decrease`, `obstacle_tolerance`, `penalty_factor`,
+/// `initial_penalty_ratio`, `max_bfgs_runs`, `max_line_searches`, `constrained_solver`); a keyword
+/// left out keeps `OptimizerOptions::default()`'s value.
+fn options_from(keywords: Option<&Bound<'_, PyDict>>) -> PyResult<OptimizerOptions> {
+    let mut options = OptimizerOptions::default();
+    let Some(keywords) = keywords else { return Ok(options) };
+    for (key, value) in keywords.iter() {
+        let key: String = key.extract()?;
+        match key.as_str() {
+            "method" => {
+                options.method = match value.extract::<String>()?.as_str() {
+                    "fast" => Method::Fast,
+                    "paper" => Method::Paper,
+                    other => return Err(PyValueError::new_err(format!("method must be 'fast' or 'paper', got {other:?}"))),
+                }
+            }
+            "relative_decrease" => options.relative_decrease = value.extract()?,
+            "obstacle_tolerance" => options.obstacle_tolerance = value.extract()?,
+            "penalty_factor" => options.penalty_factor = value.extract()?,
+            "initial_penalty_ratio" => options.initial_penalty_ratio = value.extract()?,
+            "max_bfgs_runs" => options.max_bfgs_runs = value.extract()?,
+            "max_line_searches" => options.max_line_searches = value.extract()?,
+            "constrained_solver" => {
+                let name: String = value.extract()?;
+                options.constrained_solver = ConstrainedSolver::from_name(&name).ok_or_else(|| PyValueError::new_err(format!("constrained_solver must be 'augmented' or 'sqp', got {name:?}")))?;
+            }
+            other => return Err(PyTypeError::new_err(format!("unexpected keyword argument {other:?}"))),
+        }
+    }
+    Ok(options)
 }
 
 fn cost_dict<'py>(py: Python<'py>, cost: &CostValue) -> PyResult<Bound<'py, PyDict>> {
@@ -320,10 +342,10 @@ impl PyPlanner {
     }
 
     /// Optimises one path from `start` (free coefficients; default the paper's initial guess).
-    #[pyo3(signature = (method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, constrained_solver="sqp", start=None))]
-    #[allow(clippy::too_many_arguments)]
-    fn solve<'py>(&self, py: Python<'py>, method: &str, relative_decrease: f64, obstacle_tolerance: f64, penalty_factor: f64, initial_penalty_ratio: f64, max_bfgs_runs: usize, max_line_searches: usize, constrained_solver: &str, start: Option<Vec<f64>>) -> PyResult<Bound<'py, PyDict>> {
-        let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, constrained_solver)?;
+    /// The optimiser options are keywords ([`options_from`]).
+    #[pyo3(signature = (start=None, **options))]
+    fn solve<'py>(&self, py: Python<'py>, start: Option<Vec<f64>>, options: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
+        let options = options_from(options)?;
         // From the initial guess: `solve_path`, as the global search (in the constrained mode the
         // penalty loop first); from a given start (a re-solve): that start as it is.
         // Both hold the clearance margin between the samples (constraint instants where the
@@ -341,25 +363,18 @@ impl PyPlanner {
     /// The global search: solves every combination (one seed index per obstacle into
     /// `seed_candidates`, obstacle frames) on `threads` threads (0: all cores), calling
     /// `on_solved(index)` as each finishes. Returns (list of solution dicts, index of the best or None).
-    #[pyo3(signature = (seed_candidates, combinations, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, constrained_solver="sqp", threads=0, on_solved=None))]
-    #[allow(clippy::too_many_arguments)]
+    /// The optimiser options are keywords ([`options_from`]).
+    #[pyo3(signature = (seed_candidates, combinations, threads=0, on_solved=None, **options))]
     fn global_search<'py>(
         &self,
         py: Python<'py>,
         seed_candidates: Vec<Vec<[f64; 3]>>,
         combinations: Vec<Vec<usize>>,
-        method: &str,
-        relative_decrease: f64,
-        obstacle_tolerance: f64,
-        penalty_factor: f64,
-        initial_penalty_ratio: f64,
-        max_bfgs_runs: usize,
-        max_line_searches: usize,
-        constrained_solver: &str,
         threads: usize,
         on_solved: Option<Py<PyAny>>,
+        options: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<(Vec<Bound<'py, PyDict>>, Option<usize>)> {
-        let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, constrained_solver)?;
+        let options = options_from(options)?;
         let obstacles = self.problem.obstacles.len();
         if seed_candidates.len() != obstacles {
             return Err(PyValueError::new_err(format!("seed_candidates: expected one list per obstacle ({obstacles}), got {}", seed_candidates.len())));
@@ -390,25 +405,18 @@ impl PyPlanner {
     /// "optima" (one dict per distinct optimum: the solution's keys plus "class", "origin",
     /// "origin_kind", "seeds", "merged", "phase"), "failures", the counts, "phase_seconds" and
     /// "stopped_by".
-    #[pyo3(signature = (max_candidates, time_budget, method="fast", relative_decrease=1e-12, obstacle_tolerance=1e-5, penalty_factor=100.0, initial_penalty_ratio=100.0, max_bfgs_runs=8, max_line_searches=2000, constrained_solver="sqp", threads=0, on_solved=None))]
-    #[allow(clippy::too_many_arguments)]
+    /// The optimiser options are keywords ([`options_from`]).
+    #[pyo3(signature = (max_candidates, time_budget, threads=0, on_solved=None, **options))]
     fn automatic_search<'py>(
         &self,
         py: Python<'py>,
         max_candidates: usize,
         time_budget: f64,
-        method: &str,
-        relative_decrease: f64,
-        obstacle_tolerance: f64,
-        penalty_factor: f64,
-        initial_penalty_ratio: f64,
-        max_bfgs_runs: usize,
-        max_line_searches: usize,
-        constrained_solver: &str,
         threads: usize,
         on_solved: Option<Py<PyAny>>,
+        options: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let options = options_from(method, relative_decrease, obstacle_tolerance, penalty_factor, initial_penalty_ratio, max_bfgs_runs, max_line_searches, constrained_solver)?;
+        let options = options_from(options)?;
         if max_candidates < 1 || !(time_budget > 0.0) {
             return Err(PyValueError::new_err(format!("automatic search: max_candidates >= 1 and time_budget > 0 (got {max_candidates}, {time_budget})")));
         }
