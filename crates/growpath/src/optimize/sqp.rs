@@ -19,7 +19,8 @@
 //!
 //! `min_d g^T d + 1/2 d^T H d + mu sum_j t_j  s.t.  g_j + G_j d <= t_j, t_j >= 0, |d|_inf <= Delta`
 //!
-//! (the linearised constraints with slacks, a box trust region) is a QP solved by Clarabel. Its
+//! (the linearised constraints with slacks, a box trust region) is a QP ([`super::qp`]: a dual
+//! active-set method, Goldfarb and Idnani's with the l1 rows as bounded multipliers). Its
 //! optimum predicts the merit's decrease; the step is kept when the true decrease is at least
 //! [`ACCEPT_RATIO`] of it, and the trust region grows or shrinks with the ratio. When the
 //! predicted decrease falls below [`STATIONARY`] (relative), the penalty is multiplied by
@@ -27,7 +28,7 @@
 //!
 //! Each iteration costs one linearisation (the trial point's: its values decide the ratio, and
 //! when the step is kept its rows are the next model's), so evaluations = iterations + 1. A row
-//! that no step in the trust box can violate is left out of the QP (exact: [`solve_qp`]).
+//! that no step in the trust box can violate is left out of the QP (exact: [`super::qp::solve_qp`]).
 //!
 //! Why this instead of the augmented Lagrangian: the augmented Lagrangian's outer loop solves a
 //! BFGS problem to its stop rule for each multiplier update, tens of line searches of about 9
@@ -49,13 +50,10 @@
 //! Not handled here: the margin between the samples (`search::certify::hold_margin` adds
 //! constraint instants and calls [`solve_path_sqp_with`] again, warm: the instants are rows).
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-use nalgebra::DMatrix;
-
-use crate::objective::cost::{evaluate_augmented, linearize, AugmentedTerms, ConstraintRow, CostValue, CostWorkspace, Linearization, NearActive};
+use crate::objective::cost::{evaluate_augmented, linearize, AugmentedTerms, CostValue, CostWorkspace, Linearization, NearActive};
 use crate::optimize::augmented::{report, solve_path_augmented_with};
 use crate::optimize::bfgs::{BfgsResult, BfgsStatus, LineSearchRecord};
+use crate::optimize::qp::solve_qp;
 use crate::optimize::solution::{OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
 
@@ -81,105 +79,6 @@ pub const NEAR_CLEARANCE: f64 = 0.05;
 pub const NEAR_LIMITS: f64 = 0.1;
 /// QP iterations at most per solve.
 pub const MAX_ITERATIONS: usize = 150;
-
-/// The optimum of the convex subproblem.
-#[derive(Clone, Debug)]
-pub struct QpStep {
-    /// The step `d` in the free coefficients.
-    pub step: Vec<f64>,
-    /// The slacks `t_j` of the rows (their linearised violations).
-    pub slacks: Vec<f64>,
-    /// The multipliers of the rows `g_j + G_j d <= t_j` (at most `mu`).
-    pub multipliers: Vec<f64>,
-    /// `g^T d + 1/2 d^T H d + mu sum t_j` at the optimum.
-    pub objective: f64,
-    /// Interior-point iterations.
-    pub iterations: u32,
-}
-
-/// Solves `min_d gradient^T d + 1/2 d^T hessian d + penalty sum_j t_j` subject to
-/// `row_j.value + row_j.gradient^T d <= t_j`, `t_j >= 0` and `|d_i| <= trust`, by Clarabel.
-/// A row that no step in the box can violate (`value + trust |gradient|_1 <= 0`) has `t_j = 0`
-/// and no multiplier whatever `d`: it is left out of the QP (its slack and multiplier are 0).
-/// `None` when the solver does not report a solution.
-pub fn solve_qp(hessian: &DMatrix<f64>, gradient: &[f64], rows: &[ConstraintRow], penalty: f64, trust: f64) -> Option<QpStep> {
-    let reachable: Vec<usize> = (0..rows.len()).filter(|&j| rows[j].value + trust * rows[j].gradient.iter().map(|g| g.abs()).sum::<f64>() > 0.0).collect();
-    let kept: Vec<ConstraintRow> = reachable.iter().map(|&j| rows[j].clone()).collect();
-    let step = solve_box_qp(hessian, gradient, &kept, penalty, trust)?;
-    let mut multipliers = vec![0.0; rows.len()];
-    for (k, &j) in reachable.iter().enumerate() {
-        multipliers[j] = step.multipliers[k];
-    }
-    let slacks = rows.iter().map(|row| (row.value + row.gradient.iter().zip(&step.step).map(|(g, d)| g * d).sum::<f64>()).max(0.0)).collect();
-    Some(QpStep { slacks, multipliers, ..step })
-}
-
-fn solve_box_qp(hessian: &DMatrix<f64>, gradient: &[f64], rows: &[ConstraintRow], penalty: f64, trust: f64) -> Option<QpStep> {
-    let n = gradient.len();
-    let r = rows.len();
-    let variables = n + r;
-    // P: the upper triangle of the Hessian (slightly regularised), zero on the slacks.
-    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-    let regular = 1e-10 * (1.0 + (0..n).map(|i| hessian[(i, i)].abs()).fold(0.0, f64::max));
-    for j in 0..n {
-        for i in 0..=j {
-            let v = hessian[(i, j)] + if i == j { regular } else { 0.0 };
-            if v != 0.0 {
-                pi.push(i);
-                pj.push(j);
-                pv.push(v);
-            }
-        }
-    }
-    let p = CscMatrix::new_from_triplets(variables, variables, pi, pj, pv);
-    let mut q = gradient.to_vec();
-    q.extend(std::iter::repeat_n(penalty, r));
-    // A x + s = b, s >= 0: rows, slacks' signs, the trust box.
-    let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for (j, row) in rows.iter().enumerate() {
-        for (i, v) in row.gradient.iter().enumerate() {
-            if *v != 0.0 {
-                ai.push(j);
-                aj.push(i);
-                av.push(*v);
-            }
-        }
-        ai.push(j);
-        aj.push(n + j);
-        av.push(-1.0);
-        b.push(-row.value);
-    }
-    for j in 0..r {
-        ai.push(r + j);
-        aj.push(n + j);
-        av.push(-1.0);
-        b.push(0.0);
-    }
-    for i in 0..n {
-        for (k, sign) in [(0, 1.0), (1, -1.0)] {
-            ai.push(2 * r + 2 * i + k);
-            aj.push(i);
-            av.push(sign);
-            b.push(trust);
-        }
-    }
-    let constraints = b.len();
-    let a = CscMatrix::new_from_triplets(constraints, variables, ai, aj, av);
-    let cones = [SupportedConeT::NonnegativeConeT(constraints)];
-    let settings = DefaultSettings { verbose: false, max_iter: 200, ..DefaultSettings::default() };
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
-    solver.solve();
-    let solution = &solver.solution;
-    if !matches!(solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
-        return None;
-    }
-    let step: Vec<f64> = solution.x[..n].iter().map(|d| d.clamp(-trust, trust)).collect();
-    // The slacks at the (clamped) step: the linearised violations.
-    let slacks: Vec<f64> = rows.iter().map(|row| (row.value + row.gradient.iter().zip(&step).map(|(g, d)| g * d).sum::<f64>()).max(0.0)).collect();
-    let quadratic: f64 = (0..n).map(|i| step[i] * (gradient[i] + 0.5 * (0..n).map(|j| hessian[(i, j)] * step[j]).sum::<f64>())).sum();
-    let objective = quadratic + penalty * slacks.iter().sum::<f64>();
-    Some(QpStep { step, slacks, multipliers: solution.z[..r].to_vec(), objective, iterations: solution.iterations })
-}
 
 /// The SQP solve of one constrained problem from the free coefficients `start`.
 pub fn solve_path_sqp(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
@@ -306,7 +205,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     let converged = converged && constraint_report.feasible;
     let worst = constraint_report.max_violation.iter().cloned().fold(0.0, f64::max);
     let message = match (&failure, converged) {
-        (None, true) => format!("hard constraints met (SQP, {iterations} QP iterations, {evaluations} evaluations, {qp_iterations} interior-point iterations, penalty {penalty:.0e}, largest violation {worst:.1e})"),
+        (None, true) => format!("hard constraints met (SQP, {iterations} QP iterations, {evaluations} evaluations, {qp_iterations} QP solver iterations, penalty {penalty:.0e}, largest violation {worst:.1e})"),
         (Some(why), _) => format!("hard constraints not met by the SQP: {why} (largest violation {worst:.3e}, {iterations} QP iterations)"),
         (None, false) => format!("hard constraints not met by the SQP: largest violation {worst:.3e} above the tolerance {:.0e}", hard.tolerance),
     };
@@ -319,7 +218,9 @@ mod tests {
     use super::*;
     use crate::optimize::solution::ConstrainedSolver;
     use crate::problem::{paper_example, HardConstraints};
+    use crate::objective::cost::ConstraintRow;
     use crate::search::certify::{certify, solve_path_certified, CertifyOptions};
+    use nalgebra::DMatrix;
 
     #[test]
     fn paper_example_with_a_centimetre_margin_meets_every_constraint() {
