@@ -1,4 +1,4 @@
-//! The SQP's convex subproblem ([`super::sqp`]): an l1-penalised QP in a box trust region,
+//! The SQP's convex subproblem ([`super::sqp`]): an l1-penalised QP in a box trust region
 //!
 //! `min_d g^T d + 1/2 d^T H d + mu sum_j max(0, c_j + a_j^T d)  s.t.  |d|_inf <= Delta`,
 //!
@@ -19,16 +19,26 @@
 //! minimiser over the active set, and the dual objective still increases. The box rows are
 //! ordinary constraints with unbounded multipliers. The factorisation is Goldfarb and Idnani's
 //! `J = L^-T Q`, `J^T N = [R; 0]` (`H = L L^T`), updated by Givens rotations when a
-//! constraint is added or dropped; at the end one step of iterative refinement on the final
+//! constraint is added or dropped; at the end two steps of iterative refinement on the final
 //! active set, and a check of the KKT conditions (else the interior point is used).
 //!
-//! Why hand-written: the crates that exist are no fit. `quadprog` (Goldfarb-Idnani, pure Rust)
-//! is GPL-2.0 (this crate is MIT), `quadprogpp` (bindings to QuadProg++) and `osqp` (ADMM, first
-//! order, accurate to about 1e-4 without polishing) have no l1 rows, and both Goldfarb-Idnani
-//! codes need a strictly convex objective in all variables: the slacks `t_j` (zero curvature) as
-//! variables would make the dense problem 350 variables wide instead of 49. Measured on the
-//! SQP's QPs of benchmarks/cells/panda_pillar.toml (49 variables, up to a few hundred rows;
-//! callgrind, instructions per QP): see [`solve_qp`].
+//! Why hand-written: the crates that exist are no fit. `quadprog` (Goldfarb-Idnani, pure Rust) is
+//! GPL-2.0 (this crate is MIT); `osqp` (ADMM, first order) is typically accurate to 1e-3 to 1e-5
+//! without its polishing, not the 1e-9 the SQP's predicted decreases need; `quadprogpp` (bindings
+//! to QuadProg++, on ndarray 0.15) has no l1 rows, and Goldfarb-Idnani needs a strictly convex
+//! objective, so its slacks must be variables with a small curvature (1e-8): n + r variables
+//! instead of n (35 free coefficients on the cells, r up to 230 rows), and an objective off by up
+//! to 1.5e-5 relative. Measured on the SQP's own QPs (recorded from one certified solve each,
+//! hard limits, 1 cm margin; callgrind, instructions per QP, the rows no step in the box can
+//! violate left out for every solver):
+//!
+//! | cell | QPs | Clarabel (before) | QuadProg++, slacks as variables | this module |
+//! |---|---|---|---|---|
+//! | benchmarks/cells/panda_pillar.toml | 108 | 10.2e6 | 6.4e6 | 1.19e6 |
+//! | benchmarks/cells/panda_shelves.toml | 58 | 16.5e6 | 79e6 | 0.99e6 |
+//!
+//! The whole certified solve: panda_pillar 3.26e9 -> 2.28e9 instructions, panda_shelves
+//! 3.10e9 -> 2.21e9. No QP of either fell back to Clarabel.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -63,7 +73,7 @@ pub enum QpMethod {
 
 /// Solves `min_d gradient^T d + 1/2 d^T hessian d + penalty sum_j t_j` subject to
 /// `row_j.value + row_j.gradient^T d <= t_j`, `t_j >= 0` and `|d_i| <= trust`: by the dual
-/// active-set method, else by Clarabel. A row that no step in the box can violate
+/// active-set method, else by Clarabel (the figures in the module's doc). A row that no step in the box can violate
 /// (`value + trust |gradient|_1 <= 0`) has `t_j = 0` and no multiplier whatever `d`: it is
 /// left out of the QP (its slack and multiplier are 0). `None` when neither reports a solution.
 pub fn solve_qp(hessian: &DMatrix<f64>, gradient: &[f64], rows: &[ConstraintRow], penalty: f64, trust: f64) -> Option<QpStep> {
