@@ -1,7 +1,7 @@
 //! `Robot`: a robot model handed between Python and the crate.
 
 use growpath::geometry::convex::ConvexBody;
-use growpath::robot::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
+use growpath::robot::model::{park3r, DependentBody, Inertia, Joint, JointType, Link, RobotModel};
 use nalgebra::{Matrix3, Point3, Unit, Vector3};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -29,8 +29,13 @@ impl PyRobot {
     /// mass, centre of mass and rotational inertia about it (link frame), and the link's convex
     /// bodies as body specs in the link frame: (vertices, seed point) tuples or dicts for
     /// polytopes, spheres, capsules and cylinders (see growth_function).
+    ///
+    /// `dependents`: bodies that follow a chain joint (mimic joints), each a dict with "name"
+    /// (the joint's), "joint_type", "placement" (4x4, in the frame of chain link "parent", -1 for
+    /// the base), "axis", "master" (chain joint index), "multiplier", "offset", "mass", "com",
+    /// "inertia" and "bodies" (its frame); they become links n, n + 1, ... after the chain's.
     #[staticmethod]
-    #[pyo3(signature = (name, joint_names, joint_types, placements, axes, lower, upper, masses, coms, inertias, bodies, gravity))]
+    #[pyo3(signature = (name, joint_names, joint_types, placements, axes, lower, upper, masses, coms, inertias, bodies, gravity, dependents=None))]
     #[allow(clippy::too_many_arguments)]
     fn serial_chain(
         name: String,
@@ -45,6 +50,7 @@ impl PyRobot {
         inertias: Vec<[[f64; 3]; 3]>,
         bodies: Vec<Vec<Bound<'_, PyAny>>>,
         gravity: [f64; 3],
+        dependents: Option<Vec<Bound<'_, PyDict>>>,
     ) -> PyResult<Self> {
         let n = joint_types.len();
         let lengths = [joint_names.len(), placements.len(), axes.len(), lower.len(), upper.len(), masses.len(), coms.len(), inertias.len(), bodies.len()];
@@ -71,7 +77,21 @@ impl PyRobot {
             let inertia = Inertia { mass: masses[i], com: Vector3::from(coms[i]), rotational: Matrix3::from_fn(|r, c| inertias[i][r][c]) };
             links.push(Link { name: format!("link{}", i + 1), inertia, bodies: link_bodies });
         }
-        Ok(PyRobot { model: RobotModel { name, joints, links, gravity: Vector3::from(gravity) } })
+        let mut dependent_bodies = Vec::new();
+        for (d, spec) in dependents.unwrap_or_default().iter().enumerate() {
+            let (body, link) = dependent_body(spec, d)?;
+            dependent_bodies.push(body);
+            links.push(link);
+        }
+        let model = RobotModel { name, joints, links, dependents: dependent_bodies, gravity: Vector3::from(gravity) };
+        model.check().map_err(|e| PyValueError::new_err(format!("serial_chain: {e}")))?;
+        Ok(PyRobot { model })
+    }
+
+    /// The number of links: the chain's, then one per dependent body.
+    #[getter]
+    fn link_count(&self) -> usize {
+        self.model.link_count()
     }
 
     #[getter]
@@ -100,6 +120,34 @@ impl PyRobot {
     fn __repr__(&self) -> String {
         format!("Robot({:?}, dof={})", self.model.name, self.model.dof())
     }
+}
+
+/// A dependent body and its link from a dict of `serial_chain`'s `dependents`.
+fn dependent_body(spec: &Bound<'_, PyDict>, d: usize) -> PyResult<(DependentBody, Link)> {
+    let what = format!("dependent body {d}");
+    let get = |key: &str| -> PyResult<Bound<'_, PyAny>> { spec.get_item(key)?.ok_or_else(|| PyValueError::new_err(format!("{what}: missing key {key:?}"))) };
+    let name: String = get("name")?.extract()?;
+    let joint_type = match get("joint_type")?.extract::<String>()?.as_str() {
+        "revolute" => JointType::Revolute,
+        "prismatic" => JointType::Prismatic,
+        other => return Err(PyValueError::new_err(format!("{what}: unknown joint type {other:?}"))),
+    };
+    let axis = Vector3::from(get("axis")?.extract::<[f64; 3]>()?);
+    if !(axis.norm() > 1e-12) {
+        return Err(PyValueError::new_err(format!("{what}: the axis must be a non-zero vector")));
+    }
+    let placement = pose(get("placement")?.extract()?, &format!("{what} placement"))?;
+    let parent: i64 = get("parent")?.extract()?;
+    let master: usize = get("master")?.extract()?;
+    let joint = Joint { name: name.clone(), joint_type, placement, axis: Unit::new_normalize(axis), lower: f64::NEG_INFINITY, upper: f64::INFINITY };
+    let body = DependentBody { joint, parent: usize::try_from(parent).ok(), master, multiplier: get("multiplier")?.extract()?, offset: get("offset")?.extract()? };
+    let inertia: [[f64; 3]; 3] = get("inertia")?.extract()?;
+    let inertia = Inertia { mass: get("mass")?.extract()?, com: Vector3::from(get("com")?.extract::<[f64; 3]>()?), rotational: Matrix3::from_fn(|r, c| inertia[r][c]) };
+    let mut bodies = Vec::new();
+    for (b, spec) in get("bodies")?.try_iter()?.enumerate() {
+        bodies.push(body_spec(&spec?, &format!("{what}, body {b}"))?);
+    }
+    Ok((body, Link { name, inertia, bodies }))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

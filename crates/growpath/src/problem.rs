@@ -155,10 +155,11 @@ impl PlanningProblem {
         problem
     }
 
-    /// The same problem with these self-collision link pairs (each `(a, b)` with `a < b < n`,
-    /// normally every non-adjacent pair not disabled by the robot's SRDF). Panics on a bad pair.
+    /// The same problem with these self-collision link pairs (each `(a, b)` with `a < b` links,
+    /// the dependent bodies' after the chain's; normally every non-adjacent pair not disabled by
+    /// the robot's SRDF). Panics on a bad pair.
     pub fn with_self_collision(mut self, pairs: Vec<(usize, usize)>) -> Self {
-        let n = self.dof();
+        let n = self.model.link_count();
         for &(a, b) in &pairs {
             assert!(a < b && b < n, "self-collision pair ({a}, {b}): need a < b < {n}");
         }

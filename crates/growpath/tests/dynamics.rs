@@ -5,7 +5,7 @@
 use growpath::robot::dynamics::{rnea, rnea_adjoint, rnea_derivatives, rnea_vjp, DynamicsData};
 use growpath::robot::kinematics::{forward_kinematics, KinematicsData};
 use growpath::robot::lanes::{from_lanes, SimdValue, F64x2};
-use growpath::robot::model::{park3r, Inertia, Joint, JointType, Link, RobotModel};
+use growpath::robot::model::{park3r, DependentBody, Inertia, Joint, JointType, Link, RobotModel};
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Matrix4, Translation3, Unit, UnitQuaternion, Vector3};
 
 /// A small deterministic generator (SplitMix64).
@@ -61,7 +61,7 @@ fn random_chain(rng: &mut Rng) -> RobotModel {
         let inertia = Inertia { mass: rng.uniform(0.5, 5.0), com: rng.vector(-0.3, 0.3), rotational: random_rotational_inertia(rng) };
         links.push(Link { name: format!("link{}", i + 1), inertia, bodies: vec![] });
     }
-    RobotModel { name: "random7".to_string(), joints, links, gravity: Vector3::new(0.3, -0.5, -9.81) }
+    RobotModel { name: "random7".to_string(), joints, links, dependents: Vec::new(), gravity: Vector3::new(0.3, -0.5, -9.81) }
 }
 
 /// A random chain whose joint axes are coordinate axes of their (rotated) joint frames, both signs:
@@ -76,9 +76,26 @@ fn coordinate_axis_chain(rng: &mut Rng) -> RobotModel {
     model
 }
 
+/// A random chain with dependent bodies (mimic joints) of every kind: a master after, at and
+/// before its body's parent link, a body on the base, revolute and prismatic, random placements,
+/// axes, multipliers, offsets and inertias.
+fn mimic_chain(rng: &mut Rng) -> RobotModel {
+    let mut model = random_chain(rng);
+    for (k, (joint_type, parent, master)) in [(JointType::Revolute, Some(3), 5), (JointType::Prismatic, Some(6), 6), (JointType::Revolute, None, 1), (JointType::Revolute, Some(4), 2), (JointType::Prismatic, Some(0), 3)].into_iter().enumerate() {
+        let placement = Isometry3::from_parts(Translation3::from(rng.vector(-0.3, 0.3)), rng.rotation());
+        let joint = Joint { name: format!("mimic{k}"), joint_type, placement, axis: rng.unit_vector(), lower: f64::NEG_INFINITY, upper: f64::INFINITY };
+        model.dependents.push(DependentBody { joint, parent, master, multiplier: rng.uniform(-2.0, 2.0), offset: rng.uniform(-0.5, 0.5) });
+        let inertia = Inertia { mass: rng.uniform(0.2, 2.0), com: rng.vector(-0.2, 0.2), rotational: random_rotational_inertia(rng) };
+        model.links.push(Link { name: format!("mimic_link{k}"), inertia, bodies: vec![] });
+    }
+    model.check().unwrap();
+    model.name = "random7 with 5 dependent bodies".to_string();
+    model
+}
+
 fn models() -> Vec<RobotModel> {
     let mut rng = Rng(7);
-    vec![park3r(), random_chain(&mut rng), random_chain(&mut rng), coordinate_axis_chain(&mut rng)]
+    vec![park3r(), random_chain(&mut rng), random_chain(&mut rng), coordinate_axis_chain(&mut rng), mimic_chain(&mut rng)]
 }
 
 fn tau_at(model: &RobotModel, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
@@ -198,6 +215,7 @@ fn two_lanes_give_each_state_the_bits_of_the_f64_code() {
             assert_eq!(products.clone().map(|p| p.iter().map(|x| x.extract(lane)).collect::<Vec<_>>()), expected, "{}: products of lane {lane}", model.name);
             assert_eq!(per_lane[lane].link_frames, one.kinematics.link_frames, "{}: frames of lane {lane}", model.name);
             assert_eq!(per_lane[lane].joint_twists, one.kinematics.joint_twists, "{}: twists of lane {lane}", model.name);
+            assert_eq!(per_lane[lane].dependent_twists, one.kinematics.dependent_twists, "{}: dependent twists of lane {lane}", model.name);
         }
     }
 }
@@ -303,6 +321,13 @@ fn link_poses_are_the_product_of_placements_and_motions() {
                 assert!(quaternion_error < 1e-12, "{}: quaternion pose of link {i} off by {quaternion_error:e}", model.name);
                 assert!(error < 1e-12, "{}: pose of link {i} off by {error:e}", model.name);
             }
+            // Dependent body d: its parent's pose times its placement and its motion at m q_master + offset.
+            for (d, body) in model.dependents.iter().enumerate() {
+                let parent = body.parent.map_or(Matrix4::identity(), |p| kinematics.link_frames[p].to_homogeneous());
+                let expected = parent * body.joint.placement.to_homogeneous() * motion_matrix(&body.joint, body.multiplier * q[body.master] + body.offset);
+                let error = (kinematics.link_pose(n + d).to_homogeneous() - expected).norm();
+                assert!(error < 1e-12, "{}: pose of dependent body {d} off by {error:e}", model.name);
+            }
         }
     }
 }
@@ -323,9 +348,20 @@ fn joint_twists_match_finite_differences_of_link_poses() {
                 qm[j] -= h;
                 forward_kinematics(&model, &mut plus, &qp);
                 forward_kinematics(&model, &mut minus, &qm);
-                let (angular, linear) = at.joint_twists[j];
-                for i in 0..n {
-                    let (expected_angular, expected_origin_rate) = if i >= j { (angular, linear + angular.cross(&at.link_frames[i].translation.vector)) } else { (Vector3::zeros(), Vector3::zeros()) };
+                for i in 0..model.link_count() {
+                    // The link's Jacobian column of joint j, summed over the parts that call it.
+                    let (mut angular, mut linear) = (Vector3::zeros(), Vector3::zeros());
+                    at.for_each_link_twist(&model, i, |joint, a, l| {
+                        if joint == j {
+                            angular += a;
+                            linear += l;
+                        }
+                    });
+                    if i < n {
+                        let expected = if i >= j { at.joint_twists[j] } else { (Vector3::zeros(), Vector3::zeros()) };
+                        assert_eq!((angular, linear), expected, "{}: chain link {i}'s twist of joint {j}", model.name);
+                    }
+                    let (expected_angular, expected_origin_rate) = (angular, linear + angular.cross(&at.link_frames[i].translation.vector));
                     let origin_rate = (plus.link_frames[i].translation.vector - minus.link_frames[i].translation.vector) / (2.0 * h);
                     let rotation_rate = (plus.link_frames[i].rotation.into_inner() - minus.link_frames[i].rotation.into_inner()) / (2.0 * h);
                     let omega_cross = rotation_rate * at.link_frames[i].rotation.into_inner().transpose();

@@ -100,6 +100,7 @@ fn slider(mass: f64) -> RobotModel {
             upper: f64::INFINITY,
         }],
         links: vec![Link { name: "cart".into(), inertia: Inertia { mass, com: Vector3::zeros(), rotational: Matrix3::identity() * 0.1 }, bodies: vec![] }],
+        dependents: Vec::new(),
         gravity: Vector3::new(0.0, 0.0, -9.81),
     }
 }

@@ -379,10 +379,10 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize, gr
                     // d(D^2) = 2 D (d_A + d_B) (-d sigma).
                     let growth = pair.gradient();
                     let factor = -2.0 * scale * depth * size;
-                    for joint in 0..=link_index {
-                        let (angular, linear) = &kinematics.joint_twists[joint];
-                        ws.sample_gradient.q[joint] += factor * (growth.grad_a.angular.dot(angular) + growth.grad_a.linear.dot(linear));
-                    }
+                    let g_q = &mut ws.sample_gradient.q;
+                    kinematics.for_each_link_twist(&problem.model, link_index, |joint, angular, linear| {
+                        g_q[joint] += factor * (growth.grad_a.angular.dot(angular) + growth.grad_a.linear.dot(linear));
+                    });
                 }
             }
         }
@@ -427,17 +427,15 @@ fn refresh_link_poses(ws: &mut CostWorkspace) {
 
 /// Adds `factor d f / dq` of a function `f` of a pair's poses (gradients `grad_a`, `grad_b`) into
 /// `g_q`: body A moves with the joints up to its link, body B (if a link body) with the joints up
-/// to its own.
-fn add_pair_gradient(kinematics: &KinematicsData, pair: &BodyPair, grad_a: &PoseGradient, grad_b: &PoseGradient, factor: f64, g_q: &mut [f64]) {
-    for joint in 0..=pair.link {
-        let (angular, linear) = &kinematics.joint_twists[joint];
+/// to its own (a dependent body's: up to its parent, and its master through its own joint).
+fn add_pair_gradient(problem: &PlanningProblem, kinematics: &KinematicsData, pair: &BodyPair, grad_a: &PoseGradient, grad_b: &PoseGradient, factor: f64, g_q: &mut [f64]) {
+    kinematics.for_each_link_twist(&problem.model, pair.link, |joint, angular, linear| {
         g_q[joint] += factor * (grad_a.angular.dot(angular) + grad_a.linear.dot(linear));
-    }
+    });
     if let PairOther::Body { link, .. } = pair.other {
-        for joint in 0..=link {
-            let (angular, linear) = &kinematics.joint_twists[joint];
+        kinematics.for_each_link_twist(&problem.model, link, |joint, angular, linear| {
             g_q[joint] += factor * (grad_b.angular.dot(angular) + grad_b.linear.dot(linear));
-        }
+        });
     }
 }
 
@@ -473,7 +471,7 @@ fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usi
         value += depth * depth;
         if let Some(scale) = gradient {
             let growth = growth_function_with_gradient(a, &pose_a, b, &pose_b);
-            add_pair_gradient(kinematics, pair, &growth.grad_a, &growth.grad_b, -2.0 * scale * depth * (a.half_diameter() + b.half_diameter()), &mut ws.sample_gradient.q);
+            add_pair_gradient(problem, kinematics, pair, &growth.grad_a, &growth.grad_b, -2.0 * scale * depth * (a.half_diameter() + b.half_diameter()), &mut ws.sample_gradient.q);
         }
     }
     value
@@ -483,11 +481,11 @@ fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usi
 /// the link bodies in every configuration: a revolute joint keeps its distances to that origin,
 /// so link `i`'s body ball lies within `sum_{1 < j <= i} |placement_j| + |ball centre| + radius`
 /// of it. A prismatic joint reaches anywhere (joint limits do not bind the penalty mode), and
-/// then every obstacle is within reach.
+/// then every obstacle is within reach; so does a model with dependent bodies (not bounded here).
 fn obstacles_within_reach(problem: &PlanningProblem) -> Vec<usize> {
     let model = &problem.model;
     let all: Vec<usize> = (0..problem.obstacles.len()).collect();
-    if model.joints.is_empty() || model.joints.iter().any(|j| j.joint_type == JointType::Prismatic) {
+    if model.joints.is_empty() || !model.dependents.is_empty() || model.joints.iter().any(|j| j.joint_type == JointType::Prismatic) {
         return all;
     }
     let origin = Point3::from(model.joints[0].placement.translation.vector);
@@ -982,7 +980,7 @@ fn clearance_constraint(problem: &PlanningProblem, hard: &HardConstraints, ws: &
     let g = (required - clearance) / scale;
     let (p, d) = phr(g, lambda, rho);
     if let (Some((grad_a, grad_b)), true) = (pose_gradients, d != 0.0) {
-        add_pair_gradient(&ws.dynamics.kinematics, pair, &grad_a, &grad_b, -d / scale, &mut ws.sample_gradient.q);
+        add_pair_gradient(problem, &ws.dynamics.kinematics, pair, &grad_a, &grad_b, -d / scale, &mut ws.sample_gradient.q);
     }
     (g, p, obstacle)
 }
@@ -1152,7 +1150,7 @@ fn clearance_row(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut Cos
     let (clearance, pose_gradients) = pair_clearance(a, &pose_a, b, &pose_b, &gjk, true);
     g_q.iter_mut().for_each(|v| *v = 0.0);
     if let Some((grad_a, grad_b)) = pose_gradients {
-        add_pair_gradient(&ws.dynamics.kinematics, pair, &grad_a, &grad_b, -1.0 / scale, g_q);
+        add_pair_gradient(problem, &ws.dynamics.kinematics, pair, &grad_a, &grad_b, -1.0 / scale, g_q);
     }
     let obstacle = if clearance < 0.0 { clearance * clearance } else { 0.0 };
     Some(((required - clearance) / scale, obstacle))

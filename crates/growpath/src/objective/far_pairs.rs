@@ -18,7 +18,8 @@
 //! give: the results are the same bits with or without the cache, whatever it holds.
 //!
 //! The cache is a workspace (per solve and thread, like the cost's other buffers), kept apart
-//! from the problem. Chains with a prismatic joint (whose link lengths vary) get no cache.
+//! from the problem. Chains with a prismatic joint (whose link lengths vary) or with dependent
+//! bodies (mimic joints, whose motion these arms do not bound) get no cache.
 
 use crate::geometry::convex::ConvexBody;
 use crate::problem::{BodyPair, PairOther, PlanningProblem};
@@ -74,7 +75,7 @@ impl FarPairCache {
     /// chain with a prismatic joint.
     pub fn new(problem: &PlanningProblem) -> Self {
         let model = &problem.model;
-        if model.joints.iter().any(|j| j.joint_type == JointType::Prismatic) {
+        if !model.dependents.is_empty() || model.joints.iter().any(|j| j.joint_type == JointType::Prismatic) {
             return FarPairCache::default();
         }
         let (dof, pairs, samples) = (problem.dof(), problem.body_pairs().len(), problem.samples() + 1);

@@ -21,6 +21,14 @@
 //!
 //! [`rnea`] and [`rnea_adjoint`] take the number type `T` of [`crate::robot::lanes`]: `f64`, or the lanes
 //! of several samples computed side by side.
+//!
+//! Dependent bodies ([`crate::robot::model::DependentBody`], mimic joints): body `d` is a leaf of
+//! the tree on chain link `p_d`, with joint twist `S_d` and joint rates `qd_d = m qd_k`,
+//! `qdd_d = m qdd_k` (`m` its multiplier, `k` its master): `v_d = v_p + S_d qd_d`,
+//! `a_d = a_p + S_d qdd_d + (v_d × S_d) qd_d`, `f_d = I_d a_d + v_d ×* I_d v_d`. Its force loads every
+//! chain joint up to `p_d` (`F_i` sums it for `i <= p_d`), and its generalized force
+//! `tau_d = S_d · f_d` adds `m tau_d` to the master's torque (the mimic chain rule: the virtual
+//! work `tau_d dq_d = m tau_d dq_k`). Without dependent bodies every operation is the chain's.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
 
@@ -70,6 +78,39 @@ pub struct DynamicsData<T: Real = f64> {
     weighted_axes: Vec<Motion<T>>,
     adjoint_accelerations: Vec<Force<T>>,
     adjoint_velocities: Vec<Force<T>>,
+    /// The dependent bodies' `S_d`, inertias, `v_d`, `a_d`, momenta, net forces `f_d`, and the
+    /// adjoint's `W_d`, `A_d`, `B_d` (one entry per dependent body, as the chain's above).
+    dependents: Vec<DependentState<T>>,
+}
+
+/// The state of one dependent body in the recursion (see the module documentation).
+#[derive(Clone, Copy, Debug)]
+struct DependentState<T: Real> {
+    axis: Motion<T>,
+    inertia: WorldInertia<T>,
+    velocity: Motion<T>,
+    acceleration: Motion<T>,
+    momentum: Force<T>,
+    force: Force<T>,
+    weighted_axis: Motion<T>,
+    adjoint_acceleration: Force<T>,
+    adjoint_velocity: Force<T>,
+}
+
+impl<T: Real> DependentState<T> {
+    fn zero() -> Self {
+        DependentState {
+            axis: zeros(),
+            inertia: WorldInertia::zero(),
+            velocity: zeros(),
+            acceleration: zeros(),
+            momentum: zeros(),
+            force: zeros(),
+            weighted_axis: zeros(),
+            adjoint_acceleration: zeros(),
+            adjoint_velocity: zeros(),
+        }
+    }
 }
 
 impl<T: Real> DynamicsData<T> {
@@ -93,6 +134,7 @@ impl<T: Real> DynamicsData<T> {
             weighted_axes: vec![Motion::zeros(); n],
             adjoint_accelerations: vec![Force::zeros(); n],
             adjoint_velocities: vec![Force::zeros(); n],
+            dependents: vec![DependentState::zero(); model.dependents.len()],
         }
     }
 }
@@ -199,15 +241,42 @@ fn outward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, q: &[T]
         data.accelerations[i] = acceleration;
         data.momenta[i] = momentum;
     }
+    let n = model.dof();
+    for (d, body) in model.dependents.iter().enumerate() {
+        let (velocity_up, acceleration_up) = match body.parent {
+            Some(p) => (data.velocities[p], data.accelerations[p]),
+            None => (zeros(), spatial(&zeros(), &-splat_vector(&model.gravity))),
+        };
+        let (angular, linear) = data.kinematics.dependent_twists[d];
+        let axis = spatial(&angular, &linear);
+        let multiplier = splat::<T>(body.multiplier);
+        let (qd_d, qdd_d) = (qd[body.master] * multiplier, qdd[body.master] * multiplier);
+        let inertia = WorldInertia::new(&model.links[n + d].inertia, &data.kinematics.link_frames[n + d]);
+        let velocity = velocity_up + axis * qd_d;
+        let acceleration = acceleration_up + axis * qdd_d + cross_motion(&velocity, &axis) * qd_d;
+        let momentum = inertia.apply(&velocity);
+        let state = &mut data.dependents[d];
+        state.force = inertia.apply(&acceleration) + cross_force(&velocity, &momentum);
+        (state.axis, state.inertia, state.velocity, state.acceleration, state.momentum) = (axis, inertia, velocity, acceleration, momentum);
+    }
 }
 
-/// Inward iteration: joint forces `F_i` and torques `tau_i = S_i · F_i`.
-fn inward_pass<T: Real>(data: &mut DynamicsData<T>) {
+/// Inward iteration: joint forces `F_i` (with the forces of the dependent bodies on links
+/// `>= i`) and torques `tau_i = S_i · F_i`, then each master's `m_d S_d · f_d`.
+fn inward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>) {
     let mut joint_force: Force<T> = zeros();
     for i in (0..data.axes.len()).rev() {
         joint_force += data.link_forces[i];
+        for (body, state) in model.dependents.iter().zip(&data.dependents) {
+            if body.parent == Some(i) {
+                joint_force += state.force;
+            }
+        }
         data.joint_forces[i] = joint_force;
         data.tau[i] = data.axes[i].dot(&joint_force);
+    }
+    for (body, state) in model.dependents.iter().zip(&data.dependents) {
+        data.tau[body.master] += state.axis.dot(&state.force) * splat::<T>(body.multiplier);
     }
 }
 
@@ -215,7 +284,7 @@ fn inward_pass<T: Real>(data: &mut DynamicsData<T>) {
 pub fn rnea<'a, T: Real>(model: &RobotModel, data: &'a mut DynamicsData<T>, q: &[T], qd: &[T], qdd: &[T]) -> &'a DVector<T> {
     check_lengths(model, data, q, qd, qdd);
     outward_pass(model, data, q, qd, qdd);
-    inward_pass(data);
+    inward_pass(model, data);
     &data.tau
 }
 
@@ -296,13 +365,36 @@ fn position_derivatives(data: &mut DynamicsData, qd: &[f64]) {
 pub fn rnea_derivatives(model: &RobotModel, data: &mut DynamicsData, q: &[f64], qd: &[f64], qdd: &[f64]) {
     check_lengths(model, data, q, qd, qdd);
     outward_pass(model, data, q, qd, qdd);
-    inward_pass(data);
+    inward_pass(model, data);
+    if !model.dependents.is_empty() {
+        derivatives_by_adjoint(model, data, qd);
+        return;
+    }
     for (matrix, inertia) in data.spatial_inertias.iter_mut().zip(&data.inertias) {
         *matrix = inertia.matrix();
     }
     mass_matrix(data);
     velocity_derivatives(data, qd);
     position_derivatives(data, qd);
+}
+
+/// The derivatives of a model with dependent bodies, row by row: row `i` of each matrix is the
+/// adjoint sweep ([`rnea_adjoint`]) with the weights `e_i` (the tangent sweeps above are written
+/// for a serial chain).
+fn derivatives_by_adjoint(model: &RobotModel, data: &mut DynamicsData, qd: &[f64]) {
+    let n = model.dof();
+    let mut unit = vec![0.0; n];
+    let (mut row_q, mut row_qd, mut row_qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for i in 0..n {
+        unit[i] = 1.0;
+        rnea_adjoint(model, data, qd, &unit, &mut row_q, &mut row_qd, &mut row_qdd);
+        unit[i] = 0.0;
+        for j in 0..n {
+            data.dtau_dq[(i, j)] = row_q[j];
+            data.dtau_dqd[(i, j)] = row_qd[j];
+            data.dtau_dqdd[(i, j)] = row_qdd[j];
+        }
+    }
 }
 
 /// The vector-Jacobian products of the last [`rnea`] call on `data` (same `qd`): writes
@@ -322,6 +414,13 @@ pub fn rnea_derivatives(model: &RobotModel, data: &mut DynamicsData, q: &[f64], 
 /// `-S_k × a_{k-1} + u × (v_j - v_{k-1})` against the rigid carry; the carry of `W_j` and `f_j` cancels
 /// in `W_j · f_j` except for the part of `W_j` upstream of `k`, so with `R_k = sum_{j >= k} (B_j + v_j ×* A_j)`
 /// `dL/dq_k = (S_k ×* F_k) · W_{k-1} - P_k · (S_k × a_{k-1} + u × v_{k-1}) + R_k · u`.
+///
+/// A dependent body `d` on link `p` is a leaf of the tree with weight `m w_k` (its torque adds
+/// `m tau_d` to `tau_k`): `W_d = W_p + m w_k S_d`, and its `A_d`, `B_d` as a link's. Upstream
+/// joints `j <= p` move it as they move the links after `p` (rigidly, with the same `u`), so its
+/// terms join `P_j`, `Q_j`, `R_j` there; its own coordinate gets the formulas above with `k = d`
+/// (`P_d = A_d`, `F_d = f_d`), and the chain rule `q_d = m q_k + offset` adds `m` times them to
+/// the master's.
 #[allow(clippy::too_many_arguments)]
 pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd: &[T], weights: &[T], out_q: &mut [T], out_qd: &mut [T], out_qdd: &mut [T]) {
     let n = model.dof();
@@ -337,6 +436,13 @@ pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd:
         data.adjoint_accelerations[j] = inertia.apply(&weighted);
         data.adjoint_velocities[j] = -cross_force(&weighted, &data.momenta[j]) - inertia.apply(&cross_motion(velocity, &weighted));
     }
+    for (body, state) in model.dependents.iter().zip(data.dependents.iter_mut()) {
+        let upstream = body.parent.map_or(zeros(), |p| data.weighted_axes[p]);
+        let weighted = upstream + state.axis * (weights[body.master] * splat::<T>(body.multiplier));
+        state.weighted_axis = weighted;
+        state.adjoint_acceleration = state.inertia.apply(&weighted);
+        state.adjoint_velocity = -cross_force(&weighted, &state.momentum) - state.inertia.apply(&cross_motion(&state.velocity, &weighted));
+    }
     // Backward: P_k, Q_k, R_k and the products.
     let (mut p, mut q_adj, mut r): (Force<T>, Force<T>, Force<T>) = (zeros(), zeros(), zeros());
     for k in (0..n).rev() {
@@ -344,6 +450,14 @@ pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd:
         let velocity = &data.velocities[k];
         let a_j = &data.adjoint_accelerations[k];
         p += a_j;
+        for (body, state) in model.dependents.iter().zip(&data.dependents) {
+            if body.parent == Some(k) {
+                let qd_d = qd[body.master] * splat::<T>(body.multiplier);
+                p += state.adjoint_acceleration;
+                q_adj += state.adjoint_velocity + cross_force(&state.axis, &state.adjoint_acceleration) * qd_d;
+                r += state.adjoint_velocity + cross_force(&state.velocity, &state.adjoint_acceleration);
+            }
+        }
         q_adj += data.adjoint_velocities[k] + cross_force(axis, &p) * qd[k];
         out_qdd[k] = axis.dot(&p);
         if k == 0 {
@@ -360,6 +474,34 @@ pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd:
         let u = -cross_motion(axis, v_up);
         out_qd[k] = axis.dot(&q_adj) + u.dot(&p);
         out_q[k] = cross_force(axis, &data.joint_forces[k]).dot(w_up) - p.dot(&(cross_motion(axis, a_up) + cross_motion(&u, v_up))) + r.dot(&u);
+    }
+    if !model.dependents.is_empty() {
+        dependent_adjoints(model, data, qd, out_q, out_qd, out_qdd);
+    }
+}
+
+/// The dependent bodies' own coordinates in [`rnea_adjoint`]: `dL/dq_d`, `dL/dqd_d`, `dL/dqdd_d`
+/// by the chain's formulas with `k = d` (a leaf: `P_d = A_d`, `F_d = f_d`,
+/// `R_d = B_d + v_d ×* A_d`, `Q_d = B_d + qd_d S_d ×* A_d`), times `m`, added to the master's.
+fn dependent_adjoints<T: Real>(model: &RobotModel, data: &DynamicsData<T>, qd: &[T], out_q: &mut [T], out_qd: &mut [T], out_qdd: &mut [T]) {
+    let gravity = spatial(&zeros(), &-splat_vector(&model.gravity));
+    for (body, state) in model.dependents.iter().zip(&data.dependents) {
+        let multiplier = splat::<T>(body.multiplier);
+        let qd_d = qd[body.master] * multiplier;
+        let (axis, p) = (&state.axis, &state.adjoint_acceleration);
+        let (v_up, a_up, w_up) = match body.parent {
+            Some(up) => (data.velocities[up], data.accelerations[up], data.weighted_axes[up]),
+            None => (zeros(), gravity, zeros()),
+        };
+        let u = -cross_motion(axis, &v_up);
+        let q_adj = state.adjoint_velocity + cross_force(axis, p) * qd_d;
+        let r = state.adjoint_velocity + cross_force(&state.velocity, p);
+        let d_qdd = axis.dot(p);
+        let d_qd = axis.dot(&q_adj) + u.dot(p);
+        let d_q = cross_force(axis, &state.force).dot(&w_up) - p.dot(&(cross_motion(axis, &a_up) + cross_motion(&u, &v_up))) + r.dot(&u);
+        out_q[body.master] += d_q * multiplier;
+        out_qd[body.master] += d_qd * multiplier;
+        out_qdd[body.master] += d_qdd * multiplier;
     }
 }
 

@@ -22,12 +22,19 @@ pub struct KinematicsData<T: Real = f64> {
     /// every link `i >= j` with angular velocity `angular` and origin velocity `linear`
     /// (revolute: `(a, p × a)` for axis `a` through point `p`; prismatic: `(0, a)`).
     pub joint_twists: Vec<(Vector3<T>, Vector3<T>)>,
+    /// World-frame unit twist `S_d` of each dependent body's own joint (its link,
+    /// `link_frames[n + d]`, moves with `S_d` times `multiplier * qd_master`).
+    pub dependent_twists: Vec<(Vector3<T>, Vector3<T>)>,
 }
 
 impl<T: Real> KinematicsData<T> {
     pub fn new(model: &RobotModel) -> Self {
-        let n = model.dof();
-        KinematicsData { link_frames: vec![Frame::identity(); n], joint_twists: vec![(Vector3::zeros(), Vector3::zeros()); n] }
+        let (n, d) = (model.dof(), model.dependents.len());
+        KinematicsData {
+            link_frames: vec![Frame::identity(); model.link_count()],
+            joint_twists: vec![(Vector3::zeros(), Vector3::zeros()); n],
+            dependent_twists: vec![(Vector3::zeros(), Vector3::zeros()); d],
+        }
     }
 
     /// Writes the frames and twists of each lane into the one-sample workspace of that lane
@@ -36,7 +43,6 @@ impl<T: Real> KinematicsData<T> {
         assert_eq!(out.len(), T::LANES, "split_lanes: one workspace per lane");
         for (i, frame) in self.link_frames.iter().enumerate() {
             let (rotation, translation) = (frame.rotation.matrix(), &frame.translation.vector);
-            let (angular, linear) = &self.joint_twists[i];
             for (lane, data) in out.iter_mut().enumerate() {
                 let lane_frame = &mut data.link_frames[i];
                 // Lane `lane` of a rotation matrix is one.
@@ -45,8 +51,22 @@ impl<T: Real> KinematicsData<T> {
                 }
                 for k in 0..3 {
                     lane_frame.translation.vector[k] = translation[k].extract(lane);
+                }
+            }
+        }
+        for (i, (angular, linear)) in self.joint_twists.iter().enumerate() {
+            for (lane, data) in out.iter_mut().enumerate() {
+                for k in 0..3 {
                     data.joint_twists[i].0[k] = angular[k].extract(lane);
                     data.joint_twists[i].1[k] = linear[k].extract(lane);
+                }
+            }
+        }
+        for (i, (angular, linear)) in self.dependent_twists.iter().enumerate() {
+            for (lane, data) in out.iter_mut().enumerate() {
+                for k in 0..3 {
+                    data.dependent_twists[i].0[k] = angular[k].extract(lane);
+                    data.dependent_twists[i].1[k] = linear[k].extract(lane);
                 }
             }
         }
@@ -57,6 +77,26 @@ impl KinematicsData {
     /// The world pose of link `i` (its frame with the rotation as a unit quaternion).
     pub fn link_pose(&self, i: usize) -> Isometry3<f64> {
         pose_of(&self.link_frames[i])
+    }
+
+    /// Calls `f(joint, angular, linear)` for every joint that moves link `link`, with the world
+    /// twist the link gets per unit speed of that joint (the link's geometric Jacobian, column by
+    /// column): `S_j` for the chain joints `j` up to the link (or up to a dependent body's parent),
+    /// and `multiplier * S_d` for a dependent body's master (after them; a master that is also
+    /// among them is called twice, the two parts add).
+    #[inline]
+    pub fn for_each_link_twist(&self, model: &RobotModel, link: usize, mut f: impl FnMut(usize, &Vector3<f64>, &Vector3<f64>)) {
+        let motion = model.link_motion(link);
+        if let Some(last) = motion.rigid_through {
+            for joint in 0..=last {
+                let (angular, linear) = &self.joint_twists[joint];
+                f(joint, angular, linear);
+            }
+        }
+        if let Some((d, master, multiplier)) = motion.mimic {
+            let (angular, linear) = &self.dependent_twists[d];
+            f(master, &(angular * multiplier), &(linear * multiplier));
+        }
     }
 }
 
@@ -100,33 +140,51 @@ fn rotate_about<T: Real>(rotation: &mut Matrix3<T>, axis: &Unit<Vector3<f64>>, c
     }
 }
 
-/// Fills `data.link_frames` and `data.joint_twists` for joint positions `q`:
-/// `T_i = T_{i-1} * placement_i * motion_i(q_i)`.
+/// One joint of the composition: moves `(rotation, translation)` from the parent link frame to
+/// the joint's child link frame at coordinate `q`, and returns the joint's world twist.
+#[inline(always)]
+fn joint_step<T: Real>(joint: &Joint, rotation: &mut Matrix3<T>, translation: &mut Vector3<T>, q: T) -> (Vector3<T>, Vector3<T>) {
+    *translation += *rotation * splat_vector::<T>(&joint.placement.translation.vector);
+    if joint.placement.rotation != UnitQuaternion::identity() {
+        *rotation *= splat_matrix::<T>(joint.placement.rotation.to_rotation_matrix().matrix());
+    }
+    let coordinate = coordinate_axis(&joint.axis);
+    let axis = match coordinate {
+        Some((k, sign)) => rotation.column(k) * splat::<T>(sign),
+        None => *rotation * splat_vector::<T>(joint.axis.as_ref()),
+    };
+    match joint.joint_type {
+        JointType::Revolute => {
+            rotate_about(rotation, &joint.axis, coordinate, q);
+            // The axis is fixed by the joint's own rotation, and it passes through the origin.
+            (axis, translation.cross(&axis))
+        }
+        JointType::Prismatic => {
+            *translation += axis * q;
+            (zeros(), axis)
+        }
+    }
+}
+
+/// Fills `data.link_frames`, `data.joint_twists` and `data.dependent_twists` for joint positions
+/// `q`: `T_i = T_{i-1} * placement_i * motion_i(q_i)`, then each dependent body's
+/// `T_{n+d} = T_{p_d} * placement_d * motion_d(multiplier q_master + offset)`.
 pub fn forward_kinematics<T: Real>(model: &RobotModel, data: &mut KinematicsData<T>, q: &[T]) {
     assert_eq!(q.len(), model.dof(), "forward_kinematics: q has the wrong length");
     let mut rotation: Matrix3<T> = identity();
     let mut translation: Vector3<T> = zeros();
     for (i, joint) in model.joints.iter().enumerate() {
-        translation += rotation * splat_vector::<T>(&joint.placement.translation.vector);
-        if joint.placement.rotation != UnitQuaternion::identity() {
-            rotation *= splat_matrix::<T>(joint.placement.rotation.to_rotation_matrix().matrix());
-        }
-        let coordinate = coordinate_axis(&joint.axis);
-        let axis = match coordinate {
-            Some((k, sign)) => rotation.column(k) * splat::<T>(sign),
-            None => rotation * splat_vector::<T>(joint.axis.as_ref()),
-        };
-        match joint.joint_type {
-            JointType::Revolute => {
-                rotate_about(&mut rotation, &joint.axis, coordinate, q[i]);
-                // The axis is fixed by the joint's own rotation, and it passes through the origin.
-                data.joint_twists[i] = (axis, translation.cross(&axis));
-            }
-            JointType::Prismatic => {
-                translation += axis * q[i];
-                data.joint_twists[i] = (zeros(), axis);
-            }
-        }
+        data.joint_twists[i] = joint_step(joint, &mut rotation, &mut translation, q[i]);
         data.link_frames[i] = Frame::from_parts(Translation3::from(translation), Rotation3::from_matrix_unchecked(rotation));
+    }
+    let n = model.dof();
+    for (d, body) in model.dependents.iter().enumerate() {
+        let (mut rotation, mut translation): (Matrix3<T>, Vector3<T>) = match body.parent {
+            Some(p) => (*data.link_frames[p].rotation.matrix(), data.link_frames[p].translation.vector),
+            None => (identity(), zeros()),
+        };
+        let q_d = q[body.master] * splat::<T>(body.multiplier) + splat::<T>(body.offset);
+        data.dependent_twists[d] = joint_step(&body.joint, &mut rotation, &mut translation, q_d);
+        data.link_frames[n + d] = Frame::from_parts(Translation3::from(translation), Rotation3::from_matrix_unchecked(rotation));
     }
 }

@@ -4,6 +4,12 @@
 //! (as Pinocchio keeps `Model` apart from `Data`). Frames: link `i` is the child of joint `i`;
 //! its frame is the joint frame moved by the joint coordinate,
 //! `T_i = T_{i-1} * placement_i * motion_i(q_i)`, with `T_{-1}` the base frame (identity).
+//!
+//! Dependent bodies (URDF mimic joints off the chain whose master is a chain joint, such as the
+//! second finger of a gripper): body `d` hangs from chain link `p_d` (or the base) by its own
+//! joint, whose coordinate is `multiplier * q_master + offset`; its frame is
+//! `T_{n+d} = T_{p_d} * placement_d * motion_d(q_d)`. Its link is `links[n + d]`, after the chain's,
+//! so that every collision check takes its bodies like any link's.
 
 use nalgebra::{Isometry3, Matrix3, Point3, Unit, Vector3};
 
@@ -60,20 +66,100 @@ pub struct Link {
     pub bodies: Vec<ConvexBody>,
 }
 
-/// A serial manipulator: `joints[i]` moves `links[i]`.
+/// A body whose joint follows a chain joint (URDF mimic semantics): its joint coordinate is
+/// `q_d = multiplier * q_master + offset`, so `qd_d = multiplier * qd_master` and
+/// `qdd_d = multiplier * qdd_master`. Its link (mass properties, collision bodies) is
+/// `RobotModel::links[n + d]`.
+#[derive(Clone, Debug)]
+pub struct DependentBody {
+    /// The mimic joint: placement in the parent link frame, axis, type (its limits are not used:
+    /// the master's limits are narrowed to hold them, by the robot's importer).
+    pub joint: Joint,
+    /// The chain link whose frame holds the joint; `None`: the base frame.
+    pub parent: Option<usize>,
+    /// The chain joint it follows.
+    pub master: usize,
+    pub multiplier: f64,
+    pub offset: f64,
+}
+
+impl DependentBody {
+    /// The joint coordinate `multiplier * q_master + offset`.
+    pub fn position(&self, q_master: f64) -> f64 {
+        self.multiplier * q_master + self.offset
+    }
+}
+
+/// A serial manipulator: `joints[i]` moves `links[i]` (`i < n`); dependent body `d` moves
+/// `links[n + d]`.
 #[derive(Clone, Debug)]
 pub struct RobotModel {
     pub name: String,
     pub joints: Vec<Joint>,
     pub links: Vec<Link>,
+    /// Bodies that follow chain joints (empty for a plain serial chain).
+    pub dependents: Vec<DependentBody>,
     /// Gravitational acceleration in the base frame (m/s^2), e.g. `(0, 0, -9.81)`.
     pub gravity: Vector3<f64>,
+}
+
+/// How a link moves with the joints: rigidly with every chain joint up to `rigid_through`
+/// (`None`: none), and, for a dependent body, also with its own joint (twist `S_d`), whose speed
+/// is `multiplier * qd_master`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinkMotion {
+    pub rigid_through: Option<usize>,
+    /// `(dependent index, master joint, multiplier)`.
+    pub mimic: Option<(usize, usize, f64)>,
 }
 
 impl RobotModel {
     /// Number of joints `n`.
     pub fn dof(&self) -> usize {
         self.joints.len()
+    }
+
+    /// Number of links: the chain's `n`, then one per dependent body.
+    pub fn link_count(&self) -> usize {
+        self.links.len()
+    }
+
+    /// The dependent body that moves link `link`, if it is not a chain link.
+    pub fn dependent_of_link(&self, link: usize) -> Option<&DependentBody> {
+        link.checked_sub(self.dof()).map(|d| &self.dependents[d])
+    }
+
+    /// Which joints move link `link` (see [`LinkMotion`]).
+    pub fn link_motion(&self, link: usize) -> LinkMotion {
+        match link.checked_sub(self.dof()) {
+            None => LinkMotion { rigid_through: Some(link), mimic: None },
+            Some(d) => {
+                let body = &self.dependents[d];
+                LinkMotion { rigid_through: body.parent, mimic: Some((d, body.master, body.multiplier)) }
+            }
+        }
+    }
+
+    /// Checks the dependent bodies against the chain: one link each after the chain's, parents
+    /// and masters that are chain joints, finite multipliers and offsets.
+    pub fn check(&self) -> Result<(), String> {
+        let n = self.dof();
+        if self.links.len() != n + self.dependents.len() {
+            return Err(format!("{} links for {n} joints and {} dependent bodies", self.links.len(), self.dependents.len()));
+        }
+        for body in &self.dependents {
+            let name = &body.joint.name;
+            if body.parent.is_some_and(|p| p >= n) {
+                return Err(format!("dependent body {name:?}: parent link {:?} is not a chain link", body.parent));
+            }
+            if body.master >= n {
+                return Err(format!("dependent body {name:?}: master joint {} is not a chain joint", body.master));
+            }
+            if !(body.multiplier.is_finite() && body.offset.is_finite()) {
+                return Err(format!("dependent body {name:?}: multiplier and offset must be finite"));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -107,6 +193,7 @@ pub fn park3r() -> RobotModel {
             box_link("link2", 30.0, Vector3::new(0.5, 0.1, 0.1), Vector3::new(0.25, 0.0, 0.0)),
             box_link("link3", 20.0, Vector3::new(0.5, 0.1, 0.1), Vector3::new(0.25, 0.0, 0.0)),
         ],
+        dependents: Vec::new(),
         gravity: Vector3::new(0.0, 0.0, -9.81),
     }
 }

@@ -175,7 +175,12 @@ impl<'a> Certifier<'a> {
 
     /// Bound on the rate of change of the pair's distance over `[ta, tb]`.
     fn pair_speed(&self, pair: &BodyPair, ta: f64, tb: f64) -> f64 {
-        let joints = &self.problem.model.joints;
+        let model = &self.problem.model;
+        let joints = &model.joints;
+        let n = model.dof();
+        if pair.link >= n || matches!(pair.other, PairOther::Body { link, .. } if link >= n) {
+            return self.pair_speed_with_dependents(pair, ta, tb);
+        }
         let (first, link, body) = match pair.other {
             PairOther::Obstacle(_) => (0, pair.link, pair.body),
             PairOther::Body { link, body } => (pair.link + 1, link, body),
@@ -188,6 +193,62 @@ impl<'a> Certifier<'a> {
                 JointType::Revolute => self.reach[link][body] + self.lengths[j + 1..=link].iter().sum::<f64>(),
             };
             speed += v * arm;
+        }
+        speed
+    }
+
+    /// [`Self::pair_speed`] of a pair with a dependent body: each body's speed relative to the
+    /// links both move with rigidly (the chain joints up to the lower of their rigid parts).
+    fn pair_speed_with_dependents(&self, pair: &BodyPair, ta: f64, tb: f64) -> f64 {
+        match pair.other {
+            PairOther::Obstacle(_) => self.body_speed(pair.link, pair.body, None, ta, tb),
+            PairOther::Body { link, body } => {
+                let model = &self.problem.model;
+                let common = match (model.link_motion(pair.link).rigid_through, model.link_motion(link).rigid_through) {
+                    (Some(a), Some(b)) => Some(a.min(b)),
+                    _ => None,
+                };
+                self.body_speed(pair.link, pair.body, common, ta, tb) + self.body_speed(link, body, common, ta, tb)
+            }
+        }
+    }
+
+    /// Bound on the speed of every point of body `body` of link `link` relative to chain link
+    /// `after` (`None`: the world) over `[ta, tb]`: each rigid chain joint `j > after` at most
+    /// `|qd_j|` times the point's distance from its axis (`reach + lengths`), and a dependent
+    /// body's own joint `|m qd_master|` times the body's reach from it (revolute; 1 if prismatic).
+    fn body_speed(&self, link: usize, body: usize, after: Option<usize>, ta: f64, tb: f64) -> f64 {
+        let model = &self.problem.model;
+        let motion = model.link_motion(link);
+        let reach = self.reach[link][body];
+        // The distance of a dependent body's origin from its parent link's origin.
+        let own_length = match model.dependent_of_link(link) {
+            None => 0.0,
+            Some(d) => {
+                let t = d.joint.placement.translation.vector.norm();
+                match d.joint.joint_type {
+                    JointType::Revolute => t,
+                    JointType::Prismatic => t + d.multiplier.abs() * self.full.row(d.master).iter().fold(0.0f64, |m, c| m.max(c.abs())) + d.offset.abs(),
+                }
+            }
+        };
+        let mut speed = 0.0;
+        if let Some(last) = motion.rigid_through {
+            let first = after.map_or(0, |a| a + 1);
+            for j in first..=last {
+                let arm = match model.joints[j].joint_type {
+                    JointType::Prismatic => 1.0,
+                    JointType::Revolute => reach + own_length + self.lengths[j + 1..=last].iter().sum::<f64>(),
+                };
+                speed += self.joint_speed(j, ta, tb) * arm;
+            }
+        }
+        if let Some((d, master, multiplier)) = motion.mimic {
+            let arm = match model.dependents[d].joint.joint_type {
+                JointType::Prismatic => 1.0,
+                JointType::Revolute => reach,
+            };
+            speed += multiplier.abs() * self.joint_speed(master, ta, tb) * arm;
         }
         speed
     }
