@@ -149,7 +149,7 @@ def _robot_line(problem: Problem) -> str | None:
     if problem.urdf is None:
         return None
     arm = problem.urdf.load()
-    bodies = sum(len(b) for b in arm.bodies)
+    bodies = sum(len(b) for b in arm.link_bodies_info)
     return (f"robot {arm.name!r} from {arm.file}: {arm.base} -> {arm.tip}, {arm.dof} joints, {bodies} collision "
             f"polytopes (<= {arm.max_vertices} vertices each, containing their geometry), max inflation "
             f"{1000 * arm.max_inflation:.2f} mm; {len(problem.self_collision_pairs())} self-collision link pairs"

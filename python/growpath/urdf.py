@@ -22,11 +22,24 @@ Links rigidly attached
     the tip is ``panda_hand`` or ``panda_link8``, are closed by default: ``locked_joints =
     {"panda_finger_joint1": 0.04}`` opens them). A locked mimic joint follows its master,
     ``q = multiplier q_master + offset`` (the Panda's ``panda_finger_joint2``); it cannot be
-    given a value of its own, and a master on the chain is refused. Masses, centres of mass and inertias are merged by
+    given a value of its own. Masses, centres of mass and inertias are merged by
     the parallel-axis theorem; collision elements are all kept. Links above the base and the
     group of the base itself are fixed to the world; they carry no dynamics, and their
     collision geometry is reported in ``base_bodies`` (not part of the native model; problem
     files check it against the obstacles once, see ``growpath.problem``).
+Mimic joints of chain joints: dependent bodies
+    A mimic joint off the chain whose master is a chain joint (the Panda's
+    ``panda_finger_joint2`` when the tip is ``panda_leftfinger``; the mimicking knuckles of a
+    Robotiq-type gripper) moves its child link, and the links fixed or locked below it, as a
+    *dependent body* of the native model (``dependents``; native links ``n, n + 1, ...`` after
+    the chain's): its joint coordinate is ``multiplier q_master + offset``, its pose, inertia
+    (in the RNEA, the master's torque gets ``multiplier`` times the mimic joint's generalized
+    force) and collision bodies move with the master. The master's position limits are
+    narrowed so that the mimic joint stays within its own (``lower``/``upper``; a mimic whose
+    limits leave the master no value is refused). Refused, one line each: a mimic joint whose
+    master is itself a mimic joint of a chain joint (a mimic of a mimic), a mimic joint below
+    another dependent body, a ``locked_joints`` value for such a mimic joint, and a mimic joint
+    on the chain.
 Inertials
     ``<inertial><origin xyz rpy>`` places the centre of mass at ``xyz`` and rotates the inertia
     tensor: ``I_link = R(rpy) I R(rpy)^T``. A link without ``<inertial>`` is massless.
@@ -118,6 +131,38 @@ class BodyInfo:
 
 
 @dataclass(frozen=True, eq=False)
+class DependentLink:
+    """A dependent body: the child group of a mimic joint whose master is a chain joint (see the
+    module docstring). ``placement`` (4x4) is the mimic joint's frame in the frame of moving
+    group ``parent`` (-1: the base group), ``axis`` its unit axis; its coordinate is
+    ``multiplier q[master] + offset``. ``mass``, ``com``, ``inertia``, ``bodies``,
+    ``bodies_info`` and ``links`` as a chain group's, in its own frame."""
+
+    joint: str
+    joint_type: str
+    parent: int
+    master: int
+    multiplier: float
+    offset: float
+    placement: np.ndarray
+    axis: np.ndarray
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+    bodies: tuple[dict, ...] = field(repr=False)
+    bodies_info: tuple[BodyInfo, ...] = field(repr=False)
+    links: tuple[str, ...] = ()
+
+    def native(self) -> dict:
+        """The dict of ``growpath._core.Robot.serial_chain``'s ``dependents``."""
+        return {"name": self.joint, "joint_type": self.joint_type, "placement": self.placement.tolist(),
+                "axis": self.axis.tolist(), "parent": self.parent, "master": self.master,
+                "multiplier": self.multiplier, "offset": self.offset, "mass": self.mass,
+                "com": self.com.tolist(), "inertia": self.inertia.tolist(),
+                "bodies": [native_spec(b) for b in self.bodies]}
+
+
+@dataclass(frozen=True, eq=False)
 class UrdfRobot:
     """A serial chain read from a URDF, in the arrays of ``growpath._core.Robot.serial_chain``.
 
@@ -128,7 +173,9 @@ class UrdfRobot:
     its frame, ``bodies[i]`` its collision bodies as body spec dicts (see the module docstring) and
     ``bodies_info[i]`` what they came from. ``locked_joints`` are the joints off the chain,
     held at ``locked_positions``. ``link_frames`` holds, for every link below the base, its
-    group (-1: the base group) and its pose in that group's frame. Gravity is in the base frame.
+    group (-1: the base group; ``dof + d``: dependent body ``d``) and its pose in that group's
+    frame. ``dependents`` are the bodies that follow chain joints (mimic joints, native links
+    ``dof, dof + 1, ...``). Gravity is in the base frame.
     """
 
     file: str
@@ -156,15 +203,21 @@ class UrdfRobot:
     max_vertices: int
     base_bodies_info: tuple[BodyInfo, ...] = field(default=(), repr=False)  #: what each base body came from
     link_frames: tuple[tuple[str, int, np.ndarray], ...] = field(default=(), repr=False)  #: (link, group, pose in the group frame)
+    dependents: tuple[DependentLink, ...] = ()  #: bodies that follow chain joints (mimic joints)
 
     @property
     def dof(self) -> int:
         return len(self.joint_names)
 
     @property
+    def link_bodies_info(self) -> tuple[tuple[BodyInfo, ...], ...]:
+        """``bodies_info`` of every native link: the chain's, then the dependent bodies'."""
+        return tuple(self.bodies_info) + tuple(d.bodies_info for d in self.dependents)
+
+    @property
     def max_inflation(self) -> float:
         """The largest inflation of any collision body of the moving links (m)."""
-        return max((b.inflation for link in self.bodies_info for b in link), default=0.0)
+        return max((b.inflation for link in self.link_bodies_info for b in link), default=0.0)
 
     def build(self):
         """The native model, ``growpath._core.Robot`` (built once; it is immutable)."""
@@ -181,20 +234,25 @@ class UrdfRobot:
             self.masses.tolist(), self.coms.tolist(), self.inertias.tolist(),
             [[native_spec(b) for b in link] for link in self.bodies],
             self.gravity.tolist(),
+            [d.native() for d in self.dependents],
         )
 
     def self_collision_pairs(self, disabled: "set[frozenset[str]] | None" = None) -> list[tuple[int, int]]:
         """The pairs (a, b), a < b, of moving groups checked for self-collision: every pair that
-        is not adjacent on the chain (b > a + 1) and that both have collision bodies, except
+        is not adjacent on the chain (b > a + 1; a dependent body ``dof + d`` is adjacent to its
+        parent group) and that both have collision bodies, except
         those the SRDF's ``disabled`` link pairs rule out. A group is its chain link with the
         links folded into it, so SRDF names of folded links map to their moving parent; a group
         pair is left out only if *every* pair of its collision-bearing URDF links is disabled
         (a folded link's own disable entry cannot switch off the check of its parent's bodies)."""
         disabled = disabled or set()
-        geometry = [sorted({b.link for b in link}) for link in self.bodies_info]
+        geometry = [sorted({b.link for b in link}) for link in self.link_bodies_info]
+        parent = list(range(-1, self.dof - 1)) + [d.parent for d in self.dependents]
         pairs = []
-        for a in range(self.dof):
-            for b in range(a + 2, self.dof):
+        for a in range(len(geometry)):
+            for b in range(a + 1, len(geometry)):
+                if parent[b] == a or parent[a] == b:
+                    continue
                 if not geometry[a] or not geometry[b]:
                     continue
                 if all(frozenset((x, y)) in disabled for x in geometry[a] for y in geometry[b]):
@@ -209,9 +267,10 @@ class UrdfRobot:
             "plane_margin": PLANE_MARGIN,
             "max_inflation": self.max_inflation,
             "bodies": [
-                {"joint": self.joint_names[i], "link": b.link, "element": b.element, "kind": b.kind,
+                {"joint": joint, "link": b.link, "element": b.element, "kind": b.kind,
                  "method": b.method, "vertices": b.vertices, "inflation": b.inflation}
-                for i, link in enumerate(self.bodies_info) for b in link
+                for joint, link in zip(list(self.joint_names) + [d.joint for d in self.dependents],
+                                       self.link_bodies_info) for b in link
             ],
         }
 
@@ -368,6 +427,7 @@ class _Loader:
         self.file, self.package_dirs, self.max_vertices = file, package_dirs, max_vertices
         self.folder = os.path.dirname(file)
         self.locked_request = dict(locked or {})
+        self.dependent_joints: list[str] = []
 
     def fail(self, element: str, what: str) -> UrdfError:
         return UrdfError(self.file, element, what)
@@ -473,11 +533,14 @@ class _Loader:
         if not moving:
             raise self.fail("<robot>", f"the chain {base!r} -> {tip!r} has no moving joint")
 
-        # Groups: every link gets (group index, pose in the group frame); -1 = base group.
+        # Groups: every link gets (group index, pose in the group frame); -1 = base group,
+        # n + d = dependent body d (the child of a mimic joint of a chain joint).
         on_chain = set(moving)
+        n = len(moving)
         group_of: dict[str, tuple[int, np.ndarray]] = {base: (-1, np.eye(4))}
         placements = [None] * len(moving)
         locked, locked_at = [], []
+        mimics = []  # (joint, parent group, placement, master index, multiplier, offset)
         stack = [base]
         while stack:
             parent = stack.pop()
@@ -488,6 +551,10 @@ class _Loader:
                     i = moving.index(jname)
                     placements[i] = pose @ self.origin(jname)
                     group_of[j.child] = (i, np.eye(4))
+                elif j.type != "fixed" and j.mimic is not None and j.mimic.joint in on_chain:
+                    mimic = self.dependent_mimic(jname, g, n, moving)
+                    mimics.append((jname, g, pose @ self.origin(jname)) + mimic)
+                    group_of[j.child] = (n + len(mimics) - 1, np.eye(4))
                 elif j.type == "fixed":
                     group_of[j.child] = (g, pose @ self.origin(jname))
                 else:
@@ -502,7 +569,6 @@ class _Loader:
                 stack.append(j.child)
 
         self.check_locked_request(on_chain, group_of)
-        n = len(moving)
         types, axes, lower, upper, velocity, effort = [], [], [], [], [], []
         for name in moving:
             j = self.joints[name]
@@ -524,15 +590,19 @@ class _Loader:
                 if not (np.isnan(value) or value >= 0.0):
                     raise self.fail(self.where("joint", name), f"<limit> {key} must be >= 0 (got {value!r})")
                 target.append(value)
+        for jname, _, _, master, multiplier, offset in mimics:
+            lower[master], upper[master] = self.narrowed_limits(jname, moving[master], lower[master], upper[master],
+                                                                multiplier, offset)
 
         masses, coms, inertias = np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3))
-        members: list[list[tuple[str, np.ndarray]]] = [[] for _ in range(n + 1)]
+        groups = n + len(mimics)
+        members: list[list[tuple[str, np.ndarray]]] = [[] for _ in range(groups + 1)]
         for link, (g, pose) in group_of.items():
             members[g].append((link, pose))
         for g in range(n):
             masses[g], coms[g], inertias[g] = self.merged_inertia(members[g])
         bodies, infos = [], []
-        for g in range(-1, n):
+        for g in range(-1, groups):
             bs, inf = [], []
             for link, pose in sorted(members[g], key=lambda m: self.lines["link", m[0]]):
                 for b, i in self.collision_bodies(link, pose):
@@ -549,18 +619,76 @@ class _Loader:
             a.setflags(write=False)
             return a
 
+        def in_file_order(g):
+            return tuple(sorted((m[0] for m in members[g]), key=lambda l: self.lines["link", l]))
+
+        dependents = []
+        for d, (jname, parent_group, placement, master, multiplier, offset) in enumerate(mimics):
+            mass, com, inertia = self.merged_inertia(members[n + d])
+            kind = "prismatic" if self.joints[jname].type == "prismatic" else "revolute"
+            dependents.append(DependentLink(
+                joint=jname, joint_type=kind, parent=parent_group, master=master, multiplier=multiplier,
+                offset=offset, placement=frozen(placement), axis=frozen(self.axis(jname)), mass=float(mass),
+                com=frozen(com), inertia=frozen(inertia), bodies=bodies[n + d], bodies_info=infos[n + d],
+                links=in_file_order(n + d)))
+        bodies, infos = bodies[:n], infos[:n]
+
         return UrdfRobot(
             file=self.file, name=self.robot_name, base=base, tip=tip, joint_names=tuple(moving),
             joint_types=tuple(types), placements=frozen(placements), axes=frozen(axes),
             lower=frozen(lower), upper=frozen(upper), velocity=frozen(velocity), effort=frozen(effort),
             masses=frozen(masses), coms=frozen(coms), inertias=frozen(inertias), bodies=tuple(bodies),
             bodies_info=tuple(infos),
-            group_links=tuple(tuple(sorted((m[0] for m in members[g]), key=lambda l: self.lines["link", l])) for g in range(n)),
+            group_links=tuple(in_file_order(g) for g in range(n)),
             locked_joints=tuple(locked), locked_positions=tuple(locked_at), base_bodies=base_bodies, gravity=frozen(gravity),
             max_vertices=self.max_vertices, base_bodies_info=base_info,
             link_frames=tuple((link, g, frozen(pose)) for link, (g, pose) in
                               sorted(group_of.items(), key=lambda item: self.lines["link", item[0]])),
+            dependents=tuple(dependents),
         )
+
+    # ---- mimic joints of chain joints ------------------------------------------------------
+
+    def dependent_mimic(self, name: str, parent_group: int, n: int, moving: list) -> tuple[int, float, float]:
+        """``(master index, multiplier, offset)`` of a mimic joint whose master is a chain joint,
+        which becomes a dependent body; refused below another dependent body, as a floating or
+        planar joint, or with a locked value."""
+        j = self.joints[name]
+        where = self.where("joint", name)
+        if name in self.locked_request:
+            raise LockedJointError(self.file, name, f"is a mimic joint of the chain joint {j.mimic.joint!r}: it "
+                                   f"moves with it (q = multiplier q_{j.mimic.joint} + offset) and takes no value")
+        if j.type not in ("revolute", "continuous", "prismatic"):
+            raise self.fail(where, f"a {j.type} mimic joint of the chain joint {j.mimic.joint!r} is not supported")
+        if parent_group >= n:
+            raise self.fail(where, f"mimic joint below the mimic joint {self.group_joint(parent_group - n)!r}'s link: "
+                            "a dependent body on a dependent body is not supported")
+        multiplier = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
+        offset = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
+        if not (np.isfinite(multiplier) and np.isfinite(offset)):
+            raise self.fail(where, f"<mimic> multiplier and offset must be finite (got {multiplier!r}, {offset!r})")
+        self.dependent_joints.append(name)
+        return moving.index(j.mimic.joint), multiplier, offset
+
+    def group_joint(self, d: int) -> str:
+        return self.dependent_joints[d]
+
+    def narrowed_limits(self, name: str, master: str, lo: float, hi: float, multiplier: float, offset: float):
+        """The master's limits narrowed so that the mimic joint ``name`` stays within its own."""
+        mlo, mhi = self.joint_limits(name)
+        if multiplier == 0.0:
+            if not mlo <= offset <= mhi:
+                raise self.fail(self.where("joint", name), f"mimic joint at its offset {offset!r}, outside its "
+                                f"limits [{mlo!r}, {mhi!r}]")
+            return lo, hi
+        a, b = (mlo - offset) / multiplier, (mhi - offset) / multiplier
+        if multiplier < 0.0:
+            a, b = b, a
+        new_lo, new_hi = max(lo, a), min(hi, b)
+        if not new_lo <= new_hi:
+            raise self.fail(self.where("joint", name), f"mimic joint's limits [{mlo!r}, {mhi!r}] leave its master "
+                            f"{master!r} no value within [{lo!r}, {hi!r}]")
+        return float(new_lo), float(new_hi)
 
     # ---- locked joints ---------------------------------------------------------------------
 
@@ -590,8 +718,8 @@ class _Loader:
             if master not in self.joints:
                 raise self.fail(self.where("joint", name), f"<mimic> names an unknown joint {master!r}")
             if master in on_chain:
-                raise self.fail(self.where("joint", name), f"mimic joint off the chain follows the chain joint "
-                                f"{master!r}: not supported (its link would move with that joint)")
+                raise self.fail(self.where("joint", following[-1]), f"mimic joint follows {name!r}, a mimic joint of "
+                                f"the chain joint {master!r}: a mimic of a mimic joint is not supported")
             if master in following:
                 raise self.fail(self.where("joint", name), "mimic joints follow each other in a cycle")
             multiplier = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)

@@ -88,7 +88,7 @@ RESTARTS = 8
 
 def _frames(arm) -> dict[str, tuple[int, np.ndarray]]:
     """Each link that moves with the chain: (moving link index, pose in that link's frame)."""
-    return {link: (group, np.asarray(pose)) for link, group, pose in arm.link_frames if group >= 0}
+    return {link: (group, np.asarray(pose)) for link, group, pose in arm.link_frames if 0 <= group < arm.dof}
 
 
 def pose_positions(parser, value, field: str, arm, q_start, initial=None) -> tuple[np.ndarray, PoseGoal]:
