@@ -103,7 +103,8 @@ def test_bad_locked_joints(locked, joint, message):
 
 
 def test_mimic_offset_multiplier_and_chain_master(tmp_path):
-    """A mimic joint off the chain at multiplier q + offset; one following a chain joint is refused."""
+    """A mimic joint off the chain at multiplier q + offset; one following a chain joint is a
+    dependent body (tests/test_mimic_joints.py) that moves with it."""
     def robot(master):
         return textwrap.dedent(f"""\
             <robot name="m">
@@ -124,7 +125,15 @@ def test_mimic_offset_multiplier_and_chain_master(tmp_path):
     with pytest.raises(LockedJointError, match=r"puts its mimic joint 'follow' at -1.09"):
         load_urdf(file, tip="a", locked_joints={"slide": 0.6})
     file.write_text(robot("j1"))
-    with pytest.raises(UrdfError, match="follows the chain joint 'j1': not supported"):
+    arm = load_urdf(file, tip="a")
+    (follow,) = arm.dependents
+    assert (follow.joint, follow.parent, follow.master, follow.multiplier, follow.offset) == ("follow", 0, 0, -2.0, 0.1)
+    assert "follow" not in arm.locked_joints and frames_of(arm)["c"][0] == arm.dof  # its own group
+    # its position limits [-1, 1] narrow j1's to (q + 0.1) / -2 in [-1, 1]: [-0.45, 0.55]
+    assert arm.lower[0] == pytest.approx(-0.45) and arm.upper[0] == pytest.approx(0.55)
+    with pytest.raises(UrdfError, match="a mimic of a mimic joint is not supported"):
+        file.write_text(robot("j1").replace("</robot>", """<link name="d"/><joint name="again" type="prismatic">
+            <parent link="a"/><child link="d"/><axis xyz="0 0 1"/><mimic joint="follow"/></joint></robot>"""))
         load_urdf(file, tip="a")
 
 

@@ -185,7 +185,7 @@ impl PyPlanner {
             return Err(PyValueError::new_err(format!("need time > 0, knot_intervals >= {}, samples >= 1", growpath::path::spline::MIN_KNOT_INTERVALS)));
         }
         let bodies: Vec<usize> = robot.model.links.iter().map(|l| l.bodies.len()).collect();
-        let body_pairs = bodies.iter().sum::<usize>() * obstacles.len() + self_collision_pairs.iter().filter(|&&(a, b)| a < b && b < n).map(|&(a, b)| bodies[a] * bodies[b]).sum::<usize>();
+        let body_pairs = bodies.iter().sum::<usize>() * obstacles.len() + self_collision_pairs.iter().filter(|&&(a, b)| a < b && b < bodies.len()).map(|&(a, b)| bodies[a] * bodies[b]).sum::<usize>();
         let sizes = ProblemSizes { dof: n, knot_intervals, samples, body_pairs, combinations: 1, parallel: 1, constrained: constraints.is_some() || free_start.is_some() || free_goal.is_some() };
         check_memory(&sizes, memory_available()).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let obstacles = obstacles
@@ -196,9 +196,10 @@ impl PyPlanner {
             })
             .collect::<PyResult<Vec<_>>>()?;
         let limits = ActuatorLimits { torque: torque_limit, velocity: velocity_limit, jerk: jerk_limit };
+        let links = robot.model.link_count();
         for &(a, b) in &self_collision_pairs {
-            if !(a < b && b < n) {
-                return Err(PyValueError::new_err(format!("self_collision_pairs: ({a}, {b}) is not a pair of link indices a < b < {n}")));
+            if !(a < b && b < links) {
+                return Err(PyValueError::new_err(format!("self_collision_pairs: ({a}, {b}) is not a pair of link indices a < b < {links}")));
             }
         }
         let constraints = match constraints {
