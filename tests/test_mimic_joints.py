@@ -175,42 +175,15 @@ def test_the_dependent_body_loads_the_master_and_the_arm():
     assert tau[7] - static[7] == pytest.approx(2 * finger_mass, rel=1e-9)
 
 
-def test_a_finger_tip_problem_plans_certifies_and_holds_the_margin(tmp_path):
-    """The Panda with the tip on the left finger (8 joints, the right finger a dependent body)
-    opens its gripper from 0.01 m to 0.04 m on its way over a shelf: the constrained solve
-    converges, the certificate proves the margin, and Coal's distances at 2 kHz (the right
-    finger's bodies among them) stay above it less 0.1 mm."""
+def test_a_finger_tip_problem_plans_certifies_and_holds_the_margin():
+    """examples/panda_gripper_opening.toml: the Panda with the tip on the left finger (8 joints,
+    the right finger a dependent body) opens its gripper from 0.01 m to 0.04 m on its way over a
+    table past a shelf: the constrained solve converges, the certificate proves the margin, and
+    Coal's distances at 2 kHz (the right finger's bodies among them) stay above it less 0.1 mm."""
     import growpath
     from growpath.problem import load_problem
 
-    file = tmp_path / "finger.toml"
-    file.write_text(textwrap.dedent(f"""\
-        [robot]
-        urdf_package = "example-robot-data"
-        urdf = "robots/panda_description/urdf/panda.urdf"
-        srdf = "robots/panda_description/srdf/panda.srdf"
-        base = "panda_link0"
-        tip = "panda_leftfinger"
-        max_vertices = 24
-        self_collision = true
-        [motion]
-        time = 2.0
-        [motion.start]
-        position = [-1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785, 0.01]
-        [motion.goal]
-        position = [1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785, 0.04]
-        [path]
-        knot_intervals = 8
-        samples = 48
-        [limits]
-        jerk = [3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 100.0]
-        [[obstacles]]
-        name = "shelf"
-        box = {{ centre = [0.55, 0.0, 0.2], size = [0.25, 0.3, 0.4] }}
-        seeds = [[0.0, 0.0, 0.1]]
-        [constraints]
-        clearance = 0.01
-        """))
+    file = os.path.join(os.path.dirname(__file__), "..", "examples", "panda_gripper_opening.toml")
     problem = load_problem(file)
     assert problem.dof == 8
     result = growpath.global_search(problem)

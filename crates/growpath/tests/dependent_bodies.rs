@@ -85,6 +85,7 @@ fn exact_gradient_with_a_dependent_body_matches_central_differences() {
     assert_eq!(value, evaluate(&problem, &x, weight, &mut ws));
     assert!(value.obstacle > 0.0);
     let worst = worst_error(&x, &gradient, |y| evaluate(&problem, y, weight, &mut ws).total);
+    println!("J: largest relative gradient error {worst:e}");
     assert!(worst < 1e-6, "largest relative gradient error {worst:e}");
 }
 
@@ -102,6 +103,7 @@ fn augmented_gradient_with_a_dependent_body_matches_central_differences() {
     let value = evaluate_augmented(&problem, &x, &terms, &mut ws, Some(&mut gradient), None);
     assert!(value.total > value.dynamic);
     let worst = worst_error(&x, &gradient, |y| evaluate_augmented(&problem, y, &terms, &mut ws, None, None).total);
+    println!("augmented Lagrangian: largest relative gradient error {worst:e}");
     assert!(worst < 1e-6, "largest relative gradient error {worst:e}");
 }
 
