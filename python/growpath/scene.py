@@ -222,17 +222,22 @@ class Scene:
         """Per path, the collision bodies' poses at the samples: (l+1, bodies, 4, 4)."""
         return self.link_poses[path][:, self.body_link]
 
+    @property
+    def tip_link(self) -> int:
+        """The chain's last link (the links of dependent bodies come after it)."""
+        return self.robot.dof - 1
+
     @cached_property
     def tip_point(self) -> np.ndarray:
         """The tip in the last link's frame (see the module docstring)."""
-        last = self.n_links - 1
+        last = self.tip_link
         vertices = np.vstack([b.vertices for b, link in zip(self.bodies, self.body_link) if link == last])
         far = vertices[:, 0] >= vertices[:, 0].max() - 1e-9 * max(1.0, abs(vertices[:, 0].max()))
         return vertices[far].mean(axis=0)
 
     def tip_trace(self, path: int) -> np.ndarray:
         """The tip in world coordinates at the samples of a path: (l+1, 3)."""
-        T = self.link_poses[path][:, -1]
+        T = self.link_poses[path][:, self.tip_link]
         return np.einsum("mij,j->mi", T[:, :3, :3], self.tip_point) + T[:, :3, 3]
 
     def sigma(self, path: int) -> np.ndarray:

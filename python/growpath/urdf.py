@@ -136,7 +136,8 @@ class DependentLink:
     module docstring). ``placement`` (4x4) is the mimic joint's frame in the frame of moving
     group ``parent`` (-1: the base group), ``axis`` its unit axis; its coordinate is
     ``multiplier q[master] + offset``. ``mass``, ``com``, ``inertia``, ``bodies``,
-    ``bodies_info`` and ``links`` as a chain group's, in its own frame."""
+    ``bodies_info`` as a chain group's, in its own frame; ``links`` its URDF links, the mimic
+    joint's child first."""
 
     joint: str
     joint_type: str
@@ -155,7 +156,7 @@ class DependentLink:
 
     def native(self) -> dict:
         """The dict of ``growpath._core.Robot.serial_chain``'s ``dependents``."""
-        return {"name": self.joint, "joint_type": self.joint_type, "placement": self.placement.tolist(),
+        return {"name": self.joint, "link": self.links[0] if self.links else self.joint, "joint_type": self.joint_type, "placement": self.placement.tolist(),
                 "axis": self.axis.tolist(), "parent": self.parent, "master": self.master,
                 "multiplier": self.multiplier, "offset": self.offset, "mass": self.mass,
                 "com": self.com.tolist(), "inertia": self.inertia.tolist(),
@@ -630,7 +631,7 @@ class _Loader:
                 joint=jname, joint_type=kind, parent=parent_group, master=master, multiplier=multiplier,
                 offset=offset, placement=frozen(placement), axis=frozen(self.axis(jname)), mass=float(mass),
                 com=frozen(com), inertia=frozen(inertia), bodies=bodies[n + d], bodies_info=infos[n + d],
-                links=in_file_order(n + d)))
+                links=(self.joints[jname].child,) + tuple(l for l in in_file_order(n + d) if l != self.joints[jname].child)))
         bodies, infos = bodies[:n], infos[:n]
 
         return UrdfRobot(

@@ -31,7 +31,7 @@ impl PyRobot {
     /// polytopes, spheres, capsules and cylinders (see growth_function).
     ///
     /// `dependents`: bodies that follow a chain joint (mimic joints), each a dict with "name"
-    /// (the joint's), "joint_type", "placement" (4x4, in the frame of chain link "parent", -1 for
+    /// (the joint's), optional "link" (the link's name, default the joint's), "joint_type", "placement" (4x4, in the frame of chain link "parent", -1 for
     /// the base), "axis", "master" (chain joint index), "multiplier", "offset", "mass", "com",
     /// "inertia" and "bodies" (its frame); they become links n, n + 1, ... after the chain's.
     #[staticmethod]
@@ -147,7 +147,11 @@ fn dependent_body(spec: &Bound<'_, PyDict>, d: usize) -> PyResult<(DependentBody
     for (b, spec) in get("bodies")?.try_iter()?.enumerate() {
         bodies.push(body_spec(&spec?, &format!("{what}, body {b}"))?);
     }
-    Ok((body, Link { name, inertia, bodies }))
+    let link_name = match spec.get_item("link")? {
+        Some(link) => link.extract()?,
+        None => name,
+    };
+    Ok((body, Link { name: link_name, inertia, bodies }))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
