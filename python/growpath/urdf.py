@@ -36,7 +36,8 @@ Mimic joints of chain joints: dependent bodies
     (in the RNEA, the master's torque gets ``multiplier`` times the mimic joint's generalized
     force) and collision bodies move with the master. The master's position limits are
     narrowed so that the mimic joint stays within its own (``lower``/``upper``; a mimic whose
-    limits leave the master no value is refused). Refused, one line each: a mimic joint whose
+    limits leave the master no value is refused); its velocity and effort limits are not used
+    (the master's are). Refused, one line each: a mimic joint whose
     master is itself a mimic joint of a chain joint (a mimic of a mimic), a mimic joint below
     another dependent body, a ``locked_joints`` value for such a mimic joint, and a mimic joint
     on the chain.

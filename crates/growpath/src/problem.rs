@@ -131,8 +131,12 @@ pub struct BodyPair {
 
 impl PlanningProblem {
     /// `knot_intervals` is `k` (>= 3), `samples` is `l` (>= 1): the cost is evaluated at
-    /// `t_m = m T / l`, `m = 0..l`. Panics on sizes that do not match the model.
+    /// `t_m = m T / l`, `m = 0..l`. Panics on sizes that do not match the model, and on a model
+    /// whose dependent bodies do not fit its chain (`RobotModel::check`).
     pub fn new(model: RobotModel, obstacles: Vec<Obstacle>, start: BoundaryState, goal: BoundaryState, limits: ActuatorLimits, time: f64, knot_intervals: usize, samples: usize) -> Self {
+        if let Err(e) = model.check() {
+            panic!("robot model {:?}: {e}", model.name);
+        }
         let n = model.dof();
         for (what, len) in [
             ("start position", start.position.len()),
