@@ -24,7 +24,8 @@ PANDA = os.path.join(ERD, "robots/panda_description/urdf/panda.urdf")
 SRDF = os.path.join(ERD, "robots/panda_description/srdf/panda.srdf")
 
 #: Three revolute chain joints; a revolute mimic of j3 (multiplier -1.5, offset 0.2) on link a,
-#: before its master, with a box; a prismatic mimic of j2 on the base; links with inertias.
+#: before its master, with a box; on it (as a Robotiq inner finger on its knuckle) a revolute
+#: mimic of j1 (0.7, -0.1) with a fixed pad; a prismatic mimic of j2 on the base; inertias.
 SYNTHETIC = """\
 <robot name="mimics">
   <link name="base"/>
@@ -37,6 +38,11 @@ SYNTHETIC = """\
   <link name="knuckle"><inertial><origin xyz="0.05 0.03 0.02" rpy="0.3 0 0.1"/><mass value="0.7"/>
     <inertia ixx="0.004" ixy="0.0005" ixz="0" iyy="0.003" iyz="0" izz="0.005"/></inertial>
     <collision><origin xyz="0.05 0 0"/><geometry><box size="0.1 0.02 0.02"/></geometry></collision></link>
+  <link name="tipfinger"><inertial><origin xyz="0.03 0 0.01"/><mass value="0.4"/>
+    <inertia ixx="0.001" ixy="0" ixz="0.0001" iyy="0.002" iyz="0" izz="0.0015"/></inertial>
+    <collision><origin xyz="0.03 0 0"/><geometry><box size="0.06 0.02 0.02"/></geometry></collision></link>
+  <link name="pad"><inertial><origin xyz="0.01 0 0"/><mass value="0.1"/>
+    <inertia ixx="0.0001" ixy="0" ixz="0" iyy="0.0001" iyz="0" izz="0.0001"/></inertial></link>
   <link name="slider"><inertial><origin xyz="0 0.02 0"/><mass value="0.9"/>
     <inertia ixx="0.002" ixy="0" ixz="0" iyy="0.002" iyz="0" izz="0.002"/></inertial></link>
   <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><origin xyz="0 0 0.1"/>
@@ -48,6 +54,10 @@ SYNTHETIC = """\
   <joint name="knuckle_joint" type="revolute"><parent link="a"/><child link="knuckle"/>
     <origin xyz="0.05 0.1 0.2" rpy="0.4 -0.3 0.2"/><axis xyz="1 0.2 0"/>
     <limit lower="-2" upper="2" effort="10" velocity="2"/><mimic joint="j3" multiplier="-1.5" offset="0.2"/></joint>
+  <joint name="tip_joint" type="revolute"><parent link="knuckle"/><child link="tipfinger"/>
+    <origin xyz="0.1 0 0" rpy="0 0.3 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="10" velocity="2"/><mimic joint="j1" multiplier="0.7" offset="-0.1"/></joint>
+  <joint name="pad_joint" type="fixed"><parent link="tipfinger"/><child link="pad"/><origin xyz="0.06 0 0"/></joint>
   <joint name="slider_joint" type="prismatic"><parent link="base"/><child link="slider"/>
     <origin xyz="0.3 0 0"/><axis xyz="0 0.6 0.8"/>
     <limit lower="-1" upper="1" effort="10" velocity="2"/><mimic joint="j2" multiplier="0.5"/></joint>
@@ -63,7 +73,7 @@ def synthetic(tmp_path_factory):
 
 
 def cases(synthetic):
-    return [(PANDA, "panda_link0", "panda_leftfinger", ["panda_rightfinger"]), (synthetic, "base", "c", ["knuckle", "slider"])]
+    return [(PANDA, "panda_link0", "panda_leftfinger", ["panda_rightfinger"]), (synthetic, "base", "c", ["knuckle", "slider", "tipfinger"])]
 
 
 def full_state(arm, model, q):
@@ -220,10 +230,6 @@ def test_bad_mimic_joints_give_one_line(tmp_path):
     error = bad(tmp_path, leaf + """<joint name="mm" type="revolute"><parent link="a"/><child link="x"/>
         <axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="knuckle_joint"/></joint>""")
     assert "<joint name='mm'" in str(error) and "a mimic of a mimic joint is not supported" in str(error)
-    # a mimic joint of a chain joint below another dependent body
-    error = bad(tmp_path, leaf + """<joint name="below" type="revolute"><parent link="knuckle"/><child link="x"/>
-        <axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="j1"/></joint>""")
-    assert "<joint name='below'" in str(error) and "a dependent body on a dependent body is not supported" in str(error)
     # a mimic whose limits leave its master no value
     error = bad(tmp_path, leaf + """<joint name="narrow" type="revolute"><parent link="a"/><child link="x"/>
         <axis xyz="1 0 0"/><limit lower="5" upper="6" effort="1" velocity="1"/><mimic joint="j1"/></joint>""")
@@ -241,11 +247,24 @@ def test_bad_mimic_joints_give_one_line(tmp_path):
     assert "mimic joints on the chain are not supported" in str(error)
 
 
-def test_the_masters_limits_keep_the_mimic_within_its_own(tmp_path):
-    file = tmp_path / "m.urdf"
-    file.write_text(SYNTHETIC)
-    arm = load_urdf(file, tip="c")
-    # knuckle = -1.5 j3 + 0.2 in [-2, 2] -> j3 in [-1.2, 1.4667]; slider = 0.5 j2 in [-1, 1] -> j2 as is
+def test_a_dependent_body_on_a_dependent_body(synthetic):
+    """The fingertip hangs from the knuckle (itself a dependent body): its parent is the
+    knuckle's native link, the fixed pad is folded into it, and the SRDF-free self-collision
+    pairs leave out the adjacent knuckle."""
+    arm = load_urdf(synthetic, tip="c")
+    names = [d.joint for d in arm.dependents]
+    knuckle, tip = names.index("knuckle_joint"), names.index("tip_joint")
+    assert arm.dependents[tip].parent == arm.dof + knuckle and arm.dependents[tip].links == ("tipfinger", "pad")
+    # the only collision bodies are the knuckle's and the fingertip's, which are adjacent
+    assert [len(b) for b in arm.build().link_bodies()] == [0, 0, 0] + [1 if n in ("knuckle_joint", "tip_joint") else 0 for n in names]
+    assert arm.self_collision_pairs() == []
+
+
+def test_the_masters_limits_keep_the_mimic_within_its_own(synthetic):
+    arm = load_urdf(synthetic, tip="c")
+    # knuckle = -1.5 j3 + 0.2 in [-2, 2] -> j3 in [-1.2, 1.4667]; slider = 0.5 j2 in [-1, 1] -> j2 in
+    # [-2, 2]; tip = 0.7 j1 - 0.1 in [-3, 3] leaves j1's [-3, 3]
+    assert (arm.lower[0], arm.upper[0]) == (-3.0, 3.0)
     assert arm.lower[2] == pytest.approx(-1.2) and arm.upper[2] == pytest.approx(2.2 / 1.5)
     assert (arm.lower[1], arm.upper[1]) == (-2.0, 2.0)
 

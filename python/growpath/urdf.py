@@ -37,10 +37,10 @@ Mimic joints of chain joints: dependent bodies
     force) and collision bodies move with the master. The master's position limits are
     narrowed so that the mimic joint stays within its own (``lower``/``upper``; a mimic whose
     limits leave the master no value is refused); its velocity and effort limits are not used
-    (the master's are). Refused, one line each: a mimic joint whose
-    master is itself a mimic joint of a chain joint (a mimic of a mimic), a mimic joint below
-    another dependent body, a ``locked_joints`` value for such a mimic joint, and a mimic joint
-    on the chain.
+    (the master's are). A dependent body may hang from another one (a Robotiq-type gripper's
+    inner finger on its outer knuckle). Refused, one line each: a mimic joint whose master is
+    itself a mimic joint of a chain joint (a mimic of a mimic), a floating or planar one, a
+    ``locked_joints`` value for such a mimic joint, and a mimic joint on the chain.
 Inertials
     ``<inertial><origin xyz rpy>`` places the centre of mass at ``xyz`` and rotates the inertia
     tensor: ``I_link = R(rpy) I R(rpy)^T``. A link without ``<inertial>`` is massless.
@@ -135,7 +135,7 @@ class BodyInfo:
 class DependentLink:
     """A dependent body: the child group of a mimic joint whose master is a chain joint (see the
     module docstring). ``placement`` (4x4) is the mimic joint's frame in the frame of moving
-    group ``parent`` (-1: the base group), ``axis`` its unit axis; its coordinate is
+    group ``parent`` (-1: the base group; ``dof + e``: dependent body ``e``), ``axis`` its unit axis; its coordinate is
     ``multiplier q[master] + offset``. ``mass``, ``com``, ``inertia``, ``bodies``,
     ``bodies_info`` as a chain group's, in its own frame; ``links`` its URDF links, the mimic
     joint's child first."""
@@ -429,7 +429,6 @@ class _Loader:
         self.file, self.package_dirs, self.max_vertices = file, package_dirs, max_vertices
         self.folder = os.path.dirname(file)
         self.locked_request = dict(locked or {})
-        self.dependent_joints: list[str] = []
 
     def fail(self, element: str, what: str) -> UrdfError:
         return UrdfError(self.file, element, what)
@@ -653,8 +652,8 @@ class _Loader:
 
     def dependent_mimic(self, name: str, parent_group: int, n: int, moving: list) -> tuple[int, float, float]:
         """``(master index, multiplier, offset)`` of a mimic joint whose master is a chain joint,
-        which becomes a dependent body; refused below another dependent body, as a floating or
-        planar joint, or with a locked value."""
+        which becomes a dependent body (on a chain link, the base, or another dependent body);
+        refused as a floating or planar joint, or with a locked value."""
         j = self.joints[name]
         where = self.where("joint", name)
         if name in self.locked_request:
@@ -662,18 +661,11 @@ class _Loader:
                                    f"moves with it (q = multiplier q_{j.mimic.joint} + offset) and takes no value")
         if j.type not in ("revolute", "continuous", "prismatic"):
             raise self.fail(where, f"a {j.type} mimic joint of the chain joint {j.mimic.joint!r} is not supported")
-        if parent_group >= n:
-            raise self.fail(where, f"mimic joint below the mimic joint {self.group_joint(parent_group - n)!r}'s link: "
-                            "a dependent body on a dependent body is not supported")
         multiplier = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
         offset = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
         if not (np.isfinite(multiplier) and np.isfinite(offset)):
             raise self.fail(where, f"<mimic> multiplier and offset must be finite (got {multiplier!r}, {offset!r})")
-        self.dependent_joints.append(name)
         return moving.index(j.mimic.joint), multiplier, offset
-
-    def group_joint(self, d: int) -> str:
-        return self.dependent_joints[d]
 
     def narrowed_limits(self, name: str, master: str, lo: float, hi: float, multiplier: float, offset: float):
         """The master's limits narrowed so that the mimic joint ``name`` stays within its own."""

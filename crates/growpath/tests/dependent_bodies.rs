@@ -1,6 +1,6 @@
 //! Dependent bodies (mimic joints of chain joints) in the objective: the paper's arm with a
 //! "finger" on link 2 that follows joint 3 (`q = -0.8 q_3 + 0.3`), whose box meets the
-//! obstacles and link 1; the exact gradients of `J` (obstacle and self-collision terms) and of
+//! obstacles and link 1, and a "fingertip" on the finger that follows joint 2; the exact gradients of `J` (obstacle and self-collision terms) and of
 //! the augmented Lagrangian (clearance and torque constraints) against central differences, and
 //! the clearance certificate of a path with it.
 
@@ -27,10 +27,23 @@ fn with_finger(knot_intervals: usize, samples: usize) -> PlanningProblem {
         inertia: Inertia::homogeneous_box(8.0, half * 2.0, centre),
         bodies: vec![ConvexBody::cuboid(&Isometry3::translation(centre.x, centre.y, centre.z), &half, Point3::from(centre))],
     });
+    // A fingertip on the finger (link 3) following joint 2: a dependent body on a dependent body.
+    let placement = Isometry3::from_parts(Translation3::new(0.4, 0.0, 0.02), UnitQuaternion::from_euler_angles(-0.2, 0.1, 0.4));
+    let joint = Joint { name: "fingertip".into(), joint_type: JointType::Revolute, placement, axis: Unit::new_normalize(Vector3::new(0.1, 1.0, 0.3)), lower: f64::NEG_INFINITY, upper: f64::INFINITY };
+    model.dependents.push(DependentBody { joint, parent: Some(3), master: 1, multiplier: 1.3, offset: -0.2 });
+    let (centre, half) = (Vector3::new(0.1, 0.0, 0.0), Vector3::new(0.1, 0.03, 0.03));
+    model.links.push(Link {
+        name: "fingertip".into(),
+        inertia: Inertia::homogeneous_box(3.0, half * 2.0, centre),
+        bodies: vec![ConvexBody::cuboid(&Isometry3::translation(centre.x, centre.y, centre.z), &half, Point3::from(centre))],
+    });
     model.check().unwrap();
     let problem = rebuild(problem);
-    problem.with_self_collision(vec![(0, 3), (2, 3)])
+    problem.with_self_collision(SELF_PAIRS.to_vec())
 }
+
+/// Self-collision pairs: link 1 and link 3 against the finger, links 1 and 2 against the fingertip.
+const SELF_PAIRS: [(usize, usize); 4] = [(0, 3), (2, 3), (0, 4), (1, 4)];
 
 /// The problem made anew from its parts (the body pairs follow the model's links).
 fn rebuild(p: PlanningProblem) -> PlanningProblem {
@@ -66,6 +79,7 @@ fn the_finger_is_checked_against_obstacles_and_links() {
     let pairs = problem.body_pairs();
     assert!(pairs.iter().any(|p| p.link == finger && matches!(p.other, PairOther::Obstacle(_))));
     assert!(pairs.iter().any(|p| matches!(p.other, PairOther::Body { link, .. } if link == finger)));
+    assert!(pairs.iter().any(|p| p.link == finger + 1 && matches!(p.other, PairOther::Obstacle(_))));
     // The finger changes J_d (its mass loads the joints) and J_o (it meets an obstacle).
     let x = perturbed_guess(&problem);
     let plain = paper_example(12, 60);
@@ -119,7 +133,7 @@ fn the_certificate_finds_the_finger_on_a_colliding_path_and_proves_a_clear_one()
     clear.obstacles.clear();
     clear.start.position = vec![0.0, -0.3, -0.6];
     clear.goal.position = vec![0.5, 0.3, -0.9];
-    let clear = rebuild(clear).with_self_collision(vec![(0, 3), (2, 3)]).with_constraints(Some(HardConstraints { clearance: 0.01, ..HardConstraints::default() }));
+    let clear = rebuild(clear).with_self_collision(SELF_PAIRS.to_vec()).with_constraints(Some(HardConstraints { clearance: 0.01, ..HardConstraints::default() }));
     let x = initial_guess(clear.space(), &clear.start, &clear.goal, clear.samples());
     let certificate = certify(&clear, &x, &CertifyOptions::default());
     assert!(certificate.certified && certificate.min_clearance > 0.0, "{certificate:?}");

@@ -77,11 +77,22 @@ fn coordinate_axis_chain(rng: &mut Rng) -> RobotModel {
 }
 
 /// A random chain with dependent bodies (mimic joints) of every kind: a master after, at and
-/// before its body's parent link, a body on the base, revolute and prismatic, random placements,
+/// before its body's parent link, a body on the base, bodies on dependent bodies (two deep:
+/// links 7 and 12 are dependent bodies 0 and 5), revolute and prismatic, random placements,
 /// axes, multipliers, offsets and inertias.
 fn mimic_chain(rng: &mut Rng) -> RobotModel {
     let mut model = random_chain(rng);
-    for (k, (joint_type, parent, master)) in [(JointType::Revolute, Some(3), 5), (JointType::Prismatic, Some(6), 6), (JointType::Revolute, None, 1), (JointType::Revolute, Some(4), 2), (JointType::Prismatic, Some(0), 3)].into_iter().enumerate() {
+    let kinds = [
+        (JointType::Revolute, Some(3), 5),
+        (JointType::Prismatic, Some(6), 6),
+        (JointType::Revolute, None, 1),
+        (JointType::Revolute, Some(4), 2),
+        (JointType::Prismatic, Some(0), 3),
+        (JointType::Revolute, Some(7), 4),
+        (JointType::Prismatic, Some(12), 6),
+        (JointType::Revolute, Some(9), 0),
+    ];
+    for (k, (joint_type, parent, master)) in kinds.into_iter().enumerate() {
         let placement = Isometry3::from_parts(Translation3::from(rng.vector(-0.3, 0.3)), rng.rotation());
         let joint = Joint { name: format!("mimic{k}"), joint_type, placement, axis: rng.unit_vector(), lower: f64::NEG_INFINITY, upper: f64::INFINITY };
         model.dependents.push(DependentBody { joint, parent, master, multiplier: rng.uniform(-2.0, 2.0), offset: rng.uniform(-0.5, 0.5) });
@@ -89,7 +100,7 @@ fn mimic_chain(rng: &mut Rng) -> RobotModel {
         model.links.push(Link { name: format!("mimic_link{k}"), inertia, bodies: vec![] });
     }
     model.check().unwrap();
-    model.name = "random7 with 5 dependent bodies".to_string();
+    model.name = "random7 with 8 dependent bodies".to_string();
     model
 }
 

@@ -22,13 +22,14 @@
 //! [`rnea`] and [`rnea_adjoint`] take the number type `T` of [`crate::robot::lanes`]: `f64`, or the lanes
 //! of several samples computed side by side.
 //!
-//! Dependent bodies ([`crate::robot::model::DependentBody`], mimic joints): body `d` is a leaf of
-//! the tree on chain link `p_d`, with joint twist `S_d` and joint rates `qd_d = m qd_k`,
-//! `qdd_d = m qdd_k` (`m` its multiplier, `k` its master): `v_d = v_p + S_d qd_d`,
-//! `a_d = a_p + S_d qdd_d + (v_d × S_d) qd_d`, `f_d = I_d a_d + v_d ×* I_d v_d`. Its force loads every
-//! chain joint up to `p_d` (`F_i` sums it for `i <= p_d`), and its generalized force
-//! `tau_d = S_d · f_d` adds `m tau_d` to the master's torque (the mimic chain rule: the virtual
-//! work `tau_d dq_d = m tau_d dq_k`). Without dependent bodies every operation is the chain's.
+//! Dependent bodies ([`crate::robot::model::DependentBody`], mimic joints): body `d` is a node of
+//! the tree on link `p_d` (a chain link or an earlier dependent body), with joint twist `S_d` and
+//! joint rates `qd_d = m qd_k`, `qdd_d = m qdd_k` (`m` its multiplier, `k` its master):
+//! `v_d = v_p + S_d qd_d`, `a_d = a_p + S_d qdd_d + (v_d × S_d) qd_d`, `f_d = I_d a_d + v_d ×* I_d v_d`.
+//! Its joint transmits `F_d = f_d + sum of its children's F`, which loads its parent (every chain
+//! joint up to the chain link it hangs from), and its generalized force `tau_d = S_d · F_d` adds
+//! `m tau_d` to the master's torque (the mimic chain rule: the virtual work
+//! `tau_d dq_d = m tau_d dq_k`). Without dependent bodies every operation is the chain's.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
 
@@ -92,9 +93,17 @@ struct DependentState<T: Real> {
     acceleration: Motion<T>,
     momentum: Force<T>,
     force: Force<T>,
+    /// `F_d`: its own force and its children's.
+    joint_force: Force<T>,
     weighted_axis: Motion<T>,
     adjoint_acceleration: Force<T>,
     adjoint_velocity: Force<T>,
+    /// The adjoint's subtree sums `P_d`, `Q_d`, `R_d` (see `rnea_adjoint`).
+    subtree_p: Force<T>,
+    subtree_q: Force<T>,
+    subtree_r: Force<T>,
+    /// `dL/dq_d`, `dL/dqd_d`, `dL/dqdd_d` of its own coordinate (before the chain rule).
+    products: [T; 3],
 }
 
 impl<T: Real> DependentState<T> {
@@ -106,9 +115,14 @@ impl<T: Real> DependentState<T> {
             acceleration: zeros(),
             momentum: zeros(),
             force: zeros(),
+            joint_force: zeros(),
             weighted_axis: zeros(),
             adjoint_acceleration: zeros(),
             adjoint_velocity: zeros(),
+            subtree_p: zeros(),
+            subtree_q: zeros(),
+            subtree_r: zeros(),
+            products: [T::zero(); 3],
         }
     }
 }
@@ -244,7 +258,8 @@ fn outward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, q: &[T]
     let n = model.dof();
     for (d, body) in model.dependents.iter().enumerate() {
         let (velocity_up, acceleration_up) = match body.parent {
-            Some(p) => (data.velocities[p], data.accelerations[p]),
+            Some(p) if p < n => (data.velocities[p], data.accelerations[p]),
+            Some(p) => (data.dependents[p - n].velocity, data.dependents[p - n].acceleration),
             None => (zeros(), spatial(&zeros(), &-splat_vector(&model.gravity))),
         };
         let (angular, linear) = data.kinematics.dependent_twists[d];
@@ -261,22 +276,33 @@ fn outward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, q: &[T]
     }
 }
 
-/// Inward iteration: joint forces `F_i` (with the forces of the dependent bodies on links
-/// `>= i`) and torques `tau_i = S_i · F_i`, then each master's `m_d S_d · f_d`.
+/// Inward iteration: the dependent bodies' joint forces `F_d` (children first), the chain's
+/// joint forces `F_i` (with the `F_d` of the dependent bodies on links `>= i`) and torques
+/// `tau_i = S_i · F_i`, then each master's `m_d S_d · F_d`.
 fn inward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>) {
+    let n = data.axes.len();
+    for state in data.dependents.iter_mut() {
+        state.joint_force = state.force;
+    }
+    for (d, body) in model.dependents.iter().enumerate().rev() {
+        if let Some(e) = body.parent.and_then(|p| p.checked_sub(n)) {
+            let force = data.dependents[d].joint_force;
+            data.dependents[e].joint_force += force;
+        }
+    }
     let mut joint_force: Force<T> = zeros();
-    for i in (0..data.axes.len()).rev() {
+    for i in (0..n).rev() {
         joint_force += data.link_forces[i];
         for (body, state) in model.dependents.iter().zip(&data.dependents) {
             if body.parent == Some(i) {
-                joint_force += state.force;
+                joint_force += state.joint_force;
             }
         }
         data.joint_forces[i] = joint_force;
         data.tau[i] = data.axes[i].dot(&joint_force);
     }
     for (body, state) in model.dependents.iter().zip(&data.dependents) {
-        data.tau[body.master] += state.axis.dot(&state.force) * splat::<T>(body.multiplier);
+        data.tau[body.master] += state.axis.dot(&state.joint_force) * splat::<T>(body.multiplier);
     }
 }
 
@@ -415,12 +441,13 @@ fn derivatives_by_adjoint(model: &RobotModel, data: &mut DynamicsData, qd: &[f64
 /// in `W_j · f_j` except for the part of `W_j` upstream of `k`, so with `R_k = sum_{j >= k} (B_j + v_j ×* A_j)`
 /// `dL/dq_k = (S_k ×* F_k) · W_{k-1} - P_k · (S_k × a_{k-1} + u × v_{k-1}) + R_k · u`.
 ///
-/// A dependent body `d` on link `p` is a leaf of the tree with weight `m w_k` (its torque adds
-/// `m tau_d` to `tau_k`): `W_d = W_p + m w_k S_d`, and its `A_d`, `B_d` as a link's. Upstream
-/// joints `j <= p` move it as they move the links after `p` (rigidly, with the same `u`), so its
-/// terms join `P_j`, `Q_j`, `R_j` there; its own coordinate gets the formulas above with `k = d`
-/// (`P_d = A_d`, `F_d = f_d`), and the chain rule `q_d = m q_k + offset` adds `m` times them to
-/// the master's.
+/// A dependent body `d` on link `p` is a node of the tree with weight `m w_k` (its torque adds
+/// `m tau_d` to `tau_k`): `W_d = W_p + m w_k S_d`, and its `A_d`, `B_d` as a link's. The sums
+/// above run over subtrees (the links "after" a joint are its descendants; `k - 1` is its
+/// parent): `P_d`, `Q_d`, `R_d` over `d` and the dependent bodies below it, which join the sums
+/// of its parent. Upstream joints move it as they move their other descendants (rigidly, with
+/// the same `u`); its own coordinate gets the formulas above with `k = d`, and the chain rule
+/// `q_d = m q_k + offset` adds `m` times them to the master's.
 #[allow(clippy::too_many_arguments)]
 pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd: &[T], weights: &[T], out_q: &mut [T], out_qd: &mut [T], out_qdd: &mut [T]) {
     let n = model.dof();
@@ -436,12 +463,20 @@ pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd:
         data.adjoint_accelerations[j] = inertia.apply(&weighted);
         data.adjoint_velocities[j] = -cross_force(&weighted, &data.momenta[j]) - inertia.apply(&cross_motion(velocity, &weighted));
     }
-    for (body, state) in model.dependents.iter().zip(data.dependents.iter_mut()) {
-        let upstream = body.parent.map_or(zeros(), |p| data.weighted_axes[p]);
+    for (d, body) in model.dependents.iter().enumerate() {
+        let upstream = match body.parent {
+            Some(p) if p < n => data.weighted_axes[p],
+            Some(p) => data.dependents[p - n].weighted_axis,
+            None => zeros(),
+        };
+        let state = &mut data.dependents[d];
         let weighted = upstream + state.axis * (weights[body.master] * splat::<T>(body.multiplier));
         state.weighted_axis = weighted;
         state.adjoint_acceleration = state.inertia.apply(&weighted);
         state.adjoint_velocity = -cross_force(&weighted, &state.momentum) - state.inertia.apply(&cross_motion(&state.velocity, &weighted));
+    }
+    if !model.dependents.is_empty() {
+        dependent_adjoints(model, data, qd);
     }
     // Backward: P_k, Q_k, R_k and the products.
     let (mut p, mut q_adj, mut r): (Force<T>, Force<T>, Force<T>) = (zeros(), zeros(), zeros());
@@ -452,10 +487,9 @@ pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd:
         p += a_j;
         for (body, state) in model.dependents.iter().zip(&data.dependents) {
             if body.parent == Some(k) {
-                let qd_d = qd[body.master] * splat::<T>(body.multiplier);
-                p += state.adjoint_acceleration;
-                q_adj += state.adjoint_velocity + cross_force(&state.axis, &state.adjoint_acceleration) * qd_d;
-                r += state.adjoint_velocity + cross_force(&state.velocity, &state.adjoint_acceleration);
+                p += state.subtree_p;
+                q_adj += state.subtree_q;
+                r += state.subtree_r;
             }
         }
         q_adj += data.adjoint_velocities[k] + cross_force(axis, &p) * qd[k];
@@ -476,29 +510,55 @@ pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd:
         out_q[k] = cross_force(axis, &data.joint_forces[k]).dot(w_up) - p.dot(&(cross_motion(axis, a_up) + cross_motion(&u, v_up))) + r.dot(&u);
     }
     if !model.dependents.is_empty() {
-        dependent_adjoints(model, data, qd, out_q, out_qd, out_qdd);
+        add_dependent_adjoints(model, data, out_q, out_qd, out_qdd);
     }
 }
 
-/// The dependent bodies' own coordinates in [`rnea_adjoint`]: `dL/dq_d`, `dL/dqd_d`, `dL/dqdd_d`
-/// by the chain's formulas with `k = d` (a leaf: `P_d = A_d`, `F_d = f_d`,
-/// `R_d = B_d + v_d ×* A_d`, `Q_d = B_d + qd_d S_d ×* A_d`), times `m`, added to the master's.
-fn dependent_adjoints<T: Real>(model: &RobotModel, data: &DynamicsData<T>, qd: &[T], out_q: &mut [T], out_qd: &mut [T], out_qdd: &mut [T]) {
+/// The dependent bodies' part of [`rnea_adjoint`], before the chain's backward sweep: the
+/// subtree sums `P_d = sum A`, `Q_d = sum (B + qd S ×* P)`, `R_d = sum (B + v ×* A)` (children
+/// first, each added to its parent's), and each body's own `dL/dq_d`, `dL/dqd_d`, `dL/dqdd_d` by
+/// the chain's formulas with `k = d` (`F_d` its joint force), kept in the states until
+/// [`add_dependent_adjoints`] (the chain's sweep writes `out_*` first).
+fn dependent_adjoints<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd: &[T]) {
+    let n = model.dof();
     let gravity = spatial(&zeros(), &-splat_vector(&model.gravity));
-    for (body, state) in model.dependents.iter().zip(&data.dependents) {
-        let multiplier = splat::<T>(body.multiplier);
-        let qd_d = qd[body.master] * multiplier;
-        let (axis, p) = (&state.axis, &state.adjoint_acceleration);
+    for state in data.dependents.iter_mut() {
+        state.subtree_p = state.adjoint_acceleration;
+        state.subtree_q = state.adjoint_velocity;
+        state.subtree_r = state.adjoint_velocity + cross_force(&state.velocity, &state.adjoint_acceleration);
+    }
+    for (d, body) in model.dependents.iter().enumerate().rev() {
+        let qd_d = qd[body.master] * splat::<T>(body.multiplier);
         let (v_up, a_up, w_up) = match body.parent {
-            Some(up) => (data.velocities[up], data.accelerations[up], data.weighted_axes[up]),
+            Some(p) if p < n => (data.velocities[p], data.accelerations[p], data.weighted_axes[p]),
+            Some(p) => (data.dependents[p - n].velocity, data.dependents[p - n].acceleration, data.dependents[p - n].weighted_axis),
             None => (zeros(), gravity, zeros()),
         };
-        let u = -cross_motion(axis, &v_up);
-        let q_adj = state.adjoint_velocity + cross_force(axis, p) * qd_d;
-        let r = state.adjoint_velocity + cross_force(&state.velocity, p);
-        let d_qdd = axis.dot(p);
-        let d_qd = axis.dot(&q_adj) + u.dot(p);
-        let d_q = cross_force(axis, &state.force).dot(&w_up) - p.dot(&(cross_motion(axis, &a_up) + cross_motion(&u, &v_up))) + r.dot(&u);
+        let state = &mut data.dependents[d];
+        let (axis, p) = (state.axis, state.subtree_p);
+        state.subtree_q += cross_force(&axis, &p) * qd_d;
+        let (q_adj, r) = (state.subtree_q, state.subtree_r);
+        let u = -cross_motion(&axis, &v_up);
+        let d_qdd = axis.dot(&p);
+        let d_qd = axis.dot(&q_adj) + u.dot(&p);
+        let d_q = cross_force(&axis, &state.joint_force).dot(&w_up) - p.dot(&(cross_motion(&axis, &a_up) + cross_motion(&u, &v_up))) + r.dot(&u);
+        state.products = [d_q, d_qd, d_qdd];
+        if let Some(e) = body.parent.and_then(|p| p.checked_sub(n)) {
+            let (p, q, r) = (state.subtree_p, state.subtree_q, state.subtree_r);
+            let parent = &mut data.dependents[e];
+            parent.subtree_p += p;
+            parent.subtree_q += q;
+            parent.subtree_r += r;
+        }
+    }
+}
+
+/// Adds `m_d` times each dependent body's own products (left by [`dependent_adjoints`]) to its
+/// master's: the chain rule of `q_d = m_d q_k + offset`.
+fn add_dependent_adjoints<T: Real>(model: &RobotModel, data: &DynamicsData<T>, out_q: &mut [T], out_qd: &mut [T], out_qdd: &mut [T]) {
+    for (body, state) in model.dependents.iter().zip(&data.dependents) {
+        let multiplier = splat::<T>(body.multiplier);
+        let [d_q, d_qd, d_qdd] = state.products;
         out_q[body.master] += d_q * multiplier;
         out_qd[body.master] += d_qd * multiplier;
         out_qdd[body.master] += d_qdd * multiplier;

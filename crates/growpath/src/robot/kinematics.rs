@@ -81,21 +81,21 @@ impl KinematicsData {
 
     /// Calls `f(joint, angular, linear)` for every joint that moves link `link`, with the world
     /// twist the link gets per unit speed of that joint (the link's geometric Jacobian, column by
-    /// column): `S_j` for the chain joints `j` up to the link (or up to a dependent body's parent),
-    /// and `multiplier * S_d` for a dependent body's master (after them; a master that is also
-    /// among them is called twice, the two parts add).
+    /// column): for a dependent body, `multiplier_e * S_e` for the master of its own joint and of
+    /// each dependent body it hangs from (`RobotModel::mimic_path`), then `S_j` for the chain
+    /// joints `j` up to the link (or up to the chain link it hangs from). A joint called more
+    /// than once gets the sum of the parts.
     #[inline]
     pub fn for_each_link_twist(&self, model: &RobotModel, link: usize, mut f: impl FnMut(usize, &Vector3<f64>, &Vector3<f64>)) {
-        let motion = model.link_motion(link);
-        if let Some(last) = motion.rigid_through {
+        for d in model.mimic_path(link) {
+            let (body, (angular, linear)) = (&model.dependents[d], &self.dependent_twists[d]);
+            f(body.master, &(angular * body.multiplier), &(linear * body.multiplier));
+        }
+        if let Some(last) = model.rigid_through(link) {
             for joint in 0..=last {
                 let (angular, linear) = &self.joint_twists[joint];
                 f(joint, angular, linear);
             }
-        }
-        if let Some((d, master, multiplier)) = motion.mimic {
-            let (angular, linear) = &self.dependent_twists[d];
-            f(master, &(angular * multiplier), &(linear * multiplier));
         }
     }
 }

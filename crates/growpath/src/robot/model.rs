@@ -6,8 +6,9 @@
 //! `T_i = T_{i-1} * placement_i * motion_i(q_i)`, with `T_{-1}` the base frame (identity).
 //!
 //! Dependent bodies (URDF mimic joints off the chain whose master is a chain joint, such as the
-//! second finger of a gripper): body `d` hangs from chain link `p_d` (or the base) by its own
-//! joint, whose coordinate is `multiplier * q_master + offset`; its frame is
+//! second finger of a gripper, or the knuckles of a Robotiq-type gripper): body `d` hangs from
+//! link `p_d` (a chain link, an earlier dependent body's link, or the base) by its own joint,
+//! whose coordinate is `multiplier * q_master + offset`; its frame is
 //! `T_{n+d} = T_{p_d} * placement_d * motion_d(q_d)`. Its link is `links[n + d]`, after the chain's,
 //! so that every collision check takes its bodies like any link's.
 
@@ -75,7 +76,8 @@ pub struct DependentBody {
     /// The mimic joint: placement in the parent link frame, axis, type (its limits are not used:
     /// the master's limits are narrowed to hold them, by the robot's importer).
     pub joint: Joint,
-    /// The chain link whose frame holds the joint; `None`: the base frame.
+    /// The link whose frame holds the joint: a chain link (`< n`) or the link `n + e` of an
+    /// earlier dependent body `e < d`; `None`: the base frame.
     pub parent: Option<usize>,
     /// The chain joint it follows.
     pub master: usize,
@@ -103,16 +105,6 @@ pub struct RobotModel {
     pub gravity: Vector3<f64>,
 }
 
-/// How a link moves with the joints: rigidly with every chain joint up to `rigid_through`
-/// (`None`: none), and, for a dependent body, also with its own joint (twist `S_d`), whose speed
-/// is `multiplier * qd_master`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LinkMotion {
-    pub rigid_through: Option<usize>,
-    /// `(dependent index, master joint, multiplier)`.
-    pub mimic: Option<(usize, usize, f64)>,
-}
-
 impl RobotModel {
     /// Number of joints `n`.
     pub fn dof(&self) -> usize {
@@ -129,28 +121,36 @@ impl RobotModel {
         link.checked_sub(self.dof()).map(|d| &self.dependents[d])
     }
 
-    /// Which joints move link `link` (see [`LinkMotion`]).
-    pub fn link_motion(&self, link: usize) -> LinkMotion {
-        match link.checked_sub(self.dof()) {
-            None => LinkMotion { rigid_through: Some(link), mimic: None },
-            Some(d) => {
-                let body = &self.dependents[d];
-                LinkMotion { rigid_through: body.parent, mimic: Some((d, body.master, body.multiplier)) }
-            }
+    /// The chain link that link `link` moves with rigidly: itself for a chain link, for a
+    /// dependent body the first chain link up its parents (`None`: it hangs from the base).
+    /// Every chain joint up to it moves the link rigidly with its twist.
+    pub fn rigid_through(&self, link: usize) -> Option<usize> {
+        let mut link = Some(link);
+        while let Some(d) = link.and_then(|l| l.checked_sub(self.dof())) {
+            link = self.dependents[d].parent;
         }
+        link
+    }
+
+    /// The dependent bodies whose own joints move link `link`: its own (for a dependent body's
+    /// link) and those it hangs from, from the link up (empty for a chain link).
+    pub fn mimic_path(&self, link: usize) -> impl Iterator<Item = usize> + '_ {
+        let n = self.dof();
+        std::iter::successors(link.checked_sub(n), move |&d| self.dependents[d].parent.and_then(|p| p.checked_sub(n)))
     }
 
     /// Checks the dependent bodies against the chain: one link each after the chain's, parents
-    /// and masters that are chain joints, finite multipliers and offsets.
+    /// that are chain links or earlier dependent bodies, masters that are chain joints, finite
+    /// multipliers and offsets.
     pub fn check(&self) -> Result<(), String> {
         let n = self.dof();
         if self.links.len() != n + self.dependents.len() {
             return Err(format!("{} links for {n} joints and {} dependent bodies", self.links.len(), self.dependents.len()));
         }
-        for body in &self.dependents {
+        for (d, body) in self.dependents.iter().enumerate() {
             let name = &body.joint.name;
-            if body.parent.is_some_and(|p| p >= n) {
-                return Err(format!("dependent body {name:?}: parent link {:?} is not a chain link", body.parent));
+            if body.parent.is_some_and(|p| p >= n + d) {
+                return Err(format!("dependent body {name:?}: parent link {:?} is neither a chain link nor an earlier dependent body's", body.parent));
             }
             if body.master >= n {
                 return Err(format!("dependent body {name:?}: master joint {} is not a chain joint", body.master));

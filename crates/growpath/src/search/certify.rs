@@ -204,7 +204,7 @@ impl<'a> Certifier<'a> {
             PairOther::Obstacle(_) => self.body_speed(pair.link, pair.body, None, ta, tb),
             PairOther::Body { link, body } => {
                 let model = &self.problem.model;
-                let common = match (model.link_motion(pair.link).rigid_through, model.link_motion(link).rigid_through) {
+                let common = match (model.rigid_through(pair.link), model.rigid_through(link)) {
                     (Some(a), Some(b)) => Some(a.min(b)),
                     _ => None,
                 };
@@ -213,42 +213,45 @@ impl<'a> Certifier<'a> {
         }
     }
 
+    /// Bound on the distance of a dependent body's origin from its parent's origin.
+    fn dependent_length(&self, d: usize) -> f64 {
+        let body = &self.problem.model.dependents[d];
+        let t = body.joint.placement.translation.vector.norm();
+        match body.joint.joint_type {
+            JointType::Revolute => t,
+            // |q_master| <= max |C| (convex hull property).
+            JointType::Prismatic => t + body.multiplier.abs() * self.full.row(body.master).iter().fold(0.0f64, |m, c| m.max(c.abs())) + body.offset.abs(),
+        }
+    }
+
     /// Bound on the speed of every point of body `body` of link `link` relative to chain link
-    /// `after` (`None`: the world) over `[ta, tb]`: each rigid chain joint `j > after` at most
-    /// `|qd_j|` times the point's distance from its axis (`reach + lengths`), and a dependent
-    /// body's own joint `|m qd_master|` times the body's reach from it (revolute; 1 if prismatic).
+    /// `after` (`None`: the world) over `[ta, tb]`: each dependent body's joint on its way up
+    /// `|m qd_master|` times the body's reach from that joint's origin (revolute; 1 if
+    /// prismatic), and each rigid chain joint `j > after` `|qd_j|` times the body's distance
+    /// from its axis (the reach plus the dependent bodies' and the links' lengths).
     fn body_speed(&self, link: usize, body: usize, after: Option<usize>, ta: f64, tb: f64) -> f64 {
         let model = &self.problem.model;
-        let motion = model.link_motion(link);
-        let reach = self.reach[link][body];
-        // The distance of a dependent body's origin from its parent link's origin.
-        let own_length = match model.dependent_of_link(link) {
-            None => 0.0,
-            Some(d) => {
-                let t = d.joint.placement.translation.vector.norm();
-                match d.joint.joint_type {
-                    JointType::Revolute => t,
-                    JointType::Prismatic => t + d.multiplier.abs() * self.full.row(d.master).iter().fold(0.0f64, |m, c| m.max(c.abs())) + d.offset.abs(),
-                }
-            }
-        };
         let mut speed = 0.0;
-        if let Some(last) = motion.rigid_through {
+        // The body's reach from the origin of the joint at hand, growing on the way up.
+        let mut reach = self.reach[link][body];
+        for d in model.mimic_path(link) {
+            let dependent = &model.dependents[d];
+            let arm = match dependent.joint.joint_type {
+                JointType::Prismatic => 1.0,
+                JointType::Revolute => reach,
+            };
+            speed += dependent.multiplier.abs() * self.joint_speed(dependent.master, ta, tb) * arm;
+            reach += self.dependent_length(d);
+        }
+        if let Some(last) = model.rigid_through(link) {
             let first = after.map_or(0, |a| a + 1);
             for j in first..=last {
                 let arm = match model.joints[j].joint_type {
                     JointType::Prismatic => 1.0,
-                    JointType::Revolute => reach + own_length + self.lengths[j + 1..=last].iter().sum::<f64>(),
+                    JointType::Revolute => reach + self.lengths[j + 1..=last].iter().sum::<f64>(),
                 };
                 speed += self.joint_speed(j, ta, tb) * arm;
             }
-        }
-        if let Some((d, master, multiplier)) = motion.mimic {
-            let arm = match model.dependents[d].joint.joint_type {
-                JointType::Prismatic => 1.0,
-                JointType::Revolute => reach,
-            };
-            speed += multiplier.abs() * self.joint_speed(master, ta, tb) * arm;
         }
         speed
     }
