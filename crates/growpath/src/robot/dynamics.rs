@@ -206,6 +206,24 @@ impl<T: Real> WorldInertia<T> {
         WorldInertia { mass: splat(inertia.mass), com, rotational: rotation * splat_matrix(&inertia.rotational) * rotation.transpose() }
     }
 
+    /// [`Self::new`] with `R I_c R^T` summed entry by entry: the dependent bodies' (a second
+    /// caller of nalgebra's matrix product made it stop inlining in the chain's outward pass).
+    fn by_entries(inertia: &Inertia, frame: &Frame<T>) -> Self {
+        let rotation = frame.rotation.matrix();
+        let com = rotation * splat_vector(&inertia.com) + frame.translation.vector;
+        let local = &inertia.rotational;
+        let rotational = Matrix3::from_fn(|r, c| {
+            let mut sum = T::zero();
+            for i in 0..3 {
+                for j in 0..3 {
+                    sum += rotation[(r, i)] * splat::<T>(local[(i, j)]) * rotation[(c, j)];
+                }
+            }
+            sum
+        });
+        WorldInertia { mass: splat(inertia.mass), com, rotational }
+    }
+
     /// `I m`, the momentum of the motion `m`.
     #[inline(always)]
     fn apply(&self, m: &Motion<T>) -> Force<T> {
@@ -255,6 +273,14 @@ fn outward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, q: &[T]
         data.accelerations[i] = acceleration;
         data.momenta[i] = momentum;
     }
+    if !model.dependents.is_empty() {
+        dependent_outward_pass(model, data, qd, qdd);
+    }
+}
+
+/// The dependent bodies' part of the outward iteration (out of line: see `forward_kinematics`).
+#[inline(never)]
+fn dependent_outward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd: &[T], qdd: &[T]) {
     let n = model.dof();
     for (d, body) in model.dependents.iter().enumerate() {
         let (velocity_up, acceleration_up) = match body.parent {
@@ -266,7 +292,7 @@ fn outward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, q: &[T]
         let axis = spatial(&angular, &linear);
         let multiplier = splat::<T>(body.multiplier);
         let (qd_d, qdd_d) = (qd[body.master] * multiplier, qdd[body.master] * multiplier);
-        let inertia = WorldInertia::new(&model.links[n + d].inertia, &data.kinematics.link_frames[n + d]);
+        let inertia = WorldInertia::by_entries(&model.links[n + d].inertia, &data.kinematics.link_frames[n + d]);
         let velocity = velocity_up + axis * qd_d;
         let acceleration = acceleration_up + axis * qdd_d + cross_motion(&velocity, &axis) * qd_d;
         let momentum = inertia.apply(&velocity);
@@ -280,6 +306,21 @@ fn outward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, q: &[T]
 /// joint forces `F_i` (with the `F_d` of the dependent bodies on links `>= i`) and torques
 /// `tau_i = S_i · F_i`, then each master's `m_d S_d · F_d`.
 fn inward_pass<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>) {
+    let n = data.axes.len();
+    if !model.dependents.is_empty() {
+        return inward_pass_with_dependents(model, data);
+    }
+    let mut joint_force: Force<T> = zeros();
+    for i in (0..n).rev() {
+        joint_force += data.link_forces[i];
+        data.joint_forces[i] = joint_force;
+        data.tau[i] = data.axes[i].dot(&joint_force);
+    }
+}
+
+/// [`inward_pass`] of a model with dependent bodies (out of line: see `forward_kinematics`).
+#[inline(never)]
+fn inward_pass_with_dependents<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>) {
     let n = data.axes.len();
     for state in data.dependents.iter_mut() {
         state.joint_force = state.force;
@@ -463,20 +504,8 @@ pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd:
         data.adjoint_accelerations[j] = inertia.apply(&weighted);
         data.adjoint_velocities[j] = -cross_force(&weighted, &data.momenta[j]) - inertia.apply(&cross_motion(velocity, &weighted));
     }
-    for (d, body) in model.dependents.iter().enumerate() {
-        let upstream = match body.parent {
-            Some(p) if p < n => data.weighted_axes[p],
-            Some(p) => data.dependents[p - n].weighted_axis,
-            None => zeros(),
-        };
-        let state = &mut data.dependents[d];
-        let weighted = upstream + state.axis * (weights[body.master] * splat::<T>(body.multiplier));
-        state.weighted_axis = weighted;
-        state.adjoint_acceleration = state.inertia.apply(&weighted);
-        state.adjoint_velocity = -cross_force(&weighted, &state.momentum) - state.inertia.apply(&cross_motion(&state.velocity, &weighted));
-    }
     if !model.dependents.is_empty() {
-        dependent_adjoints(model, data, qd);
+        dependent_adjoints(model, data, weights, qd);
     }
     // Backward: P_k, Q_k, R_k and the products.
     let (mut p, mut q_adj, mut r): (Force<T>, Force<T>, Force<T>) = (zeros(), zeros(), zeros());
@@ -514,14 +543,27 @@ pub fn rnea_adjoint<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd:
     }
 }
 
-/// The dependent bodies' part of [`rnea_adjoint`], before the chain's backward sweep: the
-/// subtree sums `P_d = sum A`, `Q_d = sum (B + qd S ×* P)`, `R_d = sum (B + v ×* A)` (children
+/// The dependent bodies' part of [`rnea_adjoint`], before the chain's backward sweep (out of
+/// line: see `forward_kinematics`): their `W_d`, `A_d`, `B_d`, the subtree sums `P_d = sum A`, `Q_d = sum (B + qd S ×* P)`, `R_d = sum (B + v ×* A)` (children
 /// first, each added to its parent's), and each body's own `dL/dq_d`, `dL/dqd_d`, `dL/dqdd_d` by
 /// the chain's formulas with `k = d` (`F_d` its joint force), kept in the states until
 /// [`add_dependent_adjoints`] (the chain's sweep writes `out_*` first).
-fn dependent_adjoints<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, qd: &[T]) {
+#[inline(never)]
+fn dependent_adjoints<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, weights: &[T], qd: &[T]) {
     let n = model.dof();
     let gravity = spatial(&zeros(), &-splat_vector(&model.gravity));
+    for (d, body) in model.dependents.iter().enumerate() {
+        let upstream = match body.parent {
+            Some(p) if p < n => data.weighted_axes[p],
+            Some(p) => data.dependents[p - n].weighted_axis,
+            None => zeros(),
+        };
+        let state = &mut data.dependents[d];
+        let weighted = upstream + state.axis * (weights[body.master] * splat::<T>(body.multiplier));
+        state.weighted_axis = weighted;
+        state.adjoint_acceleration = state.inertia.apply(&weighted);
+        state.adjoint_velocity = -cross_force(&weighted, &state.momentum) - state.inertia.apply(&cross_motion(&state.velocity, &weighted));
+    }
     for state in data.dependents.iter_mut() {
         state.subtree_p = state.adjoint_acceleration;
         state.subtree_q = state.adjoint_velocity;
@@ -555,6 +597,7 @@ fn dependent_adjoints<T: Real>(model: &RobotModel, data: &mut DynamicsData<T>, q
 
 /// Adds `m_d` times each dependent body's own products (left by [`dependent_adjoints`]) to its
 /// master's: the chain rule of `q_d = m_d q_k + offset`.
+#[inline(never)]
 fn add_dependent_adjoints<T: Real>(model: &RobotModel, data: &DynamicsData<T>, out_q: &mut [T], out_qd: &mut [T], out_qdd: &mut [T]) {
     for (body, state) in model.dependents.iter().zip(&data.dependents) {
         let multiplier = splat::<T>(body.multiplier);

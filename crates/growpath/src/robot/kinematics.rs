@@ -41,8 +41,10 @@ impl<T: Real> KinematicsData<T> {
     /// (`out` has `T::LANES` of them).
     pub fn split_lanes(&self, out: &mut [KinematicsData]) {
         assert_eq!(out.len(), T::LANES, "split_lanes: one workspace per lane");
-        for (i, frame) in self.link_frames.iter().enumerate() {
+        let n = self.joint_twists.len();
+        for (i, frame) in self.link_frames.iter().enumerate().take(n) {
             let (rotation, translation) = (frame.rotation.matrix(), &frame.translation.vector);
+            let (angular, linear) = &self.joint_twists[i];
             for (lane, data) in out.iter_mut().enumerate() {
                 let lane_frame = &mut data.link_frames[i];
                 // Lane `lane` of a rotation matrix is one.
@@ -51,22 +53,32 @@ impl<T: Real> KinematicsData<T> {
                 }
                 for k in 0..3 {
                     lane_frame.translation.vector[k] = translation[k].extract(lane);
-                }
-            }
-        }
-        for (i, (angular, linear)) in self.joint_twists.iter().enumerate() {
-            for (lane, data) in out.iter_mut().enumerate() {
-                for k in 0..3 {
                     data.joint_twists[i].0[k] = angular[k].extract(lane);
                     data.joint_twists[i].1[k] = linear[k].extract(lane);
                 }
             }
         }
-        for (i, (angular, linear)) in self.dependent_twists.iter().enumerate() {
+        if !self.dependent_twists.is_empty() {
+            self.split_dependent_lanes(out);
+        }
+    }
+
+    /// [`Self::split_lanes`] of the dependent bodies' frames and twists.
+    #[inline(never)]
+    fn split_dependent_lanes(&self, out: &mut [KinematicsData]) {
+        let n = self.joint_twists.len();
+        for (d, (angular, linear)) in self.dependent_twists.iter().enumerate() {
+            let frame = &self.link_frames[n + d];
+            let (rotation, translation) = (frame.rotation.matrix(), &frame.translation.vector);
             for (lane, data) in out.iter_mut().enumerate() {
+                let lane_frame = &mut data.link_frames[n + d];
+                for (entry, value) in lane_frame.rotation.matrix_mut_unchecked().iter_mut().zip(rotation.iter()) {
+                    *entry = value.extract(lane);
+                }
                 for k in 0..3 {
-                    data.dependent_twists[i].0[k] = angular[k].extract(lane);
-                    data.dependent_twists[i].1[k] = linear[k].extract(lane);
+                    lane_frame.translation.vector[k] = translation[k].extract(lane);
+                    data.dependent_twists[d].0[k] = angular[k].extract(lane);
+                    data.dependent_twists[d].1[k] = linear[k].extract(lane);
                 }
             }
         }
@@ -127,6 +139,7 @@ fn coordinate_axis(axis: &Unit<Vector3<f64>>) -> Option<(usize, f64)> {
 /// columns change: `Rot(e_k, angle)` maps `e_i` to `c e_i + s e_j` and `e_j` to `c e_j - s e_i`
 /// for `(i, j, k)` cyclic (`coordinate` is [`coordinate_axis`] of `axis`). About another axis
 /// the rotation is made lane by lane.
+#[inline(always)]
 fn rotate_about<T: Real>(rotation: &mut Matrix3<T>, axis: &Unit<Vector3<f64>>, coordinate: Option<(usize, f64)>, angle: T) {
     match coordinate {
         Some((k, sign)) => {
@@ -141,7 +154,8 @@ fn rotate_about<T: Real>(rotation: &mut Matrix3<T>, axis: &Unit<Vector3<f64>>, c
 }
 
 /// One joint of the composition: moves `(rotation, translation)` from the parent link frame to
-/// the joint's child link frame at coordinate `q`, and returns the joint's world twist.
+/// the joint's child link frame at coordinate `q`, and returns the joint's world twist (the
+/// chain's loop in [`forward_kinematics`] does the same).
 #[inline(always)]
 fn joint_step<T: Real>(joint: &Joint, rotation: &mut Matrix3<T>, translation: &mut Vector3<T>, q: T) -> (Vector3<T>, Vector3<T>) {
     *translation += *rotation * splat_vector::<T>(&joint.placement.translation.vector);
@@ -173,10 +187,40 @@ pub fn forward_kinematics<T: Real>(model: &RobotModel, data: &mut KinematicsData
     assert_eq!(q.len(), model.dof(), "forward_kinematics: q has the wrong length");
     let mut rotation: Matrix3<T> = identity();
     let mut translation: Vector3<T> = zeros();
+    // The chain's loop is `joint_step` written out (inlined, it cost the cost function 3% more
+    // instructions).
     for (i, joint) in model.joints.iter().enumerate() {
-        data.joint_twists[i] = joint_step(joint, &mut rotation, &mut translation, q[i]);
+        translation += rotation * splat_vector::<T>(&joint.placement.translation.vector);
+        if joint.placement.rotation != UnitQuaternion::identity() {
+            rotation *= splat_matrix::<T>(joint.placement.rotation.to_rotation_matrix().matrix());
+        }
+        let coordinate = coordinate_axis(&joint.axis);
+        let axis = match coordinate {
+            Some((k, sign)) => rotation.column(k) * splat::<T>(sign),
+            None => rotation * splat_vector::<T>(joint.axis.as_ref()),
+        };
+        match joint.joint_type {
+            JointType::Revolute => {
+                rotate_about(&mut rotation, &joint.axis, coordinate, q[i]);
+                // The axis is fixed by the joint's own rotation, and it passes through the origin.
+                data.joint_twists[i] = (axis, translation.cross(&axis));
+            }
+            JointType::Prismatic => {
+                translation += axis * q[i];
+                data.joint_twists[i] = (zeros(), axis);
+            }
+        }
         data.link_frames[i] = Frame::from_parts(Translation3::from(translation), Rotation3::from_matrix_unchecked(rotation));
     }
+    if !model.dependents.is_empty() {
+        dependent_kinematics(model, data, q);
+    }
+}
+
+/// The dependent bodies' part of [`forward_kinematics`] (kept out of line, so that the chain's
+/// part inlines where it did).
+#[inline(never)]
+fn dependent_kinematics<T: Real>(model: &RobotModel, data: &mut KinematicsData<T>, q: &[T]) {
     let n = model.dof();
     for (d, body) in model.dependents.iter().enumerate() {
         let (mut rotation, mut translation): (Matrix3<T>, Vector3<T>) = match body.parent {
