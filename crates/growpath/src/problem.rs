@@ -131,8 +131,12 @@ pub struct BodyPair {
 
 impl PlanningProblem {
     /// `knot_intervals` is `k` (>= 3), `samples` is `l` (>= 1): the cost is evaluated at
-    /// `t_m = m T / l`, `m = 0..l`. Panics on sizes that do not match the model.
+    /// `t_m = m T / l`, `m = 0..l`. Panics on sizes that do not match the model, and on a model
+    /// whose dependent bodies do not fit its chain (`RobotModel::check`).
     pub fn new(model: RobotModel, obstacles: Vec<Obstacle>, start: BoundaryState, goal: BoundaryState, limits: ActuatorLimits, time: f64, knot_intervals: usize, samples: usize) -> Self {
+        if let Err(e) = model.check() {
+            panic!("robot model {:?}: {e}", model.name);
+        }
         let n = model.dof();
         for (what, len) in [
             ("start position", start.position.len()),
@@ -155,10 +159,11 @@ impl PlanningProblem {
         problem
     }
 
-    /// The same problem with these self-collision link pairs (each `(a, b)` with `a < b < n`,
-    /// normally every non-adjacent pair not disabled by the robot's SRDF). Panics on a bad pair.
+    /// The same problem with these self-collision link pairs (each `(a, b)` with `a < b` links,
+    /// the dependent bodies' after the chain's; normally every non-adjacent pair not disabled by
+    /// the robot's SRDF). Panics on a bad pair.
     pub fn with_self_collision(mut self, pairs: Vec<(usize, usize)>) -> Self {
-        let n = self.dof();
+        let n = self.model.link_count();
         for &(a, b) in &pairs {
             assert!(a < b && b < n, "self-collision pair ({a}, {b}): need a < b < {n}");
         }

@@ -175,7 +175,12 @@ impl<'a> Certifier<'a> {
 
     /// Bound on the rate of change of the pair's distance over `[ta, tb]`.
     fn pair_speed(&self, pair: &BodyPair, ta: f64, tb: f64) -> f64 {
-        let joints = &self.problem.model.joints;
+        let model = &self.problem.model;
+        let joints = &model.joints;
+        let n = model.dof();
+        if pair.link >= n || matches!(pair.other, PairOther::Body { link, .. } if link >= n) {
+            return self.pair_speed_with_dependents(pair, ta, tb);
+        }
         let (first, link, body) = match pair.other {
             PairOther::Obstacle(_) => (0, pair.link, pair.body),
             PairOther::Body { link, body } => (pair.link + 1, link, body),
@@ -188,6 +193,65 @@ impl<'a> Certifier<'a> {
                 JointType::Revolute => self.reach[link][body] + self.lengths[j + 1..=link].iter().sum::<f64>(),
             };
             speed += v * arm;
+        }
+        speed
+    }
+
+    /// [`Self::pair_speed`] of a pair with a dependent body: each body's speed relative to the
+    /// links both move with rigidly (the chain joints up to the lower of their rigid parts).
+    fn pair_speed_with_dependents(&self, pair: &BodyPair, ta: f64, tb: f64) -> f64 {
+        match pair.other {
+            PairOther::Obstacle(_) => self.body_speed(pair.link, pair.body, None, ta, tb),
+            PairOther::Body { link, body } => {
+                let model = &self.problem.model;
+                let common = match (model.rigid_through(pair.link), model.rigid_through(link)) {
+                    (Some(a), Some(b)) => Some(a.min(b)),
+                    _ => None,
+                };
+                self.body_speed(pair.link, pair.body, common, ta, tb) + self.body_speed(link, body, common, ta, tb)
+            }
+        }
+    }
+
+    /// Bound on the distance of a dependent body's origin from its parent's origin.
+    fn dependent_length(&self, d: usize) -> f64 {
+        let body = &self.problem.model.dependents[d];
+        let t = body.joint.placement.translation.vector.norm();
+        match body.joint.joint_type {
+            JointType::Revolute => t,
+            // |q_master| <= max |C| (convex hull property).
+            JointType::Prismatic => t + body.multiplier.abs() * self.full.row(body.master).iter().fold(0.0f64, |m, c| m.max(c.abs())) + body.offset.abs(),
+        }
+    }
+
+    /// Bound on the speed of every point of body `body` of link `link` relative to chain link
+    /// `after` (`None`: the world) over `[ta, tb]`: each dependent body's joint on its way up
+    /// `|m qd_master|` times the body's reach from that joint's origin (revolute; 1 if
+    /// prismatic), and each rigid chain joint `j > after` `|qd_j|` times the body's distance
+    /// from its axis (the reach plus the dependent bodies' and the links' lengths).
+    fn body_speed(&self, link: usize, body: usize, after: Option<usize>, ta: f64, tb: f64) -> f64 {
+        let model = &self.problem.model;
+        let mut speed = 0.0;
+        // The body's reach from the origin of the joint at hand, growing on the way up.
+        let mut reach = self.reach[link][body];
+        for d in model.mimic_path(link) {
+            let dependent = &model.dependents[d];
+            let arm = match dependent.joint.joint_type {
+                JointType::Prismatic => 1.0,
+                JointType::Revolute => reach,
+            };
+            speed += dependent.multiplier.abs() * self.joint_speed(dependent.master, ta, tb) * arm;
+            reach += self.dependent_length(d);
+        }
+        if let Some(last) = model.rigid_through(link) {
+            let first = after.map_or(0, |a| a + 1);
+            for j in first..=last {
+                let arm = match model.joints[j].joint_type {
+                    JointType::Prismatic => 1.0,
+                    JointType::Revolute => reach + self.lengths[j + 1..=last].iter().sum::<f64>(),
+                };
+                speed += self.joint_speed(j, ta, tb) * arm;
+            }
         }
         speed
     }
