@@ -1117,17 +1117,71 @@ fn add_state_row(problem: &PlanningProblem, basis: &LocalBasis, joint: usize, by
     }
 }
 
-/// The free-coefficient row of a full coefficient row (its pull-back through the boundary
-/// elimination), and `full_row` cleared.
-fn free_row(problem: &PlanningProblem, full_row: &mut [f64]) -> Vec<f64> {
+/// The free-coefficient row of the full coefficient row `full_row`, whose non-zeros lie in the
+/// blocks of the joints `joints` (its pull-back through the boundary elimination), into `out`,
+/// and those blocks of `full_row` cleared. The other joints' entries are zero, as their pull-back
+/// of a zero block is (`+0`: a sum with `+0` is never `-0`).
+fn pull_back_row(problem: &PlanningProblem, full_row: &mut [f64], joints: std::ops::Range<usize>, out: &mut [f64]) {
     let space = problem.space();
     let (m, f) = (space.free_len(), space.full_len());
-    let mut out = vec![0.0; problem.dof() * m];
-    for joint in 0..problem.dof() {
-        space.pull_back_joint(&full_row[joint * f..(joint + 1) * f], &mut out[joint * m..(joint + 1) * m]);
+    out.iter_mut().for_each(|v| *v = 0.0);
+    for joint in joints {
+        let block = &mut full_row[joint * f..(joint + 1) * f];
+        space.pull_back_joint(block, &mut out[joint * m..(joint + 1) * m]);
+        block.iter_mut().for_each(|v| *v = 0.0);
     }
-    full_row.iter_mut().for_each(|v| *v = 0.0);
+}
+
+/// [`pull_back_row`] into a new row.
+fn free_row(problem: &PlanningProblem, full_row: &mut [f64], joints: std::ops::Range<usize>) -> Vec<f64> {
+    let mut out = vec![0.0; problem.dof() * problem.space().free_len()];
+    pull_back_row(problem, full_row, joints, &mut out);
     out
+}
+
+/// The Gauss-Newton matrix `2 sum_r r r^T` built one residual row at a time, with the bits of
+/// `DMatrix::ger(2, r, r, 1)` per row in the same order, in a quarter of its work: only the upper
+/// triangle and only the non-zero entries of `r` are updated. Each entry `(i, j)`, `i <= j`, gets
+/// the very operation of `ger`, `h_ij += (2 r_j) r_i`; a skipped product is `+-0` and leaves the
+/// entry as the addition would (the entries start at `+0` and a sum is never `-0`); and the lower
+/// triangle of `ger`, `h_ji += (2 r_i) r_j`, is the same rounding of `2 r_i r_j` (doubling is exact),
+/// so [`GaussNewton::finish`] copies it.
+struct GaussNewton {
+    matrix: nalgebra::DMatrix<f64>,
+    nonzero: Vec<usize>,
+}
+
+impl GaussNewton {
+    fn new(variables: usize) -> Self {
+        GaussNewton { matrix: nalgebra::DMatrix::zeros(variables, variables), nonzero: Vec::with_capacity(variables) }
+    }
+
+    /// Adds `2 r r^T` (upper triangle).
+    fn add(&mut self, r: &[f64]) {
+        let len = r.len();
+        self.nonzero.clear();
+        self.nonzero.extend((0..len).filter(|&i| r[i] != 0.0));
+        let h = self.matrix.as_mut_slice();
+        for (k, &j) in self.nonzero.iter().enumerate() {
+            let two_rj = 2.0 * r[j];
+            let column = &mut h[j * len..(j + 1) * len];
+            for &i in &self.nonzero[..=k] {
+                column[i] += two_rj * r[i];
+            }
+        }
+    }
+
+    /// The symmetric matrix.
+    fn finish(mut self) -> nalgebra::DMatrix<f64> {
+        let len = self.matrix.nrows();
+        let h = self.matrix.as_mut_slice();
+        for j in 0..len {
+            for i in 0..j {
+                h[i * len + j] = h[j * len + i];
+            }
+        }
+        self.matrix
+    }
 }
 
 /// The clearance constraint of pair `p_index` at the link poses in `ws.link_poses` as a row
@@ -1156,6 +1210,18 @@ fn clearance_row(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut Cos
     Some(((required - clearance) / scale, obstacle))
 }
 
+/// The joints whose blocks a clearance row of `pair` can fill: those that move either body.
+/// (A dependent body moves with its master joint, anywhere in the chain: then every joint.)
+fn pair_joints(problem: &PlanningProblem, pair: &BodyPair) -> std::ops::Range<usize> {
+    if !problem.model.dependents.is_empty() {
+        return 0..problem.dof();
+    }
+    match pair.other {
+        PairOther::Obstacle(_) => 0..pair.link + 1,
+        PairOther::Body { link, .. } => 0..pair.link.max(link) + 1,
+    }
+}
+
 /// `J_d` (eq. (2)) at `free` with its exact gradient and Gauss-Newton Hessian, and the
 /// near-active hard constraints (`near`) at the samples plus every constraint instant of
 /// `instants` (each at its window's instant of least clearance, located anew), with their
@@ -1170,12 +1236,13 @@ pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[Constraint
     expand_all(problem, free, ws);
     ws.full_gradient.iter_mut().for_each(|g| *g = 0.0);
     let mut full_row = vec![0.0; ws.full.len()];
-    let mut gauss_newton = nalgebra::DMatrix::<f64>::zeros(variables, variables);
+    let mut gauss_newton = GaussNewton::new(variables);
     let mut rows = Vec::new();
     let mut g_q = vec![0.0; n];
     let (mut dynamic, mut obstacle) = (0.0, 0.0);
     let mut unit = vec![0.0; n];
     let (mut dq, mut dqd, mut dqdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut tau_row, mut qd_row, mut residual) = (vec![0.0; variables], vec![0.0; variables], vec![0.0; variables]);
     for m in 0..=problem.samples() {
         evaluate_state(problem, &ws.full, m, &mut ws.state);
         for v in [&mut ws.sample_gradient.q, &mut ws.sample_gradient.qd, &mut ws.sample_gradient.qdd, &mut ws.sample_gradient.jerk] {
@@ -1184,7 +1251,7 @@ pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[Constraint
         let weight = problem.trapezoid_weight(m);
         dynamic += weight * dynamic_integrand(problem, ws, Some(weight));
         accumulate_sample_gradient(problem, ws, m);
-        let basis = problem.sample_basis(m).clone();
+        let basis = problem.sample_basis(m);
         let root = weight.sqrt();
         let block = m * per_sample;
         // Torque residuals and limits: dtau_i/d(q, qd, qdd) by one adjoint sweep each.
@@ -1193,12 +1260,12 @@ pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[Constraint
             unit[i] = 1.0;
             rnea_adjoint(&problem.model, &mut ws.dynamics, &ws.state.qd, &unit, &mut dq, &mut dqd, &mut dqdd);
             for j in 0..n {
-                add_state_row(problem, &basis, j, [dq[j], dqd[j], dqdd[j], 0.0], &mut full_row);
+                add_state_row(problem, basis, j, [dq[j], dqd[j], dqdd[j], 0.0], &mut full_row);
             }
-            let tau_row = free_row(problem, &mut full_row);
+            pull_back_row(problem, &mut full_row, 0..n, &mut tau_row);
             let limit = problem.limits.torque[i];
-            let r_row = nalgebra::DVector::from_iterator(variables, tau_row.iter().map(|v| v * root / limit));
-            gauss_newton.ger(2.0, &r_row, &r_row, 1.0);
+            residual.iter_mut().zip(&tau_row).for_each(|(r, v)| *r = v * root / limit);
+            gauss_newton.add(&residual);
             if hard.torque_limits {
                 let tau = ws.dynamics.tau[i];
                 for (slot, sign) in [(4 * n + i, 1.0), (5 * n + i, -1.0)] {
@@ -1212,13 +1279,13 @@ pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[Constraint
         // Velocity and jerk residuals (linear in the coefficients), joint and velocity limits.
         for i in 0..n {
             let (v_limit, j_limit) = (problem.limits.velocity[i], problem.limits.jerk[i]);
-            add_state_row(problem, &basis, i, [0.0, 1.0, 0.0, 0.0], &mut full_row);
-            let qd_row = free_row(problem, &mut full_row);
-            add_state_row(problem, &basis, i, [0.0, 0.0, 0.0, root / j_limit], &mut full_row);
-            let jerk_row = nalgebra::DVector::from_vec(free_row(problem, &mut full_row));
-            let r_row = nalgebra::DVector::from_iterator(variables, qd_row.iter().map(|v| v * root / v_limit));
-            gauss_newton.ger(2.0, &r_row, &r_row, 1.0);
-            gauss_newton.ger(2.0, &jerk_row, &jerk_row, 1.0);
+            add_state_row(problem, basis, i, [0.0, 1.0, 0.0, 0.0], &mut full_row);
+            pull_back_row(problem, &mut full_row, i..i + 1, &mut qd_row);
+            add_state_row(problem, basis, i, [0.0, 0.0, 0.0, root / j_limit], &mut full_row);
+            residual.iter_mut().zip(&qd_row).for_each(|(r, v)| *r = v * root / v_limit);
+            gauss_newton.add(&residual);
+            pull_back_row(problem, &mut full_row, i..i + 1, &mut residual);
+            gauss_newton.add(&residual);
             if hard.velocity_limits {
                 let qd = ws.state.qd[i];
                 for (slot, sign) in [(2 * n + i, 1.0), (3 * n + i, -1.0)] {
@@ -1235,21 +1302,21 @@ pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[Constraint
                 let q = ws.state.q[i];
                 for (slot, finite, g, sign) in [(i, joint.upper.is_finite(), (q - joint.upper) / scale + hard.tolerance, 1.0), (n + i, joint.lower.is_finite(), (joint.lower - q) / scale + hard.tolerance, -1.0)] {
                     if finite && g > -near.limits {
-                        add_state_row(problem, &basis, i, [sign / scale, 0.0, 0.0, 0.0], &mut full_row);
-                        rows.push(ConstraintRow { index: block + slot, value: g, gradient: free_row(problem, &mut full_row) });
+                        add_state_row(problem, basis, i, [sign / scale, 0.0, 0.0, 0.0], &mut full_row);
+                        rows.push(ConstraintRow { index: block + slot, value: g, gradient: free_row(problem, &mut full_row, i..i + 1) });
                     }
                 }
             }
         }
         // Clearance: the pairs within `near.clearance` of the margin.
         refresh_link_poses(ws);
-        for p_index in 0..problem.body_pairs().len() {
+        for (p_index, pair) in problem.body_pairs().iter().enumerate() {
             if let Some((g, o)) = clearance_row(problem, &hard, ws, p_index, near.clearance, &mut g_q) {
                 obstacle += o;
                 for j in 0..n {
-                    add_state_row(problem, &basis, j, [g_q[j], 0.0, 0.0, 0.0], &mut full_row);
+                    add_state_row(problem, basis, j, [g_q[j], 0.0, 0.0, 0.0], &mut full_row);
                 }
-                rows.push(ConstraintRow { index: block + 6 * n + p_index, value: g, gradient: free_row(problem, &mut full_row) });
+                rows.push(ConstraintRow { index: block + 6 * n + p_index, value: g, gradient: free_row(problem, &mut full_row, pair_joints(problem, pair)) });
             }
         }
     }
@@ -1263,12 +1330,12 @@ pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[Constraint
             for joint in 0..n {
                 add_state_row(problem, &basis, joint, [g_q[joint], 0.0, 0.0, 0.0], &mut full_row);
             }
-            rows.push(ConstraintRow { index: offset + j, value: g, gradient: free_row(problem, &mut full_row) });
+            rows.push(ConstraintRow { index: offset + j, value: g, gradient: free_row(problem, &mut full_row, pair_joints(problem, &problem.body_pairs()[w.pair])) });
         }
     }
     let mut gradient = vec![0.0; variables];
     pull_back(problem, ws, &mut gradient);
-    Linearization { cost: CostValue { total: dynamic, dynamic, obstacle }, gradient, gauss_newton, rows }
+    Linearization { cost: CostValue { total: dynamic, dynamic, obstacle }, gradient, gauss_newton: gauss_newton.finish(), rows }
 }
 
 /// The sampled trajectory of a path: for each sample `t`, `q`, `qd`, `qdd`, jerk and torques.
@@ -1363,6 +1430,166 @@ mod tests {
         assert!(met.iter().filter(|&&m| m).count() >= within.len() - 2, "the reach is tight: met {met:?}, within {within:?}");
     }
 
+    // ----------------------------------------------------------------------------------
+    // The linearisation as it was before the Gauss-Newton matrix was built by triangle and
+    // sparsity and before rows were decided from bounds: a dense `ger` per residual, every pair
+    // within `near.clearance` of the margin by a full GJK run. `linearize_within` must give its
+    // bits (the same rows, or fewer where no step in the trust box can make one active).
+
+    /// The free-coefficient row of a full coefficient row (its pull-back through the boundary
+    /// elimination), and `full_row` cleared.
+    fn reference_free_row(problem: &PlanningProblem, full_row: &mut [f64]) -> Vec<f64> {
+        let space = problem.space();
+        let (m, f) = (space.free_len(), space.full_len());
+        let mut out = vec![0.0; problem.dof() * m];
+        for joint in 0..problem.dof() {
+            space.pull_back_joint(&full_row[joint * f..(joint + 1) * f], &mut out[joint * m..(joint + 1) * m]);
+        }
+        full_row.iter_mut().for_each(|v| *v = 0.0);
+        out
+    }
+
+    /// The clearance constraint of pair `p_index` at the link poses in `ws.link_poses` as a row
+    /// (value `g = (c_min - c)/(d_A + d_B) + tol` as in `clearance_constraint`, and `dg/dq` in `g_q`),
+    /// or `None` when the balls or GJK prove the pair at least `near` beyond the margin.
+    fn reference_clearance_row(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut CostWorkspace, p_index: usize, near: f64, g_q: &mut [f64]) -> Option<(f64, f64)> {
+        let pair = &problem.body_pairs()[p_index];
+        let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
+        let scale = a.half_diameter() + b.half_diameter();
+        let required = hard.solved_margin() + hard.tolerance * scale;
+        let far = required + near;
+        if bounding_ball_distance(a, &pose_a, b, &pose_b) >= far {
+            return None;
+        }
+        ws.pair_evaluations += 1;
+        let gjk = distance_until(a, &pose_a, b, &pose_b, far, true);
+        if gjk.distance.lower >= far {
+            return None;
+        }
+        let (clearance, pose_gradients) = pair_clearance(a, &pose_a, b, &pose_b, &gjk, true);
+        g_q.iter_mut().for_each(|v| *v = 0.0);
+        if let Some((grad_a, grad_b)) = pose_gradients {
+            add_pair_gradient(problem, &ws.dynamics.kinematics, pair, &grad_a, &grad_b, -1.0 / scale, g_q);
+        }
+        let obstacle = if clearance < 0.0 { clearance * clearance } else { 0.0 };
+        Some(((required - clearance) / scale, obstacle))
+    }
+
+    /// `J_d` (eq. (2)) at `free` with its exact gradient and Gauss-Newton Hessian, and the
+    /// near-active hard constraints (`near`) at the samples plus every constraint instant of
+    /// `instants` (each at its window's instant of least clearance, located anew), with their
+    /// gradient rows (`optimize::sqp`). The rows' values are those of [`evaluate_augmented`]'s
+    /// `values` (same scaling, tightening and indices). One sample at a time; a torque row and the
+    /// torque residuals take one adjoint sweep of the dynamics each (`dtau_i / d(q, qd, qdd)`).
+    fn linearize_reference(problem: &PlanningProblem, free: &[f64], instants: &[ConstraintInstant], near: NearActive, ws: &mut CostWorkspace) -> Linearization {
+        let hard = problem.constraints.clone().unwrap_or_default();
+        let n = problem.dof();
+        let per_sample = constraints_per_sample(problem);
+        let variables = free.len();
+        expand_all(problem, free, ws);
+        ws.full_gradient.iter_mut().for_each(|g| *g = 0.0);
+        let mut full_row = vec![0.0; ws.full.len()];
+        let mut gauss_newton = nalgebra::DMatrix::<f64>::zeros(variables, variables);
+        let mut rows = Vec::new();
+        let mut g_q = vec![0.0; n];
+        let (mut dynamic, mut obstacle) = (0.0, 0.0);
+        let mut unit = vec![0.0; n];
+        let (mut dq, mut dqd, mut dqdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        for m in 0..=problem.samples() {
+            evaluate_state(problem, &ws.full, m, &mut ws.state);
+            for v in [&mut ws.sample_gradient.q, &mut ws.sample_gradient.qd, &mut ws.sample_gradient.qdd, &mut ws.sample_gradient.jerk] {
+                v.iter_mut().for_each(|x| *x = 0.0);
+            }
+            let weight = problem.trapezoid_weight(m);
+            dynamic += weight * dynamic_integrand(problem, ws, Some(weight));
+            accumulate_sample_gradient(problem, ws, m);
+            let basis = problem.sample_basis(m).clone();
+            let root = weight.sqrt();
+            let block = m * per_sample;
+            // Torque residuals and limits: dtau_i/d(q, qd, qdd) by one adjoint sweep each.
+            for i in 0..n {
+                unit.iter_mut().for_each(|u| *u = 0.0);
+                unit[i] = 1.0;
+                rnea_adjoint(&problem.model, &mut ws.dynamics, &ws.state.qd, &unit, &mut dq, &mut dqd, &mut dqdd);
+                for j in 0..n {
+                    add_state_row(problem, &basis, j, [dq[j], dqd[j], dqdd[j], 0.0], &mut full_row);
+                }
+                let tau_row = reference_free_row(problem, &mut full_row);
+                let limit = problem.limits.torque[i];
+                let r_row = nalgebra::DVector::from_iterator(variables, tau_row.iter().map(|v| v * root / limit));
+                gauss_newton.ger(2.0, &r_row, &r_row, 1.0);
+                if hard.torque_limits {
+                    let tau = ws.dynamics.tau[i];
+                    for (slot, sign) in [(4 * n + i, 1.0), (5 * n + i, -1.0)] {
+                        let g = sign * tau / limit - 1.0 + hard.tolerance;
+                        if g > -near.limits {
+                            rows.push(ConstraintRow { index: block + slot, value: g, gradient: tau_row.iter().map(|v| sign * v / limit).collect() });
+                        }
+                    }
+                }
+            }
+            // Velocity and jerk residuals (linear in the coefficients), joint and velocity limits.
+            for i in 0..n {
+                let (v_limit, j_limit) = (problem.limits.velocity[i], problem.limits.jerk[i]);
+                add_state_row(problem, &basis, i, [0.0, 1.0, 0.0, 0.0], &mut full_row);
+                let qd_row = reference_free_row(problem, &mut full_row);
+                add_state_row(problem, &basis, i, [0.0, 0.0, 0.0, root / j_limit], &mut full_row);
+                let jerk_row = nalgebra::DVector::from_vec(reference_free_row(problem, &mut full_row));
+                let r_row = nalgebra::DVector::from_iterator(variables, qd_row.iter().map(|v| v * root / v_limit));
+                gauss_newton.ger(2.0, &r_row, &r_row, 1.0);
+                gauss_newton.ger(2.0, &jerk_row, &jerk_row, 1.0);
+                if hard.velocity_limits {
+                    let qd = ws.state.qd[i];
+                    for (slot, sign) in [(2 * n + i, 1.0), (3 * n + i, -1.0)] {
+                        let g = sign * qd / v_limit - 1.0 + hard.tolerance;
+                        if g > -near.limits {
+                            rows.push(ConstraintRow { index: block + slot, value: g, gradient: qd_row.iter().map(|v| sign * v / v_limit).collect() });
+                        }
+                    }
+                }
+                let joint = &problem.model.joints[i];
+                if hard.joint_limits {
+                    let scale = joint.upper.abs().max(joint.lower.abs()).max(1.0);
+                    let scale = if scale.is_finite() { scale } else { 1.0 };
+                    let q = ws.state.q[i];
+                    for (slot, finite, g, sign) in [(i, joint.upper.is_finite(), (q - joint.upper) / scale + hard.tolerance, 1.0), (n + i, joint.lower.is_finite(), (joint.lower - q) / scale + hard.tolerance, -1.0)] {
+                        if finite && g > -near.limits {
+                            add_state_row(problem, &basis, i, [sign / scale, 0.0, 0.0, 0.0], &mut full_row);
+                            rows.push(ConstraintRow { index: block + slot, value: g, gradient: reference_free_row(problem, &mut full_row) });
+                        }
+                    }
+                }
+            }
+            // Clearance: the pairs within `near.clearance` of the margin.
+            refresh_link_poses(ws);
+            for p_index in 0..problem.body_pairs().len() {
+                if let Some((g, o)) = reference_clearance_row(problem, &hard, ws, p_index, near.clearance, &mut g_q) {
+                    obstacle += o;
+                    for j in 0..n {
+                        add_state_row(problem, &basis, j, [g_q[j], 0.0, 0.0, 0.0], &mut full_row);
+                    }
+                    rows.push(ConstraintRow { index: block + 6 * n + p_index, value: g, gradient: reference_free_row(problem, &mut full_row) });
+                }
+            }
+        }
+        // The constraint instants, each a row (however far).
+        let offset = per_sample * (problem.samples() + 1);
+        for (j, w) in instants.iter().enumerate() {
+            let t = least_clearance_instant(problem, ws, w);
+            let basis = basis_at(problem, t);
+            place_at(problem, ws, &basis);
+            if let Some((g, _)) = reference_clearance_row(problem, &hard, ws, w.pair, f64::INFINITY, &mut g_q) {
+                for joint in 0..n {
+                    add_state_row(problem, &basis, joint, [g_q[joint], 0.0, 0.0, 0.0], &mut full_row);
+                }
+                rows.push(ConstraintRow { index: offset + j, value: g, gradient: reference_free_row(problem, &mut full_row) });
+            }
+        }
+        let mut gradient = vec![0.0; variables];
+        pull_back(problem, ws, &mut gradient);
+        Linearization { cost: CostValue { total: dynamic, dynamic, obstacle }, gradient, gauss_newton, rows }
+    }
+
     fn clear(state: &mut SampleState) {
         for v in [&mut state.q, &mut state.qd, &mut state.qdd, &mut state.jerk] {
             v.iter_mut().for_each(|x| *x = 0.0);
@@ -1406,6 +1633,65 @@ mod tests {
         }
         pull_back(problem, ws, gradient);
         CostValue { total: dynamic + psi, dynamic, obstacle }
+    }
+
+    /// The rows of `pruned` are rows of `full` with the same bits, in the same order, and every
+    /// row of `full` left out cannot enter a QP in a box of half-width `trust`
+    /// (`value + trust |gradient|_1 <= 0`, the test of `optimize::sqp`'s QP); the cost, gradient
+    /// and Gauss-Newton matrix are the same bits.
+    fn assert_same_rows_or_unreachable(full: &Linearization, pruned: &Linearization, trust: f64) -> usize {
+        assert_eq!(full.cost, pruned.cost);
+        assert_eq!(full.gradient, pruned.gradient);
+        assert_eq!(full.gauss_newton, pruned.gauss_newton);
+        let mut kept = pruned.rows.iter().peekable();
+        let mut left_out = 0;
+        for row in &full.rows {
+            match kept.peek() {
+                Some(k) if k.index == row.index => {
+                    assert_eq!((k.value, &k.gradient), (row.value, &row.gradient), "row {}", row.index);
+                    kept.next();
+                }
+                _ => {
+                    let reach = row.value + trust * row.gradient.iter().map(|g| g.abs()).sum::<f64>();
+                    assert!(reach <= 0.0, "row {} (value {}) left out but reachable: {reach}", row.index, row.value);
+                    left_out += 1;
+                }
+            }
+        }
+        assert!(kept.next().is_none(), "a row that the full linearisation does not have");
+        left_out
+    }
+
+    /// Problems with torque, velocity and clearance rows, overlapping and separated pairs,
+    /// self-collision and constraint instants, at points near and far from each other.
+    fn linearization_cases() -> Vec<(PlanningProblem, Vec<ConstraintInstant>, Vec<f64>)> {
+        let cube = ConvexBody::cuboid(&Isometry3::identity(), &nalgebra::Vector3::new(0.1, 0.1, 0.1), Point3::origin());
+        let mut near_box = crate::optimize::augmented::tests::problem().with_constraints(Some(HardConstraints { clearance: 0.3, ..HardConstraints::default() }));
+        near_box.limits.torque = vec![1000.0, 150.0, 50.0];
+        near_box.obstacles = vec![crate::problem::Obstacle { name: "cube".into(), body: cube, pose: Isometry3::translation(0.7, 0.0, 0.7) }];
+        let near_box = near_box.with_self_collision(vec![(0, 2)]);
+        let paper = crate::problem::paper_example(8, 24).with_self_collision(vec![(0, 2)]).with_constraints(Some(HardConstraints { clearance: 0.02, ..HardConstraints::default() }));
+        let mut cases = Vec::new();
+        for (p, instants) in [(near_box, vec![ConstraintInstant { start: 0.4, end: 0.6, pair: 0 }]), (paper, vec![ConstraintInstant { start: 0.2, end: 0.3, pair: 1 }])] {
+            let x0: Vec<f64> = crate::path::spline::initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
+            for (step, size) in [0.0, 1e-6, 1e-4, 1e-3, 1e-2, 0.1].into_iter().enumerate() {
+                let x = x0.iter().enumerate().map(|(i, v)| v + size * ((step * 13 + i) as f64 * 0.9).sin()).collect();
+                cases.push((p.clone(), instants.clone(), x));
+            }
+        }
+        cases
+    }
+
+    #[test]
+    fn linearization_has_the_bits_of_the_dense_reference() {
+        let near = NearActive { limits: 0.5, clearance: 0.2 };
+        for (p, instants, x) in linearization_cases() {
+            let mut ws = CostWorkspace::new(&p);
+            let reference = linearize_reference(&p, &x, &instants, near, &mut CostWorkspace::new(&p));
+            let ours = linearize(&p, &x, &instants, near, &mut ws);
+            assert!(reference.rows.len() > 10);
+            assert_eq!(assert_same_rows_or_unreachable(&reference, &ours, f64::INFINITY), 0);
+        }
     }
 
     #[test]
