@@ -28,7 +28,7 @@
 //! margin holds where the sampled path would cut a corner.
 
 use crate::geometry::convex::ConvexBody;
-use crate::objective::far_pairs::{FarPairCache, SKIP_SLACK};
+use crate::objective::far_pairs::{separation_along, FarPairCache, SKIP_SLACK};
 use crate::robot::dynamics::{rnea, rnea_adjoint, DynamicsData};
 use crate::geometry::distance::{distance_at_least, distance_until, DistanceGradient};
 use crate::geometry::growth::{bounding_balls_disjoint, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_at, use_closed_form, PairGrowth, PoseGradient};
@@ -109,6 +109,9 @@ pub struct CostWorkspace {
     /// Distance bounds of the clearance constraints at the samples, from earlier evaluations
     /// (constrained mode; empty otherwise).
     pub far_pairs: FarPairCache,
+    /// Per sample, a bound on `sum_c |dq_j(t_m)/dC_j,c|` over a joint's free coefficients (the
+    /// same for every joint; see [`position_weights`]).
+    position_weights: Vec<f64>,
 }
 
 impl CostWorkspace {
@@ -134,8 +137,33 @@ impl CostWorkspace {
             pair_evaluations: 0,
             boundary: None,
             far_pairs: FarPairCache::new(problem),
+            position_weights: position_weights(problem),
         }
     }
+}
+
+/// Per sample `m`, an upper bound of `sum_c |dq_j(t_m)/dC_j,c|` over the free coefficients of a
+/// joint, and of the same sum over a row [`linearize`] pulls back from `q_j`'s basis (with its
+/// rounding): `sum_s |B_s(t_m)| sum_c |P_(first+s),c|`, `P` the boundary elimination's pull-back
+/// (the same for every joint). A step `d` with `|d|_inf <= Delta` moves `q_j(t_m)` by at most
+/// `Delta` times it.
+fn position_weights(problem: &PlanningProblem) -> Vec<f64> {
+    let space = problem.space();
+    let (m, f) = (space.free_len(), space.full_len());
+    let (mut unit, mut pulled) = (vec![0.0; f], vec![0.0; m]);
+    let column_sums: Vec<f64> = (0..f)
+        .map(|i| {
+            unit.iter_mut().enumerate().for_each(|(k, u)| *u = if k == i { 1.0 } else { 0.0 });
+            space.pull_back_joint(&unit, &mut pulled);
+            pulled.iter().map(|v| v.abs()).sum::<f64>()
+        })
+        .collect();
+    (0..=problem.samples())
+        .map(|sample| {
+            let basis = problem.sample_basis(sample);
+            basis.derivatives[0].iter().enumerate().map(|(s, b)| b.abs() * column_sums[basis.first + s]).sum::<f64>()
+        })
+        .collect()
 }
 
 /// Two samples whose kinematics, inverse dynamics and its adjoint run side by side, one in each
@@ -1077,8 +1105,12 @@ pub struct Linearization {
     /// `sqrt(h_m) tau_i / tau^c_i`, `sqrt(h_m) omega_i / omega^c_i`, `sqrt(h_m) zeta_i / zeta^c_i`.
     pub gauss_newton: nalgebra::DMatrix<f64>,
     /// Every constraint with `g > -near` (limits) or a clearance within `near_clearance` of the
-    /// margin, and every constraint instant; a constraint left out has `g <= -near < 0`.
+    /// margin, and every constraint instant; a constraint left out has `g <= -near < 0`, or (at a
+    /// sample) cannot be made active by a step within `trust`.
     pub rows: Vec<ConstraintRow>,
+    /// The largest trust-region half-width (`|d|_inf`) the rows hold every needed row for
+    /// ([`linearize_within`]; infinite: every near-active row).
+    pub trust: f64,
 }
 
 impl Linearization {
@@ -1186,18 +1218,46 @@ impl GaussNewton {
 
 /// The clearance constraint of pair `p_index` at the link poses in `ws.link_poses` as a row
 /// (value `g = (c_min - c)/(d_A + d_B) + tol` as in `clearance_constraint`, and `dg/dq` in `g_q`),
-/// or `None` when the balls or GJK prove the pair at least `near` beyond the margin.
-fn clearance_row(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut CostWorkspace, p_index: usize, near: f64, g_q: &mut [f64]) -> Option<(f64, f64)> {
+/// or `None` when the far-pair cache, the balls, the cache's separating direction or GJK prove
+/// the pair at least `near` beyond the margin (GJK stops there). At a sample (`Some(m)`,
+/// positions `ws.state.q`), the cache is asked first and given the bounds and directions found.
+/// A row's GJK run never reaches its stop, so it is the full run whatever `near` is.
+fn clearance_row(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut CostWorkspace, p_index: usize, near: f64, sample: Option<usize>, g_q: &mut [f64]) -> Option<(f64, f64)> {
     let pair = &problem.body_pairs()[p_index];
     let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
     let scale = a.half_diameter() + b.half_diameter();
     let required = hard.solved_margin() + hard.tolerance * scale;
     let far = required + near;
-    if bounding_ball_distance(a, &pose_a, b, &pose_b) >= far {
+    if let Some(m) = sample {
+        if ws.far_pairs.proves_beyond(m, p_index, &ws.state.q, far) {
+            return None;
+        }
+    }
+    let record = |ws: &mut CostWorkspace, lower: f64| {
+        if let Some(m) = sample {
+            ws.far_pairs.record(m, p_index, &ws.state.q, lower);
+        }
+    };
+    let balls = bounding_ball_distance(a, &pose_a, b, &pose_b);
+    if balls >= far {
+        record(ws, balls);
         return None;
+    }
+    if let Some(n) = sample.and_then(|m| ws.far_pairs.direction(m, p_index)) {
+        // The bodies' projections onto the last separating direction: a certified lower bound,
+        // beyond `far` by the slack of the far-pair cache (GJK, run, would prove `far`).
+        let separation = separation_along(a, &pose_a, b, &pose_b, &n);
+        if separation > far + SKIP_SLACK {
+            record(ws, separation);
+            return None;
+        }
     }
     ws.pair_evaluations += 1;
     let gjk = distance_until(a, &pose_a, b, &pose_b, far, true);
+    record(ws, gjk.distance.lower);
+    if let (Some(m), true) = (sample, gjk.distance.lower > 0.0) {
+        ws.far_pairs.keep_direction(m, p_index, gjk.grad_b.linear);
+    }
     if gjk.distance.lower >= far {
         return None;
     }
@@ -1208,6 +1268,27 @@ fn clearance_row(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut Cos
     }
     let obstacle = if clearance < 0.0 { clearance * clearance } else { 0.0 };
     Some(((required - clearance) / scale, obstacle))
+}
+
+/// How far beyond the margin (m) a pair at a sample must be for no step in a trust box of
+/// half-width `trust` to make its clearance row matter: the QP leaves out a row with
+/// `g + trust |grad g|_1 <= 0` (no step in the box can make it active). With
+/// `g = (c_min - c)/(d_A + d_B)` and `|grad g|_1 <= w_m G / (d_A + d_B)` ([`position_weights`],
+/// [`FarPairCache::gradient_bound`]), a clearance `c >= c_min + trust w_m G` is such a row; a
+/// bound that proves `c` above this plus [`SKIP_SLACK`] proves it of GJK's value too (as the
+/// far-pair cache's skips). The relative widening covers the rounding of the QP's test.
+/// Infinite (no pruning) for an infinite `trust` or without a gradient bound.
+fn trust_reach(trust: f64, position_weight: f64, gradient_bound: Option<f64>) -> f64 {
+    match gradient_bound {
+        Some(bound) if trust.is_finite() => trust * position_weight * bound * (1.0 + 1e-9) + SKIP_SLACK,
+        _ => f64::INFINITY,
+    }
+}
+
+/// Whether a limit row `(value, gradient)` can matter in a QP whose trust box is at most `trust`
+/// wide: not when `value + trust |gradient|_1 <= 0` (widened as in [`trust_reach`]).
+fn reachable(value: f64, gradient: &[f64], trust: f64) -> bool {
+    !trust.is_finite() || value + trust * gradient.iter().map(|g| g.abs()).sum::<f64>() * (1.0 + 1e-9) > 0.0
 }
 
 /// The joints whose blocks a clearance row of `pair` can fill: those that move either body.
@@ -1228,7 +1309,18 @@ fn pair_joints(problem: &PlanningProblem, pair: &BodyPair) -> std::ops::Range<us
 /// gradient rows (`optimize::sqp`). The rows' values are those of [`evaluate_augmented`]'s
 /// `values` (same scaling, tightening and indices). One sample at a time; a torque row and the
 /// torque residuals take one adjoint sweep of the dynamics each (`dtau_i / d(q, qd, qdd)`).
+/// Every row, however far from its bound: [`linearize_within`] without a trust region.
 pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[ConstraintInstant], near: NearActive, ws: &mut CostWorkspace) -> Linearization {
+    linearize_within(problem, free, instants, near, f64::INFINITY, ws)
+}
+
+/// [`linearize`] for QPs whose trust box is at most `trust` wide (`|d|_inf <= trust`): a sample's
+/// row that no step in such a box can make active (`g + trust |grad g|_1 <= 0`, which the QP
+/// leaves out) is left out here too, a clearance row before its distance is computed where the
+/// far-pair cache or the bounding balls prove its pair beyond [`trust_reach`] (else GJK stops
+/// there). The rows that remain, the cost, the gradient and the Gauss-Newton matrix have the bits
+/// of [`linearize`]'s; the constraint instants are all rows.
+pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[ConstraintInstant], near: NearActive, trust: f64, ws: &mut CostWorkspace) -> Linearization {
     let hard = problem.constraints.clone().unwrap_or_default();
     let n = problem.dof();
     let per_sample = constraints_per_sample(problem);
@@ -1271,7 +1363,10 @@ pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[Constraint
                 for (slot, sign) in [(4 * n + i, 1.0), (5 * n + i, -1.0)] {
                     let g = sign * tau / limit - 1.0 + hard.tolerance;
                     if g > -near.limits {
-                        rows.push(ConstraintRow { index: block + slot, value: g, gradient: tau_row.iter().map(|v| sign * v / limit).collect() });
+                        let gradient: Vec<f64> = tau_row.iter().map(|v| sign * v / limit).collect();
+                        if reachable(g, &gradient, trust) {
+                            rows.push(ConstraintRow { index: block + slot, value: g, gradient });
+                        }
                     }
                 }
             }
@@ -1291,7 +1386,10 @@ pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[Constraint
                 for (slot, sign) in [(2 * n + i, 1.0), (3 * n + i, -1.0)] {
                     let g = sign * qd / v_limit - 1.0 + hard.tolerance;
                     if g > -near.limits {
-                        rows.push(ConstraintRow { index: block + slot, value: g, gradient: qd_row.iter().map(|v| sign * v / v_limit).collect() });
+                        let gradient: Vec<f64> = qd_row.iter().map(|v| sign * v / v_limit).collect();
+                        if reachable(g, &gradient, trust) {
+                            rows.push(ConstraintRow { index: block + slot, value: g, gradient });
+                        }
                     }
                 }
             }
@@ -1303,15 +1401,20 @@ pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[Constraint
                 for (slot, finite, g, sign) in [(i, joint.upper.is_finite(), (q - joint.upper) / scale + hard.tolerance, 1.0), (n + i, joint.lower.is_finite(), (joint.lower - q) / scale + hard.tolerance, -1.0)] {
                     if finite && g > -near.limits {
                         add_state_row(problem, basis, i, [sign / scale, 0.0, 0.0, 0.0], &mut full_row);
-                        rows.push(ConstraintRow { index: block + slot, value: g, gradient: free_row(problem, &mut full_row, i..i + 1) });
+                        let gradient = free_row(problem, &mut full_row, i..i + 1);
+                        if reachable(g, &gradient, trust) {
+                            rows.push(ConstraintRow { index: block + slot, value: g, gradient });
+                        }
                     }
                 }
             }
         }
-        // Clearance: the pairs within `near.clearance` of the margin.
+        // Clearance: the pairs within `near.clearance` of the margin and within a step's reach.
         refresh_link_poses(ws);
+        let position_weight = ws.position_weights[m];
         for (p_index, pair) in problem.body_pairs().iter().enumerate() {
-            if let Some((g, o)) = clearance_row(problem, &hard, ws, p_index, near.clearance, &mut g_q) {
+            let near_pair = near.clearance.min(trust_reach(trust, position_weight, ws.far_pairs.gradient_bound(p_index)));
+            if let Some((g, o)) = clearance_row(problem, &hard, ws, p_index, near_pair, Some(m), &mut g_q) {
                 obstacle += o;
                 for j in 0..n {
                     add_state_row(problem, basis, j, [g_q[j], 0.0, 0.0, 0.0], &mut full_row);
@@ -1326,7 +1429,7 @@ pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[Constraint
         let t = least_clearance_instant(problem, ws, w);
         let basis = basis_at(problem, t);
         place_at(problem, ws, &basis);
-        if let Some((g, _)) = clearance_row(problem, &hard, ws, w.pair, f64::INFINITY, &mut g_q) {
+        if let Some((g, _)) = clearance_row(problem, &hard, ws, w.pair, f64::INFINITY, None, &mut g_q) {
             for joint in 0..n {
                 add_state_row(problem, &basis, joint, [g_q[joint], 0.0, 0.0, 0.0], &mut full_row);
             }
@@ -1335,7 +1438,7 @@ pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[Constraint
     }
     let mut gradient = vec![0.0; variables];
     pull_back(problem, ws, &mut gradient);
-    Linearization { cost: CostValue { total: dynamic, dynamic, obstacle }, gradient, gauss_newton: gauss_newton.finish(), rows }
+    Linearization { cost: CostValue { total: dynamic, dynamic, obstacle }, gradient, gauss_newton: gauss_newton.finish(), rows, trust }
 }
 
 /// The sampled trajectory of a path: for each sample `t`, `q`, `qd`, `qdd`, jerk and torques.
@@ -1587,7 +1690,7 @@ mod tests {
         }
         let mut gradient = vec![0.0; variables];
         pull_back(problem, ws, &mut gradient);
-        Linearization { cost: CostValue { total: dynamic, dynamic, obstacle }, gradient, gauss_newton, rows }
+        Linearization { cost: CostValue { total: dynamic, dynamic, obstacle }, gradient, gauss_newton, rows, trust: f64::INFINITY }
     }
 
     fn clear(state: &mut SampleState) {
@@ -1664,7 +1767,7 @@ mod tests {
 
     /// Problems with torque, velocity and clearance rows, overlapping and separated pairs,
     /// self-collision and constraint instants, at points near and far from each other.
-    fn linearization_cases() -> Vec<(PlanningProblem, Vec<ConstraintInstant>, Vec<f64>)> {
+    fn linearization_cases() -> Vec<(usize, PlanningProblem, Vec<ConstraintInstant>, Vec<f64>)> {
         let cube = ConvexBody::cuboid(&Isometry3::identity(), &nalgebra::Vector3::new(0.1, 0.1, 0.1), Point3::origin());
         let mut near_box = crate::optimize::augmented::tests::problem().with_constraints(Some(HardConstraints { clearance: 0.3, ..HardConstraints::default() }));
         near_box.limits.torque = vec![1000.0, 150.0, 50.0];
@@ -1672,11 +1775,11 @@ mod tests {
         let near_box = near_box.with_self_collision(vec![(0, 2)]);
         let paper = crate::problem::paper_example(8, 24).with_self_collision(vec![(0, 2)]).with_constraints(Some(HardConstraints { clearance: 0.02, ..HardConstraints::default() }));
         let mut cases = Vec::new();
-        for (p, instants) in [(near_box, vec![ConstraintInstant { start: 0.4, end: 0.6, pair: 0 }]), (paper, vec![ConstraintInstant { start: 0.2, end: 0.3, pair: 1 }])] {
+        for (problem_index, (p, instants)) in [(near_box, vec![ConstraintInstant { start: 0.4, end: 0.6, pair: 0 }]), (paper, vec![ConstraintInstant { start: 0.2, end: 0.3, pair: 1 }])].into_iter().enumerate() {
             let x0: Vec<f64> = crate::path::spline::initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
             for (step, size) in [0.0, 1e-6, 1e-4, 1e-3, 1e-2, 0.1].into_iter().enumerate() {
                 let x = x0.iter().enumerate().map(|(i, v)| v + size * ((step * 13 + i) as f64 * 0.9).sin()).collect();
-                cases.push((p.clone(), instants.clone(), x));
+                cases.push((problem_index, p.clone(), instants.clone(), x));
             }
         }
         cases
@@ -1685,13 +1788,129 @@ mod tests {
     #[test]
     fn linearization_has_the_bits_of_the_dense_reference() {
         let near = NearActive { limits: 0.5, clearance: 0.2 };
-        for (p, instants, x) in linearization_cases() {
+        for (_, p, instants, x) in linearization_cases() {
             let mut ws = CostWorkspace::new(&p);
             let reference = linearize_reference(&p, &x, &instants, near, &mut CostWorkspace::new(&p));
             let ours = linearize(&p, &x, &instants, near, &mut ws);
             assert!(reference.rows.len() > 10);
             assert_eq!(assert_same_rows_or_unreachable(&reference, &ours, f64::INFINITY), 0);
         }
+    }
+
+    #[test]
+    fn rows_left_out_within_a_trust_region_are_those_no_step_in_it_can_make_active() {
+        // Along a sequence of points (the far-pair cache warm from the earlier ones, as in the
+        // SQP), for trust regions wide and narrow: the rows are the full computation's or rows
+        // it has that the QP would leave out, and the QP's step is the same bits.
+        let near = NearActive { limits: 0.5, clearance: 0.2 };
+        let mut left_out = 0;
+        let mut pair_evaluations = (0, 0);
+        for trust in [f64::INFINITY, 0.3, 1e-2, 1e-3, 1e-4, 1e-6] {
+            let mut workspaces: Vec<(usize, CostWorkspace)> = Vec::new();
+            for (problem_index, p, instants, x) in linearization_cases() {
+                if !workspaces.iter().any(|(i, _)| *i == problem_index) {
+                    workspaces.push((problem_index, CostWorkspace::new(&p)));
+                }
+                let ws = &mut workspaces.iter_mut().find(|(i, _)| *i == problem_index).unwrap().1;
+                let mut reference_ws = CostWorkspace::new(&p);
+                let full = linearize_reference(&p, &x, &instants, near, &mut reference_ws);
+                let before = ws.pair_evaluations;
+                let pruned = linearize_within(&p, &x, &instants, near, trust, ws);
+                pair_evaluations.0 += reference_ws.pair_evaluations;
+                pair_evaluations.1 += ws.pair_evaluations - before;
+                assert_eq!(pruned.trust, trust);
+                let out = assert_same_rows_or_unreachable(&full, &pruned, trust);
+                if trust.is_infinite() {
+                    assert_eq!(out, 0);
+                }
+                left_out += out;
+                if trust.is_finite() {
+                    for box_size in [trust, 0.5 * trust] {
+                        let a = crate::optimize::qp::solve_qp(&full.gauss_newton, &full.gradient, &full.rows, 100.0, box_size).expect("a QP solution");
+                        let b = crate::optimize::qp::solve_qp(&pruned.gauss_newton, &pruned.gradient, &pruned.rows, 100.0, box_size).expect("a QP solution");
+                        assert_eq!(a.step, b.step, "trust {trust}, box {box_size}");
+                        assert_eq!(a.objective, b.objective);
+                    }
+                }
+            }
+        }
+        assert!(left_out > 100, "rows left out: {left_out}");
+        assert!(pair_evaluations.1 * 2 < pair_evaluations.0, "GJK runs {} (pruned) vs {} (full)", pair_evaluations.1, pair_evaluations.0);
+    }
+
+    #[test]
+    fn position_weights_bound_the_motion_of_the_positions_under_a_box_step() {
+        // |q_j(t_m; x + d) - q_j(t_m; x)| <= |d|_inf w_m, with equality for d = sign pattern.
+        let p = crate::problem::paper_example(8, 24);
+        let ws = CostWorkspace::new(&p);
+        let x: Vec<f64> = crate::path::spline::initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let positions = |x: &[f64]| sample_trajectory(&p, x, &mut CostWorkspace::new(&p)).position;
+        let base = positions(&x);
+        let mut tight: f64 = 0.0;
+        for trial in 0..40 {
+            let d: Vec<f64> = (0..x.len()).map(|i| 1e-3 * ((trial * 31 + i * 7) as f64 * 0.77).sin().signum()).collect();
+            let moved = positions(&x.iter().zip(&d).map(|(a, b)| a + b).collect::<Vec<f64>>());
+            for m in 0..=p.samples() {
+                for j in 0..p.dof() {
+                    let change = (moved[m][j] - base[m][j]).abs();
+                    assert!(change <= 1e-3 * ws.position_weights[m] * (1.0 + 1e-9) + 1e-15, "sample {m}, joint {j}: {change} > {}", 1e-3 * ws.position_weights[m]);
+                    if ws.position_weights[m] > 0.1 {
+                        tight = tight.max(change / (1e-3 * ws.position_weights[m]));
+                    }
+                }
+            }
+        }
+        assert!(tight > 0.5, "the bound is far from tight: {tight}");
+    }
+
+    #[test]
+    fn clearance_rows_gradients_are_within_their_bound() {
+        // |grad g|_1 <= w_m G / (d_A + d_B) for every clearance row of separated bodies, and the
+        // bound is not loose by orders of magnitude.
+        let near = NearActive { limits: 0.5, clearance: 0.2 };
+        let mut tight: f64 = 0.0;
+        let mut checked = 0;
+        for (_, p, _, x) in linearization_cases() {
+            let mut ws = CostWorkspace::new(&p);
+            let lin = linearize(&p, &x, &[], near, &mut ws);
+            let hard = p.constraints.clone().unwrap();
+            let per_sample = constraints_per_sample(&p);
+            for row in &lin.rows {
+                let (m, i) = (row.index / per_sample, row.index % per_sample);
+                if constraint_family(&p, i) != 3 {
+                    continue;
+                }
+                let p_index = i - 6 * p.dof();
+                let scale = pair_scale(&p, &p.body_pairs()[p_index]);
+                let clearance = hard.solved_margin() + hard.tolerance * scale - row.value * scale;
+                if clearance <= 0.0 {
+                    continue;
+                }
+                let bound = ws.position_weights[m] * ws.far_pairs.gradient_bound(p_index).unwrap() / scale;
+                let norm: f64 = row.gradient.iter().map(|g| g.abs()).sum();
+                assert!(norm <= bound * (1.0 + 1e-12), "row {}: |grad|_1 {norm} > {bound}", row.index);
+                tight = tight.max(norm / bound);
+                checked += 1;
+            }
+        }
+        assert!(checked > 50 && tight > 0.05, "{checked} rows, tightest {tight}");
+    }
+
+    #[test]
+    fn constrained_solves_are_the_same_bits_on_one_and_two_threads() {
+        // The SQP with its pruned linearisations inside the certificate's rounds, in pools of one
+        // and two threads (the global search runs solves so).
+        use crate::optimize::solution::{ConstrainedSolver, OptimizerOptions};
+        let p = crate::problem::paper_example(8, 40).with_constraints(Some(HardConstraints { clearance: 0.01, ..HardConstraints::default() }));
+        let options = OptimizerOptions { constrained_solver: ConstrainedSolver::Sqp, ..OptimizerOptions::default() };
+        let solve = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| crate::search::certify::solve_path_certified(&p, &options))
+        };
+        let (one, two) = (solve(1), solve(2));
+        assert!(one.converged, "{}", one.message);
+        assert_eq!(one.free, two.free);
+        assert_eq!(one.cost, two.cost);
     }
 
     #[test]

@@ -17,9 +17,23 @@
 //! [`SKIP_SLACK`]) has `psi = 0` and no gradient, exactly what the distance computation would
 //! give: the results are the same bits with or without the cache, whatever it holds.
 //!
+//! The same arms bound a clearance row's gradient (`objective::cost::linearize_within`): the
+//! distance's derivative with respect to `q_j` is `n . (a_j x (x - p_j))` at a witness point `x`
+//! (unit normal `n`, unit axis `a_j` through `p_j`), at most the body's arm `r_ij` in magnitude;
+//! [`FarPairCache::gradient_bound`] sums them over the joints that move either body. A row whose
+//! pair is proven farther beyond the margin than a trust-region step can bring it is left out
+//! before its distance is computed.
+//!
+//! It also keeps, per sample and pair, the direction GJK last separated the bodies along: their
+//! projections onto it are a lower bound of the distance at any later poses
+//! ([`separation_along`]), two support evaluations where GJK takes several, and, as the poses
+//! change little between evaluations, mostly enough to prove a pair beyond a row's threshold.
+//!
 //! The cache is a workspace (per solve and thread, like the cost's other buffers), kept apart
 //! from the problem. Chains with a prismatic joint (whose link lengths vary) or with dependent
 //! bodies (mimic joints, whose motion these arms do not bound) get no cache.
+
+use nalgebra::{Isometry3, Vector3};
 
 use crate::geometry::convex::ConvexBody;
 use crate::problem::{BodyPair, PairOther, PlanningProblem};
@@ -54,6 +68,35 @@ pub fn pair_arms(problem: &PlanningProblem, pair: &BodyPair) -> Vec<(usize, f64)
         .collect()
 }
 
+/// A lower bound of the distance of two placed convex bodies from a unit direction `n` (world,
+/// from A towards B): `min_(y in B) n.y - max_(x in A) n.x`, as projecting onto `n` shortens no
+/// distance. Any `n` gives a valid bound (negative where it does not separate them); the
+/// direction of the closest points gives the distance itself.
+pub fn separation_along(a: &ConvexBody, pose_a: &Isometry3<f64>, b: &ConvexBody, pose_b: &Isometry3<f64>, n: &Vector3<f64>) -> f64 {
+    let farthest_a = n.dot(&(pose_a * a.seed()).coords) + a.support_value_rel(&pose_a.rotation.inverse_transform_vector(n));
+    let nearest_b = n.dot(&(pose_b * b.seed()).coords) - b.support_value_rel(&pose_b.rotation.inverse_transform_vector(&-n));
+    nearest_b - farthest_a
+}
+
+/// The arm of joint `j` for a body on link `link`: the body's reach plus the link lengths from
+/// joint `j` out to its link, at least the distance of any point of the body from joint `j`'s axis.
+fn arm(problem: &PlanningProblem, j: usize, link: usize, body: usize) -> f64 {
+    let model = &problem.model;
+    body_reach(&model.links[link].bodies[body]) + model.joints[j + 1..=link].iter().map(|k| k.placement.translation.vector.norm()).sum::<f64>()
+}
+
+/// A bound on `sum_j |dc/dq_j|` of a pair's clearance `c` where the bodies are apart, as the cost
+/// computes it: each body's gradient over the joints up to its link (for a link-link pair both
+/// bodies' terms, which cancel in exact arithmetic below the lower link, are bounded apart).
+pub fn pair_gradient_bound(problem: &PlanningProblem, pair: &BodyPair) -> f64 {
+    let body_sum = |link: usize, body: usize| (0..=link).map(|j| arm(problem, j, link, body)).sum::<f64>();
+    let first = body_sum(pair.link, pair.body);
+    match pair.other {
+        PairOther::Obstacle(_) => first,
+        PairOther::Body { link, body } => first + body_sum(link, body),
+    }
+}
+
 /// Per sample and body pair, a distance lower bound and the joint positions it holds at (see the
 /// module documentation).
 #[derive(Clone, Debug, Default)]
@@ -62,10 +105,15 @@ pub struct FarPairCache {
     pairs: usize,
     /// Per pair, `dof` arms (0 for the joints that do not move it).
     arms: Vec<f64>,
+    /// Per pair, [`pair_gradient_bound`].
+    gradient_bounds: Vec<f64>,
     /// Per sample and pair (sample-major): the bound, `-inf` where there is none.
     lower: Vec<f64>,
     /// Per sample and pair, the `dof` joint positions of its bound.
     anchors: Vec<f64>,
+    /// Per sample and pair, the unit direction (world, from A to B) of the last GJK run that found
+    /// the bodies apart; zero where there is none.
+    directions: Vec<Vector3<f64>>,
     /// Pairs skipped so far.
     pub skips: u64,
 }
@@ -85,12 +133,13 @@ impl FarPairCache {
                 arms[p * dof + j] = arm;
             }
         }
-        FarPairCache { dof, pairs, arms, lower: vec![f64::NEG_INFINITY; samples * pairs], anchors: vec![0.0; samples * pairs * dof], skips: 0 }
+        let gradient_bounds = problem.body_pairs().iter().map(|pair| pair_gradient_bound(problem, pair)).collect();
+        FarPairCache { dof, pairs, arms, gradient_bounds, lower: vec![f64::NEG_INFINITY; samples * pairs], anchors: vec![0.0; samples * pairs * dof], directions: vec![Vector3::zeros(); samples * pairs], skips: 0 }
     }
 
     /// Bytes a cache of these sizes holds.
     pub fn bytes(dof: usize, pairs: usize, samples: usize) -> f64 {
-        8.0 * (pairs * dof + samples * pairs * (dof + 1)) as f64
+        8.0 * (pairs * (dof + 1) + samples * pairs * (dof + 4)) as f64
     }
 
     /// Whether pair `p` at sample `m`, at joint positions `q`, is proven farther apart than
@@ -113,6 +162,26 @@ impl FarPairCache {
         let proven = lower - motion * (1.0 + 1e-12) > threshold;
         self.skips += proven as u64;
         proven
+    }
+
+    /// [`pair_gradient_bound`] of pair `p` (m per rad); `None` without a cache (a prismatic joint).
+    #[inline]
+    pub fn gradient_bound(&self, p: usize) -> Option<f64> {
+        self.gradient_bounds.get(p).copied()
+    }
+
+    /// The separating direction kept for pair `p` at sample `m`, if any.
+    #[inline]
+    pub fn direction(&self, m: usize, p: usize) -> Option<Vector3<f64>> {
+        self.directions.get(m * self.pairs + p).filter(|n| **n != Vector3::zeros()).copied()
+    }
+
+    /// Keeps `n`, the unit direction from A to B of a GJK run that found pair `p` apart at sample `m`.
+    #[inline]
+    pub fn keep_direction(&mut self, m: usize, p: usize, n: Vector3<f64>) {
+        if let Some(slot) = self.directions.get_mut(m * self.pairs + p) {
+            *slot = n;
+        }
     }
 
     /// Records `lower`, a lower bound of pair `p`'s distance at sample `m` at joint positions `q`.
@@ -173,6 +242,39 @@ mod tests {
             }
         }
         assert!(tight > 0.3, "the bound is far from tight: {tight}");
+    }
+
+    #[test]
+    fn separation_along_any_direction_is_at_most_the_distance_and_along_gjks_is_it() {
+        use crate::geometry::distance::distance_with_gradient;
+        let p = constrained(0.01);
+        let mut k = KinematicsData::new(&p.model);
+        let (mut apart, mut tight) = (0, 0);
+        for trial in 0..300 {
+            let q: Vec<f64> = (0..3).map(|j| 2.0 * ((trial * 7 + j * 3) as f64 * 0.731).sin()).collect();
+            forward_kinematics(&p.model, &mut k, &q);
+            for pair in p.body_pairs() {
+                let a = &p.model.links[pair.link].bodies[pair.body];
+                let (b, pose_b) = match pair.other {
+                    PairOther::Obstacle(o) => (&p.obstacles[o].body, p.obstacles[o].pose),
+                    PairOther::Body { link, body } => (&p.model.links[link].bodies[body], k.link_pose(link)),
+                };
+                let pose_a = k.link_pose(pair.link);
+                let exact = distance_with_gradient(a, &pose_a, b, &pose_b);
+                let d = exact.distance.upper;
+                for i in 0..4 {
+                    let n = Vector3::new((trial + i) as f64 * 0.3, (i as f64 * 1.7).cos(), (trial as f64 * 0.11).sin()).normalize();
+                    assert!(separation_along(a, &pose_a, b, &pose_b, &n) <= d + 1e-12, "trial {trial}");
+                }
+                if exact.distance.lower > 0.0 {
+                    apart += 1;
+                    let along = separation_along(a, &pose_a, b, &pose_b, &exact.grad_b.linear);
+                    assert!(along <= d + 1e-12 && along >= exact.distance.lower - 1e-9 * d, "trial {trial}: {along} vs [{}, {d}]", exact.distance.lower);
+                    tight += 1;
+                }
+            }
+        }
+        assert!(apart > 100 && tight == apart);
     }
 
     #[test]

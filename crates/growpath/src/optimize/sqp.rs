@@ -15,7 +15,9 @@
 //! limits, each weighted by the root of its trapezoid weight; the torques' Jacobian rows take one
 //! adjoint sweep of the dynamics each), and the near-active constraints with their gradient rows
 //! (limits within 0.1 of binding, pairs within [`NEAR_CLEARANCE`] of the margin: one full GJK run
-//! with its gradient each). The convex subproblem
+//! with its gradient each; of those, only the rows a step within the trust region can make active,
+//! [`rows_trust`], the others proven far by bounds before their distance is computed). The convex
+//! subproblem
 //!
 //! `min_d g^T d + 1/2 d^T H d + mu sum_j t_j  s.t.  g_j + G_j d <= t_j, t_j >= 0, |d|_inf <= Delta`
 //!
@@ -50,7 +52,7 @@
 //! Not handled here: the margin between the samples (`search::certify::hold_margin` adds
 //! constraint instants and calls [`solve_path_sqp_with`] again, warm: the instants are rows).
 
-use crate::objective::cost::{evaluate_augmented, linearize, AugmentedTerms, CostValue, CostWorkspace, Linearization, NearActive};
+use crate::objective::cost::{evaluate_augmented, linearize_within, AugmentedTerms, CostValue, CostWorkspace, Linearization, NearActive};
 use crate::optimize::augmented::{report, solve_path_augmented_with};
 use crate::optimize::bfgs::{BfgsResult, BfgsStatus, LineSearchRecord};
 use crate::optimize::qp::solve_qp;
@@ -71,6 +73,9 @@ pub const ACCEPT_RATIO: f64 = 0.1;
 /// quartered after a ratio below [`SHRINK_RATIO`].
 pub const EXPAND_RATIO: f64 = 0.75;
 pub const SHRINK_RATIO: f64 = 0.25;
+/// After a stationary point with a constraint violated, the penalty grows and the trust region
+/// is widened to at least this.
+pub const PENALTY_TRUST: f64 = 1e-3;
 /// Stationary: the predicted decrease is below this times `1 + phi`.
 pub const STATIONARY: f64 = 1e-9;
 /// Pairs within this distance of the margin are linearised (m).
@@ -83,6 +88,15 @@ pub const MAX_ITERATIONS: usize = 150;
 /// The SQP solve of one constrained problem from the free coefficients `start`.
 pub fn solve_path_sqp(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
     solve_path_sqp_with(problem, start, options, None)
+}
+
+/// The largest trust region a linearisation made while the trust region is `trust` can be used
+/// with: it becomes the model after a kept step, which at most doubles the region (to
+/// [`MAX_TRUST`]), a penalty increase widens it to [`PENALTY_TRUST`], and every other update
+/// shrinks it. Its rows are those that a step within this can make active
+/// (`objective::cost::linearize_within`); a wider region re-linearises (see `sqp_solve`).
+fn rows_trust(trust: f64) -> f64 {
+    (2.0 * trust).min(MAX_TRUST).max(PENALTY_TRUST)
 }
 
 fn merit(lin: &Linearization, penalty: f64) -> f64 {
@@ -123,10 +137,10 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     let near = NearActive { limits: NEAR_LIMITS, clearance: NEAR_CLEARANCE };
     let mut ws = CostWorkspace::new(problem);
     let mut x = start.to_vec();
-    let mut lin = linearize(problem, &x, &terms.instants, near, &mut ws);
+    let mut trust = if warm { 0.1 * INITIAL_TRUST } else { INITIAL_TRUST };
+    let mut lin = linearize_within(problem, &x, &terms.instants, near, rows_trust(trust), &mut ws);
     let mut evaluations = 1usize;
     let initial_cost = lin.cost;
-    let mut trust = if warm { 0.1 * INITIAL_TRUST } else { INITIAL_TRUST };
     let mut runs: Vec<PenaltyRun> = Vec::new();
     let mut history: Vec<LineSearchRecord> = Vec::new();
     let mut round_evaluations = 1usize;
@@ -144,6 +158,13 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
             break;
         }
         iterations += 1;
+        if trust > lin.trust {
+            // Not reached by the trust updates (`rows_trust`); kept so that the QP always has
+            // every row its box needs.
+            lin = linearize_within(problem, &x, &terms.instants, near, rows_trust(trust), &mut ws);
+            evaluations += 1;
+            round_evaluations += 1;
+        }
         let phi = merit(&lin, penalty);
         let Some(qp) = solve_qp(&lin.gauss_newton, &lin.gradient, &lin.rows, penalty, trust) else {
             trust *= SHRINK_RATIO;
@@ -169,11 +190,11 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
                 break;
             }
             penalty *= PENALTY_FACTOR;
-            trust = trust.max(1e-3);
+            trust = trust.max(PENALTY_TRUST);
             continue;
         }
         let trial: Vec<f64> = x.iter().zip(&qp.step).map(|(a, d)| a + d).collect();
-        let next = linearize(problem, &trial, &terms.instants, near, &mut ws);
+        let next = linearize_within(problem, &trial, &terms.instants, near, rows_trust(trust), &mut ws);
         evaluations += 1;
         round_evaluations += 1;
         let actual = phi - merit(&next, penalty);
