@@ -1172,33 +1172,36 @@ fn free_row(problem: &PlanningProblem, full_row: &mut [f64], joints: std::ops::R
 }
 
 /// The Gauss-Newton matrix `2 sum_r r r^T` built one residual row at a time, with the bits of
-/// `DMatrix::ger(2, r, r, 1)` per row in the same order, in a quarter of its work: only the upper
-/// triangle and only the non-zero entries of `r` are updated. Each entry `(i, j)`, `i <= j`, gets
-/// the very operation of `ger`, `h_ij += (2 r_j) r_i`; a skipped product is `+-0` and leaves the
-/// entry as the addition would (the entries start at `+0` and a sum is never `-0`); and the lower
+/// `DMatrix::ger(2, r, r, 1)` per row in the same order, in a fraction of its work: only the upper
+/// triangle and only the columns of non-zero entries of `r` are updated. Each entry `(i, j)`,
+/// `i <= j`, gets the very operation of `ger`, `h_ij += (2 r_j) r_i`; a skipped product is `+-0`
+/// and leaves the entry as the addition would (the entries start at `+0`, and a sum is never
+/// `-0`: `+0 + -0 = +0`, `x + -x = +0`); and the lower
 /// triangle of `ger`, `h_ji += (2 r_i) r_j`, is the same rounding of `2 r_i r_j` (doubling is exact),
 /// so [`GaussNewton::finish`] copies it.
 struct GaussNewton {
     matrix: nalgebra::DMatrix<f64>,
-    nonzero: Vec<usize>,
 }
 
 impl GaussNewton {
     fn new(variables: usize) -> Self {
-        GaussNewton { matrix: nalgebra::DMatrix::zeros(variables, variables), nonzero: Vec::with_capacity(variables) }
+        GaussNewton { matrix: nalgebra::DMatrix::zeros(variables, variables) }
     }
 
-    /// Adds `2 r r^T` (upper triangle).
+    /// Adds `2 r r^T` (upper triangle). Between the first and the last non-zero entry of `r`,
+    /// a column is updated over the whole span (its zero products change nothing, as above), so
+    /// that the loop runs over contiguous memory.
     fn add(&mut self, r: &[f64]) {
         let len = r.len();
-        self.nonzero.clear();
-        self.nonzero.extend((0..len).filter(|&i| r[i] != 0.0));
+        let Some(first) = r.iter().position(|v| *v != 0.0) else { return };
         let h = self.matrix.as_mut_slice();
-        for (k, &j) in self.nonzero.iter().enumerate() {
+        for j in first..len {
+            if r[j] == 0.0 {
+                continue;
+            }
             let two_rj = 2.0 * r[j];
-            let column = &mut h[j * len..(j + 1) * len];
-            for &i in &self.nonzero[..=k] {
-                column[i] += two_rj * r[i];
+            for (entry, ri) in h[j * len + first..=j * len + j].iter_mut().zip(&r[first..=j]) {
+                *entry += two_rj * ri;
             }
         }
     }
@@ -1224,8 +1227,7 @@ impl GaussNewton {
 /// A row's GJK run never reaches its stop, so it is the full run whatever `near` is.
 fn clearance_row(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut CostWorkspace, p_index: usize, near: f64, sample: Option<usize>, g_q: &mut [f64]) -> Option<(f64, f64)> {
     let pair = &problem.body_pairs()[p_index];
-    let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
-    let scale = a.half_diameter() + b.half_diameter();
+    let scale = pair_scale(problem, pair);
     let required = hard.solved_margin() + hard.tolerance * scale;
     let far = required + near;
     if let Some(m) = sample {
@@ -1233,6 +1235,7 @@ fn clearance_row(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut Cos
             return None;
         }
     }
+    let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
     let record = |ws: &mut CostWorkspace, lower: f64| {
         if let Some(m) = sample {
             ws.far_pairs.record(m, p_index, &ws.state.q, lower);
