@@ -1310,9 +1310,10 @@ fn pair_joints(problem: &PlanningProblem, pair: &BodyPair) -> std::ops::Range<us
 /// near-active hard constraints (`near`) at the samples plus every constraint instant of
 /// `instants` (each at its window's instant of least clearance, located anew), with their
 /// gradient rows (`optimize::sqp`). The rows' values are those of [`evaluate_augmented`]'s
-/// `values` (same scaling, tightening and indices). One sample at a time; a torque row and the
-/// torque residuals take one adjoint sweep of the dynamics each (`dtau_i / d(q, qd, qdd)`).
-/// Every row, however far from its bound: [`linearize_within`] without a trust region.
+/// `values` (same scaling, tightening and indices). Two samples at a time, one per SIMD lane (the
+/// bits of one at a time); the torque rows and residuals take one adjoint sweep of the dynamics
+/// per torque (`dtau_i / d(q, qd, qdd)`) for both. Every near-active row, however far a step
+/// would have to go to make it active: [`linearize_within`] without a trust region.
 pub fn linearize(problem: &PlanningProblem, free: &[f64], instants: &[ConstraintInstant], near: NearActive, ws: &mut CostWorkspace) -> Linearization {
     linearize_within(problem, free, instants, near, f64::INFINITY, ws)
 }
@@ -1335,94 +1336,104 @@ pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[Con
     let mut rows = Vec::new();
     let mut g_q = vec![0.0; n];
     let (mut dynamic, mut obstacle) = (0.0, 0.0);
-    let mut unit = vec![0.0; n];
-    let (mut dq, mut dqd, mut dqdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let lanes = || vec![F64x2::splat(0.0); n];
+    let mut unit = lanes();
+    // Per torque i, dtau_i/d(q, qd, qdd) of two samples side by side.
+    let (mut tau_q, mut tau_qd, mut tau_qdd) = (vec![lanes(); n], vec![lanes(); n], vec![lanes(); n]);
     let (mut tau_row, mut qd_row, mut residual) = (vec![0.0; variables], vec![0.0; variables], vec![0.0; variables]);
-    for m in 0..=problem.samples() {
-        evaluate_state(problem, &ws.full, m, &mut ws.state);
-        for v in [&mut ws.sample_gradient.q, &mut ws.sample_gradient.qd, &mut ws.sample_gradient.qdd, &mut ws.sample_gradient.jerk] {
-            v.iter_mut().for_each(|x| *x = 0.0);
-        }
-        let weight = problem.trapezoid_weight(m);
-        dynamic += weight * dynamic_integrand(problem, ws, Some(weight));
-        accumulate_sample_gradient(problem, ws, m);
-        let basis = problem.sample_basis(m);
-        let root = weight.sqrt();
-        let block = m * per_sample;
-        // Torque residuals and limits: dtau_i/d(q, qd, qdd) by one adjoint sweep each.
+    // Two samples at a time, one per SIMD lane, with the bits of one at a time (as `evaluate_augmented`).
+    let last = problem.samples();
+    for first in (0..=last).step_by(2) {
+        let weights = [problem.trapezoid_weight(first), problem.trapezoid_weight(last.min(first + 1))];
+        let integrands = dynamic_integrands_side_by_side(problem, ws, first, Some(weights));
+        // dtau_i/d(q, qd, qdd) by one adjoint sweep per torque, for both samples.
         for i in 0..n {
-            unit.iter_mut().for_each(|u| *u = 0.0);
-            unit[i] = 1.0;
-            rnea_adjoint(&problem.model, &mut ws.dynamics, &ws.state.qd, &unit, &mut dq, &mut dqd, &mut dqdd);
-            for j in 0..n {
-                add_state_row(problem, basis, j, [dq[j], dqd[j], dqdd[j], 0.0], &mut full_row);
-            }
-            pull_back_row(problem, &mut full_row, 0..n, &mut tau_row);
-            let limit = problem.limits.torque[i];
-            residual.iter_mut().zip(&tau_row).for_each(|(r, v)| *r = v * root / limit);
-            gauss_newton.add(&residual);
-            if hard.torque_limits {
-                let tau = ws.dynamics.tau[i];
-                for (slot, sign) in [(4 * n + i, 1.0), (5 * n + i, -1.0)] {
-                    let g = sign * tau / limit - 1.0 + hard.tolerance;
-                    if g > -near.limits {
-                        let gradient: Vec<f64> = tau_row.iter().map(|v| sign * v / limit).collect();
-                        if reachable(g, &gradient, trust) {
-                            rows.push(ConstraintRow { index: block + slot, value: g, gradient });
-                        }
-                    }
-                }
-            }
+            unit.iter_mut().for_each(|u| *u = F64x2::splat(0.0));
+            unit[i] = F64x2::splat(1.0);
+            let pair = &mut ws.pair;
+            rnea_adjoint(&problem.model, &mut pair.dynamics, &pair.qd, &unit, &mut tau_q[i], &mut tau_qd[i], &mut tau_qdd[i]);
         }
-        // Velocity and jerk residuals (linear in the coefficients), joint and velocity limits.
-        for i in 0..n {
-            let (v_limit, j_limit) = (problem.limits.velocity[i], problem.limits.jerk[i]);
-            add_state_row(problem, basis, i, [0.0, 1.0, 0.0, 0.0], &mut full_row);
-            pull_back_row(problem, &mut full_row, i..i + 1, &mut qd_row);
-            add_state_row(problem, basis, i, [0.0, 0.0, 0.0, root / j_limit], &mut full_row);
-            residual.iter_mut().zip(&qd_row).for_each(|(r, v)| *r = v * root / v_limit);
-            gauss_newton.add(&residual);
-            pull_back_row(problem, &mut full_row, i..i + 1, &mut residual);
-            gauss_newton.add(&residual);
-            if hard.velocity_limits {
-                let qd = ws.state.qd[i];
-                for (slot, sign) in [(2 * n + i, 1.0), (3 * n + i, -1.0)] {
-                    let g = sign * qd / v_limit - 1.0 + hard.tolerance;
-                    if g > -near.limits {
-                        let gradient: Vec<f64> = qd_row.iter().map(|v| sign * v / v_limit).collect();
-                        if reachable(g, &gradient, trust) {
-                            rows.push(ConstraintRow { index: block + slot, value: g, gradient });
-                        }
-                    }
-                }
-            }
-            let joint = &problem.model.joints[i];
-            if hard.joint_limits {
-                let scale = joint.upper.abs().max(joint.lower.abs()).max(1.0);
-                let scale = if scale.is_finite() { scale } else { 1.0 };
-                let q = ws.state.q[i];
-                for (slot, finite, g, sign) in [(i, joint.upper.is_finite(), (q - joint.upper) / scale + hard.tolerance, 1.0), (n + i, joint.lower.is_finite(), (joint.lower - q) / scale + hard.tolerance, -1.0)] {
-                    if finite && g > -near.limits {
-                        add_state_row(problem, basis, i, [sign / scale, 0.0, 0.0, 0.0], &mut full_row);
-                        let gradient = free_row(problem, &mut full_row, i..i + 1);
-                        if reachable(g, &gradient, trust) {
-                            rows.push(ConstraintRow { index: block + slot, value: g, gradient });
-                        }
-                    }
-                }
-            }
-        }
-        // Clearance: the pairs within `near.clearance` of the margin and within a step's reach.
-        refresh_link_poses(ws);
-        let position_weight = ws.position_weights[m];
-        for (p_index, pair) in problem.body_pairs().iter().enumerate() {
-            let near_pair = near.clearance.min(trust_reach(trust, position_weight, ws.far_pairs.gradient_bound(p_index)));
-            if let Some((g, o)) = clearance_row(problem, &hard, ws, p_index, near_pair, Some(m), &mut g_q) {
-                obstacle += o;
+        for (lane, m) in (first..=last.min(first + 1)).enumerate() {
+            take_lane(problem, ws, lane, true);
+            ws.state.clone_from(&ws.pair.states[lane]);
+            let weight = weights[lane];
+            dynamic += weight * integrands[lane];
+            accumulate_sample_gradient(problem, ws, m);
+            let basis = problem.sample_basis(m);
+            let root = weight.sqrt();
+            let block = m * per_sample;
+            // Torque residuals and limits.
+            for i in 0..n {
                 for j in 0..n {
-                    add_state_row(problem, basis, j, [g_q[j], 0.0, 0.0, 0.0], &mut full_row);
+                    add_state_row(problem, basis, j, [tau_q[i][j].extract(lane), tau_qd[i][j].extract(lane), tau_qdd[i][j].extract(lane), 0.0], &mut full_row);
                 }
-                rows.push(ConstraintRow { index: block + 6 * n + p_index, value: g, gradient: free_row(problem, &mut full_row, pair_joints(problem, pair)) });
+                pull_back_row(problem, &mut full_row, 0..n, &mut tau_row);
+                let limit = problem.limits.torque[i];
+                residual.iter_mut().zip(&tau_row).for_each(|(r, v)| *r = v * root / limit);
+                gauss_newton.add(&residual);
+                if hard.torque_limits {
+                    let tau = ws.dynamics.tau[i];
+                    for (slot, sign) in [(4 * n + i, 1.0), (5 * n + i, -1.0)] {
+                        let g = sign * tau / limit - 1.0 + hard.tolerance;
+                        if g > -near.limits {
+                            let gradient: Vec<f64> = tau_row.iter().map(|v| sign * v / limit).collect();
+                            if reachable(g, &gradient, trust) {
+                                rows.push(ConstraintRow { index: block + slot, value: g, gradient });
+                            }
+                        }
+                    }
+                }
+            }
+            // Velocity and jerk residuals (linear in the coefficients), joint and velocity limits.
+            for i in 0..n {
+                let (v_limit, j_limit) = (problem.limits.velocity[i], problem.limits.jerk[i]);
+                add_state_row(problem, basis, i, [0.0, 1.0, 0.0, 0.0], &mut full_row);
+                pull_back_row(problem, &mut full_row, i..i + 1, &mut qd_row);
+                add_state_row(problem, basis, i, [0.0, 0.0, 0.0, root / j_limit], &mut full_row);
+                residual.iter_mut().zip(&qd_row).for_each(|(r, v)| *r = v * root / v_limit);
+                gauss_newton.add(&residual);
+                pull_back_row(problem, &mut full_row, i..i + 1, &mut residual);
+                gauss_newton.add(&residual);
+                if hard.velocity_limits {
+                    let qd = ws.state.qd[i];
+                    for (slot, sign) in [(2 * n + i, 1.0), (3 * n + i, -1.0)] {
+                        let g = sign * qd / v_limit - 1.0 + hard.tolerance;
+                        if g > -near.limits {
+                            let gradient: Vec<f64> = qd_row.iter().map(|v| sign * v / v_limit).collect();
+                            if reachable(g, &gradient, trust) {
+                                rows.push(ConstraintRow { index: block + slot, value: g, gradient });
+                            }
+                        }
+                    }
+                }
+                let joint = &problem.model.joints[i];
+                if hard.joint_limits {
+                    let scale = joint.upper.abs().max(joint.lower.abs()).max(1.0);
+                    let scale = if scale.is_finite() { scale } else { 1.0 };
+                    let q = ws.state.q[i];
+                    for (slot, finite, g, sign) in [(i, joint.upper.is_finite(), (q - joint.upper) / scale + hard.tolerance, 1.0), (n + i, joint.lower.is_finite(), (joint.lower - q) / scale + hard.tolerance, -1.0)] {
+                        if finite && g > -near.limits {
+                            add_state_row(problem, basis, i, [sign / scale, 0.0, 0.0, 0.0], &mut full_row);
+                            let gradient = free_row(problem, &mut full_row, i..i + 1);
+                            if reachable(g, &gradient, trust) {
+                                rows.push(ConstraintRow { index: block + slot, value: g, gradient });
+                            }
+                        }
+                    }
+                }
+            }
+            // Clearance: the pairs within `near.clearance` of the margin and within a step's reach.
+            refresh_link_poses(ws);
+            let position_weight = ws.position_weights[m];
+            for (p_index, pair) in problem.body_pairs().iter().enumerate() {
+                let near_pair = near.clearance.min(trust_reach(trust, position_weight, ws.far_pairs.gradient_bound(p_index)));
+                if let Some((g, o)) = clearance_row(problem, &hard, ws, p_index, near_pair, Some(m), &mut g_q) {
+                    obstacle += o;
+                    for j in 0..n {
+                        add_state_row(problem, basis, j, [g_q[j], 0.0, 0.0, 0.0], &mut full_row);
+                    }
+                    rows.push(ConstraintRow { index: block + 6 * n + p_index, value: g, gradient: free_row(problem, &mut full_row, pair_joints(problem, pair)) });
+                }
             }
         }
     }
