@@ -34,7 +34,7 @@
 //! clearance located in the sampling interval. [`solve_path_certified`] adds a constraint instant
 //! for each and solves again until none is left.
 
-use nalgebra::{DMatrix, Isometry3};
+use nalgebra::Isometry3;
 
 use crate::geometry::convex::ConvexBody;
 use crate::geometry::distance::distance;
@@ -121,7 +121,8 @@ pub struct Certificate {
 
 struct Certifier<'a> {
     problem: &'a PlanningProblem,
-    full: DMatrix<f64>,
+    /// Per joint, the path's full B-spline coefficients.
+    rows: Vec<Vec<f64>>,
     kinematics: KinematicsData,
     /// Per link: `|o_i - o_{i-1}|` bound (link lengths).
     lengths: Vec<f64>,
@@ -159,18 +160,41 @@ impl<'a> Certifier<'a> {
             .collect();
         // (Spheres, capsules and cylinders have no vertices: their bounding balls bound them.)
         let reach = model.links.iter().map(|l| l.bodies.iter().map(body_reach).collect()).collect();
-        Certifier { problem, full, kinematics: KinematicsData::new(model), lengths, reach, options, refinements: 0 }
+        let rows = (0..full.nrows()).map(|i| full.row(i).iter().cloned().collect()).collect();
+        Certifier { problem, rows, kinematics: KinematicsData::new(model), lengths, reach, options, refinements: 0 }
     }
 
-    /// Bound on `|qd_j|` over `[ta, tb]` from the derivative's B-spline coefficients.
+    /// Bound on `|qd_j|` over `[ta, tb]`: the smaller of [`Self::hull_speed`] and
+    /// [`Self::midpoint_speed`] (the tighter one on short intervals, where the velocity changes little).
     fn joint_speed(&self, joint: usize, ta: f64, tb: f64) -> f64 {
+        self.hull_speed(joint, ta, tb).min(self.midpoint_speed(joint, ta, tb))
+    }
+
+    /// Bound on `|qd_j|` over `[ta, tb]`: the largest derivative B-spline coefficient whose
+    /// (quartic) basis function is non-zero there (convex hull property).
+    fn hull_speed(&self, joint: usize, ta: f64, tb: f64) -> f64 {
         let space = self.problem.space();
-        let k = space.knot_intervals();
-        let (sa, sb) = (ta * space.beta(), tb * space.beta());
+        let (k, beta) = (space.knot_intervals() as i64, space.beta());
+        let (sa, sb) = (ta * beta, tb * beta);
+        let row = &self.rows[joint];
         let first = (sa.floor() as i64 + 1).max(1) as usize;
-        let last = ((sb + 5.0).ceil() as i64 - 1).min(k as i64 + 4) as usize;
-        let row = self.full.row(joint);
-        (first..=last).map(|c| (row[c] - row[c - 1]).abs()).fold(0.0, f64::max) * space.beta()
+        let last = ((sb + 5.0).ceil() as i64 - 1).min(k + 4) as usize;
+        (first..=last).map(|c| (row[c] - row[c - 1]).abs()).fold(0.0, f64::max) * beta
+    }
+
+    /// Bound on `|qd_j|` over `[ta, tb]`: `|qd_j(t_m)| + (tb - ta)/2 max |qdd_j|` at the
+    /// midpoint `t_m`, `|qdd_j|` bounded by the second derivative's (cubic) B-spline coefficients
+    /// non-zero there (convex hull property).
+    fn midpoint_speed(&self, joint: usize, ta: f64, tb: f64) -> f64 {
+        let space = self.problem.space();
+        let (k, beta) = (space.knot_intervals() as i64, space.beta());
+        let (sa, sb) = (ta * beta, tb * beta);
+        let row = &self.rows[joint];
+        let first = (sa.floor() as i64 + 2).max(2) as usize;
+        let last = (sb.ceil() as i64 + 4).min(k + 4) as usize;
+        let acceleration = (first..=last).map(|c| (row[c] - 2.0 * row[c - 1] + row[c - 2]).abs()).fold(0.0, f64::max) * beta * beta;
+        let midpoint = space.evaluate_row(row, (0.5 * (sa + sb)).clamp(0.0, k as f64))[1].abs();
+        midpoint + 0.5 * (tb - ta) * acceleration
     }
 
     /// Bound on the rate of change of the pair's distance over `[ta, tb]`.
@@ -195,7 +219,7 @@ impl<'a> Certifier<'a> {
     fn place(&mut self, t: f64) {
         let space = self.problem.space();
         let s = (t * space.beta()).clamp(0.0, space.knot_intervals() as f64);
-        let q: Vec<f64> = (0..self.problem.dof()).map(|i| space.evaluate_row(self.full.row(i).transpose().as_slice(), s)[0]).collect();
+        let q: Vec<f64> = self.rows.iter().map(|row| space.evaluate_row(row, s)[0]).collect();
         forward_kinematics(&self.problem.model, &mut self.kinematics, &q);
     }
 
@@ -266,8 +290,12 @@ impl<'a> Certifier<'a> {
 
     /// Lower bound over `[ta, tb]`: Ok(bound) (not proving the margin: undecided at the depth
     /// limit), Err(t) at an instant `t` whose clearance is below the required margin (or an overlap).
-    fn interval(&mut self, pair: &BodyPair, ta: f64, tb: f64, ca: f64, cb: f64, depth: usize, undecided: &mut Option<f64>) -> Result<f64, f64> {
-        let bound = interval_bound(ca, cb, tb - ta, self.pair_speed(pair, ta, tb));
+    /// `enclosing_speed` bounds the speed over an interval containing this one (the bisected
+    /// parent's: a half's bound is then never below its parent's, so a proof stays a proof).
+    #[allow(clippy::too_many_arguments)]
+    fn interval(&mut self, pair: &BodyPair, ta: f64, tb: f64, ca: f64, cb: f64, enclosing_speed: f64, depth: usize, undecided: &mut Option<f64>) -> Result<f64, f64> {
+        let speed = self.pair_speed(pair, ta, tb).min(enclosing_speed);
+        let bound = interval_bound(ca, cb, tb - ta, speed);
         let tighten = bound < 0.5 * ca.min(cb) && depth < self.options.tighten_depth;
         if (self.proves(bound) && !tighten) || depth >= self.options.max_depth {
             if !self.proves(bound) && undecided.is_none() {
@@ -281,8 +309,8 @@ impl<'a> Certifier<'a> {
         if !(cm > 0.0 && cm >= self.options.required) {
             return Err(tm);
         }
-        let left = self.interval(pair, ta, tm, ca, cm, depth + 1, undecided)?;
-        let right = self.interval(pair, tm, tb, cm, cb, depth + 1, undecided)?;
+        let left = self.interval(pair, ta, tm, ca, cm, speed, depth + 1, undecided)?;
+        let right = self.interval(pair, tm, tb, cm, cb, speed, depth + 1, undecided)?;
         Ok(left.min(right))
     }
 }
@@ -329,7 +357,7 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
                 continue;
             }
             let mut open = None;
-            match c.interval(pair, times[m], times[m + 1], ca, cb, 0, &mut open) {
+            match c.interval(pair, times[m], times[m + 1], ca, cb, f64::INFINITY, 0, &mut open) {
                 Ok(bound) => {
                     min_clearance = min_clearance.min(bound);
                     if let (Some(t), None) = (open, undecided) {
@@ -397,7 +425,7 @@ pub const MAX_WINDOWS_UP_FRONT: usize = 16;
 /// where the certificate finds a pair below the margin between the samples and deeper than at
 /// them (by [`CORNER_CUT`]): a corner the sampled constraints alone would let the path cut.
 pub fn windows_up_front(problem: &PlanningProblem, free: &[f64]) -> Vec<ConstraintInstant> {
-    let certificate = certify(problem, free, &CertifyOptions::for_problem(problem));
+    let certificate = certify(problem, free, &CertifyOptions { tighten_depth: 0, ..CertifyOptions::for_problem(problem) });
     let mut cuts: Vec<&Violation> = certificate.violations.iter().filter(|v| v.clearance < v.sampled - CORNER_CUT).collect();
     cuts.sort_by(|a, b| (a.clearance - a.sampled).total_cmp(&(b.clearance - b.sampled)));
     let h = problem.time() / problem.samples() as f64;
@@ -423,7 +451,9 @@ pub fn hold_margin(problem: &PlanningProblem, solution: PathSolution, options: &
 }
 
 fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, options: &OptimizerOptions) -> PathSolution {
-    let certify_options = CertifyOptions::for_problem(problem);
+    // Without the extra bisections of proven intervals (they tighten the reported minimum only:
+    // a proven interval's halves stay proven, so the violations and `certified` are the same).
+    let certify_options = CertifyOptions { tighten_depth: 0, ..CertifyOptions::for_problem(problem) };
     let h = problem.time() / problem.samples() as f64;
     for _ in 0..MAX_INSTANT_ROUNDS {
         // With free boundary postures, the path ends where the solve left them (and a re-solve
@@ -504,11 +534,45 @@ mod tests {
                 let bound = c.joint_speed(i, ta, tb);
                 for r in 0..=50 {
                     let t = ta + (tb - ta) * r as f64 / 50.0;
-                    let qd = space.evaluate_row(c.full.row(i).transpose().as_slice(), t * space.beta())[1];
+                    let qd = space.evaluate_row(&c.rows[i], t * space.beta())[1];
                     assert!(qd.abs() <= bound * (1.0 + 1e-12) + 1e-12, "joint {i} t {t}: {qd} > {bound}");
                 }
             }
         }
+    }
+
+    #[test]
+    fn midpoint_speed_bound_covers_the_velocity_of_a_winding_path() {
+        // A path made to wind (its free coefficients perturbed), intervals down to 1/64 of a
+        // sampling interval: the midpoint bound covers |qd| at 21 points of each, and on the
+        // short ones it is the tighter bound (it is what cuts the bisections).
+        let p = problem(vec![], 10);
+        let mut free = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        for (i, v) in free.iter_mut().enumerate() {
+            *v += 0.3 * ((i as f64 * 1.7).sin() + (i as f64 * 0.37).cos());
+        }
+        let c = Certifier::new(&p, &free, CertifyOptions::default());
+        let space = p.space();
+        let (mut tighter, mut intervals) = (0, 0);
+        for i in 0..3 {
+            for pieces in [1usize, 8, 64] {
+                let h = 0.1 / pieces as f64;
+                for m in 0..10 * pieces {
+                    let (ta, tb) = (m as f64 * h, (m + 1) as f64 * h);
+                    let bound = c.midpoint_speed(i, ta, tb);
+                    for r in 0..=20 {
+                        let t = ta + (tb - ta) * r as f64 / 20.0;
+                        let qd = space.evaluate_row(&c.rows[i], t * space.beta())[1];
+                        assert!(qd.abs() <= bound * (1.0 + 1e-12) + 1e-12, "joint {i} [{ta}, {tb}] t {t}: {qd} > {bound}");
+                    }
+                    if pieces == 64 {
+                        intervals += 1;
+                        tighter += usize::from(bound < c.hull_speed(i, ta, tb));
+                    }
+                }
+            }
+        }
+        assert!(tighter * 10 >= intervals * 9, "tighter on {tighter} of {intervals} short intervals");
     }
 
     #[test]
