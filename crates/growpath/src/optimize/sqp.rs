@@ -23,7 +23,8 @@
 //! optimum predicts the merit's decrease; the step is kept when the true decrease is at least
 //! [`ACCEPT_RATIO`] of it, and the trust region grows or shrinks with the ratio. When the
 //! predicted decrease falls below [`STATIONARY`] (relative), the penalty is multiplied by
-//! [`PENALTY_FACTOR`] if a constraint is still violated, else the solve has converged.
+//! [`PENALTY_FACTOR`] if a constraint is still violated, else the solve has converged (as it has
+//! at a feasible point whose trust region shrank below [`KINK_TRUST`]).
 //!
 //! Each iteration costs one linearisation (the trial point's: its values decide the ratio, and
 //! when the step is kept its rows are the next model's), so evaluations = iterations + 1. A row
@@ -75,6 +76,16 @@ pub const EXPAND_RATIO: f64 = 0.75;
 pub const SHRINK_RATIO: f64 = 0.25;
 /// Stationary: the predicted decrease is below this times `1 + phi`.
 pub const STATIONARY: f64 = 1e-9;
+/// A point meeting every constraint is taken as converged once the trust region has shrunk
+/// below this (rad or m), as well as at [`STATIONARY`]: the trust region shrinks only after
+/// refused steps, and near the margin those come from kinks of the clearance constraints (a
+/// window's instant of least clearance jumping between two local minima, two polytopes' closest
+/// features changing) that no smaller step resolves. Measured on the Panda cells of
+/// `benchmarks/cells`: from there the trust region was quartered down to [`MIN_TRUST`] over 15-25
+/// more evaluations per run, each lowering J_d by about 1e-6 (relative); stopping here, the
+/// SQP of a whole certified solve takes 16-35 evaluations instead of 39-108 and J_d moves by
+/// -0.013 to +0.13 %.
+pub const KINK_TRUST: f64 = 1e-3;
 /// Pairs within this distance of the margin are linearised (m).
 pub const NEAR_CLEARANCE: f64 = 0.05;
 /// Limits within this (scaled) distance of binding are linearised.
@@ -256,7 +267,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
         };
         qp_iterations += qp.iterations as u64;
         let predicted = penalty * lin.violation() - qp.objective;
-        if predicted <= STATIONARY * (1.0 + phi.abs()) || trust < MIN_TRUST {
+        if predicted <= STATIONARY * (1.0 + phi.abs()) || trust < MIN_TRUST || (trust < KINK_TRUST && lin.max_value() <= hard.tolerance) {
             // Stationary for this penalty.
             let cost = CostValue { total: phi, ..lin.cost };
             if lin.max_value() <= hard.tolerance {
