@@ -6,7 +6,7 @@ use crate::objective::cost::ConstraintInstant;
 use crate::optimize::augmented::{solve_path_augmented, solve_path_augmented_with_instants};
 use crate::optimize::penalty::penalty_loop;
 use crate::optimize::solution::{ConstrainedSolver, OptimizerOptions, PathSolution};
-use crate::optimize::sqp::solve_path_sqp;
+use crate::optimize::sqp::{solve_path_sqp, solve_path_sqp_checked_with, WindowCheck};
 use crate::path::spline::initial_guess;
 use crate::problem::PlanningProblem;
 
@@ -27,16 +27,17 @@ pub fn solve_path(problem: &PlanningProblem, options: &OptimizerOptions) -> Path
 /// constrained mode with `penalty_warm_start`, the penalty loop from `start` first, then the
 /// constrained solver (`OptimizerOptions::constrained_solver`) from its optimum.
 pub fn solve_path_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
-    solve_path_warm_started_with(problem, start, options, &|_| Vec::new())
+    solve_path_warm_started_with(problem, start, options, &|_| Vec::new(), None)
 }
 
 /// [`solve_path_warm_started`] whose augmented Lagrangian has, from its start, the constraint
 /// instants `instants` gives for the penalty loop's optimum (`search::certify` places them where
 /// that path cuts a corner between the samples); the SQP starts without them
-/// ([`solve_path_sqp_warm_started`]).
-pub fn solve_path_warm_started_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, instants: &dyn Fn(&[f64]) -> Vec<ConstraintInstant>) -> PathSolution {
+/// ([`solve_path_sqp_warm_started`]) and adds those of `check` once its steps have become small
+/// (`sqp::CHECK_DECREASE`).
+pub fn solve_path_warm_started_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, instants: &dyn Fn(&[f64]) -> Vec<ConstraintInstant>, check: Option<&WindowCheck>) -> PathSolution {
     if problem.constraints.is_some() && options.constrained_solver.for_problem(problem) == ConstrainedSolver::Sqp {
-        return solve_path_sqp_warm_started(problem, start, options);
+        return solve_path_sqp_warm_started(problem, start, options, check);
     }
     if problem.constraints.is_some() && options.penalty_warm_start {
         // (Free boundary postures stay at their initial values, the IK solutions, here.)
@@ -57,13 +58,14 @@ pub fn solve_path_warm_started_with(problem: &PlanningProblem, start: &[f64], op
 /// from its end. From the straight-line guess alone, the SQP's l1 merit stalled in the beam and
 /// pillar cells of `benchmarks/cells` (the clearance of deeply overlapping polytopes has kinks)
 /// and found worse optima in the shelf cells (+19 % and +22 % J_d).
-fn solve_path_sqp_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+fn solve_path_sqp_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, check: Option<&WindowCheck>) -> PathSolution {
+    let sqp = |start: &[f64]| solve_path_sqp_checked_with(problem, start, options, None, check);
     if !options.penalty_warm_start {
-        return solve_path_sqp(problem, start, options);
+        return sqp(start);
     }
     let unconstrained = problem.clone().with_constraints(None);
     let warm = penalty_loop(&unconstrained, start, &OptimizerOptions { relative_decrease: SQP_WARM_START_DECREASE, ..*options });
-    let solution = solve_path_sqp(problem, &warm.free, options);
+    let solution = sqp(&warm.free);
     let message = format!("{} (from a short penalty loop: {})", solution.message, warm.message);
     PathSolution { message, ..solution.continuing(warm) }
 }

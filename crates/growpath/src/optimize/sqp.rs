@@ -47,8 +47,11 @@
 //! cells (+19 %, +22 % J_d). Where the SQP still does not converge, the augmented Lagrangian
 //! continues from its end ([`solve_path_sqp_with`]).
 //!
-//! Not handled here: the margin between the samples (`search::certify::hold_margin` adds
-//! constraint instants and calls [`solve_path_sqp_with`] again, warm: the instants are rows).
+//! The margin between the samples: `search::certify` passes a [`WindowCheck`] (its certificate),
+//! which the SQP runs once its steps have become small ([`CHECK_DECREASE`]), going on with the
+//! constraint windows it adds (rows: each at its window's instant of least clearance); where the
+//! certificate of the converged path still finds a pair too close, `search::certify::hold_margin`
+//! adds windows and calls [`solve_path_sqp_with`] again, warm.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -192,10 +195,22 @@ fn solve_box_qp(hessian: &DMatrix<f64>, gradient: &[f64], rows: &[ConstraintRow]
     Some(QpStep { step, slacks, multipliers: solution.z[..r].to_vec(), objective, iterations: solution.iterations })
 }
 
+/// Adds to `terms` the constraint windows a path `free` needs for the margin between the
+/// samples (`search::certify`: where its certificate finds a pair too close) and returns how
+/// many it added.
+pub type WindowCheck<'a> = dyn Fn(&[f64], &mut AugmentedTerms) -> usize + 'a;
+
+/// At the first feasible point whose predicted decrease is below this (relative, as
+/// [`STATIONARY`]), the SQP runs its [`WindowCheck`] (once per solve) and goes on with the
+/// windows it adds, instead of converging first and being solved again with them: its last
+/// iterations (each of a relative decrease below this) are then made with the windows in place.
+pub const CHECK_DECREASE: f64 = 1e-4;
+
 /// The SQP solve of one constrained problem from the free coefficients `start`.
 pub fn solve_path_sqp(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
     solve_path_sqp_with(problem, start, options, None)
 }
+
 
 fn merit(lin: &Linearization, penalty: f64) -> f64 {
     lin.cost.dynamic + penalty * lin.violation()
@@ -211,7 +226,12 @@ fn merit(lin: &Linearization, penalty: f64) -> f64 {
 /// continues from its end ([`solve_path_augmented_with`], with the SQP's instants and the initial
 /// `rho` of [`super::augmented`] at that point), and the solution says so.
 pub fn solve_path_sqp_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, terms: Option<AugmentedTerms>) -> PathSolution {
-    let sqp = sqp_solve(problem, start, terms);
+    solve_path_sqp_checked_with(problem, start, options, terms, None)
+}
+
+/// [`solve_path_sqp_with`] with the window check `check` (see [`CHECK_DECREASE`]).
+pub fn solve_path_sqp_checked_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, terms: Option<AugmentedTerms>, check: Option<&WindowCheck>) -> PathSolution {
+    let sqp = sqp_solve(problem, start, terms, check);
     if sqp.converged {
         return sqp;
     }
@@ -225,7 +245,7 @@ pub fn solve_path_sqp_with(problem: &PlanningProblem, start: &[f64], options: &O
     PathSolution { message, ..augmented.continuing(sqp) }
 }
 
-fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>) -> PathSolution {
+fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>, mut check: Option<&WindowCheck>) -> PathSolution {
     let hard = problem.constraints.clone().unwrap_or_default();
     let warm = terms.is_some();
     let mut terms = terms.unwrap_or_else(|| AugmentedTerms::new(problem, INITIAL_PENALTY));
@@ -267,6 +287,17 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
         };
         qp_iterations += qp.iterations as u64;
         let predicted = penalty * lin.violation() - qp.objective;
+        if predicted <= CHECK_DECREASE * (1.0 + phi.abs()) && lin.max_value() <= hard.tolerance {
+            if let Some(windows) = check.take() {
+                if windows(&x, &mut terms) > 0 {
+                    trust = 0.1 * INITIAL_TRUST;
+                    lin = linearize(problem, &x, &terms.instants, near, &mut ws);
+                    evaluations += 1;
+                    round_evaluations += 1;
+                    continue;
+                }
+            }
+        }
         if predicted <= STATIONARY * (1.0 + phi.abs()) || trust < MIN_TRUST || (trust < KINK_TRUST && lin.max_value() <= hard.tolerance) {
             // Stationary for this penalty.
             let cost = CostValue { total: phi, ..lin.cost };
@@ -350,6 +381,32 @@ mod tests {
         assert!(ours <= 1.01 * theirs, "J_d {ours} (SQP) vs {theirs} (augmented Lagrangian)");
         let evaluations = |s: &PathSolution| s.runs.iter().map(|r| r.bfgs.evaluations).sum::<usize>();
         assert!(evaluations(&sqp) * 4 < evaluations(&augmented), "evaluations {} (SQP) vs {} (augmented)", evaluations(&sqp), evaluations(&augmented));
+    }
+
+    #[test]
+    fn the_window_check_runs_once_and_its_windows_are_held() {
+        // A check that adds, for every pair, a window over the whole motion: called once (at the
+        // first feasible point with small steps), and the solve goes on to meet those windows.
+        use crate::objective::cost::ConstraintInstant;
+        let p = paper_example(8, 40).with_constraints(Some(HardConstraints { clearance: 0.01, ..HardConstraints::default() }));
+        let options = OptimizerOptions { constrained_solver: ConstrainedSolver::Sqp, ..OptimizerOptions::default() };
+        let start = crate::path::spline::initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let calls = std::cell::Cell::new(0);
+        let check = |_: &[f64], terms: &mut AugmentedTerms| {
+            calls.set(calls.get() + 1);
+            (0..p.body_pairs().len()).filter(|&pair| terms.add_instant(ConstraintInstant { start: 0.0, end: p.time(), pair })).count()
+        };
+        let solution = crate::optimize::local_solve::solve_path_warm_started_with(&p, &start, &options, &|_| Vec::new(), Some(&check));
+        assert_eq!(calls.get(), 1);
+        assert!(solution.converged, "{}", solution.message);
+        let terms = solution.terms.clone().unwrap();
+        assert_eq!(terms.instants.len(), p.body_pairs().len());
+        let mut values = vec![0.0; terms.constraint_count()];
+        evaluate_augmented(&p, &solution.free, &terms, &mut CostWorkspace::new(&p), None, Some(&mut values));
+        let tolerance = p.constraints.as_ref().unwrap().tolerance;
+        let instants = &values[values.len() - terms.instants.len()..];
+        assert!(instants.iter().all(|g| *g <= tolerance), "{instants:?}");
+        assert!(instants.iter().any(|g| *g > -0.01), "a window must bind: {instants:?}");
     }
 
     #[test]

@@ -39,7 +39,7 @@ use nalgebra::Isometry3;
 use crate::geometry::convex::ConvexBody;
 use crate::geometry::distance::distance;
 use crate::geometry::growth::growth_function;
-use crate::objective::cost::ConstraintInstant;
+use crate::objective::cost::{AugmentedTerms, ConstraintInstant};
 use crate::objective::far_pairs::body_reach;
 use crate::optimize::augmented::solve_path_augmented_with;
 use crate::optimize::local_solve::{solve_path_from, solve_path_warm_started_with};
@@ -199,6 +199,11 @@ impl<'a> Certifier<'a> {
 
     /// Bound on the rate of change of the pair's distance over `[ta, tb]`.
     fn pair_speed(&self, pair: &BodyPair, ta: f64, tb: f64) -> f64 {
+        self.pair_speed_from(pair, |j| self.joint_speed(j, ta, tb))
+    }
+
+    /// [`Self::pair_speed`] from bounds `joint_speed(j)` on the joints' speeds.
+    fn pair_speed_from(&self, pair: &BodyPair, joint_speed: impl Fn(usize) -> f64) -> f64 {
         let joints = &self.problem.model.joints;
         let (first, link, body) = match pair.other {
             PairOther::Obstacle(_) => (0, pair.link, pair.body),
@@ -206,7 +211,7 @@ impl<'a> Certifier<'a> {
         };
         let mut speed = 0.0;
         for j in first..=link {
-            let v = self.joint_speed(j, ta, tb);
+            let v = joint_speed(j);
             let arm = match joints[j].joint_type {
                 JointType::Prismatic => 1.0,
                 JointType::Revolute => self.reach[link][body] + self.lengths[j + 1..=link].iter().sum::<f64>(),
@@ -231,6 +236,13 @@ impl<'a> Certifier<'a> {
             PairOther::Obstacle(j) => (a, pose_a, &p.obstacles[j].body, p.obstacles[j].pose),
             PairOther::Body { link, body } => (a, pose_a, &p.model.links[link].bodies[body], self.kinematics.link_pose(link)),
         }
+    }
+
+    /// A lower bound on the pair's distance at the placed configuration: the distance of the
+    /// bodies' bounding balls.
+    fn ball_distance(&self, pair: &BodyPair) -> f64 {
+        let (a, pose_a, b, pose_b) = self.bodies(pair);
+        ((pose_b * b.ball_centre) - (pose_a * a.ball_centre)).norm() - a.ball_radius - b.ball_radius
     }
 
     /// Euclidean lower bound of the pair at the placed configuration; `Err((sigma* - 1)(d_A + d_B))`
@@ -323,13 +335,29 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
     let pairs = problem.body_pairs().to_vec();
     let l = problem.samples();
     let times: Vec<f64> = (0..=l).map(|m| problem.sample_time(m)).collect();
-    // Clearance lower bounds at the samples, pair-major.
+    // Clearance lower bounds at the samples, pair-major: the bounding balls' distance where it
+    // proves both adjacent sampling intervals by itself (it exceeds the margin by the interval's
+    // length times a bound on the pair's speed there, from the speeds' B-spline hulls, which
+    // bound `Certifier::interval`'s: the interval's bound then proves the margin without a
+    // bisection whatever its other end), else GJK's.
+    let hull: Vec<Vec<f64>> = (0..problem.dof()).map(|j| (0..l).map(|m| c.hull_speed(j, times[m], times[m + 1])).collect()).collect();
+    let far_enough = |c: &Certifier, pair: &BodyPair, m: usize| {
+        let travel = |i: usize| c.pair_speed_from(pair, |j| hull[j][i]) * (times[i + 1] - times[i]);
+        let before = if m > 0 { travel(m - 1) } else { 0.0 };
+        let after = if m < l { travel(m) } else { 0.0 };
+        options.required.max(0.0) + before.max(after)
+    };
     let mut at_samples = vec![vec![0.0; l + 1]; pairs.len()];
     let mut penetration = None;
     let mut violations = Vec::new();
     for (m, &t) in times.iter().enumerate() {
         c.place(t);
         for (p, pair) in pairs.iter().enumerate() {
+            let ball = c.ball_distance(pair);
+            if ball > far_enough(&c, pair, m) {
+                at_samples[p][m] = ball;
+                continue;
+            }
             match c.clearance(pair) {
                 Ok(v) => at_samples[p][m] = v,
                 Err(overlap) => {
@@ -395,9 +423,12 @@ pub const MAX_INSTANT_ROUNDS: usize = 8;
 /// `rho`, earlier instants and the BFGS matrix kept), up to [`MAX_INSTANT_ROUNDS`] times. The
 /// sampled constraints hold the margin at the samples; between them the path may cut a corner
 /// (near contact the clearance of two polytopes has sharp minima, an edge passing an edge), and
-/// each instant holds the deepest cut of one pair wherever it moves within its window. The
-/// paper's penalty mode is [`solve_path`] unchanged. The runs are the first solve's, then each
-/// re-solve's.
+/// each instant holds the deepest cut of one pair wherever it moves within its window. With the
+/// SQP (`optimize::sqp`), the certificate also runs once inside the first solve, when its steps
+/// have become small (`sqp::CHECK_DECREASE`), and the solve goes on with the windows it adds: on the
+/// Panda cells of `benchmarks/cells` the path is then certified after one SQP run (two on
+/// panda_shelves) instead of 2-5. The paper's penalty mode is [`solve_path`] unchanged. The runs
+/// are the first solve's, then each re-solve's.
 pub fn solve_path_certified(problem: &PlanningProblem, options: &OptimizerOptions) -> PathSolution {
     let start = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
     solve_path_certified_warm_started(problem, &start, options)
@@ -407,7 +438,8 @@ pub fn solve_path_certified(problem: &PlanningProblem, options: &OptimizerOption
 /// (`optimize::local_solve::solve_path_warm_started`), the augmented Lagrangian with the
 /// constraint windows of [`windows_up_front`] from its start, and then [`hold_margin`].
 pub fn solve_path_certified_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
-    hold_margin(problem, solve_path_warm_started_with(problem, start, options, &|warm| windows_up_front(problem, warm)), options)
+    let check = |free: &[f64], terms: &mut AugmentedTerms| add_windows(problem, &certify(problem, free, &hold_margin_certificate(problem)), terms);
+    hold_margin(problem, solve_path_warm_started_with(problem, start, options, &|warm| windows_up_front(problem, warm), Some(&check)), options)
 }
 
 /// [`solve_path_certified`] from the free coefficients `start` ([`solve_path_from`]).
@@ -450,11 +482,36 @@ pub fn hold_margin(problem: &PlanningProblem, solution: PathSolution, options: &
     refine_by_instants(problem, solution, options)
 }
 
-fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, options: &OptimizerOptions) -> PathSolution {
-    // Without the extra bisections of proven intervals (they tighten the reported minimum only:
-    // a proven interval's halves stay proven, so the violations and `certified` are the same).
-    let certify_options = CertifyOptions { tighten_depth: 0, ..CertifyOptions::for_problem(problem) };
+/// The certificate of [`hold_margin`]'s rounds: without the extra bisections of proven
+/// intervals (they tighten the reported minimum only: a proven interval's halves stay proven, so
+/// the violations and `certified` are the same).
+fn hold_margin_certificate(problem: &PlanningProblem) -> CertifyOptions {
+    CertifyOptions { tighten_depth: 0, ..CertifyOptions::for_problem(problem) }
+}
+
+/// A constraint window for each violation of `certificate` (the sampling interval of the
+/// violation and its two neighbours; where the pair has that window already, its least
+/// clearance there being another local minimum, the interval alone, then narrower windows about
+/// the violation), added to `terms`; returns how many were added.
+fn add_windows(problem: &PlanningProblem, certificate: &Certificate, terms: &mut AugmentedTerms) -> usize {
     let h = problem.time() / problem.samples() as f64;
+    let mut added = 0;
+    for v in &certificate.violations {
+        let m = ((v.time / h).floor() as usize).min(problem.samples() - 1);
+        let (ta, tb) = (m as f64 * h, (m + 1) as f64 * h);
+        let windows = [(ta - h, tb + h), (ta, tb), (v.time - h / 8.0, v.time + h / 8.0), (v.time - h / 64.0, v.time + h / 64.0)];
+        for (start, end) in windows {
+            if terms.add_instant(ConstraintInstant { start: start.max(0.0), end: end.min(problem.time()), pair: v.pair }) {
+                added += 1;
+                break;
+            }
+        }
+    }
+    added
+}
+
+fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, options: &OptimizerOptions) -> PathSolution {
+    let certify_options = hold_margin_certificate(problem);
     for _ in 0..MAX_INSTANT_ROUNDS {
         // With free boundary postures, the path ends where the solve left them (and a re-solve
         // frees them again from there).
@@ -465,25 +522,12 @@ fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, opt
             break;
         }
         let Some(mut terms) = solution.terms.take() else { break };
-        let mut added = 0;
-        for v in &certificate.violations {
-            // The window: the sampling interval of the violation and its two neighbours; where
-            // the pair has that window already (its least clearance there was another local
-            // minimum), the interval alone, then narrower windows about the violation.
-            let m = ((v.time / h).floor() as usize).min(problem.samples() - 1);
-            let (ta, tb) = (m as f64 * h, (m + 1) as f64 * h);
-            let windows = [(ta - h, tb + h), (ta, tb), (v.time - h / 8.0, v.time + h / 8.0), (v.time - h / 64.0, v.time + h / 64.0)];
-            for (start, end) in windows {
-                if terms.add_instant(ConstraintInstant { start: start.max(0.0), end: end.min(problem.time()), pair: v.pair }) {
-                    added += 1;
-                    break;
-                }
-            }
-        }
-        if added == 0 {
+        if add_windows(problem, &certificate, &mut terms) == 0 {
             solution.terms = Some(terms);
             break;
         }
+        // (The re-solve without the SQP's window check: on panda_shelves, the one cell re-solved,
+        // the check found nothing new and only cost a certificate.)
         let next = match options.constrained_solver.for_problem(problem) {
             ConstrainedSolver::Augmented => solve_path_augmented_with(problem, &solution.free, options, Some(terms)),
             ConstrainedSolver::Sqp => solve_path_sqp_with(problem, &solution.free, options, Some(terms)),
