@@ -211,7 +211,6 @@ pub fn solve_path_sqp(problem: &PlanningProblem, start: &[f64], options: &Optimi
     solve_path_sqp_with(problem, start, options, None)
 }
 
-
 fn merit(lin: &Linearization, penalty: f64) -> f64 {
     lin.cost.dynamic + penalty * lin.violation()
 }

@@ -18,12 +18,17 @@
 //!    `(a, b)` only the joints `a < j <= b` change the distance. Over a time interval,
 //!    `|qd_j| <= beta max |C_j,c - C_j,c-1|` over the coefficients whose quartic B-spline (the
 //!    derivative's basis) is non-zero there: the velocity is a spline with those coefficients,
-//!    and B-splines are non-negative and sum to one (convex hull property).
+//!    and B-splines are non-negative and sum to one (convex hull property); and
+//!    `|qd_j| <= |qd_j(t_m)| + (tb - ta)/2 max |qdd_j|` about the midpoint `t_m`, with `|qdd_j|`
+//!    bounded by the cubic coefficients the same way (the tighter one on short intervals).
 //! 3. *An interval.* With lower bounds `c_a`, `c_b` at its ends and a speed bound `S`, the
 //!    distance is at least `max(c_a - (t - t_a) S, c_b - (t_b - t) S)`, whose minimum over the
 //!    interval is the interval's bound. Where it is not positive (or below half the end values),
 //!    the interval is bisected (a new instant evaluated at the midpoint, tighter velocity
-//!    bounds on each half), to a depth limit.
+//!    bounds on each half), to a depth limit. A pair far enough apart at a sample to prove both
+//!    adjacent intervals with any bound at their other ends (beyond the margin by the interval's
+//!    length times its speed bound) takes the bounding balls' distance there, or GJK's run
+//!    stopped as soon as it proves that much.
 //!
 //! The certified minimum clearance is the smallest interval bound over all pairs and intervals:
 //! a lower bound on the Euclidean distance between any two checked bodies over `[0, T]`.
@@ -37,7 +42,7 @@
 use nalgebra::Isometry3;
 
 use crate::geometry::convex::ConvexBody;
-use crate::geometry::distance::distance;
+use crate::geometry::distance::distance_until;
 use crate::geometry::growth::growth_function;
 use crate::objective::cost::{AugmentedTerms, ConstraintInstant};
 use crate::objective::far_pairs::body_reach;
@@ -238,18 +243,28 @@ impl<'a> Certifier<'a> {
         }
     }
 
-    /// A lower bound on the pair's distance at the placed configuration: the distance of the
-    /// bodies' bounding balls.
-    fn ball_distance(&self, pair: &BodyPair) -> f64 {
+    /// The bodies' bounding balls' distance at the placed configuration where it is at least
+    /// `threshold`, else [`Self::clearance_until`] that.
+    fn clearance_beyond(&self, pair: &BodyPair, threshold: f64) -> Result<f64, f64> {
         let (a, pose_a, b, pose_b) = self.bodies(pair);
-        ((pose_b * b.ball_centre) - (pose_a * a.ball_centre)).norm() - a.ball_radius - b.ball_radius
+        let balls = ((pose_b * b.ball_centre) - (pose_a * a.ball_centre)).norm() - a.ball_radius - b.ball_radius;
+        if balls >= threshold {
+            return Ok(balls);
+        }
+        self.clearance_until(pair, if threshold > 0.0 { threshold } else { f64::INFINITY })
     }
 
     /// Euclidean lower bound of the pair at the placed configuration; `Err((sigma* - 1)(d_A + d_B))`
     /// (negative) on overlap.
     fn clearance(&self, pair: &BodyPair) -> Result<f64, f64> {
+        self.clearance_until(pair, f64::INFINITY)
+    }
+
+    /// [`Self::clearance`], or a lower bound of at least `stop_at` where GJK proves one (its run
+    /// stops there; below `stop_at` it is the full run's, the same bits).
+    fn clearance_until(&self, pair: &BodyPair, stop_at: f64) -> Result<f64, f64> {
         let (a, pose_a, b, pose_b) = self.bodies(pair);
-        let gjk = distance(a, &pose_a, b, &pose_b).lower;
+        let gjk = distance_until(a, &pose_a, b, &pose_b, stop_at, false).distance.lower;
         if gjk > 0.0 {
             return Ok(gjk);
         }
@@ -302,11 +317,11 @@ impl<'a> Certifier<'a> {
 
     /// Lower bound over `[ta, tb]`: Ok(bound) (not proving the margin: undecided at the depth
     /// limit), Err(t) at an instant `t` whose clearance is below the required margin (or an overlap).
-    /// `enclosing_speed` bounds the speed over an interval containing this one (the bisected
-    /// parent's: a half's bound is then never below its parent's, so a proof stays a proof).
+    /// `speed` bounds the pair's speed over `[ta, tb]` (a bisected half's is the smaller of its own
+    /// [`Self::pair_speed`] and its parent's: a half's bound is then never below its parent's, so
+    /// a proof stays a proof).
     #[allow(clippy::too_many_arguments)]
-    fn interval(&mut self, pair: &BodyPair, ta: f64, tb: f64, ca: f64, cb: f64, enclosing_speed: f64, depth: usize, undecided: &mut Option<f64>) -> Result<f64, f64> {
-        let speed = self.pair_speed(pair, ta, tb).min(enclosing_speed);
+    fn interval(&mut self, pair: &BodyPair, ta: f64, tb: f64, ca: f64, cb: f64, speed: f64, depth: usize, undecided: &mut Option<f64>) -> Result<f64, f64> {
         let bound = interval_bound(ca, cb, tb - ta, speed);
         let tighten = bound < 0.5 * ca.min(cb) && depth < self.options.tighten_depth;
         if (self.proves(bound) && !tighten) || depth >= self.options.max_depth {
@@ -321,8 +336,9 @@ impl<'a> Certifier<'a> {
         if !(cm > 0.0 && cm >= self.options.required) {
             return Err(tm);
         }
-        let left = self.interval(pair, ta, tm, ca, cm, speed, depth + 1, undecided)?;
-        let right = self.interval(pair, tm, tb, cm, cb, speed, depth + 1, undecided)?;
+        let (left_speed, right_speed) = (self.pair_speed(pair, ta, tm).min(speed), self.pair_speed(pair, tm, tb).min(speed));
+        let left = self.interval(pair, ta, tm, ca, cm, left_speed, depth + 1, undecided)?;
+        let right = self.interval(pair, tm, tb, cm, cb, right_speed, depth + 1, undecided)?;
         Ok(left.min(right))
     }
 }
@@ -335,14 +351,15 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
     let pairs = problem.body_pairs().to_vec();
     let l = problem.samples();
     let times: Vec<f64> = (0..=l).map(|m| problem.sample_time(m)).collect();
-    // Clearance lower bounds at the samples, pair-major: the bounding balls' distance where it
-    // proves both adjacent sampling intervals by itself (it exceeds the margin by the interval's
-    // length times a bound on the pair's speed there, from the speeds' B-spline hulls, which
-    // bound `Certifier::interval`'s: the interval's bound then proves the margin without a
-    // bisection whatever its other end), else GJK's.
-    let hull: Vec<Vec<f64>> = (0..problem.dof()).map(|j| (0..l).map(|m| c.hull_speed(j, times[m], times[m + 1])).collect()).collect();
+    // The joints' speed bounds over each sampling interval (shared by every pair).
+    let speeds: Vec<Vec<f64>> = (0..problem.dof()).map(|j| (0..l).map(|m| c.joint_speed(j, times[m], times[m + 1])).collect()).collect();
+    // Clearance lower bounds at the samples, pair-major: where the bounding balls, or GJK stopped
+    // early, prove a bound that proves both adjacent sampling intervals by itself (it exceeds
+    // the margin by the interval's length times the pair's speed bound there, the one
+    // `Certifier::interval` starts from: the interval's bound then proves the margin without a
+    // bisection whatever its other end), that bound, else GJK's.
     let far_enough = |c: &Certifier, pair: &BodyPair, m: usize| {
-        let travel = |i: usize| c.pair_speed_from(pair, |j| hull[j][i]) * (times[i + 1] - times[i]);
+        let travel = |i: usize| c.pair_speed_from(pair, |j| speeds[j][i]) * (times[i + 1] - times[i]);
         let before = if m > 0 { travel(m - 1) } else { 0.0 };
         let after = if m < l { travel(m) } else { 0.0 };
         options.required.max(0.0) + before.max(after)
@@ -353,12 +370,7 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
     for (m, &t) in times.iter().enumerate() {
         c.place(t);
         for (p, pair) in pairs.iter().enumerate() {
-            let ball = c.ball_distance(pair);
-            if ball > far_enough(&c, pair, m) {
-                at_samples[p][m] = ball;
-                continue;
-            }
-            match c.clearance(pair) {
+            match c.clearance_beyond(pair, far_enough(&c, pair, m)) {
                 Ok(v) => at_samples[p][m] = v,
                 Err(overlap) => {
                     penetration = penetration.or(Some((t, p)));
@@ -385,7 +397,7 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
                 continue;
             }
             let mut open = None;
-            match c.interval(pair, times[m], times[m + 1], ca, cb, f64::INFINITY, 0, &mut open) {
+            match c.interval(pair, times[m], times[m + 1], ca, cb, c.pair_speed_from(pair, |j| speeds[j][m]), 0, &mut open) {
                 Ok(bound) => {
                     min_clearance = min_clearance.min(bound);
                     if let (Some(t), None) = (open, undecided) {
@@ -659,6 +671,30 @@ mod tests {
             }
         }
         assert!(fastest > 0.5, "the check must come near the bound: {fastest}");
+    }
+
+    #[test]
+    fn certified_minimum_is_below_the_distance_at_2_khz() {
+        // The ball on the last link swept past a cube (the pair comes within centimetres; the
+        // other links' pairs are proven at the samples by their bounding balls or a GJK run
+        // stopped early): the certified minimum is a lower bound of every pair's distance at
+        // 2000 instants, and within 1 mm of it for the margin the certificate is asked to prove.
+        let cube = Obstacle { name: "cube".into(), body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.1, 0.1, 0.1), Point3::origin()), pose: Isometry3::translation(0.9, 0.25, 0.2) };
+        let mut model = park3r();
+        model.links[2].bodies = vec![ConvexBody::sphere(Point3::new(0.5, 0.0, 0.0), 0.05, Point3::new(0.5, 0.0, 0.0)).unwrap()];
+        let limits = ActuatorLimits { torque: vec![1000.0; 3], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] };
+        let p = PlanningProblem::new(model, vec![cube], BoundaryState::at_rest(vec![0.0, 0.3, -1.5]), BoundaryState::at_rest(vec![0.05, 0.3, 1.5]), limits, 1.0, 6, 10);
+        let free = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let mut c = Certifier::new(&p, &free, CertifyOptions::default());
+        let pairs = p.body_pairs().to_vec();
+        let least = (0..=2000).flat_map(|r| pairs.iter().map(move |pair| (r, pair))).map(|(r, pair)| c.clearance_at(pair, r as f64 / 2000.0).unwrap()).fold(f64::INFINITY, f64::min);
+        assert!(least > 0.0 && least < 0.2, "the ball must pass near the cube: {least}");
+        for required in [0.0, least - 1e-3] {
+            let cert = certify(&p, &free, &CertifyOptions { required, ..CertifyOptions::default() });
+            assert!(cert.certified, "{cert:?}");
+            assert!(cert.min_clearance <= least && cert.sample_min_clearance >= cert.min_clearance, "{cert:?} vs {least}");
+            assert!(cert.min_clearance >= required, "{cert:?}");
+        }
     }
 
     #[test]
