@@ -18,12 +18,17 @@
 //!    `(a, b)` only the joints `a < j <= b` change the distance. Over a time interval,
 //!    `|qd_j| <= beta max |C_j,c - C_j,c-1|` over the coefficients whose quartic B-spline (the
 //!    derivative's basis) is non-zero there: the velocity is a spline with those coefficients,
-//!    and B-splines are non-negative and sum to one (convex hull property).
+//!    and B-splines are non-negative and sum to one (convex hull property); and
+//!    `|qd_j| <= |qd_j(t_m)| + (tb - ta)/2 max |qdd_j|` about the midpoint `t_m`, with `|qdd_j|`
+//!    bounded by the cubic coefficients the same way (the tighter one on short intervals).
 //! 3. *An interval.* With lower bounds `c_a`, `c_b` at its ends and a speed bound `S`, the
 //!    distance is at least `max(c_a - (t - t_a) S, c_b - (t_b - t) S)`, whose minimum over the
 //!    interval is the interval's bound. Where it is not positive (or below half the end values),
 //!    the interval is bisected (a new instant evaluated at the midpoint, tighter velocity
-//!    bounds on each half), to a depth limit.
+//!    bounds on each half), to a depth limit. A pair far enough apart at a sample to prove both
+//!    adjacent intervals with any bound at their other ends (beyond the margin by the interval's
+//!    length times its speed bound) takes the bounding balls' distance there, or GJK's run
+//!    stopped as soon as it proves that much.
 //!
 //! The certified minimum clearance is the smallest interval bound over all pairs and intervals:
 //! a lower bound on the Euclidean distance between any two checked bodies over `[0, T]`.
@@ -34,12 +39,12 @@
 //! clearance located in the sampling interval. [`solve_path_certified`] adds a constraint instant
 //! for each and solves again until none is left.
 
-use nalgebra::{DMatrix, Isometry3};
+use nalgebra::Isometry3;
 
 use crate::geometry::convex::ConvexBody;
-use crate::geometry::distance::distance;
+use crate::geometry::distance::distance_until;
 use crate::geometry::growth::growth_function;
-use crate::objective::cost::ConstraintInstant;
+use crate::objective::cost::{AugmentedTerms, ConstraintInstant};
 use crate::objective::far_pairs::body_reach;
 use crate::optimize::augmented::solve_path_augmented_with;
 use crate::optimize::local_solve::{solve_path_from, solve_path_warm_started_with};
@@ -121,7 +126,8 @@ pub struct Certificate {
 
 struct Certifier<'a> {
     problem: &'a PlanningProblem,
-    full: DMatrix<f64>,
+    /// Per joint, the path's full B-spline coefficients.
+    rows: Vec<Vec<f64>>,
     kinematics: KinematicsData,
     /// Per link: `|o_i - o_{i-1}|` bound (link lengths).
     lengths: Vec<f64>,
@@ -159,27 +165,55 @@ impl<'a> Certifier<'a> {
             .collect();
         // (Spheres, capsules and cylinders have no vertices: their bounding balls bound them.)
         let reach = model.links.iter().map(|l| l.bodies.iter().map(body_reach).collect()).collect();
-        Certifier { problem, full, kinematics: KinematicsData::new(model), lengths, reach, options, refinements: 0 }
+        let rows = (0..full.nrows()).map(|i| full.row(i).iter().cloned().collect()).collect();
+        Certifier { problem, rows, kinematics: KinematicsData::new(model), lengths, reach, options, refinements: 0 }
     }
 
-    /// Bound on `|qd_j|` over `[ta, tb]` from the derivative's B-spline coefficients.
+    /// Bound on `|qd_j|` over `[ta, tb]`: the smaller of [`Self::hull_speed`] and
+    /// [`Self::midpoint_speed`] (the tighter one on short intervals, where the velocity changes little).
     fn joint_speed(&self, joint: usize, ta: f64, tb: f64) -> f64 {
+        self.hull_speed(joint, ta, tb).min(self.midpoint_speed(joint, ta, tb))
+    }
+
+    /// Bound on `|qd_j|` over `[ta, tb]`: the largest derivative B-spline coefficient whose
+    /// (quartic) basis function is non-zero there (convex hull property).
+    fn hull_speed(&self, joint: usize, ta: f64, tb: f64) -> f64 {
         let space = self.problem.space();
-        let k = space.knot_intervals();
-        let (sa, sb) = (ta * space.beta(), tb * space.beta());
+        let (k, beta) = (space.knot_intervals() as i64, space.beta());
+        let (sa, sb) = (ta * beta, tb * beta);
+        let row = &self.rows[joint];
         let first = (sa.floor() as i64 + 1).max(1) as usize;
-        let last = ((sb + 5.0).ceil() as i64 - 1).min(k as i64 + 4) as usize;
-        let row = self.full.row(joint);
-        (first..=last).map(|c| (row[c] - row[c - 1]).abs()).fold(0.0, f64::max) * space.beta()
+        let last = ((sb + 5.0).ceil() as i64 - 1).min(k + 4) as usize;
+        (first..=last).map(|c| (row[c] - row[c - 1]).abs()).fold(0.0, f64::max) * beta
+    }
+
+    /// Bound on `|qd_j|` over `[ta, tb]`: `|qd_j(t_m)| + (tb - ta)/2 max |qdd_j|` at the
+    /// midpoint `t_m`, `|qdd_j|` bounded by the second derivative's (cubic) B-spline coefficients
+    /// non-zero there (convex hull property).
+    fn midpoint_speed(&self, joint: usize, ta: f64, tb: f64) -> f64 {
+        let space = self.problem.space();
+        let (k, beta) = (space.knot_intervals() as i64, space.beta());
+        let (sa, sb) = (ta * beta, tb * beta);
+        let row = &self.rows[joint];
+        let first = (sa.floor() as i64 + 2).max(2) as usize;
+        let last = (sb.ceil() as i64 + 4).min(k + 4) as usize;
+        let acceleration = (first..=last).map(|c| (row[c] - 2.0 * row[c - 1] + row[c - 2]).abs()).fold(0.0, f64::max) * beta * beta;
+        let midpoint = space.evaluate_row(row, (0.5 * (sa + sb)).clamp(0.0, k as f64))[1].abs();
+        midpoint + 0.5 * (tb - ta) * acceleration
     }
 
     /// Bound on the rate of change of the pair's distance over `[ta, tb]`.
     fn pair_speed(&self, pair: &BodyPair, ta: f64, tb: f64) -> f64 {
+        self.pair_speed_from(pair, |j| self.joint_speed(j, ta, tb))
+    }
+
+    /// [`Self::pair_speed`] from bounds `joint_speed(j)` on the joints' speeds.
+    fn pair_speed_from(&self, pair: &BodyPair, joint_speed: impl Fn(usize) -> f64) -> f64 {
         let model = &self.problem.model;
         let joints = &model.joints;
         let n = model.dof();
         if pair.link >= n || matches!(pair.other, PairOther::Body { link, .. } if link >= n) {
-            return self.pair_speed_with_dependents(pair, ta, tb);
+            return self.pair_speed_with_dependents(pair, &joint_speed);
         }
         let (first, link, body) = match pair.other {
             PairOther::Obstacle(_) => (0, pair.link, pair.body),
@@ -187,7 +221,7 @@ impl<'a> Certifier<'a> {
         };
         let mut speed = 0.0;
         for j in first..=link {
-            let v = self.joint_speed(j, ta, tb);
+            let v = joint_speed(j);
             let arm = match joints[j].joint_type {
                 JointType::Prismatic => 1.0,
                 JointType::Revolute => self.reach[link][body] + self.lengths[j + 1..=link].iter().sum::<f64>(),
@@ -199,16 +233,16 @@ impl<'a> Certifier<'a> {
 
     /// [`Self::pair_speed`] of a pair with a dependent body: each body's speed relative to the
     /// links both move with rigidly (the chain joints up to the lower of their rigid parts).
-    fn pair_speed_with_dependents(&self, pair: &BodyPair, ta: f64, tb: f64) -> f64 {
+    fn pair_speed_with_dependents(&self, pair: &BodyPair, joint_speed: &dyn Fn(usize) -> f64) -> f64 {
         match pair.other {
-            PairOther::Obstacle(_) => self.body_speed(pair.link, pair.body, None, ta, tb),
+            PairOther::Obstacle(_) => self.body_speed(pair.link, pair.body, None, joint_speed),
             PairOther::Body { link, body } => {
                 let model = &self.problem.model;
                 let common = match (model.rigid_through(pair.link), model.rigid_through(link)) {
                     (Some(a), Some(b)) => Some(a.min(b)),
                     _ => None,
                 };
-                self.body_speed(pair.link, pair.body, common, ta, tb) + self.body_speed(link, body, common, ta, tb)
+                self.body_speed(pair.link, pair.body, common, joint_speed) + self.body_speed(link, body, common, joint_speed)
             }
         }
     }
@@ -225,11 +259,11 @@ impl<'a> Certifier<'a> {
     }
 
     /// Bound on the speed of every point of body `body` of link `link` relative to chain link
-    /// `after` (`None`: the world) over `[ta, tb]`: each dependent body's joint on its way up
+    /// `after` (`None`: the world), from bounds `joint_speed(j)` on the joints' speeds: each dependent body's joint on its way up
     /// `|m qd_master|` times the body's reach from that joint's origin (revolute; 1 if
     /// prismatic), and each rigid chain joint `j > after` `|qd_j|` times the body's distance
     /// from its axis (the reach plus the dependent bodies' and the links' lengths).
-    fn body_speed(&self, link: usize, body: usize, after: Option<usize>, ta: f64, tb: f64) -> f64 {
+    fn body_speed(&self, link: usize, body: usize, after: Option<usize>, joint_speed: &dyn Fn(usize) -> f64) -> f64 {
         let model = &self.problem.model;
         let mut speed = 0.0;
         // The body's reach from the origin of the joint at hand, growing on the way up.
@@ -240,7 +274,7 @@ impl<'a> Certifier<'a> {
                 JointType::Prismatic => 1.0,
                 JointType::Revolute => reach,
             };
-            speed += dependent.multiplier.abs() * self.joint_speed(dependent.master, ta, tb) * arm;
+            speed += dependent.multiplier.abs() * joint_speed(dependent.master) * arm;
             reach += self.dependent_length(d);
         }
         if let Some(last) = model.rigid_through(link) {
@@ -250,7 +284,7 @@ impl<'a> Certifier<'a> {
                     JointType::Prismatic => 1.0,
                     JointType::Revolute => reach + self.lengths[j + 1..=last].iter().sum::<f64>(),
                 };
-                speed += self.joint_speed(j, ta, tb) * arm;
+                speed += joint_speed(j) * arm;
             }
         }
         speed
@@ -259,7 +293,7 @@ impl<'a> Certifier<'a> {
     fn place(&mut self, t: f64) {
         let space = self.problem.space();
         let s = (t * space.beta()).clamp(0.0, space.knot_intervals() as f64);
-        let q: Vec<f64> = (0..self.problem.dof()).map(|i| space.evaluate_row(self.full.row(i).transpose().as_slice(), s)[0]).collect();
+        let q: Vec<f64> = self.rows.iter().map(|row| space.evaluate_row(row, s)[0]).collect();
         forward_kinematics(&self.problem.model, &mut self.kinematics, &q);
     }
 
@@ -273,11 +307,28 @@ impl<'a> Certifier<'a> {
         }
     }
 
+    /// The bodies' bounding balls' distance at the placed configuration where it is at least
+    /// `threshold`, else [`Self::clearance_until`] that.
+    fn clearance_beyond(&self, pair: &BodyPair, threshold: f64) -> Result<f64, f64> {
+        let (a, pose_a, b, pose_b) = self.bodies(pair);
+        let balls = ((pose_b * b.ball_centre) - (pose_a * a.ball_centre)).norm() - a.ball_radius - b.ball_radius;
+        if balls >= threshold {
+            return Ok(balls);
+        }
+        self.clearance_until(pair, if threshold > 0.0 { threshold } else { f64::INFINITY })
+    }
+
     /// Euclidean lower bound of the pair at the placed configuration; `Err((sigma* - 1)(d_A + d_B))`
     /// (negative) on overlap.
     fn clearance(&self, pair: &BodyPair) -> Result<f64, f64> {
+        self.clearance_until(pair, f64::INFINITY)
+    }
+
+    /// [`Self::clearance`], or a lower bound of at least `stop_at` where GJK proves one (its run
+    /// stops there; below `stop_at` it is the full run's, the same bits).
+    fn clearance_until(&self, pair: &BodyPair, stop_at: f64) -> Result<f64, f64> {
         let (a, pose_a, b, pose_b) = self.bodies(pair);
-        let gjk = distance(a, &pose_a, b, &pose_b).lower;
+        let gjk = distance_until(a, &pose_a, b, &pose_b, stop_at, false).distance.lower;
         if gjk > 0.0 {
             return Ok(gjk);
         }
@@ -330,8 +381,12 @@ impl<'a> Certifier<'a> {
 
     /// Lower bound over `[ta, tb]`: Ok(bound) (not proving the margin: undecided at the depth
     /// limit), Err(t) at an instant `t` whose clearance is below the required margin (or an overlap).
-    fn interval(&mut self, pair: &BodyPair, ta: f64, tb: f64, ca: f64, cb: f64, depth: usize, undecided: &mut Option<f64>) -> Result<f64, f64> {
-        let bound = interval_bound(ca, cb, tb - ta, self.pair_speed(pair, ta, tb));
+    /// `speed` bounds the pair's speed over `[ta, tb]` (a bisected half's is the smaller of its own
+    /// [`Self::pair_speed`] and its parent's: a half's bound is then never below its parent's, so
+    /// a proof stays a proof).
+    #[allow(clippy::too_many_arguments)]
+    fn interval(&mut self, pair: &BodyPair, ta: f64, tb: f64, ca: f64, cb: f64, speed: f64, depth: usize, undecided: &mut Option<f64>) -> Result<f64, f64> {
+        let bound = interval_bound(ca, cb, tb - ta, speed);
         let tighten = bound < 0.5 * ca.min(cb) && depth < self.options.tighten_depth;
         if (self.proves(bound) && !tighten) || depth >= self.options.max_depth {
             if !self.proves(bound) && undecided.is_none() {
@@ -345,8 +400,9 @@ impl<'a> Certifier<'a> {
         if !(cm > 0.0 && cm >= self.options.required) {
             return Err(tm);
         }
-        let left = self.interval(pair, ta, tm, ca, cm, depth + 1, undecided)?;
-        let right = self.interval(pair, tm, tb, cm, cb, depth + 1, undecided)?;
+        let (left_speed, right_speed) = (self.pair_speed(pair, ta, tm).min(speed), self.pair_speed(pair, tm, tb).min(speed));
+        let left = self.interval(pair, ta, tm, ca, cm, left_speed, depth + 1, undecided)?;
+        let right = self.interval(pair, tm, tb, cm, cb, right_speed, depth + 1, undecided)?;
         Ok(left.min(right))
     }
 }
@@ -359,14 +415,26 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
     let pairs = problem.body_pairs().to_vec();
     let l = problem.samples();
     let times: Vec<f64> = (0..=l).map(|m| problem.sample_time(m)).collect();
-    // Clearance lower bounds at the samples, pair-major.
+    // The joints' speed bounds over each sampling interval (shared by every pair).
+    let speeds: Vec<Vec<f64>> = (0..problem.dof()).map(|j| (0..l).map(|m| c.joint_speed(j, times[m], times[m + 1])).collect()).collect();
+    // Clearance lower bounds at the samples, pair-major: where the bounding balls, or GJK stopped
+    // early, prove a bound that proves both adjacent sampling intervals by itself (it exceeds
+    // the margin by the interval's length times the pair's speed bound there, the one
+    // `Certifier::interval` starts from: the interval's bound then proves the margin without a
+    // bisection whatever its other end), that bound, else GJK's.
+    let far_enough = |c: &Certifier, pair: &BodyPair, m: usize| {
+        let travel = |i: usize| c.pair_speed_from(pair, |j| speeds[j][i]) * (times[i + 1] - times[i]);
+        let before = if m > 0 { travel(m - 1) } else { 0.0 };
+        let after = if m < l { travel(m) } else { 0.0 };
+        options.required.max(0.0) + before.max(after)
+    };
     let mut at_samples = vec![vec![0.0; l + 1]; pairs.len()];
     let mut penetration = None;
     let mut violations = Vec::new();
     for (m, &t) in times.iter().enumerate() {
         c.place(t);
         for (p, pair) in pairs.iter().enumerate() {
-            match c.clearance(pair) {
+            match c.clearance_beyond(pair, far_enough(&c, pair, m)) {
                 Ok(v) => at_samples[p][m] = v,
                 Err(overlap) => {
                     penetration = penetration.or(Some((t, p)));
@@ -393,7 +461,7 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
                 continue;
             }
             let mut open = None;
-            match c.interval(pair, times[m], times[m + 1], ca, cb, 0, &mut open) {
+            match c.interval(pair, times[m], times[m + 1], ca, cb, c.pair_speed_from(pair, |j| speeds[j][m]), 0, &mut open) {
                 Ok(bound) => {
                     min_clearance = min_clearance.min(bound);
                     if let (Some(t), None) = (open, undecided) {
@@ -431,9 +499,12 @@ pub const MAX_INSTANT_ROUNDS: usize = 8;
 /// `rho`, earlier instants and the BFGS matrix kept), up to [`MAX_INSTANT_ROUNDS`] times. The
 /// sampled constraints hold the margin at the samples; between them the path may cut a corner
 /// (near contact the clearance of two polytopes has sharp minima, an edge passing an edge), and
-/// each instant holds the deepest cut of one pair wherever it moves within its window. The
-/// paper's penalty mode is [`solve_path`] unchanged. The runs are the first solve's, then each
-/// re-solve's.
+/// each instant holds the deepest cut of one pair wherever it moves within its window. With the
+/// SQP (`optimize::sqp`), the certificate also runs once inside the first solve, when its steps
+/// have become small (`sqp::CHECK_DECREASE`), and the solve goes on with the windows it adds: on the
+/// Panda cells of `benchmarks/cells` the path is then certified after one SQP run (two on
+/// panda_shelves) instead of 2-5. The paper's penalty mode is [`solve_path`] unchanged. The runs
+/// are the first solve's, then each re-solve's.
 pub fn solve_path_certified(problem: &PlanningProblem, options: &OptimizerOptions) -> PathSolution {
     let start = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
     solve_path_certified_warm_started(problem, &start, options)
@@ -443,7 +514,8 @@ pub fn solve_path_certified(problem: &PlanningProblem, options: &OptimizerOption
 /// (`optimize::local_solve::solve_path_warm_started`), the augmented Lagrangian with the
 /// constraint windows of [`windows_up_front`] from its start, and then [`hold_margin`].
 pub fn solve_path_certified_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
-    hold_margin(problem, solve_path_warm_started_with(problem, start, options, &|warm| windows_up_front(problem, warm)), options)
+    let check = |free: &[f64], terms: &mut AugmentedTerms| add_windows(problem, &certify(problem, free, &hold_margin_certificate(problem)), terms);
+    hold_margin(problem, solve_path_warm_started_with(problem, start, options, &|warm| windows_up_front(problem, warm), Some(&check)), options)
 }
 
 /// [`solve_path_certified`] from the free coefficients `start` ([`solve_path_from`]).
@@ -461,7 +533,7 @@ pub const MAX_WINDOWS_UP_FRONT: usize = 16;
 /// where the certificate finds a pair below the margin between the samples and deeper than at
 /// them (by [`CORNER_CUT`]): a corner the sampled constraints alone would let the path cut.
 pub fn windows_up_front(problem: &PlanningProblem, free: &[f64]) -> Vec<ConstraintInstant> {
-    let certificate = certify(problem, free, &CertifyOptions::for_problem(problem));
+    let certificate = certify(problem, free, &CertifyOptions { tighten_depth: 0, ..CertifyOptions::for_problem(problem) });
     let mut cuts: Vec<&Violation> = certificate.violations.iter().filter(|v| v.clearance < v.sampled - CORNER_CUT).collect();
     cuts.sort_by(|a, b| (a.clearance - a.sampled).total_cmp(&(b.clearance - b.sampled)));
     let h = problem.time() / problem.samples() as f64;
@@ -486,9 +558,36 @@ pub fn hold_margin(problem: &PlanningProblem, solution: PathSolution, options: &
     refine_by_instants(problem, solution, options)
 }
 
-fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, options: &OptimizerOptions) -> PathSolution {
-    let certify_options = CertifyOptions::for_problem(problem);
+/// The certificate of [`hold_margin`]'s rounds: without the extra bisections of proven
+/// intervals (they tighten the reported minimum only: a proven interval's halves stay proven, so
+/// the violations and `certified` are the same).
+fn hold_margin_certificate(problem: &PlanningProblem) -> CertifyOptions {
+    CertifyOptions { tighten_depth: 0, ..CertifyOptions::for_problem(problem) }
+}
+
+/// A constraint window for each violation of `certificate` (the sampling interval of the
+/// violation and its two neighbours; where the pair has that window already, its least
+/// clearance there being another local minimum, the interval alone, then narrower windows about
+/// the violation), added to `terms`; returns how many were added.
+fn add_windows(problem: &PlanningProblem, certificate: &Certificate, terms: &mut AugmentedTerms) -> usize {
     let h = problem.time() / problem.samples() as f64;
+    let mut added = 0;
+    for v in &certificate.violations {
+        let m = ((v.time / h).floor() as usize).min(problem.samples() - 1);
+        let (ta, tb) = (m as f64 * h, (m + 1) as f64 * h);
+        let windows = [(ta - h, tb + h), (ta, tb), (v.time - h / 8.0, v.time + h / 8.0), (v.time - h / 64.0, v.time + h / 64.0)];
+        for (start, end) in windows {
+            if terms.add_instant(ConstraintInstant { start: start.max(0.0), end: end.min(problem.time()), pair: v.pair }) {
+                added += 1;
+                break;
+            }
+        }
+    }
+    added
+}
+
+fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, options: &OptimizerOptions) -> PathSolution {
+    let certify_options = hold_margin_certificate(problem);
     for _ in 0..MAX_INSTANT_ROUNDS {
         // With free boundary postures, the path ends where the solve left them (and a re-solve
         // frees them again from there).
@@ -499,25 +598,12 @@ fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, opt
             break;
         }
         let Some(mut terms) = solution.terms.take() else { break };
-        let mut added = 0;
-        for v in &certificate.violations {
-            // The window: the sampling interval of the violation and its two neighbours; where
-            // the pair has that window already (its least clearance there was another local
-            // minimum), the interval alone, then narrower windows about the violation.
-            let m = ((v.time / h).floor() as usize).min(problem.samples() - 1);
-            let (ta, tb) = (m as f64 * h, (m + 1) as f64 * h);
-            let windows = [(ta - h, tb + h), (ta, tb), (v.time - h / 8.0, v.time + h / 8.0), (v.time - h / 64.0, v.time + h / 64.0)];
-            for (start, end) in windows {
-                if terms.add_instant(ConstraintInstant { start: start.max(0.0), end: end.min(problem.time()), pair: v.pair }) {
-                    added += 1;
-                    break;
-                }
-            }
-        }
-        if added == 0 {
+        if add_windows(problem, &certificate, &mut terms) == 0 {
             solution.terms = Some(terms);
             break;
         }
+        // (The re-solve without the SQP's window check: on panda_shelves, the one cell re-solved,
+        // the check found nothing new and only cost a certificate.)
         let next = match options.constrained_solver.for_problem(problem) {
             ConstrainedSolver::Augmented => solve_path_augmented_with(problem, &solution.free, options, Some(terms)),
             ConstrainedSolver::Sqp => solve_path_sqp_with(problem, &solution.free, options, Some(terms)),
@@ -568,11 +654,45 @@ mod tests {
                 let bound = c.joint_speed(i, ta, tb);
                 for r in 0..=50 {
                     let t = ta + (tb - ta) * r as f64 / 50.0;
-                    let qd = space.evaluate_row(c.full.row(i).transpose().as_slice(), t * space.beta())[1];
+                    let qd = space.evaluate_row(&c.rows[i], t * space.beta())[1];
                     assert!(qd.abs() <= bound * (1.0 + 1e-12) + 1e-12, "joint {i} t {t}: {qd} > {bound}");
                 }
             }
         }
+    }
+
+    #[test]
+    fn midpoint_speed_bound_covers_the_velocity_of_a_winding_path() {
+        // A path made to wind (its free coefficients perturbed), intervals down to 1/64 of a
+        // sampling interval: the midpoint bound covers |qd| at 21 points of each, and on the
+        // short ones it is the tighter bound (it is what cuts the bisections).
+        let p = problem(vec![], 10);
+        let mut free = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        for (i, v) in free.iter_mut().enumerate() {
+            *v += 0.3 * ((i as f64 * 1.7).sin() + (i as f64 * 0.37).cos());
+        }
+        let c = Certifier::new(&p, &free, CertifyOptions::default());
+        let space = p.space();
+        let (mut tighter, mut intervals) = (0, 0);
+        for i in 0..3 {
+            for pieces in [1usize, 8, 64] {
+                let h = 0.1 / pieces as f64;
+                for m in 0..10 * pieces {
+                    let (ta, tb) = (m as f64 * h, (m + 1) as f64 * h);
+                    let bound = c.midpoint_speed(i, ta, tb);
+                    for r in 0..=20 {
+                        let t = ta + (tb - ta) * r as f64 / 20.0;
+                        let qd = space.evaluate_row(&c.rows[i], t * space.beta())[1];
+                        assert!(qd.abs() <= bound * (1.0 + 1e-12) + 1e-12, "joint {i} [{ta}, {tb}] t {t}: {qd} > {bound}");
+                    }
+                    if pieces == 64 {
+                        intervals += 1;
+                        tighter += usize::from(bound < c.hull_speed(i, ta, tb));
+                    }
+                }
+            }
+        }
+        assert!(tighter * 10 >= intervals * 9, "tighter on {tighter} of {intervals} short intervals");
     }
 
     #[test]
@@ -615,6 +735,30 @@ mod tests {
             }
         }
         assert!(fastest > 0.5, "the check must come near the bound: {fastest}");
+    }
+
+    #[test]
+    fn certified_minimum_is_below_the_distance_at_2_khz() {
+        // The ball on the last link swept past a cube (the pair comes within centimetres; the
+        // other links' pairs are proven at the samples by their bounding balls or a GJK run
+        // stopped early): the certified minimum is a lower bound of every pair's distance at
+        // 2000 instants, and within 1 mm of it for the margin the certificate is asked to prove.
+        let cube = Obstacle { name: "cube".into(), body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.1, 0.1, 0.1), Point3::origin()), pose: Isometry3::translation(0.9, 0.25, 0.2) };
+        let mut model = park3r();
+        model.links[2].bodies = vec![ConvexBody::sphere(Point3::new(0.5, 0.0, 0.0), 0.05, Point3::new(0.5, 0.0, 0.0)).unwrap()];
+        let limits = ActuatorLimits { torque: vec![1000.0; 3], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] };
+        let p = PlanningProblem::new(model, vec![cube], BoundaryState::at_rest(vec![0.0, 0.3, -1.5]), BoundaryState::at_rest(vec![0.05, 0.3, 1.5]), limits, 1.0, 6, 10);
+        let free = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let mut c = Certifier::new(&p, &free, CertifyOptions::default());
+        let pairs = p.body_pairs().to_vec();
+        let least = (0..=2000).flat_map(|r| pairs.iter().map(move |pair| (r, pair))).map(|(r, pair)| c.clearance_at(pair, r as f64 / 2000.0).unwrap()).fold(f64::INFINITY, f64::min);
+        assert!(least > 0.0 && least < 0.2, "the ball must pass near the cube: {least}");
+        for required in [0.0, least - 1e-3] {
+            let cert = certify(&p, &free, &CertifyOptions { required, ..CertifyOptions::default() });
+            assert!(cert.certified, "{cert:?}");
+            assert!(cert.min_clearance <= least && cert.sample_min_clearance >= cert.min_clearance, "{cert:?} vs {least}");
+            assert!(cert.min_clearance >= required, "{cert:?}");
+        }
     }
 
     #[test]
