@@ -1,0 +1,55 @@
+"""Every cell of benchmarks/cells (Panda, UR5; shelves, bins, pillars, walls, a beam: the straight
+line collides in each), one local solve of its first combination with the default constrained
+solver, checked independently of growpath's own report on a 2 kHz resampling of the path
+(scipy's BSpline, growpath.export.resample): Coal's distance of every checked pair >= the margin
+less 0.1 mm, Pinocchio's inverse dynamics within the torque limits, the velocities within theirs,
+the positions within the URDF's, start and goal reached at rest (issue 13's bars)."""
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import growpath
+from growpath.export import resample
+from growpath.problem import load_problem
+
+from coal_clearance import min_distance
+from test_urdf import pinocchio_chain, pinocchio_q
+
+CELLS = sorted((Path(__file__).resolve().parents[1] / "benchmarks" / "cells").glob("*.toml"))
+RATE = 2000.0
+SLACK = 1e-4  # m: the certificate proves c - 0.1 mm
+
+
+def test_every_cell_is_here():
+    assert {c.stem for c in CELLS} >= {"panda_beam", "panda_bins", "panda_pillar", "panda_shelves", "panda_wall", "ur5_pillar", "ur5_shelves", "ur5_wall"}
+
+
+@pytest.mark.parametrize("cell", CELLS, ids=lambda c: c.stem)
+def test_cell_solve_holds_every_limit_and_the_margin_at_2_khz(cell):
+    problem = load_problem(cell)
+    c = problem.constraints.clearance
+    assert c > 0.0 and problem.optimizer.constrained_solver == "sqp"
+    path = growpath.solve_seed(problem)
+    assert path.converged and path.feasible, path.message
+    assert path.certificate["certified"] and path.certified_clearance >= c - SLACK - 1e-12, path.certificate
+
+    sampled = resample(np.asarray(path.coefficients), problem.time, RATE)
+    q, qd, qdd = sampled["q"], sampled["qd"], sampled["qdd"]
+    arm = problem.urdf.load()
+    model = pinocchio_chain(problem.urdf.file, arm)
+    data = model.createData()
+    tau = np.array([pin.rnea(model, data, pinocchio_q(model, a), b, d) for a, b, d in zip(q, qd, qdd)])
+    torque = np.max(np.abs(tau) / problem.limits.torque)
+    velocity = np.max(np.abs(qd) / problem.limits.velocity)
+    assert torque <= 1.0 + 1e-6 and velocity <= 1.0 + 1e-6, (torque, velocity)
+    assert np.all(q >= arm.lower - 1e-9) and np.all(q <= arm.upper + 1e-9)
+    assert np.allclose(q[0], problem.start.position, atol=1e-12) and np.allclose(q[-1], problem.goal.position, atol=1e-12)
+    assert np.allclose(qd[[0, -1]], 0.0, atol=1e-12) and np.allclose(qdd[[0, -1]], 0.0, atol=1e-9)
+
+    distance, t, pair = min_distance(problem, path, rate=RATE)
+    print(f"{cell.stem}: J_d {path.J_d:.5f}, certified {1e3 * path.certified_clearance:.3f} mm, Coal {1e3 * distance:.4f} mm "
+          f"at t = {t:.4f} ({pair}), torque {torque:.3f} and velocity {velocity:.3f} of their limits")
+    assert distance >= c - SLACK, (distance, t, pair)
