@@ -210,7 +210,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
             if let Some(windows) = check.take() {
                 if windows(&x, &mut terms) > 0 {
                     trust = 0.1 * INITIAL_TRUST;
-                    lin = linearize(problem, &x, &terms.instants, near, &mut ws);
+                    lin = linearize_within(problem, &x, &terms.instants, near, rows_trust(trust), &mut ws);
                     evaluations += 1;
                     round_evaluations += 1;
                     continue;

@@ -254,15 +254,16 @@ impl<'a> Certifier<'a> {
         match body.joint.joint_type {
             JointType::Revolute => t,
             // |q_master| <= max |C| (convex hull property).
-            JointType::Prismatic => t + body.multiplier.abs() * self.full.row(body.master).iter().fold(0.0f64, |m, c| m.max(c.abs())) + body.offset.abs(),
+            JointType::Prismatic => t + body.multiplier.abs() * self.rows[body.master].iter().fold(0.0f64, |m, c| m.max(c.abs())) + body.offset.abs(),
         }
     }
 
     /// Bound on the speed of every point of body `body` of link `link` relative to chain link
-    /// `after` (`None`: the world), from bounds `joint_speed(j)` on the joints' speeds: each dependent body's joint on its way up
-    /// `|m qd_master|` times the body's reach from that joint's origin (revolute; 1 if
-    /// prismatic), and each rigid chain joint `j > after` `|qd_j|` times the body's distance
-    /// from its axis (the reach plus the dependent bodies' and the links' lengths).
+    /// `after` (`None`: the world), from bounds `joint_speed(j)` on the joints' speeds: each
+    /// dependent body's joint on its way up `|m qd_master|` times the body's reach from that
+    /// joint's origin (revolute; 1 if prismatic), and each rigid chain joint `j > after`
+    /// `|qd_j|` times the body's distance from its axis (the reach plus the dependent bodies'
+    /// and the links' lengths).
     fn body_speed(&self, link: usize, body: usize, after: Option<usize>, joint_speed: &dyn Fn(usize) -> f64) -> f64 {
         let model = &self.problem.model;
         let mut speed = 0.0;
