@@ -233,6 +233,30 @@ def test_bad_input_raises_value_error():
     assert info["half_diameter"] == pytest.approx(np.sqrt(3) / 2)
 
 
+def test_growth_functions_batch_equals_the_single_calls():
+    """_core.growth_functions (every body at m placements against every obstacle, the viewer's
+    sigma*) gives the same bits as growth_function pair by pair; bad shapes are one ValueError."""
+    rng = np.random.default_rng(7)
+    bodies = [dict(type="polytope", vertices=v.tolist(), seed=s.tolist()) for v, s in (random_polytope(rng) for _ in range(3))]
+    bodies.append(dict(type="sphere", centre=[0.1, 0.0, 0.0], radius=0.2, seed=[0.1, 0.0, 0.0]))
+    obstacles = [dict(type="polytope", vertices=v.tolist(), seed=s.tolist()) for v, s, _, _ in (random_box(rng) for _ in range(2))]
+    obstacles.append(dict(type="capsule", a=[0.0, 0.0, -0.2], b=[0.0, 0.0, 0.2], radius=0.1))
+    poses = np.array([[random_pose(rng, 0.8) for _ in bodies] for _ in range(5)])
+    obstacle_poses = np.array([random_pose(rng, 0.8) for _ in obstacles])
+    sigma = _core.growth_functions(bodies, poses, obstacles, obstacle_poses)
+    assert sigma.shape == (5, len(bodies), len(obstacles))
+    for m in range(5):
+        for i, body in enumerate(bodies):
+            for j, obstacle in enumerate(obstacles):
+                assert sigma[m, i, j] == _core.growth_function(body, poses[m, i], obstacle, obstacle_poses[j])
+    with pytest.raises(ValueError, match=r"poses_a must be \(m, 4, 4, 4\)"):
+        _core.growth_functions(bodies, poses[:, :3], obstacles, obstacle_poses)
+    with pytest.raises(ValueError, match=r"poses_a\[0, 1\]: the rotation"):
+        bad = poses.copy()
+        bad[0, 1, :3, :3] *= 2.0
+        _core.growth_functions(bodies, bad, obstacles, obstacle_poses)
+
+
 # --------------------------------------------------------------------------------------------
 # Spheres and capsules (body-spec dicts) against Coal: sigma* by bisection on the definition,
 # Coal's distance deciding whether the grown bodies A(sigma), B(sigma) are apart.

@@ -251,15 +251,9 @@ class Scene:
     def sigma_at(self, path: int, body_poses: np.ndarray) -> np.ndarray:
         """sigma* of every pair with the bodies at ``body_poses`` (m, bodies, 4, 4) and the
         obstacles grown about the path's seed points: (m, bodies, obstacles)."""
-        obstacles = [({**o.spec, "seed": s.tolist()}, P.tolist())
-                     for o, s, P in zip(self.obstacles, self.obstacle_seeds(path), self.obstacle_poses)]
-        out = np.empty((body_poses.shape[0], len(self.bodies), len(self.obstacles)))
-        for m in range(body_poses.shape[0]):
-            for b, body in enumerate(self.bodies):
-                pose = body_poses[m, b].tolist()
-                for j, (o_spec, o_pose) in enumerate(obstacles):
-                    out[m, b, j] = _core.growth_function(body.spec, pose, o_spec, o_pose)
-        return out
+        obstacles = [{**o.spec, "seed": s.tolist()} for o, s in zip(self.obstacles, self.obstacle_seeds(path))]
+        poses = np.ascontiguousarray(body_poses, dtype=float).reshape(-1, len(self.bodies), 4, 4)
+        return _core.growth_functions([b.spec for b in self.bodies], poses, obstacles, np.asarray(self.obstacle_poses, dtype=float).reshape(-1, 4, 4))
 
     @cached_property
     def pair_half_diameters(self) -> np.ndarray:

@@ -8,7 +8,9 @@
 use growpath::geometry::convex::ConvexBody;
 use growpath::geometry::growth::{self, PoseGradient};
 use nalgebra::Isometry3;
-use pyo3::exceptions::PyTypeError;
+use numpy::ndarray::{Array3, ArrayView2};
+use numpy::{IntoPyArray, PyArray3, PyReadonlyArray3, PyReadonlyArray4};
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
@@ -54,6 +56,37 @@ pub(crate) fn pair_args(name: &str, a: &Bound<'_, PyTuple>) -> PyResult<Args> {
 fn growth_function(args: &Bound<'_, PyTuple>) -> PyResult<f64> {
     let (a, pa, b, pb) = pair_args("growth_function", args)?;
     Ok(growth::growth_function(&a, &pa, &b, &pb))
+}
+
+fn pose_view(m: ArrayView2<'_, f64>, what: &str) -> PyResult<Isometry3<f64>> {
+    pose(std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)])), what)
+}
+
+/// growth_functions(bodies_a, poses_a, bodies_b, poses_b) -> sigma (m, A, B)
+///
+/// growth_function of every pair: body `bodies_a[i]` at `poses_a[s, i]` ((m, A, 4, 4): m
+/// placements of A bodies) with body `bodies_b[j]` at `poses_b[j]` ((B, 4, 4)), each body built
+/// once (specs as for growth_function). Raises ValueError on bad bodies or shapes.
+#[pyfunction]
+fn growth_functions<'py>(py: Python<'py>, bodies_a: Vec<Bound<'py, PyAny>>, poses_a: PyReadonlyArray4<'py, f64>, bodies_b: Vec<Bound<'py, PyAny>>, poses_b: PyReadonlyArray3<'py, f64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    let (pa, pb) = (poses_a.as_array(), poses_b.as_array());
+    let (m, na) = (pa.shape()[0], bodies_a.len());
+    if pa.shape()[1..] != [na, 4, 4] || pb.shape() != [bodies_b.len(), 4, 4] {
+        return Err(PyValueError::new_err(format!("growth_functions(): poses_a must be (m, {na}, 4, 4) and poses_b ({}, 4, 4), got {:?} and {:?}", bodies_b.len(), pa.shape(), pb.shape())));
+    }
+    let a: Vec<ConvexBody> = bodies_a.iter().enumerate().map(|(i, b)| body_spec(b, &format!("bodies_a[{i}]"))).collect::<PyResult<_>>()?;
+    let b: Vec<ConvexBody> = bodies_b.iter().enumerate().map(|(j, b)| body_spec(b, &format!("bodies_b[{j}]"))).collect::<PyResult<_>>()?;
+    let placed_b: Vec<Isometry3<f64>> = (0..b.len()).map(|j| pose_view(pb.slice(numpy::ndarray::s![j, .., ..]), &format!("poses_b[{j}]"))).collect::<PyResult<_>>()?;
+    let mut sigma = Array3::zeros((m, na, b.len()));
+    for s in 0..m {
+        for (i, body) in a.iter().enumerate() {
+            let placed = pose_view(pa.slice(numpy::ndarray::s![s, i, .., ..]), &format!("poses_a[{s}, {i}]"))?;
+            for (j, other) in b.iter().enumerate() {
+                sigma[(s, i, j)] = growth::growth_function(body, &placed, other, &placed_b[j]);
+            }
+        }
+    }
+    Ok(sigma.into_pyarray(py))
 }
 
 /// growth_function_with_gradient(body_a, pose_a, body_b, pose_b) -> (sigma, grad_a, grad_b)
@@ -120,6 +153,7 @@ fn convex_body_info(py: Python<'_>, args: &Bound<'_, PyTuple>) -> PyResult<Py<Py
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(growth_function, m)?)?;
+    m.add_function(wrap_pyfunction!(growth_functions, m)?)?;
     m.add_function(wrap_pyfunction!(growth_function_with_gradient, m)?)?;
     m.add_function(wrap_pyfunction!(penetration_growth_distance, m)?)?;
     m.add_function(wrap_pyfunction!(convex_body_info, m)?)?;
