@@ -711,16 +711,20 @@ mod tests {
         assert!((t - 0.5).abs() < 0.1, "overlap found at t = {t}");
     }
 
-    #[test]
-    fn the_speed_bound_of_a_ball_covers_its_distance_rate() {
-        // The last link's body a ball at its far end (no vertices: its arm comes from its
-        // bounding ball), joint 3 sweeping it past a cube: the distance never changes faster
-        // than the pair's speed bound.
+    /// The last link's body a ball at its far end (no vertices: its arm comes from its bounding
+    /// ball), joint 3 sweeping it past a cube.
+    fn ball_past_a_cube() -> PlanningProblem {
         let cube = Obstacle { name: "cube".into(), body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.1, 0.1, 0.1), Point3::origin()), pose: Isometry3::translation(0.9, 0.25, 0.2) };
         let mut model = park3r();
         model.links[2].bodies = vec![ConvexBody::sphere(Point3::new(0.5, 0.0, 0.0), 0.05, Point3::new(0.5, 0.0, 0.0)).unwrap()];
         let limits = ActuatorLimits { torque: vec![1000.0; 3], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] };
-        let p = PlanningProblem::new(model, vec![cube], BoundaryState::at_rest(vec![0.0, 0.3, -1.5]), BoundaryState::at_rest(vec![0.05, 0.3, 1.5]), limits, 1.0, 6, 10);
+        PlanningProblem::new(model, vec![cube], BoundaryState::at_rest(vec![0.0, 0.3, -1.5]), BoundaryState::at_rest(vec![0.05, 0.3, 1.5]), limits, 1.0, 6, 10)
+    }
+
+    #[test]
+    fn the_speed_bound_of_a_ball_covers_its_distance_rate() {
+        // The ball past the cube: the distance never changes faster than the pair's speed bound.
+        let p = ball_past_a_cube();
         let free = initial_guess(p.space(), &p.start, &p.goal, p.samples());
         let mut c = Certifier::new(&p, &free, CertifyOptions::default());
         let pair = p.body_pairs().iter().find(|q| q.link == 2).unwrap().clone();
@@ -740,15 +744,11 @@ mod tests {
 
     #[test]
     fn certified_minimum_is_below_the_distance_at_2_khz() {
-        // The ball on the last link swept past a cube (the pair comes within centimetres; the
+        // The ball past the cube (the pair comes within centimetres; the
         // other links' pairs are proven at the samples by their bounding balls or a GJK run
         // stopped early): the certified minimum is a lower bound of every pair's distance at
         // 2000 instants, and within 1 mm of it for the margin the certificate is asked to prove.
-        let cube = Obstacle { name: "cube".into(), body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.1, 0.1, 0.1), Point3::origin()), pose: Isometry3::translation(0.9, 0.25, 0.2) };
-        let mut model = park3r();
-        model.links[2].bodies = vec![ConvexBody::sphere(Point3::new(0.5, 0.0, 0.0), 0.05, Point3::new(0.5, 0.0, 0.0)).unwrap()];
-        let limits = ActuatorLimits { torque: vec![1000.0; 3], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] };
-        let p = PlanningProblem::new(model, vec![cube], BoundaryState::at_rest(vec![0.0, 0.3, -1.5]), BoundaryState::at_rest(vec![0.05, 0.3, 1.5]), limits, 1.0, 6, 10);
+        let p = ball_past_a_cube();
         let free = initial_guess(p.space(), &p.start, &p.goal, p.samples());
         let mut c = Certifier::new(&p, &free, CertifyOptions::default());
         let pairs = p.body_pairs().to_vec();
