@@ -35,6 +35,19 @@ def test_solve_reads_a_problem_file(tmp_path):
     assert "global optimum: 'global'" in run.stdout
 
 
+def test_solve_and_plot_without_figures_write_viewer_and_report(tmp_path):
+    out = tmp_path / "solved"
+    run = growpath("solve", str(EXAMPLE), "--method", "fast", "--threads", "1", "--out", str(out), "--no-figures")
+    assert run.returncode == 0, run.stderr
+    assert (out / "results.json").exists() and (out / "viewer.html").exists() and (out / "report.html").exists()
+    assert not list(out.glob("fig*"))
+    again = tmp_path / "again"
+    assert growpath("plot", str(out / "results.json"), "--out", str(again), "--no-figures").returncode == 0
+    assert (again / "report.html").exists() and not list(again.glob("fig*"))
+    assert growpath("plot", str(out / "results.json"), "--out", str(again)).returncode == 0
+    assert {f.name for f in again.glob("fig*.png")} == {"fig3_paths.png", "fig4_convergence.png", "fig5_joints.png", "fig6_dynamics.png"}
+
+
 BASE = EXAMPLE.read_text()
 POLYTOPE_CUBE = "[[0.3,-0.6,0.0],[0.6,-0.6,0.0],[0.3,-0.3,0.0],[0.6,-0.3,0.0],[0.3,-0.6,0.3],[0.6,-0.6,0.3],[0.3,-0.3,0.3],[0.6,-0.3,0.3]"
 

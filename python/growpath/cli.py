@@ -1,10 +1,10 @@
 """The ``growpath`` command line.
 
-    growpath solve FILE [--out DIR] [--method fast|paper] [--threads N] [--retime [--jerk-limit J]]
-    growpath demo [--out DIR] [--method fast|paper|both] [--threads N] [--no-retime]
+    growpath solve FILE [--out DIR [--no-figures]] [--method fast|paper] [--threads N] [--retime [--jerk-limit J]]
+    growpath demo [--out DIR [--no-figures]] [--method fast|paper|both] [--threads N] [--no-retime]
     growpath bench [--quick]
     growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--jerk-limit ...] [--grid N]   (growpath.retime)
-    growpath plot RESULT.json [--out DIR] [--retimed RETIMED.json]
+    growpath plot RESULT.json [--out DIR] [--retimed RETIMED.json] [--no-figures]
     growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL] [--scene SCENE.yaml]
     growpath batch MANIFEST --out DIR [--workers N | --ray auto|ADDRESS [--ray-timeout S]] [--retries N] [--resume] [--figures]   (see growpath.batch)
 
@@ -13,7 +13,8 @@ of the paper's Table 4 (beside the reference numbers the file gives) and, with `
 ``results.json`` and ``best_trajectory.csv``, the paper's Figs. 3-6 (``fig*.png``, ``fig*.svg``),
 ``viewer.html`` (3-D animation) and ``report.html``. ``--retime`` also computes the time-optimal
 motion along every path (``DIR/retimed/``); the viewer then plays either timing and the report
-shows the minimum times. ``demo`` does the same for the paper's example without any file (both
+shows the minimum times; ``--no-figures`` leaves the figures out (matplotlib takes most of the
+writing's time: about 5 s for a cell's four optima). ``demo`` does the same for the paper's example without any file (both
 optimisers: one folder per method), retiming by default (a fraction of a second; ``--no-retime``).
 ``plot`` writes the figures, viewer and report again from a results file, without solving
 (default folder: the file's), with the retiming of ``--retimed FILE`` or, if present, of
@@ -170,7 +171,8 @@ def _approximation_lines(problem: Problem) -> list[str]:
     return lines
 
 
-def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retiming: bool = False, jerk_limit=None) -> int:
+def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retiming: bool = False, jerk_limit=None,
+         figures: bool = True) -> int:
     line = _robot_line(problem)
     if line:
         print(line)
@@ -184,7 +186,7 @@ def _run(problem: Problem, methods: list[str | None], out: str | None, threads: 
     targets = [None if out is None else (out if len(results) == 1 else f"{out}/{r.method}") for r in results]
     if retiming:
         for n, (result, target) in enumerate(zip(results, targets)):
-            status, retimed[n] = retime_search(result, target, jerk_limit)
+            status, retimed[n] = retime_search(result, target, jerk_limit, figures)
             if status != 0:
                 return status
     if len(results) == 2:
@@ -194,19 +196,20 @@ def _run(problem: Problem, methods: list[str | None], out: str | None, threads: 
         for result, target, timed in zip(results, targets, retimed):
             written = write_results(result, target)
             print("wrote " + ", ".join(str(p) for p in written.values()))
-            _plot(written["json"], target, timed, None if timed is None else f"{target}/retimed")
+            _plot(written["json"], target, timed, None if timed is None else f"{target}/retimed", figures=figures)
     return 0 if all(r.best is not None for r in results) else 1
 
 
-def _plot(results_file, out, retimed=None, retimed_dir=None, data=None) -> None:
-    """Figures, viewer and report of a results file into ``out``, with progress on stderr (with
-    ``retimed``: the time-optimal motions too, their figures from ``retimed_dir``)."""
+def _plot(results_file, out, retimed=None, retimed_dir=None, data=None, figures: bool = True) -> None:
+    """Figures (unless not ``figures``), viewer and report of a results file into ``out``, with
+    progress on stderr (with ``retimed``: the time-optimal motions too, their figures from
+    ``retimed_dir``)."""
     from growpath.report import write_all
 
     began = time.perf_counter()
     data = load_results(results_file) if data is None else data
     written = write_all(data, out, progress=lambda step: print(f"plotting {out}: {step} ({time.perf_counter() - began:.1f} s)", file=sys.stderr, flush=True),
-                        retimed=retimed, retimed_dir=retimed_dir)
+                        retimed=retimed, retimed_dir=retimed_dir, figures=figures)
     print("wrote " + ", ".join(str(p) for p in written.values()))
 
 
@@ -315,7 +318,7 @@ def run_retime_command(args) -> int:
     return 0
 
 
-def retime_search(result, out: str | None, jerk_limit=None) -> tuple[int, list[RetimedTrajectory] | None]:
+def retime_search(result, out: str | None, jerk_limit=None, figures: bool = True) -> tuple[int, list[RetimedTrajectory] | None]:
     """``growpath solve FILE --retime``: retime every path of a search with the problem's limits
     (and ``jerk_limit``, see :func:`retime`); writes ``out/retimed/``. Returns (exit status, the
     retimed paths or None)."""
@@ -324,7 +327,7 @@ def retime_search(result, out: str | None, jerk_limit=None) -> tuple[int, list[R
     except ValueError as error:
         print(f"growpath: error: retime: {' '.join(str(error).split())}", file=sys.stderr)
         return EXIT_INPUT_ERROR, None
-    _show_retimed(retimed, result.best.label if result.best is not None else None, None if out is None else f"{out}/retimed", True)
+    _show_retimed(retimed, result.best.label if result.best is not None else None, None if out is None else f"{out}/retimed", figures)
     return 0, retimed
 
 
@@ -350,6 +353,7 @@ def _command(argv: list[str] | None = None) -> int:
         sub.add_argument("--out", help="folder for results.json and best_trajectory.csv")
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
         sub.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
+        sub.add_argument("--no-figures", action="store_true", help="with --out: skip the figures (viewer.html and report.html are still written)")
     solve.add_argument("--max-candidates", help="automatic search: screened candidates at most (integer >= 1)")
     solve.add_argument("--time-budget", help="automatic search: wall time budget in seconds (> 0)")
     solve.add_argument("--retime", action="store_true", help="also retime every path time-optimally under tau^c and omega^c")
@@ -366,6 +370,7 @@ def _command(argv: list[str] | None = None) -> int:
     plot.add_argument("results", help="results.json written by solve or demo")
     plot.add_argument("--out", help="folder for the figures, viewer.html and report.html (default: the results file's)")
     plot.add_argument("--retimed", help="retimed.json of these results (default: retimed/retimed.json beside the results file, if there)")
+    plot.add_argument("--no-figures", action="store_true", help="skip the figures (viewer.html and report.html are still written)")
     export = commands.add_parser("export", help="resample a path for a controller (CSV, JSON, YAML)")
     export.add_argument("results", help="results.json written by solve or demo")
     export.add_argument("--rate", type=float, help="control rate (Hz), e.g. 1000")
@@ -394,7 +399,7 @@ def _command(argv: list[str] | None = None) -> int:
         print("wrote " + ", ".join(str(p) for p in written.values()))
         return 0
     if args.command == "plot":
-        return _plot_command(args.results, args.out, args.retimed)
+        return _plot_command(args.results, args.out, args.retimed, figures=not args.no_figures)
     if args.command == "retime":
         return run_retime_command(args)
     if args.command == "batch":
@@ -425,13 +430,13 @@ def _command(argv: list[str] | None = None) -> int:
             methods = ["fast", "paper"] if args.method in (None, "both") else [args.method]
         retiming = getattr(args, "retime", False) if args.command == "solve" else not args.no_retime
         check_problem(problem, args.threads)  # start / goal postures and sizes, before any output
-        return _run(problem, methods, args.out, args.threads, retiming=retiming, jerk_limit=jerk_limit)
+        return _run(problem, methods, args.out, args.threads, retiming=retiming, jerk_limit=jerk_limit, figures=not args.no_figures)
     except ProblemError as error:
         print(f"growpath: error: {error}", file=sys.stderr)
         return EXIT_INPUT_ERROR
 
 
-def _plot_command(results: str, out: str | None, retimed_file: str | None = None) -> int:
+def _plot_command(results: str, out: str | None, retimed_file: str | None = None, figures: bool = True) -> int:
     """``growpath plot``: every input is checked before anything is written; bad input gets one
     line on stderr and exit status 2."""
     from growpath.scene import Scene
@@ -481,7 +486,7 @@ def _plot_command(results: str, out: str | None, retimed_file: str | None = None
         Path(target).mkdir(parents=True, exist_ok=True)
     except OSError as error:
         return fail(f"--out: cannot create the folder {target} ({error.strerror or error})")
-    _plot(results, target, retimed, retimed_dir, data=data)
+    _plot(results, target, retimed, retimed_dir, data=data, figures=figures)
     return 0
 
 
