@@ -198,9 +198,9 @@ def test_pillar_cell_keeps_the_screened_low_route():
     problem = dataclasses.replace(problem, automatic=dataclasses.replace(problem.automatic, time_budget=1200.0))
     result = growpath.global_search(problem)
     assert result.automatic["stopped_by"] is None and not result.automatic["failures"], result.automatic
-    # hard constraints: each polish round screens its 8 restarts and solves at most 2 in full
-    assert result.automatic["restarts_screened"] % 8 == 0 and result.automatic["restarts_screened"] >= 8
-    assert sum(p.found_in == "polish restart" for p in result.paths) <= result.automatic["restarts_screened"] // 4
+    # hard constraints by the SQP: every restart is solved in full, none screened
+    assert result.automatic["restarts_screened"] == 0
+    assert any(p.found_in == "polish restart" for p in result.paths)
     # the centre's full solve converged; it is listed, or merged into an optimum of the same J_d
     centre = result.automatic["centre_J_d"]
     assert centre is not None and result.best.J_d <= centre
@@ -208,3 +208,15 @@ def test_pillar_cell_keeps_the_screened_low_route():
     heights = [_tip_height_at_the_middle(problem, p) for p in result.paths if p.converged]
     assert max(heights) > 0.8 and min(heights) < 0.3, heights
     assert len({p.path_class for p in result.paths}) >= 2
+
+
+def test_with_the_augmented_lagrangian_the_polish_screens_its_restarts():
+    """ur5_wall with ``constrained_solver = "augmented"`` (a full solve costs 10-20 screenings):
+    each polish round screens its 8 restarts and solves at most 2 of them in full."""
+    problem = load_problem(CELLS / "ur5_wall.toml")
+    problem = dataclasses.replace(problem, optimizer=dataclasses.replace(problem.optimizer, constrained_solver="augmented"))
+    result = growpath.global_search(problem)
+    screened = result.automatic["restarts_screened"]
+    assert screened % 8 == 0 and screened >= 8, result.automatic
+    assert sum(p.found_in == "polish restart" for p in result.paths) <= screened // 4
+    assert result.best is not None and result.best.certified_clearance >= problem.constraints.clearance - 1e-4

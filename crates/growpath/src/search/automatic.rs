@@ -26,7 +26,8 @@
 //!    moved, the others at their centres), ordered round-robin over the penetrated obstacles so
 //!    that `max_candidates` cuts evenly. Each is solved by the penalty loop (12) alone at a coarse
 //!    sampling (`screen_samples`, about two samples per knot interval): the free coefficients do
-//!    not depend on `l`, so a screened optimum is a starting point of the full problem.
+//!    not depend on `l`, so a screened optimum is a starting point of the full problem. With
+//!    hard constraints solved by the SQP, the loop stops early ([`screening_options`]).
 //! 2. Combination: the screened optima are grouped into classes (below); for each obstacle, the
 //!    seed candidates that reached a class other than the centre candidate's are that obstacle's
 //!    representatives (the best of each class). Combinations of two or more representatives of
@@ -53,13 +54,16 @@
 //!    and found nothing; the paper example's rounds are unchanged). The growth distance has kinks where the active facet or
 //!    the penetrating sample changes, so a class holds several nearby local optima (on the
 //!    paper's global class 0.21595, 0.21411, 0.21368, 0.21337): restarts step between them.
-//!    With hard constraints a full solve (penalty loop, augmented Lagrangian, margin held between
-//!    the samples) costs some 10-20 screenings, so each restart is first screened from its
+//!    With hard constraints solved by the augmented Lagrangian, a full solve (penalty loop,
+//!    augmented Lagrangian, margin held between the samples) costs some 10-20 screenings, so each
+//!    restart is first screened from its
 //!    perturbed start, and only the `CONSTRAINED_RESTARTS_SOLVED` whose screening ended with the
 //!    least `J_d` are solved in full (from the same start, as every restart; solving them warm
 //!    from their screened optimum was tried: no faster, and one of the two failed the margin): on
 //!    the 10-box panda_bins this cut the polish from 24 full solves (137 s of a 220 s search, 2
 //!    threads, loaded machine) to 2 full solves and 8 screenings, the same best optimum (1.06932).
+//!    The SQP (the default constrained solver) solves a restart in full in about a screening's
+//!    time, so with it every restart is solved in full ([`screens_restarts`]).
 //!
 //! Each optimum says which candidate it came from (its [`Origin`]: the seed points moved or the
 //! initial path bumped) and which phase's full solve gave it (`found_in`), and the result gives
@@ -67,7 +71,7 @@
 //!
 //! # Where a second route does not exist: ur5_pillar
 //! The cell `benchmarks/cells/ur5_pillar.toml` was built with two routes in mind (between the
-//! robot and the pillar, or over it), and the search finds one class. Its screening shows more
+//! robot and the pillar, or over it), and the search found one class. Its screening shows more
 //! (at `l = 12` some screened optima pass the thin pillar between samples: their `J_o` at the
 //! problem's `l = 36` is 0.19-0.30), but full solves from initial paths built by hand through via
 //! points at mid-time end in that one optimum: a via point with the arm folded low on the
@@ -78,8 +82,10 @@
 //! `benchmarks/ur5_pillar_routes.py`), and of 27 screenings from bumps of joints 2-4 (+-0.8,
 //! +-1.0, +-0.8 rad) every one whose optimum stays clear at `l = 36` lies there too. Going round the far side is
 //! not possible (the arm would have to cross the pillar), and base rotation must pass the
-//! pillar's azimuth. So the low and the high near-side passages are one basin of `J_d`, not two
-//! routes; this cell has one route under these limits.
+//! pillar's azimuth. So the low and the high near-side passages are one basin of `J_d` from those
+//! starts. With the short screenings of [`screening_options`] the search does find a second class
+//! there, from the bump of joint 3 (+): the tool low at mid-time (z 0.09 m, 0.37 m from the base
+//! axis, elbow bent to 2.38 rad), J_d 0.619 against the raised optimum's 0.505 (+23 %).
 //!
 //! # When two optima are the same class
 //! Two converged paths with free coefficients `a` and `b` are in the same class when every path
@@ -117,7 +123,7 @@ use crate::robot::kinematics::{forward_kinematics, KinematicsData};
 use crate::objective::cost::{evaluate, CostWorkspace};
 use crate::optimize::local_solve::solve_path_from;
 use crate::search::certify::{solve_path_certified, solve_path_certified_warm_started};
-use crate::optimize::solution::{OptimizerOptions, PathSolution};
+use crate::optimize::solution::{ConstrainedSolver, OptimizerOptions, PathSolution};
 use crate::path::spline::initial_guess;
 use crate::problem::PlanningProblem;
 
@@ -134,9 +140,39 @@ pub const RESTARTS: usize = 8;
 pub const PERTURBATION: f64 = 0.05;
 /// Polish rounds at most (a round runs only if the previous one improved the best class).
 pub const POLISH_ROUNDS: usize = 4;
-/// With hard constraints (a full solve costs many screenings), the restarts of a polish round
-/// solved in full: those whose screening from the same start ended with the least `J_d`.
+/// With hard constraints solved by the augmented Lagrangian (a full solve costs many
+/// screenings), the restarts of a polish round solved in full: those whose screening from the
+/// same start ended with the least `J_d` ([`screens_restarts`]).
 pub const CONSTRAINED_RESTARTS_SOLVED: usize = 2;
+/// Whether the polish screens its restarts and solves only [`CONSTRAINED_RESTARTS_SOLVED`] of
+/// them in full: with hard constraints solved by the augmented Lagrangian (a full solve costs
+/// 10-20 screenings). The SQP's full solve costs about one screening or less (the penalty loop at
+/// the screening's sampling runs to convergence, the SQP's only to a relative decrease of 1e-3):
+/// on panda_shelves a restart's screening took 0.15-0.6 s, its full SQP solve 0.1 s, so every
+/// restart is solved in full, as in the penalty mode.
+fn screens_restarts(full: &PlanningProblem, options: &OptimizerOptions) -> bool {
+    full.constraints.is_some() && options.constrained_solver.for_problem(full) == ConstrainedSolver::Augmented
+}
+
+/// The stop rule (11)'s `epsilon` of a screening when the hard constraints are solved by the SQP
+/// ([`screening_options`]).
+pub const SQP_SCREEN_DECREASE: f64 = 1e-3;
+
+/// The options of the screenings: the problem's, except with hard constraints solved by the SQP,
+/// where the penalty loop stops at the relative decrease [`SQP_SCREEN_DECREASE`] (as the SQP's
+/// own warm start does, `optimize::local_solve::SQP_WARM_START_DECREASE`): every candidate a
+/// screening ranks is then solved in full by the SQP, from its own start, so the screening only
+/// has to find the basin. Measured on the 8 cells of `benchmarks/cells` (2 threads): the whole
+/// search 1.5-2.6x faster (panda_shelves 6.7 -> 2.6 s, panda_bins 7.9 -> 4.9 s), the same best
+/// J_d within 1e-5 (relative) on every cell, no class lost.
+fn screening_options(full: &PlanningProblem, options: &OptimizerOptions) -> OptimizerOptions {
+    if full.constraints.is_some() && !screens_restarts(full, options) {
+        OptimizerOptions { relative_decrease: SQP_SCREEN_DECREASE, ..*options }
+    } else {
+        *options
+    }
+}
+
 /// Intermediate paths `t = i / SEGMENT_POINTS` of the class test.
 const SEGMENT_POINTS: usize = 8;
 /// The least growth function `sigma*` along the segment between two paths of one class.
@@ -517,6 +553,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     let mut left_out = generated.len().saturating_sub(search.max_candidates);
     generated.truncate(search.max_candidates);
 
+    let screen_options = screening_options(&full, options);
     let mut failures = Vec::new();
     let mut skipped = 0usize;
     let mut screened: Vec<Classed> = Vec::new();
@@ -525,7 +562,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         let problems = candidates.iter().map(|c| screen.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
         let jobs: Vec<(usize, &Candidate)> = (0..candidates.len()).zip(candidates).collect();
         Ok(run_jobs(&pool, &jobs, began, search.time_budget, &|(i, c)| {
-            let solution = solve_path_from(&problems[*i], &c.start, options);
+            let solution = solve_path_from(&problems[*i], &c.start, &screen_options);
             on_solved(&format!("screened {}", c.origin.describe(&names)));
             solution
         }))
@@ -539,7 +576,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         let mut results = run_jobs(&pool, &jobs, began, search.time_budget, &|job| match *job {
             None => solve_path_certified(&full, options),
             Some(i) => {
-                let solution = solve_path_from(&problems[i], &generated[i].start, options);
+                let solution = solve_path_from(&problems[i], &generated[i].start, &screen_options);
                 on_solved(&format!("screened {}", generated[i].origin.describe(&names)));
                 solution
             }
@@ -746,9 +783,10 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
             .collect();
         // With free boundary postures, from the base's postures as well as its coefficients.
         let base_problem = finals[best].solution.problem_at_postures(&full);
-        // With hard constraints, only the restarts whose screening from the same start ends
-        // lowest are solved in full (from that start, as every restart).
-        let jobs: Vec<usize> = if full.constraints.is_some() {
+        // With hard constraints solved by the augmented Lagrangian, only the restarts whose
+        // screening from the same start ends lowest are solved in full (from that start, as
+        // every restart).
+        let jobs: Vec<usize> = if screens_restarts(&full, options) {
             let screenings = screen_batch(&restarts)?;
             restarts_screened += screenings.iter().filter(|r| r.is_some()).count();
             if screenings.iter().any(|r| r.is_none()) {
