@@ -261,12 +261,16 @@ def test_a_dependent_body_on_a_dependent_body(synthetic):
 
 
 def test_the_masters_limits_keep_the_mimic_within_its_own(synthetic):
+    """Position and velocity limits of the masters narrowed to the mimic joints' own."""
     arm = load_urdf(synthetic, tip="c")
     # knuckle = -1.5 j3 + 0.2 in [-2, 2] -> j3 in [-1.2, 1.4667]; slider = 0.5 j2 in [-1, 1] -> j2 in
     # [-2, 2]; tip = 0.7 j1 - 0.1 in [-3, 3] leaves j1's [-3, 3]
     assert (arm.lower[0], arm.upper[0]) == (-3.0, 3.0)
     assert arm.lower[2] == pytest.approx(-1.2) and arm.upper[2] == pytest.approx(2.2 / 1.5)
     assert (arm.lower[1], arm.upper[1]) == (-2.0, 2.0)
+    # velocities: knuckle 2 rad/s at 1.5 times j3's speed -> j3 at most 4/3; slider (0.5 j2) and
+    # tip (0.7 j1) leave their masters' 2 rad/s
+    assert arm.velocity[0] == 2.0 and arm.velocity[1] == 2.0 and arm.velocity[2] == pytest.approx(2.0 / 1.5)
 
 
 def test_a_bad_mimic_in_a_problem_file_exits_2(tmp_path):

@@ -34,10 +34,11 @@ Mimic joints of chain joints: dependent bodies
     *dependent body* of the native model (``dependents``; native links ``n, n + 1, ...`` after
     the chain's): its joint coordinate is ``multiplier q_master + offset``, its pose, inertia
     (in the RNEA, the master's torque gets ``multiplier`` times the mimic joint's generalized
-    force) and collision bodies move with the master. The master's position limits are
-    narrowed so that the mimic joint stays within its own (``lower``/``upper``; a mimic whose
-    limits leave the master no value is refused); its velocity and effort limits are not used
-    (the master's are). A dependent body may hang from another one (a Robotiq-type gripper's
+    force) and collision bodies move with the master. The master's position and velocity
+    limits are narrowed so that the mimic joint stays within its own (``lower``/``upper``: a
+    mimic whose limits leave the master no value is refused; ``velocity``: the master's is at
+    most the mimic's divided by ``|multiplier|``); the mimic's effort limit is not used (it has
+    no actuator of its own: its load is part of the master's torque). A dependent body may hang from another one (a Robotiq-type gripper's
     inner finger on its outer knuckle). Refused, one line each: a mimic joint whose master is
     itself a mimic joint of a chain joint (a mimic of a mimic), a floating or planar one, a
     ``locked_joints`` value for such a mimic joint, and a mimic joint on the chain.
@@ -594,6 +595,7 @@ class _Loader:
         for jname, _, _, master, multiplier, offset in mimics:
             lower[master], upper[master] = self.narrowed_limits(jname, moving[master], lower[master], upper[master],
                                                                 multiplier, offset)
+            velocity[master] = self.narrowed_velocity(jname, velocity[master], multiplier)
 
         masses, coms, inertias = np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3))
         groups = n + len(mimics)
@@ -683,6 +685,19 @@ class _Loader:
             raise self.fail(self.where("joint", name), f"mimic joint's limits [{mlo!r}, {mhi!r}] leave its master "
                             f"{master!r} no value within [{lo!r}, {hi!r}]")
         return float(new_lo), float(new_hi)
+
+    def narrowed_velocity(self, name: str, limit: float, multiplier: float) -> float:
+        """The master's velocity limit (nan: none) narrowed so that the mimic joint ``name``,
+        moving at ``multiplier`` times its speed, stays within its own."""
+        lim = self.joints[name].limit
+        own = getattr(lim, "velocity", None) if lim is not None else None
+        if own is None or multiplier == 0.0:
+            return limit
+        own = float(own)
+        if not own >= 0.0:
+            raise self.fail(self.where("joint", name), f"<limit> velocity must be >= 0 (got {own!r})")
+        bound = own / abs(multiplier)
+        return bound if np.isnan(limit) else min(limit, bound)
 
     # ---- locked joints ---------------------------------------------------------------------
 
