@@ -1,0 +1,56 @@
+"""The automatic search of each cell under two builds of growpath, in interleaved rounds: each
+run a child process whose PYTHONPATH is one build's ``python`` folder (a worktree of an older
+commit with its ``_core`` built in, as in growpath.bench_base's docstring, or a copy of
+``python/growpath`` made before a change). Prints per cell the median wall time of each (2
+threads), the best J_d, classes, optima and full solves, the ratio and the geometric mean.
+
+    .venv/bin/python benchmarks/compare_automatic.py OLD_PYTHON_DIR NEW_PYTHON_DIR ROUNDS CELL.toml [...]
+"""
+
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+CHILD = r"""
+import json, sys, time
+import growpath
+from growpath.problem import load_problem
+problem = load_problem(sys.argv[1])
+began = time.perf_counter()
+result = growpath.global_search(problem, threads=2)
+print(json.dumps({"wall": time.perf_counter() - began, "best": result.best.J_d,
+                  "classes": len({p.path_class for p in result.paths}), "optima": len(result.paths),
+                  "full": result.automatic["full_solves"]}))
+"""
+
+
+def run(python_dir: str, cell: str) -> dict:
+    env = {**os.environ, "PYTHONPATH": python_dir}
+    out = subprocess.run([sys.executable, "-c", CHILD, cell], capture_output=True, text=True, env=env, check=True).stdout
+    return json.loads(out)
+
+
+def main(old: str, new: str, rounds: int, cells: list[str]) -> None:
+    runs = {(c, tree): [] for c in cells for tree in (old, new)}
+    for _ in range(rounds):
+        for c in cells:
+            for tree in (old, new):
+                runs[(c, tree)].append(run(tree, c))
+    ratios = []
+    for c in cells:
+        (a, b) = (runs[(c, old)], runs[(c, new)])
+        wa, wb = statistics.median(r["wall"] for r in a), statistics.median(r["wall"] for r in b)
+        ratios.append(wa / wb)
+        describe = lambda r, w: f"{w:6.2f} s (best {r['best']:.6f}, {r['classes']} classes, {r['optima']} optima, {r['full']} full)"  # noqa: E731
+        print(f"{Path(c).stem:16s} old {describe(a[0], wa)}  new {describe(b[0], wb)}  {wa / wb:.2f}x", flush=True)
+    print(f"geometric mean {math.exp(sum(map(math.log, ratios)) / len(ratios)):.2f}x over {len(cells)} cells, {rounds} rounds")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 5:
+        sys.exit(__doc__)
+    main(sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4:])
