@@ -295,7 +295,7 @@ def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[s
             raise ImportError("not asked for")
         from growpath import figures as figures_module
     except ImportError as error:  # matplotlib is an optional dependency (extra "plot")
-        say(f"no figures: {error}" + (" (pip install matplotlib)" if figures else ""))
+        say(f"no figures: {error} (pip install matplotlib)" if figures else "figures left out")
         figs = None
     else:
         say("figures 3-6")
