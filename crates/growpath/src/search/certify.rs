@@ -39,6 +39,8 @@
 //! clearance located in the sampling interval. [`solve_path_certified`] adds a constraint instant
 //! for each and solves again until none is left.
 
+use std::collections::HashMap;
+
 use nalgebra::Isometry3;
 
 use crate::geometry::convex::ConvexBody;
@@ -129,6 +131,13 @@ struct Certifier<'a> {
     /// Per joint, the path's full B-spline coefficients.
     rows: Vec<Vec<f64>>,
     kinematics: KinematicsData,
+    /// The links' poses at the placed instant ([`Self::place`]).
+    poses: Vec<Isometry3<f64>>,
+    /// The links' poses at every instant placed so far (by the instant's bits): the bisections of
+    /// different pairs meet at the same instants.
+    placed: HashMap<u64, Vec<Isometry3<f64>>>,
+    /// The joints' speed bounds over every interval asked so far (by its ends' bits).
+    interval_speeds: HashMap<(u64, u64), Vec<f64>>,
     /// Per link: `|o_i - o_{i-1}|` bound (link lengths).
     lengths: Vec<f64>,
     /// Per link, per body: largest distance of a point of the body from the link origin.
@@ -166,7 +175,7 @@ impl<'a> Certifier<'a> {
         // (Spheres, capsules and cylinders have no vertices: their bounding balls bound them.)
         let reach = model.links.iter().map(|l| l.bodies.iter().map(body_reach).collect()).collect();
         let rows = (0..full.nrows()).map(|i| full.row(i).iter().cloned().collect()).collect();
-        Certifier { problem, rows, kinematics: KinematicsData::new(model), lengths, reach, options, refinements: 0 }
+        Certifier { problem, rows, kinematics: KinematicsData::new(model), poses: Vec::new(), placed: HashMap::new(), interval_speeds: HashMap::new(), lengths, reach, options, refinements: 0 }
     }
 
     /// Bound on `|qd_j|` over `[ta, tb]`: the smaller of [`Self::hull_speed`] and
@@ -203,8 +212,14 @@ impl<'a> Certifier<'a> {
     }
 
     /// Bound on the rate of change of the pair's distance over `[ta, tb]`.
-    fn pair_speed(&self, pair: &BodyPair, ta: f64, tb: f64) -> f64 {
-        self.pair_speed_from(pair, |j| self.joint_speed(j, ta, tb))
+    fn pair_speed(&mut self, pair: &BodyPair, ta: f64, tb: f64) -> f64 {
+        let key = (ta.to_bits(), tb.to_bits());
+        if !self.interval_speeds.contains_key(&key) {
+            let speeds = (0..self.problem.dof()).map(|j| self.joint_speed(j, ta, tb)).collect();
+            self.interval_speeds.insert(key, speeds);
+        }
+        let speeds = &self.interval_speeds[&key];
+        self.pair_speed_from(pair, |j| speeds[j])
     }
 
     /// [`Self::pair_speed`] from bounds `joint_speed(j)` on the joints' speeds.
@@ -291,20 +306,27 @@ impl<'a> Certifier<'a> {
         speed
     }
 
+    /// Places the links at the instant `t` (their poses in [`Self::poses`]).
     fn place(&mut self, t: f64) {
+        if let Some(poses) = self.placed.get(&t.to_bits()) {
+            self.poses.clone_from(poses);
+            return;
+        }
         let space = self.problem.space();
         let s = (t * space.beta()).clamp(0.0, space.knot_intervals() as f64);
         let q: Vec<f64> = self.rows.iter().map(|row| space.evaluate_row(row, s)[0]).collect();
         forward_kinematics(&self.problem.model, &mut self.kinematics, &q);
+        self.poses = (0..self.kinematics.link_frames.len()).map(|i| self.kinematics.link_pose(i)).collect();
+        self.placed.insert(t.to_bits(), self.poses.clone());
     }
 
     fn bodies(&self, pair: &BodyPair) -> (&'a ConvexBody, Isometry3<f64>, &'a ConvexBody, Isometry3<f64>) {
         let p = self.problem;
         let a = &p.model.links[pair.link].bodies[pair.body];
-        let pose_a = self.kinematics.link_pose(pair.link);
+        let pose_a = self.poses[pair.link];
         match pair.other {
             PairOther::Obstacle(j) => (a, pose_a, &p.obstacles[j].body, p.obstacles[j].pose),
-            PairOther::Body { link, body } => (a, pose_a, &p.model.links[link].bodies[body], self.kinematics.link_pose(link)),
+            PairOther::Body { link, body } => (a, pose_a, &p.model.links[link].bodies[body], self.poses[link]),
         }
     }
 
