@@ -3,7 +3,8 @@ line collides in each), one local solve of its first combination with the defaul
 solver, checked independently of growpath's own report on a 2 kHz resampling of the path
 (scipy's BSpline, growpath.export.resample): Coal's distance of every checked pair >= the margin
 less 0.1 mm, Pinocchio's inverse dynamics within the torque limits, the velocities within theirs,
-the positions within the URDF's, start and goal reached at rest (issue 13's bars)."""
+the positions within the URDF's, start and goal reached at rest (issue 13's bars); and on two
+cells every optimum of the automatic search, certified and checked by Coal (slow, ~25 s each)."""
 
 from pathlib import Path
 
@@ -53,3 +54,18 @@ def test_cell_solve_holds_every_limit_and_the_margin_at_2_khz(cell):
     print(f"{cell.stem}: J_d {path.J_d:.5f}, certified {1e3 * path.certified_clearance:.3f} mm, Coal {1e3 * distance:.4f} mm "
           f"at t = {t:.4f} ({pair}), torque {torque:.3f} and velocity {velocity:.3f} of their limits")
     assert distance >= c - SLACK, (distance, t, pair)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cell", ["panda_pillar", "panda_shelves"])
+def test_every_optimum_of_a_cells_automatic_search_holds_the_margin_at_2_khz(cell):
+    """The automatic search's distinct optima (not only the best), each certified and checked by
+    Coal at 2 kHz (the two cells whose optima come closest to the margin)."""
+    problem = load_problem(CELLS[0].parent / f"{cell}.toml")
+    c = problem.constraints.clearance
+    result = growpath.global_search(problem, threads=2)
+    assert len(result.paths) >= 2 and all(p.converged and p.feasible for p in result.paths)
+    for path in result.paths:
+        assert path.certificate["certified"] and path.certified_clearance >= c - SLACK - 1e-12, (path.label, path.certificate)
+        distance, t, pair = min_distance(problem, path, rate=RATE)
+        assert distance >= c - SLACK, (path.label, distance, t, pair)
