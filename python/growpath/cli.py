@@ -14,8 +14,9 @@ of the paper's Table 4 (beside the reference numbers the file gives) and, with `
 ``viewer.html`` (3-D animation) and ``report.html``. ``--retime`` also computes the time-optimal
 motion along every path (``DIR/retimed/``); the viewer then plays either timing and the report
 shows the minimum times; ``--no-figures`` leaves the figures out (matplotlib takes most of the
-writing's time: about 5 s for a cell's four optima). ``demo`` does the same for the paper's example without any file (both
-optimisers: one folder per method), retiming by default (a fraction of a second; ``--no-retime``).
+writing's time: about 5 s for a cell's four optima). ``demo`` does the same for the paper's
+example without any file (both optimisers: one folder per method), retiming by default (a
+fraction of a second; ``--no-retime``).
 ``plot`` writes the figures, viewer and report again from a results file, without solving
 (default folder: the file's), with the retiming of ``--retimed FILE`` or, if present, of
 ``retimed/retimed.json`` beside the results file.
