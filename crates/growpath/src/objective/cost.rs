@@ -1264,13 +1264,20 @@ fn clearance_row(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut Cos
     if gjk.distance.lower >= far {
         return None;
     }
-    let (clearance, pose_gradients) = pair_clearance(a, &pose_a, b, &pose_b, &gjk, true);
+    Some(clearance_row_value(problem, ws, pair, (a, &pose_a, b, &pose_b), &gjk, required, scale, g_q))
+}
+
+/// The clearance row of `pair` from its GJK run `gjk` (`g = (required - c)/scale`, `dg/dq` in
+/// `g_q`) and its penalty term `c^2` on overlap.
+#[allow(clippy::too_many_arguments)]
+fn clearance_row_value(problem: &PlanningProblem, ws: &CostWorkspace, pair: &BodyPair, (a, pose_a, b, pose_b): (&ConvexBody, &Isometry3<f64>, &ConvexBody, &Isometry3<f64>), gjk: &DistanceGradient, required: f64, scale: f64, g_q: &mut [f64]) -> (f64, f64) {
+    let (clearance, pose_gradients) = pair_clearance(a, pose_a, b, pose_b, gjk, true);
     g_q.iter_mut().for_each(|v| *v = 0.0);
     if let Some((grad_a, grad_b)) = pose_gradients {
         add_pair_gradient(problem, &ws.dynamics.kinematics, pair, &grad_a, &grad_b, -1.0 / scale, g_q);
     }
     let obstacle = if clearance < 0.0 { clearance * clearance } else { 0.0 };
-    Some(((required - clearance) / scale, obstacle))
+    ((required - clearance) / scale, obstacle)
 }
 
 /// How far beyond the margin (m) a pair at a sample must be for no step in a trust box of
@@ -1583,13 +1590,7 @@ mod tests {
         if gjk.distance.lower >= far {
             return None;
         }
-        let (clearance, pose_gradients) = pair_clearance(a, &pose_a, b, &pose_b, &gjk, true);
-        g_q.iter_mut().for_each(|v| *v = 0.0);
-        if let Some((grad_a, grad_b)) = pose_gradients {
-            add_pair_gradient(problem, &ws.dynamics.kinematics, pair, &grad_a, &grad_b, -1.0 / scale, g_q);
-        }
-        let obstacle = if clearance < 0.0 { clearance * clearance } else { 0.0 };
-        Some(((required - clearance) / scale, obstacle))
+        Some(clearance_row_value(problem, ws, pair, (a, &pose_a, b, &pose_b), &gjk, required, scale, g_q))
     }
 
     /// `J_d` (eq. (2)) at `free` with its exact gradient and Gauss-Newton Hessian, and the
