@@ -1301,6 +1301,22 @@ fn reachable(value: f64, gradient: &[f64], trust: f64) -> bool {
     !trust.is_finite() || value + trust * gradient.iter().map(|g| g.abs()).sum::<f64>() * (1.0 + 1e-9) > 0.0
 }
 
+/// The rows `+-x / limit - 1 + tolerance <= 0` (indices `slots`: the upper, then the lower bound)
+/// of a quantity `x` with gradient row `row`, those with `g > -near` that a step within `trust`
+/// can make active ([`reachable`]).
+#[allow(clippy::too_many_arguments)]
+fn push_limit_rows(rows: &mut Vec<ConstraintRow>, x: f64, row: &[f64], limit: f64, slots: [usize; 2], tolerance: f64, near: f64, trust: f64) {
+    for (index, sign) in slots.into_iter().zip([1.0, -1.0]) {
+        let g = sign * x / limit - 1.0 + tolerance;
+        if g > -near {
+            let gradient: Vec<f64> = row.iter().map(|v| sign * v / limit).collect();
+            if reachable(g, &gradient, trust) {
+                rows.push(ConstraintRow { index, value: g, gradient });
+            }
+        }
+    }
+}
+
 /// The joints whose blocks a clearance row of `pair` can fill: those that move either body.
 /// (A dependent body moves with its master joint, anywhere in the chain: then every joint.)
 fn pair_joints(problem: &PlanningProblem, pair: &BodyPair) -> std::ops::Range<usize> {
@@ -1379,16 +1395,7 @@ pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[Con
                 residual.iter_mut().zip(&tau_row).for_each(|(r, v)| *r = v * root / limit);
                 gauss_newton.add(&residual);
                 if hard.torque_limits {
-                    let tau = ws.dynamics.tau[i];
-                    for (slot, sign) in [(4 * n + i, 1.0), (5 * n + i, -1.0)] {
-                        let g = sign * tau / limit - 1.0 + hard.tolerance;
-                        if g > -near.limits {
-                            let gradient: Vec<f64> = tau_row.iter().map(|v| sign * v / limit).collect();
-                            if reachable(g, &gradient, trust) {
-                                rows.push(ConstraintRow { index: block + slot, value: g, gradient });
-                            }
-                        }
-                    }
+                    push_limit_rows(&mut rows, ws.dynamics.tau[i], &tau_row, limit, [block + 4 * n + i, block + 5 * n + i], hard.tolerance, near.limits, trust);
                 }
             }
             // Velocity and jerk residuals (linear in the coefficients), joint and velocity limits.
@@ -1402,16 +1409,7 @@ pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[Con
                 pull_back_row(problem, &mut full_row, i..i + 1, &mut residual);
                 gauss_newton.add(&residual);
                 if hard.velocity_limits {
-                    let qd = ws.state.qd[i];
-                    for (slot, sign) in [(2 * n + i, 1.0), (3 * n + i, -1.0)] {
-                        let g = sign * qd / v_limit - 1.0 + hard.tolerance;
-                        if g > -near.limits {
-                            let gradient: Vec<f64> = qd_row.iter().map(|v| sign * v / v_limit).collect();
-                            if reachable(g, &gradient, trust) {
-                                rows.push(ConstraintRow { index: block + slot, value: g, gradient });
-                            }
-                        }
-                    }
+                    push_limit_rows(&mut rows, ws.state.qd[i], &qd_row, v_limit, [block + 2 * n + i, block + 3 * n + i], hard.tolerance, near.limits, trust);
                 }
                 let joint = &problem.model.joints[i];
                 if hard.joint_limits {
