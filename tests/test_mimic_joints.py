@@ -113,16 +113,21 @@ def test_the_panda_finger_is_a_dependent_body():
     assert (6, 8) not in arm.self_collision_pairs()  # its parent group: adjacent
 
 
+def with_pinocchio(file, base, tip):
+    """The import of ``file`` (chain ``base`` -> ``tip``), its native robot, Pinocchio's full
+    model and its model with ``mimic=True`` (each with its data), and the map ``P q + offset``
+    from the chain's joints to the full model's configuration."""
+    arm = load_urdf(file, tip=tip, base=base, package_dirs=[ERD])
+    full = pin.buildModelFromUrdf(file)
+    mimic = pin.buildModelFromUrdf(file, mimic=True)
+    P, offset = full_state(arm, full, np.zeros(arm.dof))
+    return arm, arm.build(), (full, full.createData()), (mimic, mimic.createData()), P, offset
+
+
 @pytest.mark.parametrize("case", [0, 1], ids=["panda", "synthetic"])
 def test_forward_kinematics_matches_pinocchio(synthetic, case):
     file, base, tip, followers = cases(synthetic)[case]
-    arm = load_urdf(file, tip=tip, base=base, package_dirs=[ERD])
-    robot = arm.build()
-    full = pin.buildModelFromUrdf(file)
-    data = full.createData()
-    mimic = pin.buildModelFromUrdf(file, mimic=True)
-    mimic_data = mimic.createData()
-    P, offset = full_state(arm, full, np.zeros(arm.dof))
+    arm, robot, (full, data), (mimic, mimic_data), P, offset = with_pinocchio(file, base, tip)
     assert sorted(d.links[0] for d in arm.dependents) == sorted(followers)
     links = [tip] + [d.links[0] for d in arm.dependents]
     worst = 0.0
@@ -142,13 +147,7 @@ def test_forward_kinematics_matches_pinocchio(synthetic, case):
 @pytest.mark.parametrize("case", [0, 1], ids=["panda", "synthetic"])
 def test_torques_and_their_derivatives_match_pinocchio(synthetic, case):
     file, base, tip, _ = cases(synthetic)[case]
-    arm = load_urdf(file, tip=tip, base=base, package_dirs=[ERD])
-    robot = arm.build()
-    full = pin.buildModelFromUrdf(file)
-    data = full.createData()
-    mimic = pin.buildModelFromUrdf(file, mimic=True)
-    mimic_data = mimic.createData()
-    P, offset = full_state(arm, full, np.zeros(arm.dof))
+    arm, robot, (full, data), (mimic, mimic_data), P, offset = with_pinocchio(file, base, tip)
     worst = {"tau": 0.0, "tau mimic=True": 0.0, "dq": 0.0, "dqd": 0.0, "M": 0.0}
     for q, qd, qdd in random_postures(arm, 20, 5):
         tau = np.asarray(_core.rnea(robot, q.tolist(), qd.tolist(), qdd.tolist()))
