@@ -1,6 +1,6 @@
 """An independent check of a solved path's clearance: Coal's Euclidean distance between every
-checked body pair (each link body with each obstacle, the bodies of the self-collision link
-pairs) on a dense exact resampling of the B-spline path (growpath.export.resample, 2 kHz by
+checked body pair of a part (each link body with each obstacle; or the self pairs, the base's
+bodies included) on a dense exact resampling of the B-spline path (growpath.export.resample, 2 kHz by
 default). Only the link poses come from growpath (``_core.forward_kinematics``); the bodies are
 rebuilt as Coal shapes from their specs (polytopes as convex hulls)."""
 
@@ -54,20 +54,30 @@ def _transform(pose):
     return coal.Transform3s(np.ascontiguousarray(pose[:3, :3]), np.ascontiguousarray(pose[:3, 3]))
 
 
-def min_distance(problem, path, rate: float = 2000.0, skip_beyond: float = 0.05):
-    """(smallest Coal distance over every checked pair and instant of a dense resampling at
-    ``rate``, its instant, the pair): pairs whose bounding balls are more than ``skip_beyond``
-    apart at an instant are left out there (their distance exceeds it)."""
+def min_distance(problem, path, rate: float = 2000.0, skip_beyond: float = 0.05, part: str = "obstacles"):
+    """(smallest Coal distance over the checked pairs of one part and every instant of a dense
+    resampling at ``rate``, its instant, the pair): ``part`` "obstacles" (each link body with each
+    obstacle) or "self" (the self body pairs and each link body with the robot's base bodies),
+    less the allowed pairs (``Problem.native_pairs``). Pairs whose bounding balls are more than
+    ``skip_beyond`` apart at an instant are left out there (their distance exceeds it)."""
     robot = robot_model(problem)
+    native = problem.native_pairs()
     links = [[coal_shape(b) for b in bodies] for bodies in robot.link_bodies()]
     obstacles = []
-    for o in problem.obstacles:
-        shape, place, centre, radius = coal_shape(o.body_spec())
-        pose = np.asarray(o.pose)
-        obstacles.append((o.name, shape, pose @ place, pose[:3, :3] @ centre + pose[:3, 3], radius))
-    pairs = [(i, b, ("obstacle", j)) for i, bodies in enumerate(links) for b in range(len(bodies)) for j in range(len(obstacles))]
-    for a, c in problem.self_collision_pairs():
-        pairs += [(a, b, ("link", c, d)) for b in range(len(links[a])) for d in range(len(links[c]))]
+    fixed = [(o.name, o.body_spec(), np.asarray(o.pose)) for o in problem.obstacles]
+    fixed += [(name, spec, np.asarray(pose, dtype=float)) for name, spec, pose, _ in native.robot_bodies]
+    for name, spec, pose in fixed:
+        shape, place, centre, radius = coal_shape(spec)
+        obstacles.append((name, shape, pose @ place, pose[:3, :3] @ centre + pose[:3, 3], radius))
+    scene = len(problem.obstacles)
+    allowed = set(native.allowed)
+    wanted = range(scene) if part == "obstacles" else range(scene, len(obstacles))
+    pairs = [(i, b, ("obstacle", j)) for i, bodies in enumerate(links) for b in range(len(bodies)) for j in wanted
+             if ((i, b), j) not in allowed]
+    if part == "self":
+        pairs += [(a, b, ("link", c, d)) for (a, b), (c, d) in native.self_body_pairs]
+    if not pairs:
+        return np.inf, None, None
     sampled = resample(np.asarray(path.coefficients), problem.time, rate)
     # Bounding balls of every pair's two bodies, for a vectorised broad phase per instant.
     ends = [(i, links[i][b], other) for i, b, other in pairs]

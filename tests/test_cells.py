@@ -54,6 +54,9 @@ def test_cell_solve_holds_every_limit_and_the_margin_at_2_khz(cell):
     print(f"{cell.stem}: J_d {path.J_d:.5f}, certified {1e3 * path.certified_clearance:.3f} mm, Coal {1e3 * distance:.4f} mm "
           f"at t = {t:.4f} ({pair}), torque {torque:.3f} and velocity {velocity:.3f} of their limits")
     assert distance >= c - SLACK, (distance, t, pair)
+    # The robot's own pairs (the SRDF's, the base link included) at their margin, 0: apart.
+    self_distance, t, pair = min_distance(problem, path, rate=RATE, part="self")
+    assert self_distance > 0.0, (self_distance, t, pair)
 
 
 @pytest.mark.slow

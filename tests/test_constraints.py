@@ -88,13 +88,16 @@ def test_ur5_srdf_pairs_map_folded_links_to_their_group():
     arm = p.urdf.load()
     disabled = read_srdf_disabled(p.urdf.srdf)
     pairs = p.self_collision_pairs()
-    assert all(b >= a + 2 for a, b in pairs)
     # shoulder (0) / forearm (2) is not disabled by the SRDF: checked.
     assert (0, 2) in pairs
     # A pair whose links are all disabled is dropped: forearm (2) / wrist_2 (4).
     assert frozenset(("forearm_link", "wrist_2_link")) in disabled and (2, 4) not in pairs
-    # Folded links (ee_link into wrist_3's group) keep their group's pairs checked.
-    assert "ee_link" in arm.group_links[5] or "tool0" in arm.group_links[5]
+    # Folded links (ee_link into wrist_3's group) are checked body by body, by their own URDF
+    # link: wrist_2 / wrist_3 is disabled, wrist_2 / ee_link is not (MoveIt checks it).
+    assert "ee_link" in arm.group_links[5]
+    names = [[b.link for b in g] for g in arm.link_bodies_info]
+    checked = {(names[a][i], names[b][j]) for (a, i), (b, j) in p.native_pairs().self_body_pairs if (a, b) == (4, 5)}
+    assert checked == {("wrist_2_link", "ee_link")}
 
 
 # ---- hard constraints ------------------------------------------------------------------------

@@ -311,7 +311,7 @@ R0 = ("reference", 0)
 
 CASES = {
     # unknown keys, at every level
-    "unknown top-level key": ([(("colour",), "red")], "colour", "unknown key 'colour' at the top level (allowed: robot, motion, path, limits, obstacles, scene, search, optimizer, constraints, reference)"),
+    "unknown top-level key": ([(("colour",), "red")], "colour", "unknown key 'colour' at the top level (allowed: robot, motion, path, limits, obstacles, scene, search, optimizer, constraints, reference, allowed_collisions)"),
     "unknown robot key": ([(("robot", "file"), "x.urdf")], "robot.file", "unknown key 'file' in [robot] (allowed: builtin, self_collision)"),
     "unknown motion key": ([(("motion", "duration"), 1.0)], "motion.duration", "(allowed: time, start, goal)"),
     "unknown boundary key": ([(("motion", "start", "jerk"), [0.0] * 3)], "motion.start.jerk", "(allowed: position, pose, velocity, acceleration)"),

@@ -198,13 +198,15 @@ def build_planner(problem: Problem, combination: Sequence[int] | None = None, sa
     obstacles = [native_obstacle(o, o.seeds[i]) for o, i in zip(problem.obstacles, combination)]
     state = lambda s: (s.position.tolist(), s.velocity.tolist(), s.acceleration.tolist())  # noqa: E731
     c = problem.constraints
+    pairs = problem.native_pairs()
     return _core.Planner(
         robot_model(problem), obstacles, state(problem.start), state(problem.goal),
         problem.limits.torque.tolist(), problem.limits.velocity.tolist(), problem.limits.jerk.tolist(),
         problem.time, problem.knot_intervals, problem.samples if samples is None else int(samples),
-        self_collision_pairs=problem.self_collision_pairs(),
         constraints=None if c is None else (c.joint_limits, c.velocity_limits, c.torque_limits, c.clearance, c.tolerance),
         free_start=_free_posture(problem.start), free_goal=_free_posture(problem.goal),
+        self_body_pairs=list(pairs.self_body_pairs), robot_bodies=list(pairs.robot_bodies), allowed=list(pairs.allowed),
+        self_clearance=0.0 if c is None else c.self_clearance,
     )
 
 
@@ -225,10 +227,10 @@ def at_postures(problem: Problem, solution: dict) -> Problem:
 
 
 def body_pair_count(problem: Problem, robot=None) -> int:
-    """Checked body pairs: each link body with each obstacle, and the body pairs of the
-    self-collision link pairs (the order of the native ``PlanningProblem::body_pairs``)."""
+    """Checked body pairs: each link body with each obstacle and robot body but the allowed ones,
+    and the self body pairs (``Problem.native_pairs``, the native ``PlanningProblem::body_pairs``)."""
     bodies = [len(b) for b in (robot or robot_model(problem)).link_bodies()]
-    return sum(bodies) * len(problem.obstacles) + sum(bodies[a] * bodies[b] for a, b in problem.self_collision_pairs())
+    return problem.native_pairs().count(bodies, len(problem.obstacles))
 
 
 def check_problem(problem: Problem, threads: int | None = None, combinations: int | None = None) -> None:
@@ -288,9 +290,12 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
             what = "overlap" if certificate["penetration"] else "clearance not certified"
             solution["message"] = f"{solution['message']}; {what} between samples at t = {where[0]:.4g} s ({where[1]})"
         else:
-            t, pair, clearance = certificate["violation"] or (float("nan"), "?", float("nan"))
+            t, pair, clearance, margin = certificate["violation"] or (float("nan"), "?", float("nan"), float("nan"))
             solution["message"] = (f"{solution['message']}; clearance {1e3 * clearance:.3f} mm below the certified margin "
-                                   f"{1e3 * certificate['required']:.3f} mm at t = {t:.4g} s ({pair})")
+                                   f"{1e3 * margin:.3f} mm at t = {t:.4g} s ({pair})")
+    from growpath.problem.collisions import clearance_parts
+
+    certificate["parts"] = clearance_parts(problem, planner, certificate)
     return planner, solution, certificate, samples
 
 

@@ -205,6 +205,28 @@ def _violation(v) -> str:
     return "-" if v is None else "0" if v == 0 else f"{v:.1e}"
 
 
+def _finite(value) -> bool:
+    return value is not None and bool(np.isfinite(value))
+
+
+def part_line(part: dict) -> str:
+    """One part of a certificate in words: what it covers, held or not, its worst value, instant
+    and where."""
+    unit = part.get("unit", "m")
+    worst = f"{1000 * part['worst']:.3f} mm" if unit == "m" else f"{part['worst']:.4g} {unit}"
+    margin = f" (margin {1000 * part['required']:.2f} mm)" if unit == "m" and "required" in part else ""
+    count = f"{part['pairs']} " if "pairs" in part else ""
+    at = "" if part.get("instant") is None else f" at t = {part['instant']:.4g} s"
+    where = f" ({part['where']})" if part.get("where") else ""
+    verdict = "held" if part["held"] else "NOT held"
+    return f"{count}{part['part']}: {verdict}, worst {worst}{margin}{at}{where}"
+
+
+def part_lines(certificate: dict | None) -> list[str]:
+    """Every part the certificate covers (obstacle pairs, self pairs, limits), one line each."""
+    return [part_line(p) for p in (certificate or {}).get("parts", [])]
+
+
 def check_cells(constraints: dict | None, certificate: dict | None) -> list[tuple[str, str]]:
     """A path's hard-constraint report and clearance certificate (as stored in results) as
     (title, cell) pairs, [] where it has neither: in the constrained mode whether the constraints
@@ -260,7 +282,8 @@ def table_data(result: SearchResult) -> dict:
         c = best.constraints
         worst = ", ".join(f"{k} {v:.1e}" for k, v in c["max_violation"].items())
         notes.append(f"  hard constraints {'met' if c['feasible'] else 'NOT met'} at the {best.samples} + 1 samples "
-                     f"(largest scaled violation: {worst}); sample clearance >= {1000 * c['min_clearance']:.2f} mm")
+                     f"(largest scaled violation: {worst}); sample clearance >= {1000 * c['min_clearance']:.2f} mm"
+                     + (f", self pairs >= {1000 * c['min_self_clearance']:.2f} mm" if _finite(c.get("min_self_clearance")) else ""))
     if best is not None and best.certificate is not None and best.certificate.get("pairs"):
         cert = best.certificate
         if cert["certified"]:
@@ -270,6 +293,7 @@ def table_data(result: SearchResult) -> dict:
             where = cert["penetration"] or cert["undecided"]
             what = "overlap" if cert["penetration"] else "not certified"
             notes.append(f"  continuous clearance: {what} at t = {where[0]:.4g} s ({where[1]})")
+        notes.extend(f"    {line}" for line in part_lines(cert))
     if best is not None and best.postures is not None:
         notes.extend(posture_notes(best.postures))
     for p in result.paths:

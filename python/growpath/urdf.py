@@ -132,6 +132,17 @@ class BodyInfo:
     inflation: float     #: Hausdorff distance from the body to the primitive / hull (m), 0 if exact
 
 
+@dataclass(frozen=True)
+class CollisionPairs:
+    """The robot's own checked pairs (:meth:`UrdfRobot.collision_pairs`): ``self_pairs`` are
+    ((group, body), (group, body)) pairs of moving bodies, the first group the lower;
+    ``base_allowed`` are the ((group, body), base body index) pairs of a moving body and a body of
+    the base group that are *not* checked (every other such pair is)."""
+
+    self_pairs: tuple[tuple[tuple[int, int], tuple[int, int]], ...]
+    base_allowed: tuple[tuple[tuple[int, int], int], ...]
+
+
 @dataclass(frozen=True, eq=False)
 class DependentLink:
     """A dependent body: the child group of a mimic joint whose master is a chain joint (see the
@@ -241,27 +252,37 @@ class UrdfRobot:
         )
 
     def self_collision_pairs(self, disabled: "set[frozenset[str]] | None" = None) -> list[tuple[int, int]]:
-        """The pairs (a, b), a < b, of moving groups checked for self-collision: every pair that
-        is not adjacent on the chain (b > a + 1; a dependent body ``dof + d`` is adjacent to its
-        parent group) and that both have collision bodies, except
-        those the SRDF's ``disabled`` link pairs rule out. A group is its chain link with the
-        links folded into it, so SRDF names of folded links map to their moving parent; a group
-        pair is left out only if *every* pair of its collision-bearing URDF links is disabled
-        (a folded link's own disable entry cannot switch off the check of its parent's bodies)."""
+        """The pairs (a, b), a < b, of moving groups that have at least one checked body pair in
+        :meth:`collision_pairs` (for counts and messages)."""
+        pairs = self.collision_pairs(disabled, srdf=disabled is not None).self_pairs
+        return sorted({(a[0], b[0]) for a, b in pairs})
+
+    def collision_pairs(self, disabled: "set[frozenset[str]] | None" = None, srdf: bool = True) -> "CollisionPairs":
+        """The robot's self pairs, body by body, with MoveIt's allowed-collision semantics: every
+        pair of collision bodies on different rigid parts (a group is one rigid part: its chain
+        link and the links fixed to it; the base group is the base link and every link fixed to
+        it), the base included, less the pairs whose URDF links ``disabled`` names (the SRDF's
+        ``<disable_collisions>``, whatever its reason). Without an SRDF (``srdf`` false), the pairs
+        of adjacent groups (a joint between them) are left out too, as the SRDF's "Adjacent"
+        entries would. The base group's bodies are the robot bodies ``base_bodies`` (placed after
+        the scene's obstacles); its pairs that are left out are returned as allowed contacts."""
         disabled = disabled or set()
-        geometry = [sorted({b.link for b in link}) for link in self.link_bodies_info]
+        info = self.link_bodies_info
         parent = list(range(-1, self.dof - 1)) + [d.parent for d in self.dependents]
-        pairs = []
-        for a in range(len(geometry)):
-            for b in range(a + 1, len(geometry)):
-                if parent[b] == a or parent[a] == b:
-                    continue
-                if not geometry[a] or not geometry[b]:
-                    continue
-                if all(frozenset((x, y)) in disabled for x in geometry[a] for y in geometry[b]):
-                    continue
-                pairs.append((a, b))
-        return pairs
+
+        def checked(group_a: int, link_a: str, group_b: int, link_b: str) -> bool:
+            if frozenset((link_a, link_b)) in disabled:
+                return False
+            return srdf or not (parent[group_b] == group_a or (group_a >= 0 and parent[group_a] == group_b))
+
+        self_pairs = []
+        for a in range(len(info)):
+            for b in range(a + 1, len(info)):
+                self_pairs += [((a, i), (b, j)) for i, x in enumerate(info[a]) for j, y in enumerate(info[b])
+                               if checked(a, x.link, b, y.link)]
+        base_allowed = [((g, i), k) for g in range(len(info)) for i, x in enumerate(info[g])
+                        for k, y in enumerate(self.base_bodies_info) if not checked(-1, y.link, g, x.link)]
+        return CollisionPairs(tuple(self_pairs), tuple(base_allowed))
 
     def collision_summary(self) -> dict:
         """The collision-geometry conversion as plain data (for result files and the CLI)."""

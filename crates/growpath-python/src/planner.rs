@@ -7,7 +7,7 @@ use growpath::search::global_search::global_search_with_progress;
 use growpath::optimize::solution::{ConstrainedSolver, Method, OptimizerOptions, PathSolution};
 use growpath::search::admissible::{check_boundary_postures, check_memory, describe_pair, memory_available, ProblemSizes, SizeField};
 use growpath::search::certify::{certify, solve_path_certified, solve_path_certified_from, CertifyOptions};
-use growpath::problem::{ActuatorLimits, HardConstraints, Obstacle, PairOther, PlanningProblem, PoseBoundary};
+use growpath::problem::{ActuatorLimits, HardConstraints, LinkBody, Obstacle, PairOther, PairSelection, PlanningProblem, PoseBoundary};
 use growpath::robot::inverse_kinematics::PoseTarget;
 use growpath::path::spline::{initial_guess, BoundaryState};
 use nalgebra::Point3;
@@ -154,6 +154,7 @@ impl PyPlanner {
             c.set_item("max_violation", violations)?;
             c.set_item("feasible", report.feasible)?;
             c.set_item("min_clearance", report.min_clearance)?;
+            c.set_item("min_self_clearance", report.min_self_clearance)?;
             c.set_item("outer_iterations", report.outer_iterations)?;
             c.set_item("rho", report.rho)?;
             c.set_item("instants", report.instants)?;
@@ -187,16 +188,22 @@ impl PyPlanner {
 #[pymethods]
 impl PyPlanner {
     #[new]
-    /// `self_collision_pairs`: link index pairs (a, b), a < b, checked for self-collision;
+    /// `self_collision_pairs`: link index pairs (a, b), a < b, every body pair of which is checked
+    /// for self-collision; `self_body_pairs`: more self pairs, body by body, ((link, body), (link,
+    /// body)) with the first link lower; `robot_bodies`: the robot's fixed bodies (base link), as
+    /// obstacles are given, placed after the obstacles (their pairs are self pairs);
+    /// `allowed`: ((link, body), obstacle index) pairs left out of every check (an index counts
+    /// the obstacles, then the robot bodies);
     /// `constraints`: (joint_limits, velocity_limits, torque_limits, clearance, tolerance) for
-    /// the hard-constraint mode (augmented Lagrangian), None for the paper's penalty mode;
+    /// the hard-constraint mode (augmented Lagrangian), None for the paper's penalty mode, with
+    /// `self_clearance` the self pairs' margin (m);
     /// `free_start` / `free_goal`: (link, offset, target, position tolerance, orientation
     /// tolerance) of a tool pose whose boundary posture is a variable of the optimisation, from
     /// the start / goal position (growpath::objective::pose_goal; a problem of the penalty mode
     /// then gets the constraints `HardConstraints::for_free_postures`).
-    #[pyo3(signature = (robot, obstacles, start, goal, torque_limit, velocity_limit, jerk_limit, time, knot_intervals, samples, self_collision_pairs=Vec::new(), constraints=None, free_start=None, free_goal=None))]
+    #[pyo3(signature = (robot, obstacles, start, goal, torque_limit, velocity_limit, jerk_limit, time, knot_intervals, samples, self_collision_pairs=Vec::new(), constraints=None, free_start=None, free_goal=None, self_body_pairs=Vec::new(), robot_bodies=Vec::new(), allowed=Vec::new(), self_clearance=0.0))]
     #[allow(clippy::too_many_arguments)]
-    fn new(robot: &PyRobot, obstacles: Vec<ObstacleSpec<'_>>, start: StateSpec, goal: StateSpec, torque_limit: Vec<f64>, velocity_limit: Vec<f64>, jerk_limit: Vec<f64>, time: f64, knot_intervals: usize, samples: usize, self_collision_pairs: Vec<(usize, usize)>, constraints: Option<(bool, bool, bool, f64, f64)>, free_start: Option<PoseSpec>, free_goal: Option<PoseSpec>) -> PyResult<Self> {
+    fn new(robot: &PyRobot, obstacles: Vec<ObstacleSpec<'_>>, start: StateSpec, goal: StateSpec, torque_limit: Vec<f64>, velocity_limit: Vec<f64>, jerk_limit: Vec<f64>, time: f64, knot_intervals: usize, samples: usize, self_collision_pairs: Vec<(usize, usize)>, constraints: Option<(bool, bool, bool, f64, f64)>, free_start: Option<PoseSpec>, free_goal: Option<PoseSpec>, self_body_pairs: Vec<((usize, usize), (usize, usize))>, robot_bodies: Vec<ObstacleSpec<'_>>, allowed: Vec<((usize, usize), usize)>, self_clearance: f64) -> PyResult<Self> {
         let n = robot.model.dof();
         for (what, len) in [("start", start.0.len()), ("start", start.1.len()), ("start", start.2.len()), ("goal", goal.0.len()), ("goal", goal.1.len()), ("goal", goal.2.len()), ("torque_limit", torque_limit.len()), ("velocity_limit", velocity_limit.len()), ("jerk_limit", jerk_limit.len())] {
             if len != n {
@@ -207,14 +214,20 @@ impl PyPlanner {
             return Err(PyValueError::new_err(format!("need time > 0, knot_intervals >= {}, samples >= 1", growpath::path::spline::MIN_KNOT_INTERVALS)));
         }
         let bodies: Vec<usize> = robot.model.links.iter().map(|l| l.bodies.len()).collect();
-        let body_pairs = bodies.iter().sum::<usize>() * obstacles.len() + self_collision_pairs.iter().filter(|&&(a, b)| a < b && b < bodies.len()).map(|&(a, b)| bodies[a] * bodies[b]).sum::<usize>();
+        let fixed = obstacles.len() + robot_bodies.len();
+        let body_pairs = bodies.iter().sum::<usize>() * fixed + self_collision_pairs.iter().filter(|&&(a, b)| a < b && b < bodies.len()).map(|&(a, b)| bodies[a] * bodies[b]).sum::<usize>() + self_body_pairs.len();
         let sizes = ProblemSizes { dof: n, knot_intervals, samples, body_pairs, combinations: 1, parallel: 1, constrained: constraints.is_some() || free_start.is_some() || free_goal.is_some() };
         check_memory(&sizes, memory_available()).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let robot_body_count = robot_bodies.len();
         let obstacles = obstacles
             .into_iter()
-            .map(|(name, body, placement, seed)| {
-                let body = obstacle_body(&body, seed, &format!("obstacle {name:?}"))?;
-                Ok(Obstacle { pose: pose(placement, &format!("obstacle {name:?} pose"))?, name, body })
+            .chain(robot_bodies)
+            .enumerate()
+            .map(|(j, (name, body, placement, seed))| {
+                let robot_body = j + robot_body_count >= fixed;
+                let what = if robot_body { "robot body" } else { "obstacle" };
+                let body = obstacle_body(&body, seed, &format!("{what} {name:?}"))?;
+                Ok(Obstacle { pose: pose(placement, &format!("{what} {name:?} pose"))?, name, body, robot_body })
             })
             .collect::<PyResult<Vec<_>>>()?;
         let limits = ActuatorLimits { torque: torque_limit, velocity: velocity_limit, jerk: jerk_limit };
@@ -224,17 +237,41 @@ impl PyPlanner {
                 return Err(PyValueError::new_err(format!("self_collision_pairs: ({a}, {b}) is not a pair of link indices a < b < {links}")));
             }
         }
+        let body = |(link, body): (usize, usize), what: &str| -> PyResult<LinkBody> {
+            if link < links && body < bodies[link] {
+                Ok(LinkBody { link, body })
+            } else {
+                Err(PyValueError::new_err(format!("{what}: ({link}, {body}) is no body of the robot")))
+            }
+        };
+        let mut selection = PairSelection::of_link_pairs(&robot.model, &self_collision_pairs);
+        for (a, b) in self_body_pairs {
+            let (a, b) = (body(a, "self_body_pairs")?, body(b, "self_body_pairs")?);
+            if a.link >= b.link {
+                return Err(PyValueError::new_err(format!("self_body_pairs: {a:?} / {b:?}: the first link must be the lower")));
+            }
+            selection.self_pairs.push((a, b));
+        }
+        for (a, j) in allowed {
+            if j >= fixed {
+                return Err(PyValueError::new_err(format!("allowed: obstacle {j} out of range ({fixed} obstacles and robot bodies)")));
+            }
+            selection.allowed.push((body(a, "allowed")?, j));
+        }
+        if !(self_clearance >= 0.0 && self_clearance.is_finite()) {
+            return Err(PyValueError::new_err(format!("self_clearance: need a margin >= 0, got {self_clearance}")));
+        }
         let constraints = match constraints {
             None => None,
             Some((joint_limits, velocity_limits, torque_limits, clearance, tolerance)) => {
                 if !(clearance >= 0.0 && clearance.is_finite() && tolerance > 0.0 && tolerance.is_finite()) {
                     return Err(PyValueError::new_err(format!("constraints: need clearance >= 0 and tolerance > 0, got {clearance}, {tolerance}")));
                 }
-                Some(HardConstraints { joint_limits, velocity_limits, torque_limits, clearance, tolerance })
+                Some(HardConstraints { joint_limits, velocity_limits, torque_limits, clearance, self_clearance, tolerance })
             }
         };
         let free_postures = [pose_boundary(free_start, n, "free_start")?, pose_boundary(free_goal, n, "free_goal")?];
-        let problem = PlanningProblem::new(robot.model.clone(), obstacles, state(start), state(goal), limits, time, knot_intervals, samples).with_self_collision(self_collision_pairs).with_constraints(constraints).with_free_postures(free_postures);
+        let problem = PlanningProblem::new(robot.model.clone(), obstacles, state(start), state(goal), limits, time, knot_intervals, samples).with_pair_selection(selection).with_constraints(constraints).with_free_postures(free_postures);
         Ok(PyPlanner { problem })
     }
 
@@ -297,15 +334,20 @@ impl PyPlanner {
 
     /// Certified clearance of the path `free` over the whole of [0, T] (growpath::search::certify): dict
     /// with certified, min_clearance (m, certified lower bound on the Euclidean distance),
-    /// sample_min_clearance, penetration / undecided (None or (t, pair description)), refinements.
-    /// `required`: the margin to prove (m; default the problem's certified margin,
-    /// `HardConstraints::certified_margin`, 0 in the penalty mode).
+    /// sample_min_clearance, penetration / undecided (None or (t, pair description)), refinements,
+    /// violation (None or (t, pair description, clearance, the pair's margin)).
+    /// `clearance_parts`: per part, "obstacle pairs" and "self pairs" (pairs, min_clearance, worst = None or
+    /// (t, pair index), required). `required`: the margin to prove for every pair (m; default the
+    /// problem's certified margins, `HardConstraints::certified_margin`, 0 in the penalty mode).
     #[pyo3(signature = (free, max_depth=16, tighten_depth=8, required=None))]
     fn certify<'py>(&self, py: Python<'py>, free: PyReadonlyArray1<'py, f64>, max_depth: usize, tighten_depth: usize, required: Option<f64>) -> PyResult<Bound<'py, PyDict>> {
         let free = free.as_slice()?.to_vec();
         self.check_free(&free)?;
-        let required = required.unwrap_or_else(|| CertifyOptions::for_problem(&self.problem).required);
-        let cert = py.detach(|| certify(&self.problem, &free, &CertifyOptions { max_depth, tighten_depth, required }));
+        let margins = match required {
+            Some(required) => CertifyOptions::proving(required),
+            None => CertifyOptions::for_problem(&self.problem),
+        };
+        let cert = py.detach(|| certify(&self.problem, &free, &CertifyOptions { max_depth, tighten_depth, ..margins }));
         let describe = |p: usize| {
             let pair = &self.problem.body_pairs()[p];
             let first = format!("{} body {}", self.problem.model.links[pair.link].name, pair.body);
@@ -323,8 +365,19 @@ impl PyPlanner {
         d.set_item("refinements", cert.refinements)?;
         d.set_item("pairs", self.problem.body_pairs().len())?;
         d.set_item("required", cert.required)?;
+        let parts = PyDict::new(py);
+        for (name, part) in ["obstacle pairs", "self pairs"].iter().zip(&cert.parts) {
+            let p = PyDict::new(py);
+            p.set_item("pairs", part.pairs)?;
+            p.set_item("min_clearance", part.min_clearance)?;
+            p.set_item("worst", part.worst)?;
+            p.set_item("required", part.required)?;
+            parts.set_item(*name, p)?;
+        }
+        d.set_item("clearance_parts", parts)?;
         d.set_item("violations", cert.violations.len())?;
-        d.set_item("violation", cert.violations.first().map(|v| (v.time, describe(v.pair), v.clearance)))?;
+        let margin = |p: usize| cert.parts[self.problem.is_self_pair(&self.problem.body_pairs()[p]) as usize].required;
+        d.set_item("violation", cert.violations.first().map(|v| (v.time, describe(v.pair), v.clearance, margin(v.pair))))?;
         Ok(d)
     }
 
@@ -332,6 +385,17 @@ impl PyPlanner {
     /// None, or (posture "start" / "goal", one-line description with the pair and the depth or distance).
     fn check_boundary_postures(&self) -> Option<(String, String)> {
         check_boundary_postures(&self.problem).err().map(|fault| (fault.boundary.name().to_string(), fault.to_string()))
+    }
+
+    /// Pair `index` of the checked body pairs as indices: ((link, body), ("obstacle", j, 0)) or
+    /// ((link, body), ("body", link, body)); an obstacle index past the scene's is a robot body.
+    fn body_pair(&self, index: usize) -> PyResult<((usize, usize), (&'static str, usize, usize))> {
+        let pair = self.problem.body_pairs().get(index).ok_or_else(|| PyValueError::new_err(format!("pair {index}: there are {} pairs", self.problem.body_pairs().len())))?;
+        let other = match pair.other {
+            PairOther::Obstacle(j) => ("obstacle", j, 0),
+            PairOther::Body { link, body } => ("body", link, body),
+        };
+        Ok(((pair.link, pair.body), other))
     }
 
     /// Pair `index` of the checked body pairs in words.
@@ -377,8 +441,20 @@ impl PyPlanner {
     ) -> PyResult<(Vec<Bound<'py, PyDict>>, Option<usize>)> {
         let options = options_from(options)?;
         let obstacles = self.problem.obstacles.len();
+        // The robot's fixed bodies (after the obstacles) keep their one seed.
+        let scene = self.problem.obstacles.iter().filter(|o| !o.robot_body).count();
+        let (mut seed_candidates, mut combinations) = (seed_candidates, combinations);
+        if seed_candidates.len() == scene && scene < obstacles {
+            let fixed_seeds = self.problem.obstacles[scene..].iter().map(|o| vec![[o.body.seed().x, o.body.seed().y, o.body.seed().z]]);
+            seed_candidates.extend(fixed_seeds);
+            for combination in &mut combinations {
+                if combination.len() == scene {
+                    combination.resize(obstacles, 0);
+                }
+            }
+        }
         if seed_candidates.len() != obstacles {
-            return Err(PyValueError::new_err(format!("seed_candidates: expected one list per obstacle ({obstacles}), got {}", seed_candidates.len())));
+            return Err(PyValueError::new_err(format!("seed_candidates: expected one list per obstacle ({scene}), got {}", seed_candidates.len())));
         }
         for (c, combination) in combinations.iter().enumerate() {
             if combination.len() != obstacles || combination.iter().zip(&seed_candidates).any(|(&i, s)| i >= s.len()) {

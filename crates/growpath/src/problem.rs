@@ -11,11 +11,52 @@ use crate::robot::model::{park3r, RobotModel};
 use crate::path::spline::{local_basis, BoundaryState, LocalBasis, SplineSpace};
 
 /// A static obstacle `O_j`: a convex body (local frame, with its seed point) and its world pose.
+/// A collision body of the robot's fixed part (its base link, and the links fixed to it) is an
+/// obstacle too, marked `robot_body`: its pairs with the arm are self pairs (the self margin,
+/// the certificate's self part), chosen by the robot's allowed-collision rules.
 #[derive(Clone, Debug)]
 pub struct Obstacle {
     pub name: String,
     pub body: ConvexBody,
     pub pose: Isometry3<f64>,
+    /// A body of the robot fixed to the base, not of the scene.
+    pub robot_body: bool,
+}
+
+impl Obstacle {
+    /// An obstacle of the scene.
+    pub fn new(name: impl Into<String>, body: ConvexBody, pose: Isometry3<f64>) -> Self {
+        Obstacle { name: name.into(), body, pose, robot_body: false }
+    }
+}
+
+/// Body `body` of link `link` of the model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct LinkBody {
+    pub link: usize,
+    pub body: usize,
+}
+
+/// Which body pairs are checked besides "every link body with every obstacle": the self pairs
+/// (MoveIt's allowed-collision semantics: every pair of bodies on different rigid parts, less the
+/// pairs the SRDF disables; the importer decides, body by body), and the link body - obstacle
+/// pairs that are allowed to touch (left out: a base standing on its table, a body of the robot's
+/// fixed part whose link pair the SRDF disables).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PairSelection {
+    /// Self-collision body pairs `(a, b)` with `a.link < b.link`.
+    pub self_pairs: Vec<(LinkBody, LinkBody)>,
+    /// Link body - obstacle pairs left out of every check.
+    pub allowed: Vec<(LinkBody, usize)>,
+}
+
+impl PairSelection {
+    /// Every body pair of the link pairs `(a, b)`, `a < b`, of `model` (none allowed to touch).
+    pub fn of_link_pairs(model: &RobotModel, link_pairs: &[(usize, usize)]) -> Self {
+        let bodies = |l: usize| (0..model.links[l].bodies.len()).map(move |body| LinkBody { link: l, body });
+        let self_pairs = link_pairs.iter().flat_map(|&(a, b)| bodies(a).flat_map(move |x| bodies(b).map(move |y| (x, y)))).collect();
+        PairSelection { self_pairs, allowed: Vec::new() }
+    }
 }
 
 /// Actuator maxima `tau^c`, `omega^c`, `zeta^c` that normalise the dynamic index (2).
@@ -37,15 +78,18 @@ pub struct PlanningProblem {
     space: SplineSpace,
     samples: usize,
     sample_basis: Vec<LocalBasis>,
-    /// Link pairs `(a, b)`, `a < b`, checked for self-collision (empty: none, the paper's case).
-    pub self_collision_pairs: Vec<(usize, usize)>,
+    /// The self pairs and the allowed contacts (empty: every link body with every obstacle and no
+    /// self pair, the paper's case).
+    pub pair_selection: PairSelection,
     /// Hard constraints (joint, velocity and torque limits at every sample, a clearance margin):
     /// `Some` switches the optimiser from the paper's penalty loop to an augmented Lagrangian
     /// (`augmented`). `None` is the paper's problem.
     pub constraints: Option<HardConstraints>,
     /// Every pair of bodies whose clearance is constrained / certified: each link body with
-    /// each obstacle (link-major, then obstacle), then each body pair of the self-collision pairs.
+    /// each obstacle (link-major, then obstacle) but the allowed ones, then the self pairs.
     pairs: Vec<BodyPair>,
+    /// Per link body (link-major) and obstacle: its pair's index in `pairs`, `None` if allowed.
+    obstacle_pair_index: Vec<Option<usize>>,
     /// Tool-pose boundaries whose posture is a variable of the optimisation (`objective::
     /// pose_goal`): `[start, goal]`, `None` where the boundary posture is the fixed
     /// `start.position` / `goal.position` (there the initial value of the variable).
@@ -72,9 +116,12 @@ pub struct HardConstraints {
     pub velocity_limits: bool,
     /// `|tau_i| <= tau^c_i` (the problem's torque limits).
     pub torque_limits: bool,
-    /// Clearance margin `c_min >= 0` (m): every body pair (link-obstacle and self-collision) must
-    /// be at least `c_min` apart (Euclidean distance) at every sample.
+    /// Clearance margin `c_min >= 0` (m): every link body must be at least `c_min` from every
+    /// obstacle of the scene (Euclidean distance) at every sample.
     pub clearance: f64,
+    /// The margin of the self pairs (m; the robot's bodies with each other, its fixed part
+    /// included): 0 by default, as in MoveIt, where touching is a collision.
+    pub self_clearance: f64,
     /// Feasibility tolerance of the scaled constraints (see `augmented`), e.g. `1e-6`.
     pub tolerance: f64,
 }
@@ -87,14 +134,19 @@ impl HardConstraints {
     /// The margin the solve imposes at the samples and constraint instants: `clearance`, at least
     /// [`CONTINUOUS_SLACK`] (a path held at exactly 0 touches at the samples, and no certificate
     /// can prove it apart between them).
-    pub fn solved_margin(&self) -> f64 {
-        self.clearance.max(CONTINUOUS_SLACK)
+    pub fn solved_margin(&self, self_pair: bool) -> f64 {
+        self.margin(self_pair).max(CONTINUOUS_SLACK)
     }
 
-    /// The Euclidean distance the certificate proves for every pair at every instant of `[0, T]`:
-    /// `clearance - CONTINUOUS_SLACK`, at least half the solved margin (so positive).
-    pub fn certified_margin(&self) -> f64 {
-        (self.clearance - CONTINUOUS_SLACK).max(0.5 * self.solved_margin())
+    /// The Euclidean distance the certificate proves for a pair at every instant of `[0, T]`:
+    /// its margin less `CONTINUOUS_SLACK`, at least half the solved margin (so positive).
+    pub fn certified_margin(&self, self_pair: bool) -> f64 {
+        (self.margin(self_pair) - CONTINUOUS_SLACK).max(0.5 * self.solved_margin(self_pair))
+    }
+
+    /// The margin asked of a self pair (`self_clearance`) or an obstacle pair (`clearance`).
+    pub fn margin(&self, self_pair: bool) -> f64 {
+        if self_pair { self.self_clearance } else { self.clearance }
     }
 }
 
@@ -103,13 +155,13 @@ impl HardConstraints {
     /// limits (which the free posture must keep) and contact-free clearance (margin 0, the
     /// penalty mode's `J_o = 0`); no velocity or torque limits.
     pub fn for_free_postures() -> Self {
-        HardConstraints { joint_limits: true, velocity_limits: false, torque_limits: false, clearance: 0.0, tolerance: 1e-6 }
+        HardConstraints { joint_limits: true, velocity_limits: false, torque_limits: false, clearance: 0.0, self_clearance: 0.0, tolerance: 1e-6 }
     }
 }
 
 impl Default for HardConstraints {
     fn default() -> Self {
-        HardConstraints { joint_limits: true, velocity_limits: true, torque_limits: true, clearance: 0.0, tolerance: 1e-6 }
+        HardConstraints { joint_limits: true, velocity_limits: true, torque_limits: true, clearance: 0.0, self_clearance: 0.0, tolerance: 1e-6 }
     }
 }
 
@@ -154,22 +206,61 @@ impl PlanningProblem {
         assert!(samples >= 1, "at least one sampling interval");
         let space = SplineSpace::new(knot_intervals, time);
         let sample_basis = (0..=samples).map(|m| local_basis(knot_intervals, knot_intervals as f64 * m as f64 / samples as f64)).collect();
-        let mut problem = PlanningProblem { model, obstacles, start, goal, limits, space, samples, sample_basis, self_collision_pairs: Vec::new(), constraints: None, pairs: Vec::new(), free_postures: [None, None] };
-        problem.pairs = problem.build_pairs();
+        let mut problem = PlanningProblem { model, obstacles, start, goal, limits, space, samples, sample_basis, pair_selection: PairSelection::default(), constraints: None, pairs: Vec::new(), obstacle_pair_index: Vec::new(), free_postures: [None, None] };
+        problem.build_pairs();
         problem
     }
 
-    /// The same problem with these self-collision link pairs (each `(a, b)` with `a < b` links,
-    /// the dependent bodies' after the chain's; normally every non-adjacent pair not disabled by
-    /// the robot's SRDF). Panics on a bad pair.
-    pub fn with_self_collision(mut self, pairs: Vec<(usize, usize)>) -> Self {
+    /// The same problem with every body pair of these self-collision link pairs checked (each
+    /// `(a, b)` with `a < b` links, the dependent bodies' after the chain's). Panics on a bad pair.
+    pub fn with_self_collision(self, pairs: Vec<(usize, usize)>) -> Self {
         let n = self.model.link_count();
         for &(a, b) in &pairs {
             assert!(a < b && b < n, "self-collision pair ({a}, {b}): need a < b < {n}");
         }
-        self.self_collision_pairs = pairs;
-        self.pairs = self.build_pairs();
+        let selection = PairSelection::of_link_pairs(&self.model, &pairs);
+        self.with_pair_selection(selection)
+    }
+
+    /// The same problem with these self pairs and allowed contacts. Panics on a body that is not
+    /// the model's, a self pair not ordered by link, or an obstacle out of range.
+    pub fn with_pair_selection(mut self, selection: PairSelection) -> Self {
+        let has = |b: &LinkBody| b.link < self.model.link_count() && b.body < self.model.links[b.link].bodies.len();
+        for (a, b) in &selection.self_pairs {
+            assert!(has(a) && has(b) && a.link < b.link, "self pair {a:?} / {b:?}: need bodies of links a < b");
+        }
+        for (a, j) in &selection.allowed {
+            assert!(has(a) && *j < self.obstacles.len(), "allowed contact {a:?} / obstacle {j}: no such body or obstacle");
+        }
+        self.pair_selection = selection;
+        self.build_pairs();
         self
+    }
+
+    /// The same problem at another sampling `l`, its boundary postures fixed (everything else kept).
+    pub fn resampled(&self, samples: usize) -> Self {
+        PlanningProblem::new(self.model.clone(), self.obstacles.clone(), self.start.clone(), self.goal.clone(), self.limits.clone(), self.time(), self.space.knot_intervals(), samples)
+            .with_pair_selection(self.pair_selection.clone())
+            .with_constraints(self.constraints.clone())
+    }
+
+    /// Whether a pair is a self pair: two bodies of the robot (its fixed part included).
+    pub fn is_self_pair(&self, pair: &BodyPair) -> bool {
+        match pair.other {
+            PairOther::Obstacle(j) => self.obstacles[j].robot_body,
+            PairOther::Body { .. } => true,
+        }
+    }
+
+    /// Whether any pair is a link-link self pair.
+    pub fn has_link_pairs(&self) -> bool {
+        !self.pair_selection.self_pairs.is_empty()
+    }
+
+    /// The index in [`Self::body_pairs`] of the pair of link body `body_index` (counted over
+    /// every link's bodies, link-major) and obstacle `obstacle`; `None` where they may touch.
+    pub fn obstacle_pair_index(&self, body_index: usize, obstacle: usize) -> Option<usize> {
+        self.obstacle_pair_index[body_index * self.obstacles.len() + obstacle]
     }
 
     /// The same problem with hard constraints (the augmented-Lagrangian mode).
@@ -214,23 +305,27 @@ impl PlanningProblem {
         problem
     }
 
-    fn build_pairs(&self) -> Vec<BodyPair> {
+    fn build_pairs(&mut self) {
+        let allowed: std::collections::HashSet<(LinkBody, usize)> = self.pair_selection.allowed.iter().copied().collect();
         let mut pairs = Vec::new();
+        let mut index = Vec::new();
         for (link, l) in self.model.links.iter().enumerate() {
             for body in 0..l.bodies.len() {
                 for j in 0..self.obstacles.len() {
-                    pairs.push(BodyPair { link, body, other: PairOther::Obstacle(j) });
+                    if allowed.contains(&(LinkBody { link, body }, j)) {
+                        index.push(None);
+                    } else {
+                        index.push(Some(pairs.len()));
+                        pairs.push(BodyPair { link, body, other: PairOther::Obstacle(j) });
+                    }
                 }
             }
         }
-        for &(a, b) in &self.self_collision_pairs {
-            for body in 0..self.model.links[a].bodies.len() {
-                for other in 0..self.model.links[b].bodies.len() {
-                    pairs.push(BodyPair { link: a, body, other: PairOther::Body { link: b, body: other } });
-                }
-            }
+        for (a, b) in &self.pair_selection.self_pairs {
+            pairs.push(BodyPair { link: a.link, body: a.body, other: PairOther::Body { link: b.link, body: b.body } });
         }
-        pairs
+        self.pairs = pairs;
+        self.obstacle_pair_index = index;
     }
 
     /// Every body pair whose clearance is constrained and certified (obstacle pairs first).
@@ -290,10 +385,8 @@ pub fn paper_seed_candidates() -> Vec<Vec<Point3<f64>>> {
 /// seed points of the global path (the first candidate of each obstacle, Table 3).
 pub fn paper_example(knot_intervals: usize, samples: usize) -> PlanningProblem {
     let seeds = paper_seed_candidates();
-    let cube = |centre: [f64; 3], seed: Point3<f64>| Obstacle {
-        name: "cube".into(),
-        body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.15, 0.15, 0.15), seed),
-        pose: Isometry3::translation(centre[0], centre[1], centre[2]),
+    let cube = |centre: [f64; 3], seed: Point3<f64>| {
+        Obstacle::new("cube", ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.15, 0.15, 0.15), seed), Isometry3::translation(centre[0], centre[1], centre[2]))
     };
     PlanningProblem::new(
         park3r(),

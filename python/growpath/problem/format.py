@@ -16,6 +16,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from growpath.problem.collisions import check_allowed_names, read_allowed_collisions
 from growpath.problem.fields import ArrayEq, FieldReader, ProblemError, frozen_array, is_integer
 from growpath.problem.obstacles import Obstacle, check_base_link_clear, read_obstacles
 from growpath.problem.robot import UrdfSource, read_robot
@@ -98,6 +99,7 @@ class Constraints:
     clearance: float = 0.0
     tolerance: float = 1e-6
     refine_samples: int = 2
+    self_clearance: float = 0.0  #: the margin of the robot's own pairs (m; 0: touching is a collision)
 
     @classmethod
     def for_free_postures(cls) -> "Constraints":
@@ -162,19 +164,22 @@ class Problem(ArrayEq):
     constraints: Constraints | None = None  #: hard constraints (None: the paper's penalty mode)
     #: the automatic search's budgets (None: the search solves ``combinations``)
     automatic: AutomaticSearch | None = None
+    #: pairs allowed to touch (``[allowed_collisions] pairs``): (URDF link, obstacle) or (link, link)
+    allowed_collisions: tuple[tuple[str, str], ...] = ()
+
+    def native_pairs(self):
+        """The checked body pairs as the native planner takes them
+        (:func:`growpath.problem.collisions.native_pairs`; cached: the problem is immutable)."""
+        if "_native_pairs" not in self.__dict__:
+            from growpath.problem.collisions import native_pairs
+
+            object.__setattr__(self, "_native_pairs", native_pairs(self, len(self.obstacles)))
+        return self.__dict__["_native_pairs"]
 
     def self_collision_pairs(self) -> list[tuple[int, int]]:
-        """Link index pairs (a, b), a < b, checked for self-collision: none unless
-        ``self_collision``; else every non-adjacent pair with collision bodies, minus the pairs
-        the SRDF disables (``growpath.urdf.UrdfRobot.self_collision_pairs``)."""
-        if not self.self_collision:
-            return []
-        if self.urdf is None:
-            return [(a, b) for a in range(self.dof) for b in range(a + 2, self.dof)]
-        from growpath.urdf import read_srdf_disabled
-
-        disabled = read_srdf_disabled(self.urdf.srdf) if self.urdf.srdf else set()
-        return self.urdf.load().self_collision_pairs(disabled)
+        """Link index pairs (a, b), a < b, with at least one checked self pair of bodies (the
+        base's pairs are not among them: see :meth:`native_pairs`)."""
+        return sorted({(a[0], b[0]) for a, b in self.native_pairs().self_body_pairs})
 
     @property
     def dof(self) -> int:
@@ -245,6 +250,8 @@ class Problem(ArrayEq):
             data["robot"]["self_collision"] = self.self_collision
         if self.constraints is not None:
             data["constraints"] = dataclasses.asdict(self.constraints)
+        if self.allowed_collisions:
+            data["allowed_collisions"] = {"pairs": [list(p) for p in self.allowed_collisions]}
         return data
 
 
@@ -308,7 +315,8 @@ class _Parser(FieldReader):
         top = self.table(
             data,
             "",
-            ("robot", "motion", "path", "limits", "obstacles", "scene", "search", "optimizer", "constraints", "reference"),
+            ("robot", "motion", "path", "limits", "obstacles", "scene", "search", "optimizer", "constraints", "reference",
+             "allowed_collisions"),
             ("robot", "motion", "path", "limits"),
         )
         robot, dof, bounds, urdf, arm = read_robot(self, top["robot"])
@@ -325,8 +333,12 @@ class _Parser(FieldReader):
 
             scene = scene_tables(self, top["scene"], arm)
         obstacles = read_obstacles(self, top.get("obstacles", []), scene)
+        allowed = read_allowed_collisions(self, top["allowed_collisions"]) if "allowed_collisions" in top else ()
         if arm is not None:
-            check_base_link_clear(self, arm, obstacles)
+            links = sorted({b.link for group in (*arm.link_bodies_info, arm.base_bodies_info) for b in group})
+            check_allowed_names(self, allowed, links, [o.name for o in obstacles])
+            margin = 0.0 if constraints is None else constraints.clearance
+            check_base_link_clear(self, arm, obstacles, margin, allowed)
         seeds_given = [j for j, o in enumerate(top.get("obstacles", [])) if isinstance(o, dict) and "seeds" in o]
         automatic = self.automatic(top.get("search", {}), seeds_given)
         combinations, labels = self.search(top.get("search", {}), obstacles)
@@ -350,6 +362,7 @@ class _Parser(FieldReader):
             self_collision=self_collision,
             constraints=constraints,
             automatic=automatic,
+            allowed_collisions=allowed,
         )
 
     def constraints(self, value: Any) -> Constraints:
@@ -360,6 +373,7 @@ class _Parser(FieldReader):
             velocity_limits=self.boolean(get("velocity_limits"), "constraints.velocity_limits"),
             torque_limits=self.boolean(get("torque_limits"), "constraints.torque_limits"),
             clearance=self.nonnegative(get("clearance"), "constraints.clearance"),
+            self_clearance=self.nonnegative(get("self_clearance"), "constraints.self_clearance"),
             tolerance=self.positive(get("tolerance"), "constraints.tolerance"),
             refine_samples=self.integer(get("refine_samples"), "constraints.refine_samples", 0,
                                         "re-solves with doubled sampling"),

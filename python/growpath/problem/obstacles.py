@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
 import math
 import os
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
+
+import json
 
 import numpy as np
 
@@ -308,21 +311,36 @@ def _curved_obstacle(fields: FieldReader, kind, value, name, seeds, seeds_raw, f
     return obstacle
 
 
-def check_base_link_clear(fields: FieldReader, arm, obstacles: Sequence[Obstacle]) -> None:
-    """The base link is fixed: none of its collision bodies may overlap an obstacle
-    (sigma* < 1), for no path could avoid it."""
-    from growpath._core import growth_function  # native, imported lazily
+def check_base_link_clear(fields: FieldReader, arm, obstacles: Sequence[Obstacle], margin: float = 0.0,
+                          allowed: Sequence[tuple[str, str]] = ()) -> None:
+    """The base link is fixed: none of its collision bodies may overlap an obstacle (sigma* < 1)
+    or come closer to it than the clearance ``margin``, for no path could move it away; unless
+    the pair is allowed to touch (``[allowed_collisions]``: a base that stands on its table)."""
+    from growpath._core import distance as gjk_distance, growth_function  # native, imported lazily
+    from growpath.problem.collisions import allows
     from growpath.urdf import native_spec
 
     identity = np.eye(4).tolist()
     for body, info in zip(arm.base_bodies, arm.base_bodies_info, strict=True):
         spec = native_spec(body)
         for j, obs in enumerate(obstacles):
+            if allows(allowed, info.link, obs.name):
+                continue
             sigma = growth_function(spec, identity, obs.body_spec(), obs.pose.tolist())
             if sigma < 1.0:
                 raise fields.fail(
                     f"obstacles[{j}]",
                     f"overlaps the fixed base link {info.link!r} ({info.element}; sigma* = {sigma:.6g} < 1): "
-                    "no path can avoid it",
+                    f"no path can avoid it (allow the pair in [allowed_collisions] if the base stands on it)",
                     obs.name,
                 )
+            if margin > 0.0:
+                _, distance = gjk_distance(spec, identity, obs.body_spec(), obs.pose.tolist())  # the upper bound
+                if distance < margin:
+                    raise fields.fail(
+                        f"obstacles[{j}]",
+                        f"is {1e3 * distance:.2f} mm from the fixed base link {info.link!r}, closer than the "
+                        f"clearance margin of {1e3 * margin:.2f} mm: no path can hold it (allow the pair: "
+                        f"[allowed_collisions] pairs = [[{json.dumps(info.link)}, {json.dumps(obs.name)}]])",
+                        obs.name,
+                    )

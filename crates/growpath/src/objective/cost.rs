@@ -361,7 +361,6 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize, gr
     let kinematics = &ws.dynamics.kinematics;
     let mut value = 0.0;
     let mut body_index = 0;
-    let obstacles = problem.obstacles.len();
     let q = &ws.state.q;
     for (link_index, link) in problem.model.links.iter().enumerate() {
         let link_frame = &kinematics.link_frames[link_index];
@@ -372,8 +371,10 @@ fn obstacle_term(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize, gr
             body_index += 1;
             let body_seed = link_frame * body.seed();
             for &obstacle_index in &ws.obstacles_near_arm {
-                // Pairs are link body-major, then obstacle (`PlanningProblem::body_pairs`).
-                let p_index = (body_index - 1) * obstacles + obstacle_index;
+                // Pairs are link body-major, then obstacle (`PlanningProblem::body_pairs`), less the allowed ones.
+                let Some(p_index) = problem.obstacle_pair_index(body_index - 1, obstacle_index) else {
+                    continue;
+                };
                 if ws.far_pairs.proves_beyond(m, p_index, q, 0.0) {
                     continue;
                 }
@@ -472,7 +473,7 @@ fn add_pair_gradient(problem: &PlanningProblem, kinematics: &KinematicsData, pai
 /// derivative with respect to `q`, scaled by `scale`, into `ws.sample_gradient.q`. Zero, exactly,
 /// when the problem has no self-collision pairs.
 fn self_collision_term(problem: &PlanningProblem, ws: &mut CostWorkspace, m: usize, gradient: Option<f64>) -> f64 {
-    if problem.self_collision_pairs.is_empty() {
+    if !problem.has_link_pairs() {
         return 0.0;
     }
     refresh_link_poses(ws);
@@ -976,7 +977,7 @@ fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut
 fn clearance_constraint(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut CostWorkspace, p_index: usize, lambda: f64, rho: f64, gradient: bool, sample: SampleCache) -> (f64, f64, f64) {
     let pair = &problem.body_pairs()[p_index];
     let scale = pair_scale(problem, pair);
-    let required = hard.solved_margin() + hard.tolerance * scale;
+    let required = hard.solved_margin(problem.is_self_pair(pair)) + hard.tolerance * scale;
     let inactive = lambda == 0.0;
     if let (SampleCache::SkipAndRecord(m), true) = (sample, inactive) {
         if ws.far_pairs.proves_beyond(m, p_index, &ws.state.q, required) {
@@ -1228,7 +1229,7 @@ impl GaussNewton {
 fn clearance_row(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut CostWorkspace, p_index: usize, near: f64, sample: Option<usize>, g_q: &mut [f64]) -> Option<(f64, f64)> {
     let pair = &problem.body_pairs()[p_index];
     let scale = pair_scale(problem, pair);
-    let required = hard.solved_margin() + hard.tolerance * scale;
+    let required = hard.solved_margin(problem.is_self_pair(pair)) + hard.tolerance * scale;
     let far = required + near;
     if let Some(m) = sample {
         if ws.far_pairs.proves_beyond(m, p_index, &ws.state.q, far) {
@@ -1525,6 +1526,7 @@ mod tests {
             name: "cube".into(),
             body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.05, 0.05, 0.05), Point3::origin()),
             pose: Isometry3::translation(x, 0.1, z),
+            robot_body: false,
         };
         // Cubes on a line out from the base, 0.25 m apart, to 4 m.
         let obstacles: Vec<Obstacle> = (0..16).map(|i| cube(0.25 * i as f64, 0.5)).collect();
@@ -1578,7 +1580,7 @@ mod tests {
         let pair = &problem.body_pairs()[p_index];
         let (a, pose_a, b, pose_b) = pair_bodies(problem, &ws.link_poses, pair);
         let scale = a.half_diameter() + b.half_diameter();
-        let required = hard.solved_margin() + hard.tolerance * scale;
+        let required = hard.solved_margin(problem.is_self_pair(pair)) + hard.tolerance * scale;
         let far = required + near;
         if bounding_ball_distance(a, &pose_a, b, &pose_b) >= far {
             return None;
@@ -1784,7 +1786,7 @@ mod tests {
         let cube = ConvexBody::cuboid(&Isometry3::identity(), &nalgebra::Vector3::new(0.1, 0.1, 0.1), Point3::origin());
         let mut near_box = crate::optimize::augmented::tests::problem().with_constraints(Some(HardConstraints { clearance: 0.3, ..HardConstraints::default() }));
         near_box.limits.torque = vec![1000.0, 150.0, 50.0];
-        near_box.obstacles = vec![crate::problem::Obstacle { name: "cube".into(), body: cube, pose: Isometry3::translation(0.7, 0.0, 0.7) }];
+        near_box.obstacles = vec![crate::problem::Obstacle { name: "cube".into(), body: cube, pose: Isometry3::translation(0.7, 0.0, 0.7), robot_body: false }];
         let near_box = near_box.with_self_collision(vec![(0, 2)]);
         let paper = crate::problem::paper_example(8, 24).with_self_collision(vec![(0, 2)]).with_constraints(Some(HardConstraints { clearance: 0.02, ..HardConstraints::default() }));
         let mut cases = Vec::new();
@@ -1895,7 +1897,7 @@ mod tests {
                 }
                 let p_index = i - 6 * p.dof();
                 let scale = pair_scale(&p, &p.body_pairs()[p_index]);
-                let clearance = hard.solved_margin() + hard.tolerance * scale - row.value * scale;
+                let clearance = hard.solved_margin(p.is_self_pair(&p.body_pairs()[p_index])) + hard.tolerance * scale - row.value * scale;
                 if clearance <= 0.0 {
                     continue;
                 }
@@ -1934,7 +1936,7 @@ mod tests {
         let cube = ConvexBody::cuboid(&Isometry3::identity(), &nalgebra::Vector3::new(0.1, 0.1, 0.1), Point3::origin());
         let mut p = crate::optimize::augmented::tests::problem().with_constraints(Some(HardConstraints { clearance: 0.3, ..HardConstraints::default() }));
         p.limits.torque = vec![1000.0, 150.0, 50.0];
-        p.obstacles = vec![crate::problem::Obstacle { name: "cube".into(), body: cube, pose: Isometry3::translation(0.7, 0.0, 0.7) }];
+        p.obstacles = vec![crate::problem::Obstacle { name: "cube".into(), body: cube, pose: Isometry3::translation(0.7, 0.0, 0.7), robot_body: false }];
         let p = p.with_self_collision(vec![(0, 2)]);
         let x: Vec<f64> = crate::path::spline::initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
         let mut terms = AugmentedTerms::new(&p, 1.0);

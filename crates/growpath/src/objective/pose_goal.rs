@@ -281,7 +281,7 @@ mod tests {
         let cube = crate::geometry::convex::ConvexBody::cuboid(&Isometry3::identity(), &nalgebra::Vector3::new(0.1, 0.1, 0.1), nalgebra::Point3::origin());
         let mut p = PlanningProblem::new(
             model.clone(),
-            vec![Obstacle { name: "cube".into(), body: cube, pose: Isometry3::translation(0.7, 0.0, 0.9) }],
+            vec![Obstacle { name: "cube".into(), body: cube, pose: Isometry3::translation(0.7, 0.0, 0.9), robot_body: false }],
             BoundaryState::at_rest(q_start.clone()),
             BoundaryState::at_rest(q_goal.clone()),
             ActuatorLimits { torque: vec![1000.0, 150.0, 50.0], velocity: vec![2.5, 12.0, 12.0], jerk: vec![1000.0; 3] },

@@ -94,7 +94,7 @@ pub fn report(problem: &PlanningProblem, values: &[f64], terms: &AugmentedTerms,
     let per_sample = constraints_per_sample(problem);
     let samples_block = per_sample * (problem.samples() + 1);
     let mut max_violation = [0.0f64; 4];
-    let mut min_clearance = f64::INFINITY;
+    let (mut min_clearance, mut min_self_clearance) = (f64::INFINITY, f64::INFINITY);
     for (index, g) in values.iter().enumerate() {
         let family = if index < samples_block { constraint_family(problem, index % per_sample) } else { 3 };
         max_violation[family] = max_violation[family].max(g - hard.tolerance);
@@ -108,12 +108,15 @@ pub fn report(problem: &PlanningProblem, values: &[f64], terms: &AugmentedTerms,
             let scale = a.half_diameter() + b.half_diameter();
             // g = (c_min - c)/scale + tol.
             if index < samples_block {
-                min_clearance = min_clearance.min(hard.solved_margin() - (g - hard.tolerance) * scale);
+                let self_pair = problem.is_self_pair(pair);
+                let clearance = hard.solved_margin(self_pair) - (g - hard.tolerance) * scale;
+                let least = if self_pair { &mut min_self_clearance } else { &mut min_clearance };
+                *least = least.min(clearance);
             }
         }
     }
     let feasible = max_violation.iter().all(|&v| v <= hard.tolerance);
-    ConstraintReport { max_violation, feasible, min_clearance, outer_iterations, rho, instants: terms.instants.len(), pair_evaluations: 0, evaluations: 0 }
+    ConstraintReport { max_violation, feasible, min_clearance, min_self_clearance, outer_iterations, rho, instants: terms.instants.len(), pair_evaluations: 0, evaluations: 0 }
 }
 
 /// The augmented-Lagrangian solve of one constrained problem from the free coefficients `start`.
@@ -296,7 +299,7 @@ pub(crate) mod tests {
         for (centre, overlapping) in [([0.7, 0.0, 0.9], false), ([0.7, 0.0, 0.55], true)] {
             let cube = crate::geometry::convex::ConvexBody::cuboid(&nalgebra::Isometry3::identity(), &nalgebra::Vector3::new(0.1, 0.1, 0.1), nalgebra::Point3::origin());
             let mut p = problem().with_constraints(Some(HardConstraints { clearance: 0.3, ..HardConstraints::default() }));
-            p.obstacles = vec![crate::problem::Obstacle { name: "cube".into(), body: cube, pose: nalgebra::Isometry3::translation(centre[0], centre[1], centre[2]) }];
+            p.obstacles = vec![crate::problem::Obstacle { name: "cube".into(), body: cube, pose: nalgebra::Isometry3::translation(centre[0], centre[1], centre[2]), robot_body: false }];
             let p = p.with_self_collision(vec![(0, 2)]);
             let x: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
             let count = constraints_per_sample(&p) * (p.samples() + 1);

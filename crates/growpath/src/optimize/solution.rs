@@ -168,9 +168,12 @@ pub struct ConstraintReport {
     pub max_violation: [f64; 4],
     /// All of them within the tolerance.
     pub feasible: bool,
-    /// Smallest clearance (Euclidean distance, or minus the penetration) over the samples and body pairs (m)
-    /// (only pairs the ball bound cannot clear are evaluated; infinite if there are no pairs).
+    /// Smallest clearance (Euclidean distance, or minus the penetration) over the samples and the
+    /// obstacle pairs (m) (only pairs the ball bound cannot clear are evaluated; infinite if there
+    /// are no pairs).
     pub min_clearance: f64,
+    /// The same over the self pairs (their margin is `HardConstraints::self_clearance`).
+    pub min_self_clearance: f64,
     /// Outer iterations (BFGS runs) and the final penalty `rho`.
     pub outer_iterations: usize,
     pub rho: f64,

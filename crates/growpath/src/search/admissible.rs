@@ -139,13 +139,13 @@ fn pair_fault(problem: &PlanningProblem, kinematics: &KinematicsData, pair: &Bod
 /// the worst fault (deepest overlap, else the smallest distance below the margin) of either
 /// posture, the start's first on a tie.
 pub fn check_boundary_postures(problem: &PlanningProblem) -> Result<(), BoundaryFault> {
-    let margin = problem.constraints.as_ref().map_or(0.0, |c| c.clearance);
+    let margin = |pair: &BodyPair| problem.constraints.as_ref().map_or(0.0, |c| c.margin(problem.is_self_pair(pair)));
     let mut kinematics = KinematicsData::new(&problem.model);
     let mut worst: Option<BoundaryFault> = None;
     for (boundary, state) in [(Boundary::Start, &problem.start), (Boundary::Goal, &problem.goal)] {
         forward_kinematics(&problem.model, &mut kinematics, &state.position);
         for (index, pair) in problem.body_pairs().iter().enumerate() {
-            if let Some(fault) = pair_fault(problem, &kinematics, pair, margin) {
+            if let Some(fault) = pair_fault(problem, &kinematics, pair, margin(pair)) {
                 let candidate = BoundaryFault { boundary, pair: index, pair_name: describe_pair(problem, index), fault };
                 if worst.as_ref().is_none_or(|w| candidate.clearance() < w.clearance()) {
                     worst = Some(candidate);
@@ -312,7 +312,7 @@ mod tests {
         forward_kinematics(&p.model, &mut kinematics, &p.start.position);
         let tip = kinematics.link_pose(2) * p.model.links[2].bodies[0].ball_centre;
         let cube = ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.05, 0.05, 0.05), Point3::origin());
-        p.obstacles.push(Obstacle { name: "block".into(), body: cube, pose: Isometry3::translation(tip.x, tip.y, tip.z) });
+        p.obstacles.push(Obstacle { name: "block".into(), body: cube, pose: Isometry3::translation(tip.x, tip.y, tip.z), robot_body: false });
         let p = crate::problem::PlanningProblem::new(p.model.clone(), p.obstacles.clone(), p.start.clone(), p.goal.clone(), p.limits.clone(), 1.0, 8, 40);
         let fault = check_boundary_postures(&p).expect_err("the block overlaps link 3 at the start");
         assert_eq!(fault.boundary, Boundary::Start);

@@ -331,9 +331,7 @@ impl AutomaticSearchResult {
 
 /// The problem at another sampling `l` (same everything else).
 pub fn resampled(problem: &PlanningProblem, samples: usize) -> PlanningProblem {
-    PlanningProblem::new(problem.model.clone(), problem.obstacles.clone(), problem.start.clone(), problem.goal.clone(), problem.limits.clone(), problem.time(), problem.space().knot_intervals(), samples)
-        .with_self_collision(problem.self_collision_pairs.clone())
-        .with_constraints(problem.constraints.clone())
+    problem.resampled(samples)
 }
 
 /// The centre of an obstacle's bounding box in its own frame and its half extents.

@@ -65,14 +65,16 @@ pub struct CertifyOptions {
     /// Extra bisections of intervals whose bound is positive but below half the end values
     /// (for a tighter certified minimum).
     pub tighten_depth: usize,
-    /// The clearance the certificate must prove (m): every interval bound at least this (and
-    /// positive). 0: no overlap only.
+    /// The clearance the certificate must prove for the obstacle pairs (m): every interval bound
+    /// at least this (and positive). 0: no overlap only.
     pub required: f64,
+    /// The same for the self pairs (the robot's bodies with each other, its fixed part included).
+    pub required_self: f64,
 }
 
 impl Default for CertifyOptions {
     fn default() -> Self {
-        CertifyOptions { max_depth: 16, tighten_depth: 8, required: 0.0 }
+        CertifyOptions { max_depth: 16, tighten_depth: 8, required: 0.0, required_self: 0.0 }
     }
 }
 
@@ -80,7 +82,18 @@ impl CertifyOptions {
     /// The default options proving the problem's certified margin
     /// (`HardConstraints::certified_margin`; 0 in the penalty mode).
     pub fn for_problem(problem: &PlanningProblem) -> Self {
-        CertifyOptions { required: problem.constraints.as_ref().map_or(0.0, |c| c.certified_margin()), ..CertifyOptions::default() }
+        let margin = |self_pair: bool| problem.constraints.as_ref().map_or(0.0, |c| c.certified_margin(self_pair));
+        CertifyOptions { required: margin(false), required_self: margin(true), ..CertifyOptions::default() }
+    }
+
+    /// The same margin to prove for every pair.
+    pub fn proving(required: f64) -> Self {
+        CertifyOptions { required, required_self: required, ..CertifyOptions::default() }
+    }
+
+    /// The margin to prove for a self pair or an obstacle pair.
+    pub fn required_for(&self, self_pair: bool) -> f64 {
+        if self_pair { self.required_self } else { self.required }
     }
 }
 
@@ -103,13 +116,42 @@ pub const MAX_VIOLATIONS: usize = 256;
 const LOCATE_POINTS: usize = 16;
 const LOCATE_STEPS: usize = 24;
 
+/// The certificate of one part of the pairs (the obstacle pairs, or the self pairs): the least
+/// certified clearance over `[0, T]`, where, and the margin it had to prove.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PartClearance {
+    /// How many body pairs the part has.
+    pub pairs: usize,
+    /// The least certified lower bound of the part's pairs over `[0, T]` (m; infinite without pairs).
+    pub min_clearance: f64,
+    /// The instant of that bound (the least of its interval's bound function) and its pair.
+    pub worst: Option<(f64, usize)>,
+    /// The margin proven for the part.
+    pub required: f64,
+}
+
+impl PartClearance {
+    fn new(required: f64) -> Self {
+        PartClearance { pairs: 0, min_clearance: f64::INFINITY, worst: None, required }
+    }
+
+    fn record(&mut self, bound: f64, time: f64, pair: usize) {
+        if bound < self.min_clearance {
+            self.min_clearance = bound;
+            self.worst = Some((time, pair));
+        }
+    }
+}
+
 /// The outcome of the certificate.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Certificate {
     /// No overlap anywhere on `[0, T]`, proven: every interval bound is positive.
     pub certified: bool,
-    /// Smallest certified lower bound on the Euclidean distance over `[0, T]` and all pairs (m);
-    /// infinite without pairs, not positive when uncertified.
+    /// Smallest certified lower bound on the Euclidean distance over `[0, T]` of the obstacle
+    /// pairs (m; of the self pairs where there is no obstacle pair, as in the paper's problem with
+    /// self-collision); infinite without pairs, not positive when an overlap was found. Each
+    /// part's own is in [`Self::parts`].
     pub min_clearance: f64,
     /// The smallest lower bound at the samples only (m).
     pub sample_min_clearance: f64,
@@ -119,8 +161,10 @@ pub struct Certificate {
     pub undecided: Option<(f64, usize)>,
     /// Instants evaluated between the samples.
     pub refinements: usize,
-    /// The margin proven (`CertifyOptions::required`).
+    /// The margin proven for the obstacle pairs (`CertifyOptions::required`).
     pub required: f64,
+    /// The obstacle pairs' part and the self pairs' part (`[obstacles, self]`).
+    pub parts: [PartClearance; 2],
     /// Where a pair comes closer than `required` (or overlaps), at most one per pair and sampling
     /// interval, in pair-major order.
     pub violations: Vec<Violation>,
@@ -146,13 +190,14 @@ struct Certifier<'a> {
     refinements: usize,
 }
 
-/// `max_t max(ca - (t - ta) S, cb - (tb - t) S)` minimised over `[ta, tb]`.
-fn interval_bound(ca: f64, cb: f64, h: f64, speed: f64) -> f64 {
+/// `max_t max(ca - (t - ta) S, cb - (tb - t) S)` minimised over `[ta, tb]`, and where in the
+/// interval (from `ta`) it is least.
+fn interval_bound_at(ca: f64, cb: f64, h: f64, speed: f64) -> (f64, f64) {
     if speed <= 0.0 {
-        return ca.max(cb);
+        return (ca.max(cb), if ca <= cb { 0.0 } else { h });
     }
     let x = ((ca - cb + h * speed) / (2.0 * speed)).clamp(0.0, h);
-    (ca - x * speed).max(cb - (h - x) * speed)
+    ((ca - x * speed).max(cb - (h - x) * speed), x)
 }
 
 impl<'a> Certifier<'a> {
@@ -397,9 +442,14 @@ impl<'a> Certifier<'a> {
         Violation { time: best.0, pair: pair_index, clearance: best.1, sampled: f64::NAN }
     }
 
-    /// Whether a bound proves the required margin.
-    fn proves(&self, bound: f64) -> bool {
-        bound > 0.0 && bound >= self.options.required
+    /// Whether a bound proves the margin required of `pair`.
+    fn proves(&self, pair: &BodyPair, bound: f64) -> bool {
+        bound > 0.0 && bound >= self.required(pair)
+    }
+
+    /// The margin required of a pair.
+    fn required(&self, pair: &BodyPair) -> f64 {
+        self.options.required_for(self.problem.is_self_pair(pair))
     }
 
     /// Lower bound over `[ta, tb]`: Ok(bound) (not proving the margin: undecided at the depth
@@ -408,25 +458,25 @@ impl<'a> Certifier<'a> {
     /// [`Self::pair_speed`] and its parent's: a half's bound is then never below its parent's, so
     /// a proof stays a proof).
     #[allow(clippy::too_many_arguments)]
-    fn interval(&mut self, pair: &BodyPair, ta: f64, tb: f64, ca: f64, cb: f64, speed: f64, depth: usize, undecided: &mut Option<f64>) -> Result<f64, f64> {
-        let bound = interval_bound(ca, cb, tb - ta, speed);
+    fn interval(&mut self, pair: &BodyPair, ta: f64, tb: f64, ca: f64, cb: f64, speed: f64, depth: usize, undecided: &mut Option<f64>) -> Result<(f64, f64), f64> {
+        let (bound, at) = interval_bound_at(ca, cb, tb - ta, speed);
         let tighten = bound < 0.5 * ca.min(cb) && depth < self.options.tighten_depth;
-        if (self.proves(bound) && !tighten) || depth >= self.options.max_depth {
-            if !self.proves(bound) && undecided.is_none() {
+        if (self.proves(pair, bound) && !tighten) || depth >= self.options.max_depth {
+            if !self.proves(pair, bound) && undecided.is_none() {
                 *undecided = Some(0.5 * (ta + tb));
             }
-            return Ok(bound);
+            return Ok((bound, ta + at));
         }
         let tm = 0.5 * (ta + tb);
         self.refinements += 1;
         let cm = self.clearance_at(pair, tm).map_err(|_| tm)?;
-        if !(cm > 0.0 && cm >= self.options.required) {
+        if !self.proves(pair, cm) {
             return Err(tm);
         }
         let (left_speed, right_speed) = (self.pair_speed(pair, ta, tm).min(speed), self.pair_speed(pair, tm, tb).min(speed));
         let left = self.interval(pair, ta, tm, ca, cm, left_speed, depth + 1, undecided)?;
         let right = self.interval(pair, tm, tb, cm, cb, right_speed, depth + 1, undecided)?;
-        Ok(left.min(right))
+        Ok(if right.0 < left.0 { right } else { left })
     }
 }
 
@@ -449,7 +499,7 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
         let travel = |i: usize| c.pair_speed_from(pair, |j| speeds[j][i]) * (times[i + 1] - times[i]);
         let before = if m > 0 { travel(m - 1) } else { 0.0 };
         let after = if m < l { travel(m) } else { 0.0 };
-        options.required.max(0.0) + before.max(after)
+        c.required(pair).max(0.0) + before.max(after)
     };
     let mut at_samples = vec![vec![0.0; l + 1]; pairs.len()];
     let mut penetration = None;
@@ -469,24 +519,30 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
     let sample_min_clearance = at_samples.iter().flatten().cloned().fold(f64::INFINITY, f64::min);
     let mut min_clearance = f64::INFINITY;
     let mut undecided = None;
+    let mut parts = [PartClearance::new(options.required), PartClearance::new(options.required_self)];
     for (p, pair) in pairs.iter().enumerate() {
+        let part = &mut parts[problem.is_self_pair(pair) as usize];
+        part.pairs += 1;
         for m in 0..l {
             if violations.len() >= MAX_VIOLATIONS {
                 break;
             }
             let (ca, cb) = (at_samples[p][m], at_samples[p][m + 1]);
             let at_ends = ca.min(cb);
-            if !c.proves(at_ends) {
+            if !c.proves(pair, at_ends) {
                 // Below the margin at a sample (the solve's tolerance, or an overlap).
                 min_clearance = min_clearance.min(at_ends);
                 let hint = if ca <= cb { times[m] } else { times[m + 1] };
-                violations.push(Violation { sampled: at_ends, ..c.locate_minimum(pair, times[m], times[m + 1], hint, p) });
+                let violation = Violation { sampled: at_ends, ..c.locate_minimum(pair, times[m], times[m + 1], hint, p) };
+                part.record(violation.clearance.min(at_ends), violation.time, p);
+                violations.push(violation);
                 continue;
             }
             let mut open = None;
             match c.interval(pair, times[m], times[m + 1], ca, cb, c.pair_speed_from(pair, |j| speeds[j][m]), 0, &mut open) {
-                Ok(bound) => {
+                Ok((bound, at)) => {
                     min_clearance = min_clearance.min(bound);
+                    part.record(bound, at, p);
                     if let (Some(t), None) = (open, undecided) {
                         undecided = Some((t, p));
                     }
@@ -494,6 +550,7 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
                 Err(t) => {
                     let violation = Violation { sampled: at_ends, ..c.locate_minimum(pair, times[m], times[m + 1], t, p) };
                     min_clearance = min_clearance.min(violation.clearance);
+                    part.record(violation.clearance, violation.time, p);
                     if violation.clearance < 0.0 && penetration.is_none() {
                         penetration = Some((violation.time, p));
                     }
@@ -505,9 +562,16 @@ pub fn certify(problem: &PlanningProblem, free: &[f64], options: &CertifyOptions
     if penetration.is_some() {
         min_clearance = min_clearance.min(0.0);
     }
+    if let Some((t, p)) = penetration {
+        parts[problem.is_self_pair(&pairs[p]) as usize].record(min_clearance, t, p);
+    }
+    // The reported minimum: the obstacle part's (the self pairs have a margin of their own).
+    let min_clearance = if parts[0].pairs > 0 { parts[0].min_clearance } else { min_clearance };
+    let min_clearance = if penetration.is_some() { min_clearance.min(0.0) } else { min_clearance };
     let required = options.required;
-    let certified = penetration.is_none() && undecided.is_none() && violations.is_empty() && min_clearance > 0.0 && min_clearance >= required;
-    Certificate { certified, min_clearance, sample_min_clearance, penetration, undecided, refinements: c.refinements, required, violations }
+    let parts_hold = parts.iter().all(|part| part.pairs == 0 || (part.min_clearance > 0.0 && part.min_clearance >= part.required));
+    let certified = penetration.is_none() && undecided.is_none() && violations.is_empty() && parts_hold;
+    Certificate { certified, min_clearance, sample_min_clearance, penetration, undecided, refinements: c.refinements, required, parts, violations }
 }
 
 /// Re-solves of [`solve_path_certified`] with added constraint instants, at most.
@@ -662,7 +726,7 @@ mod tests {
     fn plate(x: f64) -> Obstacle {
         // A thin vertical plate in the plane y = 0 at radius x..x+0.2, 4 mm thick.
         let half = Vector3::new(0.1, 0.002, 0.4);
-        Obstacle { name: "plate".into(), body: ConvexBody::cuboid(&Isometry3::identity(), &half, Point3::origin()), pose: Isometry3::translation(x, 0.0, 0.6) }
+        Obstacle { name: "plate".into(), body: ConvexBody::cuboid(&Isometry3::identity(), &half, Point3::origin()), pose: Isometry3::translation(x, 0.0, 0.6), robot_body: false }
     }
 
     #[test]
@@ -736,7 +800,7 @@ mod tests {
     /// The last link's body a ball at its far end (no vertices: its arm comes from its bounding
     /// ball), joint 3 sweeping it past a cube.
     fn ball_past_a_cube() -> PlanningProblem {
-        let cube = Obstacle { name: "cube".into(), body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.1, 0.1, 0.1), Point3::origin()), pose: Isometry3::translation(0.9, 0.25, 0.2) };
+        let cube = Obstacle { name: "cube".into(), body: ConvexBody::cuboid(&Isometry3::identity(), &Vector3::new(0.1, 0.1, 0.1), Point3::origin()), pose: Isometry3::translation(0.9, 0.25, 0.2), robot_body: false };
         let mut model = park3r();
         model.links[2].bodies = vec![ConvexBody::sphere(Point3::new(0.5, 0.0, 0.0), 0.05, Point3::new(0.5, 0.0, 0.0)).unwrap()];
         let limits = ActuatorLimits { torque: vec![1000.0; 3], velocity: vec![12.0; 3], jerk: vec![1000.0; 3] };
@@ -777,7 +841,7 @@ mod tests {
         let least = (0..=2000).flat_map(|r| pairs.iter().map(move |pair| (r, pair))).map(|(r, pair)| c.clearance_at(pair, r as f64 / 2000.0).unwrap()).fold(f64::INFINITY, f64::min);
         assert!(least > 0.0 && least < 0.2, "the ball must pass near the cube: {least}");
         for required in [0.0, least - 1e-3] {
-            let cert = certify(&p, &free, &CertifyOptions { required, ..CertifyOptions::default() });
+            let cert = certify(&p, &free, &CertifyOptions::proving(required));
             assert!(cert.certified, "{cert:?}");
             assert!(cert.min_clearance <= least && cert.sample_min_clearance >= cert.min_clearance, "{cert:?} vs {least}");
             assert!(cert.min_clearance >= required, "{cert:?}");
