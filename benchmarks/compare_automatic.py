@@ -16,10 +16,21 @@ import sys
 from pathlib import Path
 
 CHILD = r"""
-import json, sys, time
+import json, sys, tempfile, time
 import growpath
-from growpath.problem import load_problem
-problem = load_problem(sys.argv[1])
+from growpath.problem import ProblemError, load_problem
+try:
+    problem = load_problem(sys.argv[1])
+except ProblemError as exc:
+    # A build before [allowed_collisions] (which never checked the base against its table):
+    # the cell without that table.
+    if "allowed_collisions" not in str(exc):
+        raise
+    text = open(sys.argv[1]).read().split("[allowed_collisions]")[0]
+    with tempfile.NamedTemporaryFile("w", suffix=".toml", dir=str(__import__("pathlib").Path(sys.argv[1]).parent), delete=False) as fh:
+        fh.write(text)
+    problem = load_problem(fh.name)
+    __import__("os").unlink(fh.name)
 began = time.perf_counter()
 result = growpath.global_search(problem, threads=2)
 print(json.dumps({"wall": time.perf_counter() - began, "best": result.best.J_d,

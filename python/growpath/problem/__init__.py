@@ -29,9 +29,12 @@ its default)::
     # srdf = "arm/robot.srdf"          #   optional: an SRDF whose <disable_collisions> pairs are
     #                                  #   not checked for self-collision (relative to the problem
     #                                  #   file, or inside the urdf_package data folder)
-    # self_collision = true            # optional boolean: check every non-adjacent link pair (not
-    #                                  #   disabled by the SRDF) for self-collision; default true
-    #                                  #   for a URDF robot, false for a built-in one (the paper)
+    # self_collision = true            # optional boolean: check the robot's own pairs, MoveIt's
+    #                                  #   way: every pair of links with collision geometry on
+    #                                  #   different rigid parts, the base link included, less the
+    #                                  #   SRDF's disabled pairs (without an SRDF, less adjacent
+    #                                  #   links too); default true for a URDF robot, false for a
+    #                                  #   built-in one (the paper: there every non-adjacent pair)
     # locked_joints = { panda_finger_joint1 = 0.04 }   # optional: joints off the chain held at
     #                                  #   these values (within their limits); the others at 0,
     #                                  #   or at their limit nearest 0; mimic joints follow their
@@ -117,10 +120,18 @@ its default)::
     velocity_limits = true             # |qd_i| <= limits.velocity[i]
     torque_limits = true               # |tau_i| <= limits.torque[i]
     clearance = 0.0                    # >= 0 (m): Euclidean distance >= clearance for every
-                                       # link body / obstacle and self-collision body pair
+                                       # link body / obstacle pair (the base link's included)
+    self_clearance = 0.0               # >= 0 (m): the same for the robot's own pairs (0: apart,
+                                       # touching is a collision, as in MoveIt)
     tolerance = 1e-6                   # > 0: feasibility tolerance of the scaled constraints
     refine_samples = 2                 # integer >= 0: re-solves with l doubled (up to this many
                                        # times) when the certificate finds an overlap between samples
+
+    [allowed_collisions]               # optional: pairs that may touch, never checked (MoveIt's
+    pairs = [["panda_link0", "table"]] # allowed collision matrix): a URDF link and an obstacle
+                                       # (a mesh or scene object: all its pieces), or two links;
+                                       # a base closer to an obstacle than the clearance is
+                                       # refused unless its pair is allowed here
 
     [[reference]]                      # optional: published numbers printed beside ours
     combination = [0, 0]               # required; one of the search combinations, at most one

@@ -401,9 +401,11 @@ fn centre_seeds(problem: &PlanningProblem) -> Vec<Point3<f64>> {
     problem.obstacles.iter().map(|o| seed_point(&o.body, [0, 0, 0])).collect()
 }
 
-/// Obstacles that the path `free` penetrates at some sample (each obstacle alone, no self-collision).
+/// Obstacles of the scene that the path `free` penetrates at some sample (each obstacle alone, no
+/// self-collision; the robot's fixed bodies, whose pairs are self pairs, give no seeds).
 pub fn penetrated_obstacles(problem: &PlanningProblem, free: &[f64]) -> Vec<usize> {
     (0..problem.obstacles.len())
+        .filter(|&j| !problem.obstacles[j].robot_body)
         .filter(|&j| {
             let single = PlanningProblem::new(problem.model.clone(), vec![problem.obstacles[j].clone()], problem.start.clone(), problem.goal.clone(), problem.limits.clone(), problem.time(), problem.space().knot_intervals(), problem.samples());
             let mut workspace = CostWorkspace::new(&single);
@@ -435,8 +437,8 @@ pub fn same_class(checker: &PlanningProblem, kinematics: &mut KinematicsData, a:
     })
 }
 
-/// The least growth function `sigma*` over the samples, the link bodies and the obstacles of the
-/// path `free` (1 when no pair's bounding balls meet; below 1 where a link penetrates).
+/// The least growth function `sigma*` over the samples, the link bodies and the scene's obstacles
+/// of the path `free` (1 when no pair's bounding balls meet; below 1 where a link penetrates).
 pub fn least_growth(problem: &PlanningProblem, free: &[f64], kinematics: &mut KinematicsData) -> f64 {
     let space = problem.space();
     let full = space.expand(free, &problem.start, &problem.goal);
@@ -453,7 +455,7 @@ pub fn least_growth(problem: &PlanningProblem, free: &[f64], kinematics: &mut Ki
         for (i, link) in problem.model.links.iter().enumerate() {
             let pose = kinematics.link_pose(i);
             for body in &link.bodies {
-                for obstacle in &problem.obstacles {
+                for obstacle in problem.obstacles.iter().filter(|o| !o.robot_body) {
                     if !bounding_balls_disjoint(body, &pose, &obstacle.body, &obstacle.pose) {
                         least = least.min(growth_function(body, &pose, &obstacle.body, &obstacle.pose));
                     }
