@@ -7,6 +7,7 @@ use growpath::search::global_search::global_search_with_progress;
 use growpath::optimize::solution::{ConstrainedSolver, Method, OptimizerOptions, PathSolution};
 use growpath::search::admissible::{check_boundary_postures, check_memory, describe_pair, memory_available, ProblemSizes, SizeField};
 use growpath::search::certify::{certify, solve_path_certified, solve_path_certified_from, CertifyOptions};
+use growpath::search::violations::pair_signed_distance;
 use growpath::problem::{ActuatorLimits, HardConstraints, Obstacle, PairOther, PlanningProblem, PoseBoundary};
 use growpath::robot::inverse_kinematics::PoseTarget;
 use growpath::path::spline::{initial_guess, BoundaryState};
@@ -325,7 +326,31 @@ impl PyPlanner {
         d.set_item("required", cert.required)?;
         d.set_item("violations", cert.violations.len())?;
         d.set_item("violation", cert.violations.first().map(|v| (v.time, describe(v.pair), v.clearance)))?;
+        d.set_item("violation_list", cert.violations.iter().map(|v| (v.time, v.pair, v.clearance)).collect::<Vec<_>>())?;
         Ok(d)
+    }
+
+    /// The two sides of body pair `index` (of `certify`'s "violation_list"): ((link, body),
+    /// ("obstacle", obstacle index, 0) or ("body", link, body)), native link indices.
+    fn pair_sides(&self, index: usize) -> PyResult<((usize, usize), (&'static str, usize, usize))> {
+        let pair = self.problem.body_pairs().get(index).ok_or_else(|| PyValueError::new_err(format!("pair {index}: there are {} pairs", self.problem.body_pairs().len())))?;
+        let other = match pair.other {
+            PairOther::Obstacle(j) => ("obstacle", j, 0),
+            PairOther::Body { link, body } => ("body", link, body),
+        };
+        Ok(((pair.link, pair.body), other))
+    }
+
+    /// Bounds (lower, upper) on the signed Euclidean distance (m; negative: minus the
+    /// penetration depth) of body pair `index` on the path `free` at instant `t` (s)
+    /// (growpath::search::violations).
+    fn signed_distance(&self, free: PyReadonlyArray1<'_, f64>, index: usize, t: f64) -> PyResult<(f64, f64)> {
+        let free = free.as_slice()?;
+        self.check_free(free)?;
+        if index >= self.problem.body_pairs().len() {
+            return Err(PyValueError::new_err(format!("pair {index}: there are {} pairs", self.problem.body_pairs().len())));
+        }
+        Ok(pair_signed_distance(&self.problem, free, index, t))
     }
 
     /// The start and goal postures against every checked body pair (growpath::search::admissible):
@@ -404,8 +429,9 @@ impl PyPlanner {
 
     /// The automatic global search (`growpath::search::automatic`): returns a dict with
     /// "optima" (one dict per distinct optimum: the solution's keys plus "class", "origin",
-    /// "origin_kind", "seeds", "merged", "phase"), "failures", the counts, "phase_seconds" and
-    /// "stopped_by".
+    /// "origin_kind", "seeds", "merged", "phase"), "failures", "least_violating" (the failed full
+    /// solve that violates least, with "origin", "origin_kind", "seeds", "phase", or None), the
+    /// counts, "phase_seconds" and "stopped_by".
     /// The optimiser options are keywords ([`options_from`]).
     #[pyo3(signature = (max_candidates, time_budget, threads=0, on_solved=None, **options))]
     fn automatic_search<'py>(
@@ -446,6 +472,18 @@ impl PyPlanner {
             optima.push(d);
         }
         out.set_item("optima", optima)?;
+        let least = match &result.least_violating {
+            None => None,
+            Some(f) => {
+                let d = self.solution_dict(py, &f.solution)?;
+                d.set_item("origin", f.origin.describe(&names))?;
+                d.set_item("origin_kind", f.origin.kind())?;
+                d.set_item("seeds", f.seeds.iter().map(|p| [p.x, p.y, p.z]).collect::<Vec<_>>())?;
+                d.set_item("phase", f.phase)?;
+                Some(d)
+            }
+        };
+        out.set_item("least_violating", least)?;
         let failures: Vec<(String, String, f64, String)> = result.failures.iter().map(|f| (f.origin.describe(&names), f.phase.to_string(), f.dynamic, f.message.clone())).collect();
         out.set_item("failures", failures)?;
         out.set_item("candidates_screened", result.candidates_screened)?;

@@ -109,6 +109,12 @@ impl PyRobot {
         self.model.joints.iter().map(|j| j.name.clone()).collect()
     }
 
+    /// The name of each native link (a chain link's, then each dependent body's).
+    #[getter]
+    fn link_names(&self) -> Vec<String> {
+        self.model.links.iter().map(|l| l.name.clone()).collect()
+    }
+
     /// The convex bodies of each link: a list per link of body dicts in the link frame, which
     /// serial_chain and growth_function accept again: {"type": "polytope", "vertices", "seed"},
     /// {"type": "sphere", "centre", "radius", "seed"}, {"type": "capsule", "a", "b", "radius",

@@ -138,6 +138,24 @@ impl PathSolution {
         self
     }
 
+    /// How far the solution is from what its problem requires, the measure that ranks the
+    /// candidates of a search in which none converged: in the constrained mode the largest
+    /// violation of any constraint family, each scaled by its limit or margin (the one number
+    /// the solver drives below its tolerance, comparable across families), in the paper's
+    /// penalty mode `J_o` (its obstacle term, zero exactly when no body pair overlaps at a sample).
+    pub fn violation(&self) -> f64 {
+        match &self.constraints {
+            Some(report) => report.max_violation.iter().cloned().fold(0.0, f64::max),
+            None => self.cost.obstacle,
+        }
+    }
+
+    /// Whether this solution violates less than `other` ([`Self::violation`]; on a tie, the
+    /// smaller `J_d`, as among converged paths).
+    pub fn violates_less_than(&self, other: &PathSolution) -> bool {
+        self.violation().total_cmp(&other.violation()).then(self.cost.dynamic.total_cmp(&other.cost.dynamic)).is_lt()
+    }
+
     /// The problem whose boundary positions are this path's: `problem` itself, or with free
     /// postures a copy at the solved postures (what sampling or certifying the path needs).
     pub fn problem_at_postures<'a>(&self, problem: &'a crate::problem::PlanningProblem) -> std::borrow::Cow<'a, crate::problem::PlanningProblem> {

@@ -106,7 +106,8 @@ pub fn describe_pair(problem: &PlanningProblem, index: usize) -> String {
     }
 }
 
-fn bodies<'a>(problem: &'a PlanningProblem, kinematics: &KinematicsData, pair: &BodyPair) -> (&'a ConvexBody, Isometry3<f64>, &'a ConvexBody, Isometry3<f64>) {
+/// The two bodies of `pair` and their poses at the posture `kinematics` holds.
+pub(crate) fn bodies<'a>(problem: &'a PlanningProblem, kinematics: &KinematicsData, pair: &BodyPair) -> (&'a ConvexBody, Isometry3<f64>, &'a ConvexBody, Isometry3<f64>) {
     let a = &problem.model.links[pair.link].bodies[pair.body];
     let pose_a = kinematics.link_pose(pair.link);
     match pair.other {

@@ -285,6 +285,26 @@ pub struct FailedCandidate {
     pub message: String,
 }
 
+/// A full solve (at the problem's own sampling and mode) that did not converge, kept when it
+/// violates least ([`PathSolution::violates_less_than`]), so that a search in which no candidate
+/// converges still has a path to show and learn from.
+#[derive(Clone, Debug)]
+pub struct FailedSolve {
+    pub origin: Origin,
+    /// The seed point of each obstacle it was solved with (obstacle frames).
+    pub seeds: Vec<Point3<f64>>,
+    pub solution: PathSolution,
+    /// "refinement" (the centre's and the classes' full solves) or "restart".
+    pub phase: &'static str,
+}
+
+/// Keeps in `least` the failed full solve that violates least.
+fn keep_least_violating(least: &mut Option<FailedSolve>, candidate: &Candidate, solution: &PathSolution, phase: &'static str) {
+    if least.as_ref().is_none_or(|l| solution.violates_less_than(&l.solution)) {
+        *least = Some(FailedSolve { origin: candidate.origin.clone(), seeds: candidate.seeds.clone(), solution: solution.clone(), phase });
+    }
+}
+
 /// The budget that stopped a search early.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Budget {
@@ -298,6 +318,9 @@ pub struct AutomaticSearchResult {
     /// Distinct optima (several per class where a class holds several), by ascending `J_d`; all converged.
     pub optima: Vec<FoundOptimum>,
     pub failures: Vec<FailedCandidate>,
+    /// Of the failed full solves, the one that violates least (screenings, at a coarser sampling
+    /// and without the hard constraints, are not compared).
+    pub least_violating: Option<FailedSolve>,
     /// Screened candidates (phases 1-2) and full solves (refinements and restarts) done.
     pub candidates_screened: usize,
     pub full_solves: usize,
@@ -704,14 +727,18 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     let mut full_solves = refined_results.iter().filter(|r| r.is_some()).count() + usize::from(centre_solution.is_some());
     let mut finals: Vec<Classed> = Vec::new();
     // (found_in: the phase of a converged one; a failure is listed under "refinement")
-    let push_final = |candidate: Candidate, result: JobResult, found_in: &'static str, finals: &mut Vec<Classed>, failures: &mut Vec<FailedCandidate>, skipped: &mut usize| match result {
+    let mut least_violating: Option<FailedSolve> = None;
+    let push_final = |candidate: Candidate, result: JobResult, found_in: &'static str, finals: &mut Vec<Classed>, failures: &mut Vec<FailedCandidate>, skipped: &mut usize, least: &mut Option<FailedSolve>| match result {
         None => *skipped += 1,
         Some(solution) if solution.converged => finals.push(Classed { order: finals.len(), candidate, solution, phase: found_in }),
-        Some(solution) => failures.push(FailedCandidate { origin: candidate.origin, phase: "refinement", dynamic: solution.cost.dynamic, message: solution.message }),
+        Some(solution) => {
+            keep_least_violating(least, &candidate, &solution, "refinement");
+            failures.push(FailedCandidate { origin: candidate.origin, phase: "refinement", dynamic: solution.cost.dynamic, message: solution.message })
+        }
     };
-    push_final(Candidate { origin: Origin::Centre, seeds: centre.clone(), start: start.clone() }, centre_solution, CENTRE_SOLVE, &mut finals, &mut failures, &mut skipped);
+    push_final(Candidate { origin: Origin::Centre, seeds: centre.clone(), start: start.clone() }, centre_solution, CENTRE_SOLVE, &mut finals, &mut failures, &mut skipped, &mut least_violating);
     for (candidate, result) in refine.iter().cloned().zip(refined_results) {
-        push_final(candidate, result, REFINEMENT, &mut finals, &mut failures, &mut skipped);
+        push_final(candidate, result, REFINEMENT, &mut finals, &mut failures, &mut skipped, &mut least_violating);
     }
 
     lap("refinement", &mut phase_seconds);
@@ -743,7 +770,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     for (&r, result) in lost.iter().zip(kept_results) {
         let stays = matches!(&result, Some(s) if !s.converged || same_class(&checker, &mut kinematics, &screened[refined_from[r]].solution.free, &s.free));
         if stays {
-            push_final(refine[r].clone(), result, WARM_REFINEMENT, &mut finals, &mut failures, &mut skipped);
+            push_final(refine[r].clone(), result, WARM_REFINEMENT, &mut finals, &mut failures, &mut skipped, &mut least_violating);
         } else if result.is_none() {
             skipped += 1;
         }
@@ -817,7 +844,10 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
             let better = matches!(&result, Some(s) if s.converged && s.cost.dynamic < base_dynamic * (1.0 - SAME_OPTIMUM) && same_class(&checker, &mut kinematics, &base_free, &s.free));
             improved |= better;
             match result {
-                Some(s) if !s.converged => failures.push(FailedCandidate { origin: candidate.origin, phase: "restart", dynamic: s.cost.dynamic, message: s.message }),
+                Some(s) if !s.converged => {
+                    keep_least_violating(&mut least_violating, &candidate, &s, "restart");
+                    failures.push(FailedCandidate { origin: candidate.origin, phase: "restart", dynamic: s.cost.dynamic, message: s.message })
+                }
                 None => skipped += 1,
                 // A converged restart that is not better in the same class is merged away below
                 // (or forms its own class if it left the class).
@@ -856,6 +886,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     Ok(AutomaticSearchResult {
         optima,
         failures,
+        least_violating,
         candidates_screened,
         full_solves,
         candidates_left_out: left_out,

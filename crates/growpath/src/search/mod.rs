@@ -6,9 +6,11 @@
 //! - [`global_search`]: the combinations on all cores (rayon), deterministic;
 //! - [`certify`]: certified clearance over all of `[0, T]`, not only at the samples, and the local
 //!   solve that holds the margin there ([`certify::solve_path_certified`]);
-//! - [`admissible`]: what a problem must satisfy before any solve (boundary postures, memory).
+//! - [`admissible`]: what a problem must satisfy before any solve (boundary postures, memory);
+//! - [`violations`]: how far a failed path is from clear (a pair's signed distance, bracketed).
 
 pub mod admissible;
 pub mod automatic;
 pub mod certify;
 pub mod global_search;
+pub mod violations;
