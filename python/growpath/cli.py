@@ -24,6 +24,10 @@ fraction of a second; ``--no-retime``).
 JointTrajectory YAML (growpath.export); ``--scene`` writes the obstacles as a MoveIt planning
 scene YAML (with or without --rate and --out).
 Bad input gets one line on stderr and exit status 2; nothing is written.
+
+Exit status (:data:`EXIT_STATUS_HELP`): 0 when a path is found (``solve``, ``demo``: every search;
+``batch``: every task), 1 when none is (results.json, the viewer and the report are still written,
+with the search's best candidate marked as failed and what it violates), 2 on bad input.
 """
 
 from __future__ import annotations
@@ -45,6 +49,11 @@ from growpath.results import REFERENCE_COLUMNS, TABLE_COLUMNS, load_results, tab
 from growpath.retime import RetimedTrajectory, load_retimed, retime, retime_results, retime_table, write_retimed
 
 EXIT_INPUT_ERROR = 2
+EXIT_NO_PATH = 1
+#: The exit statuses, as the command's help gives them.
+EXIT_STATUS_HELP = ("exit status: 0 a path found (batch: every task ok); 1 no path found (solve, demo: results, viewer "
+                    "and report still written, with the best candidate marked as failed and its violations; batch: a "
+                    "task not converged, failed or in error); 2 bad input (one line on stderr, nothing written)")
 
 
 class Progress:
@@ -198,7 +207,7 @@ def _run(problem: Problem, methods: list[str | None], out: str | None, threads: 
             written = write_results(result, target)
             print("wrote " + ", ".join(str(p) for p in written.values()))
             _plot(written["json"], target, timed, None if timed is None else f"{target}/retimed", figures=figures)
-    return 0 if all(r.best is not None for r in results) else 1
+    return 0 if all(r.best is not None for r in results) else EXIT_NO_PATH
 
 
 def _plot(results_file, out, retimed=None, retimed_dir=None, data=None, figures: bool = True) -> None:
@@ -344,12 +353,12 @@ def main(argv: list[str] | None = None) -> int:
 
 def _command(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="growpath", description="Global search for the optimal geometric path of a robot arm amid obstacles (Park 1997).",
-                                     epilog="growpath COMMAND --help shows the options of a command.")
+                                     epilog="growpath COMMAND --help shows the options of a command; " + EXIT_STATUS_HELP + ".")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
-    solve = commands.add_parser("solve", help="search a problem file (TOML) for its optimal path")
+    solve = commands.add_parser("solve", help="search a problem file (TOML) for its optimal path", epilog=EXIT_STATUS_HELP + ".")
     solve.add_argument("file", help="problem file (TOML)")
-    demo = commands.add_parser("demo", help="run the paper's example (section 5), no file needed")
+    demo = commands.add_parser("demo", help="run the paper's example (section 5), no file needed", epilog=EXIT_STATUS_HELP + ".")
     for sub, methods in ((solve, ["fast", "paper"]), (demo, ["fast", "paper", "both"])):
         sub.add_argument("--out", help="folder for results.json and best_trajectory.csv")
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
@@ -364,7 +373,7 @@ def _command(argv: list[str] | None = None) -> int:
     add_retime_arguments(commands.add_parser("retime", help="time-optimal motion along every path of a results file"))
     from growpath.batch import add_batch_arguments
 
-    add_batch_arguments(commands.add_parser("batch", help="many problems at once, on all cores or a Ray cluster"))
+    add_batch_arguments(commands.add_parser("batch", help="many problems at once, on all cores or a Ray cluster", epilog=EXIT_STATUS_HELP + "; 130 after Ctrl-C."))
     bench = commands.add_parser("bench", help="run the benchmark suite, print one table")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and smaller grids (CI)")
     plot = commands.add_parser("plot", help="figures, viewer.html and report.html of a results file")

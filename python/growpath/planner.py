@@ -23,6 +23,7 @@ import numpy as np
 
 from growpath import _core
 from growpath.problem import Problem, ProblemError
+from growpath.violations import least_violating, path_violations
 
 __all__ = ["Trajectory", "BfgsRun", "PathResult", "SearchResult", "InadmissibleProblem", "robot_model", "native_obstacle", "build_planner",
            "check_problem", "solve_seed", "global_search", "automatic_search"]
@@ -123,6 +124,10 @@ class PathResult:
     #: automatic search: the phase that produced it ("centre solve", "refinement", "warm
     #: refinement" from its screened optimum, "polish restart")
     found_in: str | None = None
+    #: what the path violates (growpath.violations), for a path that did not converge or whose
+    #: clearance is not certified: dicts with "kind", "link" and "other" (URDF link, obstacle or
+    #: link), "instant" (s), "depth_mm", ... or "joint", "value", "limit", "excess" for a limit
+    violations: tuple[dict, ...] = ()
 
     @property
     def feasible(self) -> bool | None:
@@ -145,7 +150,9 @@ class PathResult:
 @dataclass(frozen=True)
 class SearchResult:
     """All paths of a global search, in the order of the problem's combinations; ``best`` is the
-    converged path of least J_d (None if none converged)."""
+    converged path of least J_d (None if none converged). A search in which none converged keeps
+    its best candidate all the same: ``least_violating`` is then the index of the path of least
+    violation (growpath.violations.violation_measure), else None."""
 
     problem: Problem
     method: str
@@ -158,6 +165,7 @@ class SearchResult:
     #: distinct_optima, classes, screened_classes, restarts_screened, phase_seconds ({phase: wall
     #: s}), centre_J_d (the single solve from the centres, None if it failed), and the budgets max_candidates and time_budget (s) it ran with
     automatic: dict | None = None
+    least_violating: int | None = None
 
     @property
     def best(self) -> PathResult | None:
@@ -304,8 +312,12 @@ def _planner_at_postures(problem: Problem, combination, planner, solution: dict,
 def _path_result(problem: Problem, planner, combination, solution: dict, certificate: dict | None = None,
                  samples: int | None = None) -> PathResult:
     combination = tuple(int(i) for i in combination)
-    label = problem.labels[problem.combinations.index(combination)] if combination in problem.combinations else str(combination)
     free = _frozen(solution["free"])
+    trajectory = Trajectory.from_dict(planner.sample(free))
+    violations = ()
+    if not solution["converged"] or (certificate is not None and not certificate["certified"]):
+        violations = tuple(path_violations(problem, robot_model(problem), planner, free, certificate, trajectory))
+    label = problem.labels[problem.combinations.index(combination)] if combination in problem.combinations else str(combination)
     return PathResult(
         label=label,
         combination=combination,
@@ -317,11 +329,12 @@ def _path_result(problem: Problem, planner, combination, solution: dict, certifi
         runs=tuple(BfgsRun.from_dict(r) for r in solution["runs"]),
         free=free,
         coefficients=_frozen(planner.coefficients(free)),
-        trajectory=Trajectory.from_dict(planner.sample(free)),
+        trajectory=trajectory,
         constraints=None if solution.get("constraints") is None else _plain(solution["constraints"]),
         certificate=None if certificate is None else _plain(certificate),
         samples=problem.samples if samples is None else int(samples),
         postures=None if solution.get("postures") is None else _plain(solution["postures"]),
+        violations=violations,
     )
 
 
@@ -365,7 +378,8 @@ def global_search(problem: Problem, method: str | None = None, threads: int | No
     if problem.constraints is not None:  # certification may have changed which paths converged
         ranked = [i for i, p in enumerate(paths) if p.converged]
         best = min(ranked, key=lambda i: paths[i].J_d) if ranked else None
-    return SearchResult(problem, method or problem.optimizer.method, paths, best, wall)
+    return SearchResult(problem, method or problem.optimizer.method, paths, best, wall,
+                        least_violating=least_violating(paths) if best is None else None)
 
 
 def _with_seeds(problem: Problem, seeds) -> Problem:
@@ -407,6 +421,8 @@ def automatic_search(problem: Problem, method: str | None = None, threads: int |
                                          found_in=optimum.get("phase")))
     ranked = [i for i, p in enumerate(paths) if p.converged]
     best = min(ranked, key=lambda i: paths[i].J_d) if ranked else None
+    if best is None and out.get("least_violating") is not None:
+        paths.append(_failed_candidate(problem, out["least_violating"], method))
     info = {k: out[k] for k in ("candidates_screened", "full_solves", "restarts_screened", "candidates_left_out", "jobs_skipped",
                                 "penetrated_obstacles", "screen_samples", "screened_classes", "stopped_by", "centre_J_d")}
     info["phase_seconds"] = {name: float(seconds) for name, seconds in out["phase_seconds"]}
@@ -415,4 +431,14 @@ def automatic_search(problem: Problem, method: str | None = None, threads: int |
     info["time_budget"] = float(time_budget)
     info["distinct_optima"] = len(paths)
     info["classes"] = len({p.path_class for p in paths})
-    return SearchResult(problem, method or problem.optimizer.method, tuple(paths), best, _time.perf_counter() - began, info)
+    return SearchResult(problem, method or problem.optimizer.method, tuple(paths), best, _time.perf_counter() - began, info,
+                        least_violating=least_violating(paths) if best is None else None)
+
+
+def _failed_candidate(problem: Problem, candidate: dict, method: str | None) -> PathResult:
+    """The automatic search's failed full solve of least violation, as a path to show."""
+    seeded = _with_seeds(problem, candidate["seeds"])
+    zero = seeded.combinations[0]
+    result = _finish(seeded, zero, build_planner(seeded, zero), candidate, method)
+    return dataclasses.replace(result, label="failed candidate", found_by=str(candidate["origin"]),
+                               found_in=candidate.get("phase"))

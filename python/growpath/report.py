@@ -20,7 +20,9 @@ import os
 from pathlib import Path
 from typing import Callable
 
-from growpath.results import FAILURE_COLUMNS, OPTIMA_COLUMNS, REFERENCE_COLUMNS, TABLE_COLUMNS, automatic_cells, search_from_dict, table_data
+from growpath.results import (FAILURE_COLUMNS, OPTIMA_COLUMNS, REFERENCE_COLUMNS, TABLE_COLUMNS, automatic_cells, failed_label,
+                              search_from_dict, table_data)
+from growpath.violations import violation_text
 
 __all__ = ["report_html", "write_report", "write_all"]
 
@@ -48,7 +50,19 @@ table.results th.check { white-space: normal; max-width: 150px; }
 figure { margin: 16px 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
 figcaption { color: #444; font-size: 13px; }
 .note { color: #555; } code { background: #f4f4f4; padding: 0 3px; }
+.failed { background: #c62828; color: #fff; font-weight: bold; padding: 6px 10px; } ul.violations { color: #c62828; }
 """
+
+
+def _failed_html(search) -> str:
+    """A search in which no path converged: the label in the failed colour and each violation of
+    its best candidate ("" when a path converged)."""
+    label = failed_label(search)
+    if label is None:
+        return ""
+    items = "" if search.least_violating is None else "".join(
+        f"<li>{_e(violation_text(v))}</li>" for v in search.paths[search.least_violating].violations)
+    return f'<p class="failed" id="failed">{_e(label)}</p>' + (f'<ul class="violations">{items}</ul>' if items else "")
 
 
 def _e(x) -> str:
@@ -234,7 +248,7 @@ def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, v
              "<h1>growpath: optimal paths amid obstacles (Park 1997)</h1>",
              f"<p>{what} with the <code>{_e(search.method)}</code> optimiser "
              f"(growpath {_e(data.get('growpath_version', '?'))}); global optimum: <b>{_e(best.label) if best else 'none converged'}</b>"
-             + (f", J<sub>d</sub>* = {best.J_d:.6f}" if best else "") + ".</p>"]
+             + (f", J<sub>d</sub>* = {best.J_d:.6f}" if best else "") + ".</p>", _failed_html(search)]
     if viewer:
         parts.append(f'<p>3-D animation of every path: <a href="{_e(viewer)}">{_e(viewer)}</a> (opens from disk, no network needed).</p>')
     parts.append("<h2>Results (the paper's Table 4)</h2>")

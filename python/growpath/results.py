@@ -7,7 +7,11 @@ the clearance certificate (``certificate``: ``certified``, ``min_clearance`` in 
 on the Euclidean distance of every checked body pair over all of [0, T]; null when there are
 no body pairs to check), the sampling ``samples`` actually used, the full coefficient matrix
 (with the knot convention stated) and the trajectory at the l + 1 samples; ``robot`` holds the
-joint names and, for a URDF robot, the collision-geometry conversion and its largest inflation. Files are written
+joint names and, for a URDF robot, the collision-geometry conversion and its largest inflation.
+A path that did not converge (or whose clearance is not certified) lists its ``violations``
+(growpath.violations: kind, URDF link, obstacle or link, instant, depth in mm; or a joint limit);
+a search in which no path converged keeps its best candidate, ``least_violating`` (the index of
+the path of least violation; null when a path converged). Files are written
 to a temporary name and renamed, so a failed run never leaves a partial file.
 
 The cells of a search's Table 4 (:func:`table_data`, with the constraint report and certificate
@@ -27,9 +31,10 @@ import numpy as np
 
 from growpath._version import __version__
 from growpath.planner import KNOT_CONVENTION, BfgsRun, PathResult, SearchResult, Trajectory, _frozen, robot_model
+from growpath.violations import violation_text
 
 __all__ = ["search_to_dict", "search_from_dict", "write_results", "load_results", "trajectory_csv", "TABLE_COLUMNS",
-           "REFERENCE_COLUMNS", "check_cells", "table_data", "automatic_cells"]
+           "REFERENCE_COLUMNS", "check_cells", "table_data", "automatic_cells", "failed_label"]
 
 
 def _path_to_dict(path: PathResult) -> dict:
@@ -66,6 +71,7 @@ def _path_to_dict(path: PathResult) -> dict:
         "found_by": path.found_by,
         "postures": path.postures,
         "found_in": path.found_in,
+        "violations": [_json_safe(v) for v in path.violations],
     }
 
 
@@ -95,6 +101,7 @@ def search_to_dict(result: SearchResult) -> dict:
         "method": result.method,
         "wall_time_s": result.wall_time,
         "best": result.best_index,
+        "least_violating": result.least_violating,
         "knot_convention": KNOT_CONVENTION,
         "problem": result.problem.to_dict(),
         "paths": [_path_to_dict(p) for p in result.paths],
@@ -164,10 +171,12 @@ def search_from_dict(data: dict) -> SearchResult:
             found_by=p.get("found_by"),
             postures=p.get("postures"),
             found_in=p.get("found_in"),
+            violations=tuple(p.get("violations") or ()),
         )
         for p in data["paths"]
     )
-    return SearchResult(problem, str(data["method"]), paths, data["best"], float(data.get("wall_time_s", 0.0)), data.get("automatic"))
+    return SearchResult(problem, str(data["method"]), paths, data["best"], float(data.get("wall_time_s", 0.0)), data.get("automatic"),
+                        data.get("least_violating"))
 
 
 def posture_notes(postures: dict) -> list[str]:
@@ -227,6 +236,30 @@ def check_cells(constraints: dict | None, certificate: dict | None) -> list[tupl
     return cells
 
 
+def failed_label(result: SearchResult) -> str | None:
+    """"no path found: best candidate 'LABEL', N violations" for a search in which no path
+    converged (None otherwise; "no path found: no candidate solved in full" without one)."""
+    if result.best is not None:
+        return None
+    if result.least_violating is None:
+        return "no path found: no candidate solved in full"
+    path = result.paths[result.least_violating]
+    count = len(path.violations)
+    return f"no path found: best candidate {path.label!r}, {count} violation{'' if count == 1 else 's'}"
+
+
+def failed_search_notes(result: SearchResult) -> list[str]:
+    """The table's notes on a failed search: :func:`failed_label` and each violation of the best
+    candidate in words."""
+    label = failed_label(result)
+    if label is None:
+        return []
+    notes = [label]
+    if result.least_violating is not None:
+        notes += [f"  {violation_text(v)}" for v in result.paths[result.least_violating].violations]
+    return notes
+
+
 def table_data(result: SearchResult) -> dict:
     """The cells of the search's Table 4 (formatted numbers, unpadded) and its notes, shared by the
     command line's text table (:func:`growpath.cli.table`) and the HTML report: ``rows[r]`` has "cells" (one per :data:`TABLE_COLUMNS`),
@@ -255,7 +288,7 @@ def table_data(result: SearchResult) -> dict:
         rows.append({"label": p.label, "best": i == result.best_index, "converged": p.converged, "cells": cells, "reference": reference,
                      "checks": [checks[i].get(title, "-") for title in check_columns]})
     best = result.best
-    notes = [f"* global optimum: {best.label!r}, J_d* = {best.J_d:.6f}" if best else "no combination converged"]
+    notes = [f"* global optimum: {best.label!r}, J_d* = {best.J_d:.6f}"] if best else failed_search_notes(result)
     if best is not None and best.constraints is not None:
         c = best.constraints
         worst = ", ".join(f"{k} {v:.1e}" for k, v in c["max_violation"].items())

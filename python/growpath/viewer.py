@@ -36,7 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from growpath._version import __version__
-from growpath.results import automatic_cells, check_cells, search_from_dict
+from growpath.results import automatic_cells, check_cells, failed_label, search_from_dict
+from growpath.violations import violation_text
 from growpath.scene import Scene, dynamic_integrand
 
 __all__ = ["three_files", "viewer_data", "viewer_html", "write_viewer", "retimed_time_at"]
@@ -205,6 +206,7 @@ def viewer_data(scene: Scene, retimed=None, frames_per_sample: int = FRAMES_PER_
             "path_class": p.get("class"), "found_by": p.get("found_by"), "found_in": p.get("found_in"),
             "J_d": p["J_d"], "J_o": p["J_o"], "converged": p["converged"],
             "checks": check_cells(p.get("constraints"), p.get("certificate")),
+            "violations": [violation_text(v) for v in p.get("violations") or ()],
             "bfgs_runs": p["bfgs_runs"], "line_searches": p["line_searches"],
             "minimum_time": None if r is None else r["total_time"],
             "retimed": "feasible" if r is not None else ("infeasible" if retimed is not None else "not retimed"),
@@ -224,12 +226,15 @@ def viewer_data(scene: Scene, retimed=None, frames_per_sample: int = FRAMES_PER_
     lo, hi = every.min(axis=0), every.max(axis=0)
     centre = (lo + hi) / 2
     radius = float(np.linalg.norm(hi - lo))
+    search = search_from_dict(scene.data)
     return {
+        "failed": failed_label(search),
+        "least_violating": search.least_violating,
         "meta": {"T": problem.time, "k": problem.knot_intervals, "l": problem.samples, "dof": problem.dof, "framesPerSample": per_sample,
                  "retimed": retimed is not None,
                  "method": scene.data.get("method"), "growpath_version": scene.data.get("growpath_version", __version__)},
         "best": scene.best,
-        "automatic": automatic_cells(search_from_dict(scene.data)) if scene.data.get("automatic") is not None else None,
+        "automatic": automatic_cells(search) if scene.data.get("automatic") is not None else None,
         "view": {"target": _r(centre), "camera": _r(centre + radius * np.array([0.55, -0.95, 0.5]))},
         "bodies": [{"name": b.name, "link": link, "vertices": _r(b.vertices), "triangles": b.triangles(),
                     "seed": _r(b.seed), "d": b.half_diameter, "type": b.kind, "smooth": b.smooth}
@@ -255,7 +260,7 @@ def viewer_html(data: dict | Scene, title: str | None = None, retimed=None) -> s
     method = scene.data.get("method", "?")
     automatic = scene.data.get("automatic") is not None
     title = title or (f"automatic search, {len(scene.paths)} distinct optima ({method})" if automatic else f"{len(scene.paths)} paths ({method})")
-    best = scene.paths[scene.best]["label"] if scene.best is not None else "none converged"
+    best = scene.paths[scene.best]["label"] if scene.best is not None else (failed_label(search_from_dict(scene.data)) or "none converged")
     subtitle = (f"robot {scene.problem.robot}, {len(scene.obstacles)} obstacles, T = {scene.problem.time:g} s, "
                 f"k = {scene.problem.knot_intervals}, l = {scene.problem.samples}; global optimum: {best}. "
                 f"three.js r{three['version']} (MIT) inlined.")
