@@ -24,6 +24,8 @@ from growpath import batch
 from growpath.cli import main
 from growpath.results import search_to_dict
 
+from failing_problems import paper_without_budget
+
 PAPER = Path(growpath.__file__).parent / "problems" / "park1997.toml"
 BAD_IDS = {"bad-key", "bad-start"}
 CLI = [sys.executable, "-m", "growpath.cli", "batch"]
@@ -276,6 +278,74 @@ def test_a_task_table_in_csv(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------
+# A task whose search fails, or that raises: recorded, and the batch goes on
+
+
+def write_failing_manifest(folder: Path) -> Path:
+    """3 tasks; the middle one (the paper's example, automatic search, no budget to converge)
+    finds no path."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "cell.toml").write_text(small_problem())
+    (folder / "stuck.toml").write_text(paper_without_budget(automatic=True))
+    manifest = folder / "manifest.toml"
+    manifest.write_text("".join(f'[[task]]\nid = "{i}"\nproblem = "{f}"\n' for i, f in (("first", "cell.toml"), ("stuck", "stuck.toml"),
+                                                                                       ("last", "cell.toml"))))
+    return manifest
+
+
+def assert_failing_batch_saved(out: Path, run: subprocess.CompletedProcess) -> None:
+    """Every task saved; the middle one not converged with its reason, and counted."""
+    assert run.returncode == 1 and "Traceback" not in run.stderr, run.stderr
+    assert "3 tasks: 2 ok, 1 not converged, 0 failed, 0 errors" in run.stdout, run.stdout
+    rows = summary(out)
+    assert [(r["id"], r["status"]) for r in rows] == [("first", "ok"), ("stuck", "not_converged"), ("last", "ok")]
+    stuck = rows[1]
+    assert stuck["error"].startswith("no path found: best candidate 'failed candidate', ") and "\n" not in stuck["error"]
+    assert "; worst: link3 / obstacle 'obstacle " in stuck["error"] and " mm deep at t = " in stuck["error"] and stuck["best"] == "failed candidate" and stuck["converged"] is False
+    for task_id in ("first", "stuck", "last"):
+        assert (out / "tasks" / task_id / "results.json").is_file() and (out / "tasks" / task_id / "task.json").is_file()
+    kept = json.loads((out / "tasks" / "stuck" / "results.json").read_text())
+    assert kept["best"] is None and kept["least_violating"] == 0 and kept["paths"][0]["violations"]
+    assert "2 ok, 1 not converged, 0 failed, 0 errors" in (out / "report.html").read_text()
+
+
+def test_a_task_that_finds_no_path_is_recorded_and_the_batch_goes_on(tmp_path):
+    manifest = write_failing_manifest(tmp_path / "in")
+    out = tmp_path / "out"
+    assert_failing_batch_saved(out, run_cli([manifest, "--out", out, "--workers", 2]))
+
+
+class InProcess:
+    """An executor that runs each task in this process (so that a test can make it raise)."""
+
+    name = "in process"
+
+    def run(self, payloads, retries, done):
+        for payload in payloads:
+            outcome = batch.solve_task(payload)
+            outcome["record"]["attempts"] = 1
+            done(outcome)
+
+
+def test_an_unexpected_error_in_a_task_is_recorded_and_the_batch_goes_on(tmp_path, monkeypatch):
+    manifest = write_failing_manifest(tmp_path / "in")
+    solve = growpath.planner.global_search
+
+    def failing(problem, *args, **kwargs):
+        if problem.time == 1.0 and problem.knot_intervals == 12 and problem.automatic is None:  # the two cell.toml tasks
+            raise RuntimeError("a bug\nover two lines")
+        return solve(problem, *args, **kwargs)
+
+    monkeypatch.setattr(growpath.planner, "global_search", failing)
+    result = batch.run_batch(batch.load_manifest(manifest), tmp_path / "out", InProcess())
+    assert [r["status"] for r in result.rows] == ["error", "not_converged", "error"]
+    assert result.rows[0]["error"] == "RuntimeError: a bug over two lines"
+    assert not (tmp_path / "out" / "tasks" / "first" / "results.json").exists()
+    assert (tmp_path / "out" / "tasks" / "stuck" / "results.json").is_file()
+    assert "0 ok, 1 not converged, 0 failed, 2 errors" in (tmp_path / "out" / "report.html").read_text()
+
+
+# ---------------------------------------------------------------------------------------------
 # Bad input: one line, exit status 2, nothing written
 
 
@@ -412,6 +482,13 @@ def test_ray_cluster_with_a_worker_killed_gives_the_local_pools_bits(ray_cluster
     assert all(r["attempts"] <= 2 for r in rows)
     assert_same_results(out, local_run, rows)
     assert {r["error"] for r in rows if r["id"] in BAD_IDS} == {r["error"] for r in summary(local_run) if r["id"] in BAD_IDS}
+
+
+def test_ray_records_a_task_that_finds_no_path_and_goes_on(ray_cluster, tmp_path):
+    address, env = ray_cluster
+    manifest = write_failing_manifest(tmp_path / "in")
+    out = tmp_path / "out"
+    assert_failing_batch_saved(out, run_cli([manifest, "--out", out, "--ray", address], env=env))
 
 
 def test_ray_ctrl_c_keeps_the_finished_tasks_and_resumes(ray_cluster, manifest, local_run, tmp_path):

@@ -31,7 +31,11 @@ Ray tasks that receive the problem's text; Ray is imported only then; a cluster 
 answer within ``--ray-timeout`` seconds, default 15, is one line and exit status 2). The problem file's text
 and its folder are shipped to the workers, which parse and solve it, so a task gives the same
 bits whichever executor runs it. A worker that dies (killed, out of memory) has its task retried
-up to ``--retries`` times, then the task is recorded as failed.
+up to ``--retries`` times, then the task is recorded as failed. A task whose search finds no path
+never stops the batch: it is recorded as "not_converged" with the reason (its results.json keeps
+the search's best candidate and what it violates, growpath.violations); an unexpected error in a
+task (any exception, a native panic) is recorded as "error" with its message; the other tasks run
+and are saved either way.
 
 Output folder ``DIR``:
 
@@ -39,8 +43,9 @@ Output folder ``DIR``:
     tasks/<id>/best_trajectory.csv     if a path converged
     tasks/<id>/task.json               the task's summary row (written last)
     tasks/<id>/report.html, fig*, viewer.html   with --figures
-    summary.json, summary.csv          one row per task: id, status ("ok", "not_converged" or
-                                       "failed"), error, J_d, J_o, converged, certified clearance,
+    summary.json, summary.csv          one row per task: id, status ("ok", "not_converged",
+                                       "failed": invalid input or the worker died, "error"), error
+                                       (the reason), J_d, J_o, converged, certified clearance,
                                        wall time, worker, attempts, content hash
     report.html                        the table and histograms of J_d and of the wall times
 
@@ -282,15 +287,25 @@ def _figure_files(data: dict) -> dict[str, bytes]:
         return {p.name: p.read_bytes() for p in sorted(Path(folder).iterdir()) if p.is_file()}
 
 
-def _summary_of(data: dict) -> dict:
-    """The summary cells of a results dict: status, J_d, J_o, converged, best, certificate."""
-    best = data["best"]
-    paths = data["paths"]
-    path = paths[best] if best is not None else min(paths, key=lambda p: p["J_d"])
-    certificate = path.get("certificate") or {}
+def _summary_of(search) -> dict:
+    """The summary cells of a search: status ("ok", or "not_converged" with the reason), J_d,
+    J_o, converged, best (the best path, or the failed search's best candidate), certificate."""
+    from growpath.results import failed_label
+    from growpath.violations import violation_text
+
+    index = search.best_index if search.best is not None else search.least_violating
+    if index is None:  # no candidate solved in full (a time budget spent on the screening)
+        return {"status": "not_converged", "error": failed_label(search), "J_d": None, "J_o": None, "converged": False,
+                "best": None, "certified": None, "min_clearance_m": None}
+    path = search.paths[index]
+    certificate = path.certificate or {}
     certified = bool(certificate.get("certified")) if certificate.get("pairs") else None
-    return {"status": "ok" if best is not None else "not_converged", "error": "" if best is not None else _one_line(path["message"]),
-            "J_d": path["J_d"], "J_o": path["J_o"], "converged": bool(path["converged"]), "best": path["label"],
+    reason = ""
+    if search.best is None:
+        worst = f"; worst: {violation_text(path.violations[0])}" if path.violations else ""
+        reason = _one_line(f"{failed_label(search)}{worst}; {path.message}")
+    return {"status": "ok" if search.best is not None else "not_converged", "error": reason,
+            "J_d": path.J_d, "J_o": path.J_o, "converged": bool(path.converged), "best": path.label,
             "certified": certified, "min_clearance_m": certificate.get("min_clearance") if certified else None}
 
 
@@ -315,13 +330,17 @@ def solve_task(payload: dict) -> dict:
         data["batch"] = {"id": payload["id"], "content_hash": payload.get("content_hash")}
         results = json.dumps(data, indent=1)
         trajectory = trajectory_csv(search.best) if search.best is not None else None
-        record.update(_summary_of(data))
+        record.update(_summary_of(search))
         if payload.get("figures"):
             figures = _figure_files(data)
     except ProblemError as exc:
         record.update(status="failed", error=_one_line(exc), cause="input")
-    except Exception as exc:  # noqa: BLE001 - a bad task is recorded, the batch runs on
-        record.update(status="failed", error=_one_line(f"{type(exc).__name__}: {exc}"), cause="error")
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except BaseException as exc:  # noqa: BLE001 - an unexpected error (a native panic too) is recorded, the batch runs on
+        results = trajectory = None
+        figures = {}
+        record.update(status="error", error=_one_line(f"{type(exc).__name__}: {exc}"), cause="error")
     record["wall_time_s"] = time.perf_counter() - began
     return {"record": record, "results": results, "csv": trajectory, "figures": figures}
 
@@ -605,7 +624,7 @@ class RayExecutor:
                 try:
                     outcome = ray.get(ready[0])
                 except ray.exceptions.RayTaskError as exc:  # outside solve_task's own error handling
-                    outcome = {"record": {"id": payload["id"], "status": "failed", "cause": "error", "worker": "",
+                    outcome = {"record": {"id": payload["id"], "status": "error", "cause": "error", "worker": "",
                                           "wall_time_s": None, "error": _one_line(exc).split(" Traceback")[0]},
                                "results": None, "csv": None, "figures": {}}
                 except ray.exceptions.RayError as exc:  # the worker or its node died
@@ -670,7 +689,7 @@ def finished_record(out: Path, task: Task, content_hash: str) -> dict | None:
         record = json.loads((folder / "task.json").read_text())
         if record.get("content_hash") != content_hash or record.get("cause") in ("worker", "error"):
             return None
-        if record["status"] != "failed":
+        if record["status"] not in ("failed", "error"):
             results = json.loads((folder / "results.json").read_text())
             if results.get("batch", {}).get("content_hash") != content_hash:
                 return None
@@ -716,7 +735,7 @@ def _histograms_png(rows: list[dict]) -> str | None:
         return None
     figure = Figure(figsize=(10, 3.6), dpi=100)
     left, right = figure.subplots(1, 2)
-    j_d = [r["J_d"] for r in rows if r["status"] != "failed" and r["J_d"] is not None]
+    j_d = [r["J_d"] for r in rows if r["status"] == "ok" and r["J_d"] is not None]
     times = [r["wall_time_s"] for r in rows if r["wall_time_s"] is not None]
     for axes, values, what, colour in ((left, j_d, "J_d of the best path", "tab:blue"), (right, times, "wall time per task (s)", "tab:orange")):
         if values:
@@ -735,8 +754,23 @@ body { font: 14px/1.45 system-ui, sans-serif; color: #222; max-width: 1300px; ma
 h1 { font-size: 22px; } table { border-collapse: collapse; margin: 8px 0; }
 td, th { border: 1px solid #ccc; padding: 3px 8px; text-align: right; font-variant-numeric: tabular-nums; }
 th { background: #f0f0f0; } td.l { text-align: left; } tr.failed td { background: #fff0f0; }
-tr.not_converged td { background: #fffbe8; } img { max-width: 100%; border: 1px solid #ddd; }
+tr.not_converged td { background: #fffbe8; } tr.error td { background: #ffe0e0; } img { max-width: 100%; border: 1px solid #ddd; }
 """
+
+
+#: The statuses of a task: a path found, none found (the search failed: its best candidate kept),
+#: invalid input or a worker that died, an unexpected error.
+STATUSES = ("ok", "not_converged", "failed", "error")
+
+
+def status_counts(rows: list[dict]) -> dict[str, int]:
+    return {s: sum(r["status"] == s for r in rows) for s in STATUSES}
+
+
+def counts_text(counts: dict[str, int]) -> str:
+    """E.g. "18 ok, 1 not converged, 2 failed, 0 errors"."""
+    return (f"{counts['ok']} ok, {counts['not_converged']} not converged, {counts['failed']} failed, "
+            f"{counts['error']} error{'' if counts['error'] == 1 else 's'}")
 
 
 def _number(value, digits=6) -> str:
@@ -746,10 +780,10 @@ def _number(value, digits=6) -> str:
 def report_html(rows: list[dict], about: dict, out: Path | None = None) -> str:
     """The batch report: counts, the histograms of J_d and of the wall times, one table row per task."""
     e = lambda x: html.escape(str(x))  # noqa: E731
-    counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "not_converged", "failed")}
+    counts = status_counts(rows)
     parts = [f"<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>growpath batch</title><style>{_STYLE}</style></head><body>",
              f"<h1>growpath batch: {len(rows)} tasks</h1>",
-             f"<p>{counts['ok']} ok, {counts['not_converged']} not converged, {counts['failed']} failed; "
+             f"<p>{counts_text(counts)}; "
              f"{e(about.get('executor', ''))}; {about.get('wall_time_s', 0.0):.1f} s wall; growpath {e(__version__)}.</p>"]
     png = _histograms_png(rows)
     if png:
@@ -787,7 +821,7 @@ class BatchProgress:
 
     def __call__(self, record: dict) -> None:
         self.done += 1
-        self.failed += record["status"] == "failed"
+        self.failed += record["status"] in ("failed", "error")
         elapsed = time.perf_counter() - self.began
         left = self.total - self.done
         eta = elapsed / self.done * left
@@ -929,8 +963,8 @@ def run_batch_command(args) -> int:
     finally:
         executor.close()
     progress.finish()
-    counts = {s: sum(r["status"] == s for r in result.rows) for s in ("ok", "not_converged", "failed")}
-    print(f"{len(result.rows)} tasks: {counts['ok']} ok, {counts['not_converged']} not converged, {counts['failed']} failed"
+    counts = status_counts(result.rows)
+    print(f"{len(result.rows)} tasks: {counts_text(counts)}"
           + (f" ({len(result.skipped)} done before, skipped)" if result.skipped else "") + f"; {result.wall_time_s:.1f} s")
     print("wrote " + ", ".join(str(p) for p in result.written.values()))
     return 0 if counts["ok"] == len(result.rows) else 1
