@@ -20,7 +20,6 @@ import growpath
 from growpath import _core
 from growpath.planner import robot_model
 from growpath.problem import load_problem
-from growpath.violations import violation_measure
 
 from coal_clearance import _transform, coal_shape
 from failing_problems import NO_BUDGET, POST, paper_without_budget
@@ -118,6 +117,8 @@ def test_viewer_and_report_mark_the_candidate_as_failed(panda_run):
 
 
 def test_a_failed_search_of_seed_combinations_keeps_its_least_violating_path(tmp_path):
+    from growpath.violations import violation_measure
+
     file = write(tmp_path, "paper.toml", paper_without_budget(automatic=False))
     result = growpath.global_search(load_problem(file))
     assert result.best is None and len(result.paths) == 4
