@@ -145,3 +145,27 @@ def test_help_names_the_exit_statuses():
     run = subprocess.run(CLI + ["solve", "--help"], capture_output=True, text=True, timeout=60)
     text = " ".join(run.stdout.split())
     assert "exit status: 0 a path found" in text and "1 no path found" in text and "2 bad input" in text
+
+
+def test_limits_a_failed_candidate_exceeds_are_named_by_joint(tmp_path):
+    """Velocity limits of 2 rad/s that no path of T = 1 s between the paper's postures can hold
+    (joint 1 moves 2.8 rad): the constrained search fails; its candidate's limit violations match
+    scipy's B-spline derivative of the stored coefficients at their instants."""
+    text = paper_without_budget(automatic=True).split("[optimizer]")[0].replace("velocity = [12.0, 12.0, 12.0]", "velocity = [2.0, 2.0, 2.0]")
+    problem = load_problem(write(tmp_path, "slow.toml", text + "[constraints]\nclearance = 0.01\n"))
+    result = growpath.global_search(problem)
+    assert result.best is None and result.least_violating is not None
+    path = result.paths[result.least_violating]
+    limits = [v for v in path.violations if v["kind"] == "velocity limit"]
+    assert {v["joint"] for v in limits} >= {"joint 1"}
+    k = path.coefficients.shape[1] - 5
+    speed = BSpline(np.arange(-5.0, k + 6.0), path.coefficients.T, 5).derivative()
+    for v in limits:
+        j = int(v["joint"].split()[1]) - 1
+        qd = speed(v["instant"] * k / problem.time)[j] * k / problem.time
+        assert v["value"] == pytest.approx(qd, rel=1e-9) and abs(qd) > 2.0 and v["limit"] == pytest.approx(2.0 if qd > 0 else -2.0)
+        assert v["excess"] == pytest.approx(abs(qd) - 2.0, rel=1e-9)
+    # The candidate is the failed full solve of least scaled violation (as their messages give it, to 4 digits).
+    worst = max(path.constraints["max_violation"].values())
+    others = [float(f[3].split("largest violation ")[1].split()[0]) for f in result.automatic["failures"] if f[1] == "refinement"]
+    assert len(others) >= 2 and all(worst <= other * (1 + 1e-3) for other in others), (worst, others)
