@@ -926,8 +926,8 @@ def _fail(text) -> int:
 
 
 def run_batch_command(args) -> int:
-    """``growpath batch``: 0 if every task is ok, 1 if one failed or did not converge, 2 for bad
-    input (nothing written), 130 after Ctrl-C (finished tasks kept; --resume goes on)."""
+    """``growpath batch``: 0 if every task is ok, 1 if one did not converge, failed or raised, 2
+    for bad input (nothing written), 130 after Ctrl-C (finished tasks kept; --resume goes on)."""
     try:
         if args.workers is not None and args.workers < 1:
             raise ManifestError("<command line>", "--workers", "must be an integer >= 1", args.workers)
