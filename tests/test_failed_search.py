@@ -78,6 +78,7 @@ def test_solve_exits_1_and_keeps_the_best_candidate(panda_run):
     assert "no path found: best candidate 'failed candidate'" in run.stdout
     candidate = data["paths"][0]
     assert not candidate["converged"] and candidate["found_by"] == "centre seeds, initial path"
+    assert data["automatic"]["distinct_optima"] == 0 and data["automatic"]["classes"] == 0  # the candidate is no optimum
     assert len(candidate["coefficients"]) == 7 and len(candidate["trajectory"]["q"]) == 49  # a whole path to look at
     for name in ("viewer.html", "report.html"):
         assert (panda_run["out"] / name).is_file()

@@ -421,8 +421,6 @@ def automatic_search(problem: Problem, method: str | None = None, threads: int |
                                          found_in=optimum.get("phase")))
     ranked = [i for i, p in enumerate(paths) if p.converged]
     best = min(ranked, key=lambda i: paths[i].J_d) if ranked else None
-    if best is None and out.get("least_violating") is not None:
-        paths.append(_failed_candidate(problem, out["least_violating"], method))
     info = {k: out[k] for k in ("candidates_screened", "full_solves", "restarts_screened", "candidates_left_out", "jobs_skipped",
                                 "penetrated_obstacles", "screen_samples", "screened_classes", "stopped_by", "centre_J_d")}
     info["phase_seconds"] = {name: float(seconds) for name, seconds in out["phase_seconds"]}
@@ -431,6 +429,8 @@ def automatic_search(problem: Problem, method: str | None = None, threads: int |
     info["time_budget"] = float(time_budget)
     info["distinct_optima"] = len(paths)
     info["classes"] = len({p.path_class for p in paths})
+    if best is None and out.get("least_violating") is not None:
+        paths.append(_failed_candidate(problem, out["least_violating"], method))
     return SearchResult(problem, method or problem.optimizer.method, tuple(paths), best, _time.perf_counter() - began, info,
                         least_violating=least_violating(paths) if best is None else None)
 
