@@ -89,10 +89,10 @@ def test_a_path_through_the_base_is_caught_by_the_certificate(tmp_path):
     planner = build_planner(problem)
     certificate = dict(planner.certify(planner.initial_guess()))
     assert not certificate["certified"] and certificate["penetration"] is not None
-    from growpath.problem.collisions import clearance_parts
+    from growpath.violations import clearance_parts
 
     assert "panda_link0" in certificate["penetration"][1]
-    parts = {p["part"]: p for p in clearance_parts(problem, planner, certificate)}
+    parts = {p["part"]: p for p in clearance_parts(problem, robot_model(problem), planner, certificate)}
     assert not parts["self pairs"]["held"] and "panda_link0" in parts["self pairs"]["where"]
 
 
