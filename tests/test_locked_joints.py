@@ -90,7 +90,9 @@ def test_open_panda_torques_agree_with_pinocchio():
 @pytest.mark.parametrize("locked, joint, message", [
     ({"panda_finger_joint1": 0.05}, "panda_finger_joint1", "outside the joint's limits [0.0, 0.04]"),
     ({"panda_finger_joint1": -0.01}, "panda_finger_joint1", "outside the joint's limits"),
-    ({"panda_finger_joint2": 0.02}, "panda_finger_joint2", "is a mimic joint: it follows 'panda_finger_joint1'"),
+    ({"panda_finger_joint2": 0.02}, "panda_finger_joint2",
+     "is a mimic joint of 'panda_finger_joint1': its value 0.02 is not the 0.0 that 'panda_finger_joint1' implies"),
+    ({"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.02}, "panda_finger_joint2", "its value 0.02 is not the 0.03"),
     ({"panda_joint3": 0.1}, "panda_joint3", "is a joint of the planned chain"),
     ({"panda_hand_joint": 0.1}, "panda_hand_joint", "is a fixed joint"),
     ({"gripper": 0.1}, "gripper", "no such joint in the URDF"),
@@ -100,6 +102,18 @@ def test_bad_locked_joints(locked, joint, message):
         panda(**locked)
     assert caught.value.joint == joint and message in str(caught.value)
     assert "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize("locked", [{"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.03},
+                                    {"panda_finger_joint2": 0.0}, {"panda_finger_joint1": 0.04, "panda_finger_joint2": 0.04}])
+def test_locked_mimic_at_its_masters_value(locked):
+    """A value given for a locked mimic joint that equals its master's image is accepted: the
+    same model as without it."""
+    arm = panda(**locked)
+    master = {k: v for k, v in locked.items() if k == "panda_finger_joint1"}
+    alone = panda(**master)
+    assert dict(zip(arm.locked_joints, arm.locked_positions)) == dict(zip(alone.locked_joints, alone.locked_positions))
+    assert all(np.array_equal(a["vertices"], b["vertices"]) for a, b in zip(arm.bodies[-1], alone.bodies[-1]))
 
 
 def test_mimic_offset_multiplier_and_chain_master(tmp_path):
@@ -124,6 +138,11 @@ def test_mimic_offset_multiplier_and_chain_master(tmp_path):
     assert np.allclose(frames["b"][1][:3, 3], [0.3, 0.0, 0.0]) and np.allclose(frames["c"][1][:3, 3], [0.0, -0.5, 0.0])
     with pytest.raises(LockedJointError, match=r"puts its mimic joint 'follow' at -1.09"):
         load_urdf(file, tip="a", locked_joints={"slide": 0.6})
+    # -2 * 0.3 + 0.1 = -0.5 (to 1e-12 relative) is accepted for the mimic; -0.5 + 1e-9 is not
+    again = load_urdf(file, tip="a", locked_joints={"slide": 0.3, "follow": -0.5 * (1 + 1e-13)})
+    assert np.allclose(frames_of(again)["c"][1][:3, 3], [0.0, -0.5, 0.0])
+    with pytest.raises(LockedJointError, match=r"its value -0.499999999 is not the -0.5.* that 'slide' implies"):
+        load_urdf(file, tip="a", locked_joints={"slide": 0.3, "follow": -0.5 + 1e-9})
     file.write_text(robot("j1"))
     arm = load_urdf(file, tip="a")
     (follow,) = arm.dependents
@@ -156,7 +175,7 @@ def test_problem_file_key_round_trip_and_errors(tmp_path):
     for locked, field, fragment in [
         ("panda_finger_joint1 = 0.05", "robot.locked_joints.panda_finger_joint1", "outside the joint's limits [0.0, 0.04]"),
         ("panda_finger_joint1 = true", "robot.locked_joints.panda_finger_joint1", "must be a number"),
-        ("panda_finger_joint2 = 0.01", "robot.locked_joints.panda_finger_joint2", "is a mimic joint"),
+        ("panda_finger_joint2 = 0.01", "robot.locked_joints.panda_finger_joint2", "is a mimic joint of 'panda_finger_joint1'"),
     ]:
         file.write_text(PROBLEM.format(locked=locked))
         with pytest.raises(ProblemError) as caught:

@@ -21,9 +21,9 @@ Links rigidly attached
     q = 0, or at the limit nearest to 0 if 0 is outside its limits (the Panda's fingers, when
     the tip is ``panda_hand`` or ``panda_link8``, are closed by default: ``locked_joints =
     {"panda_finger_joint1": 0.04}`` opens them). A locked mimic joint follows its master,
-    ``q = multiplier q_master + offset`` (the Panda's ``panda_finger_joint2``); it cannot be
-    given a value of its own. Masses, centres of mass and inertias are merged by
-    the parallel-axis theorem; collision elements are all kept. Links above the base and the
+    ``q = multiplier q_master + offset`` (the Panda's ``panda_finger_joint2``); a value given
+    for it must be that one (to 1e-12 relative), any other is refused naming both. Masses,
+    centres of mass and inertias are merged by the parallel-axis theorem; collision elements are all kept. Links above the base and the
     group of the base itself are fixed to the world; they carry no dynamics, and their
     collision geometry is reported in ``base_bodies`` (not part of the native model; problem
     files check it against the obstacles once, see ``growpath.problem``).
@@ -100,6 +100,8 @@ _KNOWN_JOINTS = SUPPORTED_JOINTS + ("floating", "planar")
 PLANE_MARGIN = 1e-9
 #: Vertex budget of a collision polytope: mesh hulls up to this size are used as they are.
 DEFAULT_MAX_VERTICES = 256
+#: Relative tolerance of a locked mimic joint's given value against the one its master implies.
+MIMIC_VALUE_TOLERANCE = 1e-12
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 
 
@@ -721,9 +723,6 @@ class _Loader:
             return 0.0
         if j.mimic is not None:
             master = j.mimic.joint
-            if name in self.locked_request:
-                raise LockedJointError(self.file, name, f"is a mimic joint: it follows {master!r} "
-                                       f"(q = multiplier q_{master} + offset); lock {master!r} instead")
             if master not in self.joints:
                 raise self.fail(self.where("joint", name), f"<mimic> names an unknown joint {master!r}")
             if master in on_chain:
@@ -734,6 +733,8 @@ class _Loader:
             multiplier = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
             offset = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
             q = multiplier * self.locked_value(master, on_chain, following + (name,)) + offset
+            if name in self.locked_request:
+                self.check_mimic_request(name, master, q)
             lo, hi = self.joint_limits(name)
             if not lo - 1e-12 <= q <= hi + 1e-12:
                 raise LockedJointError(self.file, master, f"puts its mimic joint {name!r} at {q!r}, outside "
@@ -748,6 +749,15 @@ class _Loader:
         if not lo <= q <= hi:
             raise LockedJointError(self.file, name, f"value {q!r} is outside the joint's limits [{lo!r}, {hi!r}]")
         return q
+
+    def check_mimic_request(self, name: str, master: str, implied: float) -> None:
+        """A locked value given for the mimic joint ``name`` must be the one its master implies
+        (``multiplier q_master + offset``, to :data:`MIMIC_VALUE_TOLERANCE` relative)."""
+        given = self.locked_request[name]
+        if not abs(given - implied) <= MIMIC_VALUE_TOLERANCE * max(abs(given), abs(implied)):
+            raise LockedJointError(self.file, name, f"is a mimic joint of {master!r}: its value {given!r} is not "
+                                   f"the {implied!r} that {master!r} implies (q = multiplier q_{master} + offset); "
+                                   f"lock {master!r} instead, or give {implied!r}")
 
     def check_locked_request(self, on_chain: set, group_of: dict) -> None:
         """Every requested name is a joint off the chain below the base that takes a value."""
