@@ -324,3 +324,91 @@ def test_bad_scene_mesh_threshold(tmp_path, value, fragment):
         return
     run = subprocess.run([sys.executable, "-m", "growpath.cli", "solve", str(path)], capture_output=True, text=True)
     assert run.returncode == 2 and run.stderr.count("\n") == 1 and "scene.mesh_threshold" in run.stderr, run.stderr
+
+
+# --------------------------------------------------------------------------------------------
+# Scene frames: the SRDF's virtual joint's parent frame and the URDF's root link
+
+
+def panda_copy(folder, stand=None):
+    """example-robot-data's Panda URDF in ``folder`` and the [robot] keys to read it; with
+    ``stand`` (xyz) a root link 'stand' above panda_link0, joined by a fixed joint at ``stand``."""
+    from growpath.urdf import package_data_dir
+
+    erd = package_data_dir("example-robot-data")
+    text = open(f"{erd}/robots/panda_description/urdf/panda.urdf").read()
+    if stand is not None:
+        text = text.replace("</robot>", f"""<link name="stand"/><joint name="stand_joint" type="fixed">
+            <parent link="stand"/><child link="panda_link0"/><origin xyz="{' '.join(map(str, stand))}" rpy="0 0 0"/>
+            </joint></robot>""")
+    (folder / "panda.urdf").write_text(text)
+    return PANDA.replace('urdf_package = "example-robot-data"\nurdf = "robots/panda_description/urdf/panda.urdf"',
+                         f'urdf = "panda.urdf"\npackage_dirs = ["{erd}"]')
+
+
+def srdf_with(folder, virtual_joint=""):
+    """example-robot-data's panda.srdf (which has no virtual joint) with ``virtual_joint`` added."""
+    from growpath.urdf import package_data_dir
+
+    erd = package_data_dir("example-robot-data")
+    text = open(f"{erd}/robots/panda_description/srdf/panda.srdf").read()
+    (folder / "panda.srdf").write_text(text.replace("</robot>", f"{virtual_joint}\n</robot>"))
+    return 'srdf = "panda.srdf"\n'
+
+
+MOVEIT_VIRTUAL_JOINT = '<virtual_joint name="virtual_joint" type="fixed" parent_frame="world" child_link="{child}"/>'
+
+
+def test_example_robot_data_panda_srdf_has_no_virtual_joint():
+    from growpath.urdf import package_data_dir, read_srdf_virtual_joints
+
+    erd = package_data_dir("example-robot-data")
+    assert read_srdf_virtual_joints(f"{erd}/robots/panda_description/srdf/panda.srdf") == []
+
+
+def with_robot(problem_text, robot_keys):
+    return problem_text.replace("[motion]", f"{robot_keys}[motion]", 1)
+
+
+def test_scene_in_the_virtual_joints_parent_frame(tmp_path):
+    """MoveIt's Panda configuration: a virtual joint world -> panda_link0 (fixed, no transform):
+    a scene in 'world' reads as it is, the same obstacles as in panda_link0, no base_frame."""
+    text = with_robot(panda_copy(tmp_path), srdf_with(tmp_path, MOVEIT_VIRTUAL_JOINT.format(child="panda_link0")))
+    problem = scene_problem(tmp_path, BOOKSHELF.replace("frame_id: panda_link0", "frame_id: world"))
+    problem.write_text(text + '[scene]\nmoveit = "cell.scene.yaml"\n')
+    in_world = load_problem(problem).obstacles
+    (tmp_path / "cell.scene.yaml").write_text(BOOKSHELF)
+    _same_obstacles(load_problem(problem).obstacles, in_world)
+    assert [o.name for o in in_world] == ["shelf", "shelf/1", "shelf/2", "book"]
+
+
+def test_scene_in_the_root_link_and_the_virtual_joint_above_the_base(tmp_path):
+    """A root link 'stand' 0.5 m below panda_link0 (the base): a scene in 'stand' and one in the
+    parent frame 'world' of a virtual joint to 'stand' both place the shelf 0.5 m lower in the
+    base frame; without the virtual joint 'world' is refused."""
+    text = panda_copy(tmp_path, stand=(0.1, -0.2, 0.5))
+    lifted = BOOKSHELF.replace("[0.7, 0.0, 0.3]", "[0.8, -0.2, 0.8]").replace("[0.7, 0.0, 0.6]", "[0.8, -0.2, 1.1]")
+    lifted = lifted.replace("[0.7, 0.41, 0.3]", "[0.8, 0.21, 0.8]").replace("[0.7, -0.2, 0.31]", "[0.8, -0.4, 0.81]")
+    problem = scene_problem(tmp_path, BOOKSHELF)
+    expected = load_problem(problem).obstacles  # BOOKSHELF in panda_link0, the base frame
+    for frame, srdf in (("stand", ""), ("world", srdf_with(tmp_path, MOVEIT_VIRTUAL_JOINT.format(child="stand")))):
+        (tmp_path / "cell.scene.yaml").write_text(lifted.replace("frame_id: panda_link0", f"frame_id: {frame}"))
+        problem.write_text(with_robot(text, srdf) + '[scene]\nmoveit = "cell.scene.yaml"\n')
+        _same_obstacles(load_problem(problem).obstacles, expected)
+    problem.write_text(with_robot(text, srdf_with(tmp_path)) + '[scene]\nmoveit = "cell.scene.yaml"\n')
+    with pytest.raises(ProblemError, match="unknown frame 'world'"):
+        load_problem(problem)
+
+
+def test_other_scene_frames_are_refused_naming_the_frame_and_those_accepted(tmp_path):
+    text = with_robot(panda_copy(tmp_path), srdf_with(tmp_path, MOVEIT_VIRTUAL_JOINT.format(child="panda_link0")))
+    problem = scene_problem(tmp_path, BOOKSHELF.replace("frame_id: panda_link0", "frame_id: table_top"))
+    problem.write_text(text + '[scene]\nmoveit = "cell.scene.yaml"\n')
+    with pytest.raises(ProblemError) as caught:
+        load_problem(problem)
+    message = str(caught.value)
+    assert caught.value.value == "table_top" and message.endswith("(got 'table_top')"), message
+    assert "unknown frame 'table_top' (frames accepted: 'panda_link0', 'world'," in message, message
+    run = subprocess.run([sys.executable, "-m", "growpath.cli", "solve", str(problem)], capture_output=True, text=True)
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and "(got 'table_top')" in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr

@@ -209,6 +209,8 @@ class UrdfRobot:
     base_bodies_info: tuple[BodyInfo, ...] = field(default=(), repr=False)  #: what each base body came from
     link_frames: tuple[tuple[str, int, np.ndarray], ...] = field(default=(), repr=False)  #: (link, group, pose in the group frame)
     dependents: tuple[DependentLink, ...] = ()  #: bodies that follow chain joints (mimic joints)
+    root_link: str = ""  #: the URDF's root link (the base itself, or a link above it)
+    root_pose: np.ndarray | None = field(default=None, repr=False)  #: its 4x4 pose in the base frame; None across a moving joint
 
     @property
     def dof(self) -> int:
@@ -331,6 +333,35 @@ def read_srdf_disabled(file: str | os.PathLike[str]) -> set[frozenset[str]]:
             raise UrdfError(path, f"disable_collisions[{i}]", "needs the attributes link1 and link2")
         pairs.add(frozenset((a, b)))
     return pairs
+
+
+@dataclass(frozen=True)
+class VirtualJoint:
+    """An SRDF ``<virtual_joint name= type= parent_frame= child_link=>``: how the robot's root
+    link is attached to a frame outside the robot (MoveIt's ``world``). The SRDF gives no
+    transform: a fixed virtual joint places the child link at the parent frame's origin."""
+
+    name: str
+    type: str
+    parent_frame: str
+    child_link: str
+
+
+def read_srdf_virtual_joints(file: str | os.PathLike[str]) -> list[VirtualJoint]:
+    """The virtual joints of an SRDF file, in file order (errors are :class:`UrdfError`)."""
+    path = os.path.abspath(os.fspath(file))
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise UrdfError(path, "<file>", f"cannot read SRDF file: {exc.strerror or exc}") from None
+    joints = []
+    for i, element in enumerate(_parse_xml(raw, path).iter("virtual_joint")):
+        values = [element.get(key) for key in ("name", "type", "parent_frame", "child_link")]
+        if not all(values):
+            raise UrdfError(path, f"virtual_joint[{i}]", "needs the attributes name, type, parent_frame and child_link")
+        joints.append(VirtualJoint(*values))
+    return joints
 
 
 def package_data_dir(distribution: str) -> str:
@@ -649,8 +680,23 @@ class _Loader:
             max_vertices=self.max_vertices, base_bodies_info=base_info,
             link_frames=tuple((link, g, frozen(pose)) for link, (g, pose) in
                               sorted(group_of.items(), key=lambda item: self.lines["link", item[0]])),
-            dependents=tuple(dependents),
+            dependents=tuple(dependents), root_link=self.root, root_pose=self.root_pose(base),
         )
+
+    def root_pose(self, base: str) -> np.ndarray | None:
+        """The root link's pose in the frame of ``base``: the inverse of the fixed joints' origins
+        from the root down to the base (None if a joint between them moves)."""
+        pose, link = np.eye(4), base
+        while link != self.root:
+            joint = self.parent_joint[link]
+            if self.joints[joint].type != "fixed":
+                return None
+            pose = self.origin(joint) @ pose
+            link = self.joints[joint].parent
+        inverse = np.eye(4)
+        inverse[:3, :3], inverse[:3, 3] = pose[:3, :3].T, -pose[:3, :3].T @ pose[:3, 3]
+        inverse.setflags(write=False)
+        return inverse
 
     # ---- mimic joints of chain joints ------------------------------------------------------
 

@@ -323,7 +323,7 @@ class _Parser(FieldReader):
         if "scene" in top:
             from growpath.problem.moveit import scene_tables
 
-            scene = scene_tables(self, top["scene"], arm)
+            scene = scene_tables(self, top["scene"], arm, urdf.srdf if urdf is not None else None)
         obstacles = read_obstacles(self, top.get("obstacles", []), scene)
         if arm is not None:
             check_base_link_clear(self, arm, obstacles)

@@ -26,9 +26,13 @@ cylinder a ``cylinder`` (exact); a cone its circumscribing pyramid over a regula
 obstacles are named by the object's id; an object with several shapes (or a mesh of several
 pieces) gives ``id``, ``id/1``, ``id/2``, ... in the order primitives then meshes.
 
-The frame_id must be the robot's base link, a link fixed to it (its pose applies), empty (the
-base frame), ``base_frame``, or for a built-in robot (which has no URDF links) ``world``, its
-base frame (what ``growpath export --scene`` writes for one). The scene's non-convex meshes are
+The frame_id must be the robot's base link, a link fixed to it (its pose applies), the URDF's
+root link (when fixed joints join it to the base), the parent frame of the SRDF's fixed virtual
+joint (MoveIt's ``world``: the SRDF gives a virtual joint no transform, so its child link, the
+root, sits at that frame's origin; with no virtual joint in the SRDF the root link is the
+scene's frame as it is), empty (the base frame), ``base_frame``, or for a built-in robot (which
+has no URDF links) ``world``, its base frame (what ``growpath export --scene`` writes for one).
+Any other frame is refused naming it and the frames accepted. The scene's non-convex meshes are
 split by CoACD with ``mesh_threshold`` (default 0.05, in (0, 1]; see growpath.problem.mesh). Planes, octomaps, attached objects and operations other than
 ADD are refused: every refusal is one line naming the scene file and the field.
 
@@ -46,7 +50,7 @@ import os
 
 import numpy as np
 
-__all__ = ["SceneError", "CONE_SIDES", "read_scene", "scene_obstacles", "scene_tables", "scene_yaml"]
+__all__ = ["SceneError", "CONE_SIDES", "read_scene", "scene_frames", "scene_obstacles", "scene_tables", "scene_yaml"]
 
 #: Sides of the regular polygon whose pyramid circumscribes a cone.
 CONE_SIDES = 32
@@ -55,10 +59,12 @@ _DIMENSIONS = {"box": 3, "sphere": 1, "cylinder": 2, "cone": 2}
 
 
 class SceneError(ValueError):
-    """A scene that cannot be used: ``"{file}: {field}: {what}"``, one line."""
+    """A scene that cannot be used: ``"{file}: {field}: {what}"``, one line; ``value`` is the
+    offending value where there is one (a frame_id), else None."""
 
-    def __init__(self, file: str, field: str, what: str):
+    def __init__(self, file: str, field: str, what: str, value=None):
         self.file, self.field, self.what = str(file), field, " ".join(str(what).split())
+        self.value = value
         super().__init__(f"{self.file}: {self.field}: {self.what}")
 
 
@@ -86,8 +92,8 @@ class _Reader:
     def __init__(self, file: str, frames: dict, mesh_folder: str, mesh_threshold: float):
         self.file, self.frames, self.mesh_folder, self.mesh_threshold = file, frames, mesh_folder, mesh_threshold
 
-    def fail(self, field, what):
-        return SceneError(self.file, field, what)
+    def fail(self, field, what, value=None):
+        return SceneError(self.file, field, what, value)
 
     def mapping(self, value, field):
         if not isinstance(value, dict):
@@ -171,8 +177,9 @@ class _Reader:
         header = self.mapping(t.get("header", {}) or {}, f"{field}.header")
         frame = header.get("frame_id", "")
         if not isinstance(frame, str) or frame.lstrip("/") not in self.frames:
-            raise self.fail(f"{field}.header.frame_id", f"unknown frame {frame!r}: the scene's frames must be the "
-                            f"robot's base frame ({', '.join(repr(f) for f in sorted(self.frames) if f)})")
+            accepted = ", ".join(repr(f) for f in sorted(self.frames) if f)
+            raise self.fail(f"{field}.header.frame_id", f"unknown frame {frame!r} (frames accepted: {accepted}, or "
+                            f"empty for the base frame; another one can be named by [scene] base_frame)", frame)
         placed = self.frames[frame.lstrip("/")] @ (self.pose(t["pose"], f"{field}.pose") if "pose" in t else np.eye(4))
         shapes = []
         for key, poses_key, build in (("primitives", "primitive_poses", self.primitive), ("meshes", "mesh_poses", self.mesh)):
@@ -267,9 +274,32 @@ def scene_obstacles(path: str, frames: dict, mesh_threshold: float | None = None
     return _Reader(path, frames, os.path.dirname(path), threshold).objects(read_scene(path))
 
 
-def scene_tables(fields, value, arm) -> list[tuple[str, dict]]:
+def scene_frames(arm, srdf: str | None = None) -> dict[str, np.ndarray]:
+    """Every frame_id a scene may use, mapped to its 4x4 pose in the robot's base frame: empty
+    (the base frame); for a built-in robot ``world``; for a URDF robot the links fixed to its
+    base, the URDF's root link (when fixed joints join it to the base), and the parent frame of
+    each fixed virtual joint of the ``srdf`` whose child link is one of those: the SRDF gives no
+    transform, so the child link sits at that frame's origin. (A floating or planar virtual
+    joint's placement is the robot's state, not in the SRDF: its parent frame is not accepted.)"""
+    from growpath.urdf import read_srdf_virtual_joints
+
+    frames = {"": np.eye(4)}
+    if arm is None:
+        frames[BUILTIN_BASE_FRAME] = np.eye(4)
+        return frames
+    frames.update({link: np.asarray(pose) for link, group, pose in arm.link_frames if group == -1})
+    if arm.root_pose is not None:
+        frames[arm.root_link] = np.asarray(arm.root_pose)
+    for joint in read_srdf_virtual_joints(srdf) if srdf else ():
+        if joint.type == "fixed" and joint.child_link in frames:
+            frames.setdefault(joint.parent_frame, frames[joint.child_link])
+    return frames
+
+
+def scene_tables(fields, value, arm, srdf: str | None = None) -> list[tuple[str, dict]]:
     """``[scene]`` of a problem file: ``(field, obstacle table)`` of each object of its scene file
-    (``fields`` is the problem's FieldReader, ``arm`` the UrdfRobot or None)."""
+    (``fields`` is the problem's FieldReader, ``arm`` the UrdfRobot or None, ``srdf`` its SRDF's
+    path or None: see :func:`scene_frames`)."""
     from growpath.problem.mesh import DEFAULT_THRESHOLD, MeshError, resolve_inside
     from growpath.problem.obstacles import problem_folder
 
@@ -278,11 +308,12 @@ def scene_tables(fields, value, arm) -> list[tuple[str, dict]]:
     threshold = fields.positive(t.get("mesh_threshold", DEFAULT_THRESHOLD), "scene.mesh_threshold")
     if not threshold <= 1.0:
         raise fields.fail("scene.mesh_threshold", "must be in (0, 1] (CoACD's concavity threshold)", threshold)
-    frames = {"": np.eye(4)}
-    if arm is not None:
-        frames.update({link: np.asarray(pose) for link, group, pose in arm.link_frames if group == -1})
-    else:
-        frames[BUILTIN_BASE_FRAME] = np.eye(4)
+    from growpath.urdf import UrdfError
+
+    try:
+        frames = scene_frames(arm, srdf)
+    except UrdfError as exc:
+        raise fields.fail("robot.srdf", str(exc), srdf) from None
     if "base_frame" in t:
         frames[fields.string(t["base_frame"], "scene.base_frame")] = np.eye(4)
     try:
@@ -291,7 +322,7 @@ def scene_tables(fields, value, arm) -> list[tuple[str, dict]]:
     except MeshError as exc:
         raise fields.fail("scene.moveit", str(exc).replace("mesh file", "scene file"), relative) from None
     except SceneError as exc:
-        raise fields.fail("scene.moveit", str(exc), relative) from None
+        raise fields.fail("scene.moveit", str(exc), relative if exc.value is None else exc.value) from None
     return [(f"scene.moveit object {entry['name']!r}", entry) for entry in tables]
 
 
