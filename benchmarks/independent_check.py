@@ -252,15 +252,16 @@ def _ball_centres(robot: Robot, rotations, positions) -> np.ndarray:
 
 
 def clearances(robot: Robot, obstacles: list[Obstacle], rotations, positions, times, obstacle_required: float,
-               self_required: float, band: float = BAND) -> tuple[Worst, Worst]:
+               self_required: float, band: float = BAND, fixed: bool = True) -> tuple[Worst, Worst]:
     """The worst obstacle and self distances over the instants ``times`` (placements (s, m, 3, 3)
-    and (s, m, 3)), exact wherever a distance may be below what is required plus ``band``."""
+    and (s, m, 3)), exact wherever a distance may be below what is required plus ``band``; the
+    elements fixed to the world (the base link's) vs the obstacles only with ``fixed``."""
     centres = _ball_centres(robot, rotations, positions)  # (s, m, 3)
     worst_obstacle, worst_self = Worst(), Worst()
     for obstacle in obstacles:
         bound = obstacle.lower_bounds(centres) - robot.ball_radii  # (s, m)
         for s, i in zip(*map(np.ndarray.tolist, np.nonzero(bound < obstacle_required + band))):
-            if robot.static[i] and s > 0:
+            if robot.static[i] and (s > 0 or not fixed):
                 continue  # a fixed element is where it was at the first instant
             d = _exact(robot, i, rotations[s, i], positions[s, i], obstacle.geometry, obstacle.geometry,
                        obstacle.rotation, obstacle.position, obstacle_required)
@@ -304,7 +305,8 @@ def state_clearances(robot: Robot, obstacles: list[Obstacle], chain_q, obstacle_
 class PathCheck:
     """What the check found on one path: the worst values and every failure, one line each."""
 
-    obstacle: Worst
+    obstacle: Worst  #: the moving links vs the obstacles
+    base: Worst  #: the links fixed to the world (the base link's) vs the obstacles
     self_pairs: Worst
     position: float  #: the largest excess over a position limit (rad or m; <= 0 holds)
     velocity: float  #: the largest |qd| / limit
@@ -331,10 +333,13 @@ def check_path(robot: Robot, obstacles: list[Obstacle], coefficients, time: floa
     placements = [robot.placements(row) for row in q]
     rotations = np.array([r for r, _ in placements])
     positions = np.array([p for _, p in placements])
-    obstacle, self_pairs = clearances(robot, obstacles, rotations, positions, t, margin - CLEARANCE_TOLERANCE, 0.0)
+    obstacle, self_pairs = clearances(robot, obstacles, rotations, positions, t, margin - CLEARANCE_TOLERANCE, 0.0,
+                                      fixed=False)
+    base = base_clearance(robot, obstacles)
     failures = []
-    if obstacle.value < margin - CLEARANCE_TOLERANCE:
-        failures.append(f"obstacle clearance {obstacle} below the certified {margin * 1000:.2f} mm")
+    for worst in (obstacle, base):
+        if worst.value < margin - CLEARANCE_TOLERANCE:
+            failures.append(f"obstacle clearance {worst} below the certified {margin * 1000:.2f} mm")
     if self_pairs.value <= 0.0:
         failures.append(f"self-collision {self_pairs}")
     scale = LIMIT_TOLERANCE * np.maximum(1.0, np.maximum(np.abs(robot.lower), np.abs(robot.upper)))
@@ -356,7 +361,7 @@ def check_path(robot: Robot, obstacles: list[Obstacle], coefficients, time: floa
     for end, error in (("start", start_error), ("goal", goal_error)):
         if error > BOUNDARY_TOLERANCE:
             failures.append(f"the path's {end} is {error:.3g} from the problem's")
-    return PathCheck(obstacle, self_pairs, position, velocity, torque, start_error, goal_error, len(t), failures)
+    return PathCheck(obstacle, base, self_pairs, position, velocity, torque, start_error, goal_error, len(t), failures)
 
 
 def _ratio_check(values, limits, t, names, what: str, failures: list[str]) -> float:

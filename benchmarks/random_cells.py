@@ -14,7 +14,10 @@ at least :data:`START_CLEARANCE` from every obstacle and no link pair the SRDF l
 both measured by the independent checker (benchmarks/independent_check.py), not by growpath.
 Each cell is a problem file of the repository's format (benchmarks/cells/*.toml: hard position,
 velocity and torque limits, a 1 cm clearance margin, the automatic search), its time long
-enough for the largest joint move at half the joint's velocity limit (at least 2 s).
+enough for the largest joint move at half the joint's velocity limit (at least 2 s), its
+collision bodies growpath's default, the meshes' exact hulls (``--max-vertices 24``, as in
+benchmarks/cells, gives polytopes up to 56 mm larger than the Panda's meshes and 41 mm than the
+UR5's: start and goal 15 mm clear on the meshes are then often not clear for growpath).
 
 Runner: the cells of each seed are written to ``DIR/seed-S/cells/``, listed in a batch manifest
 ``DIR/seed-S/manifest.toml`` (growpath.batch), solved by ``growpath batch`` in a child process,
@@ -160,13 +163,15 @@ class Cell:
     start: list[float]
     goal: list[float]
     time: float
+    max_vertices: int | None = None  #: [robot] max_vertices, or None for growpath's default (exact hulls)
 
     def toml(self) -> str:
         spec = ROBOTS[self.robot]
         n = len(self.start)
         lines = [f"# Random cell {self.id}: {self.robot}, {self.kind} (benchmarks/random_cells.py).", "",
                  "[robot]", 'urdf_package = "example-robot-data"', f'urdf = "{spec.urdf}"', f'srdf = "{spec.srdf}"',
-                 f'base = "{spec.base}"', f'tip = "{spec.tip}"', "max_vertices = 24", "",
+                 f'base = "{spec.base}"', f'tip = "{spec.tip}"'] + (
+                    [f"max_vertices = {self.max_vertices}"] if self.max_vertices else []) + ["",
                  "[motion]", f"time = {self.time!r}", "[motion.start]", f"position = {_numbers(self.start)}",
                  "[motion.goal]", f"position = {_numbers(self.goal)}", "",
                  "[path]", "knot_intervals = 6", "samples = 36", "",
@@ -244,13 +249,15 @@ def robot_names(choice: str) -> list[str]:
     return ["panda", "ur5"] if choice == "both" else [choice]
 
 
-def generate(seed: int, count: int, robots: list[str], folder: Path, models: dict) -> list[tuple[Cell, Path]]:
+def generate(seed: int, count: int, robots: list[str], folder: Path, models: dict,
+             max_vertices: int | None = None) -> list[tuple[Cell, Path]]:
     """The ``count`` cells of ``seed`` (robots in turn), written as problem files into ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)
     out = []
     for i in range(count):
         name = robots[i % len(robots)]
         cell = draw_cell(seed, i, name, models[name])
+        cell.max_vertices = max_vertices
         path = folder / f"{cell.id}.toml"
         path.write_text(cell.toml())
         out.append((cell, path))
@@ -307,16 +314,17 @@ def judge(cell: Cell, problem: Path, task: Path, robot: check.Robot, batch_stop:
         return Outcome(cell.id, "not converged", error)
     results = json.loads((task / "results.json").read_text())
     found = check.check_results(str(problem), results, robot)
-    summary = (f"obstacles {found.obstacle}, self {found.self_pairs}, velocity {found.velocity:.3f}, "
+    summary = (f"obstacles {found.obstacle}, base {found.base}, self {found.self_pairs}, velocity {found.velocity:.3f}, "
                f"torque {found.torque:.3f} of the limits")
     if found.holds:
         return Outcome(cell.id, "holding", summary)
     return Outcome(cell.id, "failing", "; ".join(found.failures))
 
 
-def run_seed(seed: int, count: int, robots: list[str], out: Path, workers: int | None, models: dict) -> SeedRow:
+def run_seed(seed: int, count: int, robots: list[str], out: Path, workers: int | None, models: dict,
+             max_vertices: int | None = None) -> SeedRow:
     folder = out / f"seed-{seed}"
-    cells = generate(seed, count, robots, folder / "cells", models)
+    cells = generate(seed, count, robots, folder / "cells", models, max_vertices)
     manifest = folder / "manifest.toml"
     write_manifest(cells, manifest)
     code, last = run_batch(manifest, folder / "batch", workers)
@@ -367,13 +375,16 @@ def main(argv=None) -> int:
     parser.add_argument("--robot", choices=("panda", "ur5", "both"), default="panda")
     parser.add_argument("--out", default="out/random_cells", help="output folder (default out/random_cells)")
     parser.add_argument("--workers", type=int, help="workers of growpath batch (default: all cores)")
+    parser.add_argument("--max-vertices", type=int, help="[robot] max_vertices of every cell (default: growpath's, "
+                        "the exact hulls; benchmarks/cells use 24, whose polytopes stick out up to 56 mm on the Panda)")
     parser.add_argument("--verbose", "-v", action="store_true", help="a line per cell, holding ones included")
     args = parser.parse_args(argv)
     if args.cells < 1:
         parser.error("--cells must be at least 1")
     robots = robot_names(args.robot)
     models = {name: checker_robot(name) for name in robots}
-    rows = [run_seed(seed, args.cells, robots, Path(args.out), args.workers, models) for seed in args.seed]
+    rows = [run_seed(seed, args.cells, robots, Path(args.out), args.workers, models, args.max_vertices)
+            for seed in args.seed]
     print_table(rows, args.verbose)
     print(summary_line(rows))
     return 0 if all_good(rows) else 1

@@ -56,10 +56,16 @@ def test_the_clearance_margin_is_measured_on_the_real_meshes(panda):
     """panda_link0's mesh reaches 0.03 mm below its frame: a table top 9.5 mm below the base is
     9.47 mm from it (fails the 10 mm margin), one 12.5 mm below is 12.47 mm from it (holds)."""
     near = check.check_path(panda, table(-0.0095), held(CLEAR), 1.0, CLEAR, CLEAR, 0.01, rate=100)
-    assert not near.holds and near.obstacle.what == "panda_link0/table", near.failures
-    assert near.obstacle.value == pytest.approx(0.00947, abs=5e-5)
+    assert not near.holds and near.base.what == "panda_link0/table", near.failures
+    assert near.base.value == pytest.approx(0.00947, abs=5e-5)
     far = check.check_path(panda, table(-0.0125), held(CLEAR), 1.0, CLEAR, CLEAR, 0.01, rate=100)
-    assert far.holds and far.obstacle.value == pytest.approx(0.01247, abs=5e-5), far.failures
+    assert far.holds and far.base.value == pytest.approx(0.01247, abs=5e-5), far.failures
+    # a 4 cm cube around the hand's origin at the posture: the moving links' clearance fails
+    rotations, positions = panda.placements(CLEAR)
+    hand = positions[panda.link_of.index("panda_hand")]
+    cube = check.obstacles_of([{"name": "cube", "box": {"centre": hand.tolist(), "size": [0.04] * 3}}])
+    found = check.check_path(panda, cube, held(CLEAR), 1.0, CLEAR, CLEAR, 0.01, rate=100)
+    assert found.obstacle.value <= 0.0 and found.obstacle.what.endswith("/cube") and not found.holds
 
 
 def test_limits_and_ends(panda):
@@ -111,8 +117,8 @@ def test_the_runner_counts_crashes_and_refusals(tmp_path, panda):
 def test_a_small_seed_holds(tmp_path, panda):
     """Seed 2, three Panda cells (boxes, shelves, clutter) through growpath batch: no crash, no
     false refusal, every converged path holds by the independent check. (Seed 1's three cells
-    all hold even where SRDF-disabled pairs are checked; seed 2's boxes and clutter cells have
-    a goal with panda_link5 and panda_link7 in contact, a pair the SRDF disables.)"""
+    all hold even where SRDF-disabled pairs are checked; seed 2's clutter cell has a goal with
+    panda_link5 9 mm into panda_link7, a pair the SRDF disables.)"""
     row = random_cells.run_seed(2, 3, ["panda"], tmp_path, 2, {"panda": panda})
     report = "\n".join(f"{o.cell}: {o.status}: {o.detail}" for o in row.outcomes)
     assert row.count("crash") == 0, report
