@@ -360,7 +360,8 @@ MOVEIT_VIRTUAL_JOINT = '<virtual_joint name="virtual_joint" type="fixed" parent_
 
 
 def test_example_robot_data_panda_srdf_has_no_virtual_joint():
-    from growpath.urdf import package_data_dir, read_srdf_virtual_joints
+    from growpath.problem.moveit import read_srdf_virtual_joints
+    from growpath.urdf import package_data_dir
 
     erd = package_data_dir("example-robot-data")
     assert read_srdf_virtual_joints(f"{erd}/robots/panda_description/srdf/panda.srdf") == []
@@ -412,3 +413,30 @@ def test_other_scene_frames_are_refused_naming_the_frame_and_those_accepted(tmp_
     run = subprocess.run([sys.executable, "-m", "growpath.cli", "solve", str(problem)], capture_output=True, text=True)
     assert run.returncode == 2 and run.stderr.count("\n") == 1 and "(got 'table_top')" in run.stderr, run.stderr
     assert "Traceback" not in run.stderr
+
+
+def test_ur5_scene_in_its_urdf_root_world(tmp_path):
+    """example-robot-data's UR5 URDF has the root link 'world' above base_link (a fixed joint
+    at the identity) and an SRDF without a virtual joint: a scene in 'world' reads as it is."""
+    import os
+
+    cell = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "benchmarks", "cells", "ur5_wall.toml")
+    text = open(cell).read()
+    head = text[:text.index("[[obstacles]]")]
+    wall = BOOKSHELF.replace("frame_id: panda_link0", "frame_id: world")
+    (tmp_path / "cell.scene.yaml").write_text(wall)
+    (tmp_path / "problem.toml").write_text(head + '[scene]\nmoveit = "cell.scene.yaml"\n')
+    in_world = load_problem(tmp_path / "problem.toml").obstacles
+    (tmp_path / "cell.scene.yaml").write_text(BOOKSHELF.replace("frame_id: panda_link0", "frame_id: base_link"))
+    _same_obstacles(load_problem(tmp_path / "problem.toml").obstacles, in_world)
+
+
+def test_a_floating_virtual_joint_does_not_place_the_robot(tmp_path):
+    """A floating virtual joint's placement is the robot's state, which the SRDF does not give:
+    its parent frame is refused like any other."""
+    floating = MOVEIT_VIRTUAL_JOINT.format(child="panda_link0").replace('type="fixed"', 'type="floating"')
+    text = with_robot(panda_copy(tmp_path), srdf_with(tmp_path, floating))
+    problem = scene_problem(tmp_path, BOOKSHELF.replace("frame_id: panda_link0", "frame_id: world"))
+    problem.write_text(text + '[scene]\nmoveit = "cell.scene.yaml"\n')
+    with pytest.raises(ProblemError, match=r"unknown frame 'world' \(frames accepted: 'panda_link0', or empty"):
+        load_problem(problem)

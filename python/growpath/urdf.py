@@ -335,35 +335,6 @@ def read_srdf_disabled(file: str | os.PathLike[str]) -> set[frozenset[str]]:
     return pairs
 
 
-@dataclass(frozen=True)
-class VirtualJoint:
-    """An SRDF ``<virtual_joint name= type= parent_frame= child_link=>``: how the robot's root
-    link is attached to a frame outside the robot (MoveIt's ``world``). The SRDF gives no
-    transform: a fixed virtual joint places the child link at the parent frame's origin."""
-
-    name: str
-    type: str
-    parent_frame: str
-    child_link: str
-
-
-def read_srdf_virtual_joints(file: str | os.PathLike[str]) -> list[VirtualJoint]:
-    """The virtual joints of an SRDF file, in file order (errors are :class:`UrdfError`)."""
-    path = os.path.abspath(os.fspath(file))
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except OSError as exc:
-        raise UrdfError(path, "<file>", f"cannot read SRDF file: {exc.strerror or exc}") from None
-    joints = []
-    for i, element in enumerate(_parse_xml(raw, path).iter("virtual_joint")):
-        values = [element.get(key) for key in ("name", "type", "parent_frame", "child_link")]
-        if not all(values):
-            raise UrdfError(path, f"virtual_joint[{i}]", "needs the attributes name, type, parent_frame and child_link")
-        joints.append(VirtualJoint(*values))
-    return joints
-
-
 def package_data_dir(distribution: str) -> str:
     """The data folder ``.../share/<distribution>`` that an installed Python distribution ships
     (``example-robot-data`` puts its robots there); ValueError if it is not installed or has none."""

@@ -47,10 +47,12 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SceneError", "CONE_SIDES", "read_scene", "scene_frames", "scene_obstacles", "scene_tables", "scene_yaml"]
+__all__ = ["SceneError", "CONE_SIDES", "VirtualJoint", "read_scene", "read_srdf_virtual_joints", "scene_frames",
+           "scene_obstacles", "scene_tables", "scene_yaml"]
 
 #: Sides of the regular polygon whose pyramid circumscribes a cone.
 CONE_SIDES = 32
@@ -274,6 +276,37 @@ def scene_obstacles(path: str, frames: dict, mesh_threshold: float | None = None
     return _Reader(path, frames, os.path.dirname(path), threshold).objects(read_scene(path))
 
 
+@dataclass(frozen=True)
+class VirtualJoint:
+    """An SRDF ``<virtual_joint name= type= parent_frame= child_link=>``: how the robot's root
+    link is attached to a frame outside the robot (MoveIt's ``world``). The SRDF gives no
+    transform: a fixed virtual joint places the child link at the parent frame's origin."""
+
+    name: str
+    type: str
+    parent_frame: str
+    child_link: str
+
+
+def read_srdf_virtual_joints(file) -> list[VirtualJoint]:
+    """The virtual joints of an SRDF file, in file order (errors are :class:`UrdfError`)."""
+    from growpath.urdf import UrdfError, _parse_xml
+
+    path = os.path.abspath(os.fspath(file))
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise UrdfError(path, "<file>", f"cannot read SRDF file: {exc.strerror or exc}") from None
+    joints = []
+    for i, element in enumerate(_parse_xml(raw, path).iter("virtual_joint")):
+        values = [element.get(key) for key in ("name", "type", "parent_frame", "child_link")]
+        if not all(values):
+            raise UrdfError(path, f"virtual_joint[{i}]", "needs the attributes name, type, parent_frame and child_link")
+        joints.append(VirtualJoint(*values))
+    return joints
+
+
 def scene_frames(arm, srdf: str | None = None) -> dict[str, np.ndarray]:
     """Every frame_id a scene may use, mapped to its 4x4 pose in the robot's base frame: empty
     (the base frame); for a built-in robot ``world``; for a URDF robot the links fixed to its
@@ -281,8 +314,6 @@ def scene_frames(arm, srdf: str | None = None) -> dict[str, np.ndarray]:
     each fixed virtual joint of the ``srdf`` whose child link is one of those: the SRDF gives no
     transform, so the child link sits at that frame's origin. (A floating or planar virtual
     joint's placement is the robot's state, not in the SRDF: its parent frame is not accepted.)"""
-    from growpath.urdf import read_srdf_virtual_joints
-
     frames = {"": np.eye(4)}
     if arm is None:
         frames[BUILTIN_BASE_FRAME] = np.eye(4)
