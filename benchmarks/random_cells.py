@@ -314,8 +314,9 @@ def judge(cell: Cell, problem: Path, task: Path, robot: check.Robot, batch_stop:
         return Outcome(cell.id, "not converged", error)
     results = json.loads((task / "results.json").read_text())
     found = check.check_results(str(problem), results, robot)
-    summary = (f"obstacles {found.obstacle}, base {found.base}, self {found.self_pairs}, velocity {found.velocity:.3f}, "
-               f"torque {found.torque:.3f} of the limits")
+    summary = (f"obstacles {found.obstacle}, base {found.base}, self {found.self_pairs}, position limits "
+               f"{-found.position * 1000:.1f} mrad clear, velocity {found.velocity:.3f} and torque {found.torque:.3f} "
+               f"of the limits")
     if found.holds:
         return Outcome(cell.id, "holding", summary)
     return Outcome(cell.id, "failing", "; ".join(found.failures))
