@@ -331,7 +331,7 @@ class _Parser(FieldReader):
         if "scene" in top:
             from growpath.problem.moveit import scene_tables
 
-            scene = scene_tables(self, top["scene"], arm)
+            scene = scene_tables(self, top["scene"], arm, urdf.srdf if urdf is not None else None)
         obstacles = read_obstacles(self, top.get("obstacles", []), scene)
         allowed = read_allowed_collisions(self, top["allowed_collisions"]) if "allowed_collisions" in top else ()
         if arm is not None:
