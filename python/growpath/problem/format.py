@@ -47,6 +47,16 @@ _OPTIMIZER_DEFAULTS: dict[str, Any] = {
 
 _PAPER_EXAMPLE = "park1997.toml"
 
+# The keys each table of a problem file accepts (docs/problem-file.md lists each of them;
+# tests/test_docs.py compares the page with these).
+TOP_LEVEL_KEYS = ("robot", "motion", "path", "limits", "obstacles", "scene", "search", "optimizer", "constraints", "reference")
+MOTION_KEYS = ("time", "start", "goal")
+BOUNDARY_STATE_KEYS = ("position", "pose", "velocity", "acceleration")
+PATH_KEYS = ("knot_intervals", "samples")
+LIMITS_KEYS = ("torque", "velocity", "jerk")
+OPTIMIZER_KEYS = tuple(_OPTIMIZER_DEFAULTS)
+REFERENCE_KEYS = ("combination", "label", "J_d", "J_o", "bfgs_runs", "line_searches")
+
 
 # --------------------------------------------------------------------------------------------
 # Dataclasses
@@ -107,6 +117,7 @@ class Constraints:
 
 
 _CONSTRAINT_DEFAULTS = dataclasses.asdict(Constraints())
+CONSTRAINTS_KEYS = tuple(_CONSTRAINT_DEFAULTS)
 
 
 @dataclass(frozen=True)
@@ -121,7 +132,7 @@ class Reference:
     line_searches: tuple[int, ...] | None
 
 
-_SEARCH_KEYS = ("combinations", "labels", "automatic", "max_candidates", "time_budget")
+SEARCH_KEYS = ("combinations", "labels", "automatic", "max_candidates", "time_budget")
 
 #: Defaults of the automatic search's budgets (growpath::search::automatic).
 AUTOMATIC_MAX_CANDIDATES = 64
@@ -308,7 +319,7 @@ class _Parser(FieldReader):
         top = self.table(
             data,
             "",
-            ("robot", "motion", "path", "limits", "obstacles", "scene", "search", "optimizer", "constraints", "reference"),
+            TOP_LEVEL_KEYS,
             ("robot", "motion", "path", "limits"),
         )
         robot, dof, bounds, urdf, arm = read_robot(self, top["robot"])
@@ -353,7 +364,7 @@ class _Parser(FieldReader):
         )
 
     def constraints(self, value: Any) -> Constraints:
-        t = self.table(value, "constraints", tuple(_CONSTRAINT_DEFAULTS))
+        t = self.table(value, "constraints", CONSTRAINTS_KEYS)
         get = lambda key: t.get(key, _CONSTRAINT_DEFAULTS[key])  # noqa: E731
         return Constraints(
             joint_limits=self.boolean(get("joint_limits"), "constraints.joint_limits"),
@@ -366,7 +377,7 @@ class _Parser(FieldReader):
         )
 
     def motion(self, value: Any, robot: str, dof: int, bounds=None, arm=None):
-        t = self.table(value, "motion", ("time", "start", "goal"), ("time", "start", "goal"))
+        t = self.table(value, "motion", MOTION_KEYS, MOTION_KEYS)
         time = self.positive(t["time"], "motion.time")
         start = self.state(t["start"], "motion.start", robot, dof, bounds, arm)
         goal = self.state(t["goal"], "motion.goal", robot, dof, bounds, arm, start.position)
@@ -375,7 +386,7 @@ class _Parser(FieldReader):
     def state(self, value: Any, field: str, robot: str, dof: int, bounds=None, arm=None, near=None) -> BoundaryState:
         """A boundary state; its position is a joint vector, or a frame's ``pose`` solved by IK
         (growpath.problem.pose_goal) from ``near`` (default the middle of the joint limits)."""
-        t = self.table(value, field, ("position", "pose", "velocity", "acceleration"))
+        t = self.table(value, field, BOUNDARY_STATE_KEYS)
         joints = f"one per joint of {robot}"
         if "position" not in t and "pose" not in t:
             raise self.fail(f"{field}.position", f"required key 'position' is missing in [{field}] "
@@ -406,7 +417,7 @@ class _Parser(FieldReader):
         return BoundaryState(position, velocity, acceleration, pose)
 
     def path(self, value: Any) -> tuple[int, int]:
-        t = self.table(value, "path", ("knot_intervals", "samples"), ("knot_intervals", "samples"))
+        t = self.table(value, "path", PATH_KEYS, PATH_KEYS)
         k = self.integer(
             t["knot_intervals"],
             "path.knot_intervals",
@@ -417,7 +428,7 @@ class _Parser(FieldReader):
         return k, l
 
     def limits(self, value: Any, robot: str, dof: int, arm=None) -> Limits:
-        keys = ("torque", "velocity", "jerk")
+        keys = LIMITS_KEYS
         t = self.table(value, "limits", keys, keys if arm is None else ("jerk",))
         joints = f"one per joint of {robot}"
         result = []
@@ -459,7 +470,7 @@ class _Parser(FieldReader):
 
     def automatic(self, value: Any, seeds_given: list[int]) -> AutomaticSearch | None:
         """The automatic search's budgets, or None when the search solves seed combinations."""
-        t = self.table(value, "search", _SEARCH_KEYS)
+        t = self.table(value, "search", SEARCH_KEYS)
         explicit = "combinations" in t or "labels" in t
         wanted = t.get("automatic", not explicit and not seeds_given)
         if not isinstance(wanted, bool):
@@ -479,7 +490,7 @@ class _Parser(FieldReader):
         return AutomaticSearch(max_candidates, time_budget)
 
     def search(self, value: Any, obstacles: tuple[Obstacle, ...]):
-        t = self.table(value, "search", _SEARCH_KEYS)
+        t = self.table(value, "search", SEARCH_KEYS)
         spec = t.get("combinations", "all")
         if isinstance(spec, str):
             if spec != "all":
@@ -535,7 +546,7 @@ class _Parser(FieldReader):
         return combinations, tuple(labels)
 
     def optimizer(self, value: Any) -> OptimizerOptions:
-        t = self.table(value, "optimizer", tuple(_OPTIMIZER_DEFAULTS))
+        t = self.table(value, "optimizer", OPTIMIZER_KEYS)
         get = lambda key: t.get(key, _OPTIMIZER_DEFAULTS[key])  # noqa: E731
         method = get("method")
         if not isinstance(method, str) or method not in METHODS:
@@ -578,12 +589,7 @@ class _Parser(FieldReader):
         seen: dict[tuple[int, ...], int] = {}
         for r, item in enumerate(items):
             field = f"reference[{r}]"
-            t = self.table(
-                item,
-                field,
-                ("combination", "label", "J_d", "J_o", "bfgs_runs", "line_searches"),
-                ("combination",),
-            )
+            t = self.table(item, field, REFERENCE_KEYS, ("combination",))
             combo = self.combination(t["combination"], f"{field}.combination", obstacles)
             if combo not in combinations:
                 raise self.fail(

@@ -41,6 +41,9 @@ __all__ = ["MeshError", "MeshPieces", "DEFAULT_THRESHOLD", "cache_dir", "load_me
 
 #: CoACD's concavity threshold by default.
 DEFAULT_THRESHOLD = 0.05
+#: The keys of a ``mesh = {...}`` obstacle and of its ``pose``.
+MESH_KEYS = ("file", "scale", "pose", "threshold")
+MESH_POSE_KEYS = ("position", "rpy", "quaternion")
 #: Surface samples for the deviation estimate.
 DEVIATION_SAMPLES = 20_000
 
@@ -259,7 +262,7 @@ def pose_matrix(parser, value, field: str) -> np.ndarray:
     (``parser`` is the problem parser: its table/vector/point/fail helpers)."""
     from growpath.urdf import _rpy
 
-    t = parser.table(value, field, ("position", "rpy", "quaternion"))
+    t = parser.table(value, field, MESH_POSE_KEYS)
     if "rpy" in t and "quaternion" in t:
         raise parser.fail(field, "give either rpy or quaternion, not both", sorted(t))
     pose = np.eye(4)
@@ -277,7 +280,7 @@ def pose_matrix(parser, value, field: str) -> np.ndarray:
 
 def mesh_obstacles(parser, value, name: str, field: str, folder: str) -> list[dict]:
     """The obstacle tables (polytopes, base frame) of a ``mesh = {...}`` entry."""
-    t = parser.table(value, f"{field}.mesh", ("file", "scale", "pose", "threshold"), ("file",))
+    t = parser.table(value, f"{field}.mesh", MESH_KEYS, ("file",))
     file = parser.string(t["file"], f"{field}.mesh.file")
     raw_scale = t.get("scale", 1.0)
     if isinstance(raw_scale, (list, tuple)):

@@ -267,13 +267,17 @@ def scene_obstacles(path: str, frames: dict, mesh_threshold: float | None = None
     return _Reader(path, frames, os.path.dirname(path), threshold).objects(read_scene(path))
 
 
+#: The keys ``[scene]`` accepts.
+SCENE_KEYS = ("moveit", "base_frame", "mesh_threshold")
+
+
 def scene_tables(fields, value, arm) -> list[tuple[str, dict]]:
     """``[scene]`` of a problem file: ``(field, obstacle table)`` of each object of its scene file
     (``fields`` is the problem's FieldReader, ``arm`` the UrdfRobot or None)."""
     from growpath.problem.mesh import DEFAULT_THRESHOLD, MeshError, resolve_inside
     from growpath.problem.obstacles import problem_folder
 
-    t = fields.table(value, "scene", ("moveit", "base_frame", "mesh_threshold"), ("moveit",))
+    t = fields.table(value, "scene", SCENE_KEYS, ("moveit",))
     relative = fields.string(t["moveit"], "scene.moveit")
     threshold = fields.positive(t.get("mesh_threshold", DEFAULT_THRESHOLD), "scene.mesh_threshold")
     if not threshold <= 1.0:

@@ -24,7 +24,12 @@ __all__ = ["OBSTACLE_KINDS", "Obstacle", "read_obstacles", "check_base_link_clea
 OBSTACLE_KINDS = ("box", "polytope", "sphere", "capsule", "cylinder")
 
 #: The keys (all required) of each curved obstacle's table.
-_CURVED_KEYS = {
+#: The keys of an ``[[obstacles]]`` table and of its shape tables.
+OBSTACLE_KEYS = ("name", *OBSTACLE_KINDS, "mesh", "seeds", "approximation")
+BOX_KEYS = ("centre", "size", "rpy")
+POLYTOPE_KEYS = ("vertices",)
+APPROXIMATION_KEYS = ("source", "method", "piece", "pieces", "deviation", "outside")
+CURVED_KEYS = {
     "sphere": ("centre", "radius"),
     "capsule": ("a", "b", "radius"),
     "cylinder": ("centre", "axis", "half_length", "radius"),
@@ -173,7 +178,7 @@ def _mesh_tables(fields: FieldReader, value: Mapping, i: int) -> list[dict]:
 
 def _approximation(fields: FieldReader, value: Any, field: str) -> dict[str, Any]:
     """An obstacle's ``approximation`` table (written by ``to_dict`` for mesh pieces and cones)."""
-    t = dict(fields.table(value, field, ("source", "method", "piece", "pieces", "deviation", "outside")))
+    t = dict(fields.table(value, field, APPROXIMATION_KEYS))
     for key in ("deviation", "outside"):
         if key in t:
             t[key] = fields.nonnegative(t[key], f"{field}.{key}")
@@ -182,7 +187,7 @@ def _approximation(fields: FieldReader, value: Any, field: str) -> dict[str, Any
 
 def _obstacle(fields: FieldReader, value: Any, i: int, field: str | None = None) -> Obstacle:
     field = field or f"obstacles[{i}]"
-    t = fields.table(value, field, ("name", *OBSTACLE_KINDS, "mesh", "seeds", "approximation"))
+    t = fields.table(value, field, OBSTACLE_KEYS)
     name = fields.string(t["name"], f"{field}.name") if "name" in t else f"obstacle {i + 1}"
     shapes = (*OBSTACLE_KINDS, "mesh")
     kinds = [k for k in shapes if k in t]
@@ -203,7 +208,7 @@ def _obstacle(fields: FieldReader, value: Any, i: int, field: str | None = None)
 
 
 def _box_obstacle(fields: FieldReader, kind, value, name, seeds, seeds_raw, field) -> Obstacle:
-    b = fields.table(value, f"{field}.box", ("centre", "size", "rpy"), ("centre", "size"))
+    b = fields.table(value, f"{field}.box", BOX_KEYS, ("centre", "size"))
     centre = fields.point(b["centre"], f"{field}.box.centre")
     size = fields.vector(b["size"], f"{field}.box.size", 3, "edge lengths x, y, z", fields.positive)
     rpy = fields.vector(b.get("rpy", [0.0, 0.0, 0.0]), f"{field}.box.rpy", 3, "roll, pitch, yaw")
@@ -233,7 +238,7 @@ def _box_obstacle(fields: FieldReader, kind, value, name, seeds, seeds_raw, fiel
 
 
 def _polytope_obstacle(fields: FieldReader, kind, value, name, seeds, seeds_raw, field) -> Obstacle:
-    p = fields.table(value, f"{field}.polytope", ("vertices",), ("vertices",))
+    p = fields.table(value, f"{field}.polytope", POLYTOPE_KEYS, POLYTOPE_KEYS)
     vfield = f"{field}.polytope.vertices"
     base = fields.points(p["vertices"], vfield, 4, "a polytope needs at least 4 vertices")
     centroid = base.mean(axis=0)
@@ -269,7 +274,7 @@ def _polytope_obstacle(fields: FieldReader, kind, value, name, seeds, seeds_raw,
 def _curved_obstacle(fields: FieldReader, kind, value, name, seeds, seeds_raw, field) -> Obstacle:
     """A sphere, capsule or cylinder: its parameters (base frame), the frame at its centre."""
     f = f"{field}.{kind}"
-    keys = _CURVED_KEYS[kind]
+    keys = CURVED_KEYS[kind]
     t = fields.table(value, f, keys, keys)
     parameters: dict[str, Any] = {}
     for key in keys:

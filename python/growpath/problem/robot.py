@@ -24,6 +24,11 @@ BUILTIN_ROBOT_JOINT_LIMITS: dict[str, tuple[Sequence[float], Sequence[float]] | 
     "park3r": None
 }
 
+#: The keys ``[robot]`` accepts for a built-in robot and for a URDF robot.
+BUILTIN_ROBOT_KEYS = ("builtin", "self_collision")
+URDF_ROBOT_KEYS = ("urdf", "tip", "base", "package_dirs", "urdf_package", "max_vertices", "srdf", "self_collision",
+                   "locked_joints")
+
 
 @dataclass(frozen=True)
 class UrdfSource:
@@ -65,7 +70,7 @@ def read_robot(fields: FieldReader, value: Any):
     if "builtin" not in value:
         raise fields.fail("robot.builtin", "required key 'builtin' is missing in [robot] (or give 'urdf' "
                           "and 'tip' for a URDF robot)", None)
-    t = fields.table(value, "robot", ("builtin", "self_collision"), ("builtin",))
+    t = fields.table(value, "robot", BUILTIN_ROBOT_KEYS, ("builtin",))
     name = t["builtin"]
     known = ", ".join(repr(k) for k in BUILTIN_ROBOT_DOF)
     if not isinstance(name, str):
@@ -76,9 +81,7 @@ def read_robot(fields: FieldReader, value: Any):
 
 
 def _urdf_robot(fields: FieldReader, value: Mapping):
-    keys = ("urdf", "tip", "base", "package_dirs", "urdf_package", "max_vertices", "srdf", "self_collision",
-            "locked_joints")
-    t = fields.table(value, "robot", keys, ("urdf", "tip"))
+    t = fields.table(value, "robot", URDF_ROBOT_KEYS, ("urdf", "tip"))
     here = os.path.dirname(os.path.abspath(fields.file)) if os.path.exists(fields.file) else os.getcwd()
     relative = fields.string(t["urdf"], "robot.urdf")
     root, dirs = here, []
