@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test install rust-test python-test clean
+.PHONY: demo test install rust-test python-test docs clean
 
 demo: install
 	$(BIN)/growpath demo --out out/demo
@@ -16,9 +16,15 @@ rust-test:
 	cargo test --release --workspace --exclude growpath-python
 
 # The quick benchmark first, so that pytest's summary closes the output.
-python-test: install
+python-test: install docs
 	$(BIN)/growpath bench --quick
 	$(BIN)/python -m pytest -q
+
+# The docs site (mkdocs.yml, docs/): --strict fails on a broken link, a page missing from the nav
+# or an API name mkdocstrings cannot resolve (not with --quiet, which hides the warnings that
+# --strict counts). The site goes to site/ (not versioned).
+docs: install
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 # The virtual environment with the test references (Pinocchio, Coal, scipy) and the package,
 # built from the crate by maturin in release mode.
@@ -28,7 +34,7 @@ install: $(BIN)/.deps-installed
 $(BIN)/.deps-installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet maturin numpy scipy matplotlib pytest pin coal toppra selenium example-robot-data yourdfpy trimesh pyyaml "ray>=2.9" coacd
+	$(BIN)/python -m pip install --quiet maturin numpy scipy matplotlib pytest pin coal toppra selenium example-robot-data yourdfpy trimesh pyyaml "ray>=2.9" coacd mkdocs mkdocs-material "mkdocstrings[python]"
 	touch $@
 
 # Rebuild the environment when this file's dependency list changes.
@@ -56,4 +62,4 @@ test-deps:
 		apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium chromium-driver; fi
 
 clean:
-	rm -rf $(VENV) target out
+	rm -rf $(VENV) target out site
