@@ -297,6 +297,19 @@ def demo_process(repeats: int):
     return statistics.median(times), max(peaks)
 
 
+def startup_processes(repeats: int) -> dict[str, tuple[float, float]]:
+    """Min and median wall time (s) of ``growpath --version`` and ``growpath --help`` as child
+    processes (the command's entry point, growpath.__main__), interpreter start-up included; the
+    two are run in turns."""
+    times: dict[str, list[float]] = {"--version": [], "--help": []}
+    for _ in range(repeats):
+        for flag, runs in times.items():
+            began = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "growpath", flag], stdout=subprocess.DEVNULL, check=True)
+            runs.append(time.perf_counter() - began)
+    return {flag: (min(runs), statistics.median(runs)) for flag, runs in times.items()}
+
+
 #: The demo process, measured first (see ``run``).
 _DEMO_PROCESS = {"wall": float("nan"), "peak": float("nan")}
 
@@ -347,6 +360,9 @@ def bench_search(quick: bool) -> list[Row]:
     rows.append(Row("3 search", "fast global search, 4 combinations, 2 threads (wall)", f"{fast_s:.3f} s", "", "", "< 0.3 s", _verdict(fast_s < 0.3)))
     wall, peak = _DEMO_PROCESS["wall"], _DEMO_PROCESS["peak"]
     rows.append(Row("3 search", "process `growpath demo --method fast`, start-up included", f"{wall:.2f} s", "", "", "< 1.5 s", _verdict(wall < 1.5)))
+    for flag, (least, median) in startup_processes(5 if quick else 15).items():
+        rows.append(Row("3 search", f"process `growpath {flag}`, start-up included: min {least:.3f} s, median of {5 if quick else 15}",
+                        f"{median:.3f} s", "", "", "< 0.2 s", _verdict(median < 0.2)))
     # 5. Parallel speed-up and identical results.
     one_s, (one_paths, one_best) = searches[1]
     two_s, (two_paths, two_best) = searches[2]
