@@ -39,6 +39,9 @@ markdown_extensions:
       base_path: ["."]
       check_paths: true     # a missing file is an error
 
+hooks:
+  - mkdocs_hooks.py       # the docstrings' :func:`...` roles as plain code
+
 plugins:
   - search
   - mkdocstrings:
