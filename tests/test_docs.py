@@ -4,6 +4,7 @@ itself is built with ``mkdocs build --strict`` by ``make docs``, part of ``make 
 
 from __future__ import annotations
 
+import ast
 import json
 import math
 import os
@@ -210,3 +211,32 @@ def test_the_parser_tables_are_what_the_parser_checks():
         table["no_such_key"] = 1
         with pytest.raises(ProblemError, match=re.escape(f"(allowed: {', '.join(keys)})")):
             problem_from_dict(data)
+
+
+#: The names under which the parser modules hold the tables of PARSER_TABLES.
+TABLE_CONSTANTS = {
+    "TOP_LEVEL_KEYS", "MOTION_KEYS", "BOUNDARY_STATE_KEYS", "PATH_KEYS", "LIMITS_KEYS", "SEARCH_KEYS", "OPTIMIZER_KEYS",
+    "CONSTRAINTS_KEYS", "REFERENCE_KEYS", "BUILTIN_ROBOT_KEYS", "URDF_ROBOT_KEYS", "OBSTACLE_KEYS", "BOX_KEYS",
+    "POLYTOPE_KEYS", "APPROXIMATION_KEYS", "CURVED_KEYS[kind]", "MESH_KEYS", "MESH_POSE_KEYS", "SCENE_KEYS", "POSE_KEYS",
+}
+
+
+def test_every_table_the_parser_reads_is_one_of_the_listed():
+    """Each table check of the parser (``FieldReader.table(value, field, allowed, ...)``) takes one
+    of the constants above, or a literal subset of one of them, so a new table or key list cannot
+    bypass the page."""
+    known = [set(keys) for keys in PARSER_TABLES.values()]
+    calls = []
+    for file in sorted((ROOT / "python" / "growpath" / "problem").glob("*.py")):
+        for node in ast.walk(ast.parse(file.read_text())):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "table":
+                assert len(node.args) >= 3, f"{file.name}:{node.lineno}: table() without its allowed keys"
+                allowed = node.args[2]
+                text = ast.unparse(allowed)
+                calls.append(text)
+                if isinstance(allowed, ast.Tuple):
+                    literal = set(ast.literal_eval(allowed))
+                    assert any(literal <= keys for keys in known), f"{file.name}:{node.lineno}: keys {text} on no page table"
+                else:
+                    assert text in TABLE_CONSTANTS, f"{file.name}:{node.lineno}: table keys {text} not in PARSER_TABLES"
+    assert len(calls) >= 20

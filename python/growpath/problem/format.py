@@ -429,7 +429,7 @@ class _Parser(FieldReader):
 
     def limits(self, value: Any, robot: str, dof: int, arm=None) -> Limits:
         keys = LIMITS_KEYS
-        t = self.table(value, "limits", keys, keys if arm is None else ("jerk",))
+        t = self.table(value, "limits", LIMITS_KEYS, keys if arm is None else ("jerk",))
         joints = f"one per joint of {robot}"
         result = []
         for key, urdf_key in zip(keys, ("effort", "velocity", None)):

@@ -275,7 +275,7 @@ def _curved_obstacle(fields: FieldReader, kind, value, name, seeds, seeds_raw, f
     """A sphere, capsule or cylinder: its parameters (base frame), the frame at its centre."""
     f = f"{field}.{kind}"
     keys = CURVED_KEYS[kind]
-    t = fields.table(value, f, keys, keys)
+    t = fields.table(value, f, CURVED_KEYS[kind], keys)
     parameters: dict[str, Any] = {}
     for key in keys:
         if key in ("radius", "half_length"):
