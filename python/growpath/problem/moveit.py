@@ -327,6 +327,10 @@ def scene_frames(arm, srdf: str | None = None) -> dict[str, np.ndarray]:
     return frames
 
 
+#: The keys ``[scene]`` accepts.
+SCENE_KEYS = ("moveit", "base_frame", "mesh_threshold")
+
+
 def scene_tables(fields, value, arm, srdf: str | None = None) -> list[tuple[str, dict]]:
     """``[scene]`` of a problem file: ``(field, obstacle table)`` of each object of its scene file
     (``fields`` is the problem's FieldReader, ``arm`` the UrdfRobot or None, ``srdf`` its SRDF's
@@ -334,7 +338,7 @@ def scene_tables(fields, value, arm, srdf: str | None = None) -> list[tuple[str,
     from growpath.problem.mesh import DEFAULT_THRESHOLD, MeshError, resolve_inside
     from growpath.problem.obstacles import problem_folder
 
-    t = fields.table(value, "scene", ("moveit", "base_frame", "mesh_threshold"), ("moveit",))
+    t = fields.table(value, "scene", SCENE_KEYS, ("moveit",))
     relative = fields.string(t["moveit"], "scene.moveit")
     threshold = fields.positive(t.get("mesh_threshold", DEFAULT_THRESHOLD), "scene.mesh_threshold")
     if not threshold <= 1.0:
