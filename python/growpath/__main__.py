@@ -4,24 +4,14 @@ growpath.cli.
 ``growpath --version`` and ``growpath --help`` are answered here, without importing growpath.cli
 (which imports numpy, the native core and the planner: about 0.5 s): the version from
 growpath._version, the help from a parser with the same top level as the command's
-(:data:`COMMANDS`; tests/test_cli_startup.py checks that both print the same). Everything else
+(growpath.commands holds its texts for both; tests/test_cli_startup.py checks that both print
+the same). Everything else
 goes to growpath.cli.
 """
 
 import sys
 
-#: growpath.cli's top-level parser: its description, epilog and commands with their help lines.
-DESCRIPTION = "Global search for the optimal geometric path of a robot arm amid obstacles (Park 1997)."
-EPILOG = "growpath COMMAND --help shows the options of a command."
-COMMANDS = (
-    ("solve", "search a problem file (TOML) for its optimal path"),
-    ("demo", "run the paper's example (section 5), no file needed"),
-    ("retime", "time-optimal motion along every path of a results file"),
-    ("batch", "many problems at once, on all cores or a Ray cluster"),
-    ("bench", "run the benchmark suite, print one table"),
-    ("plot", "figures, viewer.html and report.html of a results file"),
-    ("export", "resample a path for a controller (CSV, JSON, YAML)"),
-)
+from growpath.commands import COMMANDS, DESCRIPTION, EPILOG
 
 
 def top_level_parser():

@@ -42,6 +42,7 @@ import time
 from pathlib import Path
 
 from growpath import __version__
+from growpath.commands import COMMANDS, DESCRIPTION, EPILOG, EXIT_STATUS_HELP
 from growpath.extras import MissingExtra
 from growpath.planner import SearchResult, automatic_search, check_problem, global_search
 from growpath.problem import Problem, ProblemError, load_problem, paper_example
@@ -50,10 +51,8 @@ from growpath.retime import RetimedTrajectory, load_retimed, retime, retime_resu
 
 EXIT_INPUT_ERROR = 2
 EXIT_NO_PATH = 1
-#: The exit statuses, as the command's help gives them.
-EXIT_STATUS_HELP = ("exit status: 0 a path found (batch: every task ok); 1 no path found (solve, demo: results, viewer "
-                    "and report still written, with the best candidate marked as failed and its violations; batch: a "
-                    "task not converged, failed or in error); 2 bad input (one line on stderr, nothing written)")
+#: Each command's help line (growpath.commands, which growpath.__main__ reads too).
+HELP = dict(COMMANDS)
 
 
 class Progress:
@@ -362,13 +361,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _command(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="growpath", description="Global search for the optimal geometric path of a robot arm amid obstacles (Park 1997).",
-                                     epilog="growpath COMMAND --help shows the options of a command; " + EXIT_STATUS_HELP + ".")
+    parser = argparse.ArgumentParser(prog="growpath", description=DESCRIPTION, epilog=EPILOG)
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
-    solve = commands.add_parser("solve", help="search a problem file (TOML) for its optimal path", epilog=EXIT_STATUS_HELP + ".")
+    solve = commands.add_parser("solve", help=HELP["solve"], epilog=EXIT_STATUS_HELP + ".")
     solve.add_argument("file", help="problem file (TOML)")
-    demo = commands.add_parser("demo", help="run the paper's example (section 5), no file needed", epilog=EXIT_STATUS_HELP + ".")
+    demo = commands.add_parser("demo", help=HELP["demo"], epilog=EXIT_STATUS_HELP + ".")
     for sub, methods in ((solve, ["fast", "paper"]), (demo, ["fast", "paper", "both"])):
         sub.add_argument("--out", help="folder for results.json and best_trajectory.csv")
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
@@ -380,18 +378,18 @@ def _command(argv: list[str] | None = None) -> int:
     demo.add_argument("--no-retime", action="store_true", help="skip the time-optimal retiming of every path (done by default)")
     add_jerk_argument(solve)
 
-    add_retime_arguments(commands.add_parser("retime", help="time-optimal motion along every path of a results file"))
+    add_retime_arguments(commands.add_parser("retime", help=HELP["retime"]))
     from growpath.batch import add_batch_arguments
 
-    add_batch_arguments(commands.add_parser("batch", help="many problems at once, on all cores or a Ray cluster", epilog=EXIT_STATUS_HELP + "; 130 after Ctrl-C."))
-    bench = commands.add_parser("bench", help="run the benchmark suite, print one table")
+    add_batch_arguments(commands.add_parser("batch", help=HELP["batch"], epilog=EXIT_STATUS_HELP + "; 130 after Ctrl-C."))
+    bench = commands.add_parser("bench", help=HELP["bench"])
     bench.add_argument("--quick", action="store_true", help="fewer repeats and smaller grids (CI)")
-    plot = commands.add_parser("plot", help="figures, viewer.html and report.html of a results file")
+    plot = commands.add_parser("plot", help=HELP["plot"])
     plot.add_argument("results", help="results.json written by solve or demo")
     plot.add_argument("--out", help="folder for the figures, viewer.html and report.html (default: the results file's)")
     plot.add_argument("--retimed", help="retimed.json of these results (default: retimed/retimed.json beside the results file, if there)")
     plot.add_argument("--no-figures", action="store_true", help="skip the figures (viewer.html and report.html are still written)")
-    export = commands.add_parser("export", help="resample a path for a controller (CSV, JSON, YAML)")
+    export = commands.add_parser("export", help=HELP["export"])
     export.add_argument("results", help="results.json written by solve or demo")
     export.add_argument("--rate", type=float, help="control rate (Hz), e.g. 1000")
     export.add_argument("--out", help="folder for trajectory.csv, trajectory.json, joint_trajectory.yaml")

@@ -38,10 +38,14 @@ class NativePairs:
         return sum(link_bodies) * (obstacles + len(self.robot_bodies)) - len(self.allowed) + len(self.self_body_pairs)
 
 
+#: The keys ``[allowed_collisions]`` accepts.
+ALLOWED_COLLISIONS_KEYS = ("pairs",)
+
+
 def read_allowed_collisions(fields: FieldReader, value: Any) -> tuple[tuple[str, str], ...]:
-    """``[allowed_collisions] pairs = [[a, b], ...]``: names only here; ``allowed_names`` checks
-    them against the robot's links and the obstacles."""
-    t = fields.table(value, "allowed_collisions", ("pairs",), ("pairs",))
+    """``[allowed_collisions] pairs = [[a, b], ...]``: names only here; :func:`check_allowed_names`
+    checks them against the robot's links and the obstacles."""
+    t = fields.table(value, "allowed_collisions", ALLOWED_COLLISIONS_KEYS, ("pairs",))
     pairs = []
     for i, pair in enumerate(fields.array(t["pairs"], "allowed_collisions.pairs", "a list of [name, name] pairs")):
         field = f"allowed_collisions.pairs[{i}]"
