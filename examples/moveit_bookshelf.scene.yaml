@@ -1,6 +1,7 @@
 # A bookshelf and two cans on a table in front of a Panda, as a MoveIt planning scene
 # (moveit_msgs/PlanningScene, in MotionBenchMaker's YAML form: positions [x, y, z], orientations
 # [x, y, z, w]; cylinders' dimensions are [height, radius]). Read by examples/moveit_bookshelf.toml.
+# The allowed collision matrix lets the robot's base stand on the table.
 name: bookshelf
 robot_model_name: panda
 world:
@@ -36,3 +37,8 @@ world:
       primitive_poses:
         - {position: [0.45, -0.3, 0.06], orientation: [0, 0, 0, 1]}
         - {position: [0.45, 0.3, 0.06], orientation: [0, 0, 0, 1]}
+allowed_collision_matrix:
+  entry_names: [panda_link0, table]
+  entry_values:
+    - enabled: [false, true]
+    - enabled: [true, false]

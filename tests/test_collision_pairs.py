@@ -180,3 +180,17 @@ def test_a_base_on_its_table_needs_the_pair_allowed(tmp_path):
     problem = load_problem(cell)
     base_table = [(body, j) for body, j in problem.native_pairs().allowed if j < len(problem.obstacles)]
     assert base_table == [] and problem.allowed_collisions == (("panda_link0", "table"),)
+
+
+def test_a_moveit_scenes_allowed_collision_matrix_allows_its_pairs(tmp_path):
+    example = os.path.join(os.path.dirname(__file__), "..", "examples")
+    problem = load_problem(os.path.join(example, "moveit_bookshelf.toml"))
+    assert problem.allowed_collisions == (("panda_link0", "table"),)
+    scene = open(os.path.join(example, "moveit_bookshelf.scene.yaml")).read()
+    (tmp_path / "moveit_bookshelf.toml").write_text(open(os.path.join(example, "moveit_bookshelf.toml")).read())
+    (tmp_path / "moveit_bookshelf.scene.yaml").write_text(scene.split("allowed_collision_matrix:")[0])
+    with pytest.raises(ProblemError, match="panda_link0"):
+        load_problem(tmp_path / "moveit_bookshelf.toml")
+    (tmp_path / "moveit_bookshelf.scene.yaml").write_text(scene.replace("- enabled: [false, true]", "- enabled: [false]"))
+    with pytest.raises(ProblemError, match=r"entry_values\[0\]\.enabled: must be 2 booleans"):
+        load_problem(tmp_path / "moveit_bookshelf.toml")

@@ -68,7 +68,9 @@ def allows(pairs, link: str, obstacle_name: str) -> bool:
 
 
 def check_allowed_names(fields: FieldReader, pairs, link_names: Sequence[str], obstacle_names: Sequence[str]) -> None:
-    """Each allowed pair names a URDF link and an obstacle, or two URDF links (one-line error)."""
+    """Each pair of ``[allowed_collisions]`` names a URDF link with collision geometry and an
+    obstacle, or two such links (one-line error). (A scene's allowed collision matrix is not
+    checked so: MoveIt's lists every link, with geometry or not, and pairs of objects.)"""
     links = set(link_names)
     for i, (a, b) in enumerate(pairs):
         for j, name in enumerate((a, b)):

@@ -345,9 +345,14 @@ class _Parser(FieldReader):
             scene = scene_tables(self, top["scene"], arm, urdf.srdf if urdf is not None else None)
         obstacles = read_obstacles(self, top.get("obstacles", []), scene)
         allowed = read_allowed_collisions(self, top["allowed_collisions"]) if "allowed_collisions" in top else ()
+        from_file = len(allowed)
+        if "scene" in top:
+            from growpath.problem.moveit import scene_allowed_collisions
+
+            allowed += tuple(p for p in scene_allowed_collisions(self, top["scene"]) if p not in allowed)
         if arm is not None:
             links = sorted({b.link for group in (*arm.link_bodies_info, arm.base_bodies_info) for b in group})
-            check_allowed_names(self, allowed, links, [o.name for o in obstacles])
+            check_allowed_names(self, allowed[:from_file], links, [o.name for o in obstacles])
             margin = 0.0 if constraints is None else constraints.clearance
             check_base_link_clear(self, arm, obstacles, margin, allowed)
         seeds_given = [j for j, o in enumerate(top.get("obstacles", [])) if isinstance(o, dict) and "seeds" in o]

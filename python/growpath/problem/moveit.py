@@ -361,6 +361,48 @@ def scene_tables(fields, value, arm, srdf: str | None = None) -> list[tuple[str,
     return [(f"scene.moveit object {entry['name']!r}", entry) for entry in tables]
 
 
+def allowed_collision_matrix(document, file: str) -> tuple[tuple[str, str], ...]:
+    """The pairs a scene's ``allowed_collision_matrix`` allows to touch (``entry_names`` and, per
+    entry, ``entry_values[i].enabled``: a pair is allowed when either of its two cells is true),
+    as (name, name) pairs: link names or object ids. Default entries (a name allowed against
+    everything) are refused: name the pairs."""
+    doc = document if isinstance(document, dict) else {}
+    matrix = doc.get("allowed_collision_matrix") or {}
+    field = "allowed_collision_matrix"
+    if not isinstance(matrix, dict):
+        raise SceneError(file, field, "must be a mapping with entry_names and entry_values")
+    if any(bool(v) for v in matrix.get("default_entry_values") or []):
+        raise SceneError(file, f"{field}.default_entry_values", "default entries are not supported: "
+                         "allow each pair in entry_names / entry_values")
+    names = matrix.get("entry_names") or []
+    rows = matrix.get("entry_values") or []
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise SceneError(file, f"{field}.entry_names", "must be a list of link names and object ids")
+    if not isinstance(rows, list) or len(rows) != len(names):
+        raise SceneError(file, f"{field}.entry_values", f"needs one row per entry name ({len(names)})")
+    cells = []
+    for i, row in enumerate(rows):
+        enabled = row.get("enabled") if isinstance(row, dict) else None
+        if not isinstance(enabled, list) or len(enabled) != len(names) or not all(isinstance(x, bool) for x in enabled):
+            raise SceneError(file, f"{field}.entry_values[{i}].enabled", f"must be {len(names)} booleans")
+        cells.append(enabled)
+    return tuple((names[i], names[j]) for i in range(len(names)) for j in range(i + 1, len(names))
+                 if cells[i][j] or cells[j][i])
+
+
+def scene_allowed_collisions(fields, value) -> tuple[tuple[str, str], ...]:
+    """The allowed pairs of a ``[scene]``'s MoveIt file (:func:`allowed_collision_matrix`), as
+    ``[allowed_collisions]`` takes them."""
+    from growpath.problem.mesh import resolve_inside
+    from growpath.problem.obstacles import problem_folder
+
+    path = resolve_inside(fields.string(value["moveit"], "scene.moveit"), problem_folder(fields))
+    try:
+        return allowed_collision_matrix(read_scene(path), path)
+    except SceneError as exc:
+        raise fields.fail("scene.moveit", str(exc), value["moveit"]) from None
+
+
 # --------------------------------------------------------------------------------------------
 # Writing
 
