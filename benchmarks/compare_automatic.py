@@ -3,8 +3,9 @@ run a child process whose PYTHONPATH is one build's ``python`` folder (a worktre
 commit with its ``_core`` built in, as in growpath.bench_base's docstring, or a copy of
 ``python/growpath`` made before a change). Prints per cell the median wall time of each (2
 threads), the best J_d, classes, optima and full solves, the ratio and the geometric mean.
+With ``--local``, one constrained local solve from the obstacles' centres instead (1 thread).
 
-    .venv/bin/python benchmarks/compare_automatic.py OLD_PYTHON_DIR NEW_PYTHON_DIR ROUNDS CELL.toml [...]
+    .venv/bin/python benchmarks/compare_automatic.py [--local] OLD_PYTHON_DIR NEW_PYTHON_DIR ROUNDS CELL.toml [...]
 """
 
 import json
@@ -32,16 +33,24 @@ except ProblemError as exc:
     problem = load_problem(fh.name)
     __import__("os").unlink(fh.name)
 began = time.perf_counter()
-result = growpath.global_search(problem, threads=2)
-print(json.dumps({"wall": time.perf_counter() - began, "best": result.best.J_d,
-                  "classes": len({p.path_class for p in result.paths}), "optima": len(result.paths),
-                  "full": result.automatic["full_solves"]}))
+if sys.argv[2] == "local":
+    path = growpath.solve_seed(problem)
+    print(json.dumps({"wall": time.perf_counter() - began, "best": path.J_d if path.converged else float("nan"),
+                      "classes": 1, "optima": 1, "full": 1}))
+else:
+    result = growpath.global_search(problem, threads=2)
+    print(json.dumps({"wall": time.perf_counter() - began, "best": result.best.J_d,
+                      "classes": len({p.path_class for p in result.paths}), "optima": len(result.paths),
+                      "full": result.automatic["full_solves"]}))
 """
+
+#: "automatic" (the automatic search, 2 threads) or "local" (one local solve), from ``--local``.
+MODE = "automatic"
 
 
 def run(python_dir: str, cell: str) -> dict:
     env = {**os.environ, "PYTHONPATH": python_dir}
-    out = subprocess.run([sys.executable, "-c", CHILD, cell], capture_output=True, text=True, env=env, check=True).stdout
+    out = subprocess.run([sys.executable, "-c", CHILD, cell, MODE], capture_output=True, text=True, env=env, check=True).stdout
     return json.loads(out)
 
 
@@ -62,6 +71,9 @@ def main(old: str, new: str, rounds: int, cells: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 5:
+    arguments = sys.argv[1:]
+    if arguments[:1] == ["--local"]:
+        MODE, arguments = "local", arguments[1:]
+    if len(arguments) < 4:
         sys.exit(__doc__)
-    main(sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4:])
+    main(arguments[0], arguments[1], int(arguments[2]), arguments[3:])
