@@ -7,6 +7,7 @@ use growpath::search::global_search::global_search_with_progress;
 use growpath::optimize::solution::{ConstrainedSolver, Method, OptimizerOptions, PathSolution};
 use growpath::search::admissible::{check_boundary_postures, check_memory, describe_pair, memory_available, ProblemSizes, SizeField};
 use growpath::search::certify::{certify, solve_path_certified, solve_path_certified_from, CertifyOptions};
+use growpath::search::limits::{certify_limits, part_name, unit, LimitOptions};
 use growpath::problem::{ActuatorLimits, HardConstraints, Obstacle, PairOther, PlanningProblem, PoseBoundary};
 use growpath::robot::inverse_kinematics::PoseTarget;
 use growpath::path::spline::{initial_guess, BoundaryState};
@@ -325,6 +326,51 @@ impl PyPlanner {
         d.set_item("required", cert.required)?;
         d.set_item("violations", cert.violations.len())?;
         d.set_item("violation", cert.violations.first().map(|v| (v.time, describe(v.pair), v.clearance)))?;
+        Ok(d)
+    }
+
+    /// The joint position, velocity and torque limits of the path `free` over the whole of [0, T]
+    /// (growpath::search::limits; the parts the problem's hard constraints impose, none in the
+    /// penalty mode): dict with "held", "parts" (one dict per part: "part", "held", "worst" (margin
+    /// to the limit, positive inside), "unit", "instant" (s), "where" (joint name), "refinements"),
+    /// "violations" (dicts "part", "instant", "where", "side" ("upper" / "lower"), "amount" past
+    /// the limit) and "estimated" (the parts whose bound between instants is an estimate).
+    #[pyo3(signature = (free, max_depth=20, tighten_depth=4))]
+    fn certify_limits<'py>(&self, py: Python<'py>, free: PyReadonlyArray1<'py, f64>, max_depth: usize, tighten_depth: usize) -> PyResult<Bound<'py, PyDict>> {
+        let free = free.as_slice()?.to_vec();
+        self.check_free(&free)?;
+        let certificate = py.detach(|| certify_limits(&self.problem, &free, &LimitOptions { max_depth, tighten_depth }));
+        let joint_name = |j: usize| self.problem.model.joints[j].name.clone();
+        let (mut parts, mut violations, mut estimated) = (Vec::new(), Vec::new(), Vec::new());
+        for part in &certificate.parts {
+            let name = part_name(part.quantity);
+            let d = PyDict::new(py);
+            d.set_item("part", name)?;
+            d.set_item("held", part.held)?;
+            d.set_item("worst", part.worst)?;
+            d.set_item("unit", unit(&self.problem, part.quantity))?;
+            d.set_item("instant", part.instant)?;
+            d.set_item("where", joint_name(part.joint))?;
+            d.set_item("refinements", part.refinements)?;
+            parts.push(d);
+            for v in &part.violations {
+                let d = PyDict::new(py);
+                d.set_item("part", name)?;
+                d.set_item("instant", v.time)?;
+                d.set_item("where", joint_name(v.joint))?;
+                d.set_item("side", if v.upper { "upper" } else { "lower" })?;
+                d.set_item("amount", v.amount)?;
+                violations.push(d);
+            }
+            if !part.rigorous {
+                estimated.push(name);
+            }
+        }
+        let d = PyDict::new(py);
+        d.set_item("held", certificate.held())?;
+        d.set_item("parts", parts)?;
+        d.set_item("violations", violations)?;
+        d.set_item("estimated", estimated)?;
         Ok(d)
     }
 

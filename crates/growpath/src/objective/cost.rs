@@ -29,6 +29,9 @@
 
 use crate::geometry::convex::ConvexBody;
 use crate::objective::far_pairs::{separation_along, FarPairCache, SKIP_SLACK};
+use crate::objective::limit_instants::{limit_instant_terms, LimitPath};
+pub use crate::objective::terms::{constraint_family, constraints_per_sample, AugmentedTerms, ConstraintInstant, CONSTRAINT_FAMILIES};
+pub(crate) use crate::objective::terms::phr;
 use crate::robot::dynamics::{rnea, rnea_adjoint, DynamicsData};
 use crate::geometry::distance::{distance_at_least, distance_until, DistanceGradient};
 use crate::geometry::growth::{bounding_balls_disjoint, growth_function, growth_function_with_gradient, penetration_growth_distance, seed_balls_disjoint_at, use_closed_form, PairGrowth, PoseGradient};
@@ -37,7 +40,7 @@ use crate::robot::kinematics::{forward_kinematics, KinematicsData};
 use crate::robot::lanes::{from_lanes, splat, F64x2, Real, SimdValue};
 use crate::robot::model::JointType;
 use crate::problem::{BodyPair, HardConstraints, PairOther, PlanningProblem};
-use crate::path::spline::{local_basis, BoundaryState, LocalBasis, SUPPORT};
+use crate::path::spline::{add_state_row, local_basis, BoundaryState, LocalBasis, SUPPORT};
 use nalgebra::{Isometry3, Point3};
 
 /// Value of the objective and its two parts.
@@ -70,9 +73,9 @@ impl SampleState {
 #[derive(Clone, Debug)]
 pub struct CostWorkspace {
     /// Inverse dynamics, which also leaves the link poses and joint twists of the sample.
-    dynamics: DynamicsData,
+    pub(crate) dynamics: DynamicsData,
     /// Full coefficient rows, joint after joint, `k + 5` each.
-    full: Vec<f64>,
+    pub(crate) full: Vec<f64>,
     /// Gradient with respect to `full`.
     full_gradient: Vec<f64>,
     state: SampleState,
@@ -674,92 +677,12 @@ pub fn finite_difference_gradient(problem: &PlanningProblem, free: &[f64], obsta
 // ------------------------------------------------------------------------------------------
 // Hard constraints: the augmented-Lagrangian function of the constrained mode.
 
-/// Constraint families, in their order within one sample's block.
-pub const CONSTRAINT_FAMILIES: [&str; 4] = ["joint_limits", "velocity_limits", "torque_limits", "clearance"];
-
-/// Number of constraints per sample: `q <= upper`, `q >= lower`, `qd <= omega^c`,
-/// `-qd <= omega^c`, `tau <= tau^c`, `-tau <= tau^c` (n each), then one clearance constraint
-/// per body pair. Constraint `i` of sample `m` has index `m * per_sample + i`.
-pub fn constraints_per_sample(problem: &PlanningProblem) -> usize {
-    6 * problem.dof() + problem.body_pairs().len()
-}
-
-/// The family (index into `CONSTRAINT_FAMILIES`) of constraint `i` of a sample block.
-pub fn constraint_family(problem: &PlanningProblem, i: usize) -> usize {
-    let n = problem.dof();
-    if i < 6 * n { i / (2 * n) } else { 3 }
-}
-
-/// Multipliers `lambda` and penalty `rho`: one multiplier per constraint, the samples' blocks
-/// (`constraints_per_sample * (l + 1)`) first, then one per pair of each constraint instant.
-#[derive(Clone, Debug)]
-pub struct AugmentedTerms {
-    pub multipliers: Vec<f64>,
-    pub rho: f64,
-    /// Instants between the samples with clearance constraints of their own (see [`ConstraintInstant`]).
-    pub instants: Vec<ConstraintInstant>,
-    /// BFGS's inverse-Hessian approximation at the end of the last run (warm start of the next).
-    pub inverse_hessian: Option<nalgebra::DMatrix<f64>>,
-    /// Multipliers of the constraints of free boundary postures (`objective::pose_goal`; `new`
-    /// leaves them empty, which counts as zeros; the augmented Lagrangian sizes them).
-    pub pose_multipliers: Vec<f64>,
-}
-
-impl AugmentedTerms {
-    /// Zero multipliers for the samples' constraints, no instants.
-    pub fn new(problem: &PlanningProblem, rho: f64) -> Self {
-        AugmentedTerms { multipliers: vec![0.0; constraints_per_sample(problem) * (problem.samples() + 1)], rho, instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() }
-    }
-
-    /// Number of constraints (and multipliers): the samples' and the instants'.
-    pub fn constraint_count(&self) -> usize {
-        self.multipliers.len()
-    }
-
-    /// Adds an instant (its multiplier zero) unless the same window of the same pair is there.
-    pub fn add_instant(&mut self, instant: ConstraintInstant) -> bool {
-        if self.instants.contains(&instant) {
-            return false;
-        }
-        self.multipliers.push(0.0);
-        self.instants.push(instant);
-        true
-    }
-
-    /// The body pair (index into `body_pairs`) of clearance constraint `index`, if it is one.
-    pub fn clearance_pair(&self, problem: &PlanningProblem, index: usize) -> Option<usize> {
-        let per_sample = constraints_per_sample(problem);
-        let samples_block = per_sample * (problem.samples() + 1);
-        if index < samples_block {
-            let i = index % per_sample;
-            return (constraint_family(problem, i) == 3).then(|| i - 6 * problem.dof());
-        }
-        self.instants.get(index - samples_block).map(|w| w.pair)
-    }
-}
-
-/// A clearance constraint between the samples: the pair's clearance at the instant of least
-/// clearance within the window `[start, end]` (one sampling interval, where the certificate found
-/// the pair closer than the margin) is at least the margin. The instant is located anew at every
-/// evaluation (a grid of [`WINDOW_POINTS`], then golden section), so the constraint is
-/// `min_t c(t) >= c_min` over the window (a semi-infinite constraint): a fixed instant would let
-/// the least clearance move beside it, and near contact the clearance of polytopes has sharp
-/// minima (an edge passing an edge). Its gradient is that of `c` at the located instant
-/// (the envelope theorem).
-#[derive(Clone, Debug, PartialEq)]
-pub struct ConstraintInstant {
-    pub start: f64,
-    pub end: f64,
-    /// Index into `PlanningProblem::body_pairs`.
-    pub pair: usize,
-}
-
 /// Grid intervals, then golden-section steps, locating the instant of least clearance in a window.
 pub const WINDOW_POINTS: usize = 12;
 pub const WINDOW_STEPS: usize = 24;
 
 /// The spline basis at instant `t`.
-fn basis_at(problem: &PlanningProblem, t: f64) -> LocalBasis {
+pub(crate) fn basis_at(problem: &PlanningProblem, t: f64) -> LocalBasis {
     let space = problem.space();
     let k = space.knot_intervals();
     local_basis(k, (t * space.beta()).clamp(0.0, k as f64))
@@ -851,13 +774,6 @@ enum SampleCache {
     None,
     Record(usize),
     SkipAndRecord(usize),
-}
-
-/// PHR term `psi(g) = (max(0, lambda + rho g)^2 - lambda^2) / (2 rho)` and `dpsi/dg`.
-#[inline]
-pub(crate) fn phr(g: f64, lambda: f64, rho: f64) -> (f64, f64) {
-    let t = lambda + rho * g;
-    if t > 0.0 { ((t * t - lambda * lambda) / (2.0 * rho), t) } else { (-lambda * lambda / (2.0 * rho), 0.0) }
 }
 
 /// A lower bound on the distance of two placed bodies: the distance of their bounding balls.
@@ -1073,7 +989,11 @@ pub fn evaluate_augmented(problem: &PlanningProblem, free: &[f64], terms: &Augme
             }
         }
     }
-    psi += instant_constraints(problem, &hard, ws, terms, with_gradient, values);
+    psi += instant_constraints(problem, &hard, ws, terms, with_gradient, values.as_deref_mut());
+    if !terms.limit_instants.is_empty() {
+        let mut path = LimitPath { problem, full: &ws.full, dynamics: &mut ws.dynamics };
+        psi += limit_instant_terms(&mut path, &hard, terms, with_gradient.then_some(&mut ws.full_gradient[..]), values);
+    }
     if let Some(g) = gradient.as_deref_mut() {
         pull_back(problem, ws, g);
     }
@@ -1133,22 +1053,6 @@ pub struct NearActive {
     pub clearance: f64,
 }
 
-/// Adds `factor` times the chain rule of one instant's state derivatives (`by_order[joint]` with
-/// respect to q, qd, qdd, jerk) into the full coefficient row `full_row` (as `accumulate_sample_gradient`).
-fn add_state_row(problem: &PlanningProblem, basis: &LocalBasis, joint: usize, by_order: [f64; 4], full_row: &mut [f64]) {
-    let space = problem.space();
-    let (f, beta) = (space.full_len(), space.beta());
-    let scaled = [by_order[0], by_order[1] * beta, by_order[2] * beta * beta, by_order[3] * beta * beta * beta];
-    let row = &mut full_row[joint * f + basis.first..joint * f + basis.first + SUPPORT];
-    for (order, weight) in scaled.iter().enumerate() {
-        if *weight != 0.0 {
-            for (r, b) in row.iter_mut().zip(&basis.derivatives[order]) {
-                *r += weight * b;
-            }
-        }
-    }
-}
-
 /// The free-coefficient row of the full coefficient row `full_row`, whose non-zeros lie in the
 /// blocks of the joints `joints` (its pull-back through the boundary elimination), into `out`,
 /// and those blocks of `full_row` cleared. The other joints' entries are zero, as their pull-back
@@ -1165,7 +1069,7 @@ fn pull_back_row(problem: &PlanningProblem, full_row: &mut [f64], joints: std::o
 }
 
 /// [`pull_back_row`] into a new row.
-fn free_row(problem: &PlanningProblem, full_row: &mut [f64], joints: std::ops::Range<usize>) -> Vec<f64> {
+pub(crate) fn free_row(problem: &PlanningProblem, full_row: &mut [f64], joints: std::ops::Range<usize>) -> Vec<f64> {
     let mut out = vec![0.0; problem.dof() * problem.space().free_len()];
     pull_back_row(problem, full_row, joints, &mut out);
     out
@@ -1388,7 +1292,7 @@ pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[Con
             // Torque residuals and limits.
             for i in 0..n {
                 for j in 0..n {
-                    add_state_row(problem, basis, j, [tau_q[i][j].extract(lane), tau_qd[i][j].extract(lane), tau_qdd[i][j].extract(lane), 0.0], &mut full_row);
+                    add_state_row(problem.space(), basis, j, [tau_q[i][j].extract(lane), tau_qd[i][j].extract(lane), tau_qdd[i][j].extract(lane), 0.0], &mut full_row);
                 }
                 pull_back_row(problem, &mut full_row, 0..n, &mut tau_row);
                 let limit = problem.limits.torque[i];
@@ -1401,9 +1305,9 @@ pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[Con
             // Velocity and jerk residuals (linear in the coefficients), joint and velocity limits.
             for i in 0..n {
                 let (v_limit, j_limit) = (problem.limits.velocity[i], problem.limits.jerk[i]);
-                add_state_row(problem, basis, i, [0.0, 1.0, 0.0, 0.0], &mut full_row);
+                add_state_row(problem.space(), basis, i, [0.0, 1.0, 0.0, 0.0], &mut full_row);
                 pull_back_row(problem, &mut full_row, i..i + 1, &mut qd_row);
-                add_state_row(problem, basis, i, [0.0, 0.0, 0.0, root / j_limit], &mut full_row);
+                add_state_row(problem.space(), basis, i, [0.0, 0.0, 0.0, root / j_limit], &mut full_row);
                 residual.iter_mut().zip(&qd_row).for_each(|(r, v)| *r = v * root / v_limit);
                 gauss_newton.add(&residual);
                 pull_back_row(problem, &mut full_row, i..i + 1, &mut residual);
@@ -1418,7 +1322,7 @@ pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[Con
                     let q = ws.state.q[i];
                     for (slot, finite, g, sign) in [(i, joint.upper.is_finite(), (q - joint.upper) / scale + hard.tolerance, 1.0), (n + i, joint.lower.is_finite(), (joint.lower - q) / scale + hard.tolerance, -1.0)] {
                         if finite && g > -near.limits {
-                            add_state_row(problem, basis, i, [sign / scale, 0.0, 0.0, 0.0], &mut full_row);
+                            add_state_row(problem.space(), basis, i, [sign / scale, 0.0, 0.0, 0.0], &mut full_row);
                             let gradient = free_row(problem, &mut full_row, i..i + 1);
                             if reachable(g, &gradient, trust) {
                                 rows.push(ConstraintRow { index: block + slot, value: g, gradient });
@@ -1435,7 +1339,7 @@ pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[Con
                 if let Some((g, o)) = clearance_row(problem, &hard, ws, p_index, near_pair, Some(m), &mut g_q) {
                     obstacle += o;
                     for j in 0..n {
-                        add_state_row(problem, basis, j, [g_q[j], 0.0, 0.0, 0.0], &mut full_row);
+                        add_state_row(problem.space(), basis, j, [g_q[j], 0.0, 0.0, 0.0], &mut full_row);
                     }
                     rows.push(ConstraintRow { index: block + 6 * n + p_index, value: g, gradient: free_row(problem, &mut full_row, pair_joints(problem, pair)) });
                 }
@@ -1450,7 +1354,7 @@ pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[Con
         place_at(problem, ws, &basis);
         if let Some((g, _)) = clearance_row(problem, &hard, ws, w.pair, f64::INFINITY, None, &mut g_q) {
             for joint in 0..n {
-                add_state_row(problem, &basis, joint, [g_q[joint], 0.0, 0.0, 0.0], &mut full_row);
+                add_state_row(problem.space(), &basis, joint, [g_q[joint], 0.0, 0.0, 0.0], &mut full_row);
             }
             rows.push(ConstraintRow { index: offset + j, value: g, gradient: free_row(problem, &mut full_row, pair_joints(problem, &problem.body_pairs()[w.pair])) });
         }
@@ -1628,7 +1532,7 @@ mod tests {
                 unit[i] = 1.0;
                 rnea_adjoint(&problem.model, &mut ws.dynamics, &ws.state.qd, &unit, &mut dq, &mut dqd, &mut dqdd);
                 for j in 0..n {
-                    add_state_row(problem, &basis, j, [dq[j], dqd[j], dqdd[j], 0.0], &mut full_row);
+                    add_state_row(problem.space(), &basis, j, [dq[j], dqd[j], dqdd[j], 0.0], &mut full_row);
                 }
                 let tau_row = reference_free_row(problem, &mut full_row);
                 let limit = problem.limits.torque[i];
@@ -1647,9 +1551,9 @@ mod tests {
             // Velocity and jerk residuals (linear in the coefficients), joint and velocity limits.
             for i in 0..n {
                 let (v_limit, j_limit) = (problem.limits.velocity[i], problem.limits.jerk[i]);
-                add_state_row(problem, &basis, i, [0.0, 1.0, 0.0, 0.0], &mut full_row);
+                add_state_row(problem.space(), &basis, i, [0.0, 1.0, 0.0, 0.0], &mut full_row);
                 let qd_row = reference_free_row(problem, &mut full_row);
-                add_state_row(problem, &basis, i, [0.0, 0.0, 0.0, root / j_limit], &mut full_row);
+                add_state_row(problem.space(), &basis, i, [0.0, 0.0, 0.0, root / j_limit], &mut full_row);
                 let jerk_row = nalgebra::DVector::from_vec(reference_free_row(problem, &mut full_row));
                 let r_row = nalgebra::DVector::from_iterator(variables, qd_row.iter().map(|v| v * root / v_limit));
                 gauss_newton.ger(2.0, &r_row, &r_row, 1.0);
@@ -1670,7 +1574,7 @@ mod tests {
                     let q = ws.state.q[i];
                     for (slot, finite, g, sign) in [(i, joint.upper.is_finite(), (q - joint.upper) / scale + hard.tolerance, 1.0), (n + i, joint.lower.is_finite(), (joint.lower - q) / scale + hard.tolerance, -1.0)] {
                         if finite && g > -near.limits {
-                            add_state_row(problem, &basis, i, [sign / scale, 0.0, 0.0, 0.0], &mut full_row);
+                            add_state_row(problem.space(), &basis, i, [sign / scale, 0.0, 0.0, 0.0], &mut full_row);
                             rows.push(ConstraintRow { index: block + slot, value: g, gradient: reference_free_row(problem, &mut full_row) });
                         }
                     }
@@ -1682,7 +1586,7 @@ mod tests {
                 if let Some((g, o)) = reference_clearance_row(problem, &hard, ws, p_index, near.clearance, &mut g_q) {
                     obstacle += o;
                     for j in 0..n {
-                        add_state_row(problem, &basis, j, [g_q[j], 0.0, 0.0, 0.0], &mut full_row);
+                        add_state_row(problem.space(), &basis, j, [g_q[j], 0.0, 0.0, 0.0], &mut full_row);
                     }
                     rows.push(ConstraintRow { index: block + 6 * n + p_index, value: g, gradient: reference_free_row(problem, &mut full_row) });
                 }
@@ -1696,7 +1600,7 @@ mod tests {
             place_at(problem, ws, &basis);
             if let Some((g, _)) = reference_clearance_row(problem, &hard, ws, w.pair, f64::INFINITY, &mut g_q) {
                 for joint in 0..n {
-                    add_state_row(problem, &basis, joint, [g_q[joint], 0.0, 0.0, 0.0], &mut full_row);
+                    add_state_row(problem.space(), &basis, joint, [g_q[joint], 0.0, 0.0, 0.0], &mut full_row);
                 }
                 rows.push(ConstraintRow { index: offset + j, value: g, gradient: reference_free_row(problem, &mut full_row) });
             }
@@ -2013,7 +1917,7 @@ mod tests {
             let problem = problem.with_constraints(Some(HardConstraints { clearance: 0.05, ..HardConstraints::default() }));
             let count = constraints_per_sample(&problem) * (samples + 1);
             // (g is about -0.8 for the torques here: multipliers up to 18.5 make lambda + rho g > 0.)
-            let terms = AugmentedTerms { multipliers: (0..count).map(|i| 0.5 + 3.0 * (i % 7) as f64).collect(), rho: 10.0, instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() };
+            let terms = AugmentedTerms { multipliers: (0..count).map(|i| 0.5 + 3.0 * (i % 7) as f64).collect(), rho: 10.0, instants: Vec::new(), limit_instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() };
             let mut ws = CostWorkspace::new(&problem);
             let (mut values, mut reference_values) = (vec![0.0; count], vec![0.0; count]);
             let value = evaluate_augmented(&problem, &free, &terms, &mut ws, Some(&mut side_by_side), Some(&mut values));

@@ -284,7 +284,7 @@ mod tests {
         let p = constrained(0.05);
         let x0: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, c)| c + 0.05 * (1.3 * i as f64).sin()).collect();
         let count = constraints_per_sample(&p) * (p.samples() + 1);
-        let terms = AugmentedTerms { multipliers: (0..count).map(|i| if i % 11 == 0 { 0.4 } else { 0.0 }).collect(), rho: 30.0, instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() };
+        let terms = AugmentedTerms { multipliers: (0..count).map(|i| if i % 11 == 0 { 0.4 } else { 0.0 }).collect(), rho: 30.0, instants: Vec::new(), limit_instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() };
         let mut cached = CostWorkspace::new(&p);
         let mut plain = CostWorkspace::new(&p);
         plain.far_pairs = FarPairCache::default();

@@ -5,4 +5,6 @@
 
 pub mod cost;
 pub mod far_pairs;
+pub mod limit_instants;
 pub mod pose_goal;
+pub mod terms;

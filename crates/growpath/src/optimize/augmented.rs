@@ -96,7 +96,7 @@ pub fn report(problem: &PlanningProblem, values: &[f64], terms: &AugmentedTerms,
     let mut max_violation = [0.0f64; 4];
     let mut min_clearance = f64::INFINITY;
     for (index, g) in values.iter().enumerate() {
-        let family = if index < samples_block { constraint_family(problem, index % per_sample) } else { 3 };
+        let family = if index < samples_block { constraint_family(problem, index % per_sample) } else { terms.instant_family(index) };
         max_violation[family] = max_violation[family].max(g - hard.tolerance);
         if let Some(p) = terms.clearance_pair(problem, index) {
             let pair = &problem.body_pairs()[p];
@@ -285,7 +285,7 @@ pub(crate) mod tests {
         p.limits.torque = vec![1000.0, 150.0, 50.0];
         let x: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
         let count = constraints_per_sample(&p) * (p.samples() + 1);
-        let terms = AugmentedTerms { multipliers: (0..count).map(|i| if i % 3 == 0 { 0.3 } else { 0.0 }).collect(), rho: 50.0, instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() };
+        let terms = AugmentedTerms { multipliers: (0..count).map(|i| if i % 3 == 0 { 0.3 } else { 0.0 }).collect(), rho: 50.0, instants: Vec::new(), limit_instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() };
         assert_gradient_matches_central_differences(&p, &x, &terms, "torque limits");
     }
 
@@ -300,7 +300,7 @@ pub(crate) mod tests {
             let p = p.with_self_collision(vec![(0, 2)]);
             let x: Vec<f64> = initial_guess(p.space(), &p.start, &p.goal, p.samples()).iter().enumerate().map(|(i, v)| v + 0.05 * ((i * 7) as f64).sin()).collect();
             let count = constraints_per_sample(&p) * (p.samples() + 1);
-            let terms = AugmentedTerms { multipliers: vec![0.5; count], rho: 50.0, instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() };
+            let terms = AugmentedTerms { multipliers: vec![0.5; count], rho: 50.0, instants: Vec::new(), limit_instants: Vec::new(), inverse_hessian: None, pose_multipliers: Vec::new() };
             let mut ws = CostWorkspace::new(&p);
             let mut values = vec![0.0; count];
             let value = evaluate_augmented(&p, &x, &terms, &mut ws, None, Some(&mut values));

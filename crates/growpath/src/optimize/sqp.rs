@@ -56,7 +56,8 @@
 //! certificate of the converged path still finds a pair too close, `search::certify::hold_margin`
 //! adds windows and calls [`solve_path_sqp_with`] again, warm.
 
-use crate::objective::cost::{evaluate_augmented, linearize_within, AugmentedTerms, CostValue, CostWorkspace, Linearization, NearActive};
+use crate::objective::cost::{evaluate_augmented, free_row, linearize_within, AugmentedTerms, ConstraintRow, CostValue, CostWorkspace, Linearization, NearActive};
+use crate::objective::limit_instants::{limit_instant_rows, row_joints, LimitPath};
 use crate::optimize::augmented::{report, solve_path_augmented_with};
 use crate::optimize::bfgs::{BfgsResult, BfgsStatus, LineSearchRecord};
 use crate::optimize::qp::solve_qp;
@@ -124,6 +125,20 @@ fn rows_trust(trust: f64) -> f64 {
     (2.0 * trust).min(MAX_TRUST).max(PENALTY_TRUST)
 }
 
+/// [`linearize_within`] with the constraint instants of `terms`: the clearance instants', then
+/// the limit instants' rows (`objective::limit_instants`).
+fn linearize_terms(problem: &PlanningProblem, x: &[f64], terms: &AugmentedTerms, near: NearActive, trust: f64, ws: &mut CostWorkspace) -> Linearization {
+    let mut lin = linearize_within(problem, x, &terms.instants, near, trust, ws);
+    if !terms.limit_instants.is_empty() {
+        let hard = problem.constraints.clone().unwrap_or_default();
+        let rows = limit_instant_rows(&mut LimitPath { problem, full: &ws.full, dynamics: &mut ws.dynamics }, &hard, terms);
+        for ((index, value, mut full_row), w) in rows.into_iter().zip(&terms.limit_instants) {
+            lin.rows.push(ConstraintRow { index, value, gradient: free_row(problem, &mut full_row, row_joints(problem, w)) });
+        }
+    }
+    lin
+}
+
 fn merit(lin: &Linearization, penalty: f64) -> f64 {
     lin.cost.dynamic + penalty * lin.violation()
 }
@@ -168,7 +183,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     let mut ws = CostWorkspace::new(problem);
     let mut x = start.to_vec();
     let mut trust = if warm { 0.1 * INITIAL_TRUST } else { INITIAL_TRUST };
-    let mut lin = linearize_within(problem, &x, &terms.instants, near, rows_trust(trust), &mut ws);
+    let mut lin = linearize_terms(problem, &x, &terms, near, rows_trust(trust), &mut ws);
     let mut evaluations = 1usize;
     let initial_cost = lin.cost;
     let mut runs: Vec<PenaltyRun> = Vec::new();
@@ -191,7 +206,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
         if trust > lin.trust {
             // Not reached by the trust updates (`rows_trust`); kept so that the QP always has
             // every row its box needs.
-            lin = linearize_within(problem, &x, &terms.instants, near, rows_trust(trust), &mut ws);
+            lin = linearize_terms(problem, &x, &terms, near, rows_trust(trust), &mut ws);
             evaluations += 1;
             round_evaluations += 1;
         }
@@ -210,7 +225,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
             if let Some(windows) = check.take() {
                 if windows(&x, &mut terms) > 0 {
                     trust = 0.1 * INITIAL_TRUST;
-                    lin = linearize_within(problem, &x, &terms.instants, near, rows_trust(trust), &mut ws);
+                    lin = linearize_terms(problem, &x, &terms, near, rows_trust(trust), &mut ws);
                     evaluations += 1;
                     round_evaluations += 1;
                     continue;
@@ -235,7 +250,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
             continue;
         }
         let trial: Vec<f64> = x.iter().zip(&qp.step).map(|(a, d)| a + d).collect();
-        let next = linearize_within(problem, &trial, &terms.instants, near, rows_trust(trust), &mut ws);
+        let next = linearize_terms(problem, &trial, &terms, near, rows_trust(trust), &mut ws);
         evaluations += 1;
         round_evaluations += 1;
         let actual = phi - merit(&next, penalty);

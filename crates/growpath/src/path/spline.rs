@@ -254,6 +254,22 @@ impl SplineSpace {
     }
 }
 
+/// Adds `factor` times the chain rule of one instant's state derivatives (`by_order[joint]` with
+/// respect to q, qd, qdd, jerk) into the full coefficient row `full_row` (as `objective::cost`'s sample gradients), `f = k + 5` entries per joint.
+pub fn add_state_row(space: &SplineSpace, basis: &LocalBasis, joint: usize, by_order: [f64; 4], full_row: &mut [f64]) {
+    let (f, beta) = (space.full_len(), space.beta());
+    let scaled = [by_order[0], by_order[1] * beta, by_order[2] * beta * beta, by_order[3] * beta * beta * beta];
+    let row = &mut full_row[joint * f + basis.first..joint * f + basis.first + SUPPORT];
+    for (order, weight) in scaled.iter().enumerate() {
+        if *weight != 0.0 {
+            for (r, b) in row.iter_mut().zip(&basis.derivatives[order]) {
+                *r += weight * b;
+            }
+        }
+    }
+}
+
+
 /// Joint `i` of the quintic polynomial that meets both boundary states in time `T`: the straight
 /// line in joint space with the minimum-jerk time profile when both ends are at rest.
 pub fn quintic_polynomial(start: &BoundaryState, goal: &BoundaryState, time: f64, joint: usize, t: f64) -> f64 {

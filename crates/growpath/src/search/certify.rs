@@ -56,6 +56,7 @@ use crate::path::spline::initial_guess;
 use crate::robot::kinematics::{forward_kinematics, KinematicsData};
 use crate::robot::model::JointType;
 use crate::problem::{BodyPair, PairOther, PlanningProblem};
+use crate::search::limits::{add_limit_instants, certify_limits, hold_limits_options};
 
 /// Settings of the certificate.
 #[derive(Clone, Copy, Debug)]
@@ -537,7 +538,7 @@ pub fn solve_path_certified(problem: &PlanningProblem, options: &OptimizerOption
 /// (`optimize::local_solve::solve_path_warm_started`), the augmented Lagrangian with the
 /// constraint windows of [`windows_up_front`] from its start, and then [`hold_margin`].
 pub fn solve_path_certified_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
-    let check = |free: &[f64], terms: &mut AugmentedTerms| add_windows(problem, &certify(problem, free, &hold_margin_certificate(problem)), terms);
+    let check = |free: &[f64], terms: &mut AugmentedTerms| add_windows(problem, &certify(problem, free, &hold_margin_certificate(problem)), terms) + add_limit_instants(problem, &certify_limits(problem, free, &hold_limits_options()), terms);
     hold_margin(problem, solve_path_warm_started_with(problem, start, options, &|warm| windows_up_front(problem, warm), Some(&check)), options)
 }
 
@@ -617,11 +618,12 @@ fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, opt
         let at_postures = solution.problem_at_postures(problem);
         let problem: &PlanningProblem = &at_postures;
         let certificate = certify(problem, &solution.free, &certify_options);
-        if certificate.certified || certificate.violations.is_empty() || !solution.converged {
+        let limits = certify_limits(problem, &solution.free, &hold_limits_options());
+        if ((certificate.certified || certificate.violations.is_empty()) && limits.held()) || !solution.converged {
             break;
         }
         let Some(mut terms) = solution.terms.take() else { break };
-        if add_windows(problem, &certificate, &mut terms) == 0 {
+        if add_windows(problem, &certificate, &mut terms) + add_limit_instants(problem, &limits, &mut terms) == 0 {
             solution.terms = Some(terms);
             break;
         }

@@ -6,9 +6,12 @@
 //! - [`global_search`]: the combinations on all cores (rayon), deterministic;
 //! - [`certify`]: certified clearance over all of `[0, T]`, not only at the samples, and the local
 //!   solve that holds the margin there ([`certify::solve_path_certified`]);
+//! - [`limits`]: the joint, velocity and torque limits over all of `[0, T]`, and the constraint
+//!   instants that hold them there;
 //! - [`admissible`]: what a problem must satisfy before any solve (boundary postures, memory).
 
 pub mod admissible;
 pub mod automatic;
 pub mod certify;
 pub mod global_search;
+pub mod limits;
