@@ -108,7 +108,9 @@ class PathResult:
     #: min_clearance (smallest Euclidean distance of a body pair at the samples, m), outer_iterations, rho
     constraints: dict | None = None
     #: certified clearance over [0, T] (growpath.certify): certified, min_clearance (m, a lower
-    #: bound on the Euclidean distance of every checked body pair at every instant), ...
+    #: bound on the Euclidean distance of every checked body pair at every instant), ...; "parts":
+    #: the limits over [0, T] (growpath::search::limits), one dict per part ("part", "held",
+    #: "worst" margin, "unit", "instant", "where" (joint), "refinements")
     certificate: dict | None = None
     #: sampling intervals l of the solve (more than the problem's after refinement)
     samples: int | None = None
@@ -280,6 +282,11 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
         solution = planner.solve(start=np.asarray(solution["free"]).tolist(), **_options(problem, method))
         planner = _planner_at_postures(problem, combination, planner, solution, samples)
         certificate = dict(planner.certify(np.asarray(solution["free"])))
+    limits = dict(planner.certify_limits(np.asarray(solution["free"])))
+    certificate["parts"] = list(limits["parts"])
+    if problem.constraints is not None and not limits["held"]:
+        solution = dict(solution, converged=False)
+        solution["message"] = f"{solution['message']}; {_limit_failure(limits)}"
     if problem.constraints is not None and not certificate["certified"]:
         solution = dict(solution)
         solution["converged"] = False
@@ -292,6 +299,17 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
             solution["message"] = (f"{solution['message']}; clearance {1e3 * clearance:.3f} mm below the certified margin "
                                    f"{1e3 * certificate['required']:.3f} mm at t = {t:.4g} s ({pair})")
     return planner, solution, certificate, samples
+
+
+def _limit_failure(limits: dict) -> str:
+    """The deepest limit violation of a limit certificate (``Planner.certify_limits``) in words."""
+    if limits["violations"]:
+        v = max(limits["violations"], key=lambda v: v["amount"])
+        unit = next(p["unit"] for p in limits["parts"] if p["part"] == v["part"])
+        return (f"{v['part']} not held between samples: {v['where']} {v['amount']:.3g} {unit} past its "
+                f"{v['side']} limit at t = {v['instant']:.4g} s")
+    part = next(p for p in limits["parts"] if not p["held"])
+    return f"{part['part']} not certified between samples: {part['where']} at t = {part['instant']:.4g} s"
 
 
 def _planner_at_postures(problem: Problem, combination, planner, solution: dict, samples: int):

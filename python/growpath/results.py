@@ -4,8 +4,10 @@ The JSON holds the problem (``Problem.to_dict()``), and for every path its label
 J_d, J_o, convergence, BFGS runs with their line-search histories, the hard-constraint report
 (``constraints``: largest scaled violation per family, ``feasible``; null in the penalty mode),
 the clearance certificate (``certificate``: ``certified``, ``min_clearance`` in m, a lower bound
-on the Euclidean distance of every checked body pair over all of [0, T]; null when there are
-no body pairs to check), the sampling ``samples`` actually used, the full coefficient matrix
+on the Euclidean distance of every checked body pair over all of [0, T], and ``parts``: one dict
+per limit part the constraints impose, ``part`` "position limits" / "velocity limits" / "torque
+limits", ``held``, ``worst`` margin to the limit (positive inside) in ``unit``, its ``instant``
+(s) and joint (``where``), ``refinements``; null when there are no body pairs to check), the sampling ``samples`` actually used, the full coefficient matrix
 (with the knot convention stated) and the trajectory at the l + 1 samples; ``robot`` holds the
 joint names and, for a URDF robot, the collision-geometry conversion and its largest inflation. Files are written
 to a temporary name and renamed, so a failed run never leaves a partial file.
@@ -224,7 +226,21 @@ def check_cells(constraints: dict | None, certificate: dict | None) -> list[tupl
                  f"{'overlap' if certificate.get('penetration') else 'undecided'} at t = {where[0]:.4g} s")
         cells += [("clearance certified over [0, T]", "yes" if certificate["certified"] else "NO"),
                   ("certified clearance (mm)", bound)]
+    for part in (certificate or {}).get("parts", []):
+        cells += [(f"{part['part']} held over [0, T]", "yes" if part["held"] else "NO"),
+                  (f"worst {part['part']} margin", _part_worst(part))]
     return cells
+
+
+def _part_worst(part: dict) -> str:
+    """A certificate part's worst margin (positive inside), its unit, instant and place."""
+    return f"{part['worst']:.4g} {part['unit']} at t = {part['instant']:.4g} s ({part['where']})"
+
+
+def part_notes(certificate: dict | None) -> list[str]:
+    """The notes of a certificate's limit parts: held or not, the worst margin and where."""
+    return [f"  {part['part']} over [0, T]: {'held' if part['held'] else 'NOT held'}, worst margin {_part_worst(part)}, "
+            f"{part['refinements']} instants between samples" for part in (certificate or {}).get("parts", [])]
 
 
 def table_data(result: SearchResult) -> dict:
@@ -270,6 +286,8 @@ def table_data(result: SearchResult) -> dict:
             where = cert["penetration"] or cert["undecided"]
             what = "overlap" if cert["penetration"] else "not certified"
             notes.append(f"  continuous clearance: {what} at t = {where[0]:.4g} s ({where[1]})")
+    if best is not None:
+        notes.extend(part_notes(best.certificate))
     if best is not None and best.postures is not None:
         notes.extend(posture_notes(best.postures))
     for p in result.paths:

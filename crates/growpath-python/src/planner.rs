@@ -158,6 +158,7 @@ impl PyPlanner {
             c.set_item("outer_iterations", report.outer_iterations)?;
             c.set_item("rho", report.rho)?;
             c.set_item("instants", report.instants)?;
+            c.set_item("limit_instants", report.limit_instants)?;
             c.set_item("pair_evaluations", report.pair_evaluations)?;
             c.set_item("evaluations", report.evaluations)?;
             d.set_item("constraints", c)?;

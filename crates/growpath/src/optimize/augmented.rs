@@ -113,7 +113,7 @@ pub fn report(problem: &PlanningProblem, values: &[f64], terms: &AugmentedTerms,
         }
     }
     let feasible = max_violation.iter().all(|&v| v <= hard.tolerance);
-    ConstraintReport { max_violation, feasible, min_clearance, outer_iterations, rho, instants: terms.instants.len(), pair_evaluations: 0, evaluations: 0 }
+    ConstraintReport { max_violation, feasible, min_clearance, outer_iterations, rho, instants: terms.instants.len(), limit_instants: terms.limit_instants.len(), pair_evaluations: 0, evaluations: 0 }
 }
 
 /// The augmented-Lagrangian solve of one constrained problem from the free coefficients `start`.

@@ -176,6 +176,8 @@ pub struct ConstraintReport {
     pub rho: f64,
     /// Constraint instants between the samples (`cost::ConstraintInstant`, added by the certificate).
     pub instants: usize,
+    /// Limit windows between the samples (`terms::LimitInstant`, added by `search::limits`).
+    pub limit_instants: usize,
     /// Exact pair evaluations (GJK runs) and cost evaluations of the augmented Lagrangian.
     pub pair_evaluations: u64,
     pub evaluations: u64,

@@ -573,7 +573,8 @@ pub fn windows_up_front(problem: &PlanningProblem, free: &[f64]) -> Vec<Constrai
 }
 
 /// A solution of the constrained mode made to hold the margin at every instant: certified, and
-/// re-solved warm with constraint windows where the certificate finds the path too close
+/// re-solved warm with constraint windows where the certificate finds the path too close, and
+/// limit windows where `search::limits` finds it past a joint, velocity or torque limit
 /// (up to `MAX_INSTANT_ROUNDS` rounds). The penalty mode's solution is returned as it is.
 pub fn hold_margin(problem: &PlanningProblem, solution: PathSolution, options: &OptimizerOptions) -> PathSolution {
     if problem.constraints.is_none() {
