@@ -340,7 +340,7 @@ impl PyPlanner {
     fn certify_limits<'py>(&self, py: Python<'py>, free: PyReadonlyArray1<'py, f64>, max_depth: usize, tighten_depth: usize) -> PyResult<Bound<'py, PyDict>> {
         let free = free.as_slice()?.to_vec();
         self.check_free(&free)?;
-        let certificate = py.detach(|| certify_limits(&self.problem, &free, &LimitOptions { max_depth, tighten_depth }));
+        let certificate = py.detach(|| certify_limits(&self.problem, &free, &LimitOptions { max_depth, tighten_depth, locate_worst: true }));
         let joint_name = |j: usize| self.problem.model.joints[j].name.clone();
         let (mut parts, mut violations, mut estimated) = (Vec::new(), Vec::new(), Vec::new());
         for part in &certificate.parts {

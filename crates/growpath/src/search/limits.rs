@@ -38,6 +38,7 @@ use std::collections::HashMap;
 
 use crate::objective::cost::AugmentedTerms;
 use crate::objective::terms::{LimitInstant, LimitQuantity};
+use crate::path::spline::local_basis;
 use crate::problem::PlanningProblem;
 use crate::robot::dynamics::{rnea, DynamicsData};
 use crate::robot::model::JointType;
@@ -50,11 +51,14 @@ pub struct LimitOptions {
     /// Extra bisections of proven intervals whose bound is below half their end margins (for a
     /// tighter reported worst margin); 0 in the solve's hold loop.
     pub tighten_depth: usize,
+    /// Locate the instant of a held part's least margin (for the report); without, the instant
+    /// is the start of the sampling interval of the least bound (the solve's hold loop).
+    pub locate_worst: bool,
 }
 
 impl Default for LimitOptions {
     fn default() -> Self {
-        LimitOptions { max_depth: 20, tighten_depth: 4 }
+        LimitOptions { max_depth: 20, tighten_depth: 4, locate_worst: true }
     }
 }
 
@@ -168,7 +172,8 @@ impl<'a> Evaluator<'a> {
         let key = t.to_bits();
         if !self.torques.contains_key(&key) {
             let n = self.problem.dof();
-            let states: Vec<[f64; 4]> = (0..n).map(|j| self.state(j, t)).collect();
+            let (space, basis) = (self.problem.space(), local_basis(self.problem.space().knot_intervals(), self.parameter(t)));
+            let states: Vec<[f64; 4]> = (0..n).map(|j| space.evaluate_basis(&self.rows[j], &basis)).collect();
             let (q, qd, qdd): (Vec<f64>, Vec<f64>, Vec<f64>) = (states.iter().map(|s| s[0]).collect(), states.iter().map(|s| s[1]).collect(), states.iter().map(|s| s[2]).collect());
             let tau = rnea(&self.problem.model, &mut self.dynamics, &q, &qd, &qdd).as_slice().to_vec();
             self.torques.insert(key, tau);
@@ -372,8 +377,12 @@ fn certify_part(evaluator: &mut Evaluator, quantity: LimitQuantity, options: &Li
         (-v.amount, v.time, v.joint)
     } else {
         let (bound, side, m) = least.expect("a side and an interval");
-        let (instant, margin) = evaluator.locate_least_margin(quantity, &side, times[m], times[m + 1], times[m]);
-        (bound.min(margin), instant, side.joint)
+        if options.locate_worst {
+            let (instant, margin) = evaluator.locate_least_margin(quantity, &side, times[m], times[m + 1], times[m]);
+            (bound.min(margin), instant, side.joint)
+        } else {
+            (bound, times[m], side.joint)
+        }
     };
     let refinements = evaluator.refinements - refinements_before;
     Some(LimitPart { quantity, held, worst, instant, joint, refinements, violations, undecided, rigorous: quantity != LimitQuantity::Torque })
@@ -389,7 +398,7 @@ pub fn certify_limits(problem: &PlanningProblem, free: &[f64], options: &LimitOp
 
 /// The certificate of the solve's hold loop: without the extra bisections of proven intervals.
 pub fn hold_limits_options() -> LimitOptions {
-    LimitOptions { tighten_depth: 0, ..LimitOptions::default() }
+    LimitOptions { tighten_depth: 0, locate_worst: false, ..LimitOptions::default() }
 }
 
 /// A limit instant for each violation (and undecided interval) of `certificate`, added to
