@@ -157,8 +157,8 @@ def test_the_report_names_both_margins_and_every_part(tmp_path):
     problem = load_problem(os.path.join(os.path.dirname(__file__), "..", "benchmarks", "cells", "ur5_wall.toml"))
     result = automatic_search(problem, max_candidates=4)
     notes = "\n".join(table_data(result)["notes"])
-    assert "obstacle pairs: held" in notes and "(margin 9.90 mm)" in notes, notes
-    assert "self pairs: held" in notes and "(margin 0.05 mm)" in notes, notes
+    assert "obstacle pairs over [0, T]: held" in notes and "(margin 9.90 mm)" in notes, notes
+    assert "self pairs over [0, T]: held" in notes and "(margin 0.05 mm)" in notes, notes
     parts = {p["part"]: p for p in result.best.certificate["parts"]}
     assert parts["self pairs"]["where"].count("/") == 1 and parts["obstacle pairs"]["instant"] is not None
 

@@ -109,7 +109,9 @@ class PathResult:
     #: min_clearance (smallest Euclidean distance of a body pair at the samples, m), outer_iterations, rho
     constraints: dict | None = None
     #: certified clearance over [0, T] (growpath.certify): certified, min_clearance (m, a lower
-    #: bound on the Euclidean distance of every checked body pair at every instant), ...
+    #: bound on the Euclidean distance of every checked body pair at every instant), ...; "parts":
+    #: the limits over [0, T] (growpath::search::limits), one dict per part ("part", "held",
+    #: "worst" margin, "unit", "instant", "where" (joint), "refinements")
     certificate: dict | None = None
     #: sampling intervals l of the solve (more than the problem's after refinement)
     samples: int | None = None
@@ -290,6 +292,14 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
         solution = planner.solve(start=np.asarray(solution["free"]).tolist(), **_options(problem, method))
         planner = _planner_at_postures(problem, combination, planner, solution, samples)
         certificate = dict(planner.certify(np.asarray(solution["free"])))
+    from growpath.violations import clearance_parts
+
+    limits = dict(planner.certify_limits(np.asarray(solution["free"])))
+    # Every part it covers: the clearance's obstacle and self pairs, then the limits.
+    certificate["parts"] = clearance_parts(problem, robot_model(problem), planner, certificate) + list(limits["parts"])
+    if problem.constraints is not None and not limits["held"]:
+        solution = dict(solution, converged=False)
+        solution["message"] = f"{solution['message']}; {_limit_failure(limits)}"
     if problem.constraints is not None and not certificate["certified"]:
         solution = dict(solution)
         solution["converged"] = False
@@ -301,10 +311,18 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
             t, pair, clearance, margin = certificate["violation"] or (float("nan"), "?", float("nan"), float("nan"))
             solution["message"] = (f"{solution['message']}; clearance {1e3 * clearance:.3f} mm below the certified margin "
                                    f"{1e3 * margin:.3f} mm at t = {t:.4g} s ({pair})")
-    from growpath.violations import clearance_parts
-
-    certificate["parts"] = clearance_parts(problem, robot_model(problem), planner, certificate)
     return planner, solution, certificate, samples
+
+
+def _limit_failure(limits: dict) -> str:
+    """The deepest limit violation of a limit certificate (``Planner.certify_limits``) in words."""
+    if limits["violations"]:
+        v = max(limits["violations"], key=lambda v: v["amount"])
+        unit = next(p["unit"] for p in limits["parts"] if p["part"] == v["part"])
+        return (f"{v['part']} not held between samples: {v['where']} {v['amount']:.3g} {unit} past its "
+                f"{v['side']} limit at t = {v['instant']:.4g} s")
+    part = next(p for p in limits["parts"] if not p["held"])
+    return f"{part['part']} not certified between samples: {part['where']} at t = {part['instant']:.4g} s"
 
 
 def _planner_at_postures(problem: Problem, combination, planner, solution: dict, samples: int):

@@ -4,8 +4,10 @@ The JSON holds the problem (``Problem.to_dict()``), and for every path its label
 J_d, J_o, convergence, BFGS runs with their line-search histories, the hard-constraint report
 (``constraints``: largest scaled violation per family, ``feasible``; null in the penalty mode),
 the clearance certificate (``certificate``: ``certified``, ``min_clearance`` in m, a lower bound
-on the Euclidean distance of every checked body pair over all of [0, T]; null when there are
-no body pairs to check), the sampling ``samples`` actually used, the full coefficient matrix
+on the Euclidean distance of every checked body pair over all of [0, T], and ``parts``: one dict
+per limit part the constraints impose, ``part`` "position limits" / "velocity limits" / "torque
+limits", ``held``, ``worst`` margin to the limit (positive inside) in ``unit``, its ``instant``
+(s) and joint (``where``), ``refinements``; null when there are no body pairs to check), the sampling ``samples`` actually used, the full coefficient matrix
 (with the knot convention stated) and the trajectory at the l + 1 samples; ``robot`` holds the
 joint names and, for a URDF robot, the collision-geometry conversion and its largest inflation.
 A path that did not converge (or whose clearance is not certified) lists its ``violations``
@@ -228,7 +230,9 @@ def part_line(part: dict) -> str:
     at = "" if part.get("instant") is None else f" at t = {part['instant']:.4g} s"
     where = f" ({part['where']})" if part.get("where") else ""
     verdict = "held" if part["held"] else "NOT held"
-    return f"{count}{part['part']}: {verdict}, worst {worst}{margin}{at}{where}"
+    kind = "" if unit == "m" else " margin"
+    between = f", {part['refinements']} instants between samples" if "refinements" in part else ""
+    return f"{count}{part['part']} over [0, T]: {verdict}, worst{kind} {worst}{margin}{at}{where}{between}"
 
 
 def part_lines(certificate: dict | None) -> list[str]:
@@ -255,6 +259,11 @@ def check_cells(constraints: dict | None, certificate: dict | None) -> list[tupl
                  f"{'overlap' if certificate.get('penetration') else 'undecided'} at t = {where[0]:.4g} s")
         cells += [("clearance certified over [0, T]", "yes" if certificate["certified"] else "NO"),
                   ("certified clearance (mm)", bound)]
+    for part in (certificate or {}).get("parts", []):
+        if part.get("unit") == "m":
+            continue  # the clearance's parts: in the cells above and the notes
+        cells += [(f"{part['part']} held over [0, T]", "yes" if part["held"] else "NO"),
+                  (f"worst {part['part']} margin", _part_worst(part))]
     return cells
 
 
@@ -280,6 +289,13 @@ def failed_search_notes(result: SearchResult) -> list[str]:
     if result.least_violating is not None:
         notes += [f"  {violation_text(v)}" for v in result.paths[result.least_violating].violations]
     return notes
+
+
+def _part_worst(part: dict) -> str:
+    """A certificate part's worst margin (positive inside), its unit, instant and place."""
+    return f"{part['worst']:.4g} {part['unit']} at t = {part['instant']:.4g} s ({part['where']})"
+
+
 
 
 def table_data(result: SearchResult) -> dict:
