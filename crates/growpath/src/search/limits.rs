@@ -27,7 +27,9 @@
 //! of its sampled values, and is tested against dense evaluation (`tests`); a torque with a
 //! sharper peak than the sampling interval's quarter resolves could go unnoticed.
 //!
-//! Each part reports whether it held, its worst margin (where held, the least interval bound:
+//! A part *holds* where every margin is proven at least `-HELD_SLACK max(1, |limit|)` (`1e-9`):
+//! a boundary state may sit exactly on a limit, and there no bound proves 0; an instant is a
+//! violation where its margin is below that. Each part reports whether it held, its worst margin (where held, the least interval bound:
 //! a certified lower bound for positions and velocities; else the deepest violation found, as a
 //! negative margin), its instant and joint, the refinements (instants evaluated between the
 //! samples) and the violations. [`add_limit_instants`] turns each violation into a
@@ -68,6 +70,10 @@ pub const TORQUE_MIN_DEPTH: usize = 2;
 pub const TORQUE_CURVATURE_SAFETY: f64 = 2.0;
 /// Relative allowance for the rounding of the spline evaluations in the margins' bounds.
 pub const ROUNDING: f64 = 1e-13;
+/// A part holds where every margin is at least minus this times `max(1, |limit|)`: a boundary
+/// state may sit exactly on a limit (an IK solution at a joint limit), where a margin of 0 at a
+/// sample leaves every bound between instants below 0.
+pub const HELD_SLACK: f64 = 1e-9;
 /// At most this many violations are kept per part.
 pub const MAX_LIMIT_VIOLATIONS: usize = 64;
 const LOCATE_POINTS: usize = 16;
@@ -129,6 +135,11 @@ struct Side {
 impl Side {
     fn margin(&self, x: f64) -> f64 {
         if self.upper { self.limit - x } else { x - self.limit }
+    }
+
+    /// The least margin that counts as held ([`HELD_SLACK`]).
+    fn slack(&self) -> f64 {
+        -HELD_SLACK * self.limit.abs().max(1.0)
     }
 }
 
@@ -213,8 +224,10 @@ impl<'a> Evaluator<'a> {
     fn rigorous_bound(&self, quantity: LimitQuantity, side: &Side, ta: f64, tb: f64, ma: f64, mb: f64) -> f64 {
         let h = tb - ta;
         let taylor = ma.min(mb) - h * h / 8.0 * self.curvature(quantity, side.joint, ta, tb);
+        // (The hull needs no allowance: the spline lies in its coefficients' hull exactly, and
+        // `limit - c` has the sign of the exact difference.)
         let rounding = ROUNDING * (1.0 + side.limit.abs());
-        taylor.max(self.hull_margin(quantity, side, ta, tb)) - rounding
+        (taylor - rounding).max(self.hull_margin(quantity, side, ta, tb))
     }
 
     /// The least margin over `[ta, tb]` near `hint` (an instant with a small margin): the best
@@ -264,8 +277,8 @@ impl Bisection<'_, '_> {
     /// Whether an interval with this bound and these end margins is done at `depth`.
     fn settled(&mut self, bound: f64, ma: f64, mb: f64, depth: usize, ta: f64, tb: f64) -> bool {
         let tighten = bound < 0.5 * ma.min(mb) && depth < self.options.tighten_depth;
-        let done = (bound >= 0.0 && !tighten) || depth >= self.options.max_depth;
-        if done && bound < 0.0 && self.undecided.is_none() {
+        let done = (bound >= self.side.slack() && !tighten) || depth >= self.options.max_depth;
+        if done && bound < self.side.slack() && self.undecided.is_none() {
             self.undecided = Some(0.5 * (ta + tb));
         }
         done
@@ -281,7 +294,7 @@ impl Bisection<'_, '_> {
         let tm = 0.5 * (ta + tb);
         self.evaluator.refinements += 1;
         let mm = self.margin(tm);
-        if mm < 0.0 {
+        if mm < self.side.slack() {
             return Err(tm);
         }
         Ok(self.rigorous(ta, tm, ma, mm, depth + 1)?.min(self.rigorous(tm, tb, mm, mb, depth + 1)?))
@@ -298,7 +311,7 @@ impl Bisection<'_, '_> {
         let tm = 0.5 * (ta + tb);
         self.evaluator.refinements += 1;
         let mm = self.margin(tm);
-        if mm < 0.0 {
+        if mm < self.side.slack() {
             return Err(tm);
         }
         let quotient = (ma - 2.0 * mm + mb).abs() / (0.25 * h * h);
@@ -346,7 +359,7 @@ fn certify_part(evaluator: &mut Evaluator, quantity: LimitQuantity, options: &Li
                 break;
             }
             let (ta, tb, ma, mb) = (times[m], times[m + 1], margins[m], margins[m + 1]);
-            let outcome = if ma.min(mb) < 0.0 {
+            let outcome = if ma.min(mb) < side.slack() {
                 Err(if ma <= mb { ta } else { tb })
             } else {
                 let mut bisection = Bisection { evaluator: &mut *evaluator, quantity, side: *side, options: *options, undecided: None };
@@ -376,12 +389,14 @@ fn certify_part(evaluator: &mut Evaluator, quantity: LimitQuantity, options: &Li
     let (worst, instant, joint) = if let Some(v) = violations.iter().max_by(|a, b| a.amount.total_cmp(&b.amount)) {
         (-v.amount, v.time, v.joint)
     } else {
+        // (A held part's bound is at least minus the slack; reported as at least 0.)
+        let floor = if held { 0.0 } else { f64::NEG_INFINITY };
         let (bound, side, m) = least.expect("a side and an interval");
         if options.locate_worst {
             let (instant, margin) = evaluator.locate_least_margin(quantity, &side, times[m], times[m + 1], times[m]);
-            (bound.min(margin), instant, side.joint)
+            (bound.min(margin).max(floor), instant, side.joint)
         } else {
-            (bound, times[m], side.joint)
+            (bound.max(floor), times[m], side.joint)
         }
     };
     let refinements = evaluator.refinements - refinements_before;
@@ -569,6 +584,17 @@ mod tests {
         p.model.joints[joint].upper = dense + 1e-4;
         let part = certify_limits(&p, &free, &LimitOptions::default()).parts.into_iter().find(|q| q.quantity == LimitQuantity::Position).unwrap();
         assert!(part.held && part.worst <= 1e-4 && part.worst > 0.25e-4, "{part:?}");
+    }
+
+    #[test]
+    fn a_goal_exactly_on_a_joint_limit_holds() {
+        // The straight path rises monotonically to its goal at rest: with the upper limit at the
+        // goal, no bound between instants proves a margin of 0 at t = T, and the slack holds it.
+        let mut p = problem(6);
+        p.model.joints[0].upper = p.goal.position[0];
+        let free = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let part = certify_limits(&p, &free, &LimitOptions::default()).parts.into_iter().find(|q| q.quantity == LimitQuantity::Position).unwrap();
+        assert!(part.held && part.worst == 0.0 && part.undecided.is_none(), "{part:?}");
     }
 
     #[test]
