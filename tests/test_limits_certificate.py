@@ -64,7 +64,8 @@ def test_limits_hold_between_the_samples_at_2_khz(tmp_path, samples):
     assert all(v <= 0.0 for v in past.values()), f"past the limits at 2 kHz: {past}"
     # The limit binds: joint 1 within 1e-4 of it at 2 kHz.
     assert np.max(np.abs(d["qd"][:, 0])) > VELOCITY_1 * (1 - 1e-4)
-    parts = result.certificate["parts"]
+    parts = [p for p in result.certificate["parts"] if p["unit"] != "m"]  # the clearance's parts first
+    assert [p["part"] for p in result.certificate["parts"]][-3:] == ["position limits", "velocity limits", "torque limits"]
     assert [p["part"] for p in parts] == ["position limits", "velocity limits", "torque limits"]
     assert all(set(p) == PART_KEYS and p["held"] for p in parts), parts
     assert [p["unit"] for p in parts] == ["rad", "rad/s", "N m"]

@@ -318,5 +318,9 @@ def test_report_table_shows_the_constraints_and_the_certificate(solved):
     assert len(rows) == len(solved["data"]["paths"])
     for row, p in zip(rows, solved["data"]["paths"]):
         cells = re.findall(r'<td class="check">(.*?)</td>', row)
-        assert cells == ["yes", "0 / 0 / 0 / 0", f"{1000 * p['constraints']['min_clearance']:.3f}", "yes",
-                         f"{1000 * p['certificate']['min_clearance']:.3f}"]
+        assert cells[:5] == ["yes", "0 / 0 / 0 / 0", f"{1000 * p['constraints']['min_clearance']:.3f}", "yes",
+                             f"{1000 * p['certificate']['min_clearance']:.3f}"]
+        # Then each limit part of the certificate: held, and its worst margin with instant and joint.
+        limits = [part for part in p["certificate"]["parts"] if part["unit"] != "m"]
+        assert len(cells) == 5 + 2 * len(limits) and limits
+        assert all(held == "yes" and " at t = " in worst for held, worst in zip(cells[5::2], cells[6::2])), cells

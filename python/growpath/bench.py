@@ -507,6 +507,7 @@ def panda_scene(knot_intervals: int = 6, samples: int = 18) -> dict:
         "obstacles": [{"name": n, "box": {"centre": c, "size": s}} for n, c, s in PANDA_SCENE_BOXES],
         "constraints": {"joint_limits": True, "velocity_limits": True, "torque_limits": True, "clearance": 0.01},
         "optimizer": {"method": "fast", "threads": 1},
+        "allowed_collisions": {"pairs": [["panda_link0", "table"]]},  # the base stands on the table
     }
 
 

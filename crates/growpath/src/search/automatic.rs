@@ -419,9 +419,9 @@ pub fn seed_point(body: &ConvexBody, direction: [i8; 3]) -> Point3<f64> {
     Point3::from(centre + offset * (SEED_FRACTION * inside))
 }
 
-/// The centre seed of every obstacle.
+/// The centre seed of every obstacle of the scene (the robot's fixed bodies keep theirs).
 fn centre_seeds(problem: &PlanningProblem) -> Vec<Point3<f64>> {
-    problem.obstacles.iter().map(|o| seed_point(&o.body, [0, 0, 0])).collect()
+    problem.obstacles.iter().map(|o| if o.robot_body { *o.body.seed() } else { seed_point(&o.body, [0, 0, 0]) }).collect()
 }
 
 /// Obstacles of the scene that the path `free` penetrates at some sample (each obstacle alone, no
