@@ -25,8 +25,10 @@ Links rigidly attached
     for it must be that one (to 1e-12 relative), any other is refused naming both. Masses,
     centres of mass and inertias are merged by the parallel-axis theorem; collision elements are all kept. Links above the base and the
     group of the base itself are fixed to the world; they carry no dynamics, and their
-    collision geometry is reported in ``base_bodies`` (not part of the native model; problem
-    files check it against the obstacles once, see ``growpath.problem``).
+    collision geometry is reported in ``base_bodies`` (not part of the native model: the
+    planner takes them as robot bodies, checked against the arm's bodies by
+    :meth:`UrdfRobot.collision_pairs`, and problem files check them against the obstacles once,
+    see ``growpath.problem.collisions``).
 Mimic joints of chain joints: dependent bodies
     A mimic joint off the chain whose master is a chain joint (the Panda's
     ``panda_finger_joint2`` when the tip is ``panda_leftfinger``; the mimicking knuckles of a

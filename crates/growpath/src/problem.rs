@@ -399,3 +399,29 @@ pub fn paper_example(knot_intervals: usize, samples: usize) -> PlanningProblem {
         samples,
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn allowed_contacts_leave_the_pair_list_and_robot_bodies_pair_as_self_pairs() {
+        let mut p = paper_example(8, 24);
+        p.obstacles[1].robot_body = true;
+        let all = p.clone().with_pair_selection(PairSelection::default());
+        let allowed = LinkBody { link: 2, body: 0 };
+        let p = p.with_pair_selection(PairSelection { self_pairs: vec![(LinkBody { link: 0, body: 0 }, LinkBody { link: 2, body: 0 })], allowed: vec![(allowed, 1)] });
+        // The 6 link body - obstacle pairs less the allowed one, then the self pair.
+        assert_eq!((all.body_pairs().len(), p.body_pairs().len()), (6, 6));
+        assert!(!p.body_pairs().iter().any(|pair| pair.link == 2 && pair.other == PairOther::Obstacle(1)));
+        assert_eq!(p.obstacle_pair_index(2, 1), None);
+        let index = p.obstacle_pair_index(2, 0).unwrap();
+        assert_eq!(p.body_pairs()[index], BodyPair { link: 2, body: 0, other: PairOther::Obstacle(0) });
+        let kinds: Vec<bool> = p.body_pairs().iter().map(|pair| p.is_self_pair(pair)).collect();
+        // link 1 / cube 0, link 1 / the robot body, link 2 / cube 0, link 3 / cube 0 (link 3 / the robot body allowed), link 1 / link 3.
+        assert_eq!(kinds, vec![false, true, false, true, false, true]);
+        let hard = HardConstraints { clearance: 0.01, self_clearance: 0.0, ..HardConstraints::default() };
+        assert_eq!((hard.margin(false), hard.margin(true)), (0.01, 0.0));
+        assert_eq!(hard.certified_margin(true), 0.5 * CONTINUOUS_SLACK);
+    }
+}
