@@ -32,13 +32,19 @@ except ProblemError as exc:
         fh.write(text)
     problem = load_problem(fh.name)
     __import__("os").unlink(fh.name)
+# growpath imports its modules on first use (since issue 24): resolve them before the clock starts.
+solve_seed, global_search = growpath.solve_seed, growpath.global_search
+try:
+    import growpath.violations  # noqa: F401  (imported by the first certificate since issue 21)
+except ImportError:
+    pass
 began = time.perf_counter()
 if sys.argv[2] == "local":
-    path = growpath.solve_seed(problem)
+    path = solve_seed(problem)
     print(json.dumps({"wall": time.perf_counter() - began, "best": path.J_d if path.converged else float("nan"),
                       "classes": 1, "optima": 1, "full": 1}))
 else:
-    result = growpath.global_search(problem, threads=2)
+    result = global_search(problem, threads=2)
     print(json.dumps({"wall": time.perf_counter() - began, "best": result.best.J_d,
                       "classes": len({p.path_class for p in result.paths}), "optima": len(result.paths),
                       "full": result.automatic["full_solves"]}))
