@@ -352,11 +352,6 @@ impl AutomaticSearchResult {
     }
 }
 
-/// The problem at another sampling `l` (same everything else).
-pub fn resampled(problem: &PlanningProblem, samples: usize) -> PlanningProblem {
-    problem.resampled(samples)
-}
-
 /// The centre of an obstacle's bounding box in its own frame and its half extents.
 fn bounding_box(body: &ConvexBody) -> (Vector3<f64>, Vector3<f64>) {
     let seed = body.seed().coords;
@@ -554,7 +549,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     let screen_samples = search.screen_samples.unwrap_or_else(|| problem.samples().min((2 * k).max(12))).max(1);
     let centre = centre_seeds(problem);
     let full = problem.with_obstacle_seeds(&centre)?;
-    let screen = resampled(&full, screen_samples).with_constraints(None);
+    let screen = full.resampled(screen_samples).with_constraints(None);
     let start = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
     let penetrated = penetrated_obstacles(&full, &start);
     let directions = seed_directions();

@@ -274,6 +274,14 @@ impl Bisection<'_, '_> {
         self.side.margin(self.evaluator.value(self.quantity, self.side.joint, t))
     }
 
+    /// The bisection's new instant of `[ta, tb]` and its margin: `Err(t)` where it is past the limit.
+    fn midpoint(&mut self, ta: f64, tb: f64) -> Result<(f64, f64), f64> {
+        let tm = 0.5 * (ta + tb);
+        self.evaluator.refinements += 1;
+        let mm = self.margin(tm);
+        if mm < self.side.slack() { Err(tm) } else { Ok((tm, mm)) }
+    }
+
     /// Whether an interval with this bound and these end margins is done at `depth`.
     fn settled(&mut self, bound: f64, ma: f64, mb: f64, depth: usize, ta: f64, tb: f64) -> bool {
         let tighten = bound < 0.5 * ma.min(mb) && depth < self.options.tighten_depth;
@@ -291,12 +299,7 @@ impl Bisection<'_, '_> {
         if self.settled(bound, ma, mb, depth, ta, tb) {
             return Ok(bound);
         }
-        let tm = 0.5 * (ta + tb);
-        self.evaluator.refinements += 1;
-        let mm = self.margin(tm);
-        if mm < self.side.slack() {
-            return Err(tm);
-        }
+        let (tm, mm) = self.midpoint(ta, tb)?;
         Ok(self.rigorous(ta, tm, ma, mm, depth + 1)?.min(self.rigorous(tm, tb, mm, mb, depth + 1)?))
     }
 
@@ -308,12 +311,7 @@ impl Bisection<'_, '_> {
         if depth >= TORQUE_MIN_DEPTH && self.settled(bound, ma, mb, depth, ta, tb) {
             return Ok(bound);
         }
-        let tm = 0.5 * (ta + tb);
-        self.evaluator.refinements += 1;
-        let mm = self.margin(tm);
-        if mm < self.side.slack() {
-            return Err(tm);
-        }
+        let (tm, mm) = self.midpoint(ta, tb)?;
         let quotient = (ma - 2.0 * mm + mb).abs() / (0.25 * h * h);
         let curvature = curvature.max(TORQUE_CURVATURE_SAFETY * quotient);
         Ok(self.estimated(ta, tm, ma, mm, curvature, depth + 1)?.min(self.estimated(tm, tb, mm, mb, curvature, depth + 1)?))
