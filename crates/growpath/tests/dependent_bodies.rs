@@ -5,7 +5,8 @@
 //! the clearance certificate of a path with it.
 
 use growpath::geometry::convex::ConvexBody;
-use growpath::objective::cost::{evaluate, evaluate_augmented, evaluate_with_gradient, AugmentedTerms, CostWorkspace};
+use growpath::objective::cost::{evaluate, evaluate_with_gradient, AugmentedTerms, CostWorkspace};
+use growpath::objective::hard_constraints::evaluate_augmented;
 use growpath::path::spline::initial_guess;
 use growpath::problem::{paper_example, HardConstraints, PairOther, PlanningProblem};
 use growpath::robot::model::{DependentBody, Inertia, Joint, JointType, Link};

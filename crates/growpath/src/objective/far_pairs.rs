@@ -17,7 +17,7 @@
 //! [`SKIP_SLACK`]) has `psi = 0` and no gradient, exactly what the distance computation would
 //! give: the results are the same bits with or without the cache, whatever it holds.
 //!
-//! The same arms bound a clearance row's gradient (`objective::cost::linearize_within`): the
+//! The same arms bound a clearance row's gradient (`objective::linearize::linearize_within`): the
 //! distance's derivative with respect to `q_j` is `n . (a_j x (x - p_j))` at a witness point `x`
 //! (unit normal `n`, unit axis `a_j` through `p_j`), at most the body's arm `r_ij` in magnitude;
 //! [`FarPairCache::gradient_bound`] sums them over the joints that move either body. A row whose
@@ -199,7 +199,8 @@ impl FarPairCache {
 mod tests {
     use super::*;
     use crate::geometry::distance::distance;
-    use crate::objective::cost::{constraints_per_sample, evaluate_augmented, AugmentedTerms, CostWorkspace};
+    use crate::objective::cost::{constraints_per_sample, AugmentedTerms, CostWorkspace};
+    use crate::objective::hard_constraints::evaluate_augmented;
     use crate::path::spline::initial_guess;
     use crate::problem::{paper_example, HardConstraints};
     use crate::robot::kinematics::{forward_kinematics, KinematicsData};

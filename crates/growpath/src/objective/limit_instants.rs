@@ -3,13 +3,13 @@
 //!
 //! A limit instant is the constraint `max_t g(t) <= 0` over a window `[start, end]` (where
 //! `search::limits` found the path past a limit between two samples), `g` one joint's limit
-//! constraint in the scaled, tightened form of the samples' (`cost::evaluate_augmented`):
+//! constraint in the scaled, tightened form of the samples' (`hard_constraints::evaluate_augmented`):
 //! `(q - upper)/s + tol`, `(lower - q)/s + tol`, `+-qd/omega^c - 1 + tol`, `+-tau/tau^c - 1 + tol`.
 //! The instant of the largest `g` in the window is located anew at every evaluation (a grid of
 //! [`WINDOW_POINTS`] intervals, then [`WINDOW_STEPS`] golden-section steps), and the
 //! constraint's gradient is that of `g` at that instant (the envelope theorem). Their
 //! multipliers follow the clearance instants' in `AugmentedTerms::multipliers`, and their values
-//! follow the clearance instants' in `cost::evaluate_augmented`'s `values`.
+//! follow the clearance instants' in `hard_constraints::evaluate_augmented`'s `values`.
 
 use crate::objective::terms::{phr, AugmentedTerms, LimitInstant, LimitQuantity};
 use crate::path::spline::{add_state_row, local_basis, LocalBasis};
@@ -171,7 +171,7 @@ pub fn limit_instant_rows(path: &mut LimitPath, hard: &HardConstraints, terms: &
     rows
 }
 
-/// The limit instants' part of the augmented Lagrangian (`cost::evaluate_augmented`, after the
+/// The limit instants' part of the augmented Lagrangian (`hard_constraints::evaluate_augmented`, after the
 /// clearance instants): `psi` summed, with `full_gradient` its gradient added there (full rows),
 /// each value into `values` after the clearance instants'.
 pub fn limit_instant_terms(path: &mut LimitPath, hard: &HardConstraints, terms: &AugmentedTerms, mut full_gradient: Option<&mut [f64]>, mut values: Option<&mut [f64]>) -> f64 {
@@ -194,7 +194,9 @@ pub fn limit_instant_terms(path: &mut LimitPath, hard: &HardConstraints, terms: 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::objective::cost::{evaluate_augmented, free_row, CostWorkspace};
+    use crate::objective::cost::CostWorkspace;
+    use crate::objective::hard_constraints::evaluate_augmented;
+    use crate::objective::linearize::free_row;
     use crate::path::spline::{initial_guess, BoundaryState};
     use crate::problem::{ActuatorLimits, HardConstraints};
     use crate::robot::model::park3r;

@@ -4,6 +4,8 @@
 //! ([`pose_goal`]). Uses the robot, the geometry and the path.
 
 pub mod cost;
+pub mod hard_constraints;
+pub mod linearize;
 pub mod far_pairs;
 pub mod limit_instants;
 pub mod pose_goal;

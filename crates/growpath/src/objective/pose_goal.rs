@@ -9,7 +9,7 @@
 //! from_free [C_k-2, C_k-1]` at rest), which is affine, so the gradient of `J_d` and of every
 //! sampled constraint with respect to `q_goal` is the chain rule through the same elimination
 //! (`SplineSpace::pull_back_boundary_positions`): exact, with no new sweep over the samples.
-//! The cost is evaluated by `cost::evaluate_augmented` with the boundary states replaced in the
+//! The cost is evaluated by `hard_constraints::evaluate_augmented` with the boundary states replaced in the
 //! workspace (`CostWorkspace::boundary`), so the samples at `t = 0` and `t = T` (which are the
 //! boundary postures) carry the joint limits and the clearance margin of the posture too.
 //!
@@ -40,7 +40,8 @@
 
 use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
 
-use crate::objective::cost::{boundary_position_gradients, evaluate_augmented, phr, AugmentedTerms, CostValue, CostWorkspace};
+use crate::objective::cost::{boundary_position_gradients, phr, AugmentedTerms, CostValue, CostWorkspace};
+use crate::objective::hard_constraints::evaluate_augmented;
 use crate::problem::{PlanningProblem, PoseBoundary};
 use crate::robot::inverse_kinematics::frame_pose_and_jacobian;
 use crate::robot::kinematics::KinematicsData;
@@ -205,7 +206,7 @@ pub fn initial_variables(problem: &PlanningProblem, coefficients: &[f64]) -> Vec
 }
 
 /// The augmented-Lagrangian function of the constrained mode over the variables `x` (the free
-/// coefficients, then the free postures): `cost::evaluate_augmented` at the boundary postures of
+/// coefficients, then the free postures): `hard_constraints::evaluate_augmented` at the boundary postures of
 /// `x`, plus the terms of the postures' constraints ([`posture_constraints`]: `lambda h + rho h^2
 /// / 2` of each pose equality, the PHR term of each own joint limit), with its exact gradient;
 /// `values` are `evaluate_augmented`'s (the sampled constraints and instants). Without free postures it is

@@ -242,7 +242,8 @@ fn describe_pose_errors(postures: &BoundaryPostures) -> String {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::objective::cost::{evaluate_augmented, AugmentedTerms};
+    use crate::objective::cost::AugmentedTerms;
+    use crate::objective::hard_constraints::evaluate_augmented;
     use crate::robot::model::park3r;
     use crate::problem::{ActuatorLimits, HardConstraints};
     use crate::path::spline::{initial_guess, BoundaryState};

@@ -44,7 +44,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::DMatrix;
 
-use crate::objective::cost::ConstraintRow;
+use crate::objective::linearize::ConstraintRow;
 
 /// The optimum of the convex subproblem.
 #[derive(Clone, Debug)]
@@ -579,7 +579,8 @@ pub(crate) fn interior_point(hessian: &DMatrix<f64>, gradient: &[f64], rows: &[&
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::objective::cost::{linearize, CostWorkspace, NearActive};
+    use crate::objective::cost::CostWorkspace;
+    use crate::objective::linearize::{linearize, NearActive};
     use crate::path::spline::initial_guess;
     use crate::problem::{paper_example, HardConstraints};
 

@@ -10,7 +10,7 @@
 //! `phi(x) = J_d(x) + mu sum_i max(0, g_i(x))`,
 //!
 //! exact for `mu` above the largest multiplier. Each iteration linearises at `x`
-//! ([`crate::objective::cost::linearize`]): `J_d` with its exact gradient `g` and the
+//! ([`crate::objective::linearize::linearize`]): `J_d` with its exact gradient `g` and the
 //! Gauss-Newton Hessian `H = 2 R^T R` of its residuals (torques, velocities and jerks over their
 //! limits, each weighted by the root of its trapezoid weight; the torques' Jacobian rows take one
 //! adjoint sweep of the dynamics each), and the near-active constraints with their gradient rows
@@ -56,7 +56,9 @@
 //! certificate of the converged path still finds a pair too close, `search::certify::hold_margin`
 //! adds windows and calls [`solve_path_sqp_with`] again, warm.
 
-use crate::objective::cost::{evaluate_augmented, free_row, linearize_within, AugmentedTerms, ConstraintRow, CostValue, CostWorkspace, Linearization, NearActive};
+use crate::objective::cost::{AugmentedTerms, CostValue, CostWorkspace};
+use crate::objective::hard_constraints::evaluate_augmented;
+use crate::objective::linearize::{free_row, linearize_within, ConstraintRow, Linearization, NearActive};
 use crate::objective::limit_instants::{limit_instant_rows, row_joints, LimitPath};
 use crate::optimize::augmented::{report, solve_path_augmented_with};
 use crate::optimize::bfgs::{BfgsResult, BfgsStatus, LineSearchRecord};
@@ -120,7 +122,7 @@ pub fn solve_path_sqp(problem: &PlanningProblem, start: &[f64], options: &Optimi
 /// with: it becomes the model after a kept step, which at most doubles the region (to
 /// [`MAX_TRUST`]), a penalty increase widens it to [`PENALTY_TRUST`], and every other update
 /// shrinks it. Its rows are those that a step within this can make active
-/// (`objective::cost::linearize_within`); a wider region re-linearises (see `sqp_solve`).
+/// (`objective::linearize::linearize_within`); a wider region re-linearises (see `sqp_solve`).
 fn rows_trust(trust: f64) -> f64 {
     (2.0 * trust).min(MAX_TRUST).max(PENALTY_TRUST)
 }
@@ -295,7 +297,7 @@ mod tests {
     use super::*;
     use crate::optimize::solution::ConstrainedSolver;
     use crate::problem::{paper_example, HardConstraints};
-    use crate::objective::cost::ConstraintRow;
+    use crate::objective::linearize::ConstraintRow;
     use crate::search::certify::{certify, solve_path_certified, CertifyOptions};
     use nalgebra::DMatrix;
 
