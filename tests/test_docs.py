@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from growpath.problem import collisions, format as problem_format, mesh, moveit, obstacles, pose_goal, robot
+from growpath.problem import attached, collisions, format as problem_format, mesh, moveit, obstacles, pose_goal, robot
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
@@ -108,6 +108,7 @@ PARSER_TABLES: dict[str, tuple[str, ...]] = {
     "keys-constraints": problem_format.CONSTRAINTS_KEYS,
     "keys-reference": problem_format.REFERENCE_KEYS,
     "keys-allowed-collisions": collisions.ALLOWED_COLLISIONS_KEYS,
+    "keys-attached": attached.ATTACHED_KEYS,
 }
 
 _HEADING = re.compile(r"^#+ .*?(?:\{#([\w-]+)\})?\s*$")
@@ -219,7 +220,7 @@ TABLE_CONSTANTS = {
     "TOP_LEVEL_KEYS", "MOTION_KEYS", "BOUNDARY_STATE_KEYS", "PATH_KEYS", "LIMITS_KEYS", "SEARCH_KEYS", "OPTIMIZER_KEYS",
     "CONSTRAINTS_KEYS", "REFERENCE_KEYS", "BUILTIN_ROBOT_KEYS", "URDF_ROBOT_KEYS", "OBSTACLE_KEYS", "BOX_KEYS",
     "POLYTOPE_KEYS", "APPROXIMATION_KEYS", "CURVED_KEYS[kind]", "MESH_KEYS", "MESH_POSE_KEYS", "SCENE_KEYS", "POSE_KEYS",
-    "ALLOWED_COLLISIONS_KEYS",
+    "ALLOWED_COLLISIONS_KEYS", "ATTACHED_KEYS",
 }
 
 

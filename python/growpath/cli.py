@@ -158,7 +158,7 @@ def _robot_line(problem: Problem) -> str | None:
     """For a URDF robot: its chain, how far its collision polytopes over-approximate, its self pairs."""
     if problem.urdf is None:
         return None
-    arm = problem.urdf.load()
+    arm = problem.arm()
     bodies = sum(len(b) for b in arm.link_bodies_info)
     return (f"robot {arm.name!r} from {arm.file}: {arm.base} -> {arm.tip}, {arm.dof} joints, {bodies} collision "
             f"polytopes (<= {arm.max_vertices} vertices each, containing their geometry), max inflation "
@@ -169,7 +169,7 @@ def _robot_line(problem: Problem) -> str | None:
 def _self_pair_summary(problem) -> str:
     """The robot's own checked pairs in words: body pairs of the moving links, and with the base."""
     pairs = problem.native_pairs()
-    with_base = len(pairs.robot_bodies) * sum(len(b) for b in problem.urdf.load().link_bodies_info) - sum(
+    with_base = len(pairs.robot_bodies) * sum(len(b) for b in problem.arm().link_bodies_info) - sum(
         1 for _, j in pairs.allowed if j >= len(problem.obstacles))
     margin = 0.0 if problem.constraints is None else problem.constraints.self_clearance
     return (f"{len(pairs.self_body_pairs)} self body pairs and {with_base} with the base link "

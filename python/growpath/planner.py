@@ -188,7 +188,7 @@ class InadmissibleProblem(ProblemError):
 def robot_model(problem: Problem) -> "_core.Robot":
     """The native robot model of a problem: a built-in robot, or the problem's URDF chain."""
     if problem.urdf is not None:
-        return problem.urdf.load().build()
+        return problem.arm().build()
     if problem.robot == "park3r":
         return _core.Robot.park3r()
     raise ValueError(f"unknown built-in robot {problem.robot!r}")

@@ -90,7 +90,7 @@ def _robot_to_dict(result: SearchResult) -> dict:
     problem = result.problem
     if problem.urdf is None:
         return {"name": problem.robot, "joint_names": list(robot_model(problem).joint_names)}
-    arm = problem.urdf.load()
+    arm = problem.arm()
     return {"name": arm.name, "joint_names": list(arm.joint_names), "urdf": arm.file, "base": arm.base,
             "tip": arm.tip, "collision": arm.collision_summary()}
 

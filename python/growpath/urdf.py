@@ -85,6 +85,7 @@ Every problem raises :class:`UrdfError`, one line ``"{file}: {element}: {what}"`
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import os
@@ -224,6 +225,11 @@ class UrdfRobot:
     dependents: tuple[DependentLink, ...] = ()  #: bodies that follow chain joints (mimic joints)
     root_link: str = ""  #: the URDF's root link (the base itself, or a link above it)
     root_pose: np.ndarray | None = field(default=None, repr=False)  #: its 4x4 pose in the base frame; None across a moving joint
+    #: carried objects (:meth:`with_attached`): (native link, 4x4 placement of the holding link's
+    #: frame in the native link's, mass, com, inertia) for ``serial_chain``'s payloads
+    payloads: tuple = field(default=(), repr=False)
+    #: carried objects' names and the links each may touch (its holding link's group included)
+    attached_touch: tuple[tuple[str, frozenset], ...] = ()
 
     @property
     def dof(self) -> int:
@@ -255,7 +261,38 @@ class UrdfRobot:
             [[native_spec(b) for b in link] for link in self.bodies],
             self.gravity.tolist(),
             [d.native() for d in self.dependents],
+            [(g, placement.tolist(), mass, com.tolist(), inertia.tolist()) for g, placement, mass, com, inertia in self.payloads],
         )
+
+    def with_attached(self, objects) -> "UrdfRobot":
+        """This robot carrying ``objects`` (:class:`growpath.problem.attached.AttachedObject`):
+        each object's shapes become collision bodies of the moving group that holds its frame link
+        (named after the object, in ``link_bodies_info``), its mass properties a payload merged
+        into that group's in the native model. The robot itself when there are none."""
+        if not objects:
+            return self
+        frames = {link: (g, pose) for link, g, pose in self.link_frames}
+        bodies = [list(b) for b in self.bodies] + [list(d.bodies) for d in self.dependents]
+        infos = [list(i) for i in self.bodies_info] + [list(d.bodies_info) for d in self.dependents]
+        payloads, touch = list(self.payloads), list(self.attached_touch)
+        for obj in objects:
+            g, frame = frames[obj.frame]
+            for shape, (spec, pose) in zip(obj.shapes, obj.body_specs()):
+                bodies[g].append(placed_spec(spec, frame @ pose))
+                kind = "mesh piece" if shape.kind == "polytope" else shape.kind
+                infos[g].append(BodyInfo(obj.name, f"attached to {obj.frame!r}: {kind} {shape.name!r}", shape.kind,
+                                         "exact", len(shape.vertices), 0.0))
+            payloads.append((g, np.asarray(frame), float(obj.mass), np.asarray(obj.com), np.asarray(obj.inertia)))
+            holding = {link for link, (h, _) in frames.items() if h == g}
+            touch.append((obj.name, frozenset(obj.touch_links) | holding))
+        n = self.dof
+        dependents = tuple(dataclasses.replace(d, bodies=tuple(bodies[n + i]), bodies_info=tuple(infos[n + i]))
+                           for i, d in enumerate(self.dependents))
+        robot = dataclasses.replace(self, bodies=tuple(tuple(b) for b in bodies[:n]),
+                                    bodies_info=tuple(tuple(i) for i in infos[:n]), dependents=dependents,
+                                    payloads=tuple(payloads), attached_touch=tuple(touch))
+        robot.__dict__.pop("_native", None)
+        return robot
 
     def self_collision_pairs(self, disabled: "set[frozenset[str]] | None" = None) -> list[tuple[int, int]]:
         """The pairs (a, b), a < b, of moving groups that have at least one checked body pair in
@@ -276,9 +313,13 @@ class UrdfRobot:
         info = self.link_bodies_info
         parent = list(range(-1, self.dof - 1)) + [d.parent for d in self.dependents]
 
+        touch = dict(self.attached_touch)
+
         def checked(group_a: int, link_a: str, group_b: int, link_b: str) -> bool:
             if frozenset((link_a, link_b)) in disabled:
                 return False
+            if link_a in touch or link_b in touch:  # a carried object: every link but those it may touch
+                return link_b not in touch.get(link_a, ()) and link_a not in touch.get(link_b, ())
             return srdf or not (parent[group_b] == group_a or (group_a >= 0 and parent[group_a] == group_b))
 
         self_pairs = []
@@ -445,6 +486,21 @@ def _motion(kind: str, axis: np.ndarray, q: float) -> np.ndarray:
 
 def _finite(x) -> bool:
     return x is not None and np.all(np.isfinite(np.asarray(x, dtype=float)))
+
+
+def placed_spec(spec: dict, pose: np.ndarray) -> dict:
+    """A body spec (dict, its own frame) moved by the 4x4 ``pose`` into the frame that holds it."""
+    rotation, origin = np.asarray(pose)[:3, :3], np.asarray(pose)[:3, 3]
+    point = lambda p: (rotation @ np.asarray(p, dtype=float) + origin).tolist()  # noqa: E731
+    out = dict(spec)
+    for key in ("centre", "a", "b", "seed"):
+        if key in out:
+            out[key] = point(out[key])
+    if "vertices" in out:
+        out["vertices"] = (np.asarray(out["vertices"], dtype=float) @ rotation.T + origin).tolist()
+    if "axis" in out:
+        out["axis"] = (rotation @ np.asarray(out["axis"], dtype=float)).tolist()
+    return out
 
 
 def native_spec(body: dict) -> dict:

@@ -64,7 +64,7 @@ def side_names(problem, robot, planner, pair: int) -> tuple[str, str, str]:
 def _body_namer(problem, robot):
     """(native link, body) -> the name of the link that holds that body."""
     if problem.urdf is not None:
-        info = problem.urdf.load().link_bodies_info
+        info = problem.arm().link_bodies_info
         return lambda link, body: info[link][body].link
     names = robot.link_names
     return lambda link, body: names[link]

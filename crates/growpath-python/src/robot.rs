@@ -34,8 +34,13 @@ impl PyRobot {
     /// (the joint's), optional "link" (the link's name, default the joint's), "joint_type", "placement" (4x4, in the frame of chain link "parent", -1 for
     /// the base), "axis", "master" (chain joint index), "multiplier", "offset", "mass", "com",
     /// "inertia" and "bodies" (its frame); they become links n, n + 1, ... after the chain's.
+    ///
+    /// `payloads`: rigid bodies the links carry (attached objects), each a tuple (native link
+    /// index, 4x4 placement of the body's frame in the link frame, mass, centre of mass and
+    /// rotational inertia about it in the body's frame), merged into the link's mass properties
+    /// (`RobotModel::append_body`, as Pinocchio's appendBodyToJoint).
     #[staticmethod]
-    #[pyo3(signature = (name, joint_names, joint_types, placements, axes, lower, upper, masses, coms, inertias, bodies, gravity, dependents=None))]
+    #[pyo3(signature = (name, joint_names, joint_types, placements, axes, lower, upper, masses, coms, inertias, bodies, gravity, dependents=None, payloads=None))]
     #[allow(clippy::too_many_arguments)]
     fn serial_chain(
         name: String,
@@ -51,6 +56,7 @@ impl PyRobot {
         bodies: Vec<Vec<Bound<'_, PyAny>>>,
         gravity: [f64; 3],
         dependents: Option<Vec<Bound<'_, PyDict>>>,
+        payloads: Option<Vec<Payload>>,
     ) -> PyResult<Self> {
         let n = joint_types.len();
         let lengths = [joint_names.len(), placements.len(), axes.len(), lower.len(), upper.len(), masses.len(), coms.len(), inertias.len(), bodies.len()];
@@ -83,8 +89,13 @@ impl PyRobot {
             dependent_bodies.push(body);
             links.push(link);
         }
-        let model = RobotModel { name, joints, links, dependents: dependent_bodies, gravity: Vector3::from(gravity) };
+        let mut model = RobotModel { name, joints, links, dependents: dependent_bodies, gravity: Vector3::from(gravity) };
         model.check().map_err(|e| PyValueError::new_err(format!("serial_chain: {e}")))?;
+        for (p, (link, placement, mass, com, rotational)) in payloads.unwrap_or_default().into_iter().enumerate() {
+            let body = Inertia { mass, com: Vector3::from(com), rotational: Matrix3::from_fn(|r, c| rotational[r][c]) };
+            let placement = pose(placement, &format!("payload {p} placement"))?;
+            model.append_body(link, &body, &placement).map_err(|e| PyValueError::new_err(format!("serial_chain: payload {p}: {e}")))?;
+        }
         Ok(PyRobot { model })
     }
 
@@ -123,10 +134,22 @@ impl PyRobot {
         self.model.links.iter().map(|l| l.bodies.iter().map(|b| body_dict(py, b)).collect()).collect()
     }
 
+    /// The mass properties of each native link (mass, centre of mass, rotational inertia about
+    /// it, link frame), payloads included.
+    fn link_inertias(&self) -> Vec<(f64, [f64; 3], [[f64; 3]; 3])> {
+        self.model.links.iter().map(|l| {
+            let i = &l.inertia;
+            (i.mass, [i.com.x, i.com.y, i.com.z], std::array::from_fn(|r| std::array::from_fn(|c| i.rotational[(r, c)])))
+        }).collect()
+    }
+
     fn __repr__(&self) -> String {
         format!("Robot({:?}, dof={})", self.model.name, self.model.dof())
     }
 }
+
+/// A payload of `serial_chain`: (link, placement, mass, com, rotational inertia).
+type Payload = (usize, [[f64; 4]; 4], f64, [f64; 3], [[f64; 3]; 3]);
 
 /// A dependent body and its link from a dict of `serial_chain`'s `dependents`.
 fn dependent_body(spec: &Bound<'_, PyDict>, d: usize) -> PyResult<(DependentBody, Link)> {

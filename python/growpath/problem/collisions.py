@@ -93,7 +93,7 @@ def native_pairs(problem, obstacle_count: int) -> NativePairs:
         return NativePairs(self_body_pairs=tuple(((a, 0), (b, 0)) for a, b in links))
     from growpath.urdf import native_spec, read_srdf_disabled
 
-    arm = problem.urdf.load()
+    arm = problem.arm()
     info = arm.link_bodies_info
     allowed = problem.allowed_collisions
     allowed_links = {frozenset(p) for p in allowed}

@@ -19,6 +19,7 @@ import numpy as np
 from growpath.problem.collisions import check_allowed_names, read_allowed_collisions
 from growpath.problem.fields import ArrayEq, FieldReader, ProblemError, frozen_array, is_integer
 from growpath.problem.obstacles import Obstacle, check_base_link_clear, read_obstacles
+from growpath.problem.attached import AttachedObject, read_attached
 from growpath.problem.robot import UrdfSource, read_robot
 
 try:  # Python >= 3.11
@@ -178,6 +179,26 @@ class Problem(ArrayEq):
     automatic: AutomaticSearch | None = None
     #: pairs allowed to touch (``[allowed_collisions] pairs``): (URDF link, obstacle) or (link, link)
     allowed_collisions: tuple[tuple[str, str], ...] = ()
+    #: objects the robot carries (``[[robot.attached]]``, growpath.problem.attached)
+    attached: tuple[AttachedObject, ...] = ()
+
+    def arm(self):
+        """The URDF robot carrying the problem's attached objects
+        (:meth:`growpath.urdf.UrdfRobot.with_attached`; cached: the problem is immutable)."""
+        if "_arm" not in self.__dict__:
+            object.__setattr__(self, "_arm", self.urdf.load().with_attached(self.attached))
+        return self.__dict__["_arm"]
+
+    def with_attached(self, *objects) -> "Problem":
+        """This problem with the robot carrying ``objects``: tables as in ``[[robot.attached]]``
+        (validated: a bad one raises :class:`ProblemError`) or :class:`AttachedObject` values;
+        none: the empty hand."""
+        from growpath.problem.attached import attached_from_tables
+
+        tables = [o for o in objects if not isinstance(o, AttachedObject)]
+        parsed = iter(attached_from_tables(self, tables)) if tables else iter(())
+        chosen = tuple(o if isinstance(o, AttachedObject) else next(parsed) for o in objects)
+        return dataclasses.replace(self, attached=chosen)
 
     def native_pairs(self):
         """The checked body pairs as the native planner takes them
@@ -264,6 +285,8 @@ class Problem(ArrayEq):
             data["constraints"] = dataclasses.asdict(self.constraints)
         if self.allowed_collisions:
             data["allowed_collisions"] = {"pairs": [list(p) for p in self.allowed_collisions]}
+        if self.attached:
+            data["robot"]["attached"] = [o.to_dict() for o in self.attached]
         return data
 
 
@@ -331,6 +354,7 @@ class _Parser(FieldReader):
             ("robot", "motion", "path", "limits"),
         )
         robot, dof, bounds, urdf, arm = read_robot(self, top["robot"])
+        attached = read_attached(self, top["robot"].get("attached", []), arm)
         self_collision = self.boolean(top["robot"].get("self_collision", urdf is not None), "robot.self_collision")
         constraints = self.constraints(top["constraints"]) if "constraints" in top else None
         time, start, goal = self.motion(top["motion"], robot, dof, bounds, arm)
@@ -351,7 +375,7 @@ class _Parser(FieldReader):
 
             allowed += tuple(p for p in scene_allowed_collisions(self, top["scene"]) if p not in allowed)
         if arm is not None:
-            links = sorted({b.link for group in (*arm.link_bodies_info, arm.base_bodies_info) for b in group})
+            links = sorted({b.link for group in (*arm.link_bodies_info, arm.base_bodies_info) for b in group} | {o.name for o in attached})
             check_allowed_names(self, allowed[:from_file], links, [o.name for o in obstacles])
             margin = 0.0 if constraints is None else constraints.clearance
             check_base_link_clear(self, arm, obstacles, margin, allowed)
@@ -379,6 +403,7 @@ class _Parser(FieldReader):
             constraints=constraints,
             automatic=automatic,
             allowed_collisions=allowed,
+            attached=attached,
         )
 
     def constraints(self, value: Any) -> Constraints:

@@ -27,7 +27,7 @@ BUILTIN_ROBOT_JOINT_LIMITS: dict[str, tuple[Sequence[float], Sequence[float]] | 
 #: The keys ``[robot]`` accepts for a built-in robot and for a URDF robot.
 BUILTIN_ROBOT_KEYS = ("builtin", "self_collision")
 URDF_ROBOT_KEYS = ("urdf", "tip", "base", "package_dirs", "urdf_package", "max_vertices", "srdf", "self_collision",
-                   "locked_joints")
+                   "locked_joints", "attached")
 
 
 @dataclass(frozen=True)

@@ -56,6 +56,27 @@ impl Inertia {
         let rotational = Matrix3::from_diagonal(&Vector3::new(b2 + c2, a2 + c2, a2 + b2)) * (mass / 12.0);
         Inertia { mass, com: centre, rotational }
     }
+
+    /// These mass properties with a rigid body's added, the body's given in its own frame at
+    /// `placement` in this frame (as Pinocchio's `appendBodyToJoint`: masses add, the centres of
+    /// mass combine by their masses, each rotational inertia moves to the common centre of mass by
+    /// the parallel-axis theorem). A body of zero total mass leaves zero inertia.
+    pub fn appended(&self, body: &Inertia, placement: &Isometry3<f64>) -> Inertia {
+        let rotation = placement.rotation.to_rotation_matrix();
+        let body_com = placement.transform_point(&Point3::from(body.com)).coords;
+        let body_rotational = rotation.matrix() * body.rotational * rotation.matrix().transpose();
+        let mass = self.mass + body.mass;
+        if !(mass > 0.0) {
+            return Inertia { mass: 0.0, com: Vector3::zeros(), rotational: Matrix3::zeros() };
+        }
+        let com = (self.com * self.mass + body_com * body.mass) / mass;
+        let shifted = |m: f64, c: &Vector3<f64>| {
+            let d = c - com;
+            (Matrix3::identity() * d.dot(&d) - d * d.transpose()) * m
+        };
+        let rotational = self.rotational + shifted(self.mass, &self.com) + body_rotational + shifted(body.mass, &body_com);
+        Inertia { mass, com, rotational: (rotational + rotational.transpose()) * 0.5 }
+    }
 }
 
 /// A rigid link: its mass properties and the convex bodies that stand for it in collision checks.
@@ -139,6 +160,19 @@ impl RobotModel {
         std::iter::successors(link.checked_sub(n), move |&d| self.dependents[d].parent.and_then(|p| p.checked_sub(n)))
     }
 
+    /// Adds a rigid body held by link `link` (a carried payload): its mass properties `body`, in
+    /// its own frame at `placement` in the link frame, join the link's ([`Inertia::appended`]), so
+    /// that the dynamics (eq. (1)), its derivatives and everything built on them carry it.
+    pub fn append_body(&mut self, link: usize, body: &Inertia, placement: &Isometry3<f64>) -> Result<(), String> {
+        let count = self.links.len();
+        let target = self.links.get_mut(link).ok_or_else(|| format!("append_body: link {link} of {count}"))?;
+        if !(body.mass >= 0.0 && body.mass.is_finite()) || !body.com.iter().chain(body.rotational.iter()).all(|x| x.is_finite()) {
+            return Err(format!("append_body: the body on link {link} needs a finite mass >= 0 and finite inertia"));
+        }
+        target.inertia = target.inertia.appended(body, placement);
+        Ok(())
+    }
+
     /// Checks the dependent bodies against the chain: one link each after the chain's, parents
     /// that are chain links or earlier dependent bodies, masters that are chain joints, finite
     /// multipliers and offsets.
@@ -195,5 +229,35 @@ pub fn park3r() -> RobotModel {
         ],
         dependents: Vec::new(),
         gravity: Vector3::new(0.0, 0.0, -9.81),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two halves of a homogeneous box, appended, are the whole box.
+    #[test]
+    fn appended_halves_make_the_box() {
+        let size = Vector3::new(0.3, 0.2, 0.1);
+        let whole = Inertia::homogeneous_box(6.0, size, Vector3::new(0.1, -0.2, 0.3));
+        let half = Vector3::new(0.15, 0.2, 0.1);
+        let left = Inertia::homogeneous_box(3.0, half, Vector3::new(0.025, -0.2, 0.3));
+        // The right half in a frame turned by a quarter turn about x, placed at its centre.
+        let turn = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+        let right_own = Inertia::homogeneous_box(3.0, Vector3::new(0.15, 0.1, 0.2), Vector3::zeros());
+        let placement = Isometry3::from_parts(nalgebra::Translation3::new(0.175, -0.2, 0.3), turn);
+        let merged = left.appended(&right_own, &placement);
+        assert!((merged.mass - whole.mass).abs() < 1e-15);
+        assert!((merged.com - whole.com).norm() < 1e-15);
+        assert!((merged.rotational - whole.rotational).abs().max() < 1e-15, "{} vs {}", merged.rotational, whole.rotational);
+    }
+
+    #[test]
+    fn append_body_refuses_a_negative_mass() {
+        let mut model = park3r();
+        let body = Inertia { mass: -1.0, com: Vector3::zeros(), rotational: Matrix3::zeros() };
+        assert!(model.append_body(2, &body, &Isometry3::identity()).is_err());
+        assert!(model.append_body(3, &Inertia { mass: 1.0, ..body }, &Isometry3::identity()).is_err());
     }
 }
