@@ -10,7 +10,10 @@ the path resampled exactly from its B-spline coefficients (``growpath.export.res
 joints off the chain held at their locked values (the problem's ``locked_joints``, else 0 within
 the joint's limits; a mimic joint at ``multiplier q_master + offset``, read from the URDF here).
 Also checked: the URDF's position and velocity limits, its effort limits against the torques of
-``pin.rnea``, and that the path starts and ends at the problem's start and goal.
+``pin.rnea``, and that the path starts and ends at the problem's start and goal. Objects the
+robot carries (``[[robot.attached]]``: boxes, spheres, cylinders) are geometry objects on the
+joint of their frame link, checked against every obstacle and every element but those on that
+joint and their ``touch_links``; their payload is appended to that joint (``appendBodyToJoint``).
 
 Nothing of growpath's collision model is used (not its pair list, not its bodies): that is the
 point. The speed-up is exact: per instant, each element's bounding ball gives a lower bound of
@@ -84,15 +87,28 @@ class Robot:
     """Pinocchio's model and collision model of a URDF, its SRDF's pairs, the chain's joints."""
 
     def __init__(self, urdf: str, package_dirs: list[str], srdf: str | None, chain: list[str],
-                 locked_joints: dict[str, float] | None = None):
+                 locked_joints: dict[str, float] | None = None, attached: list[dict] | None = None):
         self.model, self.geom = pin.buildModelsFromUrdf(urdf, package_dirs, geometry_types=[pin.GeometryType.COLLISION])
         self.geom.addAllCollisionPairs()
         if srdf:
             pin.removeCollisionPairs(self.model, self.geom, srdf)
-        self.data, self.gdata = self.model.createData(), self.geom.createData()
-        self.pairs = [(p.first, p.second) for p in self.geom.collisionPairs]
+        # Carried objects after the SRDF's pairs are gone (the SRDF names links, not objects):
+        # each shape against every element but those on its joint and its touch links.
+        carried = [_attach(self.model, self.geom, table) for table in attached or []]
         objects = self.geom.geometryObjects
         self.link_of = [self.model.frames[g.parentFrame].name for g in objects]
+        for name, _, first, count in carried:
+            self.link_of[first:first + count] = [name] * count
+        for _, touch, first, count in carried:
+            for mine in range(first, first + count):
+                for other in range(len(objects)):
+                    if other == mine or objects[other].parentJoint == objects[mine].parentJoint or self.link_of[other] in touch:
+                        continue
+                    pair = pin.CollisionPair(min(mine, other), max(mine, other))
+                    if not self.geom.existCollisionPair(pair):
+                        self.geom.addCollisionPair(pair)
+        self.data, self.gdata = self.model.createData(), self.geom.createData()
+        self.pairs = [(p.first, p.second) for p in self.geom.collisionPairs]
         self.static = np.array([g.parentJoint == 0 for g in objects])
         self.meshes = [g.geometry for g in objects]  #: the real geometry: meshes (BVH) and primitives
         self.hulls = []  #: the meshes' convex hulls (Coal's, of their vertices); a primitive itself
@@ -150,6 +166,51 @@ class Robot:
 
     def pair_name(self, a: int, b: int) -> str:
         return f"{self.link_of[a]}/{self.link_of[b]}"
+
+
+def _attach(model, geom, table: dict) -> tuple[str, set, int, int]:
+    """A ``[[robot.attached]]`` table (boxes, spheres, cylinders) on Pinocchio's models: its
+    shapes as geometry objects on the joint of its frame link, its payload appended to that joint
+    (``appendBodyToJoint``; without ``com``/``inertia``, Coal's volumes and inertias of the shapes
+    at uniform density). Returns (name, touch links, first geometry index, shape count)."""
+    frame_id = model.getFrameId(table["frame"])
+    frame = model.frames[frame_id]
+    shapes = []
+    for kind in ("box", "sphere", "cylinder"):
+        entries = table.get(kind, [])
+        for t in [entries] if isinstance(entries, dict) else entries:
+            local = np.eye(4)
+            if kind == "box":
+                shape = coal.Box(*np.asarray(t["size"], dtype=float))
+                local[:3, :3] = _rpy(*t.get("rpy", (0.0, 0.0, 0.0)))
+            elif kind == "sphere":
+                shape = coal.Sphere(t["radius"])
+            else:
+                shape = coal.Cylinder(t["radius"], 2.0 * t["half_length"])
+                local[:3, :3] = _axis_rotation(t["axis"])
+            local[:3, 3] = t["centre"]
+            shapes.append((shape, pin.SE3(local)))
+    if len(shapes) != sum(len([v] if isinstance(v, dict) else v) for k, v in table.items() if k in ("box", "sphere", "cylinder")) \
+            or any(k in table for k in ("capsule", "polytope", "mesh")):
+        raise ValueError(f"attached object {table['name']!r}: the independent check reads boxes, spheres and cylinders only")
+    first = len(geom.geometryObjects)
+    for k, (shape, local) in enumerate(shapes):
+        geom.addGeometryObject(pin.GeometryObject(f"{table['name']}/{k}", frame.parentJoint, frame_id, frame.placement * local, shape))
+    mass = float(table["mass"])
+    volumes = [shape.computeVolume() for shape, _ in shapes]
+    com = np.asarray(table["com"], dtype=float) if "com" in table else \
+        sum(v * local.translation for v, (_, local) in zip(volumes, shapes)) / sum(volumes)
+    if "inertia" in table:
+        i = np.asarray(table["inertia"], dtype=float)
+        inertia = i if i.shape == (3, 3) else np.array([[i[0], i[3], i[4]], [i[3], i[1], i[5]], [i[4], i[5], i[2]]])
+    else:
+        density, inertia = mass / sum(volumes), np.zeros((3, 3))
+        for v, (shape, local) in zip(volumes, shapes):
+            d = local.translation - com
+            r = local.rotation
+            inertia += density * (r @ shape.computeMomentofInertiaRelatedToCOM() @ r.T + v * (d @ d * np.eye(3) - np.outer(d, d)))
+    model.appendBodyToJoint(frame.parentJoint, pin.Inertia(mass, com, inertia), frame.placement)
+    return table["name"], set(table.get("touch_links", [])), first, len(shapes)
 
 
 # --------------------------------------------------------------------------------------------
@@ -393,7 +454,7 @@ def robot_of_problem(problem: dict, folder: str) -> Robot:
     dirs = [os.path.dirname(root)] if "urdf_package" in r else [os.path.join(folder, d) for d in r.get("package_dirs", [])]
     srdf = os.path.normpath(os.path.join(root, r["srdf"])) if "srdf" in r else None
     chain = _chain(urdf, r.get("base"), r["tip"])
-    return Robot(urdf, dirs, srdf, chain, dict(r.get("locked_joints", {})))
+    return Robot(urdf, dirs, srdf, chain, dict(r.get("locked_joints", {})), r.get("attached", []))
 
 
 def _chain(urdf: str, base: str | None, tip: str) -> list[str]:

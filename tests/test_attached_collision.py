@@ -1,0 +1,121 @@
+"""Attached objects in the collision checks: each shape a body of the link that holds it, checked
+against every obstacle and every other link but the touch links; the independent check
+(benchmarks/independent_check.py: Pinocchio and Coal on the URDF's own meshes, the object added
+there from the problem file) at 2 kHz on the solved path; the empty hand's optimum, which passes
+the object through a bar under the hand, avoided once the hand holds it."""
+
+import os
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+
+from growpath.planner import build_planner, robot_model, solve_seed
+from growpath.problem import problem_from_dict
+from growpath.violations import collision_violations
+
+from panda_problem import panda_problem
+import coal_clearance
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+import independent_check as check  # noqa: E402
+
+MARGIN = 0.01
+
+#: The Panda's SRDF, the fingers open; hard limits and a 1 cm margin.
+ROBOT = ('srdf = "robots/panda_description/srdf/panda.srdf"\n'
+         'locked_joints = { panda_finger_joint1 = 0.04 }')
+CONSTRAINTS = f"""
+[constraints]
+joint_limits = true
+velocity_limits = true
+torque_limits = true
+clearance = {MARGIN}
+[optimizer]
+method = "fast"
+"""
+#: A 12 cm tall box hanging 10 cm below the fingertips.
+PART = """
+[[robot.attached]]
+name = "part"
+frame = "panda_hand"
+box = { centre = [0.0, 0.0, 0.16], size = [0.05, 0.05, 0.12] }
+mass = 1.0
+touch_links = ["panda_leftfinger", "panda_rightfinger"]
+"""
+#: A thin bar across the hand's way, 4.7 cm below the empty hand's lowest point there and 6 cm
+#: above the carried box's.
+BAR = """
+[[obstacles]]
+name = "bar"
+box = { centre = [0.475, 0.0, 0.07], size = [0.35, 0.02, 0.02] }
+seeds = [[0.0, 0.0, -0.009]]
+"""
+
+
+def problem(*parts):
+    return problem_from_dict(tomllib.loads(panda_problem(ROBOT) + "".join(parts) + CONSTRAINTS), source="carry.toml")
+
+
+def independent(problem_text_parts):
+    """The independent checker's robot and obstacles of the same problem text."""
+    table = tomllib.loads(panda_problem(ROBOT) + "".join(problem_text_parts) + CONSTRAINTS)
+    return check.robot_of_problem(table, os.getcwd()), check.obstacles_of(table.get("obstacles", []))
+
+
+def test_each_attached_shape_is_checked_against_every_obstacle_and_every_link_but_its_touch_links():
+    carry = problem(PART, BAR)
+    arm = carry.arm()
+    info = arm.link_bodies_info
+    (hand, k), = [(g, i) for g, bodies in enumerate(info) for i, b in enumerate(bodies) if b.link == "part"]
+    assert hand == 6 and "attached to 'panda_hand'" in info[hand][k].element
+    pairs = carry.native_pairs()
+    with_part = {tuple(sorted((a, b))) for a, b in pairs.self_body_pairs if (hand, k) in (a, b)}
+    expected = {tuple(sorted(((hand, k), (g, i)))) for g, bodies in enumerate(info) if g != hand
+                for i, b in enumerate(bodies) if b.link not in ("panda_leftfinger", "panda_rightfinger")}
+    assert with_part == expected and len(expected) == 6  # links 1-6, one hull each
+    assert not any(body == (hand, k) for body, _ in pairs.allowed)  # the bar and the base: checked
+    # The empty hand has the same pairs less the object's.
+    empty = carry.with_attached()
+    assert len(empty.native_pairs().self_body_pairs) == len(pairs.self_body_pairs) - 6
+
+
+@pytest.fixture(scope="module")
+def solved():
+    carry, empty = problem(PART, BAR), problem(BAR)
+    return carry, empty, solve_seed(carry), solve_seed(empty)
+
+
+def test_the_empty_hands_optimum_sweeps_the_object_through_the_bar(solved):
+    carry, empty, _, without = solved
+    assert without.converged and without.certificate["certified"]
+    # Independent: the object on Pinocchio's hand frame, Coal's distance to the bar at 2 kHz.
+    robot, obstacles = independent([PART, BAR])
+    found = check.check_path(robot, obstacles, without.coefficients, empty.time, empty.start.position,
+                             empty.goal.position, MARGIN)
+    assert found.obstacle.value < -0.02 and found.obstacle.what == "part/bar", found.obstacle
+    # growpath's certificate of that path under the carrying problem names the object.
+    planner = build_planner(carry)
+    certificate = dict(planner.certify(np.asarray(without.free)))
+    assert not certificate["certified"]
+    names = {(v["link"], v["other"]) for v in collision_violations(carry, robot_model(carry), planner, without.free, certificate)}
+    assert ("part", "bar") in names, names
+
+
+def test_the_carrying_optimum_keeps_the_margin_for_the_object_at_2_khz(solved):
+    carry, _, with_part, without = solved
+    assert with_part.converged and with_part.certificate["certified"], with_part.message
+    assert with_part.certified_clearance >= MARGIN - 1e-4
+    robot, obstacles = independent([PART, BAR])
+    found = check.check_path(robot, obstacles, with_part.coefficients, carry.time, carry.start.position,
+                             carry.goal.position, with_part.certified_clearance)
+    assert found.holds, found.failures
+    print(f"independent check: obstacle {found.obstacle}, self {found.self_pairs}, torque {found.torque:.3f}")
+    # Coal on growpath's own bodies (the attached box among them) agrees.
+    distance, _, _ = coal_clearance.min_distance(carry, with_part, part="obstacles")
+    assert distance >= MARGIN - 1e-4
+    self_distance, _, _ = coal_clearance.min_distance(carry, with_part, part="self")
+    assert self_distance > 0.0
+    # Carrying costs: the empty hand's path was cheaper (for the empty hand) but passes through.
+    assert with_part.J_d > without.J_d
