@@ -11,7 +11,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from growpath.planner import build_planner, robot_model, solve_seed
+from growpath.planner import build_planner, robot_model, score, solve_seed
 from growpath.problem import problem_from_dict
 from growpath.violations import collision_violations
 
@@ -119,3 +119,44 @@ def test_the_carrying_optimum_keeps_the_margin_for_the_object_at_2_khz(solved):
     assert self_distance > 0.0
     # Carrying costs: the empty hand's path was cheaper (for the empty hand) but passes through.
     assert with_part.J_d > without.J_d
+
+
+def test_score_gives_a_paths_cost_under_another_problem(solved):
+    carry, empty, with_part, without = solved
+    assert score(empty, without).J_d == pytest.approx(without.J_d, rel=1e-12)
+    assert score(carry, with_part).J_d == pytest.approx(with_part.J_d, rel=1e-12)
+    heavier = score(carry, without)  # the empty hand's path, the payload's weight on it
+    assert heavier.J_d > without.J_d and heavier.J_o > 0.0  # and the box in the bar
+    assert (heavier.torque_peak >= score(empty, without).torque_peak - 1e-12).sum() >= 5
+    other = problem_from_dict(tomllib.loads(panda_problem(ROBOT, goal="position = [1.0, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]")
+                                            + PART + CONSTRAINTS))
+    with pytest.raises(ValueError, match="boundary states"):
+        score(other, without)
+
+
+def test_the_report_and_the_viewer_show_the_carried_object(solved):
+    """results.json keeps the object (the problem reads back with it); the viewer draws its box
+    among the hand's bodies, named after it; the report prints the torque peaks with and without
+    the payload (the same path scored with the empty hand)."""
+    import json
+    import re
+
+    from growpath.planner import SearchResult
+    from growpath.report import report_html
+    from growpath.results import search_from_dict, search_to_dict
+    from growpath.viewer import viewer_html
+
+    carry, empty, with_part, _ = solved
+    data = json.loads(json.dumps(search_to_dict(SearchResult(carry, "fast", (with_part,), 0, 0.0))))
+    assert search_from_dict(data).problem.attached == carry.attached
+    page = viewer_html(data)
+    shown = json.loads(re.search(r'<script type="application/json" id="growpath-data">(.*?)</script>', page, re.S).group(1))
+    (box,) = [b for b in shown["bodies"] if b["name"] == "part"]
+    assert box["link"] == 6 and len(box["vertices"]) == 8
+    report = re.sub(r"<[^>]+>", " ", report_html(data, viewer=None))
+    assert "Carried objects" in report and "panda_hand" in report
+    with_peak, without_peak = score(carry, with_part).torque_peak, score(empty, with_part).torque_peak
+    row = re.search(r"joint 2\s+([\d.]+)\s+([\d.]+)\s+\+([\d.]+)", report)
+    assert row is not None, report[-2000:]
+    assert float(row.group(1)) == pytest.approx(with_peak[1], abs=1e-3)
+    assert float(row.group(2)) == pytest.approx(without_peak[1], abs=1e-3) and with_peak[1] > without_peak[1] + 1.0

@@ -21,15 +21,15 @@ from growpath._version import __version__  # noqa: F401  (the package version, g
 #: Each public name and the module that defines it.
 _EXPORTS = {
     **dict.fromkeys(("BfgsRun", "InadmissibleProblem", "PathResult", "SearchResult", "Trajectory", "automatic_search",
-                     "build_planner", "check_problem", "global_search", "solve_seed"), "growpath.planner"),
+                     "build_planner", "check_problem", "global_search", "solve_seed", "PathScore", "score"), "growpath.planner"),
     **dict.fromkeys(("Problem", "ProblemError", "load_problem", "paper_example", "problem_from_dict"), "growpath.problem"),
     **dict.fromkeys(("load_results", "write_results"), "growpath.results"),
 }
 
 __all__ = [
-    "BfgsRun", "InadmissibleProblem", "PathResult", "Problem", "ProblemError", "SearchResult", "Trajectory",
+    "BfgsRun", "InadmissibleProblem", "PathResult", "PathScore", "Problem", "ProblemError", "SearchResult", "Trajectory",
     "automatic_search", "build_planner", "check_problem", "global_search", "load_problem", "load_results", "paper_example",
-    "problem_from_dict", "solve_seed", "write_results", "_core",
+    "problem_from_dict", "score", "solve_seed", "write_results", "_core",
 ]
 
 

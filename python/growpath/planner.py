@@ -25,8 +25,8 @@ from growpath import _core
 from growpath.problem import Problem, ProblemError
 from growpath.violations import least_violating, path_violations
 
-__all__ = ["Trajectory", "BfgsRun", "PathResult", "SearchResult", "InadmissibleProblem", "robot_model", "native_obstacle", "build_planner",
-           "check_problem", "solve_seed", "global_search", "automatic_search"]
+__all__ = ["Trajectory", "BfgsRun", "PathResult", "SearchResult", "InadmissibleProblem", "PathScore", "robot_model", "native_obstacle",
+           "build_planner", "check_problem", "solve_seed", "global_search", "automatic_search", "score"]
 
 #: How the columns of a coefficient matrix map to the paper's B-spline indices.
 KNOT_CONVENTION = (
@@ -183,6 +183,39 @@ class InadmissibleProblem(ProblemError):
     :func:`check_problem` before any solve): a start or goal posture in which a checked body pair
     overlaps or lies closer than the clearance margin (``field`` "motion.start" / "motion.goal"),
     or sizes whose buffers exceed the memory available ("path.samples" / "path.knot_intervals")."""
+
+
+@dataclass(frozen=True)
+class PathScore:
+    """A given path scored under a problem (:func:`score`): ``J_d`` (eq. (2), trapezoid rule
+    (10)), ``J_o`` (the penetration term of (10)) at the problem's samples; ``torque_peak`` (n,)
+    the largest |tau_i| over the samples (N m or N), ``torque_ratio`` its largest ratio to the
+    problem's torque limit tau^c."""
+
+    J_d: float
+    J_o: float
+    torque_peak: np.ndarray = field(repr=False)
+    torque_ratio: float = 0.0
+
+
+def score(problem: Problem, path) -> PathScore:
+    """The cost of a path (a :class:`PathResult`, or its n x (k+5) coefficient matrix) under
+    ``problem``: the same motion (start and goal, T, k) with other obstacles, limits or attached
+    objects, e.g. the empty hand's optimum scored with the payload. Raises ValueError when the
+    path does not fit the problem (its knot count, start or goal)."""
+    coefficients = np.asarray(path.coefficients if isinstance(path, PathResult) else path, dtype=float)
+    planner = build_planner(problem)
+    if coefficients.shape != (problem.dof, problem.knot_intervals + 5):
+        raise ValueError(f"score: the path has {coefficients.shape} coefficients, the problem needs "
+                         f"{(problem.dof, problem.knot_intervals + 5)}")
+    free = coefficients[:, 3:problem.knot_intervals + 2].reshape(-1)
+    if not np.allclose(planner.coefficients(free), coefficients, rtol=0.0, atol=1e-9 * max(1.0, np.abs(coefficients).max())):
+        raise ValueError("score: the path does not meet the problem's boundary states (start, goal, T)")
+    cost = planner.evaluate(free, 0.0)
+    tau = np.abs(np.asarray(planner.sample(free)["tau"]))
+    peak = tau.max(axis=0)
+    ratio = float(np.max(peak / np.asarray(problem.limits.torque)))
+    return PathScore(float(cost["J_d"]), float(cost["J_o"]), _frozen(peak), ratio)
 
 
 def robot_model(problem: Problem) -> "_core.Robot":

@@ -179,6 +179,35 @@ def _parameters_html(search) -> str:
             f"<h3>Optimiser</h3><p><code>{_e(opt)}</code> (method of this search: <code>{_e(search.method)}</code>)</p>")
 
 
+def _carried_html(search) -> str:
+    """The objects the robot carries (``[[robot.attached]]``) and, for the best path, each joint's
+    torque peak with them and with the empty hand (the same path scored without them,
+    :func:`growpath.planner.score`); empty when the robot carries nothing."""
+    p = search.problem
+    if not p.attached:
+        return ""
+    from growpath.planner import score
+
+    rows = "".join(
+        f'<tr><td class="l">{_e(o.name)}</td><td class="l">{_e(o.frame)}</td><td>{o.mass:g}</td><td class="l">{_vec(o.com)}</td>'
+        f'<td class="l">{_e(", ".join(s.kind for s in o.shapes))}</td><td class="l">{_e(", ".join(o.touch_links) or "-")}</td></tr>'
+        for o in p.attached)
+    out = ("<h2>Carried objects</h2><table><tr><th class='l'>name</th><th class='l'>held by</th><th>mass (kg)</th>"
+           f"<th class='l'>centre of mass (link frame, m)</th><th class='l'>shapes</th><th class='l'>touch links</th></tr>{rows}</table>")
+    best = search.best
+    if best is None:
+        return out
+    loaded, empty = score(p, best), score(p.with_attached(), best)
+    torque = p.limits.torque
+    joints = "".join(
+        f'<tr><td class="l">joint {j + 1}</td><td>{loaded.torque_peak[j]:.3f}</td><td>{empty.torque_peak[j]:.3f}</td>'
+        f'<td>{loaded.torque_peak[j] - empty.torque_peak[j]:+.3f}</td><td>{torque[j]:g}</td></tr>' for j in range(p.dof))
+    return (out + f"<p>Torque peak of the best path ({_e(best.label)}) over the samples, with the payload and with the "
+            f"empty hand (the same path); J<sub>d</sub> {loaded.J_d:.6f} with it, {empty.J_d:.6f} without.</p>"
+            "<table><tr><th class='l'>joint</th><th>peak |τ| with (N m)</th><th>without (N m)</th><th>change</th>"
+            f"<th>τ<sup>c</sup></th></tr>{joints}</table>")
+
+
 def _png(path) -> str:
     return "data:image/png;base64," + base64.b64encode(Path(path).read_bytes()).decode("ascii")
 
@@ -255,6 +284,7 @@ def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, v
     parts.append(_table_html(search))
     parts.append('<p class="note">Line searches per BFGS run; J<sub>o</sub> in m²; dJ<sub>d</sub>: our J<sub>d</sub>* relative to the reference.</p>')
     parts.append(_automatic_html(search))
+    parts.append(_carried_html(search))
     if figures:
         parts.append("<h2>Figures</h2>")
         for name, files in figures.items():

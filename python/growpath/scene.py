@@ -189,14 +189,24 @@ class Scene:
         self.robot = robot_model(self.problem)
         self.bodies: list[Body] = []
         self.body_link: list[int] = []
+        carried = self._carried_names()
         for link, bodies in enumerate(self.robot.link_bodies()):
             for b, spec in enumerate(bodies):
-                self.bodies.append(Body.from_spec(f"link {link + 1}" + (f".{b + 1}" if len(bodies) > 1 else ""), spec))
+                name = carried.get((link, b)) or f"link {link + 1}" + (f".{b + 1}" if len(bodies) > 1 else "")
+                self.bodies.append(Body.from_spec(name, spec))
                 self.body_link.append(link)
         self.obstacles = [Body.from_spec(o.name, o.body_spec()) for o in self.problem.obstacles]
         self.obstacle_poses = [np.asarray(o.pose, dtype=float) for o in self.problem.obstacles]
         self.paths: list[dict] = data["paths"]
         self.best: int | None = data["best"]
+
+    def _carried_names(self) -> dict[tuple[int, int], str]:
+        """(link, body) -> the carried object's name, for the bodies of ``[[robot.attached]]``."""
+        if not self.problem.attached:
+            return {}
+        names = {o.name for o in self.problem.attached}
+        return {(g, i): b.link for g, bodies in enumerate(self.problem.arm().link_bodies_info)
+                for i, b in enumerate(bodies) if b.link in names}
 
     @property
     def n_links(self) -> int:

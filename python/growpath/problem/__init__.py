@@ -39,6 +39,13 @@ its default)::
     #                                  #   these values (within their limits); the others at 0,
     #                                  #   or at their limit nearest 0; mimic joints follow their
     #                                  #   master and take no value of their own (growpath.urdf)
+    # [[robot.attached]]               # optional (URDF robots), any number: an object the robot
+    # name = "part"                    #   carries, held by link `frame`; shapes as obstacles'
+    # frame = "panda_hand"             #   (box, cylinder, sphere, capsule, polytope, mesh: a table
+    # box = { centre = [0, 0, 0.11], size = [0.05, 0.05, 0.08] }   # or an array of tables) in
+    # mass = 2.0                       #   that link's frame; mass (kg); optional com and inertia
+    # touch_links = ["panda_leftfinger", "panda_rightfinger"]  # (link frame; default the shapes'
+    #                                  #   at uniform density); see growpath.problem.attached
 
     [motion]
     time = 1.0                         # required; T > 0 (s)
@@ -199,6 +206,7 @@ the dataclasses are float64 and read-only.
 # The package: fields.py (ProblemError, the checks of single fields), robot.py ([robot]: built-in or
 # URDF), obstacles.py ([[obstacles]] shapes), format.py (the TOML file, the other sections, Problem).
 
+from growpath.problem.attached import AttachedObject
 from growpath.problem.fields import ProblemError
 from growpath.problem.format import (
     METHODS,
@@ -224,6 +232,7 @@ __all__ = [
     "ProblemError",
     "BoundaryState",
     "Obstacle",
+    "AttachedObject",
     "Limits",
     "OptimizerOptions",
     "AutomaticSearch",
