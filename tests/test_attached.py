@@ -204,3 +204,25 @@ def test_cost_gradient_with_a_payload_matches_finite_differences(tmp_path):
     _, exact = planner.gradient(x, 0.0)
     _, fd = planner.gradient(x, 0.0, finite_difference_step=1e-7)
     np.testing.assert_allclose(exact, fd, rtol=1e-5, atol=1e-6 * np.abs(exact).max())
+
+
+def test_the_retiming_and_the_torque_certificate_carry_the_payload(tmp_path):
+    """The same path, retimed under the torque limits, takes longer with a heavy payload; and the
+    torque part of the limit certificate over [0, T] sees the payload's torques."""
+    from growpath.planner import solve_seed
+    from growpath.retime import retime
+
+    heavy = PART.replace("mass = 2.0", "mass = 3.0").replace('touch_links', 'com = [0.0, 0.0, 0.3]\ntouch_links')
+    limits = "[constraints]\njoint_limits = true\nvelocity_limits = true\ntorque_limits = true\n"
+    carried = load_problem(write(tmp_path, heavy + limits))
+    empty = carried.with_attached()
+    path = solve_seed(empty)
+    slow, fast = retime(path, carried), retime(path, empty)
+    print(f"retimed: {slow.total_time:.4f} s with the payload, {fast.total_time:.4f} s without")
+    assert slow.total_time > fast.total_time * 1.01
+    free = np.asarray(path.free)
+    worst = {}
+    for name, problem in (("carried", carried), ("empty", empty)):
+        parts = build_planner(problem).certify_limits(free)["parts"]
+        worst[name] = next(p for p in parts if p["part"].startswith("torque"))["worst"]
+    assert worst["carried"] < worst["empty"]  # less margin left to the torque limits

@@ -196,14 +196,16 @@ def export_results(results_file, rate: float, out_dir, which: str = "best") -> d
 
 
 def scene_text(results: dict, file="<results>") -> str:
-    """The problem's obstacles as a moveit_msgs/PlanningScene YAML, in the robot's base frame."""
+    """The problem's obstacles as a moveit_msgs/PlanningScene YAML, in the robot's base frame, and
+    the objects the robot carries as its ``robot_state.attached_collision_objects``."""
     from growpath.problem.moveit import BUILTIN_BASE_FRAME, scene_yaml
 
     try:
         obstacles = results["problem"].get("obstacles", [])
         # A URDF robot's base link; a built-in robot's base frame is "world" (it has no links).
         frame = results.get("robot", {}).get("base") or BUILTIN_BASE_FRAME
-        return scene_yaml(obstacles, frame, robot=str(results.get("robot", {}).get("name", "")))
+        attached = results["problem"].get("robot", {}).get("attached", [])
+        return scene_yaml(obstacles, frame, robot=str(results.get("robot", {}).get("name", "")), attached=attached)
     except (KeyError, TypeError, AttributeError, ValueError) as exc:
         raise ExportError(file, "problem.obstacles", f"cannot write them as a planning scene: {exc}", None) from None
 

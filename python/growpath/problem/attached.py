@@ -77,17 +77,19 @@ class AttachedObject(ArrayEq):
         return entry
 
 
-def read_attached(fields: FieldReader, value: Any, arm) -> tuple[AttachedObject, ...]:
-    """``[[robot.attached]]`` of a URDF robot ``arm`` (a :class:`growpath.urdf.UrdfRobot`): every
-    object checked (its frame a moving link, its mass, inertia and touch links), names unique."""
+def read_attached(fields: FieldReader, value: Any, arm, more: Sequence[tuple[str, Mapping]] = ()) -> tuple[AttachedObject, ...]:
+    """``[[robot.attached]]`` of a URDF robot ``arm`` (a :class:`growpath.urdf.UrdfRobot`), then
+    the tables ``more`` ((field, table): a MoveIt scene's attached objects): every object checked
+    (its frame a moving link, its mass, inertia and touch links), names unique."""
     items = fields.array(value, "robot.attached", "an array of tables ([[robot.attached]])")
-    if items and arm is None:
+    tables = [(f"robot.attached[{i}]", item) for i, item in enumerate(items)] + list(more)
+    if tables and arm is None:
         raise fields.fail("robot.attached", "attached objects need a URDF robot (their frame is a URDF link)", value)
     objects: list[AttachedObject] = []
-    for i, item in enumerate(items):
-        obj = _attached(fields, item, f"robot.attached[{i}]", arm)
+    for field, item in tables:
+        obj = _attached(fields, item, field, arm)
         if any(o.name == obj.name for o in objects):
-            raise fields.fail(f"robot.attached[{i}].name", "duplicate attached object name", obj.name)
+            raise fields.fail(f"{field}.name", "duplicate attached object name", obj.name)
         objects.append(obj)
     return tuple(objects)
 

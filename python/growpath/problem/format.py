@@ -354,7 +354,12 @@ class _Parser(FieldReader):
             ("robot", "motion", "path", "limits"),
         )
         robot, dof, bounds, urdf, arm = read_robot(self, top["robot"])
-        attached = read_attached(self, top["robot"].get("attached", []), arm)
+        scene_attached = []
+        if "scene" in top and isinstance(top["scene"], Mapping) and "moveit" in top["scene"]:
+            from growpath.problem.moveit import scene_attached_tables
+
+            scene_attached = scene_attached_tables(self, top["scene"], arm)
+        attached = read_attached(self, top["robot"].get("attached", []), arm, scene_attached)
         self_collision = self.boolean(top["robot"].get("self_collision", urdf is not None), "robot.self_collision")
         constraints = self.constraints(top["constraints"]) if "constraints" in top else None
         time, start, goal = self.motion(top["motion"], robot, dof, bounds, arm)

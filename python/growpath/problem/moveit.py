@@ -33,8 +33,14 @@ root, sits at that frame's origin; with no virtual joint in the SRDF the root li
 scene's frame as it is), empty (the base frame), ``base_frame``, or for a built-in robot (which
 has no URDF links) ``world``, its base frame (what ``growpath export --scene`` writes for one).
 Any other frame is refused naming it and the frames accepted. The scene's non-convex meshes are
-split by CoACD with ``mesh_threshold`` (default 0.05, in (0, 1]; see growpath.problem.mesh). Planes, octomaps, attached objects and operations other than
+split by CoACD with ``mesh_threshold`` (default 0.05, in (0, 1]; see growpath.problem.mesh). Planes, octomaps and operations other than
 ADD are refused: every refusal is one line naming the scene file and the field.
+
+``robot_state.attached_collision_objects`` become objects the robot carries
+(``[[robot.attached]]``, growpath.problem.attached): each one's ``link_name`` holds it, its
+object's shapes are in that link's frame (``header.frame_id`` the link or empty), its
+``touch_links`` as given; its mass comes from the problem file, ``[scene] attached_mass = { id =
+kg }``, since MoveIt's message has none (the centre of mass and inertia from the shapes).
 
 ``scene_yaml`` writes obstacles the other way: obstacles ``X``, ``X/1``, ... in a row become one
 collision object ``X`` when reading it back gives the same names (else each is an object of its
@@ -143,9 +149,6 @@ class _Reader:
 
     def objects(self, document):
         doc = self.mapping(document if document is not None else {}, "<document>")
-        state = doc.get("robot_state") or {}
-        if isinstance(state, dict) and state.get("attached_collision_objects"):
-            raise self.fail("robot_state.attached_collision_objects", "attached objects are not supported")
         world = self.mapping(doc.get("world", {}) or {}, "world")
         octomap = world.get("octomap") or {}
         if isinstance(octomap, dict) and (octomap.get("octomap") or {}).get("data"):
@@ -159,6 +162,35 @@ class _Reader:
                                     f"(also from world.collision_objects[{names[entry['name']]}])")
                 names[entry["name"]] = i
                 out.append(entry)
+        return out
+
+    def attached(self, document, links) -> list[dict]:
+        """``robot_state.attached_collision_objects`` as ``[[robot.attached]]`` tables without
+        their mass: each object's shapes in the frame of its ``link_name`` (a link of the robot;
+        the object's ``header.frame_id`` that link or empty), its ``touch_links``."""
+        doc = self.mapping(document if document is not None else {}, "<document>")
+        state = self.mapping(doc.get("robot_state") or {}, "robot_state")
+        items = self.sequence(state.get("attached_collision_objects", []) or [], "robot_state.attached_collision_objects")
+        out = []
+        for i, item in enumerate(items):
+            field = f"robot_state.attached_collision_objects[{i}]"
+            t = self.mapping(item, field)
+            unknown = set(t) - {"link_name", "object", "touch_links", "detach_posture", "weight"}
+            if unknown:
+                raise self.fail(field, f"unknown keys {sorted(unknown)} in an attached collision object")
+            link = t.get("link_name")
+            if not isinstance(link, str) or link not in links:
+                raise self.fail(f"{field}.link_name", f"names no link of the robot (got {link!r})", link)
+            touch = [str(x) for x in self.sequence(t.get("touch_links", []) or [], f"{field}.touch_links")]
+            holder = _Reader(self.file, {"": np.eye(4), link: np.eye(4)}, self.mesh_folder, self.mesh_threshold)
+            entries = holder.collision_object(t.get("object"), f"{field}.object")
+            table: dict = {"name": entries[0]["name"], "frame": link}
+            for entry in entries:
+                kind = next(k for k in ("box", "sphere", "cylinder", "polytope") if k in entry)
+                table.setdefault(kind, []).append(entry[kind])
+            if touch:
+                table["touch_links"] = touch
+            out.append(table)
         return out
 
     def collision_object(self, value, field):
@@ -328,7 +360,41 @@ def scene_frames(arm, srdf: str | None = None) -> dict[str, np.ndarray]:
 
 
 #: The keys ``[scene]`` accepts.
-SCENE_KEYS = ("moveit", "base_frame", "mesh_threshold")
+SCENE_KEYS = ("moveit", "base_frame", "mesh_threshold", "attached_mass")
+
+
+def scene_attached_tables(fields, value, arm) -> list[tuple[str, dict]]:
+    """The ``[[robot.attached]]`` tables of a ``[scene]``'s ``robot_state.attached_collision_objects``
+    (``(field, table)``), each with its mass from ``[scene] attached_mass = { id = kg }`` (MoveIt's
+    messages carry none); every object needs one, every name must be an attached object's."""
+    from growpath.problem.mesh import DEFAULT_THRESHOLD, MeshError, resolve_inside
+    from growpath.problem.obstacles import problem_folder
+
+    relative = fields.string(value["moveit"], "scene.moveit")
+    masses = value.get("attached_mass", {})
+    if not isinstance(masses, dict):
+        raise fields.fail("scene.attached_mass", "must be a table { object id = mass in kg }", masses)
+    threshold = float(value.get("mesh_threshold", DEFAULT_THRESHOLD))
+    links = {link for link, _, _ in arm.link_frames} if arm is not None else set()
+    try:
+        path = resolve_inside(relative, problem_folder(fields))
+        tables = _Reader(path, {}, os.path.dirname(path), threshold).attached(read_scene(path), links)
+    except MeshError as exc:
+        raise fields.fail("scene.moveit", str(exc).replace("mesh file", "scene file"), relative) from None
+    except SceneError as exc:
+        raise fields.fail("scene.moveit", str(exc), relative if exc.value is None else exc.value) from None
+    names = [t["name"] for t in tables]
+    for name in masses:
+        if name not in names:
+            raise fields.fail(f"scene.attached_mass.{name}", f"names no attached object of the scene (objects: "
+                              f"{', '.join(names) or 'none'})", masses[name])
+    out = []
+    for table in tables:
+        if table["name"] not in masses:
+            raise fields.fail("scene.attached_mass", f"no mass for the scene's attached object {table['name']!r} "
+                              f"(MoveIt gives none): add {table['name']} = <kg>", masses)
+        out.append((f"scene.moveit attached object {table['name']!r}", dict(table, mass=masses[table["name"]])))
+    return out
 
 
 def scene_tables(fields, value, arm, srdf: str | None = None) -> list[tuple[str, dict]]:
@@ -490,27 +556,41 @@ def _groups(obstacles: list[dict]) -> list[tuple[str, list[dict]]]:
 BUILTIN_BASE_FRAME = "world"
 
 
-def scene_yaml(obstacles: list[dict], frame_id: str, robot: str = "") -> str:
+def _attached_message(table: dict) -> dict:
+    """A moveit_msgs/AttachedCollisionObject of a ``[[robot.attached]]`` table (its shapes in the
+    frame of its link; its mass stays in the problem file: MoveIt's message has none)."""
+    entries = [{kind: shape} for kind in ("box", "cylinder", "sphere", "capsule", "polytope")
+               for shape in ([table[kind]] if isinstance(table.get(kind), dict) else table.get(kind, []))]
+    obj = _collision_object(table["name"], table["frame"], [shape for entry in entries for shape in _shapes(entry)])
+    return {"link_name": table["frame"], "object": obj, "touch_links": list(table.get("touch_links", []))}
+
+
+def _collision_object(name: str, frame_id: str, shapes) -> dict:
+    primitives, primitive_poses, meshes, mesh_poses = [], [], [], []
+    for kind, message, pose in shapes:
+        flat = {"position": [float(x) for x in pose[:3, 3]], "orientation": _quaternion_xyzw(pose[:3, :3])}
+        (primitives if kind == "primitive" else meshes).append(message)
+        (primitive_poses if kind == "primitive" else mesh_poses).append(flat)
+    obj = {"header": {"frame_id": frame_id}, "id": name}
+    if primitives:
+        obj.update(primitives=primitives, primitive_poses=primitive_poses)
+    if meshes:
+        obj.update(meshes=meshes, mesh_poses=mesh_poses)
+    return obj
+
+
+def scene_yaml(obstacles: list[dict], frame_id: str, robot: str = "", attached: list[dict] = ()) -> str:
     """A moveit_msgs/PlanningScene YAML (MotionBenchMaker's list form) of obstacle tables
-    (``Problem.to_dict()["obstacles"]``), all in ``frame_id``, for the robot model ``robot``."""
+    (``Problem.to_dict()["obstacles"]``), all in ``frame_id``, for the robot model ``robot``; the
+    ``[[robot.attached]]`` tables ``attached`` as ``robot_state.attached_collision_objects``."""
     import yaml
 
-    objects = []
-    for group, entries in _groups(obstacles):
-        primitives, primitive_poses, meshes, mesh_poses = [], [], [], []
-        shapes = [shape for entry in entries for shape in _shapes(entry)]
-        for kind, message, pose in shapes:
-            flat = {"position": [float(x) for x in pose[:3, 3]], "orientation": _quaternion_xyzw(pose[:3, :3])}
-            (primitives if kind == "primitive" else meshes).append(message)
-            (primitive_poses if kind == "primitive" else mesh_poses).append(flat)
-        obj = {"header": {"frame_id": frame_id}, "id": group}
-        if primitives:
-            obj.update(primitives=primitives, primitive_poses=primitive_poses)
-        if meshes:
-            obj.update(meshes=meshes, mesh_poses=mesh_poses)
-        objects.append(obj)
+    objects = [_collision_object(group, frame_id, [shape for entry in entries for shape in _shapes(entry)])
+               for group, entries in _groups(obstacles)]
     document = {"name": "growpath obstacles", "robot_model_name": robot, "is_diff": False,
                 "world": {"collision_objects": objects}}
+    if attached:
+        document["robot_state"] = {"attached_collision_objects": [_attached_message(t) for t in attached]}
     return yaml.safe_dump(_plain(document), sort_keys=False, default_flow_style=None, width=1000)
 
 
