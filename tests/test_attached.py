@@ -184,6 +184,10 @@ def test_holding_torques_change_by_the_payloads_weight_times_its_lever(tmp_path)
     for i in range(1, 8):
         o, z = data.oMi[i].translation, data.oMi[i].rotation[:, 2]  # the Panda's joints turn about their z
         expected.append(float(np.cross(p - o, weight) @ z))
+    # The hand's link (native link 7) weighs the payload more, the other links the same.
+    masses = [m for m, _, _ in robot_model(carried).link_inertias()]
+    empty_masses = [m for m, _, _ in robot_model(empty).link_inertias()]
+    assert masses[6] == pytest.approx(empty_masses[6] + 2.0, rel=1e-15) and masses[:6] == empty_masses[:6]
     zero = [0.0] * 7
     change = _core.rnea(robot_model(carried), q.tolist(), zero, zero) - _core.rnea(robot_model(empty), q.tolist(), zero, zero)
     # tau = G(q) holds the weight: it is minus the torque the weight exerts about each axis.

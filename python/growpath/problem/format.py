@@ -354,12 +354,6 @@ class _Parser(FieldReader):
             ("robot", "motion", "path", "limits"),
         )
         robot, dof, bounds, urdf, arm = read_robot(self, top["robot"])
-        scene_attached = []
-        if "scene" in top and isinstance(top["scene"], Mapping) and "moveit" in top["scene"]:
-            from growpath.problem.moveit import scene_attached_tables
-
-            scene_attached = scene_attached_tables(self, top["scene"], arm)
-        attached = read_attached(self, top["robot"].get("attached", []), arm, scene_attached)
         self_collision = self.boolean(top["robot"].get("self_collision", urdf is not None), "robot.self_collision")
         constraints = self.constraints(top["constraints"]) if "constraints" in top else None
         time, start, goal = self.motion(top["motion"], robot, dof, bounds, arm)
@@ -372,6 +366,7 @@ class _Parser(FieldReader):
             from growpath.problem.moveit import scene_tables
 
             scene = scene_tables(self, top["scene"], arm, urdf.srdf if urdf is not None else None)
+        attached = read_attached(self, top["robot"].get("attached", []), arm, self.scene_attached(top, arm))
         obstacles = read_obstacles(self, top.get("obstacles", []), scene)
         allowed = read_allowed_collisions(self, top["allowed_collisions"]) if "allowed_collisions" in top else ()
         from_file = len(allowed)
@@ -410,6 +405,14 @@ class _Parser(FieldReader):
             allowed_collisions=allowed,
             attached=attached,
         )
+
+    def scene_attached(self, top: Mapping, arm) -> list:
+        """The ``[scene]``'s attached objects as (field, table) pairs (growpath.problem.moveit)."""
+        if "scene" not in top:
+            return []
+        from growpath.problem.moveit import scene_attached_tables
+
+        return scene_attached_tables(self, top["scene"], arm)
 
     def constraints(self, value: Any) -> Constraints:
         t = self.table(value, "constraints", CONSTRAINTS_KEYS)

@@ -181,7 +181,7 @@ def _distance_to_convex(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """Each point's distance to the convex hull of ``vertices`` (0 inside)."""
     import trimesh
 
-    from growpath.urdf import _closest_on_triangles
+    from growpath.circumscribe import closest_on_triangles
 
     hull = trimesh.convex.convex_hull(vertices)
     normals = np.asarray(hull.face_normals, dtype=float)
@@ -191,7 +191,7 @@ def _distance_to_convex(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     outside = np.any(points @ normals.T - offsets > 0.0, axis=1)
     for chunk in np.array_split(np.flatnonzero(outside), max(1, int(np.sum(outside)) // 2000 + 1)):
         if len(chunk):
-            out[chunk] = np.linalg.norm(points[chunk] - _closest_on_triangles(points[chunk], tri), axis=1)
+            out[chunk] = np.linalg.norm(points[chunk] - closest_on_triangles(points[chunk], tri), axis=1)
     return out
 
 
