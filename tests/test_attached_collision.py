@@ -160,3 +160,15 @@ def test_the_report_and_the_viewer_show_the_carried_object(solved):
     assert row is not None, report[-2000:]
     assert float(row.group(1)) == pytest.approx(with_peak[1], abs=1e-3)
     assert float(row.group(2)) == pytest.approx(without_peak[1], abs=1e-3) and with_peak[1] > without_peak[1] + 1.0
+
+
+def test_the_cost_gradient_with_the_object_in_the_bar_matches_finite_differences(solved):
+    """The empty hand's optimum passes the box through the bar: J_o's growth distances of the
+    attached body enter the exact gradient, checked against the paper's central differences."""
+    carry, empty, _, without = solved
+    x = np.asarray(without.free)
+    planner = build_planner(carry)
+    cost, exact = planner.gradient(x, 10.0)
+    assert cost["J_o"] > 0.0 and build_planner(empty).evaluate(x, 10.0)["J_o"] == 0.0
+    _, fd = planner.gradient(x, 10.0, finite_difference_step=1e-7)
+    np.testing.assert_allclose(exact, fd, rtol=1e-5, atol=1e-6 * np.abs(exact).max())
