@@ -72,6 +72,11 @@ def test_attached_box_reads_with_the_mass_properties_of_its_shape(tmp_path):
     api = problem_from_dict(load_problem_text(""), source=problem.source).with_attached(table)
     assert api.attached == problem.attached
     assert api.with_attached().attached == ()
+    # A problem pickles (to worker processes) after its carrying robot was built.
+    import pickle
+
+    robot_model(problem)
+    assert pickle.loads(pickle.dumps(problem)) == problem
 
 
 def test_several_shapes_default_to_the_uniform_density_of_their_union(tmp_path):

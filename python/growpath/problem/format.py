@@ -189,6 +189,10 @@ class Problem(ArrayEq):
             object.__setattr__(self, "_arm", self.urdf.load().with_attached(self.attached))
         return self.__dict__["_arm"]
 
+    def __getstate__(self) -> dict:
+        """Pickled without the cached robot (it holds the native model, which does not pickle)."""
+        return {k: v for k, v in self.__dict__.items() if k != "_arm"}
+
     def with_attached(self, *objects) -> "Problem":
         """This problem with the robot carrying ``objects``: tables as in ``[[robot.attached]]``
         (validated: a bad one raises :class:`ProblemError`) or :class:`AttachedObject` values;
