@@ -79,6 +79,11 @@ def test_each_attached_shape_is_checked_against_every_obstacle_and_every_link_bu
     # The empty hand has the same pairs less the object's.
     empty = carry.with_attached()
     assert len(empty.native_pairs().self_body_pairs) == len(pairs.self_body_pairs) - 6
+    # [allowed_collisions] names the object like a link: with a link, and with an obstacle.
+    allowing = problem(PART, BAR, '\n[allowed_collisions]\npairs = [["part", "panda_link6"], ["part", "bar"]]\n')
+    allowed = allowing.native_pairs()
+    assert len(allowed.self_body_pairs) == len(pairs.self_body_pairs) - 1
+    assert ((hand, k), 0) in allowed.allowed and ((hand, k), 0) not in pairs.allowed
 
 
 @pytest.fixture(scope="module")
