@@ -94,12 +94,12 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from growpath.circumscribe import PLANE_MARGIN, Hull as _Hull, circumscribe as _circumscribe
+
 __all__ = ["UrdfError", "LockedJointError", "UrdfRobot", "BodyInfo", "load_urdf", "package_data_dir", "SUPPORTED_JOINTS"]
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
 _KNOWN_JOINTS = SUPPORTED_JOINTS + ("floating", "planar")
-#: Outward push of every support plane of a circumscribed polytope (m), against rounding.
-PLANE_MARGIN = 1e-9
 #: Vertex budget of a collision polytope: mesh hulls up to this size are used as they are.
 DEFAULT_MAX_VERTICES = 256
 #: Relative tolerance of a locked mimic joint's given value against the one its master implies.
@@ -317,7 +317,8 @@ def load_urdf(file: str | os.PathLike[str], tip: str, base: str | None = None,
     joints off the chain held at ``locked_joints`` (name -> value; others at their default, see
     the module docstring; a bad entry raises :class:`LockedJointError`).
 
-    Results are cached on the file's path, size and modification time and the arguments.
+    Results are cached in memory on the file's path, size and modification time and the
+    arguments, and on disk by content (:mod:`growpath.cache`).
     """
     path = os.path.abspath(os.fspath(file))
     try:
@@ -378,7 +379,17 @@ def package_data_dir(distribution: str) -> str:
 
 @functools.lru_cache(maxsize=32)
 def _load_cached(path, _size, _mtime, tip, base, package_dirs, gravity, max_vertices, locked=()) -> UrdfRobot:
-    return _Loader(path, package_dirs, max_vertices, dict(locked)).load(tip, base, np.array(gravity, dtype=float))
+    """The import, from memory within a process and from the cache on disk across processes
+    (growpath.cache: keyed by the content of the URDF and of every mesh it reads)."""
+    from growpath.cache import cached_import
+
+    def load():
+        loader = _Loader(path, package_dirs, max_vertices, dict(locked))
+        return loader.load(tip, base, np.array(gravity, dtype=float)), loader.meshes_read
+
+    options = {"tip": tip, "base": base, "package_dirs": list(package_dirs), "gravity": list(gravity),
+               "max_vertices": max_vertices, "locked_joints": [list(x) for x in locked]}
+    return cached_import(path, options, load, UrdfRobot)
 
 
 _DTD = re.compile(rb"<!\s*(DOCTYPE|ENTITY|ELEMENT|ATTLIST|NOTATION)", re.IGNORECASE)
@@ -457,6 +468,7 @@ class _Loader:
         self.file, self.package_dirs, self.max_vertices = file, package_dirs, max_vertices
         self.folder = os.path.dirname(file)
         self.locked_request = dict(locked or {})
+        self.meshes_read: list[str] = []  #: the mesh files the import read (the cache's dependencies)
 
     def fail(self, element: str, what: str) -> UrdfError:
         return UrdfError(self.file, element, what)
@@ -931,6 +943,7 @@ class _Loader:
         import trimesh
 
         path = self.resolve(mesh.filename, where)
+        self.meshes_read.append(path)
         with open(path, "rb") as fh:
             head = fh.read(1 << 20)
         if head.lstrip()[:1] == b"<":  # an XML mesh format (COLLADA, ...): no DTDs there either
@@ -955,133 +968,3 @@ class _Loader:
         if not hull.volume > 0:
             raise self.fail(where, f"mesh {mesh.filename!r} is flat (its convex hull has no volume)")
         return hull
-
-
-# --------------------------------------------------------------------------------------------
-# Circumscribed polytopes from support planes
-
-
-_DOP14 = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
-                  + [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
-_DOP14 /= np.linalg.norm(_DOP14, axis=1, keepdims=True)
-
-
-class _Hull:
-    """A convex hull (trimesh.Trimesh): support over its vertices, closest point over its faces."""
-
-    def __init__(self, hull):
-        self.v = np.asarray(hull.vertices, dtype=float)
-        self.tri = self.v[np.asarray(hull.faces)]
-        self.normals, self.offsets = np.asarray(hull.face_normals, dtype=float), None
-        self.offsets = np.einsum("ij,ij->i", self.normals, self.tri[:, 0])
-        self.centre = self.v.mean(axis=0)
-        self.scale = float(np.max(np.linalg.norm(self.v - self.centre, axis=1)))
-        self.initial_directions = lambda max_vertices: _DOP14
-
-    def support(self, d):
-        return np.max(d @ self.v.T, axis=1)
-
-    def excess(self, p):
-        """The largest face-plane violation of each point (a lower bound of its distance) and
-        that face's normal: cutting there makes the polytope's faces hull faces."""
-        violation = p @ self.normals.T - self.offsets
-        face = np.argmax(violation, axis=1)
-        return self.normals[face], np.maximum(violation[np.arange(len(p)), face], 0.0)
-
-    def closest(self, p):
-        out = p.copy()
-        outside = np.any(p @ self.normals.T - self.offsets > 0.0, axis=1)
-        if np.any(outside):
-            out[outside] = _closest_on_triangles(p[outside], self.tri)
-        return out
-
-
-def _closest_on_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """For each point, the closest point on the union of the triangles (Ericson, 5.1.5)."""
-    a, b, c = (tri[None, :, k, :] for k in range(3))
-    x = p[:, None, :]
-    ab, ac, ax = b - a, c - a, x - a
-    dot = lambda u, v: np.einsum("...k,...k->...", u, v)  # noqa: E731
-    d1, d2 = dot(ab, ax), dot(ac, ax)
-    bx, cx = x - b, x - c
-    d3, d4 = dot(ab, bx), dot(ac, bx)
-    d5, d6 = dot(ab, cx), dot(ac, cx)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        denom = va + vb + vc
-        v = np.where(denom != 0, vb / denom, 0.0)
-        w = np.where(denom != 0, vc / denom, 0.0)
-        result = a + ab * v[..., None] + ac * w[..., None]  # interior of the face
-        # edges
-        t_ab = np.where(d1 - d3 != 0, d1 / (d1 - d3), 0.0)
-        t_ac = np.where(d2 - d6 != 0, d2 / (d2 - d6), 0.0)
-        t_bc = np.where((d4 - d3) + (d5 - d6) != 0, (d4 - d3) / ((d4 - d3) + (d5 - d6)), 0.0)
-    cases = [
-        ((d1 <= 0) & (d2 <= 0), a + 0 * ab),
-        ((d3 >= 0) & (d4 <= d3), b + 0 * ab),
-        ((d6 >= 0) & (d5 <= d6), c + 0 * ab),
-        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[..., None]),
-        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[..., None]),
-        ((va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), b + (c - b) * t_bc[..., None]),
-    ]
-    chosen = np.zeros(d1.shape, dtype=bool)
-    for mask, point in cases:
-        take = mask & ~chosen
-        result = np.where(take[..., None], point, result)
-        chosen |= take
-    dist = np.linalg.norm(result - x, axis=2)
-    best = np.argmin(dist, axis=1)
-    return result[np.arange(len(p)), best]
-
-
-def _polytope_vertices(directions, offsets, centre, tol):
-    from scipy.spatial import HalfspaceIntersection
-
-    halfspaces = np.column_stack([directions, -offsets])
-    points = HalfspaceIntersection(halfspaces, centre).intersections
-    # merge coincident vertices (where more than three planes meet)
-    gaps = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
-    duplicate = np.triu(gaps <= tol, k=1).any(axis=0)
-    return points[~duplicate]
-
-
-def _circumscribe(shape, max_vertices: int) -> tuple[np.ndarray, float, int]:
-    """A polytope that contains ``shape``, with at most ``max_vertices`` vertices: support planes
-    in the shape's initial directions (a 14-DOP for a mesh hull), then greedily at the vertex farthest from the shape. Returns the
-    vertices, the inflation (largest vertex distance from the shape, m) and the plane count."""
-    tol = 1e-9 * shape.scale
-    feature = 1e-6 * shape.scale  # shortest vertex spacing accepted: no slivers
-
-    def build(dirs):
-        offsets = shape.support(dirs) + PLANE_MARGIN
-        vertices = _polytope_vertices(dirs, offsets, shape.centre, tol)
-        gaps, dist = shape.excess(vertices)
-        spacing = np.linalg.norm(vertices[:, None] - vertices[None], axis=2)
-        np.fill_diagonal(spacing, np.inf)
-        return vertices, dist, gaps, float(spacing.min())
-
-    directions = shape.initial_directions(max_vertices)
-    vertices, dist, gaps, spacing = build(directions)
-    if spacing < feature or len(vertices) > max_vertices:
-        directions = _DOP14[:6]  # the bounding box: 8 well-spaced vertices
-        vertices, dist, gaps, spacing = build(directions)
-    for _ in range(4 * max_vertices):
-        accepted = False
-        for worst in np.argsort(-dist)[:8]:  # the farthest vertex first; skip cuts that make slivers
-            if dist[worst] <= 10 * PLANE_MARGIN:
-                break
-            new = gaps[worst] / np.linalg.norm(gaps[worst])
-            if np.max(directions @ new) > 1.0 - 1e-12:
-                continue
-            candidate = np.vstack([directions, new])
-            v2, d2, g2, spacing = build(candidate)
-            if len(v2) > max_vertices or spacing < feature:
-                continue
-            directions, vertices, dist, gaps, accepted = candidate, v2, d2, g2, True
-            break
-        if not accepted:
-            break
-    # the inflation: the exact distance of the farthest vertex from the shape (the distance to a
-    # convex set is convex, so over the polytope it is largest at a vertex)
-    inflation = np.max(np.linalg.norm(vertices - shape.closest(vertices), axis=1))
-    return vertices, float(inflation), len(directions)

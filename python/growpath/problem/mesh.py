@@ -36,6 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from growpath.cache import cache_dir
+
 __all__ = ["MeshError", "MeshPieces", "DEFAULT_THRESHOLD", "cache_dir", "load_mesh", "decompose", "deviation",
            "pose_matrix", "mesh_obstacles", "pieces_obstacles"]
 
@@ -61,15 +63,6 @@ class MeshPieces:
     deviation: float                #: largest distance from the mesh surface to the pieces (m)
     outside: float                  #: largest distance from the pieces' surfaces to the mesh (m)
     digest: str                     #: the cache key (sha256 hex)
-
-
-def cache_dir() -> str:
-    """Where decompositions are cached: $GROWPATH_CACHE_DIR, else $XDG_CACHE_HOME/growpath or ~/.cache/growpath."""
-    explicit = os.environ.get("GROWPATH_CACHE_DIR")
-    if explicit:
-        return explicit
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(base, "growpath")
 
 
 def resolve_inside(file: str, folder: str) -> str:
@@ -181,7 +174,7 @@ def _distance_to_convex(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """Each point's distance to the convex hull of ``vertices`` (0 inside)."""
     import trimesh
 
-    from growpath.urdf import _closest_on_triangles
+    from growpath.circumscribe import closest_on_triangles as _closest_on_triangles
 
     hull = trimesh.convex.convex_hull(vertices)
     normals = np.asarray(hull.face_normals, dtype=float)
