@@ -918,6 +918,9 @@ def add_batch_arguments(parser) -> None:
     parser.add_argument("--retries", type=int, default=2, help="attempts after a worker died, per task (default 2)")
     parser.add_argument("--resume", action="store_true", help="skip the tasks already done with the same problem content")
     parser.add_argument("--figures", action="store_true", help="also the figures, viewer.html and report.html of every task")
+    from growpath.progress import add_progress_arguments
+
+    add_progress_arguments(parser)
 
 
 def _fail(text) -> int:
@@ -950,21 +953,34 @@ def run_batch_command(args) -> int:
             sys.stderr.flush()
             os._exit(status)  # ray.init is still trying in a thread that nothing can stop
         return status
-    progress = BatchProgress(len(tasks), 0)
-    print(f"batch: {len(tasks)} tasks on {executor.name if args.ray else f'a local pool of {executor.workers} workers'}", file=sys.stderr)
+    from growpath.progress import Progress, TaskProgress, progress_mode
+
+    events = Progress(progress_mode(args))
+    progress = {"text": BatchProgress(len(tasks), 0), "quiet": None, "json": TaskProgress(events)}[events.mode]
+    where = executor.name if args.ray else f"a local pool of {executor.workers} workers"
+    events.event("batch", f"batch: {len(tasks)} tasks on {where}", tasks=len(tasks), executor=where)
     try:
         result = run_batch(tasks, args.out, executor, retries=args.retries, resume=args.resume, figures=args.figures,
                            progress=progress)
     except BatchInterrupted as stop:
-        progress.finish()
+        if progress is not None:
+            progress.finish()
         print(f"interrupted: {len(stop.result.ran)} tasks finished in this run; the summary lists the others as failed; "
               f"run again with --resume to finish", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         executor.close()
-    progress.finish()
+    if progress is not None:
+        progress.finish()
     counts = status_counts(result.rows)
-    print(f"{len(result.rows)} tasks: {counts_text(counts)}"
-          + (f" ({len(result.skipped)} done before, skipped)" if result.skipped else "") + f"; {result.wall_time_s:.1f} s")
-    print("wrote " + ", ".join(str(p) for p in result.written.values()))
-    return 0 if counts["ok"] == len(result.rows) else 1
+    status = 0 if counts["ok"] == len(result.rows) else 1
+    written = [str(p) for p in result.written.values()]
+    events.outputs(written)
+    if events.mode == "json":
+        events.event("answer", "", exit_status=status, counts=dict(counts), tasks=len(result.rows), skipped=len(result.skipped),
+                     wall_time_s=round(result.wall_time_s, 3), outputs=written)
+    else:
+        print(f"{len(result.rows)} tasks: {counts_text(counts)}"
+              + (f" ({len(result.skipped)} done before, skipped)" if result.skipped else "") + f"; {result.wall_time_s:.1f} s")
+        print("wrote " + ", ".join(written))
+    return status

@@ -33,11 +33,12 @@ with the search's best candidate marked as failed and what it violates), 2 on ba
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import dataclasses
 import math
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -45,6 +46,7 @@ from growpath import __version__
 from growpath.commands import COMMANDS, DESCRIPTION, EPILOG, EXIT_STATUS_HELP
 from growpath.extras import MissingExtra
 from growpath.planner import SearchResult, automatic_search, check_problem, global_search
+from growpath.progress import Progress, add_progress_arguments, progress_mode
 from growpath.problem import Problem, ProblemError, load_problem, paper_example
 from growpath.results import REFERENCE_COLUMNS, TABLE_COLUMNS, load_results, table_data, write_results
 from growpath.retime import RetimedTrajectory, load_retimed, retime, retime_results, retime_table, write_retimed
@@ -53,40 +55,6 @@ EXIT_INPUT_ERROR = 2
 EXIT_NO_PATH = 1
 #: Each command's help line (growpath.commands, which growpath.__main__ reads too).
 HELP = dict(COMMANDS)
-
-
-class Progress:
-    """A one-line progress display on stderr: combinations solved, the last one, elapsed time."""
-
-    def __init__(self, problem: Problem, method: str, stream=sys.stderr):
-        self.problem, self.method, self.stream = problem, method, stream
-        self.done = 0
-        self.began = time.perf_counter()
-        self.lock = threading.Lock()
-        self.interactive = stream.isatty()
-        self._show(f"solving {len(problem.combinations)} combinations ({method})")
-
-    def _show(self, text: str) -> None:
-        if self.interactive:
-            self.stream.write("\r\033[K" + text)
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
-
-    def __call__(self, index: int) -> None:
-        with self.lock:
-            self.done += 1
-            total = len(self.problem.combinations)
-            width = 20
-            filled = width * self.done // total
-            bar = "#" * filled + "-" * (width - filled)
-            elapsed = time.perf_counter() - self.began
-            self._show(f"[{bar}] {self.done}/{total} solved {self.problem.labels[index]!r} ({self.method}), {elapsed:.2f} s")
-
-    def finish(self) -> None:
-        if self.interactive:
-            self.stream.write("\n")
-            self.stream.flush()
 
 
 def _cells(cells, columns) -> str:
@@ -108,25 +76,18 @@ def table(result: SearchResult) -> str:
     return "\n".join(lines + data["notes"])
 
 
-def _search(problem: Problem, method: str | None, threads: int | None) -> SearchResult:
-    if problem.automatic is not None:
-        began = time.perf_counter()
-        lock = threading.Lock()
-        done = [0]
-
-        def step(what: str) -> None:
-            with lock:
-                done[0] += 1
-                print(f"[{done[0]}] {what}, {time.perf_counter() - began:.2f} s", file=sys.stderr, flush=True)
-
-        print(f"automatic search ({method or problem.optimizer.method}): max {problem.automatic.max_candidates} candidates, "
-              f"time budget {problem.automatic.time_budget:g} s", file=sys.stderr)
-        return automatic_search(problem, method=method, threads=threads, on_solved=step)
-    progress = Progress(problem, method or problem.optimizer.method)
+def _search(problem: Problem, method: str | None, threads: int | None, progress: Progress) -> SearchResult:
+    """The search of ``problem`` with its candidates, local-solves and certificate lines."""
+    watch = progress.search(problem, method or problem.optimizer.method)
     try:
-        return global_search(problem, method=method, threads=threads, on_solved=progress)
+        if problem.automatic is not None:
+            result = automatic_search(problem, method=method, threads=threads, on_event=watch)
+        else:
+            result = global_search(problem, method=method, threads=threads, on_event=watch)
     finally:
-        progress.finish()
+        watch.finish()
+    progress.certificate(result)
+    return result
 
 
 def _with_budgets(problem: Problem, max_candidates: str | None, time_budget: str | None) -> Problem:
@@ -191,13 +152,15 @@ def _approximation_lines(problem: Problem) -> list[str]:
 
 
 def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retiming: bool = False, jerk_limit=None,
-         figures: bool = True) -> int:
-    line = _robot_line(problem)
-    if line:
-        print(line)
-    for line in _approximation_lines(problem):
-        print(line)
-    results = [_search(problem, m, threads) for m in methods]
+         figures: bool = True, progress: Progress | None = None) -> int:
+    progress = Progress() if progress is None else progress
+    if progress.mode == "text":
+        line = _robot_line(problem)
+        if line:
+            print(line)
+        for line in _approximation_lines(problem):
+            print(line)
+    results = [_search(problem, m, threads, progress) for m in methods]
     for result in results:
         print(table(result))
         print()
@@ -207,29 +170,38 @@ def _run(problem: Problem, methods: list[str | None], out: str | None, threads: 
         for n, (result, target) in enumerate(zip(results, targets)):
             status, retimed[n] = retime_search(result, target, jerk_limit, figures)
             if status != 0:
+                progress.answer(results, [[] for _ in results], status)
                 return status
     if len(results) == 2:
         worst = max(abs(a.J_d - b.J_d) / abs(b.J_d) for a, b in zip(results[0].paths, results[1].paths))
         print(f"{results[0].method} vs {results[1].method}: largest relative difference of J_d* {worst:.2e}")
+    outputs = [[] for _ in results]
     if out is not None:
-        for result, target, timed in zip(results, targets, retimed):
+        for result, target, timed, paths in zip(results, targets, retimed, outputs):
             written = write_results(result, target)
             print("wrote " + ", ".join(str(p) for p in written.values()))
-            _plot(written["json"], target, timed, None if timed is None else f"{target}/retimed", figures=figures)
-    return 0 if all(r.best is not None for r in results) else EXIT_NO_PATH
+            paths += [str(p) for p in written.values()]
+            paths += _plot(written["json"], target, timed, None if timed is None else f"{target}/retimed", figures=figures, progress=progress)
+            progress.outputs(paths)
+    status = 0 if all(r.best is not None for r in results) else EXIT_NO_PATH
+    progress.answer(results, outputs, status)
+    return status
 
 
-def _plot(results_file, out, retimed=None, retimed_dir=None, data=None, figures: bool = True) -> None:
+def _plot(results_file, out, retimed=None, retimed_dir=None, data=None, figures: bool = True, progress: Progress | None = None) -> list[str]:
     """Figures (unless not ``figures``), viewer and report of a results file into ``out``, with
-    progress on stderr (with ``retimed``: the time-optimal motions too, their figures from
-    ``retimed_dir``)."""
+    progress on stderr (text mode; with ``retimed``: the time-optimal motions too, their figures
+    from ``retimed_dir``). Returns the paths written."""
     from growpath.report import write_all
 
     began = time.perf_counter()
     data = load_results(results_file) if data is None else data
-    written = write_all(data, out, progress=lambda step: print(f"plotting {out}: {step} ({time.perf_counter() - began:.1f} s)", file=sys.stderr, flush=True),
+    talk = progress is None or progress.mode == "text"
+    written = write_all(data, out, progress=lambda step: talk and print(f"plotting {out}: {step} ({time.perf_counter() - began:.1f} s)",
+                                                                         file=sys.stderr, flush=True),
                         retimed=retimed, retimed_dir=retimed_dir, figures=figures)
     print("wrote " + ", ".join(str(p) for p in written.values()))
+    return [str(p) for p in written.values()]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -372,6 +344,7 @@ def _command(argv: list[str] | None = None) -> int:
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
         sub.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
         sub.add_argument("--no-figures", action="store_true", help="with --out: skip the figures (viewer.html and report.html are still written)")
+        add_progress_arguments(sub)
     solve.add_argument("--max-candidates", help="automatic search: screened candidates at most (integer >= 1)")
     solve.add_argument("--time-budget", help="automatic search: wall time budget in seconds (> 0)")
     solve.add_argument("--retime", action="store_true", help="also retime every path time-optimally under tau^c and omega^c")
@@ -429,6 +402,15 @@ def _command(argv: list[str] | None = None) -> int:
 
         run_bench(quick=args.quick)
         return 0
+    progress = Progress(progress_mode(args))
+    if progress.mode != "json":
+        return _solve_command(args, progress)
+    with open(os.devnull, "w") as sink, contextlib.redirect_stdout(sink):  # stdout holds the JSON lines alone
+        return _solve_command(args, progress)
+
+
+def _solve_command(args, progress: Progress) -> int:
+    """``growpath solve`` and ``growpath demo``."""
     try:
         if args.threads is not None and args.threads < 0:
             raise ProblemError("<command line>", "--threads", "must be an integer >= 0 (0 = all cores)", args.threads)
@@ -448,7 +430,9 @@ def _command(argv: list[str] | None = None) -> int:
             methods = ["fast", "paper"] if args.method in (None, "both") else [args.method]
         retiming = getattr(args, "retime", False) if args.command == "solve" else not args.no_retime
         check_problem(problem, args.threads)  # start / goal postures and sizes, before any output
-        return _run(problem, methods, args.out, args.threads, retiming=retiming, jerk_limit=jerk_limit, figures=not args.no_figures)
+        progress.robot(problem)
+        return _run(problem, methods, args.out, args.threads, retiming=retiming, jerk_limit=jerk_limit, figures=not args.no_figures,
+                    progress=progress)
     except ProblemError as error:
         print(f"growpath: error: {error}", file=sys.stderr)
         return EXIT_INPUT_ERROR

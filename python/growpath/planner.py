@@ -379,21 +379,42 @@ def solve_seed(problem: Problem, combination: Sequence[int] | None = None, metho
     return _finish(problem, combination, planner, planner.solve(**_options(problem, method)), method)
 
 
+def _solve_events(on_event, on_solved, what: str):
+    """The native search's callback: each finished solve's dict to ``on_event``, its ``what``
+    ("index" or "what") to ``on_solved``; None when neither is given."""
+    if on_event is None and on_solved is None:
+        return None
+
+    def report(event: dict) -> None:
+        if on_solved is not None:
+            on_solved(event[what])
+        if on_event is not None:
+            on_event(event)
+    return report
+
+
 def global_search(problem: Problem, method: str | None = None, threads: int | None = None,
-                  on_solved: Callable[[int], None] | None = None) -> SearchResult:
+                  on_solved: Callable[[int], None] | None = None, on_event: Callable[[dict], None] | None = None) -> SearchResult:
     """Solves every combination of the problem in parallel (``threads``: default the problem's
     setting, 0 = all cores) and ranks the converged paths by J_d. ``on_solved(index)`` is called as
-    each combination finishes. The result is the same, bit for bit, whatever the thread count.
+    each combination finishes, ``on_event(event)`` with a dict for progress displays: "phase"
+    ("combination"), "index", "batch" (the combinations), "J_d", "converged"; then once
+    ``{"phase": "certification"}`` when the native search is done and the paths are certified.
+    The result is the same, bit for bit, whatever the thread count and the callbacks.
     Raises :class:`InadmissibleProblem` first where :func:`check_problem` does."""
     if problem.automatic is not None:  # checked there
-        return automatic_search(problem, method, threads, on_solved=None if on_solved is None else (lambda _what: on_solved(-1)))
+        return automatic_search(problem, method, threads, on_solved=None if on_solved is None else (lambda _what: on_solved(-1)),
+                                on_event=on_event)
     check_problem(problem, threads)
     planner = build_planner(problem)
     seeds = [o.seeds.tolist() for o in problem.obstacles]
     combinations = [list(c) for c in problem.combinations]
     threads = problem.optimizer.threads if threads is None else threads
     began = _time.perf_counter()
-    solutions, best = planner.global_search(seeds, combinations, threads=threads, on_solved=on_solved, **_options(problem, method))
+    solutions, best = planner.global_search(seeds, combinations, threads=threads, on_solved=_solve_events(on_event, on_solved, "index"),
+                                            **_options(problem, method))
+    if on_event is not None:
+        on_event({"phase": "certification"})
     paths = tuple(
         _finish(problem, c, build_planner(problem, c), s, method) for c, s in zip(problem.combinations, solutions)
     )
@@ -414,14 +435,18 @@ def _with_seeds(problem: Problem, seeds) -> Problem:
 
 def automatic_search(problem: Problem, method: str | None = None, threads: int | None = None,
                      max_candidates: int | None = None, time_budget: float | None = None,
-                     on_solved: Callable[[str], None] | None = None) -> SearchResult:
+                     on_solved: Callable[[str], None] | None = None, on_event: Callable[[dict], None] | None = None) -> SearchResult:
     """The automatic global search (``growpath::search::automatic``; the problem's seeds are
     ignored): candidate seed points near the faces and vertices of the obstacles the initial path
     penetrates, bumped initial paths, combinations, classes, restarts. Its ``paths`` are the
     distinct optima by ascending J_d (``path_class``, ``found_by``); ``automatic`` holds the
     counts, the budget that stopped it (if any) and the candidates that did not converge.
     Budgets default to the problem's ``[search]`` (or its defaults). Raises
-    :class:`InadmissibleProblem` first where :func:`check_problem` does."""
+    :class:`InadmissibleProblem` first where :func:`check_problem` does. ``on_solved(what)`` is
+    called with each finished solve in words, ``on_event(event)`` with a dict: "phase"
+    ("screening", "centre solve", "refinement", "warm refinement", "restart screening", "polish
+    restart"), "what", "batch" (the solves of its batch), "J_d", "converged"; then once
+    ``{"phase": "certification"}`` (see :func:`global_search`)."""
     from growpath.problem import AutomaticSearch
 
     check_problem(problem, threads)
@@ -431,7 +456,10 @@ def automatic_search(problem: Problem, method: str | None = None, threads: int |
     threads = problem.optimizer.threads if threads is None else threads
     began = _time.perf_counter()
     planner = build_planner(problem, (0,) * len(problem.obstacles))
-    out = planner.automatic_search(int(max_candidates), float(time_budget), threads=threads, on_solved=on_solved, **_options(problem, method))
+    out = planner.automatic_search(int(max_candidates), float(time_budget), threads=threads,
+                                   on_solved=_solve_events(on_event, on_solved, "what"), **_options(problem, method))
+    if on_event is not None:
+        on_event({"phase": "certification"})
     paths = []
     for optimum in out["optima"]:
         seeded = _with_seeds(problem, optimum["seeds"])

@@ -2,7 +2,7 @@
 
 use growpath::optimize::bfgs::BfgsStatus;
 use growpath::objective::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostValue, CostWorkspace};
-use growpath::search::automatic::{automatic_search, AutomaticSearchOptions, Budget};
+use growpath::search::automatic::{automatic_search, AutomaticSearchOptions, Budget, SolveEvent};
 use growpath::search::global_search::global_search_with_progress;
 use growpath::optimize::solution::{ConstrainedSolver, Method, OptimizerOptions, PathSolution};
 use growpath::search::admissible::{check_boundary_postures, check_memory, describe_pair, memory_available, ProblemSizes, SizeField};
@@ -524,13 +524,10 @@ impl PyPlanner {
             }
         }
         let candidates: Vec<Vec<Point3<f64>>> = seed_candidates.iter().map(|c| c.iter().map(|p| Point3::from(*p)).collect()).collect();
-        let callback = |index: usize| {
+        let batch = combinations.len();
+        let callback = |index: usize, solution: &PathSolution| {
             if let Some(f) = &on_solved {
-                Python::attach(|py| {
-                    if let Err(e) = f.call1(py, (index,)) {
-                        e.print(py);
-                    }
-                });
+                Python::attach(|py| report_solve(py, f, "combination", Some(index), None, batch, solution.cost.dynamic, solution.converged));
             }
         };
         let result = py
@@ -561,13 +558,9 @@ impl PyPlanner {
             return Err(PyValueError::new_err(format!("automatic search: max_candidates >= 1 and time_budget > 0 (got {max_candidates}, {time_budget})")));
         }
         let search = AutomaticSearchOptions { max_candidates, time_budget, screen_samples: None };
-        let callback = |what: &str| {
+        let callback = |event: &SolveEvent| {
             if let Some(f) = &on_solved {
-                Python::attach(|py| {
-                    if let Err(e) = f.call1(py, (what,)) {
-                        e.print(py);
-                    }
-                });
+                Python::attach(|py| report_solve(py, f, event.phase, None, Some(event.what), event.batch, event.dynamic, event.converged));
             }
         };
         let result = py.detach(|| automatic_search(&self.problem, &options, &search, threads, &callback)).map_err(|e| PyValueError::new_err(format!("automatic search: {e}")))?;
@@ -612,6 +605,25 @@ impl PyPlanner {
         out.set_item("centre_J_d", result.centre_dynamic)?;
         out.set_item("stopped_by", result.stopped_by.map(|b| match b { Budget::MaxCandidates => "max_candidates", Budget::TimeBudget => "time_budget" }))?;
         Ok(out)
+    }
+}
+
+/// Calls a progress callback with one finished solve as a dict: "phase", "index" (a
+/// combination's) or "what" (an automatic candidate in words), "batch" (solves in its batch),
+/// "J_d", "converged". An exception in the callback is printed, never raised into the search.
+#[allow(clippy::too_many_arguments)]
+fn report_solve(py: Python<'_>, f: &Py<PyAny>, phase: &str, index: Option<usize>, what: Option<&str>, batch: usize, dynamic: f64, converged: bool) {
+    let event = PyDict::new(py);
+    let filled = (|| -> PyResult<()> {
+        event.set_item("phase", phase)?;
+        event.set_item("index", index)?;
+        event.set_item("what", what)?;
+        event.set_item("batch", batch)?;
+        event.set_item("J_d", dynamic)?;
+        event.set_item("converged", converged)
+    })();
+    if let Err(e) = filled.and_then(|_| f.call1(py, (event,)).map(|_| ())) {
+        e.print(py);
     }
 }
 

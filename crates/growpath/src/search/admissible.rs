@@ -59,6 +59,12 @@ pub struct BoundaryFault {
     pub pair: usize,
     /// The pair in words (see [`describe_pair`]).
     pub pair_name: String,
+    /// The robot link's name, and the other side in words: `obstacle 'name'` or `link 'name'`
+    /// (self-collision, or the robot's base bodies), without the solver's body indices.
+    pub link_name: String,
+    pub other_name: String,
+    /// Whether the pair is one of the robot's own (self margin).
+    pub self_pair: bool,
     pub fault: PostureFault,
 }
 
@@ -73,22 +79,34 @@ impl BoundaryFault {
 }
 
 impl fmt::Display for BoundaryFault {
+    /// One line in the user's words (link and obstacle names, mm) that says what to change.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let posture = self.boundary.name();
+        let (obstacle_name, self_pair) = (&self.other_name, self.self_pair);
+        let link = &self.link_name;
         match self.fault {
-            PostureFault::Penetration { depth } => write!(
+            PostureFault::Penetration { depth } if self_pair => write!(
                 f,
-                "the {posture} posture puts {} in collision (penetration growth distance {:.2} mm): no path can leave or reach it",
-                self.pair_name,
+                "the {posture} posture puts link {link:?} into {obstacle_name} (self-collision, penetration growth distance {:.2} mm): \
+                 no path can leave or reach it; change motion.{posture}, or allow the pair in [allowed_collisions] if they may touch",
                 1e3 * depth
             ),
-            PostureFault::WithinMargin { distance, margin } => write!(
+            PostureFault::Penetration { depth } => write!(
                 f,
-                "the {posture} posture puts {} {:.2} mm apart, closer than the clearance margin of {:.2} mm",
-                self.pair_name,
-                1e3 * distance,
-                1e3 * margin
+                "the {posture} posture puts link {link:?} inside {obstacle_name} (penetration growth distance {:.2} mm): \
+                 no path can leave or reach it; move motion.{posture} clear of it, or move the obstacle",
+                1e3 * depth
             ),
+            PostureFault::WithinMargin { distance, margin } => {
+                let (which, key) = if self_pair { ("self margin", "self_clearance") } else { ("clearance margin", "clearance") };
+                write!(
+                    f,
+                    "the {posture} posture puts link {link:?} and {obstacle_name} {:.2} mm apart, closer than the {which} of {:.2} mm: \
+                     move motion.{posture} away from it, or lower [constraints] {key}",
+                    1e3 * distance,
+                    1e3 * margin
+                )
+            }
         }
     }
 }
@@ -104,6 +122,18 @@ pub fn describe_pair(problem: &PlanningProblem, index: usize) -> String {
         PairOther::Obstacle(j) => format!("{first} and obstacle {:?}", problem.obstacles[j].name),
         PairOther::Body { link, body } => format!("{first} and link {:?} body {body} (self-collision)", problem.model.links[link].name),
     }
+}
+
+/// The two sides of `pair` in the user's words: the link's name, and `obstacle 'name'` (a scene
+/// obstacle, or the name the robot's base body was given) or `link 'name'`.
+fn pair_sides_named(problem: &PlanningProblem, pair: &BodyPair) -> (String, String) {
+    let link = problem.model.links[pair.link].name.clone();
+    let other = match pair.other {
+        PairOther::Obstacle(j) if problem.obstacles[j].robot_body => problem.obstacles[j].name.clone(),
+        PairOther::Obstacle(j) => format!("obstacle {:?}", problem.obstacles[j].name),
+        PairOther::Body { link, .. } => format!("link {:?}", problem.model.links[link].name),
+    };
+    (link, other)
 }
 
 /// The two bodies of `pair` and their poses at the posture `kinematics` holds.
@@ -147,7 +177,9 @@ pub fn check_boundary_postures(problem: &PlanningProblem) -> Result<(), Boundary
         forward_kinematics(&problem.model, &mut kinematics, &state.position);
         for (index, pair) in problem.body_pairs().iter().enumerate() {
             if let Some(fault) = pair_fault(problem, &kinematics, pair, margin(pair)) {
-                let candidate = BoundaryFault { boundary, pair: index, pair_name: describe_pair(problem, index), fault };
+                let (link_name, other_name) = pair_sides_named(problem, pair);
+                let self_pair = problem.is_self_pair(pair);
+                let candidate = BoundaryFault { boundary, pair: index, pair_name: describe_pair(problem, index), link_name, other_name, self_pair, fault };
                 if worst.as_ref().is_none_or(|w| candidate.clearance() < w.clearance()) {
                     worst = Some(candidate);
                 }

@@ -508,6 +508,28 @@ impl Gaussian {
     }
 }
 
+/// One solve of the automatic search as it finishes, for progress displays (`on_solved`, called
+/// from the solve's thread, in completion order; it changes nothing in the search).
+#[derive(Clone, Copy, Debug)]
+pub struct SolveEvent<'a> {
+    /// "screening", "restart screening", or the phase of a full solve: [`CENTRE_SOLVE`],
+    /// [`REFINEMENT`], [`WARM_REFINEMENT`], [`POLISH_RESTART`].
+    pub phase: &'static str,
+    /// The candidate in words (its origin, with the obstacles' names).
+    pub what: &'a str,
+    /// How many solves the batch it belongs to holds (the centre solve is one of phase 1's).
+    pub batch: usize,
+    /// Its dynamic index `J_d` (eq. (10)) and whether it converged.
+    pub dynamic: f64,
+    pub converged: bool,
+}
+
+/// Reports one finished solve to `on_solved` and passes the solution on.
+fn report(on_solved: &(dyn Fn(&SolveEvent) + Sync), phase: &'static str, what: &str, batch: usize, solution: PathSolution) -> PathSolution {
+    on_solved(&SolveEvent { phase, what, batch, dynamic: solution.cost.dynamic, converged: solution.converged });
+    solution
+}
+
 /// What a job returns: the solution, or `None` when the time budget skipped it.
 type JobResult = Option<PathSolution>;
 
@@ -542,7 +564,7 @@ fn classes(checker: &PlanningProblem, paths: &[(Vec<f64>, f64, usize)]) -> Vec<V
 
 /// The automatic global search of `problem` (its obstacles' seeds are ignored) on `threads`
 /// threads (0: all cores). See the module documentation.
-pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, search: &AutomaticSearchOptions, threads: usize, on_solved: &(dyn Fn(&str) + Sync)) -> Result<AutomaticSearchResult, ConvexError> {
+pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, search: &AutomaticSearchOptions, threads: usize, on_solved: &(dyn Fn(&SolveEvent) + Sync)) -> Result<AutomaticSearchResult, ConvexError> {
     let began = Instant::now();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool for the automatic search");
     let k = problem.space().knot_intervals();
@@ -576,13 +598,12 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     let mut skipped = 0usize;
     let mut screened: Vec<Classed> = Vec::new();
     let names: Vec<String> = problem.obstacles.iter().map(|o| o.name.clone()).collect();
-    let screen_batch = |candidates: &[Candidate]| -> Result<Vec<JobResult>, ConvexError> {
+    let screen_batch = |candidates: &[Candidate], phase: &'static str| -> Result<Vec<JobResult>, ConvexError> {
         let problems = candidates.iter().map(|c| screen.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
         let jobs: Vec<(usize, &Candidate)> = (0..candidates.len()).zip(candidates).collect();
         Ok(run_jobs(&pool, &jobs, began, search.time_budget, &|(i, c)| {
             let solution = solve_path_from(&problems[*i], &c.start, &screen_options);
-            on_solved(&format!("screened {}", c.origin.describe(&names)));
-            solution
+            report(on_solved, phase, &format!("screened {}", c.origin.describe(&names)), candidates.len(), solution)
         }))
     };
     // The centre's full solve runs with phase 1 (exactly the single solve from the centres).
@@ -592,11 +613,10 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         let problems = generated.iter().map(|c| screen.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
         let jobs: Vec<Option<usize>> = std::iter::once(None).chain((0..generated.len()).map(Some)).collect();
         let mut results = run_jobs(&pool, &jobs, began, search.time_budget, &|job| match *job {
-            None => solve_path_certified(&full, options),
+            None => report(on_solved, CENTRE_SOLVE, "solved the centre candidate in full", jobs.len(), solve_path_certified(&full, options)),
             Some(i) => {
                 let solution = solve_path_from(&problems[i], &generated[i].start, &screen_options);
-                on_solved(&format!("screened {}", generated[i].origin.describe(&names)));
-                solution
+                report(on_solved, "screening", &format!("screened {}", generated[i].origin.describe(&names)), jobs.len(), solution)
             }
         });
         let centre_solution = results.remove(0);
@@ -685,7 +705,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
             })
             .collect();
         candidates_screened += phase2.len();
-        let results = screen_batch(&phase2)?;
+        let results = screen_batch(&phase2, "screening")?;
         collect(phase2, results, &mut screened, &mut failures, &mut skipped);
     }
 
@@ -714,10 +734,9 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     let refine_problems = refine.iter().map(|c| full.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
     let jobs: Vec<usize> = (0..refine.len()).collect();
     let refined_results = if skipped == 0 { run_jobs(&pool, &jobs, began, search.time_budget, &|&i| {
-        let solution = solve_from(&refine_problems[i], &refine[i].start, options);
         // (the candidate's own initial path: the same solve as a user's with these seeds)
-        on_solved(&format!("refined {}", refine[i].origin.describe(&names)));
-        solution
+        let solution = solve_from(&refine_problems[i], &refine[i].start, options);
+        report(on_solved, REFINEMENT, &format!("refined {}", refine[i].origin.describe(&names)), jobs.len(), solution)
     }) } else { vec![None; refine.len()] };
     let mut full_solves = refined_results.iter().filter(|r| r.is_some()).count() + usize::from(centre_solution.is_some());
     let mut finals: Vec<Classed> = Vec::new();
@@ -758,8 +777,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         .collect();
     let kept_results = run_jobs(&pool, &lost, began, search.time_budget, &|&r| {
         let solution = solve_from(&refine_problems[r], &screened[refined_from[r]].solution.free, options);
-        on_solved(&format!("refined {} warm from its screened optimum", refine[r].origin.describe(&names)));
-        solution
+        report(on_solved, WARM_REFINEMENT, &format!("refined {} warm from its screened optimum", refine[r].origin.describe(&names)), lost.len(), solution)
     });
     full_solves += kept_results.iter().filter(|r| r.is_some()).count();
     for (&r, result) in lost.iter().zip(kept_results) {
@@ -809,7 +827,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         // screening from the same start ends lowest are solved in full (from that start, as
         // every restart).
         let jobs: Vec<usize> = if screens_restarts(&full, options) {
-            let screenings = screen_batch(&restarts)?;
+            let screenings = screen_batch(&restarts, "restart screening")?;
             restarts_screened += screenings.iter().filter(|r| r.is_some()).count();
             if screenings.iter().any(|r| r.is_none()) {
                 skipped += screenings.iter().filter(|r| r.is_none()).count();
@@ -827,8 +845,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         let slots: Vec<usize> = (0..jobs.len()).collect();
         let results = run_jobs(&pool, &slots, began, search.time_budget, &|&j| {
             let solution = solve_from(&restart_problems[j], &restarts[jobs[j]].start, options);
-            on_solved(&format!("restart {} of the best class", jobs[j] + 1));
-            solution
+            report(on_solved, POLISH_RESTART, &format!("restart {} of the best class", jobs[j] + 1), slots.len(), solution)
         });
         full_solves += results.iter().filter(|r| r.is_some()).count();
         let mut kinematics = KinematicsData::new(&checker.model);

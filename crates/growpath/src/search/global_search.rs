@@ -39,17 +39,18 @@ pub fn all_combinations(candidates_per_obstacle: &[usize]) -> Vec<Vec<usize>> {
 /// Solves `problem` for each combination of obstacle seed points (`seed_candidates[j]` lists the
 /// candidates of obstacle `j` in its local frame) on `threads` threads (0: all cores).
 pub fn global_search(problem: &PlanningProblem, seed_candidates: &[Vec<Point3<f64>>], combinations: &[Vec<usize>], options: &OptimizerOptions, threads: usize) -> Result<GlobalSearchResult, ConvexError> {
-    global_search_with_progress(problem, seed_candidates, combinations, options, threads, &|_| {})
+    global_search_with_progress(problem, seed_candidates, combinations, options, threads, &|_, _| {})
 }
 
-/// `global_search`, calling `on_solved(index)` as each combination finishes (from its thread).
+/// `global_search`, calling `on_solved(index, solution)` as each combination finishes (from its
+/// thread, in completion order; for progress displays, it changes nothing in the search).
 pub fn global_search_with_progress(
     problem: &PlanningProblem,
     seed_candidates: &[Vec<Point3<f64>>],
     combinations: &[Vec<usize>],
     options: &OptimizerOptions,
     threads: usize,
-    on_solved: &(dyn Fn(usize) + Sync),
+    on_solved: &(dyn Fn(usize, &PathSolution) + Sync),
 ) -> Result<GlobalSearchResult, ConvexError> {
     let problems = combinations
         .iter()
@@ -65,7 +66,7 @@ pub fn global_search_with_progress(
         .map(|(index, p)| {
             // In the constrained mode, with the margin held between the samples too.
             let solution = solve_path_certified(p, options);
-            on_solved(index);
+            on_solved(index, &solution);
             solution
         })
         .collect());
