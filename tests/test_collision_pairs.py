@@ -134,7 +134,8 @@ def test_a_pair_the_srdf_disables_is_not_checked(tmp_path):
     planner = _core.Planner(robot_model(problem), [], *[(LINK5_ON_LINK7, [0.0] * 7, [0.0] * 7)] * 2,
                             *(x.tolist() for x in (problem.limits.torque, problem.limits.velocity, problem.limits.jerk)),
                             problem.time, problem.knot_intervals, problem.samples, self_body_pairs=[((4, 0), (6, 0))])
-    assert "link5" in planner.check_boundary_postures()[1] and "link7" in planner.check_boundary_postures()[1]
+    fault = planner.check_boundary_postures()
+    assert fault["self_pair"] and "link5" in fault["message"] and "link7" in fault["message"]
     assert ((4, 0), (6, 0)) not in native.self_body_pairs
     # ... and no pair the SRDF leaves collides (Pinocchio on the meshes): MoveIt accepts it.
     assert SrdfCollisions(problem).colliding(LINK5_ON_LINK7) == []
@@ -145,7 +146,7 @@ def test_the_self_margin_is_its_own(tmp_path):
     close = [-1.1, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785]
     problem = panda(tmp_path, close, close, extra="[constraints]\nclearance = 0.01\nself_clearance = 0.3\n")
     assert problem.constraints.self_clearance == 0.3 and problem.constraints.clearance == 0.01
-    with pytest.raises(InadmissibleProblem, match="self-collision|robot base"):
+    with pytest.raises(InadmissibleProblem, match=r"closer than the self margin of 300.00 mm: .* lower \[constraints\] self_clearance"):
         check_problem(problem)
     relaxed = dataclasses.replace(problem, constraints=dataclasses.replace(problem.constraints, self_clearance=0.0))
     check_problem(relaxed)

@@ -282,10 +282,12 @@ def test_polytope_frame(base, monkeypatch):
 
 def test_joint_limits_of_builtin_robot(base, monkeypatch):
     monkeypatch.setitem(gp.BUILTIN_ROBOT_JOINT_LIMITS, "park3r", ([-1.0, -2.0, -2.0], [1.0, 2.0, 2.0]))
-    err = expect_error(copy.deepcopy(base), "motion.start.position[0]", "outside the limits [-1.0, 1.0] of joint 1")
+    err = expect_error(copy.deepcopy(base), "motion.start.position[0]",
+                       "joint 1 of park3r at -1.39626 rad (-80.0 deg) is outside its limits [-1 rad (-57.3 deg), 1 rad (57.3 deg)]: "
+                       "give a start position within them")
     assert err.value == -4 * math.pi / 9
     edit(base, ("motion", "start", "position"), [0.5, 0.0, 0.0])
-    expect_error(copy.deepcopy(base), "motion.goal.position[0]", "outside the limits")
+    expect_error(copy.deepcopy(base), "motion.goal.position[0]", "is outside its limits")
     edit(base, ("motion", "goal", "position"), [1.0, 2.0, -2.0])  # bounds are inclusive
     problem_from_dict(base)
     assert gp.BUILTIN_ROBOT_JOINT_LIMITS is not None

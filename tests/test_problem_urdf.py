@@ -103,7 +103,8 @@ def test_urdf_joint_limits_are_checked_on_start_and_goal(folder):
     path = write(folder)
     text = path.read_text().replace("position = [1.0, 0.5, 0.2]", "position = [1.0, 0.5, 0.4]")
     path.write_text(text)
-    err = expect(path, "motion.goal.position[2]", "outside the limits [0.0, 0.3] of joint 3 of synthetic")
+    err = expect(path, "motion.goal.position[2]",
+                 "j3 of synthetic at 0.4 m is outside its limits [0 m, 0.3 m]: give a goal position within them")
     assert err.value == 0.4
     # a continuous joint has no limits
     path.write_text(text.replace("[1.0, 0.5, 0.4]", "[100.0, 0.5, 0.2]"))
@@ -187,8 +188,9 @@ def test_obstacle_overlapping_the_fixed_base_link_is_refused(folder, capsys):
     "world") is fixed: an obstacle that overlaps it stops the set-up with one line naming it."""
     inside = 'sphere = { centre = [0.1, 0.0, 0.05], radius = 0.02 }'
     err = expect(_with_obstacle(write(folder), inside, "crate"), "obstacles[0]",
-                 "overlaps the fixed base link 'base' (collision[0] box; sigma* = ")
-    assert err.value == "crate" and "no path can avoid it" in str(err)
+                 "overlaps the fixed base link 'base' (collision[0] box): no path can avoid it; move the obstacle, or if "
+                 "the base stands on it allow the pair: [allowed_collisions] pairs = [[\"base\", \"crate\"]]")
+    assert err.value == "crate"
     # A corner of the yawed box: inside it only if the yaw is applied.
     corner = np.array([0.1, 0.0]) + np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]]) @ [0.14, 0.14]
     expect(_with_obstacle(write(folder), f"sphere = {{ centre = [{corner[0]}, {corner[1]}, 0.05], radius = 0.005 }}"),

@@ -259,11 +259,15 @@ def check_problem(problem: Problem, threads: int | None = None, combinations: in
         field, what = refused
         value = problem.samples if field == "samples" else problem.knot_intervals
         raise InadmissibleProblem(problem.source, f"path.{field}", what, value)
-    fault = build_planner(problem).check_boundary_postures()
+    planner = build_planner(problem)
+    fault = planner.check_boundary_postures()
     if fault is not None:
-        boundary, what = fault
+        from growpath.violations import boundary_fault_text
+
+        boundary = fault["boundary"]
         state = problem.start if boundary == "start" else problem.goal
-        raise InadmissibleProblem(problem.source, f"motion.{boundary}.position", what, [round(float(x), 6) for x in state.position])
+        raise InadmissibleProblem(problem.source, f"motion.{boundary}.position", boundary_fault_text(problem, robot, planner, fault),
+                                  [round(float(x), 6) for x in state.position])
 
 
 def _options(problem: Problem, method: str | None) -> dict:
@@ -283,7 +287,7 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
     ``constraints.refine_samples`` times. With free boundary postures the path is certified (and
     re-solved) at the postures the solve chose. Returns (planner, solution, certificate, samples)."""
     planner = _planner_at_postures(problem, combination, planner, solution, samples)
-    certificate = dict(planner.certify(np.asarray(solution["free"])))
+    certificate = _certify(problem, planner, solution)
     refinements = problem.constraints.refine_samples if problem.constraints is not None else 0
     while certificate["penetration"] is not None and refinements > 0 and solution["converged"]:
         refinements -= 1
@@ -291,7 +295,7 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
         planner = build_planner(at_postures(problem, solution), combination, samples=samples)
         solution = planner.solve(start=np.asarray(solution["free"]).tolist(), **_options(problem, method))
         planner = _planner_at_postures(problem, combination, planner, solution, samples)
-        certificate = dict(planner.certify(np.asarray(solution["free"])))
+        certificate = _certify(problem, planner, solution)
     from growpath.violations import clearance_parts
 
     limits = dict(planner.certify_limits(np.asarray(solution["free"])))
@@ -312,6 +316,13 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
             solution["message"] = (f"{solution['message']}; clearance {1e3 * clearance:.3f} mm below the certified margin "
                                    f"{1e3 * margin:.3f} mm at t = {t:.4g} s ({pair})")
     return planner, solution, certificate, samples
+
+
+def _certify(problem: Problem, planner, solution: dict) -> dict:
+    """The clearance certificate of a solution, its pairs named for the user."""
+    from growpath.violations import name_certificate_pairs
+
+    return name_certificate_pairs(problem, robot_model(problem), planner, planner.certify(np.asarray(solution["free"])))
 
 
 def _limit_failure(limits: dict) -> str:

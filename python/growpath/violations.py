@@ -170,3 +170,43 @@ def clearance_parts(problem, robot, planner, certificate: dict) -> list[dict]:
             "where": None if worst is None else " / ".join(side_names(problem, robot, planner, int(worst[1]))[1:]),
         })
     return parts
+
+
+def pair_text(problem, robot, planner, pair: int) -> str:
+    """Body pair ``pair`` in the user's words: "panda_hand / obstacle 'wall'" or
+    "panda_hand / panda_link3 (self)", by the URDF links that hold the bodies (:func:`side_names`)."""
+    kind, link, other = side_names(problem, robot, planner, pair)
+    return f"{link} / obstacle {other!r}" if kind == "obstacle" else f"{link} / {other} (self)"
+
+
+def name_certificate_pairs(problem, robot, planner, certificate: dict) -> dict:
+    """The certificate of ``Planner.certify`` with the pairs of "penetration", "undecided" and
+    "violation" named by :func:`pair_text` (the native side names only the native link), and
+    the pair indices it carried for that dropped."""
+    certificate = dict(certificate)
+    for key in ("penetration", "undecided", "violation"):
+        pair = certificate.pop(f"{key}_pair", None)
+        if certificate.get(key) is not None and pair is not None:
+            entry = list(certificate[key])
+            entry[1] = pair_text(problem, robot, planner, int(pair))
+            certificate[key] = tuple(entry)
+    return certificate
+
+
+def boundary_fault_text(problem, robot, planner, fault: dict) -> str:
+    """A start or goal posture that no path can have (``Planner.check_boundary_postures``), in
+    the user's words: the URDF links and the scene object (:func:`side_names`), mm, and what to
+    change."""
+    posture = fault["boundary"]
+    kind, link, other = side_names(problem, robot, planner, int(fault["pair"]))
+    other = f"obstacle {other!r}" if kind == "obstacle" else f"link {other!r}"
+    if "depth" in fault and kind == "self":
+        return (f"the {posture} posture puts link {link!r} into {other} (self-collision, penetration growth distance "
+                f"{1e3 * fault['depth']:.2f} mm): no path can leave or reach it; change motion.{posture}, or allow the "
+                f"pair in [allowed_collisions] if they may touch")
+    if "depth" in fault:
+        return (f"the {posture} posture puts link {link!r} inside {other} (penetration growth distance {1e3 * fault['depth']:.2f} mm): "
+                f"no path can leave or reach it; move motion.{posture} clear of it, or move the obstacle")
+    which, key = ("self margin", "self_clearance") if kind == "self" else ("clearance margin", "clearance")
+    return (f"the {posture} posture puts link {link!r} and {other} {1e3 * fault['distance']:.2f} mm apart, closer than the "
+            f"{which} of {1e3 * fault['margin']:.2f} mm: move motion.{posture} away from it, or lower [constraints] {key}")

@@ -2,10 +2,10 @@
 
 use growpath::optimize::bfgs::BfgsStatus;
 use growpath::objective::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostValue, CostWorkspace};
-use growpath::search::automatic::{automatic_search, AutomaticSearchOptions, Budget, SolveEvent};
+use growpath::search::automatic::{automatic_search, AutomaticSearchOptions, Budget, OriginNames, SolveEvent};
 use growpath::search::global_search::global_search_with_progress;
 use growpath::optimize::solution::{ConstrainedSolver, Method, OptimizerOptions, PathSolution};
-use growpath::search::admissible::{check_boundary_postures, check_memory, describe_pair, memory_available, ProblemSizes, SizeField};
+use growpath::search::admissible::{check_boundary_postures, check_memory, describe_pair, memory_available, PostureFault, ProblemSizes, SizeField};
 use growpath::search::certify::{certify, solve_path_certified, solve_path_certified_from, CertifyOptions};
 use growpath::search::limits::{certify_limits, part_name, unit, LimitOptions};
 use growpath::search::violations::pair_signed_distance;
@@ -351,12 +351,14 @@ impl PyPlanner {
             None => CertifyOptions::for_problem(&self.problem),
         };
         let cert = py.detach(|| certify(&self.problem, &free, &CertifyOptions { max_depth, tighten_depth, ..margins }));
+        // (the native link's name; growpath.violations renames each side by the URDF link that
+        // holds the body, from the pair indices of "..._pair")
         let describe = |p: usize| {
             let pair = &self.problem.body_pairs()[p];
-            let first = format!("{} body {}", self.problem.model.links[pair.link].name, pair.body);
+            let first = &self.problem.model.links[pair.link].name;
             match pair.other {
                 PairOther::Obstacle(j) => format!("{first} / obstacle {:?}", self.problem.obstacles[j].name),
-                PairOther::Body { link, body } => format!("{first} / {} body {body}", self.problem.model.links[link].name),
+                PairOther::Body { link, .. } => format!("{first} / {} (self)", self.problem.model.links[link].name),
             }
         };
         let d = PyDict::new(py);
@@ -365,6 +367,9 @@ impl PyPlanner {
         d.set_item("sample_min_clearance", cert.sample_min_clearance)?;
         d.set_item("penetration", cert.penetration.map(|(t, p)| (t, describe(p))))?;
         d.set_item("undecided", cert.undecided.map(|(t, p)| (t, describe(p))))?;
+        d.set_item("penetration_pair", cert.penetration.map(|(_, p)| p))?;
+        d.set_item("undecided_pair", cert.undecided.map(|(_, p)| p))?;
+        d.set_item("violation_pair", cert.violations.first().map(|v| v.pair))?;
         d.set_item("refinements", cert.refinements)?;
         d.set_item("pairs", self.problem.body_pairs().len())?;
         d.set_item("required", cert.required)?;
@@ -456,8 +461,24 @@ impl PyPlanner {
 
     /// The start and goal postures against every checked body pair (growpath::search::admissible):
     /// None, or (posture "start" / "goal", one-line description with the pair and the depth or distance).
-    fn check_boundary_postures(&self) -> Option<(String, String)> {
-        check_boundary_postures(&self.problem).err().map(|fault| (fault.boundary.name().to_string(), fault.to_string()))
+    /// The fault as a dict: "boundary", "pair" (index, for `pair_sides`), "self_pair",
+    /// "depth" (m, an overlap's penetration growth distance) or "distance" and "margin" (m), and
+    /// "message" (the core's line, with the native link names).
+    fn check_boundary_postures<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Err(fault) = check_boundary_postures(&self.problem) else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("boundary", fault.boundary.name())?;
+        d.set_item("pair", fault.pair)?;
+        d.set_item("self_pair", fault.self_pair)?;
+        match fault.fault {
+            PostureFault::Penetration { depth } => d.set_item("depth", depth)?,
+            PostureFault::WithinMargin { distance, margin } => {
+                d.set_item("distance", distance)?;
+                d.set_item("margin", margin)?;
+            }
+        }
+        d.set_item("message", fault.to_string())?;
+        Ok(Some(d))
     }
 
     /// Pair `index` of the checked body pairs in words.
@@ -564,7 +585,7 @@ impl PyPlanner {
             }
         };
         let result = py.detach(|| automatic_search(&self.problem, &options, &search, threads, &callback)).map_err(|e| PyValueError::new_err(format!("automatic search: {e}")))?;
-        let names: Vec<String> = self.problem.obstacles.iter().map(|o| o.name.clone()).collect();
+        let names = OriginNames::of(&self.problem);
         let out = PyDict::new(py);
         let mut optima = Vec::new();
         for o in &result.optima {

@@ -7,6 +7,7 @@ is read by :mod:`growpath.problem.robot` and ``[[obstacles]]`` by :mod:`growpath
 from __future__ import annotations
 
 import dataclasses
+import math
 import importlib.resources
 import itertools
 import os
@@ -428,9 +429,13 @@ class _Parser(FieldReader):
             for i, q in enumerate(position):
                 lo, hi = float(lower[i]), float(upper[i])
                 if not lo <= q <= hi:
+                    name = arm.joint_names[i] if arm is not None else f"joint {i + 1}"
+                    degrees = arm is None or arm.joint_types[i] != "prismatic"
+                    unit = (lambda x: f"{x:.6g} rad ({math.degrees(x):.1f} deg)") if degrees else (lambda x: f"{x:.6g} m")
                     raise self.fail(
                         f"{field}.position[{i}]",
-                        f"outside the limits [{lo!r}, {hi!r}] of joint {i + 1} of {robot}",
+                        f"{name} of {robot} at {unit(q)} is outside its limits [{unit(lo)}, {unit(hi)}]: give a "
+                        f"{field.split('.')[-1]} position within them",
                         float(q),
                     )
         return BoundaryState(position, velocity, acceleration, pose)

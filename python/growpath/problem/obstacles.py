@@ -335,8 +335,9 @@ def check_base_link_clear(fields: FieldReader, arm, obstacles: Sequence[Obstacle
             if sigma < 1.0:
                 raise fields.fail(
                     f"obstacles[{j}]",
-                    f"overlaps the fixed base link {info.link!r} ({info.element}; sigma* = {sigma:.6g} < 1): "
-                    f"no path can avoid it (allow the pair in [allowed_collisions] if the base stands on it)",
+                    f"overlaps the fixed base link {info.link!r} ({info.element}): no path can avoid it; move the "
+                    f"obstacle, or if the base stands on it allow the pair: [allowed_collisions] pairs = "
+                    f"[[{json.dumps(info.link)}, {json.dumps(obs.name)}]]",
                     obs.name,
                 )
             if margin > 0.0:

@@ -32,6 +32,8 @@ the tolerances (no IK runs), so that a stored problem reads back to the same pos
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -127,12 +129,14 @@ def pose_positions(parser, value, field: str, arm, q_start, initial=None) -> tup
     converged = [s for s in solutions if s["converged"]]
     if not converged:
         best = min(solutions, key=lambda s: (s["position_error"], s["orientation_error"]))
-        miss = f"{best['position_error']:.3g} m and {best['orientation_error']:.3g} rad"
+        miss = f"{1e3 * best['position_error']:.1f} mm and {math.degrees(best['orientation_error']):.1f} deg"
         if initial is None:
-            what = (f"no joint vector within the joint limits reaches this pose of {frame!r} "
-                    f"({len(solutions)} IK starts; the closest misses it by {miss})")
+            what = (f"no joint vector within the joint limits reaches this pose of {frame!r} ({len(solutions)} IK starts; "
+                    f"the closest misses it by {miss}): move the pose within the arm's reach, or loosen "
+                    f"position_tolerance / orientation_tolerance")
         else:
-            what = f"the given position does not put {frame!r} at this pose to the tolerances (it misses it by {miss})"
+            what = (f"the given position does not put {frame!r} at this pose to the tolerances (it misses it by {miss}): "
+                    f"give the position that does, or leave it out to let the IK find one")
         raise parser.fail(field, what, t["position"])
     start = np.asarray(q_start, dtype=float)
     ranked = sorted(converged, key=lambda s: (float(np.sum((np.asarray(s["q"]) - start) ** 2)), s["start"]))

@@ -87,13 +87,13 @@ impl fmt::Display for BoundaryFault {
         match self.fault {
             PostureFault::Penetration { depth } if self_pair => write!(
                 f,
-                "the {posture} posture puts link {link:?} into {obstacle_name} (self-collision, penetration growth distance {:.2} mm): \
+                "the {posture} posture puts link '{link}' into {obstacle_name} (self-collision, penetration growth distance {:.2} mm): \
                  no path can leave or reach it; change motion.{posture}, or allow the pair in [allowed_collisions] if they may touch",
                 1e3 * depth
             ),
             PostureFault::Penetration { depth } => write!(
                 f,
-                "the {posture} posture puts link {link:?} inside {obstacle_name} (penetration growth distance {:.2} mm): \
+                "the {posture} posture puts link '{link}' inside {obstacle_name} (penetration growth distance {:.2} mm): \
                  no path can leave or reach it; move motion.{posture} clear of it, or move the obstacle",
                 1e3 * depth
             ),
@@ -101,7 +101,7 @@ impl fmt::Display for BoundaryFault {
                 let (which, key) = if self_pair { ("self margin", "self_clearance") } else { ("clearance margin", "clearance") };
                 write!(
                     f,
-                    "the {posture} posture puts link {link:?} and {obstacle_name} {:.2} mm apart, closer than the {which} of {:.2} mm: \
+                    "the {posture} posture puts link '{link}' and {obstacle_name} {:.2} mm apart, closer than the {which} of {:.2} mm: \
                      move motion.{posture} away from it, or lower [constraints] {key}",
                     1e3 * distance,
                     1e3 * margin
@@ -130,8 +130,8 @@ fn pair_sides_named(problem: &PlanningProblem, pair: &BodyPair) -> (String, Stri
     let link = problem.model.links[pair.link].name.clone();
     let other = match pair.other {
         PairOther::Obstacle(j) if problem.obstacles[j].robot_body => problem.obstacles[j].name.clone(),
-        PairOther::Obstacle(j) => format!("obstacle {:?}", problem.obstacles[j].name),
-        PairOther::Body { link, .. } => format!("link {:?}", problem.model.links[link].name),
+        PairOther::Obstacle(j) => format!("obstacle '{}'", problem.obstacles[j].name),
+        PairOther::Body { link, .. } => format!("link '{}'", problem.model.links[link].name),
     };
     (link, other)
 }

@@ -217,17 +217,51 @@ pub enum Origin {
     Restart { from: Box<Origin>, index: usize },
 }
 
+/// The names a candidate's description uses: the obstacles' (scene object ids) and the joints'.
+#[derive(Clone, Debug, Default)]
+pub struct OriginNames {
+    pub obstacles: Vec<String>,
+    pub joints: Vec<String>,
+}
+
+impl OriginNames {
+    pub fn of(problem: &PlanningProblem) -> Self {
+        OriginNames {
+            obstacles: problem.obstacles.iter().map(|o| o.name.clone()).collect(),
+            joints: problem.model.joints.iter().map(|j| j.name.clone()).collect(),
+        }
+    }
+}
+
+/// A seed direction in the obstacle's frame in words: `+x face`, `+x-y edge`, `+x+y-z corner`.
+fn direction_words(d: [i8; 3]) -> String {
+    let axes: String = d.iter().zip(["x", "y", "z"]).filter(|(c, _)| **c != 0).map(|(c, a)| format!("{}{a}", if *c > 0 { '+' } else { '-' })).collect();
+    let kind = match d.iter().filter(|c| **c != 0).count() {
+        0 => return "centre".to_string(),
+        1 => "face",
+        2 => "edge",
+        _ => "corner",
+    };
+    format!("{axes} {kind}")
+}
+
 impl Origin {
-    /// A short description, e.g. "seeds: obstacle 1 at (-1, 0, 1)" (obstacles counted from 1).
-    pub fn describe(&self, obstacle_names: &[String]) -> String {
+    /// A short description in the user's words, e.g. "seeds: 'wall' +x+y+z corner" (the seed
+    /// moved towards that corner of the obstacle's box, in its frame), "initial path bent at
+    /// panda_joint3 (+)", "restart 2 from (seeds: 'wall' -z face)".
+    pub fn describe(&self, names: &OriginNames) -> String {
         match self {
             Origin::Centre => "centre seeds, initial path".to_string(),
             Origin::Seeds(changes) => {
-                let parts: Vec<String> = changes.iter().map(|(j, d)| format!("{} ({:+}, {:+}, {:+})", obstacle_names.get(*j).cloned().unwrap_or_else(|| format!("obstacle {}", j + 1)), d[0], d[1], d[2])).collect();
+                let obstacle = |j: usize| names.obstacles.get(j).map_or_else(|| format!("obstacle {}", j + 1), |n| format!("{n:?}"));
+                let parts: Vec<String> = changes.iter().map(|(j, d)| format!("{} {}", obstacle(*j), direction_words(*d))).collect();
                 format!("seeds: {}", parts.join(", "))
             }
-            Origin::InitialPath { joint, sign } => format!("initial path: joint {} {}", joint + 1, if *sign > 0 { "+" } else { "-" }),
-            Origin::Restart { from, index } => format!("restart {} of [{}]", index + 1, from.describe(obstacle_names)),
+            Origin::InitialPath { joint, sign } => {
+                let name = names.joints.get(*joint).cloned().unwrap_or_else(|| format!("joint {}", joint + 1));
+                format!("initial path bent at {name} ({})", if *sign > 0 { "+" } else { "-" })
+            }
+            Origin::Restart { from, index } => format!("restart {} from ({})", index + 1, from.describe(names)),
         }
     }
     /// "seeds", "initial path", "centre" or "restart".
@@ -597,7 +631,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     let mut failures = Vec::new();
     let mut skipped = 0usize;
     let mut screened: Vec<Classed> = Vec::new();
-    let names: Vec<String> = problem.obstacles.iter().map(|o| o.name.clone()).collect();
+    let names = OriginNames::of(problem);
     let screen_batch = |candidates: &[Candidate], phase: &'static str| -> Result<Vec<JobResult>, ConvexError> {
         let problems = candidates.iter().map(|c| screen.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
         let jobs: Vec<(usize, &Candidate)> = (0..candidates.len()).zip(candidates).collect();
@@ -926,7 +960,7 @@ mod tests {
         let problem = paper_example(20, 100);
         let options = OptimizerOptions::default();
         let result = automatic_search(&problem, &options, &AutomaticSearchOptions::default(), 2, &|_| {}).unwrap();
-        let names: Vec<String> = problem.obstacles.iter().map(|o| o.name.clone()).collect();
+        let names = OriginNames::of(problem);
         for o in &result.optima {
             println!("class {} J_d {:.5} merged {} {}", o.class, o.solution.cost.dynamic, o.merged, o.origin.describe(&names));
         }
