@@ -253,7 +253,7 @@ impl Origin {
         match self {
             Origin::Centre => "centre seeds, initial path".to_string(),
             Origin::Seeds(changes) => {
-                let obstacle = |j: usize| names.obstacles.get(j).map_or_else(|| format!("obstacle {}", j + 1), |n| format!("{n:?}"));
+                let obstacle = |j: usize| names.obstacles.get(j).map_or_else(|| format!("obstacle {}", j + 1), |n| format!("'{n}'"));
                 let parts: Vec<String> = changes.iter().map(|(j, d)| format!("{} {}", obstacle(*j), direction_words(*d))).collect();
                 format!("seeds: {}", parts.join(", "))
             }
@@ -951,6 +951,19 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn origins_are_described_in_the_users_words() {
+        let names = OriginNames { obstacles: vec!["wall".into(), "board".into()], joints: vec!["shoulder".into(), "elbow".into()] };
+        let seeds = Origin::Seeds(vec![(0, [1, 1, -1]), (1, [0, 0, -1]), (1, [1, 0, -1])]);
+        assert_eq!(seeds.describe(&names), "seeds: 'wall' +x+y-z corner, 'board' -z face, 'board' +x-z edge");
+        assert_eq!(Origin::InitialPath { joint: 1, sign: -1 }.describe(&names), "initial path bent at elbow (-)");
+        let restart = Origin::Restart { from: Box::new(Origin::Seeds(vec![(0, [-1, 0, 0])])), index: 5 };
+        assert_eq!(restart.describe(&names), "restart 6 from (seeds: 'wall' -x face)");
+        assert_eq!(Origin::Centre.describe(&names), "centre seeds, initial path");
+        // Without names (a problem of no obstacles or joints), numbers counted from 1.
+        assert_eq!(Origin::InitialPath { joint: 2, sign: 1 }.describe(&OriginNames::default()), "initial path bent at joint 3 (+)");
+    }
     use crate::problem::paper_example;
 
     /// The paper's example with its seeds ignored: all four classes of Table 4, the global one
@@ -960,7 +973,7 @@ mod tests {
         let problem = paper_example(20, 100);
         let options = OptimizerOptions::default();
         let result = automatic_search(&problem, &options, &AutomaticSearchOptions::default(), 2, &|_| {}).unwrap();
-        let names = OriginNames::of(problem);
+        let names = OriginNames::of(&problem);
         for o in &result.optima {
             println!("class {} J_d {:.5} merged {} {}", o.class, o.solution.cost.dynamic, o.merged, o.origin.describe(&names));
         }
