@@ -126,3 +126,14 @@ def test_batch_json_gives_one_event_per_task_and_the_answer(tmp_path):
     assert events[-1]["exit_status"] == 1 and events[-1]["tasks"] == 2
     quiet = growpath_command("batch", tmp_path / "manifest.toml", "--out", tmp_path / "again", "--workers", 1, "--quiet", cwd=tmp_path)
     assert quiet.stderr == "" and "2 tasks" in quiet.stdout
+
+
+def test_json_events_are_valid_json_with_nan_and_numpy_values():
+    import io
+
+    import numpy as np
+
+    out = io.StringIO()
+    Progress("json", out=out).event("task", "", J_d=float("nan"), worst=[np.float64(1.5), float("inf")], q=np.array([0.0, np.nan]))
+    assert json.loads(out.getvalue()) | {"elapsed_s": 0} == {"event": "task", "elapsed_s": 0, "J_d": None, "worst": [1.5, None],
+                                                             "q": [0.0, None]}

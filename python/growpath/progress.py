@@ -104,7 +104,7 @@ class Progress:
         """One phase: ``text`` on stderr (text mode), or the fields as a JSON line (json mode)."""
         with self.lock:
             if self.mode == "json":
-                record = {"event": kind, "elapsed_s": round(self.elapsed, 3), **fields}
+                record = _finite({"event": kind, "elapsed_s": round(self.elapsed, 3), **fields})
                 self.out.write(json.dumps(record, allow_nan=False, default=_plain) + "\n")
                 self.out.flush()
             elif self.mode == "text":
@@ -178,8 +178,22 @@ def _answer_of(result, outputs: list[str]) -> dict:
             "certificate": None if shown is None else certificate_summary(shown), "outputs": list(outputs)}
 
 
+def _finite(value):
+    """``value`` as plain JSON types, every NaN or infinity (not valid JSON) as None, in dicts,
+    lists, tuples and numpy arrays."""
+    if isinstance(value, float):
+        return float(value) if math.isfinite(value) else None
+    if hasattr(value, "tolist"):  # numpy arrays and scalars
+        return _finite(value.tolist())
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
+
+
 def _plain(value):
-    """JSON for numpy scalars and arrays, tuples; NaN and infinities are not valid JSON: null."""
+    """JSON for numpy scalars and arrays."""
     if hasattr(value, "tolist"):
         return value.tolist()
     raise TypeError(f"not JSON: {type(value).__name__}")
