@@ -1,20 +1,22 @@
-"""Circumscribed polytopes of convex shapes from support planes (a URDF mesh's hull with more
-vertices than the budget, growpath.urdf): planes in a 14-DOP's directions, then cut greedily at
-the vertex farthest from the shape; the inflation is the farthest vertex's exact distance (the
-closest point on the hull's triangles, Ericson 5.1.5)."""
+"""Circumscribed convex polytopes of convex shapes (the URDF import's collision bodies,
+:mod:`growpath.urdf`): support planes pushed outwards by :data:`PLANE_MARGIN` against rounding,
+first in the shape's initial directions, then cutting off the vertex farthest from the shape
+while the vertex budget allows, so that the polytope always contains its shape. ``Hull`` is a
+mesh's convex hull as such a shape, ``closest_on_triangles`` the closest point on triangles (also
+used by mesh obstacles)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["PLANE_MARGIN", "Hull", "circumscribe", "closest_on_triangles"]
+__all__ = ["PLANE_MARGIN", "DOP14", "Hull", "closest_on_triangles", "polytope_vertices", "circumscribe"]
 
 #: Outward push of every support plane of a circumscribed polytope (m), against rounding.
 PLANE_MARGIN = 1e-9
 
-_DOP14 = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
+DOP14 = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
                   + [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
-_DOP14 /= np.linalg.norm(_DOP14, axis=1, keepdims=True)
+DOP14 /= np.linalg.norm(DOP14, axis=1, keepdims=True)
 
 
 class Hull:
@@ -27,7 +29,7 @@ class Hull:
         self.offsets = np.einsum("ij,ij->i", self.normals, self.tri[:, 0])
         self.centre = self.v.mean(axis=0)
         self.scale = float(np.max(np.linalg.norm(self.v - self.centre, axis=1)))
-        self.initial_directions = lambda max_vertices: _DOP14
+        self.initial_directions = lambda max_vertices: DOP14
 
     def support(self, d):
         return np.max(d @ self.v.T, axis=1)
@@ -85,7 +87,7 @@ def closest_on_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return result[np.arange(len(p)), best]
 
 
-def _polytope_vertices(directions, offsets, centre, tol):
+def polytope_vertices(directions, offsets, centre, tol):
     from scipy.spatial import HalfspaceIntersection
 
     halfspaces = np.column_stack([directions, -offsets])
@@ -105,7 +107,7 @@ def circumscribe(shape, max_vertices: int) -> tuple[np.ndarray, float, int]:
 
     def build(dirs):
         offsets = shape.support(dirs) + PLANE_MARGIN
-        vertices = _polytope_vertices(dirs, offsets, shape.centre, tol)
+        vertices = polytope_vertices(dirs, offsets, shape.centre, tol)
         gaps, dist = shape.excess(vertices)
         spacing = np.linalg.norm(vertices[:, None] - vertices[None], axis=2)
         np.fill_diagonal(spacing, np.inf)
@@ -114,7 +116,7 @@ def circumscribe(shape, max_vertices: int) -> tuple[np.ndarray, float, int]:
     directions = shape.initial_directions(max_vertices)
     vertices, dist, gaps, spacing = build(directions)
     if spacing < feature or len(vertices) > max_vertices:
-        directions = _DOP14[:6]  # the bounding box: 8 well-spaced vertices
+        directions = DOP14[:6]  # the bounding box: 8 well-spaced vertices
         vertices, dist, gaps, spacing = build(directions)
     for _ in range(4 * max_vertices):
         accepted = False

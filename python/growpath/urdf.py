@@ -358,7 +358,8 @@ def load_urdf(file: str | os.PathLike[str], tip: str, base: str | None = None,
     joints off the chain held at ``locked_joints`` (name -> value; others at their default, see
     the module docstring; a bad entry raises :class:`LockedJointError`).
 
-    Results are cached on the file's path, size and modification time and the arguments.
+    Results are cached in memory on the file's path, size and modification time and the
+    arguments, and on disk by content (:mod:`growpath.cache`).
     """
     path = os.path.abspath(os.fspath(file))
     try:
@@ -419,7 +420,17 @@ def package_data_dir(distribution: str) -> str:
 
 @functools.lru_cache(maxsize=32)
 def _load_cached(path, _size, _mtime, tip, base, package_dirs, gravity, max_vertices, locked=()) -> UrdfRobot:
-    return _Loader(path, package_dirs, max_vertices, dict(locked)).load(tip, base, np.array(gravity, dtype=float))
+    """The import, from memory within a process and from the cache on disk across processes
+    (growpath.cache: keyed by the content of the URDF and of every mesh it reads)."""
+    from growpath.cache import cached_import
+
+    def load():
+        loader = _Loader(path, package_dirs, max_vertices, dict(locked))
+        return loader.load(tip, base, np.array(gravity, dtype=float)), loader.meshes_read
+
+    options = {"tip": tip, "base": base, "package_dirs": list(package_dirs), "gravity": list(gravity),
+               "max_vertices": max_vertices, "locked_joints": [list(x) for x in locked]}
+    return cached_import(path, options, load, UrdfRobot)
 
 
 _DTD = re.compile(rb"<!\s*(DOCTYPE|ENTITY|ELEMENT|ATTLIST|NOTATION)", re.IGNORECASE)
@@ -513,6 +524,7 @@ class _Loader:
         self.file, self.package_dirs, self.max_vertices = file, package_dirs, max_vertices
         self.folder = os.path.dirname(file)
         self.locked_request = dict(locked or {})
+        self.meshes_read: list[str] = []  #: the mesh files the import read (the cache's dependencies)
 
     def fail(self, element: str, what: str) -> UrdfError:
         return UrdfError(self.file, element, what)
@@ -987,6 +999,7 @@ class _Loader:
         import trimesh
 
         path = self.resolve(mesh.filename, where)
+        self.meshes_read.append(path)
         with open(path, "rb") as fh:
             head = fh.read(1 << 20)
         if head.lstrip()[:1] == b"<":  # an XML mesh format (COLLADA, ...): no DTDs there either

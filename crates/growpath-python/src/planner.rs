@@ -2,10 +2,10 @@
 
 use growpath::optimize::bfgs::BfgsStatus;
 use growpath::objective::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, sample_trajectory, CostValue, CostWorkspace};
-use growpath::search::automatic::{automatic_search, AutomaticSearchOptions, Budget};
+use growpath::search::automatic::{automatic_search, AutomaticSearchOptions, Budget, OriginNames, SolveEvent};
 use growpath::search::global_search::global_search_with_progress;
 use growpath::optimize::solution::{ConstrainedSolver, Method, OptimizerOptions, PathSolution};
-use growpath::search::admissible::{check_boundary_postures, check_memory, describe_pair, memory_available, ProblemSizes, SizeField};
+use growpath::search::admissible::{check_boundary_postures, check_memory, describe_pair, memory_available, PostureFault, ProblemSizes, SizeField};
 use growpath::search::certify::{certify, solve_path_certified, solve_path_certified_from, CertifyOptions};
 use growpath::search::limits::{certify_limits, part_name, unit, LimitOptions};
 use growpath::search::violations::pair_signed_distance;
@@ -351,12 +351,14 @@ impl PyPlanner {
             None => CertifyOptions::for_problem(&self.problem),
         };
         let cert = py.detach(|| certify(&self.problem, &free, &CertifyOptions { max_depth, tighten_depth, ..margins }));
+        // (the native link's name; growpath.violations renames each side by the URDF link that
+        // holds the body, from the pair indices of "..._pair")
         let describe = |p: usize| {
             let pair = &self.problem.body_pairs()[p];
-            let first = format!("{} body {}", self.problem.model.links[pair.link].name, pair.body);
+            let first = &self.problem.model.links[pair.link].name;
             match pair.other {
                 PairOther::Obstacle(j) => format!("{first} / obstacle {:?}", self.problem.obstacles[j].name),
-                PairOther::Body { link, body } => format!("{first} / {} body {body}", self.problem.model.links[link].name),
+                PairOther::Body { link, .. } => format!("{first} / {} (self)", self.problem.model.links[link].name),
             }
         };
         let d = PyDict::new(py);
@@ -365,6 +367,9 @@ impl PyPlanner {
         d.set_item("sample_min_clearance", cert.sample_min_clearance)?;
         d.set_item("penetration", cert.penetration.map(|(t, p)| (t, describe(p))))?;
         d.set_item("undecided", cert.undecided.map(|(t, p)| (t, describe(p))))?;
+        d.set_item("penetration_pair", cert.penetration.map(|(_, p)| p))?;
+        d.set_item("undecided_pair", cert.undecided.map(|(_, p)| p))?;
+        d.set_item("violation_pair", cert.violations.first().map(|v| v.pair))?;
         d.set_item("refinements", cert.refinements)?;
         d.set_item("pairs", self.problem.body_pairs().len())?;
         d.set_item("required", cert.required)?;
@@ -456,8 +461,24 @@ impl PyPlanner {
 
     /// The start and goal postures against every checked body pair (growpath::search::admissible):
     /// None, or (posture "start" / "goal", one-line description with the pair and the depth or distance).
-    fn check_boundary_postures(&self) -> Option<(String, String)> {
-        check_boundary_postures(&self.problem).err().map(|fault| (fault.boundary.name().to_string(), fault.to_string()))
+    /// The fault as a dict: "boundary", "pair" (index, for `pair_sides`), "self_pair",
+    /// "depth" (m, an overlap's penetration growth distance) or "distance" and "margin" (m), and
+    /// "message" (the core's line, with the native link names).
+    fn check_boundary_postures<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Err(fault) = check_boundary_postures(&self.problem) else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("boundary", fault.boundary.name())?;
+        d.set_item("pair", fault.pair)?;
+        d.set_item("self_pair", fault.self_pair)?;
+        match fault.fault {
+            PostureFault::Penetration { depth } => d.set_item("depth", depth)?,
+            PostureFault::WithinMargin { distance, margin } => {
+                d.set_item("distance", distance)?;
+                d.set_item("margin", margin)?;
+            }
+        }
+        d.set_item("message", fault.to_string())?;
+        Ok(Some(d))
     }
 
     /// Pair `index` of the checked body pairs in words.
@@ -524,13 +545,10 @@ impl PyPlanner {
             }
         }
         let candidates: Vec<Vec<Point3<f64>>> = seed_candidates.iter().map(|c| c.iter().map(|p| Point3::from(*p)).collect()).collect();
-        let callback = |index: usize| {
+        let batch = combinations.len();
+        let callback = |index: usize, solution: &PathSolution| {
             if let Some(f) = &on_solved {
-                Python::attach(|py| {
-                    if let Err(e) = f.call1(py, (index,)) {
-                        e.print(py);
-                    }
-                });
+                Python::attach(|py| report_solve(py, f, "combination", Some(index), None, batch, solution.cost.dynamic, solution.converged));
             }
         };
         let result = py
@@ -561,17 +579,13 @@ impl PyPlanner {
             return Err(PyValueError::new_err(format!("automatic search: max_candidates >= 1 and time_budget > 0 (got {max_candidates}, {time_budget})")));
         }
         let search = AutomaticSearchOptions { max_candidates, time_budget, screen_samples: None };
-        let callback = |what: &str| {
+        let callback = |event: &SolveEvent| {
             if let Some(f) = &on_solved {
-                Python::attach(|py| {
-                    if let Err(e) = f.call1(py, (what,)) {
-                        e.print(py);
-                    }
-                });
+                Python::attach(|py| report_solve(py, f, event.phase, None, Some(event.what), event.batch, event.dynamic, event.converged));
             }
         };
         let result = py.detach(|| automatic_search(&self.problem, &options, &search, threads, &callback)).map_err(|e| PyValueError::new_err(format!("automatic search: {e}")))?;
-        let names: Vec<String> = self.problem.obstacles.iter().map(|o| o.name.clone()).collect();
+        let names = OriginNames::of(&self.problem);
         let out = PyDict::new(py);
         let mut optima = Vec::new();
         for o in &result.optima {
@@ -612,6 +626,25 @@ impl PyPlanner {
         out.set_item("centre_J_d", result.centre_dynamic)?;
         out.set_item("stopped_by", result.stopped_by.map(|b| match b { Budget::MaxCandidates => "max_candidates", Budget::TimeBudget => "time_budget" }))?;
         Ok(out)
+    }
+}
+
+/// Calls a progress callback with one finished solve as a dict: "phase", "index" (a
+/// combination's) or "what" (an automatic candidate in words), "batch" (solves in its batch),
+/// "J_d", "converged". An exception in the callback is printed, never raised into the search.
+#[allow(clippy::too_many_arguments)]
+fn report_solve(py: Python<'_>, f: &Py<PyAny>, phase: &str, index: Option<usize>, what: Option<&str>, batch: usize, dynamic: f64, converged: bool) {
+    let event = PyDict::new(py);
+    let filled = (|| -> PyResult<()> {
+        event.set_item("phase", phase)?;
+        event.set_item("index", index)?;
+        event.set_item("what", what)?;
+        event.set_item("batch", batch)?;
+        event.set_item("J_d", dynamic)?;
+        event.set_item("converged", converged)
+    })();
+    if let Err(e) = filled.and_then(|_| f.call1(py, (event,)).map(|_| ())) {
+        e.print(py);
     }
 }
 

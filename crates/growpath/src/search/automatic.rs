@@ -217,17 +217,51 @@ pub enum Origin {
     Restart { from: Box<Origin>, index: usize },
 }
 
+/// The names a candidate's description uses: the obstacles' (scene object ids) and the joints'.
+#[derive(Clone, Debug, Default)]
+pub struct OriginNames {
+    pub obstacles: Vec<String>,
+    pub joints: Vec<String>,
+}
+
+impl OriginNames {
+    pub fn of(problem: &PlanningProblem) -> Self {
+        OriginNames {
+            obstacles: problem.obstacles.iter().map(|o| o.name.clone()).collect(),
+            joints: problem.model.joints.iter().map(|j| j.name.clone()).collect(),
+        }
+    }
+}
+
+/// A seed direction in the obstacle's frame in words: `+x face`, `+x-y edge`, `+x+y-z corner`.
+fn direction_words(d: [i8; 3]) -> String {
+    let axes: String = d.iter().zip(["x", "y", "z"]).filter(|(c, _)| **c != 0).map(|(c, a)| format!("{}{a}", if *c > 0 { '+' } else { '-' })).collect();
+    let kind = match d.iter().filter(|c| **c != 0).count() {
+        0 => return "centre".to_string(),
+        1 => "face",
+        2 => "edge",
+        _ => "corner",
+    };
+    format!("{axes} {kind}")
+}
+
 impl Origin {
-    /// A short description, e.g. "seeds: obstacle 1 at (-1, 0, 1)" (obstacles counted from 1).
-    pub fn describe(&self, obstacle_names: &[String]) -> String {
+    /// A short description in the user's words, e.g. "seeds: 'wall' +x+y+z corner" (the seed
+    /// moved towards that corner of the obstacle's box, in its frame), "initial path bent at
+    /// panda_joint3 (+)", "restart 2 from (seeds: 'wall' -z face)".
+    pub fn describe(&self, names: &OriginNames) -> String {
         match self {
             Origin::Centre => "centre seeds, initial path".to_string(),
             Origin::Seeds(changes) => {
-                let parts: Vec<String> = changes.iter().map(|(j, d)| format!("{} ({:+}, {:+}, {:+})", obstacle_names.get(*j).cloned().unwrap_or_else(|| format!("obstacle {}", j + 1)), d[0], d[1], d[2])).collect();
+                let obstacle = |j: usize| names.obstacles.get(j).map_or_else(|| format!("obstacle {}", j + 1), |n| format!("'{n}'"));
+                let parts: Vec<String> = changes.iter().map(|(j, d)| format!("{} {}", obstacle(*j), direction_words(*d))).collect();
                 format!("seeds: {}", parts.join(", "))
             }
-            Origin::InitialPath { joint, sign } => format!("initial path: joint {} {}", joint + 1, if *sign > 0 { "+" } else { "-" }),
-            Origin::Restart { from, index } => format!("restart {} of [{}]", index + 1, from.describe(obstacle_names)),
+            Origin::InitialPath { joint, sign } => {
+                let name = names.joints.get(*joint).cloned().unwrap_or_else(|| format!("joint {}", joint + 1));
+                format!("initial path bent at {name} ({})", if *sign > 0 { "+" } else { "-" })
+            }
+            Origin::Restart { from, index } => format!("restart {} from ({})", index + 1, from.describe(names)),
         }
     }
     /// "seeds", "initial path", "centre" or "restart".
@@ -508,6 +542,28 @@ impl Gaussian {
     }
 }
 
+/// One solve of the automatic search as it finishes, for progress displays (`on_solved`, called
+/// from the solve's thread, in completion order; it changes nothing in the search).
+#[derive(Clone, Copy, Debug)]
+pub struct SolveEvent<'a> {
+    /// "screening", "restart screening", or the phase of a full solve: [`CENTRE_SOLVE`],
+    /// [`REFINEMENT`], [`WARM_REFINEMENT`], [`POLISH_RESTART`].
+    pub phase: &'static str,
+    /// The candidate in words (its origin, with the obstacles' names).
+    pub what: &'a str,
+    /// How many solves the batch it belongs to holds (the centre solve is one of phase 1's).
+    pub batch: usize,
+    /// Its dynamic index `J_d` (eq. (10)) and whether it converged.
+    pub dynamic: f64,
+    pub converged: bool,
+}
+
+/// Reports one finished solve to `on_solved` and passes the solution on.
+fn report(on_solved: &(dyn Fn(&SolveEvent) + Sync), phase: &'static str, what: &str, batch: usize, solution: PathSolution) -> PathSolution {
+    on_solved(&SolveEvent { phase, what, batch, dynamic: solution.cost.dynamic, converged: solution.converged });
+    solution
+}
+
 /// What a job returns: the solution, or `None` when the time budget skipped it.
 type JobResult = Option<PathSolution>;
 
@@ -542,7 +598,7 @@ fn classes(checker: &PlanningProblem, paths: &[(Vec<f64>, f64, usize)]) -> Vec<V
 
 /// The automatic global search of `problem` (its obstacles' seeds are ignored) on `threads`
 /// threads (0: all cores). See the module documentation.
-pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, search: &AutomaticSearchOptions, threads: usize, on_solved: &(dyn Fn(&str) + Sync)) -> Result<AutomaticSearchResult, ConvexError> {
+pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, search: &AutomaticSearchOptions, threads: usize, on_solved: &(dyn Fn(&SolveEvent) + Sync)) -> Result<AutomaticSearchResult, ConvexError> {
     let began = Instant::now();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool for the automatic search");
     let k = problem.space().knot_intervals();
@@ -575,14 +631,13 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     let mut failures = Vec::new();
     let mut skipped = 0usize;
     let mut screened: Vec<Classed> = Vec::new();
-    let names: Vec<String> = problem.obstacles.iter().map(|o| o.name.clone()).collect();
-    let screen_batch = |candidates: &[Candidate]| -> Result<Vec<JobResult>, ConvexError> {
+    let names = OriginNames::of(problem);
+    let screen_batch = |candidates: &[Candidate], phase: &'static str| -> Result<Vec<JobResult>, ConvexError> {
         let problems = candidates.iter().map(|c| screen.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
         let jobs: Vec<(usize, &Candidate)> = (0..candidates.len()).zip(candidates).collect();
         Ok(run_jobs(&pool, &jobs, began, search.time_budget, &|(i, c)| {
             let solution = solve_path_from(&problems[*i], &c.start, &screen_options);
-            on_solved(&format!("screened {}", c.origin.describe(&names)));
-            solution
+            report(on_solved, phase, &format!("screened {}", c.origin.describe(&names)), candidates.len(), solution)
         }))
     };
     // The centre's full solve runs with phase 1 (exactly the single solve from the centres).
@@ -592,11 +647,10 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         let problems = generated.iter().map(|c| screen.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
         let jobs: Vec<Option<usize>> = std::iter::once(None).chain((0..generated.len()).map(Some)).collect();
         let mut results = run_jobs(&pool, &jobs, began, search.time_budget, &|job| match *job {
-            None => solve_path_certified(&full, options),
+            None => report(on_solved, CENTRE_SOLVE, "solved the centre candidate in full", jobs.len(), solve_path_certified(&full, options)),
             Some(i) => {
                 let solution = solve_path_from(&problems[i], &generated[i].start, &screen_options);
-                on_solved(&format!("screened {}", generated[i].origin.describe(&names)));
-                solution
+                report(on_solved, "screening", &format!("screened {}", generated[i].origin.describe(&names)), jobs.len(), solution)
             }
         });
         let centre_solution = results.remove(0);
@@ -685,7 +739,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
             })
             .collect();
         candidates_screened += phase2.len();
-        let results = screen_batch(&phase2)?;
+        let results = screen_batch(&phase2, "screening")?;
         collect(phase2, results, &mut screened, &mut failures, &mut skipped);
     }
 
@@ -714,10 +768,9 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
     let refine_problems = refine.iter().map(|c| full.with_obstacle_seeds(&c.seeds)).collect::<Result<Vec<_>, _>>()?;
     let jobs: Vec<usize> = (0..refine.len()).collect();
     let refined_results = if skipped == 0 { run_jobs(&pool, &jobs, began, search.time_budget, &|&i| {
-        let solution = solve_from(&refine_problems[i], &refine[i].start, options);
         // (the candidate's own initial path: the same solve as a user's with these seeds)
-        on_solved(&format!("refined {}", refine[i].origin.describe(&names)));
-        solution
+        let solution = solve_from(&refine_problems[i], &refine[i].start, options);
+        report(on_solved, REFINEMENT, &format!("refined {}", refine[i].origin.describe(&names)), jobs.len(), solution)
     }) } else { vec![None; refine.len()] };
     let mut full_solves = refined_results.iter().filter(|r| r.is_some()).count() + usize::from(centre_solution.is_some());
     let mut finals: Vec<Classed> = Vec::new();
@@ -758,8 +811,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         .collect();
     let kept_results = run_jobs(&pool, &lost, began, search.time_budget, &|&r| {
         let solution = solve_from(&refine_problems[r], &screened[refined_from[r]].solution.free, options);
-        on_solved(&format!("refined {} warm from its screened optimum", refine[r].origin.describe(&names)));
-        solution
+        report(on_solved, WARM_REFINEMENT, &format!("refined {} warm from its screened optimum", refine[r].origin.describe(&names)), lost.len(), solution)
     });
     full_solves += kept_results.iter().filter(|r| r.is_some()).count();
     for (&r, result) in lost.iter().zip(kept_results) {
@@ -809,7 +861,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         // screening from the same start ends lowest are solved in full (from that start, as
         // every restart).
         let jobs: Vec<usize> = if screens_restarts(&full, options) {
-            let screenings = screen_batch(&restarts)?;
+            let screenings = screen_batch(&restarts, "restart screening")?;
             restarts_screened += screenings.iter().filter(|r| r.is_some()).count();
             if screenings.iter().any(|r| r.is_none()) {
                 skipped += screenings.iter().filter(|r| r.is_none()).count();
@@ -827,8 +879,7 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         let slots: Vec<usize> = (0..jobs.len()).collect();
         let results = run_jobs(&pool, &slots, began, search.time_budget, &|&j| {
             let solution = solve_from(&restart_problems[j], &restarts[jobs[j]].start, options);
-            on_solved(&format!("restart {} of the best class", jobs[j] + 1));
-            solution
+            report(on_solved, POLISH_RESTART, &format!("restart {} of the best class", jobs[j] + 1), slots.len(), solution)
         });
         full_solves += results.iter().filter(|r| r.is_some()).count();
         let mut kinematics = KinematicsData::new(&checker.model);
@@ -900,6 +951,19 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn origins_are_described_in_the_users_words() {
+        let names = OriginNames { obstacles: vec!["wall".into(), "board".into()], joints: vec!["shoulder".into(), "elbow".into()] };
+        let seeds = Origin::Seeds(vec![(0, [1, 1, -1]), (1, [0, 0, -1]), (1, [1, 0, -1])]);
+        assert_eq!(seeds.describe(&names), "seeds: 'wall' +x+y-z corner, 'board' -z face, 'board' +x-z edge");
+        assert_eq!(Origin::InitialPath { joint: 1, sign: -1 }.describe(&names), "initial path bent at elbow (-)");
+        let restart = Origin::Restart { from: Box::new(Origin::Seeds(vec![(0, [-1, 0, 0])])), index: 5 };
+        assert_eq!(restart.describe(&names), "restart 6 from (seeds: 'wall' -x face)");
+        assert_eq!(Origin::Centre.describe(&names), "centre seeds, initial path");
+        // Without names (a problem of no obstacles or joints), numbers counted from 1.
+        assert_eq!(Origin::InitialPath { joint: 2, sign: 1 }.describe(&OriginNames::default()), "initial path bent at joint 3 (+)");
+    }
     use crate::problem::paper_example;
 
     /// The paper's example with its seeds ignored: all four classes of Table 4, the global one
@@ -909,7 +973,7 @@ mod tests {
         let problem = paper_example(20, 100);
         let options = OptimizerOptions::default();
         let result = automatic_search(&problem, &options, &AutomaticSearchOptions::default(), 2, &|_| {}).unwrap();
-        let names: Vec<String> = problem.obstacles.iter().map(|o| o.name.clone()).collect();
+        let names = OriginNames::of(&problem);
         for o in &result.optima {
             println!("class {} J_d {:.5} merged {} {}", o.class, o.solution.cost.dynamic, o.merged, o.origin.describe(&names));
         }
