@@ -391,9 +391,14 @@ def automatic(tmp_path_factory):
     return {"result": result, "data": data, "viewer": written["viewer"], "report": written["report"]}
 
 
-def _optima_rows(browser) -> list[list[str]]:
+def _optima_rows(browser, shown_only=False) -> list[list[str]]:
+    selector = "#optima tr.row" + (":not([hidden])" if shown_only else "")
     return browser.execute_script(
-        "return [...document.querySelectorAll('#optima tr.row')].map((r) => [...r.cells].map((c) => c.textContent));")
+        f"return [...document.querySelectorAll('{selector}')].map((r) => [...r.cells].map((c) => c.textContent));")
+
+
+def _shown_path_labels(browser) -> list[str]:
+    return browser.execute_script("return [...document.querySelectorAll('#paths label:not([hidden])')].map((l) => l.id);")
 
 
 def test_viewer_lists_the_optima_of_an_automatic_search(automatic, browser):
@@ -401,13 +406,25 @@ def test_viewer_lists_the_optima_of_an_automatic_search(automatic, browser):
 
     result, data = automatic["result"], automatic["data"]
     assert len(result.paths) >= 4 and len({p.path_class for p in result.paths}) >= 3  # several optima and classes to list
+    groups = growpath.results.class_groups(result)
+    assert any(len(g) > 1 for g in groups)  # optima folded into their class's best
+    bests = {g[0]: len(g) for g in groups}
     _open(browser, automatic["viewer"])
     assert browser.find_element(By.ID, "automatic-section").is_displayed()
     rows = _optima_rows(browser)
     assert len(rows) == len(data["paths"])
-    for row, p, i in zip(rows, data["paths"], range(len(rows))):
-        best = " ★" if i == data["best"] else ""
-        assert row == [p["label"] + best, str(p["class"] + 1), f"{p['J_d']:.6f}", p["found_by"], p["found_in"] or "-"], (row, p["label"])
+
+    def expected(i):
+        p = data["paths"][i]
+        label = p["label"] + (" ★" if i == data["best"] else "") + (f" (best of {bests[i]})" if bests.get(i, 1) > 1 else "")
+        return [label, str(p["class"] + 1), f"{p['J_d']:.6f}", p["found_by"], p["found_in"] or "-"]
+
+    assert rows == [expected(i) for i in range(len(rows))]
+    # Classes first: by default the list and the path choice show each class's best optimum only.
+    assert _optima_rows(browser, shown_only=True) == [expected(i) for i in sorted(bests)]
+    assert _shown_path_labels(browser) == [f"path-label-{i}" for i in sorted(bests)]
+    assert browser.find_element(By.ID, "every-optimum-toggle").is_displayed()
+    assert browser.find_element(By.ID, "optimum-count").text == f"{len(rows)} optima, {len(rows) - len(bests)} folded"
     summary = dict(browser.execute_script(
         "return [...document.querySelectorAll('#automatic-summary tr')].map((r) => [r.cells[0].textContent, r.cells[1].textContent]);"))
     a = data["automatic"]
@@ -417,13 +434,21 @@ def test_viewer_lists_the_optima_of_an_automatic_search(automatic, browser):
     assert summary["stopped by"].startswith("max_candidates (") and "time_budget 120 s" in summary["budgets"]
     failures = browser.execute_script("return [...document.querySelectorAll('#automatic-failures tr.failure')].map((r) => [...r.cells].map((c) => c.textContent));")
     assert failures == [["seeds: obstacle 2 (+1, <x>, +0)", "restart", "0.5000", "line search failed"]]  # escaped, shown as text
-    # A click on an optimum's row shows that path; the panel says its class and how it was found.
-    last = len(rows) - 1
+    # "every optimum" shows them all; a click on a folded optimum's row shows that path; the
+    # panel says its class and how it was found.
+    browser.find_element(By.ID, "every-optimum").click()
+    assert _optima_rows(browser, shown_only=True) == rows and len(_shown_path_labels(browser)) == len(rows)
+    last = max(set(range(len(rows))) - set(bests))
     browser.find_element(By.ID, f"optimum-{last}").click()
     assert browser.execute_script("return window.growpathViewer.state()")["path"] == last
     panel = _panel_rows(browser)
     assert panel["class"] == str(data["paths"][last]["class"] + 1) and panel["found by"] == data["paths"][last]["found_by"]
     assert "seed combination" not in panel
+    # Folded again: the view goes to the best optimum of the shown path's class.
+    browser.find_element(By.ID, "every-optimum").click()
+    best_of_class = next(g[0] for g in groups if last in g)
+    assert browser.execute_script("return window.growpathViewer.state()")["path"] == best_of_class
+    assert _optima_rows(browser, shown_only=True) == [expected(i) for i in sorted(bests)]
     assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
 
 
@@ -433,6 +458,8 @@ def test_viewer_of_seed_combinations_has_no_automatic_section(stored, browser):
     _open(browser, stored["viewer"])
     assert not browser.find_element(By.ID, "automatic-section").is_displayed()
     assert _optima_rows(browser) == [] and "seed combination" in _panel_rows(browser)
+    # Every combination is a path of its own: all shown, no "every optimum" to tick.
+    assert len(_shown_path_labels(browser)) == 4 and not browser.find_element(By.ID, "every-optimum-toggle").is_displayed()
 
 
 def test_report_lists_the_optima_of_an_automatic_search(automatic):

@@ -1,20 +1,22 @@
 """The ``growpath`` command line.
 
-    growpath solve FILE [--out DIR [--no-figures]] [--method fast|paper] [--threads N] [--retime [--jerk-limit J]]
-    growpath demo [--out DIR [--no-figures]] [--method fast|paper|both] [--threads N] [--no-retime]
+    growpath solve FILE [--out DIR [--figures best|all|none]] [--method fast|paper] [--threads N] [--retime [--jerk-limit J]]
+    growpath demo [--out DIR [--figures best|all|none]] [--method fast|paper|both] [--threads N] [--no-retime]
     growpath bench [--quick]
     growpath retime RESULT.json [--out DIR] [--torque-limit ...] [--jerk-limit ...] [--grid N]   (growpath.retime)
-    growpath plot RESULT.json [--out DIR] [--retimed RETIMED.json] [--no-figures]
+    growpath plot RESULT.json [--out DIR] [--retimed RETIMED.json] [--figures best|all|none]
     growpath export RESULTS.json --rate HZ --out DIR [--path best|LABEL] [--scene SCENE.yaml]
     growpath batch MANIFEST --out DIR [--workers N | --ray auto|ADDRESS [--ray-timeout S]] [--retries N] [--resume] [--figures]   (see growpath.batch)
 
 ``solve`` runs the global search of a problem file, shows progress, prints a table in the form
 of the paper's Table 4 (beside the reference numbers the file gives) and, with ``--out``, writes
-``results.json`` and ``best_trajectory.csv``, the paper's Figs. 3-6 (``fig*.png``, ``fig*.svg``),
-``viewer.html`` (3-D animation) and ``report.html``. ``--retime`` also computes the time-optimal
+``results.json`` and ``best_trajectory.csv``, ``viewer.html`` (3-D animation) and ``report.html``
+(the answer, within about a second of the search's end), then the paper's Figs. 3-6 (``fig*.png``,
+``fig*.svg``) and the report again with them. ``--retime`` also computes the time-optimal
 motion along every path (``DIR/retimed/``); the viewer then plays either timing and the report
-shows the minimum times; ``--no-figures`` leaves the figures out (matplotlib takes most of the
-writing's time: about 5 s for a cell's four optima). ``demo`` does the same for the paper's
+shows the minimum times. ``--figures best`` (the default) draws the best optimum of each
+homotopy class (a search of seed combinations: every path), ``--figures all`` every optimum,
+``--figures none`` (or ``--no-figures``) no figures. ``demo`` does the same for the paper's
 example without any file (both optimisers: one folder per method), retiming by default (a
 fraction of a second; ``--no-retime``).
 ``plot`` writes the figures, viewer and report again from a results file, without solving
@@ -46,7 +48,7 @@ from growpath.commands import COMMANDS, DESCRIPTION, EPILOG, EXIT_STATUS_HELP
 from growpath.extras import MissingExtra
 from growpath.planner import SearchResult, automatic_search, check_problem, global_search
 from growpath.problem import Problem, ProblemError, load_problem, paper_example
-from growpath.results import REFERENCE_COLUMNS, TABLE_COLUMNS, load_results, table_data, write_results
+from growpath.results import FIGURE_CHOICES, REFERENCE_COLUMNS, load_results, shown_paths, table_data, write_results
 from growpath.retime import RetimedTrajectory, load_retimed, retime, retime_results, retime_table, write_retimed
 
 EXIT_INPUT_ERROR = 2
@@ -94,14 +96,16 @@ def _cells(cells, columns) -> str:
 
 
 def table(result: SearchResult) -> str:
-    """The search as the paper's Table 4, with the problem's reference numbers beside ours."""
+    """The search as the paper's Table 4, with the problem's reference numbers beside ours (an
+    automatic search: one row per homotopy class, :func:`growpath.results.table_data`)."""
     data = table_data(result)
-    header = _cells([c[0] for c in TABLE_COLUMNS], TABLE_COLUMNS)
+    columns = data["columns"]
+    header = _cells([c[0] for c in columns], columns)
     if data["has_reference"]:
         header += "  | " + _cells([c[0] for c in REFERENCE_COLUMNS], REFERENCE_COLUMNS)
     lines = [header, "-" * len(header)]
     for row in data["rows"]:
-        line = _cells(row["cells"], TABLE_COLUMNS)
+        line = _cells(row["cells"], columns)
         if row["reference"] is not None:
             line += "  | " + _cells(row["reference"], REFERENCE_COLUMNS)
         lines.append(line)
@@ -191,7 +195,7 @@ def _approximation_lines(problem: Problem) -> list[str]:
 
 
 def _run(problem: Problem, methods: list[str | None], out: str | None, threads: int | None, retiming: bool = False, jerk_limit=None,
-         figures: bool = True) -> int:
+         figures: str = "best") -> int:
     line = _robot_line(problem)
     if line:
         print(line)
@@ -205,7 +209,7 @@ def _run(problem: Problem, methods: list[str | None], out: str | None, threads: 
     targets = [None if out is None else (out if len(results) == 1 else f"{out}/{r.method}") for r in results]
     if retiming:
         for n, (result, target) in enumerate(zip(results, targets)):
-            status, retimed[n] = retime_search(result, target, jerk_limit, figures)
+            status, retimed[n] = retime_search(result, target, jerk_limit)
             if status != 0:
                 return status
     if len(results) == 2:
@@ -215,20 +219,21 @@ def _run(problem: Problem, methods: list[str | None], out: str | None, threads: 
         for result, target, timed in zip(results, targets, retimed):
             written = write_results(result, target)
             print("wrote " + ", ".join(str(p) for p in written.values()))
-            _plot(written["json"], target, timed, None if timed is None else f"{target}/retimed", figures=figures)
+            retimed_dir = None if timed is None else f"{target}/retimed"
+            _plot(written["json"], target, timed, retimed_dir, figures=figures, retimed_figures_dir=retimed_dir)
     return 0 if all(r.best is not None for r in results) else EXIT_NO_PATH
 
 
-def _plot(results_file, out, retimed=None, retimed_dir=None, data=None, figures: bool = True) -> None:
-    """Figures (unless not ``figures``), viewer and report of a results file into ``out``, with
-    progress on stderr (with ``retimed``: the time-optimal motions too, their figures from
-    ``retimed_dir``)."""
+def _plot(results_file, out, retimed=None, retimed_dir=None, data=None, figures: str = "best", retimed_figures_dir=None) -> None:
+    """Viewer, report and then figures (``figures``: best, all, none) of a results file into
+    ``out``, with progress on stderr (with ``retimed``: the time-optimal motions too, their
+    figures from ``retimed_dir``, those missing drawn into ``retimed_figures_dir``, default ``out``)."""
     from growpath.report import write_all
 
     began = time.perf_counter()
     data = load_results(results_file) if data is None else data
     written = write_all(data, out, progress=lambda step: print(f"plotting {out}: {step} ({time.perf_counter() - began:.1f} s)", file=sys.stderr, flush=True),
-                        retimed=retimed, retimed_dir=retimed_dir, figures=figures)
+                        retimed=retimed, retimed_dir=retimed_dir, figures=figures, retimed_figures_dir=retimed_figures_dir)
     print("wrote " + ", ".join(str(p) for p in written.values()))
 
 
@@ -247,7 +252,22 @@ def add_retime_arguments(parser) -> None:
     add_jerk_argument(parser)
     parser.add_argument("--grid", type=int, default=1000, help="grid intervals (default 1000)")
     parser.add_argument("--safety-factor", type=float, default=1.0, help="scale every limit by this factor in (0, 1]")
-    parser.add_argument("--no-figures", action="store_true", help="skip the figures (viewer.html and report.html are still written)")
+    add_figure_arguments(parser)
+
+
+def add_figure_arguments(parser) -> None:
+    """``--figures best|all|none`` and ``--no-figures`` (the same as ``--figures none``)."""
+    parser.add_argument("--figures", choices=FIGURE_CHOICES, help="with --out: the figures of the best optimum of each homotopy "
+                        "class (best, the default; of a seed search every path), of every optimum (all) or none; viewer.html "
+                        "and report.html are written first in any case")
+    parser.add_argument("--no-figures", action="store_true", help="the same as --figures none")
+
+
+def figure_option(args) -> str:
+    """The figures asked for by ``--figures`` / ``--no-figures``; ValueError if they contradict."""
+    if args.no_figures and args.figures not in (None, "none"):
+        raise ValueError(f"--no-figures: contradicts --figures {args.figures}")
+    return "none" if args.no_figures else args.figures or "best"
 
 
 def add_jerk_argument(parser) -> None:
@@ -276,15 +296,18 @@ def _numbers(text: str | None, option: str):
         raise ValueError(f"{option}: expected comma-separated numbers, got {text!r}") from None
 
 
-def _show_retimed(retimed: list[RetimedTrajectory], best_label: str | None, out: str | None, figures: bool) -> None:
+def _show_retimed(retimed: list[RetimedTrajectory], best_label: str | None, out: str | None, figure_labels=()) -> None:
+    """The minimum-time table; with ``out``, retimed.json, the CSVs and the figures of the paths
+    ``figure_labels``."""
     print(retime_table(retimed, best_label))
     if out is not None:
         written = write_retimed(retimed, out)
-        if figures:
+        drawn = [r for r in retimed if r.feasible and r.label in figure_labels]
+        if drawn:
             from growpath.figures import retime_figures  # matplotlib: the optional extra "plot"
 
-            written += [f for r in retimed if r.feasible for f in retime_figures(r, out)]
-        print(f"wrote {len(written)} files to {out} (retimed.json, CSV per path" + (", figures)" if figures else ")"))
+            written += [f for r in drawn for f in retime_figures(r, out)]
+        print(f"wrote {len(written)} files to {out} (retimed.json, CSV per path" + (", figures)" if drawn else ")"))
 
 
 def _check_options(args) -> None:
@@ -299,6 +322,7 @@ def run_retime_command(args) -> int:
     With ``--out``, also viewer.html (both timings) and report.html (with Figs. 3-6) there."""
     try:
         _check_options(args)
+        figures = figure_option(args)
         try:
             results = json.loads(Path(args.results).read_text())
         except FileNotFoundError:
@@ -325,28 +349,29 @@ def run_retime_command(args) -> int:
             text = f"{args.results}: {text}"
         print(f"growpath: error: retime: {text}", file=sys.stderr)
         return EXIT_INPUT_ERROR
-    _show_retimed(retimed, best_label, args.out, not args.no_figures)
+    _show_retimed(retimed, best_label, args.out, {results["paths"][i]["label"] for i in shown_paths(results, figures)})
     if args.out is not None:
         from growpath.report import write_all
 
         began = time.perf_counter()
         written = write_all(results, args.out, progress=lambda step: print(f"plotting {args.out}: {step} ({time.perf_counter() - began:.1f} s)",
                                                                              file=sys.stderr, flush=True),
-                            retimed=retimed, retimed_dir=args.out, figures=not args.no_figures)
+                            retimed=retimed, retimed_dir=args.out, figures=figures)
         print(f"wrote {written['viewer']} (fixed-time and time-optimal motions) and {written['report']}")
     return 0
 
 
-def retime_search(result, out: str | None, jerk_limit=None, figures: bool = True) -> tuple[int, list[RetimedTrajectory] | None]:
+def retime_search(result, out: str | None, jerk_limit=None) -> tuple[int, list[RetimedTrajectory] | None]:
     """``growpath solve FILE --retime``: retime every path of a search with the problem's limits
-    (and ``jerk_limit``, see :func:`retime`); writes ``out/retimed/``. Returns (exit status, the
-    retimed paths or None)."""
+    (and ``jerk_limit``, see :func:`retime`); writes ``out/retimed/`` (retimed.json and the CSVs;
+    their figures come with the others', after the answer: :func:`growpath.report.write_all`).
+    Returns (exit status, the retimed paths or None)."""
     try:
         retimed = [retime(p, result.problem, jerk_limit=jerk_limit) for p in result.paths]
     except ValueError as error:
         print(f"growpath: error: retime: {' '.join(str(error).split())}", file=sys.stderr)
         return EXIT_INPUT_ERROR, None
-    _show_retimed(retimed, result.best.label if result.best is not None else None, None if out is None else f"{out}/retimed", figures)
+    _show_retimed(retimed, result.best.label if result.best is not None else None, None if out is None else f"{out}/retimed")
     return 0, retimed
 
 
@@ -371,7 +396,7 @@ def _command(argv: list[str] | None = None) -> int:
         sub.add_argument("--out", help="folder for results.json and best_trajectory.csv")
         sub.add_argument("--method", choices=methods, help="optimiser (default: the problem's; demo: both)")
         sub.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
-        sub.add_argument("--no-figures", action="store_true", help="with --out: skip the figures (viewer.html and report.html are still written)")
+        add_figure_arguments(sub)
     solve.add_argument("--max-candidates", help="automatic search: screened candidates at most (integer >= 1)")
     solve.add_argument("--time-budget", help="automatic search: wall time budget in seconds (> 0)")
     solve.add_argument("--retime", action="store_true", help="also retime every path time-optimally under tau^c and omega^c")
@@ -388,7 +413,7 @@ def _command(argv: list[str] | None = None) -> int:
     plot.add_argument("results", help="results.json written by solve or demo")
     plot.add_argument("--out", help="folder for the figures, viewer.html and report.html (default: the results file's)")
     plot.add_argument("--retimed", help="retimed.json of these results (default: retimed/retimed.json beside the results file, if there)")
-    plot.add_argument("--no-figures", action="store_true", help="skip the figures (viewer.html and report.html are still written)")
+    add_figure_arguments(plot)
     export = commands.add_parser("export", help=HELP["export"])
     export.add_argument("results", help="results.json written by solve or demo")
     export.add_argument("--rate", type=float, help="control rate (Hz), e.g. 1000")
@@ -396,6 +421,12 @@ def _command(argv: list[str] | None = None) -> int:
     export.add_argument("--path", default="best", help="the path to export: best (default) or a label")
     export.add_argument("--scene", help="also (or only) write the obstacles as a MoveIt planning scene YAML file")
     args = parser.parse_args(argv)
+    if args.command in ("solve", "demo", "plot"):
+        try:
+            args.figures = figure_option(args)
+        except ValueError as error:
+            print(f"growpath: error: {error}", file=sys.stderr)
+            return EXIT_INPUT_ERROR
     if args.command == "export":
         from growpath.export import ExportError, export_results, export_scene, read_results, scene_target, scene_text
 
@@ -417,7 +448,7 @@ def _command(argv: list[str] | None = None) -> int:
         print("wrote " + ", ".join(str(p) for p in written.values()))
         return 0
     if args.command == "plot":
-        return _plot_command(args.results, args.out, args.retimed, figures=not args.no_figures)
+        return _plot_command(args.results, args.out, args.retimed, figures=args.figures)
     if args.command == "retime":
         return run_retime_command(args)
     if args.command == "batch":
@@ -448,13 +479,13 @@ def _command(argv: list[str] | None = None) -> int:
             methods = ["fast", "paper"] if args.method in (None, "both") else [args.method]
         retiming = getattr(args, "retime", False) if args.command == "solve" else not args.no_retime
         check_problem(problem, args.threads)  # start / goal postures and sizes, before any output
-        return _run(problem, methods, args.out, args.threads, retiming=retiming, jerk_limit=jerk_limit, figures=not args.no_figures)
+        return _run(problem, methods, args.out, args.threads, retiming=retiming, jerk_limit=jerk_limit, figures=args.figures)
     except ProblemError as error:
         print(f"growpath: error: {error}", file=sys.stderr)
         return EXIT_INPUT_ERROR
 
 
-def _plot_command(results: str, out: str | None, retimed_file: str | None = None, figures: bool = True) -> int:
+def _plot_command(results: str, out: str | None, retimed_file: str | None = None, figures: str = "best") -> int:
     """``growpath plot``: every input is checked before anything is written; bad input gets one
     line on stderr and exit status 2."""
     from growpath.scene import Scene

@@ -3,12 +3,16 @@
     from growpath import figures, load_results
     written = figures.write_figures(load_results("out/results.json"), "out")
 
-- Fig. 3 (``fig3_paths``): every optimal path in 3-D, one panel each: the obstacles, the arm's
+The paths drawn are by default the best optimum of each homotopy class (an automatic search's
+near-equal optima of one class are one panel, one curve; a search of seed combinations draws every
+path), every optimum with ``paths="all"`` (:func:`drawn_scene`).
+
+- Fig. 3 (``fig3_paths``): every path drawn in 3-D, one panel each: the obstacles, the arm's
   collision boxes at several instants (lighter = earlier), the tip's trace and the obstacles'
   seed points of that path; the global optimum's panel is marked.
 - Fig. 4 (``fig4_convergence``): the best path's convergence per line search: (a) |gradient|,
   (b) decrease of J, (c) J_d, (d) J_o; the boundary between BFGS runs is marked.
-- Fig. 5 (``fig5_joints``): joint displacements against the path parameter s = k t / T, every path.
+- Fig. 5 (``fig5_joints``): joint displacements against the path parameter s = k t / T, every path drawn.
 - Fig. 6 (``fig6_dynamics``): torque, velocity, acceleration and jerk of the best path against time,
   with the actuator limits tau^c, omega^c, zeta^c (the paper sets no acceleration limit).
 
@@ -25,6 +29,7 @@ re-solved. matplotlib runs on its Agg backend.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -35,9 +40,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
+from growpath.results import data_class_groups, shown_paths  # noqa: E402
 from growpath.scene import Scene  # noqa: E402
 
-__all__ = ["FIGURES", "DPI", "write_figures", "fig3_paths", "fig4_convergence", "fig5_joints", "fig6_dynamics",
+__all__ = ["FIGURES", "DPI", "write_figures", "drawn_scene", "fig3_paths", "fig4_convergence", "fig5_joints", "fig6_dynamics",
            "retime_figures", "retime_figure_files"]
 
 #: Figure name -> size in inches; PNGs are written at :data:`DPI`.
@@ -48,6 +54,13 @@ FIGURES = {
     "fig6_dynamics": (11.0, 8.0),
 }
 DPI = 100
+#: Fixed subplot margins (figure fractions) of the 2-D figures: matplotlib's constrained layout
+#: measured every text of a figure for a second full pass, about half of its drawing time.
+_MARGINS = {
+    "fig4_convergence": dict(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.18, hspace=0.2),
+    "fig5_joints": dict(left=0.08, right=0.98, bottom=0.07, top=0.94, hspace=0.12),
+    "fig6_dynamics": dict(left=0.07, right=0.98, bottom=0.07, top=0.92, wspace=0.16, hspace=0.18),
+}
 
 PATH_COLOURS = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"]
 JOINT_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2"]
@@ -61,7 +74,8 @@ def _label(scene: Scene, i: int) -> str:
     p = scene.paths[i]
     mark = " \u2605" if i == scene.best else ""
     conv = "" if p["converged"] else ", NOT converged"
-    return f"{p['label']}{mark}: $J_d$ = {p['J_d']:.4f}{conv}"
+    folded = f" (best of {scene.stands_for[i]})" if scene.stands_for[i] > 1 else ""
+    return f"{p['label']}{mark}{folded}: $J_d$ = {p['J_d']:.4f}{conv}"
 
 
 class _Faces:
@@ -165,7 +179,8 @@ def fig4_convergence(scene: Scene, path: int | None = None):
     if i is None:
         i = 0
     p = scene.paths[i]
-    fig, axes = plt.subplots(2, 2, figsize=FIGURES["fig4_convergence"], dpi=DPI, layout="constrained", sharex=True)
+    fig, axes = plt.subplots(2, 2, figsize=FIGURES["fig4_convergence"], dpi=DPI, sharex=True)
+    fig.subplots_adjust(**_MARGINS["fig4_convergence"])
     fig.suptitle(f"Fig. 4  Convergence of the {p['label']!r} path per line search ({len(p['runs'])} BFGS runs; "
                  "J = $J_d$ + $w_o J_o$ with the run's $w_o$)")
     panels = [
@@ -204,7 +219,8 @@ def fig5_joints(scene: Scene):
     """Fig. 5: joint displacements against s = k t / T for every path."""
     n = scene.problem.dof
     k, T = scene.problem.knot_intervals, scene.problem.time
-    fig, axes = plt.subplots(n, 1, figsize=FIGURES["fig5_joints"], dpi=DPI, layout="constrained", sharex=True)
+    fig, axes = plt.subplots(n, 1, figsize=FIGURES["fig5_joints"], dpi=DPI, sharex=True)
+    fig.subplots_adjust(**_MARGINS["fig5_joints"])
     axes = np.atleast_1d(axes)
     fig.suptitle("Fig. 5  Joint displacements against the path parameter s = k t / T")
     for i, p in enumerate(scene.paths):
@@ -233,7 +249,8 @@ def fig6_dynamics(scene: Scene, path: int | None = None):
     tr = {key: np.asarray(v, dtype=float) for key, v in p["trajectory"].items()}
     lim = scene.problem.limits
     n = scene.problem.dof
-    fig, axes = plt.subplots(2, 2, figsize=FIGURES["fig6_dynamics"], dpi=DPI, layout="constrained", sharex=True)
+    fig, axes = plt.subplots(2, 2, figsize=FIGURES["fig6_dynamics"], dpi=DPI, sharex=True)
+    fig.subplots_adjust(**_MARGINS["fig6_dynamics"])
     fig.suptitle(f"Fig. 6  Torque, velocity, acceleration and jerk of the {p['label']!r} path (dashed: actuator limits ±)")
     panels = [
         (axes[0, 0], "tau", lim.torque, r"(a) torque $\tau$ (N m)", r"\tau^c"),
@@ -270,22 +287,46 @@ def fig6_dynamics(scene: Scene, path: int | None = None):
 _MAKERS = {"fig3_paths": fig3_paths, "fig4_convergence": fig4_convergence, "fig5_joints": fig5_joints, "fig6_dynamics": fig6_dynamics}
 
 
-def write_figures(data: dict | Scene, out_dir: str | os.PathLike[str], formats=("png", "svg")) -> dict[str, dict[str, Path]]:
-    """Writes every figure as ``out_dir/NAME.png`` and ``.svg``; returns {name: {format: path}}."""
+def drawn_scene(data: dict | Scene, paths: str | Sequence[int] = "best") -> Scene:
+    """The scene of the paths the figures draw: ``paths`` "best" (the best optimum of each
+    homotopy class, each standing for its class's optima; a search of seed combinations: every
+    path), "all", or path indices (:func:`growpath.results.shown_paths`)."""
     scene = data if isinstance(data, Scene) else Scene(data)
+    if not isinstance(paths, str):
+        return scene.with_paths(list(paths))
+    indices = shown_paths(scene.data, paths)
+    if paths != "best":
+        return scene.with_paths(indices)
+    size = {group[0]: len(group) for group in data_class_groups(scene.data)}
+    return scene.with_paths(indices, [size[i] for i in indices])
+
+
+def _save(fig, out: Path, name: str, formats) -> dict[str, Path]:
+    """Writes one figure in each format (to a temporary name, then renamed)."""
+    files = {}
+    for fmt in formats:
+        target = out / f"{name}.{fmt}"
+        temporary = target.with_name(f".{target.name}.partial")
+        fig.savefig(temporary, format=fmt, dpi=DPI)
+        os.replace(temporary, target)
+        files[fmt] = target
+    return files
+
+
+def write_figures(data: dict | Scene, out_dir: str | os.PathLike[str], formats=("png", "svg"),
+                  paths: str | Sequence[int] = "best") -> dict[str, dict[str, Path]]:
+    """Writes each figure as ``out_dir/NAME.png`` and ``.svg`` of the paths ``paths`` (see
+    :func:`drawn_scene`: by default the best optimum of each class); returns {name: {format: path}}."""
+    scene = drawn_scene(data, paths)
+    if not scene.paths:
+        raise ValueError("figures: no path to draw")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, dict[str, Path]] = {}
     for name, make in _MAKERS.items():
         fig = make(scene)
         try:
-            written[name] = {}
-            for fmt in formats:
-                target = out / f"{name}.{fmt}"
-                temporary = target.with_name(f".{target.name}.partial")
-                fig.savefig(temporary, format=fmt, dpi=DPI)
-                os.replace(temporary, target)
-                written[name][fmt] = target
+            written[name] = _save(fig, out, name, formats)
         finally:
             plt.close(fig)
     return written

@@ -1,13 +1,18 @@
 """``report.html``: one file to send: the search as the paper's Table 4 (the same cells as the
-command line's table, :func:`growpath.results.table_data`), for an automatic search the list of its
-distinct optima (J_d, class, how and in which phase each was found) and its summary (candidates
-tried, budgets, failures with their reasons; :func:`growpath.results.automatic_cells`), Figs. 3-6 embedded as PNG, a link to
-``viewer.html`` and the problem's parameters; with retiming results (:mod:`growpath.retime`), the
-minimum-time table and, per path, the path speed against the velocity limit curve and the torques
-against their limits.
+command line's table, :func:`growpath.results.table_data`; an automatic search one row per homotopy
+class), for an automatic search the list of every distinct optimum (J_d, class, how and in which
+phase each was found; folded under the table) and its summary (candidates tried, budgets,
+failures with their reasons; :func:`growpath.results.automatic_cells`), Figs. 3-6 embedded as
+PNG, a link to ``viewer.html`` and the problem's parameters; with retiming results
+(:mod:`growpath.retime`), the minimum-time table and, per path drawn, the path speed against the
+velocity limit curve and the torques against their limits.
+
+:func:`write_all` writes the viewer and the report first (the answer, within about a second of
+the search's end), then the figures, then the report again with them.
 
     from growpath import load_results, report
-    report.write_all(load_results("out/results.json"), "out")   # figures, viewer and report
+    report.write_all(load_results("out/results.json"), "out")   # viewer, report, figures of each class's best
+    report.write_all(data, "out", figures="all")                  # ... of every optimum
     report.write_all(data, "out", retimed=retime_results(data))  # ... and the time-optimal motions
 """
 
@@ -15,24 +20,26 @@ from __future__ import annotations
 
 import base64
 import html
+import importlib.util
 import json
 import os
+import time
 from pathlib import Path
 from typing import Callable
 
-from growpath.results import (FAILURE_COLUMNS, OPTIMA_COLUMNS, REFERENCE_COLUMNS, TABLE_COLUMNS, automatic_cells, failed_label,
-                              search_from_dict, table_data)
+from growpath.results import (FAILURE_COLUMNS, FIGURE_CHOICES, OPTIMA_COLUMNS, REFERENCE_COLUMNS, automatic_cells, failed_label,
+                              search_from_dict, shown_paths, table_data)
 from growpath.violations import violation_text
 
-__all__ = ["report_html", "write_report", "write_all"]
+__all__ = ["report_html", "write_report", "write_all", "WrittenOutputs", "figure_choice"]
 
 _CAPTIONS = {
-    "fig3_paths": "Fig. 3: the optimal paths in 3-D, one panel per seed-point choice: obstacles (grey), the arm's "
+    "fig3_paths": "Fig. 3: the optimal paths in 3-D, one panel per path drawn: obstacles (grey), the arm's "
                   "collision boxes at six instants (lighter = earlier), the tip's trace (black; circle = start, "
                   "triangle = goal) and the obstacles' seed points of that path (stars).",
     "fig4_convergence": "Fig. 4: convergence of the global path per line search: (a) |gradient of J|, (b) decrease of J, "
                         "(c) J_d, (d) J_o; dashed: start of the second BFGS run (obstacle weight w_o x 100).",
-    "fig5_joints": "Fig. 5: joint displacements against the path parameter s = k t / T for every path (global: solid).",
+    "fig5_joints": "Fig. 5: joint displacements against the path parameter s = k t / T for every path drawn (global: solid).",
     "fig6_dynamics": "Fig. 6: torque, velocity, acceleration and jerk of the global path against time, with the actuator "
                      "limits (dashed); the paper sets no limit on the acceleration.",
 }
@@ -75,7 +82,8 @@ def _vec(a, digits=4) -> str:
 
 def _table_html(search) -> str:
     data = table_data(search)
-    head = "".join(f'<th class="{"l" if a == "<" else ""}">{_e(t)}</th>' for t, _, a in TABLE_COLUMNS)
+    columns = data["columns"]
+    head = "".join(f'<th class="{"l" if a == "<" else ""}">{_e(t)}</th>' for t, _, a in columns)
     head += "".join(f'<th class="check">{_e(t)}</th>' for t in data["check_columns"])
     if data["has_reference"]:
         head += "".join(f'<th class="ref">{_e(t)}</th>' for t, _, _ in REFERENCE_COLUMNS)
@@ -83,7 +91,7 @@ def _table_html(search) -> str:
     for row in data["rows"]:
         cells = list(row["cells"])
         cells[0] = cells[0].rstrip(" *") + (" ★ (global)" if row["best"] else "")
-        tds = "".join(f'<td class="{"l" if a == "<" else ""}">{_e(c)}</td>' for c, (_, _, a) in zip(cells, TABLE_COLUMNS))
+        tds = "".join(f'<td class="{"l" if a == "<" else ""}">{_e(c)}</td>' for c, (_, _, a) in zip(cells, columns))
         tds += "".join(f'<td class="check">{_e(c)}</td>' for c in row["checks"])
         if data["has_reference"]:
             ref = row["reference"] or ["-"] * len(REFERENCE_COLUMNS)
@@ -92,7 +100,7 @@ def _table_html(search) -> str:
     notes = "".join(f"<li>{_e(n)}</li>" for n in data["notes"])
     group = ""
     if data["has_reference"]:
-        group = (f'<tr><th colspan="{len(TABLE_COLUMNS) + len(data["check_columns"])}">this search</th>'
+        group = (f'<tr><th colspan="{len(columns) + len(data["check_columns"])}">this search</th>'
                  f'<th class="ref" colspan="{len(REFERENCE_COLUMNS)}">reference (from the problem file)</th></tr>')
     return f"<table class=\"results\">{group}<tr>{head}</tr>{''.join(rows)}</table><ul class=\"note\">{notes}</ul>"
 
@@ -107,16 +115,19 @@ def _automatic_html(search) -> str:
     rows = "".join(f'<tr class="{"best" if row["best"] else ""}">' + "".join(f'<td class="l">{_e(c)}</td>' for c in row["cells"]) + "</tr>"
                    for row in cells["optima"])
     summary = "".join(f'<tr><td class="l">{_e(t)}</td><td class="l">{_e(c)}</td></tr>' for t, c in cells["summary"])
-    parts = ["<h2>Automatic search: the distinct optima</h2>",
+    folded = sum(1 for row in cells["optima"] if not row["class_best"])
+    parts = ["<h2>Automatic search: every local optimum</h2>",
              "<p>No seed points were given, so the planner searched for them (<code>growpath::search::automatic</code>): "
              "candidate seed points near the faces and vertices of the obstacles the initial path penetrates and bumped "
              "initial paths, screened at a coarse sampling, the best classes solved in full, the best class polished by "
              "perturbed restarts. Two optima are in the same class when the straight segment between their coefficients "
              "keeps every link and obstacle apart by the growth function σ* ≥ 1/2; only converged paths are ranked.</p>",
-             f'<table class="results" id="optima"><tr>{head}</tr>{rows}</table>',
+             f'<details id="every-optimum"{"" if folded else " open"}><summary>the {len(cells["optima"])} distinct local optima '
+             f'({folded} folded into the row of their class above)</summary>'
+             f'<table class="results" id="optima"><tr>{head}</tr>{rows}</table>'
              '<p class="note">class: 1 = the class of the least J<sub>d</sub>; found by: the candidate (seed points moved '
              'towards a face (±1 on one axis) or a vertex of an obstacle, or the initial path bumped on one joint); found in: '
-             'the phase of the search whose full solve gave it.</p>',
+             'the phase of the search whose full solve gave it.</p></details>',
              f'<table id="automatic-summary">{summary}</table>']
     if cells["failures"]:
         fhead = "".join(f'<th class="l">{_e(t)}</th>' for t in FAILURE_COLUMNS)
@@ -234,12 +245,25 @@ def _retimed_html(retimed, best_label, figures: dict[str, list[Path]] | None, ou
     return "\n".join(parts)
 
 
+def _drawn_html(search, figure_paths: list[int] | None) -> str:
+    """Which paths the figures draw, in a sentence."""
+    if figure_paths is None or len(figure_paths) == len(search.paths):
+        return f'<p class="note" id="figures-drawn">The figures draw every path ({len(search.paths)}).</p>'
+    labels = ", ".join(search.paths[i].label for i in figure_paths)
+    return (f'<p class="note" id="figures-drawn">The figures draw the best optimum of each class ({_e(labels)}): '
+            f'{len(figure_paths)} of the {len(search.paths)} optima; <code>growpath plot results.json --figures all</code> '
+            "draws every one.</p>")
+
+
 def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, viewer: str | None = "viewer.html",
-                retimed=None, retimed_figures: dict[str, list[Path]] | None = None, out_dir=None) -> str:
+                retimed=None, retimed_figures: dict[str, list[Path]] | None = None, out_dir=None, figures_pending: bool = False,
+                figure_paths: list[int] | None = None) -> str:
     """The report's HTML text; ``figures`` as returned by :func:`growpath.figures.write_figures`
     (their PNGs are embedded), ``viewer`` the relative link to the viewer (None: no link);
     ``retimed`` (RetimedTrajectory list) adds the minimum-time table and ``retimed_figures``
-    ({label: [files]}, as :func:`growpath.figures.retime_figures` writes them) its figures."""
+    ({label: [files]}, as :func:`growpath.figures.retime_figures` writes them) its figures;
+    ``figures_pending``: the figures are being drawn (the report is written again with them);
+    ``figure_paths``: the indices of the paths the figures draw (None: every path)."""
     search = search_from_dict(data)
     best = search.best
     what = (f"Automatic global search ({len(search.paths)} distinct optima)" if search.automatic is not None
@@ -251,12 +275,14 @@ def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, v
              + (f", J<sub>d</sub>* = {best.J_d:.6f}" if best else "") + ".</p>", _failed_html(search)]
     if viewer:
         parts.append(f'<p>3-D animation of every path: <a href="{_e(viewer)}">{_e(viewer)}</a> (opens from disk, no network needed).</p>')
-    parts.append("<h2>Results (the paper's Table 4)</h2>")
+    parts.append("<h2>Results (the paper's Table 4)</h2>" if search.automatic is None else
+                 "<h2>Results: one row per homotopy class (its best optimum)</h2>")
     parts.append(_table_html(search))
     parts.append('<p class="note">Line searches per BFGS run; J<sub>o</sub> in m²; dJ<sub>d</sub>: our J<sub>d</sub>* relative to the reference.</p>')
     parts.append(_automatic_html(search))
     if figures:
         parts.append("<h2>Figures</h2>")
+        parts.append(_drawn_html(search, figure_paths))
         for name, files in figures.items():
             png = files.get("png")
             if png is None:
@@ -265,6 +291,9 @@ def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, v
             link = f' (<a href="{_e(Path(svg).name)}">SVG</a>)' if svg else ""
             parts.append(f'<figure id="{_e(name)}"><img alt="{_e(name)}" src="{_png(png)}">'
                          f"<figcaption>{_e(_CAPTIONS.get(name, name))}{link}</figcaption></figure>")
+    elif figures_pending:
+        parts.append('<h2>Figures</h2><p class="note" id="figures-pending">The figures are being drawn (fig3_paths, fig4_convergence, '
+                     'fig5_joints, fig6_dynamics: PNG and SVG beside this file); this report is written again with them.</p>')
     if retimed:
         parts.append(_retimed_html(retimed, best.label if best else None, retimed_figures, None if out_dir is None else Path(out_dir)))
     parts.append("<h2>Problem</h2>")
@@ -274,65 +303,116 @@ def report_html(data: dict, figures: dict[str, dict[str, Path]] | None = None, v
 
 
 def write_report(data: dict, out_dir: str | os.PathLike[str], figures=None, viewer: str | None = "viewer.html",
-                 retimed=None, retimed_figures=None) -> Path:
+                 retimed=None, retimed_figures=None, figures_pending: bool = False, figure_paths: list[int] | None = None) -> Path:
+    """Writes ``out_dir/report.html`` (see :func:`report_html`); returns its path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     target = out / "report.html"
     temporary = target.with_name(f".{target.name}.partial")
-    temporary.write_text(report_html(data, figures, viewer, retimed, retimed_figures, out), encoding="utf-8")
+    temporary.write_text(report_html(data, figures, viewer, retimed, retimed_figures, out, figures_pending, figure_paths), encoding="utf-8")
     os.replace(temporary, target)
     return target
 
 
+class WrittenOutputs(dict):
+    """The files :func:`write_all` wrote, {name: path}, with when: ``answer_seconds`` after the
+    call began viewer.html and report.html were written (the answer: they and results.json are
+    all a user needs to read it), ``figure_seconds`` when the figures were, and the report again
+    with them (None without figures); ``figure_paths`` the indices of the paths they draw."""
+
+    def __init__(self):
+        super().__init__()
+        self.answer_seconds: float = 0.0
+        self.figure_seconds: float | None = None
+        self.figure_paths: list[int] = []
+
+
+def figure_choice(figures) -> str:
+    """``figures`` as one of :data:`growpath.results.FIGURE_CHOICES` (True: "best", False: "none");
+    ValueError otherwise."""
+    if figures is True or figures is False:
+        return "best" if figures else "none"
+    if figures not in FIGURE_CHOICES:
+        raise ValueError(f"figures: expected one of {', '.join(FIGURE_CHOICES)}, got {figures!r}")
+    return figures
+
+
+def _retimed_objects(retimed):
+    """Retimed paths as RetimedTrajectory objects (from objects, entries of retimed.json or the
+    file's dict), or None."""
+    if retimed is None:
+        return None
+    from growpath.retime import RetimedTrajectory
+
+    if isinstance(retimed, dict):
+        retimed = retimed["paths"]
+    return [r if isinstance(r, RetimedTrajectory) else RetimedTrajectory.from_dict(r) for r in retimed]
+
+
+def _retime_figures(figures_module, retimed, labels, retimed_dir, out_dir, say, written) -> dict[str, list[Path]]:
+    """The retiming figures of the feasible retimed paths among ``labels``: those ``growpath
+    retime`` already drew into ``retimed_dir``, the others drawn into ``out_dir``."""
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    found = {}
+    for r in retimed:
+        if not r.feasible or r.label not in labels:
+            continue
+        existing = figures_module.retime_figure_files(r, retimed_dir) if retimed_dir is not None else []
+        if existing and all(f.exists() for f in existing):
+            found[r.label] = existing
+        else:
+            say(f"retiming figures of {r.label!r}")
+            found[r.label] = figures_module.retime_figures(r, out_dir)
+            for f in found[r.label]:
+                written[f.name] = f
+    return found
+
+
 def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[str], None] | None = None, retimed=None,
-              retimed_dir: str | os.PathLike[str] | None = None, figures: bool = True) -> dict[str, Path]:
-    """Figures (PNG + SVG), ``viewer.html`` and ``report.html`` of a results dict into ``out_dir``;
-    ``progress(text)`` is told each step. With ``retimed`` (RetimedTrajectory objects or entries
-    of retimed.json, matched to the paths by label): the viewer plays the time-optimal motions
-    too and the report shows the minimum times and the retiming figures, taken from
-    ``retimed_dir`` if ``growpath retime`` (:func:`growpath.figures.retime_figures`) wrote them there, else drawn into
-    ``out_dir``. ``figures=False``: no figures at all. Returns {name: path}."""
+              retimed_dir: str | os.PathLike[str] | None = None, figures: str | bool = "best",
+              retimed_figures_dir: str | os.PathLike[str] | None = None) -> WrittenOutputs:
+    """``viewer.html`` and ``report.html`` of a results dict into ``out_dir``, then the figures
+    (PNG + SVG) and the report again with them embedded, so that the answer is never kept waiting
+    by matplotlib; ``progress(text)`` is told each step. ``figures``: "best" (default) the best
+    optimum of each homotopy class (of a search of seed combinations: every path), "all" every
+    optimum, "none" (or False) no figures (:func:`growpath.results.shown_paths`). With ``retimed``
+    (RetimedTrajectory objects or entries of retimed.json, matched to the paths by label): the
+    viewer plays the time-optimal motions too and the report shows the minimum times and the
+    retiming figures of the paths drawn, taken from ``retimed_dir`` if ``growpath retime``
+    (:func:`growpath.figures.retime_figures`) wrote them there, else drawn into
+    ``retimed_figures_dir`` (default ``out_dir``). Returns the files and when they were written
+    (:class:`WrittenOutputs`)."""
     from growpath.scene import Scene
     from growpath.viewer import write_viewer
 
+    began = time.perf_counter()
+    which = figure_choice(figures)
     say = progress or (lambda text: None)
     scene = Scene(data)
-    if retimed is not None:
-        from growpath.retime import RetimedTrajectory
-
-        if isinstance(retimed, dict):
-            retimed = retimed["paths"]
-        retimed = [r if isinstance(r, RetimedTrajectory) else RetimedTrajectory.from_dict(r) for r in retimed]
-    written: dict[str, Path] = {}
-    try:
-        if not figures:
-            raise ImportError("not asked for")
-        from growpath import figures as figures_module
-    except ImportError as error:  # matplotlib is an optional dependency (extra "plot")
-        say(f"no figures: {error} (pip install matplotlib)" if figures else "figures left out")
-        figs = None
-    else:
-        say("figures 3-6")
-        figs = figures_module.write_figures(scene, out_dir)
-        for name, files in figs.items():
-            for fmt, path in files.items():
-                written[f"{name}.{fmt}"] = path
-    retimed_figures = None
-    if retimed is not None and figs is not None:
-        retimed_figures = {}
-        for r in retimed:
-            if not r.feasible:
-                continue
-            existing = figures_module.retime_figure_files(r, retimed_dir) if retimed_dir is not None else []
-            if existing and all(f.exists() for f in existing):
-                retimed_figures[r.label] = existing
-            else:
-                say(f"retiming figures of {r.label!r}")
-                retimed_figures[r.label] = figures_module.retime_figures(r, out_dir)
-                for f in retimed_figures[r.label]:
-                    written[f.name] = f
+    retimed = _retimed_objects(retimed)
+    written = WrittenOutputs()
     say("viewer.html")
     written["viewer"] = write_viewer(scene, out_dir, retimed=retimed)
+    drawing = which != "none" and importlib.util.find_spec("matplotlib") is not None
     say("report.html")
-    written["report"] = write_report(data, out_dir, figs, "viewer.html", retimed, retimed_figures)
+    written["report"] = write_report(data, out_dir, None, "viewer.html", retimed, None, figures_pending=drawing)
+    written.answer_seconds = time.perf_counter() - began
+    if not drawing:  # matplotlib is an optional dependency (extra "plot")
+        say("figures left out" if which == "none" else "no figures: matplotlib is not installed (pip install 'growpath[plot]')")
+        return written
+    from growpath import figures as figures_module
+
+    written.figure_paths = shown_paths(data, which)
+    say(f"figures 3-6 of {len(written.figure_paths)} of the {len(scene.paths)} paths ({which})")
+    figs = figures_module.write_figures(scene, out_dir, paths=which)
+    for name, files in figs.items():
+        for fmt, path in files.items():
+            written[f"{name}.{fmt}"] = path
+    retimed_figures = None
+    if retimed is not None:
+        labels = {scene.paths[i]["label"] for i in written.figure_paths}
+        retimed_figures = _retime_figures(figures_module, retimed, labels, retimed_dir, retimed_figures_dir or out_dir, say, written)
+    say("report.html with the figures")
+    written["report"] = write_report(data, out_dir, figs, "viewer.html", retimed, retimed_figures, figure_paths=written.figure_paths)
+    written.figure_seconds = time.perf_counter() - began
     return written

@@ -18,7 +18,11 @@ to a temporary name and renamed, so a failed run never leaves a partial file.
 
 The cells of a search's Table 4 (:func:`table_data`, with the constraint report and certificate
 of :func:`check_cells`) are made here too: the command line's table, ``report.html`` and
-``viewer.html`` show the same cells.
+``viewer.html`` show the same cells. An automatic search's table is *classes first*: one row per
+homotopy class (:func:`class_groups`: its best optimum, how many local optima fell into it and how
+far above the best they lie, how the best was found); results.json keeps every optimum with its
+class, and :func:`shown_paths` says which paths the figures draw (``"best"``: each class's best,
+``"all"``: every optimum).
 """
 
 from __future__ import annotations
@@ -36,7 +40,8 @@ from growpath.planner import KNOT_CONVENTION, BfgsRun, PathResult, SearchResult,
 from growpath.violations import violation_text
 
 __all__ = ["search_to_dict", "search_from_dict", "write_results", "load_results", "trajectory_csv", "TABLE_COLUMNS",
-           "REFERENCE_COLUMNS", "check_cells", "table_data", "automatic_cells", "failed_label"]
+           "CLASS_COLUMNS", "REFERENCE_COLUMNS", "check_cells", "table_data", "automatic_cells", "failed_label", "class_groups",
+           "data_class_groups", "FIGURE_CHOICES", "shown_paths"]
 
 
 def _path_to_dict(path: PathResult) -> dict:
@@ -205,6 +210,12 @@ def _fmt_searches(searches) -> str:
 #: The columns of the Table-4 form: (title, width, alignment) for the text table.
 TABLE_COLUMNS = (("path", 12, "<"), ("seeds", 8, "<"), ("BFGS runs", 9, ">"), ("line searches", 15, ">"),
                  ("J_d*", 9, ">"), ("J_o*", 9, ">"), ("conv.", 5, ">"))
+#: The columns of an automatic search's table, one row per homotopy class (its best optimum):
+#: "optima" the local optima that fell into the class, "spread" how far the worst of them lies
+#: above the best (J_d, relative), "found in" / "found by" the phase and candidate of the best.
+CLASS_COLUMNS = (("class", 12, "<"), ("optima", 6, ">"), ("BFGS runs", 9, ">"), ("line searches", 15, ">"),
+                 ("J_d*", 9, ">"), ("spread", 7, ">"), ("J_o*", 9, ">"), ("conv.", 5, ">"), ("found in", 15, "<"),
+                 ("found by", 8, "<"))
 REFERENCE_COLUMNS = (("ref. runs", 9, ">"), ("line searches", 15, ">"), ("J_d*", 7, ">"), ("J_o*", 9, ">"), ("dJ_d", 7, ">"))
 
 
@@ -297,17 +308,74 @@ def _part_worst(part: dict) -> str:
 
 
 
+def _groups(paths) -> list[list[int]]:
+    """Path indices grouped by class from (class or None, J_d, converged) per path: the classes
+    by number, then each path without a class alone, in path order; within a group the best
+    first (converged before not, then the least J_d), the others by J_d."""
+    members: dict = {}
+    for i, (path_class, _, _) in enumerate(paths):
+        members.setdefault(("path", i) if path_class is None else ("class", path_class), []).append(i)
+    order = sorted((k for k in members if k[0] == "class"), key=lambda k: k[1]) + [k for k in members if k[0] == "path"]
+    rank = lambda i: (not paths[i][2], paths[i][1], i)  # noqa: E731
+    return [sorted(members[k], key=rank) for k in order]
 
-def table_data(result: SearchResult) -> dict:
-    """The cells of the search's Table 4 (formatted numbers, unpadded) and its notes, shared by the
-    command line's text table (:func:`growpath.cli.table`) and the HTML report: ``rows[r]`` has "cells" (one per :data:`TABLE_COLUMNS`),
-    "reference" (one per :data:`REFERENCE_COLUMNS`, or None), "checks" (one per title of
-    "check_columns": :func:`check_cells`, "-" where a path lacks one; the report shows them, the
-    text table keeps the paper's form and has the best path's in its notes), "label", "best" and
-    "converged"; "has_reference" says whether the problem gives reference numbers at all."""
-    has_reference = bool(result.problem.references)
-    checks = [dict(check_cells(p.constraints, p.certificate)) for p in result.paths]
-    check_columns = list(dict.fromkeys(title for c in checks for title in c))
+
+def class_groups(result: SearchResult) -> list[list[int]]:
+    """The search's paths grouped by homotopy class (``path_class``), as path indices with each
+    class's best optimum first (converged, least J_d). Paths without a class (a search of seed
+    combinations, a failed candidate) are each a group of their own, in path order, so a seed
+    search's groups are its paths one by one."""
+    return _groups([(p.path_class, p.J_d, p.converged) for p in result.paths])
+
+
+def data_class_groups(data: dict) -> list[list[int]]:
+    """:func:`class_groups` of a results dict (as :func:`load_results` returns it)."""
+    return _groups([(p.get("class"), float(p["J_d"]), bool(p["converged"])) for p in data["paths"]])
+
+
+#: The ``--figures`` choices: each class's best path, every optimum, no figures.
+FIGURE_CHOICES = ("best", "all", "none")
+
+
+def shown_paths(data: dict, which: str = "best") -> list[int]:
+    """The indices of the paths a results dict's figures draw: ``"best"`` each class's best
+    optimum (a search of seed combinations: every path), ``"all"`` every path, ``"none"`` none;
+    in path order."""
+    if which not in FIGURE_CHOICES:
+        raise ValueError(f"figures: expected one of {', '.join(FIGURE_CHOICES)}, got {which!r}")
+    if which == "none":
+        return []
+    if which == "all":
+        return list(range(len(data["paths"])))
+    return sorted(group[0] for group in data_class_groups(data))
+
+
+def _spread(paths, group: list[int]) -> str:
+    """How far the converged optima of a class lie above its best, relative ("-" for one)."""
+    values = [paths[i].J_d for i in group if paths[i].converged]
+    if len(group) == 1 or len(values) < 2:
+        return "-"
+    return f"+{100 * (max(values) - min(values)) / abs(min(values)):.2f}%"
+
+
+def _class_rows(result: SearchResult, checks: list[dict], check_columns: list[str]) -> list[dict]:
+    """An automatic search's rows, one per class (:data:`CLASS_COLUMNS`; see :func:`table_data`)."""
+    rows = []
+    for group in class_groups(result):
+        i = group[0]
+        p = result.paths[i]
+        mark = "*" if i == result.best_index else " "
+        name = p.label if p.path_class is None else f"class {p.path_class + 1}"
+        cells = [name + mark, str(len(group)), str(p.bfgs_runs), _fmt_searches(p.line_searches), f"{p.J_d:.4f}",
+                 _spread(result.paths, group), f"{p.J_o:.2e}", "yes" if p.converged else "NO", p.found_in or "-", p.found_by or "-"]
+        rows.append({"label": p.label, "index": i, "members": group, "best": i == result.best_index, "converged": p.converged,
+                     "cells": cells, "reference": None, "checks": [checks[i].get(title, "-") for title in check_columns]})
+    return rows
+
+
+def _combination_rows(result: SearchResult, checks: list[dict], check_columns: list[str], has_reference: bool) -> list[dict]:
+    """A search of seed combinations' rows, one per combination in the problem's order
+    (:data:`TABLE_COLUMNS`, the paper's Table 4, with the problem's reference numbers)."""
     rows = []
     for i, p in enumerate(result.paths):
         mark = "*" if i == result.best_index else " "
@@ -323,8 +391,27 @@ def table_data(result: SearchResult) -> dict:
                 f"{ref.J_o:.2e}" if ref.J_o is not None else "-",
                 f"{100 * (p.J_d - ref.J_d) / ref.J_d:+.1f}%" if ref.J_d else "-",
             ]
-        rows.append({"label": p.label, "best": i == result.best_index, "converged": p.converged, "cells": cells, "reference": reference,
-                     "checks": [checks[i].get(title, "-") for title in check_columns]})
+        rows.append({"label": p.label, "index": i, "members": [i], "best": i == result.best_index, "converged": p.converged, "cells": cells,
+                     "reference": reference, "checks": [checks[i].get(title, "-") for title in check_columns]})
+    return rows
+
+
+def table_data(result: SearchResult) -> dict:
+    """The cells of the search's Table 4 (formatted numbers, unpadded) and its notes, shared by the
+    command line's text table (:func:`growpath.cli.table`) and the HTML report: ``columns`` the
+    table's columns, ``rows[r]`` has "cells" (one per column), "reference" (one per
+    :data:`REFERENCE_COLUMNS`, or None), "checks" (one per title of "check_columns":
+    :func:`check_cells`, "-" where a path lacks one; the report shows them, the text table keeps
+    the paper's form and has the best path's in its notes), "label", "index" (the path shown),
+    "members" (the paths the row stands for), "best" and "converged"; "has_reference" says whether
+    the problem gives reference numbers at all. A search of seed combinations has one row per
+    combination (:data:`TABLE_COLUMNS`, the paper's Table 4); an automatic search one row per
+    homotopy class, its best optimum (:data:`CLASS_COLUMNS`, :func:`class_groups`)."""
+    has_reference = bool(result.problem.references)
+    checks = [dict(check_cells(p.constraints, p.certificate)) for p in result.paths]
+    check_columns = list(dict.fromkeys(title for c in checks for title in c))
+    rows = (_combination_rows(result, checks, check_columns, has_reference) if result.automatic is None
+            else _class_rows(result, checks, check_columns))
     best = result.best
     notes = [f"* global optimum: {best.label!r}, J_d* = {best.J_d:.6f}"] if best else failed_search_notes(result)
     if best is not None and best.constraints is not None:
@@ -355,10 +442,13 @@ def table_data(result: SearchResult) -> dict:
                      + (f"; stopped by {a['stopped_by']} ({a['candidates_left_out']} candidates left out, {a['jobs_skipped']} jobs skipped)" if a["stopped_by"] else ""))
         for found_by, phase, J_d, message in a["failures"]:
             notes.append(f"  not converged ({phase}): {found_by}: J_d {J_d:.4f}: {message}")
+        notes.append("  one row per homotopy class, its best optimum: optima = the local optima that fell into it, spread = how far "
+                     "the worst lies above the best; results.json, the report and the viewer keep every optimum")
         notes.append(f"{result.method}: automatic search in {result.wall_time:.3f} s")
     else:
         notes.append(f"{result.method}: {len(result.paths)} combinations in {result.wall_time:.3f} s")
-    return {"has_reference": has_reference, "check_columns": check_columns, "rows": rows, "notes": notes}
+    columns = TABLE_COLUMNS if result.automatic is None else CLASS_COLUMNS
+    return {"columns": columns, "has_reference": has_reference, "check_columns": check_columns, "rows": rows, "notes": notes}
 
 
 #: The columns of the list of an automatic search's distinct optima (:func:`automatic_cells`).
@@ -380,7 +470,9 @@ def automatic_cells(result: SearchResult) -> dict | None:
     optima and classes, the budgets and the one that stopped the search, failures); ``optima``
     one row per distinct optimum (:data:`OPTIMA_COLUMNS`: its label, class counted from 1, J_d,
     convergence, the candidate it was found from (seed points or initial path) and the phase of
-    the search that produced it) with "best" and "index" (its path); ``failures`` one row per
+    the search that produced it) with "best", "index" (its path), "class_best" (whether it is
+    its class's best optimum, the one the table, figures and viewer show by default) and
+    "class_size" (the optima of its class); ``failures`` one row per
     candidate that did not converge (:data:`FAILURE_COLUMNS`), with its reason."""
     a = result.automatic
     if a is None:
@@ -408,9 +500,11 @@ def automatic_cells(result: SearchResult) -> dict | None:
          + (" (" + ", ".join(f"{name} {seconds:.1f}" for name, seconds in a["phase_seconds"].items()) + ")" if a.get("phase_seconds") else "")),
     ]
     optima = []
+    group_of = {i: group for group in class_groups(result) for i in group}
     for i, p in enumerate(result.paths):
         cells = [p.label, "-" if p.path_class is None else str(p.path_class + 1), f"{p.J_d:.6f}", "yes" if p.converged else "NO",
                  p.found_by or "-", p.found_in or "-"]
-        optima.append({"index": i, "best": i == result.best_index, "cells": cells})
+        optima.append({"index": i, "best": i == result.best_index, "cells": cells, "class_best": group_of[i][0] == i,
+                       "class_size": len(group_of[i])})
     failures = [[str(found_by), str(phase), f"{J_d:.4f}", str(message)] for found_by, phase, J_d, message in a.get("failures", [])]
     return {"summary": summary, "optima": optima, "failures": failures}

@@ -17,6 +17,7 @@ minus the penetration growth distance D^P when they overlap.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -197,6 +198,21 @@ class Scene:
         self.obstacle_poses = [np.asarray(o.pose, dtype=float) for o in self.problem.obstacles]
         self.paths: list[dict] = data["paths"]
         self.best: int | None = data["best"]
+        #: per path, how many optima it stands for where drawn (its class's, in a scene of the
+        #: best optimum of each class: :meth:`with_paths`; else 1)
+        self.stands_for: list[int] = [1] * len(self.paths)
+
+    def with_paths(self, indices, stands_for=None) -> "Scene":
+        """The same scene with only the paths ``indices`` (in that order), sharing the robot,
+        bodies and obstacles; ``best`` follows its path (None if left out), ``stands_for`` gives
+        per kept path how many optima it stands for. ``data`` stays the whole results dict."""
+        kept = copy.copy(self)
+        kept.__dict__.pop("link_poses", None)
+        kept.__dict__.pop("_sigma", None)
+        kept.paths = [self.paths[i] for i in indices]
+        kept.best = list(indices).index(self.best) if self.best in indices else None
+        kept.stands_for = [1] * len(kept.paths) if stands_for is None else list(stands_for)
+        return kept
 
     @property
     def n_links(self) -> int:

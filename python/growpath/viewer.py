@@ -14,7 +14,9 @@ instant's sigma*), with a side panel of J_d, J_o and the clearance (see :mod:`gr
 have them the hard-constraint report and the clearance certificate of each path
 (:func:`growpath.results.check_cells`). For an automatic search the panel lists every distinct
 optimum (J_d, class, how and in which phase it was found; a click shows it) and the search's
-summary and failures (:func:`growpath.results.automatic_cells`, the report's cells).
+summary and failures (:func:`growpath.results.automatic_cells`, the report's cells). Classes come
+first: the path list and the list of optima show the best optimum of each homotopy class (with
+how many optima it stands for); a checkbox shows every optimum.
 
 three.js (pinned in ``viewer/package.json`` and ``viewer/package-lock.json``) is inlined into the
 page: its ES modules ``three.module.js``, ``three.core.js`` and ``OrbitControls.js`` become
@@ -36,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from growpath._version import __version__
-from growpath.results import automatic_cells, check_cells, failed_label, search_from_dict
+from growpath.results import automatic_cells, check_cells, data_class_groups, failed_label, search_from_dict
 from growpath.violations import violation_text
 from growpath.scene import Scene, dynamic_integrand
 
@@ -170,12 +172,15 @@ def viewer_data(scene: Scene, retimed=None, frames_per_sample: int = FRAMES_PER_
     :func:`_match_retimed`), ``motions.optimal`` (the time-optimal motion along the same geometry).
     Each motion has ``duration``, ``t`` and ``sd`` (path speed) at the frames, and the largest
     torque and velocity ratios |tau_i|/tau_i^c, |omega_i|/omega_i^c at its own samples; the
-    time-optimal one also ``Fd`` there (the paper's F_d; None unless jerk-limited)."""
+    time-optimal one also ``Fd`` there (the paper's F_d; None unless jerk-limited). ``class_best``
+    says whether a path is its class's best optimum (shown by default), ``class_size`` how many
+    optima its class holds (:func:`growpath.results.data_class_groups`)."""
     problem = scene.problem
     lim = problem.limits
     matched = _match_retimed(scene, retimed)
     paths = []
     per_sample = frames_per_sample
+    group_of = {i: group for group in data_class_groups(scene.data) for i in group}
     for i, p in enumerate(scene.paths):
         frames = scene.frames(i, frames_per_sample)
         per_sample = frames["per_sample"]
@@ -204,6 +209,7 @@ def viewer_data(scene: Scene, retimed=None, frames_per_sample: int = FRAMES_PER_
             "label": p["label"],
             "combination": p["combination"],
             "path_class": p.get("class"), "found_by": p.get("found_by"), "found_in": p.get("found_in"),
+            "class_best": group_of[i][0] == i, "class_size": len(group_of[i]),
             "J_d": p["J_d"], "J_o": p["J_o"], "converged": p["converged"],
             "checks": check_cells(p.get("constraints"), p.get("certificate")),
             "violations": [violation_text(v) for v in p.get("violations") or ()],
@@ -264,12 +270,16 @@ def viewer_html(data: dict | Scene, title: str | None = None, retimed=None) -> s
     subtitle = (f"robot {scene.problem.robot}, {len(scene.obstacles)} obstacles, T = {scene.problem.time:g} s, "
                 f"k = {scene.problem.knot_intervals}, l = {scene.problem.samples}; global optimum: {best}. "
                 f"three.js r{three['version']} (MIT) inlined.")
-    page = template.replace("@IMPORTMAP@", _import_map(three).replace("<", "\\u003c"))
     data = viewer_data(scene, retimed)
-    page = page.replace("@DATA@", _script_json(data)).replace("@FRAMES@", str(data["meta"]["framesPerSample"]))
-    page = page.replace("@TITLE@", html.escape(title)).replace("@SUBTITLE@", html.escape(subtitle))
     license_note = "three.js " + three["version"] + " license:\n" + three["license"].replace("--", "- -")
-    return page.replace("<html lang=\"en\">", "<html lang=\"en\">\n<!--\n" + license_note + "\n-->", 1)
+    # The small placeholders first, then the two large parts spliced in once (each replace of the
+    # whole page would copy its megabytes again).
+    template = template.replace("@FRAMES@", str(data["meta"]["framesPerSample"])).replace("@TITLE@", html.escape(title))
+    template = template.replace("@SUBTITLE@", html.escape(subtitle))
+    template = template.replace("<html lang=\"en\">", "<html lang=\"en\">\n<!--\n" + license_note + "\n-->", 1)
+    head, rest = template.split("@IMPORTMAP@", 1)
+    middle, tail = rest.split("@DATA@", 1)
+    return "".join((head, _import_map(three).replace("<", "\\u003c"), middle, _script_json(data), tail))
 
 
 def write_viewer(data: dict | Scene, out_dir: str | os.PathLike[str], name: str = "viewer.html", retimed=None) -> Path:
