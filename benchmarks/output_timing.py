@@ -33,15 +33,18 @@ from growpath.results import load_results, write_results
 problem = load_problem(sys.argv[1])
 began = time.perf_counter()
 result = growpath.automatic_search(problem, threads=2)
-searched = time.perf_counter()
+searched, searched_cpu = time.perf_counter(), time.process_time()
 written = write_results(result, sys.argv[2])
 data = load_results(written["json"])
-before_all = time.perf_counter() - searched  # results.json written and read back, as the command does
+# results.json written and read back, as the command does
+before_all, before_all_cpu = time.perf_counter() - searched, time.process_time() - searched_cpu
 outputs = write_all(data, sys.argv[2], figures=sys.argv[3])
 print(json.dumps({
     "search": searched - began,
     "answer": before_all + outputs.answer_seconds,
     "figures": None if outputs.figure_seconds is None else before_all + outputs.figure_seconds,
+    "answer_cpu": before_all_cpu + outputs.answer_cpu_seconds,
+    "figures_cpu": None if outputs.figure_cpu_seconds is None else before_all_cpu + outputs.figure_cpu_seconds,
     "optima": len(result.paths),
     "classes": len({p.path_class for p in result.paths}),
     "drawn": len(outputs.figure_paths),
@@ -69,18 +72,21 @@ def main(argv: list[str]) -> None:
                 runs[cell, mode].append(measure(cell, mode))
     median = lambda values: statistics.median(values) if values else float("nan")  # noqa: E731
     print(f"output timing, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {rounds} round(s), medians; seconds from the search's end")
-    header = (f"{'cell':<16} {'optima':>6} {'classes':>7} {'search':>7} | {'answer':>6} {'figures':>7} (best: {'drawn':>5}) | "
-              f"{'answer':>6} {'figures':>7} (all: {'drawn':>5})")
+    header = (f"{'cell':<16} {'optima':>6} {'classes':>7} {'search':>7} | {'--figures best: answer':>22} {'figures':>13} {'drawn':>5} | "
+              f"{'--figures all: answer':>21} {'figures':>13} {'drawn':>5}")
     print(header)
     print("-" * len(header))
     for cell in cells:
         best, every = runs[cell, "best"], runs[cell, "all"]
         cols = [f"{cell.stem:<16}", f"{best[0]['optima']:>6}", f"{best[0]['classes']:>7}", f"{median([r['search'] for r in best + every]):>7.2f}"]
-        for mode, values in (("best", best), ("all", every)):
-            figures = [r["figures"] for r in values if r["figures"] is not None]
-            cols.append(f"| {median([r['answer'] for r in values]):>6.2f} {median(figures):>7.2f} ({mode}: {values[0]['drawn']:>5})")
+        for width, values in ((22, best), (21, every)):
+            answer = f"{median([r['answer'] for r in values]):.2f} ({median([r['answer_cpu'] for r in values]):.2f})"
+            figures = f"{median([r['figures'] for r in values]):.2f} ({median([r['figures_cpu'] for r in values]):.2f})"
+            cols.append(f"| {answer:>{width}} {figures:>13} {values[0]['drawn']:>5}")
         print(" ".join(cols))
-    print("answer: results.json, viewer.html and report.html written; figures: Figs. 3-6 (PNG + SVG) and the report again with them")
+    print("seconds of wall time (CPU time of the process in brackets); search: the automatic search on 2 threads; answer: from its end "
+          "to results.json, viewer.html and report.html written; figures: to Figs. 3-6 (PNG + SVG) and the report again with them; "
+          "drawn: the paths the figures draw")
 
 
 if __name__ == "__main__":

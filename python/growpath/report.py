@@ -318,12 +318,16 @@ class WrittenOutputs(dict):
     """The files :func:`write_all` wrote, {name: path}, with when: ``answer_seconds`` after the
     call began viewer.html and report.html were written (the answer: they and results.json are
     all a user needs to read it), ``figure_seconds`` when the figures were, and the report again
-    with them (None without figures); ``figure_paths`` the indices of the paths they draw."""
+    with them (None without figures); the same as the process's CPU time in
+    ``answer_cpu_seconds`` and ``figure_cpu_seconds`` (a measure a loaded machine inflates
+    less); ``figure_paths`` the indices of the paths they draw."""
 
     def __init__(self):
         super().__init__()
         self.answer_seconds: float = 0.0
         self.figure_seconds: float | None = None
+        self.answer_cpu_seconds: float = 0.0
+        self.figure_cpu_seconds: float | None = None
         self.figure_paths: list[int] = []
 
 
@@ -385,7 +389,7 @@ def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[s
     from growpath.scene import Scene
     from growpath.viewer import write_viewer
 
-    began = time.perf_counter()
+    began, began_cpu = time.perf_counter(), time.process_time()
     which = figure_choice(figures)
     say = progress or (lambda text: None)
     scene = Scene(data)
@@ -396,7 +400,7 @@ def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[s
     drawing = which != "none" and importlib.util.find_spec("matplotlib") is not None
     say("report.html")
     written["report"] = write_report(data, out_dir, None, "viewer.html", retimed, None, figures_pending=drawing)
-    written.answer_seconds = time.perf_counter() - began
+    written.answer_seconds, written.answer_cpu_seconds = time.perf_counter() - began, time.process_time() - began_cpu
     if not drawing:  # matplotlib is an optional dependency (extra "plot")
         say("figures left out" if which == "none" else "no figures: matplotlib is not installed (pip install 'growpath[plot]')")
         return written
@@ -414,5 +418,5 @@ def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[s
         retimed_figures = _retime_figures(figures_module, retimed, labels, retimed_dir, retimed_figures_dir or out_dir, say, written)
     say("report.html with the figures")
     written["report"] = write_report(data, out_dir, figs, "viewer.html", retimed, retimed_figures, figure_paths=written.figure_paths)
-    written.figure_seconds = time.perf_counter() - began
+    written.figure_seconds, written.figure_cpu_seconds = time.perf_counter() - began, time.process_time() - began_cpu
     return written
