@@ -48,7 +48,7 @@ from growpath.commands import COMMANDS, DESCRIPTION, EPILOG, EXIT_STATUS_HELP
 from growpath.extras import MissingExtra
 from growpath.planner import SearchResult, automatic_search, check_problem, global_search
 from growpath.problem import Problem, ProblemError, load_problem, paper_example
-from growpath.results import FIGURE_CHOICES, REFERENCE_COLUMNS, load_results, shown_paths, table_data, write_results
+from growpath.results import FIGURE_CHOICES, REFERENCE_COLUMNS, load_results, table_data, write_results
 from growpath.retime import RetimedTrajectory, load_retimed, retime, retime_results, retime_table, write_retimed
 
 EXIT_INPUT_ERROR = 2
@@ -296,18 +296,13 @@ def _numbers(text: str | None, option: str):
         raise ValueError(f"{option}: expected comma-separated numbers, got {text!r}") from None
 
 
-def _show_retimed(retimed: list[RetimedTrajectory], best_label: str | None, out: str | None, figure_labels=()) -> None:
-    """The minimum-time table; with ``out``, retimed.json, the CSVs and the figures of the paths
-    ``figure_labels``."""
+def _show_retimed(retimed: list[RetimedTrajectory], best_label: str | None, out: str | None) -> None:
+    """The minimum-time table; with ``out``, retimed.json and the CSVs (the figures come after the
+    viewer and the report: :func:`growpath.report.write_all`)."""
     print(retime_table(retimed, best_label))
     if out is not None:
         written = write_retimed(retimed, out)
-        drawn = [r for r in retimed if r.feasible and r.label in figure_labels]
-        if drawn:
-            from growpath.figures import retime_figures  # matplotlib: the optional extra "plot"
-
-            written += [f for r in drawn for f in retime_figures(r, out)]
-        print(f"wrote {len(written)} files to {out} (retimed.json, CSV per path" + (", figures)" if drawn else ")"))
+        print(f"wrote {len(written)} files to {out} (retimed.json, CSV per path)")
 
 
 def _check_options(args) -> None:
@@ -349,7 +344,7 @@ def run_retime_command(args) -> int:
             text = f"{args.results}: {text}"
         print(f"growpath: error: retime: {text}", file=sys.stderr)
         return EXIT_INPUT_ERROR
-    _show_retimed(retimed, best_label, args.out, {results["paths"][i]["label"] for i in shown_paths(results, figures)})
+    _show_retimed(retimed, best_label, args.out)
     if args.out is not None:
         from growpath.report import write_all
 
