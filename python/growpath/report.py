@@ -404,10 +404,9 @@ def write_all(data: dict, out_dir: str | os.PathLike[str], progress: Callable[[s
     if not drawing:  # matplotlib is an optional dependency (extra "plot")
         say("figures left out" if which == "none" else "no figures: matplotlib is not installed (pip install 'growpath[plot]')")
         return written
-    from growpath import figures as figures_module
-
     written.figure_paths = shown_paths(data, which)
     say(f"figures 3-6 of {len(written.figure_paths)} of the {len(scene.paths)} paths ({which})")
+    from growpath import figures as figures_module
     figs = figures_module.write_figures(scene, out_dir, paths=which)
     for name, files in figs.items():
         for fmt, path in files.items():
