@@ -181,16 +181,20 @@ def search_from_dict(data: dict) -> SearchResult:
                         data.get("least_violating"))
 
 
-def posture_notes(postures: dict) -> list[str]:
+SOLVER_NAMES = {"sqp": "the SQP", "augmented": "the augmented Lagrangian"}
+
+
+def posture_notes(postures: dict, solver: str | None = None) -> list[str]:
     """The table's notes on free boundary postures: each free end's final posture and the
-    reached pose error."""
+    reached pose error, and which constrained solver answered (``constraints.solver``)."""
     lines = []
     for end in ("start", "goal"):
         error = postures["pose_errors"].get(end)
         if error is not None:
             q = ", ".join(f"{x:.4f}" for x in postures[end])
             lines.append(f"  free {end} posture [{q}]: pose reached to {error[0]:.1e} m, {error[1]:.1e} rad"
-                         f"{'' if postures['within_tolerance'] else ' (NOT within the tolerances)'}")
+                         f"{'' if postures['within_tolerance'] else ' (NOT within the tolerances)'}"
+                         + (f" (solved by {SOLVER_NAMES.get(solver, solver)})" if solver else ""))
     return lines
 
 
@@ -344,7 +348,7 @@ def table_data(result: SearchResult) -> dict:
             notes.append(f"  continuous clearance: {what} at t = {where[0]:.4g} s ({where[1]})")
         notes.extend(f"    {line}" for line in part_lines(cert))
     if best is not None and best.postures is not None:
-        notes.extend(posture_notes(best.postures))
+        notes.extend(posture_notes(best.postures, (best.constraints or {}).get("solver")))
     for p in result.paths:
         if not p.converged:
             notes.append(f"not converged: {p.label!r}: {p.message}")

@@ -163,6 +163,7 @@ impl PyPlanner {
             c.set_item("limit_instants", report.limit_instants)?;
             c.set_item("pair_evaluations", report.pair_evaluations)?;
             c.set_item("evaluations", report.evaluations)?;
+            c.set_item("solver", report.solver.name())?;
             d.set_item("constraints", c)?;
         }
         if let Some(postures) = &solution.postures {

@@ -15,6 +15,7 @@ use nalgebra::Isometry3;
 
 use crate::objective::cost::{accumulate_sample_gradient, add_pair_gradient, bounding_ball_distance, dynamic_integrands_side_by_side, expand_all, pair_bodies, pair_scale, pull_back, refresh_link_poses, take_lane, CostValue, CostWorkspace};
 use crate::objective::hard_constraints::{basis_at, least_clearance_instant, pair_clearance, place_at};
+use crate::objective::pose_goal::{add_posture_gradients, boundary_states, posture_slots};
 
 
 /// One constraint linearised at a path: its value `g` (scaled and tightened as in
@@ -70,20 +71,32 @@ pub struct NearActive {
 /// blocks of the joints `joints` (its pull-back through the boundary elimination), into `out`,
 /// and those blocks of `full_row` cleared. The other joints' entries are zero, as their pull-back
 /// of a zero block is (`+0`: a sum with `+0` is never `-0`).
+/// With free boundary postures (`objective::pose_goal`), `out` spans every variable
+/// (`PlanningProblem::variable_len`) and gets each joint's derivatives by its free postures too,
+/// through the same elimination (`SplineSpace::pull_back_boundary_positions`).
 fn pull_back_row(problem: &PlanningProblem, full_row: &mut [f64], joints: std::ops::Range<usize>, out: &mut [f64]) {
     let space = problem.space();
     let (m, f) = (space.free_len(), space.full_len());
+    let slots = posture_slots(problem);
     out.iter_mut().for_each(|v| *v = 0.0);
     for joint in joints {
         let block = &mut full_row[joint * f..(joint + 1) * f];
         space.pull_back_joint(block, &mut out[joint * m..(joint + 1) * m]);
+        if slots.iter().any(Option::is_some) {
+            let by_position = space.pull_back_boundary_positions(block);
+            for (slot, d) in slots.iter().zip([by_position.0, by_position.1]) {
+                if let Some(first) = slot {
+                    out[first + joint] = d;
+                }
+            }
+        }
         block.iter_mut().for_each(|v| *v = 0.0);
     }
 }
 
-/// [`pull_back_row`] into a new row.
+/// [`pull_back_row`] into a new row (over every variable).
 pub(crate) fn free_row(problem: &PlanningProblem, full_row: &mut [f64], joints: std::ops::Range<usize>) -> Vec<f64> {
-    let mut out = vec![0.0; problem.dof() * problem.space().free_len()];
+    let mut out = vec![0.0; problem.variable_len()];
     pull_back_row(problem, full_row, joints, &mut out);
     out
 }
@@ -269,6 +282,10 @@ pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[Con
     let n = problem.dof();
     let per_sample = constraints_per_sample(problem);
     let variables = free.len();
+    if problem.has_free_postures() {
+        assert_eq!(variables, problem.variable_len(), "linearize: with free postures, x is the coefficients and the postures");
+        ws.boundary = Some(boundary_states(problem, free));
+    }
     expand_all(problem, free, ws);
     ws.full_gradient.iter_mut().for_each(|g| *g = 0.0);
     let mut full_row = vec![0.0; ws.full.len()];
@@ -374,6 +391,10 @@ pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[Con
     }
     let mut gradient = vec![0.0; variables];
     pull_back(problem, ws, &mut gradient);
+    if problem.has_free_postures() {
+        add_posture_gradients(problem, ws, &mut gradient);
+        ws.boundary = None;
+    }
     Linearization { cost: CostValue { total: dynamic, dynamic, obstacle }, gradient, gauss_newton: gauss_newton.finish(), rows, trust }
 }
 

@@ -42,6 +42,8 @@ use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
 
 use crate::objective::cost::{boundary_position_gradients, phr, AugmentedTerms, CostValue, CostWorkspace};
 use crate::objective::hard_constraints::evaluate_augmented;
+use crate::objective::linearize::ConstraintRow;
+use crate::path::spline::BoundaryState;
 use crate::problem::{PlanningProblem, PoseBoundary};
 use crate::robot::inverse_kinematics::frame_pose_and_jacobian;
 use crate::robot::kinematics::KinematicsData;
@@ -205,6 +207,65 @@ pub fn initial_variables(problem: &PlanningProblem, coefficients: &[f64]) -> Vec
     x
 }
 
+/// The index in the variables `x` of each free posture's first joint (`[start, goal]`; `None`:
+/// fixed).
+pub fn posture_slots(problem: &PlanningProblem) -> [Option<usize>; 2] {
+    let mut next = problem.free_len();
+    let mut slots = [None, None];
+    for (end, free) in problem.free_postures.iter().enumerate() {
+        if free.is_some() {
+            slots[end] = Some(next);
+            next += problem.dof();
+        }
+    }
+    slots
+}
+
+/// The boundary states of the path at the variables `x`: the problem's, with the positions of
+/// the free postures from `x` (for `CostWorkspace::boundary`).
+pub fn boundary_states(problem: &PlanningProblem, x: &[f64]) -> [BoundaryState; 2] {
+    let [q_start, q_goal] = postures(problem, x);
+    let (mut start, mut goal) = (problem.start.clone(), problem.goal.clone());
+    start.position.clone_from(&q_start);
+    goal.position.clone_from(&q_goal);
+    [start, goal]
+}
+
+/// After an evaluation with gradient (`ws.full_gradient` filled, boundary states replaced): the
+/// derivatives by the free postures into their slots of `gradient` (over every variable).
+pub fn add_posture_gradients(problem: &PlanningProblem, ws: &CostWorkspace, gradient: &mut [f64]) {
+    let n = problem.dof();
+    let (mut g_start, mut g_goal) = (vec![0.0; n], vec![0.0; n]);
+    boundary_position_gradients(problem, ws, &mut g_start, &mut g_goal);
+    for (slot, g) in posture_slots(problem).iter().zip([&g_start, &g_goal]) {
+        if let Some(first) = slot {
+            gradient[*first..first + n].copy_from_slice(g);
+        }
+    }
+}
+
+/// The free postures' constraints at `x` as rows of the SQP's QP (`optimize::sqp`) over every
+/// variable, with indices from `first_index`: each pose equality `h = 0` as the two rows
+/// `h <= 0` and `-h <= 0` (the l1 merit then counts `|h|`, and the QP's slacks make it the
+/// exact penalty of the equality), with its exact Jacobian ([`pose_error_with_jacobian`]); each
+/// own joint limit ([`own_joint_limits`]) as one row where it is within `near_limits` of binding.
+pub fn posture_rows(problem: &PlanningProblem, x: &[f64], near_limits: f64, first_index: usize) -> Vec<ConstraintRow> {
+    let n = problem.dof();
+    let mut rows = Vec::new();
+    for (k, c) in posture_constraints(problem, x).into_iter().enumerate() {
+        let mut gradient = vec![0.0; x.len()];
+        gradient[c.variable..c.variable + n].copy_from_slice(&c.gradient);
+        let index = first_index + k;
+        if c.equality {
+            rows.push(ConstraintRow { index, value: -c.value, gradient: gradient.iter().map(|g| -g).collect() });
+            rows.push(ConstraintRow { index, value: c.value, gradient });
+        } else if c.value > -near_limits {
+            rows.push(ConstraintRow { index, value: c.value, gradient });
+        }
+    }
+    rows
+}
+
 /// The augmented-Lagrangian function of the constrained mode over the variables `x` (the free
 /// coefficients, then the free postures): `hard_constraints::evaluate_augmented` at the boundary postures of
 /// `x`, plus the terms of the postures' constraints ([`posture_constraints`]: `lambda h + rho h^2
@@ -217,11 +278,7 @@ pub fn evaluate_with_free_postures(problem: &PlanningProblem, x: &[f64], terms: 
     }
     let (n, c) = (problem.dof(), problem.free_len());
     assert_eq!(x.len(), problem.variable_len(), "evaluate_with_free_postures: x has the wrong length");
-    let [q_start, q_goal] = postures(problem, x);
-    let (mut start, mut goal) = (problem.start.clone(), problem.goal.clone());
-    start.position.clone_from(&q_start);
-    goal.position.clone_from(&q_goal);
-    ws.boundary = Some([start, goal]);
+    ws.boundary = Some(boundary_states(problem, x));
     let coefficients = &x[..c];
     let mut value;
     let mut gradient = gradient;
@@ -351,6 +408,63 @@ mod tests {
                 let fm = evaluate_with_free_postures(&p, &xp, &terms, &mut ws, None, None).total;
                 let fd = (fp - fm) / (2.0 * h);
                 assert!((fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "start free {start_free}, joint limits {joint_limits}, variable {i} of {}: exact {} vs differences {fd}", x.len(), g[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn the_linearised_rows_over_the_postures_match_central_differences() {
+        // The SQP's linearisation with free postures (`objective::linearize` and
+        // [`posture_rows`]): J_d's gradient, every sampled row (joint limits at t = 0 and T,
+        // clearance near the cube) and the pose rows, over the coefficients and both postures.
+        use crate::objective::linearize::{constraints_per_sample, linearize, ConstraintRow, NearActive};
+        for joint_limits in [true, false] {
+            let p = problem_with(true, joint_limits);
+            let coefficients = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+            let mut x = initial_variables(&p, &coefficients);
+            for (i, v) in x.iter_mut().enumerate() {
+                *v += 0.05 * ((i * 7) as f64).sin();
+            }
+            // (Positive multipliers: every pair evaluated in full, its value exact.)
+            let mut terms = AugmentedTerms::new(&p, 1.0);
+            terms.multipliers.iter_mut().for_each(|m| *m = 1.0);
+            let mut ws = CostWorkspace::new(&p);
+            let near = NearActive { limits: 0.5, clearance: 0.2 };
+            let lin = linearize(&p, &x, &[], near, &mut ws);
+            let count = terms.constraint_count();
+            let posture = posture_rows(&p, &x, near.limits, count);
+            let constraints = posture_constraints(&p, &x);
+            assert_eq!(posture.iter().filter(|r| constraints[r.index - count].equality).count(), 24, "two rows per pose equality");
+            let (samples, last) = (p.samples(), constraints_per_sample(&p));
+            let at_ends = |r: &&ConstraintRow| r.index < last || (r.index >= samples * last && r.index < count);
+            assert!(lin.rows.iter().filter(at_ends).any(|r| r.gradient[p.free_len()..].iter().any(|g| *g != 0.0)), "a row at t = 0 or T depends on its posture");
+            let mut values = vec![0.0; count];
+            let value = evaluate_with_free_postures(&p, &x, &terms, &mut ws, None, Some(&mut values));
+            assert!((lin.cost.dynamic - value.dynamic).abs() <= 1e-12 * value.dynamic);
+            for row in &lin.rows {
+                assert!((row.value - values[row.index]).abs() <= 1e-14 * (1.0 + row.value.abs()), "row {}", row.index);
+            }
+            let h = 1e-6;
+            let (mut plus, mut minus) = (vec![0.0; count], vec![0.0; count]);
+            for i in 0..x.len() {
+                let mut xp = x.clone();
+                xp[i] += h;
+                let fp = evaluate_with_free_postures(&p, &xp, &terms, &mut ws, None, Some(&mut plus)).dynamic;
+                let rows_plus = posture_rows(&p, &xp, near.limits, count);
+                xp[i] -= 2.0 * h;
+                let fm = evaluate_with_free_postures(&p, &xp, &terms, &mut ws, None, Some(&mut minus)).dynamic;
+                let rows_minus = posture_rows(&p, &xp, near.limits, count);
+                assert_eq!((rows_plus.len(), rows_minus.len()), (posture.len(), posture.len()));
+                let fd = (fp - fm) / (2.0 * h);
+                assert!((fd - lin.gradient[i]).abs() <= 1e-6 * (1.0 + fd.abs()), "J_d, variable {i}: exact {} vs differences {fd}", lin.gradient[i]);
+                for row in &lin.rows {
+                    let fd = (plus[row.index] - minus[row.index]) / (2.0 * h);
+                    assert!((fd - row.gradient[i]).abs() <= 1e-5 * (1.0 + fd.abs()), "row {}, variable {i}: exact {} vs differences {fd}", row.index, row.gradient[i]);
+                }
+                for (j, row) in posture.iter().enumerate() {
+                    let fd = (rows_plus[j].value - rows_minus[j].value) / (2.0 * h);
+                    assert!((fd - row.gradient[i]).abs() <= 1e-6 * (1.0 + fd.abs()), "pose row {j} (index {}), variable {i}: exact {} vs differences {fd}", row.index, row.gradient[i]);
+                }
             }
         }
     }

@@ -40,7 +40,7 @@
 use crate::optimize::bfgs::{minimize_from, Objective};
 use crate::objective::cost::{constraint_family, constraints_per_sample, AugmentedTerms, ConstraintInstant, CostValue, CostWorkspace, CONSTRAINT_FAMILIES};
 use crate::objective::pose_goal::{evaluate_with_free_postures, initial_variables, pose_constraint_count, postures, reached_pose_error, update_posture_multipliers};
-use crate::optimize::solution::{bfgs_options, BoundaryPostures, ConstraintReport, OptimizerOptions, PathSolution, PenaltyRun};
+use crate::optimize::solution::{bfgs_options, BoundaryPostures, ConstrainedSolver, ConstraintReport, OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
 
 /// The outer loop gives up (infeasible local minimum) after this many outer iterations without
@@ -116,7 +116,7 @@ pub fn report(problem: &PlanningProblem, values: &[f64], terms: &AugmentedTerms,
         }
     }
     let feasible = max_violation.iter().all(|&v| v <= hard.tolerance);
-    ConstraintReport { max_violation, feasible, min_clearance, min_self_clearance, outer_iterations, rho, instants: terms.instants.len(), limit_instants: terms.limit_instants.len(), pair_evaluations: 0, evaluations: 0 }
+    ConstraintReport { max_violation, feasible, min_clearance, min_self_clearance, outer_iterations, rho, instants: terms.instants.len(), limit_instants: terms.limit_instants.len(), pair_evaluations: 0, evaluations: 0, solver: ConstrainedSolver::Augmented }
 }
 
 /// The augmented-Lagrangian solve of one constrained problem from the free coefficients `start`.
@@ -217,7 +217,7 @@ fn solve(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, m
 
 /// The boundary postures at the variables `x` and their reached pose errors (`None` without free
 /// postures).
-fn reached_postures(problem: &PlanningProblem, x: &[f64]) -> Option<BoundaryPostures> {
+pub(crate) fn reached_postures(problem: &PlanningProblem, x: &[f64]) -> Option<BoundaryPostures> {
     if !problem.has_free_postures() {
         return None;
     }
@@ -234,7 +234,7 @@ fn reached_postures(problem: &PlanningProblem, x: &[f64]) -> Option<BoundaryPost
     Some(BoundaryPostures { start, goal, pose_errors, within_tolerance })
 }
 
-fn describe_pose_errors(postures: &BoundaryPostures) -> String {
+pub(crate) fn describe_pose_errors(postures: &BoundaryPostures) -> String {
     let parts: Vec<String> = ["start", "goal"].iter().zip(&postures.pose_errors).filter_map(|(name, e)| e.map(|(p, o)| format!("{name} {p:.2e} m, {o:.2e} rad"))).collect();
     parts.join("; ")
 }

@@ -1,6 +1,8 @@
 //! One local optimum of one problem (one choice of seed points): the paper's penalty loop (12)
 //! ([`super::penalty`]), or in the constrained mode the penalty loop as a warm start followed by
-//! the augmented Lagrangian of the hard constraints ([`super::augmented`]).
+//! the constrained solver (`OptimizerOptions::constrained_solver`): the SQP ([`super::sqp`],
+//! free boundary postures of pose goals included), or the augmented Lagrangian of the hard
+//! constraints ([`super::augmented`]).
 
 use crate::objective::cost::ConstraintInstant;
 use crate::optimize::augmented::{solve_path_augmented, solve_path_augmented_with_instants};
@@ -36,7 +38,7 @@ pub fn solve_path_warm_started(problem: &PlanningProblem, start: &[f64], options
 /// ([`solve_path_sqp_warm_started`]) and adds those of `check` once its steps have become small
 /// (`sqp::CHECK_DECREASE`).
 pub fn solve_path_warm_started_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, instants: &dyn Fn(&[f64]) -> Vec<ConstraintInstant>, check: Option<&WindowCheck>) -> PathSolution {
-    if problem.constraints.is_some() && options.constrained_solver.for_problem(problem) == ConstrainedSolver::Sqp {
+    if problem.constraints.is_some() && options.constrained_solver == ConstrainedSolver::Sqp {
         return solve_path_sqp_warm_started(problem, start, options, check);
     }
     if problem.constraints.is_some() && options.penalty_warm_start {
@@ -63,7 +65,10 @@ fn solve_path_sqp_warm_started(problem: &PlanningProblem, start: &[f64], options
     if !options.penalty_warm_start {
         return sqp(start);
     }
-    let unconstrained = problem.clone().with_constraints(None);
+    // (Free boundary postures stay at their initial values, the IK solutions, here; the SQP
+    // frees them.)
+    let mut unconstrained = problem.clone().with_constraints(None);
+    unconstrained.free_postures = [None, None];
     let warm = penalty_loop(&unconstrained, start, &OptimizerOptions { relative_decrease: SQP_WARM_START_DECREASE, ..*options });
     let solution = sqp(&warm.free);
     let message = format!("{} (from a short penalty loop: {})", solution.message, warm.message);
@@ -77,7 +82,7 @@ pub const SQP_WARM_START_DECREASE: f64 = 1e-3;
 /// loop, or with hard constraints (`problem.constraints`) the augmented Lagrangian.
 pub fn solve_path_from(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
     if problem.constraints.is_some() {
-        return match options.constrained_solver.for_problem(problem) {
+        return match options.constrained_solver {
             ConstrainedSolver::Augmented => solve_path_augmented(problem, start, options),
             ConstrainedSolver::Sqp => solve_path_sqp(problem, start, options),
         };
@@ -133,5 +138,13 @@ mod tests {
         assert!(last.iter().zip(&postures.goal).all(|(a, b)| (a - b).abs() < 1e-12), "{last:?} vs {:?}", postures.goal);
         assert!(traj.velocity.last().unwrap().iter().all(|v| v.abs() < 1e-9));
         println!("J_d fixed at IK {:.6}, free {:.6}; goal {:?} -> {:?}", at_ik.cost.dynamic, chosen.cost.dynamic, fixed.goal.position, postures.goal);
+        // The SQP answered (the default solver, free postures included), and the augmented
+        // Lagrangian (the fallback) finds the same optimum.
+        assert_eq!(chosen.constraints.as_ref().unwrap().solver, ConstrainedSolver::Sqp, "{}", chosen.message);
+        let augmented = solve_path(&free, &OptimizerOptions { constrained_solver: ConstrainedSolver::Augmented, ..options });
+        assert!(augmented.converged, "{}", augmented.message);
+        assert_eq!(augmented.constraints.as_ref().unwrap().solver, ConstrainedSolver::Augmented);
+        let (sqp, al) = (chosen.cost.dynamic, augmented.cost.dynamic);
+        assert!((sqp - al).abs() <= 1e-3 * al, "J_d {sqp} (SQP) vs {al} (augmented Lagrangian)");
     }
 }

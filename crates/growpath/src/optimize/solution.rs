@@ -34,13 +34,12 @@ impl ConstrainedSolver {
         }
     }
 
-    /// The solver that solves `problem`: the SQP has no variables for free boundary postures
-    /// (`objective::pose_goal`), so a problem with one is solved by the augmented Lagrangian.
-    pub fn for_problem(self, problem: &crate::problem::PlanningProblem) -> Self {
-        if problem.free_postures.iter().any(Option::is_some) {
-            ConstrainedSolver::Augmented
-        } else {
-            self
+    /// The name of a problem file's `optimizer.constrained_solver` (and of results.json's
+    /// `constraints.solver`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ConstrainedSolver::Augmented => "augmented",
+            ConstrainedSolver::Sqp => "sqp",
         }
     }
 }
@@ -202,6 +201,8 @@ pub struct ConstraintReport {
     /// Exact pair evaluations (GJK runs) and cost evaluations of the augmented Lagrangian.
     pub pair_evaluations: u64,
     pub evaluations: u64,
+    /// The solver whose answer this is (the augmented Lagrangian where it continued after the SQP).
+    pub solver: ConstrainedSolver,
 }
 
 /// BFGS settings of a method. Both search along each BFGS direction for the line minimum (the

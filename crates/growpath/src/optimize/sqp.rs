@@ -60,10 +60,11 @@ use crate::objective::cost::{AugmentedTerms, CostValue, CostWorkspace};
 use crate::objective::hard_constraints::evaluate_augmented;
 use crate::objective::linearize::{free_row, linearize_within, ConstraintRow, Linearization, NearActive};
 use crate::objective::limit_instants::{limit_instant_rows, row_joints, LimitPath};
-use crate::optimize::augmented::{report, solve_path_augmented_with};
+use crate::objective::pose_goal::{evaluate_with_free_postures, initial_variables, posture_rows};
+use crate::optimize::augmented::{describe_pose_errors, reached_postures, report, solve_path_augmented_with};
 use crate::optimize::bfgs::{BfgsResult, BfgsStatus, LineSearchRecord};
 use crate::optimize::qp::solve_qp;
-use crate::optimize::solution::{OptimizerOptions, PathSolution, PenaltyRun};
+use crate::optimize::solution::{ConstrainedSolver, OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
 
 /// Initial penalty `mu`, its factor and its largest value.
@@ -138,6 +139,9 @@ fn linearize_terms(problem: &PlanningProblem, x: &[f64], terms: &AugmentedTerms,
             lin.rows.push(ConstraintRow { index, value, gradient: free_row(problem, &mut full_row, row_joints(problem, w)) });
         }
     }
+    if problem.has_free_postures() {
+        lin.rows.extend(posture_rows(problem, x, near.limits, terms.constraint_count()));
+    }
     lin
 }
 
@@ -164,6 +168,9 @@ pub fn solve_path_sqp_checked_with(problem: &PlanningProblem, start: &[f64], opt
     if sqp.converged {
         return sqp;
     }
+    // With free postures, the augmented Lagrangian frees them again from where the SQP left them.
+    let at_postures = sqp.problem_at_postures(problem);
+    let problem: &PlanningProblem = &at_postures;
     let mut terms = sqp.terms.clone().expect("the SQP keeps its terms");
     let mut values = vec![0.0; terms.constraint_count()];
     let value = evaluate_augmented(problem, &sqp.free, &terms, &mut CostWorkspace::new(problem), None, Some(&mut values));
@@ -174,7 +181,14 @@ pub fn solve_path_sqp_checked_with(problem: &PlanningProblem, start: &[f64], opt
     PathSolution { message, ..augmented.continuing(sqp) }
 }
 
-fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>, mut check: Option<&WindowCheck>) -> PathSolution {
+/// The SQP over the variables `x` (the free coefficients `start`, then the free postures from
+/// the problem's boundary positions, `objective::pose_goal`): with free postures the pose
+/// equalities and the postures' own joint limits are rows of every QP
+/// (`pose_goal::posture_rows`), the trust region bounds the postures' steps as the
+/// coefficients', and the window check is left to `search::certify::hold_margin` (it certifies
+/// the problem's own boundary positions).
+fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>, check: Option<&WindowCheck>) -> PathSolution {
+    let mut check = if problem.has_free_postures() { None } else { check };
     let hard = problem.constraints.clone().unwrap_or_default();
     let warm = terms.is_some();
     let mut terms = terms.unwrap_or_else(|| AugmentedTerms::new(problem, INITIAL_PENALTY));
@@ -183,7 +197,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     let mut penalty = if warm { terms.rho.max(INITIAL_PENALTY) } else { INITIAL_PENALTY };
     let near = NearActive { limits: NEAR_LIMITS, clearance: NEAR_CLEARANCE };
     let mut ws = CostWorkspace::new(problem);
-    let mut x = start.to_vec();
+    let mut x = initial_variables(problem, start);
     let mut trust = if warm { 0.1 * INITIAL_TRUST } else { INITIAL_TRUST };
     let mut lin = linearize_terms(problem, &x, &terms, near, rows_trust(trust), &mut ws);
     let mut evaluations = 1usize;
@@ -277,25 +291,29 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     // The report from every constraint's value (the instants' after the samples').
     terms.rho = penalty;
     let mut values = vec![0.0; terms.constraint_count()];
-    let value = evaluate_augmented(problem, &x, &terms, &mut ws, None, Some(&mut values));
+    let value = evaluate_with_free_postures(problem, &x, &terms, &mut ws, None, Some(&mut values));
     let mut constraint_report = report(problem, &values, &terms, runs.len(), penalty);
     constraint_report.pair_evaluations = ws.pair_evaluations;
     constraint_report.evaluations = evaluations as u64;
-    let converged = converged && constraint_report.feasible;
+    constraint_report.solver = ConstrainedSolver::Sqp;
+    let reached = reached_postures(problem, &x);
+    let poses_met = reached.as_ref().is_none_or(|r| r.within_tolerance);
+    let converged = converged && constraint_report.feasible && poses_met;
     let worst = constraint_report.max_violation.iter().cloned().fold(0.0, f64::max);
     let message = match (&failure, converged) {
+        (None, false) if !poses_met => format!("the pose of a free boundary posture is not reached to its tolerance by the SQP: {}", describe_pose_errors(reached.as_ref().unwrap())),
         (None, true) => format!("hard constraints met (SQP, {iterations} QP iterations, {evaluations} evaluations, {qp_iterations} QP solver iterations, penalty {penalty:.0e}, largest violation {worst:.1e})"),
         (Some(why), _) => format!("hard constraints not met by the SQP: {why} (largest violation {worst:.3e}, {iterations} QP iterations)"),
         (None, false) => format!("hard constraints not met by the SQP: largest violation {worst:.3e} above the tolerance {:.0e}", hard.tolerance),
     };
     let cost = CostValue { total: value.dynamic, dynamic: value.dynamic, obstacle: value.obstacle };
-    PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(constraint_report), terms: Some(terms), postures: None }
+    x.truncate(problem.free_len());
+    PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(constraint_report), terms: Some(terms), postures: reached }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::optimize::solution::ConstrainedSolver;
     use crate::problem::{paper_example, HardConstraints};
     use crate::objective::linearize::ConstraintRow;
     use crate::search::certify::{certify, solve_path_certified, CertifyOptions};

@@ -151,7 +151,7 @@ pub const CONSTRAINED_RESTARTS_SOLVED: usize = 2;
 /// on panda_shelves a restart's screening took 0.15-0.6 s, its full SQP solve 0.1 s, so every
 /// restart is solved in full, as in the penalty mode.
 fn screens_restarts(full: &PlanningProblem, options: &OptimizerOptions) -> bool {
-    full.constraints.is_some() && options.constrained_solver.for_problem(full) == ConstrainedSolver::Augmented
+    full.constraints.is_some() && options.constrained_solver == ConstrainedSolver::Augmented
 }
 
 /// The stop rule (11)'s `epsilon` of a screening when the hard constraints are solved by the SQP

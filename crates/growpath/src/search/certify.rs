@@ -694,7 +694,7 @@ fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, opt
         }
         // (The re-solve without the SQP's window check: on panda_shelves, the one cell re-solved,
         // the check found nothing new and only cost a certificate.)
-        let next = match options.constrained_solver.for_problem(problem) {
+        let next = match options.constrained_solver {
             ConstrainedSolver::Augmented => solve_path_augmented_with(problem, &solution.free, options, Some(terms)),
             ConstrainedSolver::Sqp => solve_path_sqp_with(problem, &solution.free, options, Some(terms)),
         };
