@@ -447,7 +447,7 @@ def _command(argv: list[str] | None = None) -> int:
             problem = paper_example()
             methods = ["fast", "paper"] if args.method in (None, "both") else [args.method]
         retiming = getattr(args, "retime", False) if args.command == "solve" else not args.no_retime
-        check_problem(problem, args.threads)  # start / goal postures and sizes, before any output
+        problem = check_problem(problem, args.threads)  # start / goal postures (a pose's free IK branch) and sizes, before any output
         return _run(problem, methods, args.out, args.threads, retiming=retiming, jerk_limit=jerk_limit, figures=not args.no_figures)
     except ProblemError as error:
         print(f"growpath: error: {error}", file=sys.stderr)

@@ -26,7 +26,7 @@ from growpath.problem import Problem, ProblemError
 from growpath.violations import least_violating, path_violations
 
 __all__ = ["Trajectory", "BfgsRun", "PathResult", "SearchResult", "InadmissibleProblem", "robot_model", "native_obstacle", "build_planner",
-           "check_problem", "solve_seed", "global_search", "automatic_search"]
+           "check_problem", "choose_ik_branches", "solve_seed", "global_search", "automatic_search"]
 
 #: How the columns of a coefficient matrix map to the paper's B-spline indices.
 KNOT_CONVENTION = (
@@ -243,12 +243,61 @@ def body_pair_count(problem: Problem, robot=None) -> int:
     return problem.native_pairs().count(bodies, len(problem.obstacles))
 
 
-def check_problem(problem: Problem, threads: int | None = None, combinations: int | None = None) -> None:
+def _posture_fault(problem: Problem, q) -> tuple[str, float] | None:
+    """The worst checked body pair at the posture ``q`` (``Planner.boundary_fault``: in words,
+    from "puts ...", and its clearance in m), or None where every pair is free of the margin."""
+    at = lambda s: dataclasses.replace(s, position=_frozen(q))  # noqa: E731
+    fault = build_planner(dataclasses.replace(problem, start=at(problem.start), goal=at(problem.goal))).boundary_fault()
+    if fault is None:
+        return None
+    _boundary, what, clearance = fault
+    return what.replace("the start posture ", "", 1), float(clearance)
+
+
+def choose_ik_branches(problem: Problem) -> Problem:
+    """The problem with each pose boundary at a free IK branch: where the posture the parse chose
+    (the IK solution nearest the reference) puts a checked body pair in collision or within the
+    margin, the first free one of the pose's branches (``growpath.problem.pose_goal.ik_branches``,
+    nearest first; ``PoseGoal.branch`` and ``PoseGoal.skipped`` say which and why). Raises
+    :class:`InadmissibleProblem` (one line) when no branch is free, naming the closest pair of the
+    best branch (the one whose worst pair is the least deep or the farthest)."""
+    from growpath.problem.pose_goal import BRANCH_RESTARTS, ik_branches, middle_of_limits
+
+    for end in ("start", "goal"):
+        state = getattr(problem, end)
+        if state.pose is None or _posture_fault(problem, state.position) is None:
+            continue
+        arm = problem.urdf.load()
+        reference = problem.start.position if end == "goal" and problem.start.pose is None else middle_of_limits(arm)
+        branches = ik_branches(state.pose, arm.build(), reference, arm.lower, arm.upper)
+        skipped: list[tuple[str, float, int]] = []
+        for index, q in enumerate(branches):
+            fault = _posture_fault(problem, q)
+            if fault is None:
+                pose = dataclasses.replace(state.pose, ik_solutions=tuple(_frozen(b) for b in branches), branch=index,
+                                           skipped=tuple(f"branch {k + 1} {what}" for what, _, k in skipped))
+                problem = dataclasses.replace(problem, **{end: dataclasses.replace(state, position=_frozen(q), pose=pose)})
+                break
+            skipped.append((fault[0], fault[1], index))
+        else:
+            what, _clearance, index = max(skipped, key=lambda s: (s[1], -s[2]))
+            raise InadmissibleProblem(
+                problem.source, f"motion.{end}.pose",
+                f"none of the {len(branches)} IK branches of this pose ({BRANCH_RESTARTS} IK restarts) is free of the obstacles and "
+                f"the margin; the best, branch {index + 1}, {what}; move the pose or that obstacle, or lower the clearance margin",
+                [round(float(x), 6) for x in state.pose.position])
+    return problem
+
+
+def check_problem(problem: Problem, threads: int | None = None, combinations: int | None = None) -> Problem:
     """Raises :class:`InadmissibleProblem` (one line) before any solve when the sizes l, k and the
     body pairs would need more memory than the machine has (``growpath._core.check_memory_fits``,
-    estimated before anything is allocated), or when the start or goal posture puts a checked body
+    estimated before anything is allocated), when the start or goal posture puts a checked body
     pair in collision or closer than the clearance margin (``Planner.check_boundary_postures``:
-    the worst pair with its penetration growth distance or distance)."""
+    the worst pair with its penetration growth distance or distance), or when no IK branch of a
+    pose boundary is free (:func:`choose_ik_branches`). Returns the problem to solve: ``problem``
+    with each pose boundary at a free IK branch."""
+    problem = choose_ik_branches(problem)
     threads = problem.optimizer.threads if threads is None else threads
     combinations = len(problem.combinations) if combinations is None else combinations
     parallel = min(combinations, threads or _os.cpu_count() or 1)
@@ -264,6 +313,7 @@ def check_problem(problem: Problem, threads: int | None = None, combinations: in
         boundary, what = fault
         state = problem.start if boundary == "start" else problem.goal
         raise InadmissibleProblem(problem.source, f"motion.{boundary}.position", what, [round(float(x), 6) for x in state.position])
+    return problem
 
 
 def _options(problem: Problem, method: str | None) -> dict:
@@ -374,7 +424,7 @@ def solve_seed(problem: Problem, combination: Sequence[int] | None = None, metho
     """Optimises the path for one choice of seed points (one index per obstacle into its seed
     candidates; default the problem's first combination) from the paper's initial guess."""
     combination = tuple(problem.combinations[0] if combination is None else combination)
-    check_problem(problem, threads=1, combinations=1)
+    problem = check_problem(problem, threads=1, combinations=1)
     planner = build_planner(problem, combination)
     return _finish(problem, combination, planner, planner.solve(**_options(problem, method)), method)
 
@@ -387,7 +437,7 @@ def global_search(problem: Problem, method: str | None = None, threads: int | No
     Raises :class:`InadmissibleProblem` first where :func:`check_problem` does."""
     if problem.automatic is not None:  # checked there
         return automatic_search(problem, method, threads, on_solved=None if on_solved is None else (lambda _what: on_solved(-1)))
-    check_problem(problem, threads)
+    problem = check_problem(problem, threads)
     planner = build_planner(problem)
     seeds = [o.seeds.tolist() for o in problem.obstacles]
     combinations = [list(c) for c in problem.combinations]
@@ -424,7 +474,7 @@ def automatic_search(problem: Problem, method: str | None = None, threads: int |
     :class:`InadmissibleProblem` first where :func:`check_problem` does."""
     from growpath.problem import AutomaticSearch
 
-    check_problem(problem, threads)
+    problem = check_problem(problem, threads)
     budgets = problem.automatic or AutomaticSearch()
     max_candidates = budgets.max_candidates if max_candidates is None else max_candidates
     time_budget = budgets.time_budget if time_budget is None else time_budget

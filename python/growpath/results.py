@@ -108,7 +108,19 @@ def search_to_dict(result: SearchResult) -> dict:
         "problem": result.problem.to_dict(),
         "paths": [_path_to_dict(p) for p in result.paths],
         "automatic": _json_safe(result.automatic),
+        "ik_branches": ik_branches_used(result.problem),
     }
+
+
+def ik_branches_used(problem) -> dict:
+    """Per pose boundary, the IK branch its posture is (1: the nearest to the reference posture),
+    of how many, and why the branches before it were left out (``PoseGoal.branch``)."""
+    out = {}
+    for end in ("start", "goal"):
+        pose = getattr(problem, end).pose
+        if pose is not None:
+            out[end] = {"branch": pose.branch + 1, "branches": len(pose.ik_solutions), "skipped": list(pose.skipped)}
+    return out
 
 
 def trajectory_csv(path: PathResult) -> str:
@@ -349,6 +361,9 @@ def table_data(result: SearchResult) -> dict:
         notes.extend(f"    {line}" for line in part_lines(cert))
     if best is not None and best.postures is not None:
         notes.extend(posture_notes(best.postures, (best.constraints or {}).get("solver")))
+    for end, used in ik_branches_used(result.problem).items():
+        if used["skipped"]:
+            notes.append(f"  {end} posture: IK branch {used['branch']} of {used['branches']} (nearest first): " + "; ".join(used["skipped"]))
     for p in result.paths:
         if not p.converged:
             notes.append(f"not converged: {p.label!r}: {p.message}")

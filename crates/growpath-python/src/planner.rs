@@ -461,6 +461,12 @@ impl PyPlanner {
         check_boundary_postures(&self.problem).err().map(|fault| (fault.boundary.name().to_string(), fault.to_string()))
     }
 
+    /// [`Self::check_boundary_postures`] with the fault's clearance (m: minus the penetration growth
+    /// distance, or the distance below the margin), which ranks the IK branches of a pose goal.
+    fn boundary_fault(&self) -> Option<(String, String, f64)> {
+        check_boundary_postures(&self.problem).err().map(|fault| (fault.boundary.name().to_string(), fault.to_string(), fault.clearance()))
+    }
+
     /// Pair `index` of the checked body pairs in words.
     fn describe_pair(&self, index: usize) -> PyResult<String> {
         if index >= self.problem.body_pairs().len() {

@@ -53,6 +53,11 @@ class PoseGoal(ArrayEq):
     link: int  #: index of the moving link that carries the frame
     offset: np.ndarray = field(repr=False)  #: (4, 4) the frame's pose in that link's frame
     ik_solutions: tuple[np.ndarray, ...] = field(default=(), repr=False)
+    #: Index in ``ik_solutions`` of the posture used (0: the nearest to the reference posture).
+    branch: int = 0
+    #: Why each branch before ``branch`` was left out (their pair in collision or too close),
+    #: when the nearest was not free (``growpath.planner.choose_ik_branches``).
+    skipped: tuple[str, ...] = field(default=(), repr=False)
 
     @property
     def target(self) -> np.ndarray:
@@ -79,11 +84,15 @@ def _quaternion(rotation: np.ndarray) -> list[float]:
     x, y, z, w = Rotation.from_matrix(rotation).as_quat()
     return [float(v) for v in ((w, x, y, z) if w >= 0 else (-w, -x, -y, -z))]
 
-__all__ = ["POSE_KEYS", "PoseGoal", "pose_positions"]
+__all__ = ["POSE_KEYS", "PoseGoal", "pose_positions", "ik_branches"]
 
 POSE_KEYS = ("frame", "position", "quaternion", "rpy", "position_tolerance", "orientation_tolerance", "free")
 #: Restarts besides the first start.
 RESTARTS = 8
+#: Restarts of the IK for a pose goal's other branches, when its nearest posture is not free.
+BRANCH_RESTARTS = 48
+#: IK solutions whose joints all lie within this of each other (rad or m) are one branch.
+BRANCH_TOLERANCE = 0.05
 
 
 def _frames(arm) -> dict[str, tuple[int, np.ndarray]]:
@@ -151,3 +160,25 @@ def middle_of_limits(arm) -> np.ndarray:
     lower, upper = np.asarray(arm.lower, dtype=float), np.asarray(arm.upper, dtype=float)
     finite = np.isfinite(lower) & np.isfinite(upper)
     return np.where(finite, (np.where(finite, lower, 0.0) + np.where(finite, upper, 0.0)) / 2.0, 0.0)
+
+
+def ik_branches(pose: PoseGoal, robot, reference, lower, upper) -> list[np.ndarray]:
+    """The distinct IK solutions of ``pose`` within the joint limits ``lower``..``upper``: its
+    branches (the elbow, wrist and shoulder sign patterns, and for a redundant arm postures spread
+    over its self-motion). First ``pose.ik_solutions`` (the parse's, nearest ``reference``
+    first), then those of :data:`BRANCH_RESTARTS` deterministic restarts of the core's IK spread
+    over the joint limits, nearest ``reference`` first; a solution within
+    :data:`BRANCH_TOLERANCE` of an earlier one (every joint) is that branch."""
+    from growpath import _core
+
+    reference = np.asarray(reference, dtype=float)
+    solutions = _core.inverse_kinematics(robot, pose.link, pose.offset.tolist(), pose.target.tolist(), reference.tolist(),
+                                         pose.position_tolerance, pose.orientation_tolerance, BRANCH_RESTARTS, 500)
+    converged = sorted((s for s in solutions if s["converged"]), key=lambda s: (float(np.sum((np.asarray(s["q"]) - reference) ** 2)), s["start"]))
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    branches: list[np.ndarray] = []
+    for q in [np.asarray(q, dtype=float) for q in pose.ik_solutions] + [np.asarray(s["q"], dtype=float) for s in converged]:
+        within = bool(np.all(q >= lower) and np.all(q <= upper))
+        if within and all(np.max(np.abs(q - b)) > BRANCH_TOLERANCE for b in branches):
+            branches.append(q)
+    return branches

@@ -26,6 +26,11 @@
 //! (1 + cos theta) / (2 theta sin theta)) [phi]^2`, the inverse left Jacobian of SO(3) (`dE =
 //! [w] E dt` for `E = R R*^T`), exact away from `theta = pi`.
 //!
+//! In the SQP (`optimize::sqp`, the default solver) the same constraints are rows of each QP
+//! ([`posture_rows`]: an equality as the rows `h <= 0` and `-h <= 0`, whose l1 penalty is
+//! `|h|`), and the sampled rows get their posture columns from the same elimination
+//! (`objective::linearize`).
+//!
 //! Joint limits: the samples at `t = 0` and `t = T` are the postures, so with the joint limits
 //! constrained (`HardConstraints::joint_limits`) they hold for a free posture too; without, each
 //! free posture gets the limits as `2 n` inequality constraints of its own
@@ -36,7 +41,7 @@
 //! in the constrained mode (`PlanningProblem::with_free_postures`, `HardConstraints::
 //! for_free_postures`: joint limits and contact-free clearance, no velocity or torque limits).
 //! The penalty warm start (`optimize::local_solve`) keeps the postures at their initial values
-//! (the IK solutions); the augmented Lagrangian then frees them.
+//! (the IK solutions); the SQP or the augmented Lagrangian then frees them.
 
 use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
 

@@ -50,6 +50,15 @@
 //! cells (+19 %, +22 % J_d). Where the SQP still does not converge, the augmented Lagrangian
 //! continues from its end ([`solve_path_sqp_with`]).
 //!
+//! Free boundary postures (tool-pose goals, `objective::pose_goal`): the variables are the free
+//! coefficients and then the free postures, `d` spans both and the trust box bounds both. The
+//! sampled rows and `J_d`'s residuals reach the postures through the boundary elimination of
+//! eq. (6) (`objective::linearize`'s pull-back, exact); the six pose equalities `h = s e(q) = 0`
+//! of each free posture are rows `h + G d <= t`, `-h - G d <= t'` with the exact Jacobian `G`
+//! (`pose_goal::posture_rows`), so the merit's `mu sum max(0, g)` is `mu |h|` for them (the l1
+//! exact penalty of an equality), and the postures' own joint limits (without sampled joint
+//! limits) rows as well. Converged also needs each reached pose within its tolerances.
+//!
 //! The margin between the samples: `search::certify` passes a [`WindowCheck`] (its certificate),
 //! which the SQP runs once its steps have become small ([`CHECK_DECREASE`]), going on with the
 //! constraint windows it adds (rows: each at its window's instant of least clearance); where the
@@ -372,6 +381,33 @@ mod tests {
         let (one, two) = (solve_path_certified(&p, &options), solve_path_certified(&p, &options));
         assert_eq!(one.free, two.free);
         assert_eq!(one.cost, two.cost);
+    }
+
+    #[test]
+    fn a_free_goal_posture_is_solved_by_the_sqp_to_the_same_bits_on_one_and_two_threads() {
+        // park3r with the goal a pose of a frame on its second link (joint 3 free on the pose's
+        // manifold), velocity limits that bind: the SQP answers with the pose met to 1e-6 m and
+        // rad, certified, and in pools of one and two threads with the same bits.
+        use crate::problem::PoseBoundary;
+        use crate::robot::inverse_kinematics::{frame_pose, PoseTarget};
+        let fixed = crate::optimize::augmented::tests::problem();
+        let offset = nalgebra::Isometry3::translation(0.2, 0.0, 0.1);
+        let target = PoseTarget { link: 1, offset, pose: frame_pose(&fixed.model, 1, &offset, &fixed.goal.position) };
+        let p = fixed.with_free_postures([None, Some(PoseBoundary { target: target.clone(), position_tolerance: 1e-6, orientation_tolerance: 1e-6 })]);
+        let options = OptimizerOptions::default();
+        let solve = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| solve_path_certified(&p, &options))
+        };
+        let (one, two) = (solve(1), solve(2));
+        assert!(one.converged, "{}", one.message);
+        assert_eq!(one.constraints.as_ref().unwrap().solver, ConstrainedSolver::Sqp, "{}", one.message);
+        let postures = one.postures.clone().unwrap();
+        let (position, orientation) = postures.pose_errors[1].unwrap();
+        assert!(position <= 1e-6 && orientation <= 1e-6, "{postures:?}");
+        let at = one.problem_at_postures(&p);
+        assert!(certify(&at, &one.free, &CertifyOptions::for_problem(&at)).certified);
+        assert_eq!((one.free, one.cost, one.postures), (two.free, two.cost, two.postures));
     }
 
     #[test]

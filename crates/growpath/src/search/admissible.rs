@@ -64,7 +64,7 @@ pub struct BoundaryFault {
 
 impl BoundaryFault {
     /// Clearance of the fault: minus the depth, or the distance (the worst fault has the least).
-    fn clearance(&self) -> f64 {
+    pub fn clearance(&self) -> f64 {
         match self.fault {
             PostureFault::Penetration { depth } => -depth,
             PostureFault::WithinMargin { distance, .. } => distance,
