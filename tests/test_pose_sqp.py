@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-import pytest
 
 import growpath
 from growpath.planner import solve_seed
@@ -47,7 +46,6 @@ def test_the_panda_pose_goal_is_answered_by_the_sqp(tmp_path):
     assert written["ik_branches"]["goal"]["branch"] == 1
 
 
-@pytest.mark.slow
 def test_a_pose_goal_search_gives_the_same_bits_on_one_or_two_threads(tmp_path):
     file = tmp_path / "ur5_wall_pose.toml"
     file.write_text(pose_goal_text(REPO / "benchmarks" / "cells" / "ur5_wall.toml"))
