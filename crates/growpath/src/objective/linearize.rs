@@ -15,7 +15,7 @@ use nalgebra::Isometry3;
 
 use crate::objective::cost::{accumulate_sample_gradient, add_pair_gradient, bounding_ball_distance, dynamic_integrands_side_by_side, expand_all, pair_bodies, pair_scale, pull_back, refresh_link_poses, take_lane, CostValue, CostWorkspace};
 use crate::objective::hard_constraints::{basis_at, least_clearance_instant, pair_clearance, place_at};
-use crate::objective::pose_goal::{add_posture_gradients, boundary_states, posture_slots};
+use crate::objective::pose_goal::{add_posture_gradients, boundary_states, posture_constraints, posture_slots};
 
 
 /// One constraint linearised at a path: its value `g` (scaled and tightened as in
@@ -396,6 +396,28 @@ pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[Con
         ws.boundary = None;
     }
     Linearization { cost: CostValue { total: dynamic, dynamic, obstacle }, gradient, gauss_newton: gauss_newton.finish(), rows, trust }
+}
+
+/// The free postures' constraints at `x` as rows of the SQP's QP (`optimize::sqp`) over every
+/// variable, with indices from `first_index`: each pose equality `h = 0` as the two rows
+/// `h <= 0` and `-h <= 0` (the l1 merit then counts `|h|`, and the QP's slacks make it the
+/// exact penalty of the equality), with its exact Jacobian (`pose_goal::pose_error_with_jacobian`); each
+/// own joint limit (without sampled joint limits) as one row where it is within `near_limits` of binding.
+pub fn posture_rows(problem: &PlanningProblem, x: &[f64], near_limits: f64, first_index: usize) -> Vec<ConstraintRow> {
+    let n = problem.dof();
+    let mut rows = Vec::new();
+    for (k, c) in posture_constraints(problem, x).into_iter().enumerate() {
+        let mut gradient = vec![0.0; x.len()];
+        gradient[c.variable..c.variable + n].copy_from_slice(&c.gradient);
+        let index = first_index + k;
+        if c.equality {
+            rows.push(ConstraintRow { index, value: -c.value, gradient: gradient.iter().map(|g| -g).collect() });
+            rows.push(ConstraintRow { index, value: c.value, gradient });
+        } else if c.value > -near_limits {
+            rows.push(ConstraintRow { index, value: c.value, gradient });
+        }
+    }
+    rows
 }
 
 /// The sampled trajectory of a path: for each sample `t`, `q`, `qd`, `qdd`, jerk and torques.

@@ -27,7 +27,7 @@
 //! [w] E dt` for `E = R R*^T`), exact away from `theta = pi`.
 //!
 //! In the SQP (`optimize::sqp`, the default solver) the same constraints are rows of each QP
-//! ([`posture_rows`]: an equality as the rows `h <= 0` and `-h <= 0`, whose l1 penalty is
+//! (`objective::linearize::posture_rows`: an equality as the rows `h <= 0` and `-h <= 0`, whose l1 penalty is
 //! `|h|`), and the sampled rows get their posture columns from the same elimination
 //! (`objective::linearize`).
 //!
@@ -47,7 +47,6 @@ use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
 
 use crate::objective::cost::{boundary_position_gradients, phr, AugmentedTerms, CostValue, CostWorkspace};
 use crate::objective::hard_constraints::evaluate_augmented;
-use crate::objective::linearize::ConstraintRow;
 use crate::path::spline::BoundaryState;
 use crate::problem::{PlanningProblem, PoseBoundary};
 use crate::robot::inverse_kinematics::frame_pose_and_jacobian;
@@ -249,28 +248,6 @@ pub fn add_posture_gradients(problem: &PlanningProblem, ws: &CostWorkspace, grad
     }
 }
 
-/// The free postures' constraints at `x` as rows of the SQP's QP (`optimize::sqp`) over every
-/// variable, with indices from `first_index`: each pose equality `h = 0` as the two rows
-/// `h <= 0` and `-h <= 0` (the l1 merit then counts `|h|`, and the QP's slacks make it the
-/// exact penalty of the equality), with its exact Jacobian ([`pose_error_with_jacobian`]); each
-/// own joint limit ([`own_joint_limits`]) as one row where it is within `near_limits` of binding.
-pub fn posture_rows(problem: &PlanningProblem, x: &[f64], near_limits: f64, first_index: usize) -> Vec<ConstraintRow> {
-    let n = problem.dof();
-    let mut rows = Vec::new();
-    for (k, c) in posture_constraints(problem, x).into_iter().enumerate() {
-        let mut gradient = vec![0.0; x.len()];
-        gradient[c.variable..c.variable + n].copy_from_slice(&c.gradient);
-        let index = first_index + k;
-        if c.equality {
-            rows.push(ConstraintRow { index, value: -c.value, gradient: gradient.iter().map(|g| -g).collect() });
-            rows.push(ConstraintRow { index, value: c.value, gradient });
-        } else if c.value > -near_limits {
-            rows.push(ConstraintRow { index, value: c.value, gradient });
-        }
-    }
-    rows
-}
-
 /// The augmented-Lagrangian function of the constrained mode over the variables `x` (the free
 /// coefficients, then the free postures): `hard_constraints::evaluate_augmented` at the boundary postures of
 /// `x`, plus the terms of the postures' constraints ([`posture_constraints`]: `lambda h + rho h^2
@@ -422,7 +399,7 @@ mod tests {
         // The SQP's linearisation with free postures (`objective::linearize` and
         // [`posture_rows`]): J_d's gradient, every sampled row (joint limits at t = 0 and T,
         // clearance near the cube) and the pose rows, over the coefficients and both postures.
-        use crate::objective::linearize::{constraints_per_sample, linearize, ConstraintRow, NearActive};
+        use crate::objective::linearize::{constraints_per_sample, linearize, posture_rows, ConstraintRow, NearActive};
         for joint_limits in [true, false] {
             let p = problem_with(true, joint_limits);
             let coefficients = initial_guess(p.space(), &p.start, &p.goal, p.samples());

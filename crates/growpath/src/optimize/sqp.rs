@@ -55,7 +55,7 @@
 //! sampled rows and `J_d`'s residuals reach the postures through the boundary elimination of
 //! eq. (6) (`objective::linearize`'s pull-back, exact); the six pose equalities `h = s e(q) = 0`
 //! of each free posture are rows `h + G d <= t`, `-h - G d <= t'` with the exact Jacobian `G`
-//! (`pose_goal::posture_rows`), so the merit's `mu sum max(0, g)` is `mu |h|` for them (the l1
+//! (`linearize::posture_rows`), so the merit's `mu sum max(0, g)` is `mu |h|` for them (the l1
 //! exact penalty of an equality), and the postures' own joint limits (without sampled joint
 //! limits) rows as well. Converged also needs each reached pose within its tolerances.
 //!
@@ -67,9 +67,9 @@
 
 use crate::objective::cost::{AugmentedTerms, CostValue, CostWorkspace};
 use crate::objective::hard_constraints::evaluate_augmented;
-use crate::objective::linearize::{free_row, linearize_within, ConstraintRow, Linearization, NearActive};
+use crate::objective::linearize::{free_row, linearize_within, posture_rows, ConstraintRow, Linearization, NearActive};
 use crate::objective::limit_instants::{limit_instant_rows, row_joints, LimitPath};
-use crate::objective::pose_goal::{evaluate_with_free_postures, initial_variables, posture_rows};
+use crate::objective::pose_goal::{evaluate_with_free_postures, initial_variables};
 use crate::optimize::augmented::{describe_pose_errors, reached_postures, report, solve_path_augmented_with};
 use crate::optimize::bfgs::{BfgsResult, BfgsStatus, LineSearchRecord};
 use crate::optimize::qp::solve_qp;
@@ -193,7 +193,7 @@ pub fn solve_path_sqp_checked_with(problem: &PlanningProblem, start: &[f64], opt
 /// The SQP over the variables `x` (the free coefficients `start`, then the free postures from
 /// the problem's boundary positions, `objective::pose_goal`): with free postures the pose
 /// equalities and the postures' own joint limits are rows of every QP
-/// (`pose_goal::posture_rows`), the trust region bounds the postures' steps as the
+/// (`linearize::posture_rows`), the trust region bounds the postures' steps as the
 /// coefficients', and the window check is left to `search::certify::hold_margin` (it certifies
 /// the problem's own boundary positions).
 fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>, check: Option<&WindowCheck>) -> PathSolution {
