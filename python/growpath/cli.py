@@ -457,7 +457,7 @@ def _solve_command(args, progress: Progress) -> int:
             problem = paper_example()
             methods = ["fast", "paper"] if args.method in (None, "both") else [args.method]
         retiming = getattr(args, "retime", False) if args.command == "solve" else not args.no_retime
-        check_problem(problem, args.threads)  # start / goal postures and sizes, before any output
+        problem = check_problem(problem, args.threads)  # start / goal postures (a pose's free IK branch) and sizes, before any output
         progress.robot(problem)
         return _run(problem, methods, args.out, args.threads, retiming=retiming, jerk_limit=jerk_limit, figures=args.figures,
                     progress=progress)

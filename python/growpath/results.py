@@ -113,7 +113,19 @@ def search_to_dict(result: SearchResult) -> dict:
         "problem": result.problem.to_dict(),
         "paths": [_path_to_dict(p) for p in result.paths],
         "automatic": _json_safe(result.automatic),
+        "ik_branches": ik_branches_used(result.problem),
     }
+
+
+def ik_branches_used(problem) -> dict:
+    """Per pose boundary, the IK branch its posture is (1: the nearest to the reference posture),
+    of how many, and why the branches before it were left out (``PoseGoal.branch``)."""
+    out = {}
+    for end in ("start", "goal"):
+        pose = getattr(problem, end).pose
+        if pose is not None:
+            out[end] = {"branch": pose.branch + 1, "branches": len(pose.ik_solutions), "skipped": list(pose.skipped)}
+    return out
 
 
 def trajectory_csv(path: PathResult) -> str:
@@ -186,16 +198,20 @@ def search_from_dict(data: dict) -> SearchResult:
                         data.get("least_violating"))
 
 
-def posture_notes(postures: dict) -> list[str]:
+SOLVER_NAMES = {"sqp": "the SQP", "augmented": "the augmented Lagrangian"}
+
+
+def posture_notes(postures: dict, solver: str | None = None) -> list[str]:
     """The table's notes on free boundary postures: each free end's final posture and the
-    reached pose error."""
+    reached pose error, and which constrained solver answered (``constraints.solver``)."""
     lines = []
     for end in ("start", "goal"):
         error = postures["pose_errors"].get(end)
         if error is not None:
             q = ", ".join(f"{x:.4f}" for x in postures[end])
             lines.append(f"  free {end} posture [{q}]: pose reached to {error[0]:.1e} m, {error[1]:.1e} rad"
-                         f"{'' if postures['within_tolerance'] else ' (NOT within the tolerances)'}")
+                         f"{'' if postures['within_tolerance'] else ' (NOT within the tolerances)'}"
+                         + (f" (solved by {SOLVER_NAMES.get(solver, solver)})" if solver else ""))
     return lines
 
 
@@ -431,7 +447,10 @@ def table_data(result: SearchResult) -> dict:
             notes.append(f"  continuous clearance: {what} at t = {where[0]:.4g} s ({where[1]})")
         notes.extend(f"    {line}" for line in part_lines(cert))
     if best is not None and best.postures is not None:
-        notes.extend(posture_notes(best.postures))
+        notes.extend(posture_notes(best.postures, (best.constraints or {}).get("solver")))
+    for end, used in ik_branches_used(result.problem).items():
+        if used["skipped"]:
+            notes.append(f"  {end} posture: IK branch {used['branch']} of {used['branches']} (nearest first): " + "; ".join(used["skipped"]))
     for p in result.paths:
         if not p.converged:
             notes.append(f"not converged: {p.label!r}: {p.message}")

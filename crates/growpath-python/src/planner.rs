@@ -163,6 +163,7 @@ impl PyPlanner {
             c.set_item("limit_instants", report.limit_instants)?;
             c.set_item("pair_evaluations", report.pair_evaluations)?;
             c.set_item("evaluations", report.evaluations)?;
+            c.set_item("solver", report.solver.name())?;
             d.set_item("constraints", c)?;
         }
         if let Some(postures) = &solution.postures {
@@ -479,6 +480,12 @@ impl PyPlanner {
         }
         d.set_item("message", fault.to_string())?;
         Ok(Some(d))
+    }
+
+    /// [`Self::check_boundary_postures`] with the fault's clearance (m: minus the penetration growth
+    /// distance, or the distance below the margin), which ranks the IK branches of a pose goal.
+    fn boundary_fault(&self) -> Option<(String, String, f64)> {
+        check_boundary_postures(&self.problem).err().map(|fault| (fault.boundary.name().to_string(), fault.to_string(), fault.clearance()))
     }
 
     /// Pair `index` of the checked body pairs in words.

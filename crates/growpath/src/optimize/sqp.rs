@@ -50,6 +50,15 @@
 //! cells (+19 %, +22 % J_d). Where the SQP still does not converge, the augmented Lagrangian
 //! continues from its end ([`solve_path_sqp_with`]).
 //!
+//! Free boundary postures (tool-pose goals, `objective::pose_goal`): the variables are the free
+//! coefficients and then the free postures, `d` spans both and the trust box bounds both. The
+//! sampled rows and `J_d`'s residuals reach the postures through the boundary elimination of
+//! eq. (6) (`objective::linearize`'s pull-back, exact); the six pose equalities `h = s e(q) = 0`
+//! of each free posture are rows `h + G d <= t`, `-h - G d <= t'` with the exact Jacobian `G`
+//! (`linearize::posture_rows`), so the merit's `mu sum max(0, g)` is `mu |h|` for them (the l1
+//! exact penalty of an equality), and the postures' own joint limits (without sampled joint
+//! limits) rows as well. Converged also needs each reached pose within its tolerances.
+//!
 //! The margin between the samples: `search::certify` passes a [`WindowCheck`] (its certificate),
 //! which the SQP runs once its steps have become small ([`CHECK_DECREASE`]), going on with the
 //! constraint windows it adds (rows: each at its window's instant of least clearance); where the
@@ -58,12 +67,13 @@
 
 use crate::objective::cost::{AugmentedTerms, CostValue, CostWorkspace};
 use crate::objective::hard_constraints::evaluate_augmented;
-use crate::objective::linearize::{free_row, linearize_within, ConstraintRow, Linearization, NearActive};
+use crate::objective::linearize::{free_row, linearize_within, posture_rows, ConstraintRow, Linearization, NearActive};
 use crate::objective::limit_instants::{limit_instant_rows, row_joints, LimitPath};
-use crate::optimize::augmented::{report, solve_path_augmented_with};
+use crate::objective::pose_goal::{evaluate_with_free_postures, initial_variables};
+use crate::optimize::augmented::{describe_pose_errors, reached_postures, report, solve_path_augmented_with};
 use crate::optimize::bfgs::{BfgsResult, BfgsStatus, LineSearchRecord};
 use crate::optimize::qp::solve_qp;
-use crate::optimize::solution::{OptimizerOptions, PathSolution, PenaltyRun};
+use crate::optimize::solution::{ConstrainedSolver, OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
 
 /// Initial penalty `mu`, its factor and its largest value.
@@ -138,6 +148,9 @@ fn linearize_terms(problem: &PlanningProblem, x: &[f64], terms: &AugmentedTerms,
             lin.rows.push(ConstraintRow { index, value, gradient: free_row(problem, &mut full_row, row_joints(problem, w)) });
         }
     }
+    if problem.has_free_postures() {
+        lin.rows.extend(posture_rows(problem, x, near.limits, terms.constraint_count()));
+    }
     lin
 }
 
@@ -164,6 +177,9 @@ pub fn solve_path_sqp_checked_with(problem: &PlanningProblem, start: &[f64], opt
     if sqp.converged {
         return sqp;
     }
+    // With free postures, the augmented Lagrangian frees them again from where the SQP left them.
+    let at_postures = sqp.problem_at_postures(problem);
+    let problem: &PlanningProblem = &at_postures;
     let mut terms = sqp.terms.clone().expect("the SQP keeps its terms");
     let mut values = vec![0.0; terms.constraint_count()];
     let value = evaluate_augmented(problem, &sqp.free, &terms, &mut CostWorkspace::new(problem), None, Some(&mut values));
@@ -174,7 +190,14 @@ pub fn solve_path_sqp_checked_with(problem: &PlanningProblem, start: &[f64], opt
     PathSolution { message, ..augmented.continuing(sqp) }
 }
 
-fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>, mut check: Option<&WindowCheck>) -> PathSolution {
+/// The SQP over the variables `x` (the free coefficients `start`, then the free postures from
+/// the problem's boundary positions, `objective::pose_goal`): with free postures the pose
+/// equalities and the postures' own joint limits are rows of every QP
+/// (`linearize::posture_rows`), the trust region bounds the postures' steps as the
+/// coefficients', and the window check is left to `search::certify::hold_margin` (it certifies
+/// the problem's own boundary positions).
+fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>, check: Option<&WindowCheck>) -> PathSolution {
+    let mut check = if problem.has_free_postures() { None } else { check };
     let hard = problem.constraints.clone().unwrap_or_default();
     let warm = terms.is_some();
     let mut terms = terms.unwrap_or_else(|| AugmentedTerms::new(problem, INITIAL_PENALTY));
@@ -183,7 +206,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     let mut penalty = if warm { terms.rho.max(INITIAL_PENALTY) } else { INITIAL_PENALTY };
     let near = NearActive { limits: NEAR_LIMITS, clearance: NEAR_CLEARANCE };
     let mut ws = CostWorkspace::new(problem);
-    let mut x = start.to_vec();
+    let mut x = initial_variables(problem, start);
     let mut trust = if warm { 0.1 * INITIAL_TRUST } else { INITIAL_TRUST };
     let mut lin = linearize_terms(problem, &x, &terms, near, rows_trust(trust), &mut ws);
     let mut evaluations = 1usize;
@@ -277,25 +300,29 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     // The report from every constraint's value (the instants' after the samples').
     terms.rho = penalty;
     let mut values = vec![0.0; terms.constraint_count()];
-    let value = evaluate_augmented(problem, &x, &terms, &mut ws, None, Some(&mut values));
+    let value = evaluate_with_free_postures(problem, &x, &terms, &mut ws, None, Some(&mut values));
     let mut constraint_report = report(problem, &values, &terms, runs.len(), penalty);
     constraint_report.pair_evaluations = ws.pair_evaluations;
     constraint_report.evaluations = evaluations as u64;
-    let converged = converged && constraint_report.feasible;
+    constraint_report.solver = ConstrainedSolver::Sqp;
+    let reached = reached_postures(problem, &x);
+    let poses_met = reached.as_ref().is_none_or(|r| r.within_tolerance);
+    let converged = converged && constraint_report.feasible && poses_met;
     let worst = constraint_report.max_violation.iter().cloned().fold(0.0, f64::max);
     let message = match (&failure, converged) {
+        (None, false) if !poses_met => format!("the pose of a free boundary posture is not reached to its tolerance by the SQP: {}", describe_pose_errors(reached.as_ref().unwrap())),
         (None, true) => format!("hard constraints met (SQP, {iterations} QP iterations, {evaluations} evaluations, {qp_iterations} QP solver iterations, penalty {penalty:.0e}, largest violation {worst:.1e})"),
         (Some(why), _) => format!("hard constraints not met by the SQP: {why} (largest violation {worst:.3e}, {iterations} QP iterations)"),
         (None, false) => format!("hard constraints not met by the SQP: largest violation {worst:.3e} above the tolerance {:.0e}", hard.tolerance),
     };
     let cost = CostValue { total: value.dynamic, dynamic: value.dynamic, obstacle: value.obstacle };
-    PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(constraint_report), terms: Some(terms), postures: None }
+    x.truncate(problem.free_len());
+    PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(constraint_report), terms: Some(terms), postures: reached }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::optimize::solution::ConstrainedSolver;
     use crate::problem::{paper_example, HardConstraints};
     use crate::objective::linearize::ConstraintRow;
     use crate::search::certify::{certify, solve_path_certified, CertifyOptions};
@@ -354,6 +381,33 @@ mod tests {
         let (one, two) = (solve_path_certified(&p, &options), solve_path_certified(&p, &options));
         assert_eq!(one.free, two.free);
         assert_eq!(one.cost, two.cost);
+    }
+
+    #[test]
+    fn a_free_goal_posture_is_solved_by_the_sqp_to_the_same_bits_on_one_and_two_threads() {
+        // park3r with the goal a pose of a frame on its second link (joint 3 free on the pose's
+        // manifold), velocity limits that bind: the SQP answers with the pose met to 1e-6 m and
+        // rad, certified, and in pools of one and two threads with the same bits.
+        use crate::problem::PoseBoundary;
+        use crate::robot::inverse_kinematics::{frame_pose, PoseTarget};
+        let fixed = crate::optimize::augmented::tests::problem();
+        let offset = nalgebra::Isometry3::translation(0.2, 0.0, 0.1);
+        let target = PoseTarget { link: 1, offset, pose: frame_pose(&fixed.model, 1, &offset, &fixed.goal.position) };
+        let p = fixed.with_free_postures([None, Some(PoseBoundary { target: target.clone(), position_tolerance: 1e-6, orientation_tolerance: 1e-6 })]);
+        let options = OptimizerOptions::default();
+        let solve = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| solve_path_certified(&p, &options))
+        };
+        let (one, two) = (solve(1), solve(2));
+        assert!(one.converged, "{}", one.message);
+        assert_eq!(one.constraints.as_ref().unwrap().solver, ConstrainedSolver::Sqp, "{}", one.message);
+        let postures = one.postures.clone().unwrap();
+        let (position, orientation) = postures.pose_errors[1].unwrap();
+        assert!(position <= 1e-6 && orientation <= 1e-6, "{postures:?}");
+        let at = one.problem_at_postures(&p);
+        assert!(certify(&at, &one.free, &CertifyOptions::for_problem(&at)).certified);
+        assert_eq!((one.free, one.cost, one.postures), (two.free, two.cost, two.postures));
     }
 
     #[test]
