@@ -141,7 +141,14 @@ def _blocking(folder: Path, modules) -> dict:
     site = folder / f"without_{'_'.join(modules)}"
     site.mkdir(exist_ok=True)
     (site / "sitecustomize.py").write_text("import sys\n" + "".join(f"sys.modules[{m!r}] = None\n" for m in modules))
-    return {"PYTHONPATH": str(site)}
+    return {"PYTHONPATH": str(site), **_empty_cache(site)}
+
+
+def _empty_cache(folder: Path) -> dict:
+    """An empty cache folder for a process: a URDF import cached by an earlier run (it needs no
+    URDF extra to be read back) would hide the refusal these tests expect."""
+    cache = Path(tempfile.mkdtemp(prefix="cache-", dir=folder))
+    return {"GROWPATH_CACHE_DIR": str(cache)}
 
 
 def _expect_one_line(run, *fragments):
@@ -299,7 +306,7 @@ def test_wheel_from_a_clean_copy_runs_the_demo_in_a_fresh_venv(tmp_path):
     write_mesh(work / "arm" / "meshes" / "blob.stl")
     (work / "arm" / "synthetic.urdf").write_text(SYNTHETIC)
     (work / "urdf.toml").write_text(PROBLEM.format(robot_extra="", limits=LIMITS))
-    _expect_one_line(_run([growpath_script, "solve", "urdf.toml"], work), "urdf.toml: robot.urdf: ", "yourdfpy")
+    _expect_one_line(_run([growpath_script, "solve", "urdf.toml"], work, **_empty_cache(work)), "urdf.toml: robot.urdf: ", "yourdfpy")
     times["total"] = time.perf_counter() - began
     print(f"\nwheel {wheel.name}: {wheel.stat().st_size / 1e6:.2f} MB; "
           + ", ".join(f"{k} at {v:.0f} s" for k, v in times.items()))
