@@ -41,23 +41,36 @@ except ImportError:
 began = time.perf_counter()
 if sys.argv[2] == "local":
     path = solve_seed(problem)
-    print(json.dumps({"wall": time.perf_counter() - began, "best": path.J_d if path.converged else float("nan"),
-                      "classes": 1, "optima": 1, "full": 1}))
+    wall = time.perf_counter() - began
+    out = {"wall": wall, "best": path.J_d if path.converged else float("nan"), "classes": 1, "optima": 1, "full": 1}
 else:
     result = global_search(problem, threads=2)
-    print(json.dumps({"wall": time.perf_counter() - began, "best": result.best.J_d,
-                      "classes": len({p.path_class for p in result.paths}), "optima": len(result.paths),
-                      "full": result.automatic["full_solves"]}))
+    wall = time.perf_counter() - began
+    path = result.best
+    out = {"wall": wall, "best": path.J_d if path is not None else float("nan"),
+           "classes": len({p.path_class for p in result.paths}), "optima": len(result.paths),
+           "full": result.automatic["full_solves"]}
+# The answer itself, for an independent check (benchmarks/side_by_side.py), after the clock.
+if path is not None:
+    ends = getattr(path, "pose_errors", None) or {}
+    out.update(coefficients=[[float(x) for x in row] for row in path.coefficients], converged=bool(path.converged),
+               message=str(getattr(path, "message", "")), certificate=dict(getattr(path, "certificate", None) or {}),
+               goal_pose_error=[float(x) for x in ends["goal"]] if ends.get("goal") is not None else None)
+print(json.dumps(out, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
 """
 
 #: "automatic" (the automatic search, 2 threads) or "local" (one local solve), from ``--local``.
 MODE = "automatic"
 
 
-def run(python_dir: str, cell: str) -> dict:
+def run(python_dir: str, cell: str, mode: str | None = None, interpreter: str = sys.executable) -> dict:
+    """One run of ``cell`` in a child process under ``interpreter`` with the build of ``python_dir``:
+    ``mode`` "automatic" (2 threads) or "local" (default :data:`MODE`). The dict has the wall time,
+    J_d (``best``), classes, optima, full solves, and the answer's coefficients, message and
+    certificate."""
     env = {**os.environ, "PYTHONPATH": python_dir}
-    out = subprocess.run([sys.executable, "-c", CHILD, cell, MODE], capture_output=True, text=True, env=env, check=True).stdout
-    return json.loads(out)
+    out = subprocess.run([interpreter, "-c", CHILD, cell, mode or MODE], capture_output=True, text=True, env=env, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
 
 
 def main(old: str, new: str, rounds: int, cells: list[str]) -> None:

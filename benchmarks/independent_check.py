@@ -313,10 +313,12 @@ def _ball_centres(robot: Robot, rotations, positions) -> np.ndarray:
 
 
 def clearances(robot: Robot, obstacles: list[Obstacle], rotations, positions, times, obstacle_required: float,
-               self_required: float, band: float = BAND, fixed: bool = True) -> tuple[Worst, Worst]:
+               self_required: float, band: float = BAND, fixed: bool = True,
+               allowed: frozenset = frozenset()) -> tuple[Worst, Worst]:
     """The worst obstacle and self distances over the instants ``times`` (placements (s, m, 3, 3)
     and (s, m, 3)), exact wherever a distance may be below what is required plus ``band``; the
-    elements fixed to the world (the base link's) vs the obstacles only with ``fixed``."""
+    elements fixed to the world (the base link's) vs the obstacles only with ``fixed``; a (link,
+    obstacle) pair in ``allowed`` (the file's [allowed_collisions], :func:`allowed_pairs`) left out."""
     centres = _ball_centres(robot, rotations, positions)  # (s, m, 3)
     worst_obstacle, worst_self = Worst(), Worst()
     for obstacle in obstacles:
@@ -324,6 +326,8 @@ def clearances(robot: Robot, obstacles: list[Obstacle], rotations, positions, ti
         for s, i in zip(*map(np.ndarray.tolist, np.nonzero(bound < obstacle_required + band))):
             if robot.static[i] and (s > 0 or not fixed):
                 continue  # a fixed element is where it was at the first instant
+            if (robot.link_of[i], obstacle.name) in allowed:
+                continue
             d = _exact(robot, i, rotations[s, i], positions[s, i], obstacle.geometry, obstacle.geometry,
                        obstacle.rotation, obstacle.position, obstacle_required)
             worst_obstacle.update(d, None if robot.static[i] else times[s], f"{robot.link_of[i]}/{obstacle.name}")
@@ -338,14 +342,15 @@ def clearances(robot: Robot, obstacles: list[Obstacle], rotations, positions, ti
     return worst_obstacle, worst_self
 
 
-def base_clearance(robot: Robot, obstacles: list[Obstacle]) -> Worst:
-    """The worst distance of the elements fixed to the world (the base link's) to the obstacles."""
+def base_clearance(robot: Robot, obstacles: list[Obstacle], allowed: frozenset = frozenset()) -> Worst:
+    """The worst distance of the elements fixed to the world (the base link's) to the obstacles,
+    but the (link, obstacle) pairs in ``allowed``."""
     worst = Worst()
     fixed = [i for i in range(len(robot.meshes)) if robot.static[i]]
     if fixed:
         rotations, positions = robot.placements(robot.q_rest[robot.iq])
         for i in fixed:
-            for o in obstacles:
+            for o in (o for o in obstacles if (robot.link_of[i], o.name) not in allowed):
                 worst.update(_exact(robot, i, rotations[i], positions[i], o.geometry, o.geometry, o.rotation, o.position,
                                     math.inf), None, f"{robot.link_of[i]}/{o.name}")
     return worst
@@ -383,10 +388,10 @@ class PathCheck:
 
 
 def check_path(robot: Robot, obstacles: list[Obstacle], coefficients, time: float, start, goal, margin: float,
-               rate: float = RATE_HZ) -> PathCheck:
+               rate: float = RATE_HZ, allowed: frozenset = frozenset()) -> PathCheck:
     """Checks one path (its n x (k+5) B-spline coefficients over ``time``) against the obstacles
-    (every distance at least ``margin - CLEARANCE_TOLERANCE``), the self pairs (no penetration),
-    the URDF's limits and its ends."""
+    (every distance at least ``margin - CLEARANCE_TOLERANCE``, but the (link, obstacle) pairs in
+    ``allowed``), the self pairs (no penetration), the URDF's limits and its ends."""
     from growpath.export import resample
 
     sampled = resample(np.asarray(coefficients, dtype=float), float(time), rate)
@@ -395,8 +400,8 @@ def check_path(robot: Robot, obstacles: list[Obstacle], coefficients, time: floa
     rotations = np.array([r for r, _ in placements])
     positions = np.array([p for _, p in placements])
     obstacle, self_pairs = clearances(robot, obstacles, rotations, positions, t, margin - CLEARANCE_TOLERANCE, 0.0,
-                                      fixed=False)
-    base = base_clearance(robot, obstacles)
+                                      fixed=False, allowed=allowed)
+    base = base_clearance(robot, obstacles, allowed)
     failures = []
     for worst in (obstacle, base):
         if worst.value < margin - CLEARANCE_TOLERANCE:
@@ -470,6 +475,19 @@ def _chain(urdf: str, base: str | None, tip: str) -> list[str]:
     return chain[::-1]
 
 
+def allowed_pairs(problem: dict, obstacles: list[Obstacle]) -> frozenset:
+    """The (link, obstacle) pairs of the file's ``[allowed_collisions] pairs`` (either order, as
+    MoveIt's allowed collision matrix), read from the table itself."""
+    names = {o.name for o in obstacles}
+    out = set()
+    for a, b in problem.get("allowed_collisions", {}).get("pairs", []):
+        if b in names and a not in names:
+            out.add((a, b))
+        elif a in names and b not in names:
+            out.add((b, a))
+    return frozenset(out)
+
+
 def load_problem_table(path: str) -> dict:
     with open(path, "rb") as fh:
         return tomllib.load(fh)
@@ -492,5 +510,6 @@ def check_results(problem_file: str, results: dict, robot: Robot | None = None, 
     path = results["paths"][results["best"]]
     motion = problem["motion"]
     margin = certified_margin(problem, path)
-    return check_path(robot, obstacles_of(problem.get("obstacles", [])), path["coefficients"], motion["time"],
-                      motion["start"]["position"], motion["goal"]["position"], margin, rate)
+    obstacles = obstacles_of(problem.get("obstacles", []))
+    return check_path(robot, obstacles, path["coefficients"], motion["time"], motion["start"]["position"],
+                      motion["goal"]["position"], margin, rate, allowed_pairs(problem, obstacles))

@@ -52,6 +52,24 @@ def test_a_finger_inside_the_base_fails(panda):
     assert clear.holds and clear.self_pairs.value > 0.0, clear.failures
 
 
+def test_an_allowed_pair_of_the_file_is_left_out_and_only_that_pair(panda):
+    """[allowed_collisions] as the cells write it (the base on its table): the base's 0.97 mm to
+    a table 1 mm below fails without it, holds with it; a cube at the hand still fails."""
+    problem = {"allowed_collisions": {"pairs": [["panda_link0", "table"]]}}
+    below = table(-0.001)
+    allowed = check.allowed_pairs(problem, below)
+    assert allowed == {("panda_link0", "table")} and check.allowed_pairs({"allowed_collisions": {"pairs": [["table", "panda_link0"]]}}, below) == allowed
+    refused = check.check_path(panda, below, held(CLEAR), 1.0, CLEAR, CLEAR, 0.01, rate=100)
+    assert not refused.holds and refused.base.what == "panda_link0/table" and refused.base.value < 0.001, refused.failures
+    held_clear = check.check_path(panda, below, held(CLEAR), 1.0, CLEAR, CLEAR, 0.01, rate=100, allowed=allowed)
+    assert held_clear.holds and held_clear.base.value > 0.01, held_clear.failures
+    rotations, positions = panda.placements(CLEAR)
+    hand = positions[panda.link_of.index("panda_hand")]
+    cube = check.obstacles_of([{"name": "cube", "box": {"centre": hand.tolist(), "size": [0.04] * 3}}])
+    found = check.check_path(panda, below + cube, held(CLEAR), 1.0, CLEAR, CLEAR, 0.01, rate=100, allowed=allowed)
+    assert not found.holds and found.obstacle.what.endswith("/cube"), found.failures
+
+
 def test_the_clearance_margin_is_measured_on_the_real_meshes(panda):
     """panda_link0's mesh reaches 0.03 mm below its frame: a table top 9.5 mm below the base is
     9.47 mm from it (fails the 10 mm margin), one 12.5 mm below is 12.47 mm from it (holds)."""
