@@ -20,15 +20,21 @@ from coal_clearance import min_distance
 from test_urdf import pinocchio_chain, pinocchio_q
 
 CELLS = sorted((Path(__file__).resolve().parents[1] / "benchmarks" / "cells").glob("*.toml"))
+#: Cells whose one local solve takes more than a few seconds: slow-marked here. panda_compartments
+#: (issue 22's enclosures): about 17 s on the 2-core machine, its SQP stopping at its iteration
+#: limit and the augmented Lagrangian and margin rounds finishing the solve (docs/benchmarks.md).
+SLOW_CELLS = {"panda_compartments"}
 RATE = 2000.0
 SLACK = 1e-4  # m: the certificate proves c - 0.1 mm
 
 
 def test_every_cell_is_here():
-    assert {c.stem for c in CELLS} >= {"panda_beam", "panda_bins", "panda_pillar", "panda_shelves", "panda_wall", "ur5_pillar", "ur5_shelves", "ur5_wall"}
+    assert {c.stem for c in CELLS} >= {"panda_beam", "panda_bins", "panda_pillar", "panda_shelves", "panda_wall", "ur5_pillar", "ur5_shelves", "ur5_wall",
+                                       "panda_open_box", "panda_cage", "panda_compartments", "panda_slot"}
 
 
-@pytest.mark.parametrize("cell", CELLS, ids=lambda c: c.stem)
+@pytest.mark.parametrize("cell", [pytest.param(c, marks=pytest.mark.slow) if c.stem in SLOW_CELLS else c for c in CELLS],
+                         ids=lambda c: c.stem)
 def test_cell_solve_holds_every_limit_and_the_margin_at_2_khz(cell):
     problem = load_problem(cell)
     c = problem.constraints.clearance
