@@ -7,7 +7,7 @@ Reads one JSON object on stdin: ``urdf``, ``srdf``, ``move_group`` (the problem'
 joints, e.g. the Panda's fingers at their locked value), ``start`` and ``goal`` (chain postures),
 ``obstacles`` ([{name, kind "box"|"sphere"|"cylinder", size (box half sizes, or radius and half
 length), position, quaternion (w, x, y, z)}]), ``allowed`` ([link, obstacle] pairs that may touch,
-as the problem's [allowed_collisions]), ``planning_time`` (s) and ``seed``.
+as the problem's [allowed_collisions], and [link, link] pairs fixed to one another), ``planning_time`` (s) and ``seed``.
 
 Prints one JSON object: ``status``, ``wall`` (s: ``Planner.plan_qpos`` as a user calls it, OMPL's
 RRTConnect, its path simplification and TOPP-RA's time parametrisation included; the planner's

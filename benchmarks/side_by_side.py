@@ -177,6 +177,20 @@ def _quaternion_wxyz(rotation: np.ndarray) -> list[float]:
     return [q.w, q.x, q.y, q.z]
 
 
+def rigid_link_pairs(robot: independent_check.Robot) -> list[list[str]]:
+    """The link pairs with no moving joint between them (fixed to one another, as the UR5's
+    wrist_3_link and ee_link): one body to growpath and to Pinocchio's pair list (pairs of one
+    joint are not checked), checked by mplib unless the SRDF disables them (example-robot-data's
+    UR5 SRDF does not: mplib refused ur5_wall's start as "wrist_3_link and ee_link collide")."""
+    import pinocchio as pin
+
+    by_joint: dict[int, list[str]] = {}
+    for frame in robot.model.frames:
+        if frame.type == pin.FrameType.BODY:
+            by_joint.setdefault(frame.parentJoint, []).append(frame.name)
+    return [[a, b] for links in by_joint.values() for i, a in enumerate(links) for b in links[i + 1:]]
+
+
 def mplib_request(cell: Cell, seed: int) -> dict:
     """The cell as benchmarks/mplib_worker.py reads it."""
     r = cell.table["robot"]
@@ -189,6 +203,7 @@ def mplib_request(cell: Cell, seed: int) -> dict:
     allowed = [list(p) for p in cell.table.get("allowed_collisions", {}).get("pairs", [])
                if any(o.name in p for o in cell.obstacles)]
     allowed = [[a, b] if b in {o.name for o in cell.obstacles} else [b, a] for a, b in allowed]
+    allowed += rigid_link_pairs(cell.robot)
     return {"urdf": os.path.join(root, r["urdf"]), "srdf": os.path.join(root, r["srdf"]), "package_prefix": os.path.dirname(root) + "/",
             "move_group": r["tip"], "chain": cell.robot.chain, "fixed": fixed,
             "start": cell.table["motion"]["start"]["position"], "goal": cell.table["motion"]["goal"]["position"],
@@ -270,7 +285,7 @@ def score(cell: Cell, problem, coefficients, margin: float) -> dict:
 
     coefficients = np.asarray(coefficients, dtype=float)
     end = coefficients_end(coefficients, problem.time)
-    goal = end if cell.pose_goal else cell.table["motion"]["goal"]["position"]
+    goal = end if cell.pose_goal else problem.goal.position.tolist()
     check = independent_check.check_path(cell.robot, cell.obstacles, coefficients, problem.time,
                                          cell.table["motion"]["start"]["position"], goal, margin, independent_check.RATE_HZ,
                                          independent_check.allowed_pairs(cell.table, cell.obstacles))
@@ -297,6 +312,8 @@ def run_growpath(build: Build, cell: Cell, mode: str) -> dict:
 
 
 def run_mplib(python: str, cell: Cell, seed: int) -> dict:
+    if cell.pose_goal:  # mplib's plan_pose needs the pose's frame as its move group: not wired yet
+        return {"error": "a pose goal: mplib not run (the worker plans to joint goals only)"}
     worker = subprocess.run([python, str(HERE / "mplib_worker.py")], input=json.dumps(mplib_request(cell, seed)),
                             capture_output=True, text=True)
     if worker.returncode != 0:
@@ -318,6 +335,22 @@ def measure(cells: list[Cell], builds: list[Build], mplib: str | None, rounds: i
     return runs
 
 
+def equivalent_goal(problem, end: np.ndarray) -> tuple[object, str]:
+    """The problem mplib's path solved, and what it is: mplib plans a revolute joint whose range
+    exceeds 2 pi to the goal's angle wrapped into [lower, lower + 2 pi) (ur5_wall's joint 1: 1.2 as
+    1.2 - 2 pi, reached the long way round), the same pose by another posture; the problem is then
+    scored with that goal. Raises ValueError for an end that is no such posture."""
+    offset = end - problem.goal.position
+    turns = np.round(offset / (2 * np.pi))
+    if np.max(np.abs(offset - 2 * np.pi * turns)) > 1e-6:
+        raise ValueError(f"mplib's path ends at {end.tolist()}, not the goal")
+    if not turns.any():
+        return problem, "the cell's goal"
+    moved = ", ".join(f"joint {j + 1} {int(k):+d} x 2 pi" for j, k in enumerate(turns) if k)
+    goal = dataclasses.replace(problem.goal, position=problem.goal.position + 2 * np.pi * turns)
+    return dataclasses.replace(problem, goal=goal), f"the goal's equivalent posture ({moved})"
+
+
 def summarise(cell: Cell, side: str, mode: str, runs: list[dict]) -> dict:
     """One row: the median time, and the scored answer (growpath: the first round's, the same bits
     every round; mplib: every round's, J_d median, the worst clearance)."""
@@ -331,9 +364,11 @@ def summarise(cell: Cell, side: str, mode: str, runs: list[dict]) -> dict:
         row["solved"] = f"{len(solved)}/{len(runs)}"
         if not solved:
             return {**row, "error": runs[0]["status"]}
-        scores = []
+        scores, goals = [], set()
         for r in solved:
-            fitted, coefficients, error = fit_path(cell.problem, np.asarray(r["waypoints"], dtype=float))
+            problem, goal_note = equivalent_goal(cell.problem, np.asarray(r["waypoints"][-1]))
+            goals.add(goal_note)
+            fitted, coefficients, error = fit_path(problem, np.asarray(r["waypoints"], dtype=float))
             dense = r.get("dense_check") or {}
             scores.append({**score(cell, fitted, coefficients, 0.0), "knots": fitted.knot_intervals, "fit_error": error,
                            "waypoints": len(r["waypoints"]), "own_colliding": dense.get("colliding"), "own_states": dense.get("states")})
@@ -343,13 +378,15 @@ def summarise(cell: Cell, side: str, mode: str, runs: list[dict]) -> dict:
                    knots=max(s["knots"] for s in scores), fit_error=max(s["fit_error"] for s in scores),
                    waypoints=max(s["waypoints"] for s in scores), pose_error=None,
                    own_colliding=sum(s["own_colliding"] or 0 for s in scores), own_states=sum(s["own_states"] or 0 for s in scores),
-                   collision_free=all(s["clearance"] > 0.0 and s["self_clearance"] > 0.0 for s in scores))
+                   collision_free=all(s["clearance"] > 0.0 and s["self_clearance"] > 0.0 for s in scores),
+                   goal="; ".join(sorted(goals)))
         return row
     first = runs[0]
     if "coefficients" not in first:
         return {**row, "error": "no answer"}
     margin = independent_check.certified_margin(cell.table, {"certificate": first.get("certificate")})
     row.update(score(cell, cell.problem, first["coefficients"], margin), converged=first["converged"],
+               classes=first.get("classes"), optima=first.get("optima"), full_solves=first.get("full"),
                message=first.get("message", ""), pose_error=first.get("goal_pose_error"), margin=margin,
                collision_free=None)
     row["collision_free"] = row["clearance"] > 0.0 and row["self_clearance"] > 0.0
@@ -411,7 +448,7 @@ def print_tables(rows: list[dict], base: str | None, notes: list[str]) -> None:
             check = "passed" if not r["failures"] else f"failed: {r['failures'][0][:70]}"
             solver = r.get("message", "")[:60] if r["side"] != "mplib" else \
                 (f"spline k = {r['knots']}, fit {r['fit_error'] * 1e3:.2f} mrad, {r['waypoints']} waypoints; mplib's own check "
-                 f"at 1 mrad: {r['own_colliding']} of {r['own_states']} states collide")
+                 f"at 1 mrad: {r['own_colliding']} of {r['own_states']} states collide; to {r['goal']}")
             print(f"| {c} | {label} | {r['J_d']:.5f} | {_cost_ratio(r, ours)} | {_mm(r['clearance'])} | {_mm(r['self_clearance'])} | "
                   f"{r['torque']:.2f} | {pose} | {check} | {solver} |")
     print()
