@@ -21,7 +21,8 @@ REPO = pathlib.Path(__file__).resolve().parent.parent
 @pytest.mark.slow
 @pytest.mark.parametrize("example", ["ur5_cell", "panda_table", "moveit_bookshelf", "panda_pose_goal", "park1997_curved"])
 def test_example_solves_feasible_and_certified(example, tmp_path, capsys):
-    assert main(["solve", str(REPO / "examples" / f"{example}.toml"), "--out", str(tmp_path)]) == 0
+    # (the figures are tests/test_figures.py's and tests/test_outputs.py's: none drawn here)
+    assert main(["solve", str(REPO / "examples" / f"{example}.toml"), "--out", str(tmp_path), "--figures", "none"]) == 0
     out = capsys.readouterr().out
     assert "certified clearance over [0, T]" in out
     data = json.loads((tmp_path / "results.json").read_text())
