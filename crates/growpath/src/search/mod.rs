@@ -3,6 +3,7 @@
 //! motion. Uses the optimisers and everything below them.
 //!
 //! - [`automatic`]: the automatic search without hand-picked seeds (candidate seeds and initial paths, classes, restarts);
+//! - [`homotopy`]: the class test of two paths (no obstacle between them) and greedy classes;
 //! - [`global_search`]: the combinations on all cores (rayon), deterministic;
 //! - [`certify`]: certified clearance over all of `[0, T]`, not only at the samples, and the local
 //!   solve that holds the margin there ([`certify::solve_path_certified`]);
@@ -15,5 +16,6 @@ pub mod admissible;
 pub mod automatic;
 pub mod certify;
 pub mod global_search;
+pub mod homotopy;
 pub mod limits;
 pub mod violations;
