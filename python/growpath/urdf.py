@@ -95,6 +95,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from growpath.robot_files import UrdfError, parse_xml as _parse_xml, refuse_dtd as _refuse_dtd
 from growpath.circumscribe import PLANE_MARGIN, Hull, circumscribe
 
 __all__ = ["UrdfError", "LockedJointError", "UrdfRobot", "BodyInfo", "load_urdf", "package_data_dir", "SUPPORTED_JOINTS"]
@@ -106,15 +107,6 @@ DEFAULT_MAX_VERTICES = 256
 #: Relative tolerance of a locked mimic joint's given value against the one its master implies.
 MIMIC_VALUE_TOLERANCE = 1e-12
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
-
-
-class UrdfError(ValueError):
-    """A URDF that cannot be used: ``"{file}: {element}: {what}"``, always one line."""
-
-    def __init__(self, file: str, element: str, what: str):
-        self.file, self.element = str(file), str(element)
-        self.what = " ".join(str(what).split())
-        super().__init__(f"{self.file}: {self.element}: {self.what}")
 
 
 class LockedJointError(UrdfError):
@@ -433,46 +425,6 @@ def _load_cached(path, _size, _mtime, tip, base, package_dirs, gravity, max_vert
     return cached_import(path, options, load, UrdfRobot)
 
 
-_DTD = re.compile(rb"<!\s*(DOCTYPE|ENTITY|ELEMENT|ATTLIST|NOTATION)", re.IGNORECASE)
-
-
-def _refuse_dtd(raw: bytes, file: str) -> None:
-    """Refuses any document type declaration, in UTF-8/ASCII or UTF-16/32 text, before parsing."""
-    texts = [raw]
-    for bom, codec in ((b"\xff\xfe\x00\x00", "utf-32"), (b"\x00\x00\xfe\xff", "utf-32"),
-                       (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16")):
-        if raw.startswith(bom):
-            texts.append(raw.decode(codec, errors="replace").encode("utf-8"))
-            break
-    if b"\x00" in raw[:64] and len(texts) == 1:
-        for codec in ("utf-16-le", "utf-16-be"):
-            texts.append(raw.decode(codec, errors="replace").encode("utf-8"))
-    for text in texts:
-        match = _DTD.search(text)
-        if match:
-            line = text[: match.start()].count(b"\n") + 1
-            raise UrdfError(file, f"line {line}", f"XML with a document type or entity declaration "
-                            f"({match.group(0).decode()!r}) is refused; entities are never expanded")
-
-
-def _parse_xml(raw: bytes, file: str):
-    try:
-        from lxml import etree
-    except ImportError:
-        raise UrdfError(file, "<file>", "reading URDF and SRDF files needs the optional package lxml "
-                        "(pip install 'growpath[urdf]')") from None
-
-    _refuse_dtd(raw, file)
-    parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True, huge_tree=False,
-                             remove_comments=True, remove_pis=True, remove_blank_text=True)
-    try:
-        root = etree.fromstring(raw, parser=parser)
-    except etree.XMLSyntaxError as exc:
-        raise UrdfError(file, f"line {exc.lineno}" if exc.lineno else "<document>", f"malformed XML: {exc.msg}") from None
-    tree = root.getroottree()
-    if tree.docinfo.doctype or tree.docinfo.internalDTD is not None:  # pragma: no cover - caught above
-        raise UrdfError(file, "<document>", "XML with a document type declaration is refused")
-    return root
 
 
 def _rpy(roll, pitch, yaw) -> np.ndarray:

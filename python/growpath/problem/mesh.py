@@ -83,10 +83,10 @@ def load_mesh(path: str):
     with open(path, "rb") as fh:
         raw = fh.read()
     if raw.lstrip()[:1] == b"<":  # XML formats (COLLADA, ...): no DTDs
-        from growpath.urdf import UrdfError, _refuse_dtd
+        from growpath.robot_files import UrdfError, refuse_dtd
 
         try:
-            _refuse_dtd(raw[: 1 << 20], path)
+            refuse_dtd(raw[: 1 << 20], path)
         except UrdfError as exc:
             raise MeshError(exc.what) from None
     kind = os.path.splitext(path)[1].lstrip(".").lower() or None

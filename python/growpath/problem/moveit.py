@@ -322,7 +322,7 @@ class VirtualJoint:
 
 def read_srdf_virtual_joints(file) -> list[VirtualJoint]:
     """The virtual joints of an SRDF file, in file order (errors are :class:`UrdfError`)."""
-    from growpath.urdf import UrdfError, _parse_xml
+    from growpath.robot_files import UrdfError, parse_xml
 
     path = os.path.abspath(os.fspath(file))
     try:
@@ -331,7 +331,7 @@ def read_srdf_virtual_joints(file) -> list[VirtualJoint]:
     except OSError as exc:
         raise UrdfError(path, "<file>", f"cannot read SRDF file: {exc.strerror or exc}") from None
     joints = []
-    for i, element in enumerate(_parse_xml(raw, path).iter("virtual_joint")):
+    for i, element in enumerate(parse_xml(raw, path).iter("virtual_joint")):
         values = [element.get(key) for key in ("name", "type", "parent_frame", "child_link")]
         if not all(values):
             raise UrdfError(path, f"virtual_joint[{i}]", "needs the attributes name, type, parent_frame and child_link")
