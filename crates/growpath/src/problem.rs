@@ -333,6 +333,14 @@ impl PlanningProblem {
         &self.pairs
     }
 
+    /// The scale `s_i = max(1, |lower_i|, |upper_i|)` of joint `joint`'s position constraints (1
+    /// when a limit is infinite): the hard constraints' `(q - upper) / s_i <= 0`.
+    pub fn position_scale(&self, joint: usize) -> f64 {
+        let j = &self.model.joints[joint];
+        let scale = j.upper.abs().max(j.lower.abs()).max(1.0);
+        if scale.is_finite() { scale } else { 1.0 }
+    }
+
     pub fn dof(&self) -> usize {
         self.model.dof()
     }

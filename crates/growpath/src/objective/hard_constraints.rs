@@ -159,8 +159,7 @@ fn constraint_sample(problem: &PlanningProblem, hard: &HardConstraints, ws: &mut
     for i in 0..n {
         let joint = &problem.model.joints[i];
         let q = ws.state.q[i];
-        let scale = joint.upper.abs().max(joint.lower.abs()).max(1.0);
-        let scale = if scale.is_finite() { scale } else { 1.0 };
+        let scale = problem.position_scale(i);
         for (slot, enabled, g, sign) in [
             (i, hard.joint_limits && joint.upper.is_finite(), (q - joint.upper) / scale + tol, 1.0),
             (n + i, hard.joint_limits && joint.lower.is_finite(), (joint.lower - q) / scale + tol, -1.0),

@@ -20,13 +20,6 @@ use crate::robot::dynamics::{rnea, rnea_adjoint, DynamicsData};
 pub const WINDOW_POINTS: usize = 12;
 pub const WINDOW_STEPS: usize = 24;
 
-/// The scale `s_i = max(1, |lower_i|, |upper_i|)` of a joint's position constraints.
-pub fn position_scale(problem: &PlanningProblem, joint: usize) -> f64 {
-    let j = &problem.model.joints[joint];
-    let scale = j.upper.abs().max(j.lower.abs()).max(1.0);
-    if scale.is_finite() { scale } else { 1.0 }
-}
-
 /// The path of the constraints: the full coefficient rows (joint-major, `k + 5` each) and the
 /// dynamics' buffers for the torques.
 pub struct LimitPath<'a> {
@@ -68,7 +61,7 @@ impl LimitPath<'_> {
                 let q = space.evaluate_basis(row, &basis)[0];
                 let joint = &problem.model.joints[w.joint];
                 let g = if w.upper { q - joint.upper } else { joint.lower - q };
-                g / position_scale(problem, w.joint) + tolerance
+                g / problem.position_scale(w.joint) + tolerance
             }
             LimitQuantity::Velocity => sign * space.evaluate_basis(row, &basis)[1] / problem.limits.velocity[w.joint] - 1.0 + tolerance,
             LimitQuantity::Torque => {
@@ -130,7 +123,7 @@ impl LimitPath<'_> {
         let basis = self.basis_at(t);
         let sign = if w.upper { 1.0 } else { -1.0 };
         match w.quantity {
-            LimitQuantity::Position => add_state_row(space, &basis, w.joint, [factor * sign / position_scale(problem, w.joint), 0.0, 0.0, 0.0], full_row),
+            LimitQuantity::Position => add_state_row(space, &basis, w.joint, [factor * sign / problem.position_scale(w.joint), 0.0, 0.0, 0.0], full_row),
             LimitQuantity::Velocity => add_state_row(space, &basis, w.joint, [0.0, factor * sign / problem.limits.velocity[w.joint], 0.0, 0.0], full_row),
             LimitQuantity::Torque => {
                 let n = problem.dof();

@@ -347,8 +347,7 @@ pub fn linearize_within(problem: &PlanningProblem, free: &[f64], instants: &[Con
                 }
                 let joint = &problem.model.joints[i];
                 if hard.joint_limits {
-                    let scale = joint.upper.abs().max(joint.lower.abs()).max(1.0);
-                    let scale = if scale.is_finite() { scale } else { 1.0 };
+                    let scale = problem.position_scale(i);
                     let q = ws.state.q[i];
                     for (slot, finite, g, sign) in [(i, joint.upper.is_finite(), (q - joint.upper) / scale + hard.tolerance, 1.0), (n + i, joint.lower.is_finite(), (joint.lower - q) / scale + hard.tolerance, -1.0)] {
                         if finite && g > -near.limits {
@@ -542,8 +541,7 @@ mod tests {
                 }
                 let joint = &problem.model.joints[i];
                 if hard.joint_limits {
-                    let scale = joint.upper.abs().max(joint.lower.abs()).max(1.0);
-                    let scale = if scale.is_finite() { scale } else { 1.0 };
+                    let scale = problem.position_scale(i);
                     let q = ws.state.q[i];
                     for (slot, finite, g, sign) in [(i, joint.upper.is_finite(), (q - joint.upper) / scale + hard.tolerance, 1.0), (n + i, joint.lower.is_finite(), (joint.lower - q) / scale + hard.tolerance, -1.0)] {
                         if finite && g > -near.limits {

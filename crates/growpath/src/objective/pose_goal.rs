@@ -96,8 +96,7 @@ pub fn posture_constraints(problem: &PlanningProblem, x: &[f64]) -> Vec<PostureC
         }
         if own_joint_limits(problem) {
             for (i, joint) in problem.model.joints.iter().enumerate() {
-                let scale = joint.upper.abs().max(joint.lower.abs()).max(1.0);
-                let scale = if scale.is_finite() { scale } else { 1.0 };
+                let scale = problem.position_scale(i);
                 for (limit, sign) in [(joint.upper, 1.0), (joint.lower, -1.0)] {
                     let mut gradient = vec![0.0; n];
                     // An infinite limit: -1, constant (as `cost` leaves it out).
