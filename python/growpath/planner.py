@@ -294,6 +294,8 @@ def choose_ik_branches(problem: Problem) -> Problem:
     nearest first; ``PoseGoal.branch`` and ``PoseGoal.skipped`` say which and why). Raises
     :class:`InadmissibleProblem` (one line) when no branch is free, naming the closest pair of the
     best branch (the one whose worst pair is the least deep or the farthest)."""
+    if problem.start.pose is None and problem.goal.pose is None:
+        return problem  # joint goals: nothing to choose (and no import on the solve's path)
     from growpath.problem.pose_goal import BRANCH_RESTARTS, ik_branches, middle_of_limits
 
     for end in ("start", "goal"):
