@@ -420,14 +420,14 @@ impl PyPlanner {
     /// penalty mode): dict with "held", "parts" (one dict per part: "part", "held", "worst" (margin
     /// to the limit, positive inside), "unit", "instant" (s), "where" (joint name), "refinements"),
     /// "violations" (dicts "part", "instant", "where", "side" ("upper" / "lower"), "amount" past
-    /// the limit) and "estimated" (the parts whose bound between instants is an estimate).
+    /// the limit).
     #[pyo3(signature = (free, max_depth=20, tighten_depth=4))]
     fn certify_limits<'py>(&self, py: Python<'py>, free: PyReadonlyArray1<'py, f64>, max_depth: usize, tighten_depth: usize) -> PyResult<Bound<'py, PyDict>> {
         let free = free.as_slice()?.to_vec();
         self.check_free(&free)?;
         let certificate = py.detach(|| certify_limits(&self.problem, &free, &LimitOptions { max_depth, tighten_depth, locate_worst: true }));
         let joint_name = |j: usize| self.problem.model.joints[j].name.clone();
-        let (mut parts, mut violations, mut estimated) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut parts, mut violations) = (Vec::new(), Vec::new());
         for part in &certificate.parts {
             let name = part_name(part.quantity);
             let d = PyDict::new(py);
@@ -448,15 +448,11 @@ impl PyPlanner {
                 d.set_item("amount", v.amount)?;
                 violations.push(d);
             }
-            if !part.rigorous {
-                estimated.push(name);
-            }
         }
         let d = PyDict::new(py);
         d.set_item("held", certificate.held())?;
         d.set_item("parts", parts)?;
         d.set_item("violations", violations)?;
-        d.set_item("estimated", estimated)?;
         Ok(d)
     }
 

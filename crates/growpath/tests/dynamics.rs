@@ -5,6 +5,8 @@
 use growpath::robot::dynamics::{rnea, rnea_adjoint, rnea_derivatives, rnea_vjp, DynamicsData};
 use growpath::robot::kinematics::{forward_kinematics, KinematicsData};
 use growpath::robot::lanes::{from_lanes, SimdValue, F64x2};
+use growpath::robot::interval::Interval;
+use growpath::robot::torque_bounds::{torque_enclosures, DerivativeBox};
 use growpath::robot::model::{park3r, DependentBody, Inertia, Joint, JointType, Link, RobotModel};
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Matrix4, Translation3, Unit, UnitQuaternion, Vector3};
 
@@ -380,6 +382,132 @@ fn joint_twists_match_finite_differences_of_link_poses() {
                     assert!((origin_rate - expected_origin_rate).norm() < 1e-7, "{}: origin rate of link {i} under joint {j}", model.name);
                     assert!((omega - expected_angular).norm() < 1e-7, "{}: angular rate of link {i} under joint {j}", model.name);
                 }
+            }
+        }
+    }
+}
+
+/// Random quartic joint trajectories `q_j(t) = sum_k c_jk t^k` of about unit size over `[0, 1]`.
+fn quartics(rng: &mut Rng, n: usize) -> Vec<[f64; 5]> {
+    (0..n).map(|_| [rng.uniform(-1.5, 1.5), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-0.5, 0.5)]).collect()
+}
+
+/// `[q, q', q'', q''', q'''']` of each quartic at `t`.
+fn quartic_derivatives(trajectory: &[[f64; 5]], t: f64) -> Vec<[f64; 5]> {
+    trajectory
+        .iter()
+        .map(|c| {
+            let mut d = [0.0; 5];
+            for (order, out) in d.iter_mut().enumerate() {
+                // d^order/dt^order of c_k t^k is k!/(k-order)! c_k t^(k-order).
+                *out = (order..5).map(|k| c[k] * ((k - order + 1)..=k).map(|f| f as f64).product::<f64>() * t.powi((k - order) as i32)).sum();
+            }
+            d
+        })
+        .collect()
+}
+
+fn tau_along(model: &RobotModel, trajectory: &[[f64; 5]], t: f64) -> DVector<f64> {
+    let d = quartic_derivatives(trajectory, t);
+    let column = |k: usize| d.iter().map(|x| x[k]).collect::<Vec<f64>>();
+    tau_at(model, &column(0), &column(1), &column(2))
+}
+
+/// The enclosures at the one-point box of `t`.
+fn point_enclosures(model: &RobotModel, trajectory: &[[f64; 5]], t: f64) -> Vec<growpath::robot::interval::Jet> {
+    let boxes: Vec<DerivativeBox> = quartic_derivatives(trajectory, t).iter().map(|d| d.map(Interval::point)).collect();
+    torque_enclosures(model, &boxes)
+}
+
+#[test]
+fn torque_enclosures_of_a_state_are_the_torque_and_its_time_derivatives() {
+    // At one-point boxes, the interval recursion is the point recursion: its value is rnea's
+    // torque, its first and second parts the central differences of rnea along the trajectory.
+    let mut rng = Rng(31);
+    for model in models() {
+        for _ in 0..3 {
+            let trajectory = quartics(&mut rng, model.dof());
+            for &t in &[0.0, 0.31, 0.77] {
+                let enclosures = point_enclosures(&model, &trajectory, t);
+                let tau = tau_along(&model, &trajectory, t);
+                let (h1, h2) = (1e-5, 2e-4);
+                let first = (tau_along(&model, &trajectory, t + h1) - tau_along(&model, &trajectory, t - h1)) / (2.0 * h1);
+                let second = (tau_along(&model, &trajectory, t + h2) - &tau * 2.0 + tau_along(&model, &trajectory, t - h2)) / (h2 * h2);
+                for (i, jet) in enclosures.iter().enumerate() {
+                    let scale = 1.0 + tau.amax() + second.amax();
+                    for (part, reference, tolerance) in [(jet.value, tau[i], 1e-12), (jet.first, first[i], 1e-6), (jet.second, second[i], 1e-4)] {
+                        assert!(part.hi - part.lo <= 1e-12 * scale, "{}: joint {i} at {t}: width of {part:?}", model.name);
+                        assert!((part.lo - reference).abs() <= tolerance * scale, "{}: joint {i} at {t}: {part:?} vs {reference}", model.name);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The Panda's kinematic chain (its URDF's joint origins: quarter turns about x, axes z) with
+/// random mass properties: the placements of real arms are signed permutations.
+fn panda_like(rng: &mut Rng) -> RobotModel {
+    use std::f64::consts::FRAC_PI_2;
+    let origins = [((0.0, 0.0, 0.333), 0.0), ((0.0, 0.0, 0.0), -FRAC_PI_2), ((0.0, -0.316, 0.0), FRAC_PI_2), ((0.0825, 0.0, 0.0), FRAC_PI_2), ((-0.0825, 0.384, 0.0), -FRAC_PI_2), ((0.0, 0.0, 0.0), FRAC_PI_2), ((0.088, 0.0, 0.0), FRAC_PI_2)];
+    let mut model = random_chain(rng);
+    for (joint, ((x, y, z), roll)) in model.joints.iter_mut().zip(origins) {
+        joint.placement = Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, 0.0, 0.0));
+        joint.axis = Vector3::z_axis();
+        joint.joint_type = JointType::Revolute;
+    }
+    model.gravity = Vector3::new(0.0, 0.0, -9.81);
+    model.name = "panda-like".to_string();
+    model
+}
+
+#[test]
+fn torque_enclosures_hold_every_state_of_a_time_interval() {
+    // Boxes of a trajectory's derivatives over [t0, t0 + w]: the torques and their second time
+    // derivatives at 401 instants inside lie in the enclosures. The enclosure of tau'' exceeds
+    // the range met (interval arithmetic's overestimation), by an excess that falls with w (at
+    // least fourfold from w = 50 ms to 5 ms: it is O(w)); on the Panda's chain, whose placements
+    // are quarter turns, it is below 5x the largest |tau''| met at 5 ms.
+    let mut rng = Rng(37);
+    let panda = panda_like(&mut rng);
+    for model in models().into_iter().chain([panda]) {
+        for _ in 0..3 {
+            let trajectory = quartics(&mut rng, model.dof());
+            let t0 = rng.uniform(0.0, 0.9);
+            let mut excess = [0.0f64; 2];
+            let mut ratio = [0.0f64; 2];
+            for (wi, &w) in [0.05, 0.005].iter().enumerate() {
+                let instants: Vec<f64> = (0..=400).map(|r| t0 + w * r as f64 / 400.0).collect();
+                let states: Vec<Vec<[f64; 5]>> = instants.iter().map(|&t| quartic_derivatives(&trajectory, t)).collect();
+                // (The hull of 401 points, widened by far more than the curvature between them.)
+                let boxes: Vec<DerivativeBox> = (0..model.dof())
+                    .map(|j| {
+                        std::array::from_fn(|k| {
+                            let hull = Interval::hull(states.iter().map(|s| s[j][k]));
+                            hull.widened(1e-6 * (1.0 + hull.magnitude()))
+                        })
+                    })
+                    .collect();
+                let enclosures = torque_enclosures(&model, &boxes);
+                let mut met = vec![Interval::hull([]); model.dof()];
+                for &t in &instants {
+                    let tau = tau_along(&model, &trajectory, t);
+                    for (i, point) in point_enclosures(&model, &trajectory, t).iter().enumerate() {
+                        assert!(enclosures[i].value.contains(tau[i]), "{}: joint {i} at {t}: tau {} outside {:?}", model.name, tau[i], enclosures[i].value);
+                        assert!(enclosures[i].second.contains(point.second.lo), "{}: joint {i} at {t}: tau'' {} outside {:?}", model.name, point.second.lo, enclosures[i].second);
+                        met[i] = Interval { lo: met[i].lo.min(point.second.lo), hi: met[i].hi.max(point.second.lo) };
+                    }
+                }
+                let largest_met = met.iter().map(|m| m.magnitude()).fold(1.0, f64::max);
+                for (jet, met) in enclosures.iter().zip(&met) {
+                    excess[wi] = excess[wi].max(jet.second.magnitude() - met.magnitude());
+                }
+                ratio[wi] = excess[wi] / largest_met;
+            }
+            assert!(excess[1] * 4.0 < excess[0], "{}: excess of |tau''| {excess:?} at 50 and 5 ms", model.name);
+            eprintln!("{}: excess {excess:?}, relative to the largest |tau''| met {ratio:?}", model.name);
+            if model.name == "panda-like" {
+                assert!(ratio[1] < 5.0, "{}: |tau''| enclosed / met {ratio:?}", model.name);
             }
         }
     }

@@ -6,7 +6,7 @@ use growpath::path::spline::{initial_guess, local_basis, quintic_polynomial, Bou
 /// `N(u) = 1/120 sum_i (-1)^i C(6, i) (u - i)_+^5`, and its derivatives.
 fn cardinal(u: f64, order: usize) -> f64 {
     let binomial = [1.0, 6.0, 15.0, 20.0, 15.0, 6.0, 1.0];
-    let falling = [1.0, 5.0, 20.0, 60.0];
+    let falling = [1.0, 5.0, 20.0, 60.0, 120.0, 120.0];
     (0..7)
         .map(|i| {
             let x = u - i as f64;
@@ -83,6 +83,28 @@ fn pull_back_is_the_transpose_of_the_elimination() {
         minus[c] -= 1e-6;
         let fd = (objective(&plus) - objective(&minus)) / 2e-6;
         assert!((fd - gradient[c]).abs() < 1e-8, "coefficient {c}: {fd} vs {}", gradient[c]);
+    }
+}
+
+#[test]
+fn every_derivative_of_a_row_matches_the_truncated_power_formula() {
+    // Orders 0 to 5 of a spline with arbitrary coefficients, in time (beta^r d^r/ds^r), off the
+    // knots: the sum of the coefficients times the cardinal spline's derivatives; orders 0 to 3
+    // as evaluate_row gives them.
+    let (k, time) = (7, 1.7);
+    let space = SplineSpace::new(k, time);
+    let row: Vec<f64> = (0..k + 5).map(|c| ((c * 7 + 3) % 11) as f64 * 0.3 - 1.4).collect();
+    for step in 0..=530 {
+        let s = step as f64 * 0.0131 + 0.0005;
+        let all = space.evaluate_row_to_fifth(&row, s);
+        let low = space.evaluate_row(&row, s);
+        for order in 0..6 {
+            let expected: f64 = row.iter().enumerate().map(|(c, x)| x * cardinal(s - (c as f64 - 2.0) + 3.0, order)).sum::<f64>() * space.beta().powi(order as i32);
+            assert!((all[order] - expected).abs() < 1e-10 * (1.0 + expected.abs()), "s={s} order={order}: {} vs {expected}", all[order]);
+            if order < 4 {
+                assert!((all[order] - low[order]).abs() < 1e-10 * (1.0 + expected.abs()), "s={s} order={order}");
+            }
+        }
     }
 }
 

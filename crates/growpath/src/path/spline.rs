@@ -208,6 +208,27 @@ impl SplineSpace {
         self.evaluate_basis(full, &local_basis(self.knot_intervals, s))
     }
 
+    /// Joint value and every non-zero time derivative (orders `0..=5`) at path parameter `s`, from
+    /// a full row (at a knot, the one-sided value of the interval `s` starts, as
+    /// [`local_basis`] takes it).
+    pub fn evaluate_row_to_fifth(&self, full: &[f64], s: f64) -> [f64; 6] {
+        let k = self.knot_intervals;
+        let interval = (s.floor().max(0.0) as usize).min(k - 1);
+        let t = s - interval as f64;
+        let (beta, coefficients) = (self.beta(), &full[interval..interval + SUPPORT]);
+        let mut out = [0.0; 6];
+        for (piece, c) in PIECES.iter().zip(coefficients) {
+            let mut power = *piece;
+            let mut scale = c / 120.0;
+            for (order, value) in out.iter_mut().enumerate() {
+                *value += scale * horner(&power[..SUPPORT - order], t);
+                differentiate(&mut power);
+                scale *= beta;
+            }
+        }
+        out
+    }
+
     /// Joint value and time derivatives up to the third from a full row and a basis table entry.
     pub fn evaluate_basis(&self, full: &[f64], basis: &LocalBasis) -> [f64; 4] {
         let beta = self.beta();

@@ -5,11 +5,15 @@
 //! - [`model`]: joints, links, mass properties, collision bodies; the paper's arm `park3r`;
 //! - [`kinematics`]: forward kinematics (link frames);
 //! - [`dynamics`]: inverse dynamics by recursive Newton-Euler, its derivatives and its adjoint;
+//! - [`torque_bounds`]: enclosures of the joint torques and their time derivatives over a box of
+//!   states (interval jets, [`interval`]), for the torque limits between samples;
 //! - [`inverse_kinematics`]: joint positions that put a frame at a pose (damped least squares);
 //! - [`lanes`]: the number type that runs two samples side by side in SIMD lanes.
 
 pub mod dynamics;
+pub mod interval;
 pub mod inverse_kinematics;
 pub mod kinematics;
 pub mod lanes;
 pub mod model;
+pub mod torque_bounds;

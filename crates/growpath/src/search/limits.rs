@@ -18,14 +18,14 @@
 //! are non-zero on `[a, b]`. The hull of `x` itself (`C`, or `beta Delta C` for `qd`) is a second
 //! bound; the larger of the two is taken. The bound converges as `h^2` under bisection.
 //!
-//! *Torques (an estimate, not rigorous).* `tau_i(t)` is the RNEA torque of the spline's state; no
-//! bound on `sup|tau''|` over an interval is derived from the model here. Each sampling interval
-//! is cut into at least `2^TORQUE_MIN_DEPTH` pieces, and on each the bound is `min(m(a), m(b)) -
-//! h^2/8 K`, `K` the estimate [`TORQUE_CURVATURE_SAFETY`] times the largest second difference
-//! quotient `|m(a) - 2 m(c) + m(b)| / (h/2)^2` met on the way down (each one `|tau''|` at a point
-//! of the interval). It is exact for a torque whose second derivative is within the safety factor
-//! of its sampled values, and is tested against dense evaluation (`tests`); a torque with a
-//! sharper peak than the sampling interval's quarter resolves could go unnoticed.
+//! *Torques (rigorous in the same sense).* `tau_i(t)` is the RNEA torque of the spline's state;
+//! on `[a, b]` the hulls of the spline's derivatives `0..=4` (the snap a linear B-spline with
+//! coefficients `beta^4 Delta^4 C`) bound the state, and
+//! [`crate::robot::torque_bounds::torque_enclosures`] encloses `tau` and `tau''` over every state
+//! in that box by interval arithmetic. The bound is `max(min(m(a), m(b)) - h^2/8 sup|tau''|, the
+//! enclosure's margin)`, as for positions; the enclosure overestimates by `O(h)` (about 20x at a
+//! 50 ms interval, 2x at 5 ms on the Panda's chain: tests/dynamics.rs), so where the margin is
+//! thin the bisection goes a few levels deeper than for positions.
 //!
 //! A part *holds* where every margin is proven at least `-HELD_SLACK max(1, |limit|)` (`1e-9`):
 //! a boundary state may sit exactly on a limit, and there no bound proves 0; an instant is a
@@ -43,7 +43,9 @@ use crate::objective::terms::{LimitInstant, LimitQuantity};
 use crate::path::spline::local_basis;
 use crate::problem::PlanningProblem;
 use crate::robot::dynamics::{rnea, DynamicsData};
+use crate::robot::interval::{Interval, Jet};
 use crate::robot::model::JointType;
+use crate::robot::torque_bounds::{torque_enclosures, DerivativeBox};
 
 /// Settings of the limit certificate.
 #[derive(Clone, Copy, Debug)]
@@ -64,10 +66,6 @@ impl Default for LimitOptions {
     }
 }
 
-/// Torque pieces per sampling interval: at least `2^TORQUE_MIN_DEPTH`.
-pub const TORQUE_MIN_DEPTH: usize = 2;
-/// The torque's curvature estimate is this times the largest second difference quotient met.
-pub const TORQUE_CURVATURE_SAFETY: f64 = 2.0;
 /// Relative allowance for the rounding of the spline evaluations in the margins' bounds.
 pub const ROUNDING: f64 = 1e-13;
 /// A part holds where every margin is at least minus this times `max(1, |limit|)`: a boundary
@@ -93,7 +91,7 @@ pub struct LimitViolation {
 #[derive(Clone, Debug, PartialEq)]
 pub struct LimitPart {
     pub quantity: LimitQuantity,
-    /// Every joint's quantity within its limits at every instant: proven (torques: estimated).
+    /// Every joint's quantity within its limits at every instant, proven.
     pub held: bool,
     /// The least margin to the limits (positive inside; see the module documentation).
     pub worst: f64,
@@ -106,8 +104,6 @@ pub struct LimitPart {
     pub violations: Vec<LimitViolation>,
     /// Where a bound stayed below the limit at the depth limit without an instant past it found.
     pub undecided: Option<(f64, usize)>,
-    /// Whether the bounds between instants are rigorous (positions, velocities) or estimated (torques).
-    pub rigorous: bool,
 }
 
 /// The limit certificate of a path: one part per limit the problem imposes (`HardConstraints`;
@@ -151,6 +147,8 @@ struct Evaluator<'a> {
     dynamics: DynamicsData,
     /// The torques at every instant evaluated so far (by the instant's bits).
     torques: HashMap<u64, Vec<f64>>,
+    /// The torque enclosures of every interval bounded so far (by its ends' bits).
+    enclosures: HashMap<(u64, u64), Vec<Jet>>,
     refinements: usize,
 }
 
@@ -158,7 +156,7 @@ impl<'a> Evaluator<'a> {
     fn new(problem: &'a PlanningProblem, free: &[f64]) -> Self {
         let full = problem.space().expand(free, &problem.start, &problem.goal);
         let rows = (0..full.nrows()).map(|i| full.row(i).iter().cloned().collect()).collect();
-        Evaluator { problem, rows, dynamics: DynamicsData::new(&problem.model), torques: HashMap::new(), refinements: 0 }
+        Evaluator { problem, rows, dynamics: DynamicsData::new(&problem.model), torques: HashMap::new(), enclosures: HashMap::new(), refinements: 0 }
     }
 
     fn parameter(&self, t: f64) -> f64 {
@@ -203,30 +201,74 @@ impl<'a> Evaluator<'a> {
         let last_interval = (sb.ceil() as usize).max(first_interval + 1);
         let row = &self.rows[joint];
         let scale = space.beta().powi(order as i32);
-        let binomial: &[f64] = [&[1.0][..], &[1.0, -1.0], &[1.0, -2.0, 1.0], &[1.0, -3.0, 3.0, -1.0]][order];
+        let binomial: &[f64] = [&[1.0][..], &[1.0, -1.0], &[1.0, -2.0, 1.0], &[1.0, -3.0, 3.0, -1.0], &[1.0, -4.0, 6.0, -4.0, 1.0], &[1.0, -5.0, 10.0, -10.0, 5.0, -1.0]][order];
         (first_interval + order..=(last_interval + 4).min(k + 4)).map(move |c| scale * binomial.iter().enumerate().map(|(i, b)| b * row[c - i]).sum::<f64>())
     }
 
     /// A bound on `sup |x''|` over `[ta, tb]` (positions: the acceleration's hull; velocities:
-    /// the jerk's).
-    fn curvature(&self, quantity: LimitQuantity, joint: usize, ta: f64, tb: f64) -> f64 {
-        let order = if quantity == LimitQuantity::Position { 2 } else { 3 };
-        self.derivative_coefficients(joint, order, ta, tb).fold(0.0, |m, c| m.max(c.abs()))
+    /// the jerk's; torques: the enclosure of `tau''`).
+    fn curvature(&mut self, quantity: LimitQuantity, joint: usize, ta: f64, tb: f64) -> f64 {
+        match quantity {
+            LimitQuantity::Torque => self.torque_enclosure(ta, tb)[joint].second.magnitude(),
+            _ => {
+                let order = if quantity == LimitQuantity::Position { 2 } else { 3 };
+                self.derivative_coefficients(joint, order, ta, tb).fold(0.0, |m, c| m.max(c.abs()))
+            }
+        }
     }
 
-    /// The least margin over `[ta, tb]` by the convex hull of the quantity's own coefficients.
-    fn hull_margin(&self, quantity: LimitQuantity, side: &Side, ta: f64, tb: f64) -> f64 {
-        let order = if quantity == LimitQuantity::Position { 0 } else { 1 };
-        self.derivative_coefficients(side.joint, order, ta, tb).map(|c| side.margin(c)).fold(f64::INFINITY, f64::min)
+    /// The enclosures of every joint's torque and its time derivatives over `[ta, tb]`, from
+    /// [`Self::derivative_box`]es.
+    fn torque_enclosure(&mut self, ta: f64, tb: f64) -> &[Jet] {
+        let key = (ta.to_bits(), tb.to_bits());
+        if !self.enclosures.contains_key(&key) {
+            let boxes: Vec<DerivativeBox> = (0..self.problem.dof()).map(|j| self.derivative_box(j, ta, tb)).collect();
+            self.enclosures.insert(key, torque_enclosures(&self.problem.model, &boxes));
+        }
+        &self.enclosures[&key]
     }
 
-    /// A lower bound of the margin over `[ta, tb]` from the end margins (positions and velocities).
-    fn rigorous_bound(&self, quantity: LimitQuantity, side: &Side, ta: f64, tb: f64, ma: f64, mb: f64) -> f64 {
+    /// Intervals holding joint `joint`'s position and time derivatives `0..=4` over `[ta, tb]`:
+    /// each the hull of its end values widened by `h^2/8` times the hull of the derivative two
+    /// orders up (the snap, only continuous: by `h/2` times the hull of the fifth), intersected
+    /// with the hull of its own B-spline coefficients; so that they shrink with `h`.
+    fn derivative_box(&self, joint: usize, ta: f64, tb: f64) -> DerivativeBox {
+        let space = self.problem.space();
+        let (a, b) = (space.evaluate_row_to_fifth(&self.rows[joint], self.parameter(ta)), space.evaluate_row_to_fifth(&self.rows[joint], self.parameter(tb)));
         let h = tb - ta;
-        let taylor = ma.min(mb) - h * h / 8.0 * self.curvature(quantity, side.joint, ta, tb);
-        // (The hull needs no allowance: the spline lies in its coefficients' hull exactly, and
-        // `limit - c` has the sign of the exact difference.)
-        let rounding = ROUNDING * (1.0 + side.limit.abs());
+        std::array::from_fn(|order| {
+            let sup = |o: usize| self.derivative_coefficients(joint, o, ta, tb).fold(0.0, |m: f64, c| m.max(c.abs()));
+            let spread = if order < 4 { h * h / 8.0 * sup(order + 2) } else { 0.5 * h * sup(5) };
+            let ends = Interval::hull([a[order], b[order]]).widened(spread);
+            let hull = Interval::hull(self.derivative_coefficients(joint, order, ta, tb));
+            let tight = Interval::new(ends.lo.max(hull.lo), ends.hi.min(hull.hi).max(ends.lo.max(hull.lo)));
+            tight.widened(ROUNDING * (1.0 + tight.magnitude()))
+        })
+    }
+
+    /// The least margin over `[ta, tb]` by the convex hull of the quantity's own coefficients
+    /// (torques: by the enclosure of `tau`).
+    fn hull_margin(&mut self, quantity: LimitQuantity, side: &Side, ta: f64, tb: f64) -> f64 {
+        match quantity {
+            LimitQuantity::Torque => {
+                let value = self.torque_enclosure(ta, tb)[side.joint].value;
+                side.margin(if side.upper { value.hi } else { value.lo }) - ROUNDING * (1.0 + side.limit.abs() + value.magnitude())
+            }
+            _ => {
+                let order = if quantity == LimitQuantity::Position { 0 } else { 1 };
+                self.derivative_coefficients(side.joint, order, ta, tb).map(|c| side.margin(c)).fold(f64::INFINITY, f64::min)
+            }
+        }
+    }
+
+    /// A lower bound of the margin over `[ta, tb]` from the end margins.
+    fn rigorous_bound(&mut self, quantity: LimitQuantity, side: &Side, ta: f64, tb: f64, ma: f64, mb: f64) -> f64 {
+        let h = tb - ta;
+        let curvature = self.curvature(quantity, side.joint, ta, tb);
+        let taylor = ma.min(mb) - h * h / 8.0 * curvature;
+        // (The spline hull needs no allowance: the spline lies in its coefficients' hull exactly,
+        // and `limit - c` has the sign of the exact difference.)
+        let rounding = ROUNDING * (1.0 + side.limit.abs() + if quantity == LimitQuantity::Torque { ma.abs().max(mb.abs()) + h * h * curvature } else { 0.0 });
         (taylor - rounding).max(self.hull_margin(quantity, side, ta, tb))
     }
 
@@ -292,7 +334,7 @@ impl Bisection<'_, '_> {
         done
     }
 
-    /// Lower bound of the margin over `[ta, tb]` (positions and velocities): `Ok(bound)`, or
+    /// Lower bound of the margin over `[ta, tb]`: `Ok(bound)`, or
     /// `Err(t)` at an instant past the limit.
     fn rigorous(&mut self, ta: f64, tb: f64, ma: f64, mb: f64, depth: usize) -> Result<f64, f64> {
         let bound = self.evaluator.rigorous_bound(self.quantity, &self.side, ta, tb, ma, mb);
@@ -301,20 +343,6 @@ impl Bisection<'_, '_> {
         }
         let (tm, mm) = self.midpoint(ta, tb)?;
         Ok(self.rigorous(ta, tm, ma, mm, depth + 1)?.min(self.rigorous(tm, tb, mm, mb, depth + 1)?))
-    }
-
-    /// The estimated lower bound of the torque margin over `[ta, tb]` (see the module
-    /// documentation), `curvature` the estimate of `sup |tau''|` from the levels above.
-    fn estimated(&mut self, ta: f64, tb: f64, ma: f64, mb: f64, curvature: f64, depth: usize) -> Result<f64, f64> {
-        let h = tb - ta;
-        let bound = ma.min(mb) - h * h / 8.0 * curvature;
-        if depth >= TORQUE_MIN_DEPTH && self.settled(bound, ma, mb, depth, ta, tb) {
-            return Ok(bound);
-        }
-        let (tm, mm) = self.midpoint(ta, tb)?;
-        let quotient = (ma - 2.0 * mm + mb).abs() / (0.25 * h * h);
-        let curvature = curvature.max(TORQUE_CURVATURE_SAFETY * quotient);
-        Ok(self.estimated(ta, tm, ma, mm, curvature, depth + 1)?.min(self.estimated(tm, tb, mm, mb, curvature, depth + 1)?))
     }
 }
 
@@ -361,10 +389,7 @@ fn certify_part(evaluator: &mut Evaluator, quantity: LimitQuantity, options: &Li
                 Err(if ma <= mb { ta } else { tb })
             } else {
                 let mut bisection = Bisection { evaluator: &mut *evaluator, quantity, side: *side, options: *options, undecided: None };
-                let outcome = match quantity {
-                    LimitQuantity::Torque => bisection.estimated(ta, tb, ma, mb, 0.0, 0),
-                    _ => bisection.rigorous(ta, tb, ma, mb, 0),
-                };
+                let outcome = bisection.rigorous(ta, tb, ma, mb, 0);
                 if let (Some(t), None) = (bisection.undecided, undecided) {
                     undecided = Some((t, side.joint));
                 }
@@ -398,7 +423,7 @@ fn certify_part(evaluator: &mut Evaluator, quantity: LimitQuantity, options: &Li
         }
     };
     let refinements = evaluator.refinements - refinements_before;
-    Some(LimitPart { quantity, held, worst, instant, joint, refinements, violations, undecided, rigorous: quantity != LimitQuantity::Torque })
+    Some(LimitPart { quantity, held, worst, instant, joint, refinements, violations, undecided })
 }
 
 /// Certifies the limits the problem imposes (see the module documentation) for the path `free`.
@@ -509,17 +534,17 @@ mod tests {
     }
 
     #[test]
-    fn position_and_velocity_bounds_are_below_the_dense_margins_of_random_splines() {
+    fn position_velocity_and_torque_bounds_are_below_the_dense_margins_of_random_splines() {
         // Ten random paths, intervals from a sampling interval down to 1/16 of one: the bound is
         // below the least margin at 200 instants of each (limits 0.01 beyond the ends' values),
         // and its total gap to it shrinks at least eightfold from quarter to sixteenth intervals
-        // (the h^2 convergence: sixteenfold).
+        // (the h^2 convergence: sixteenfold; the torque enclosure's excess falls too).
         let mut gaps = HashMap::new();
         for seed in 0..10 {
             let p = problem(10);
             let free = winding(&p, seed, 1.0);
             let mut e = Evaluator::new(&p, &free);
-            for quantity in [LimitQuantity::Position, LimitQuantity::Velocity] {
+            for quantity in LimitQuantity::ALL {
                 for joint in 0..3 {
                     for pieces in [1usize, 4, 16] {
                         let h = 0.1 / pieces as f64;
@@ -539,8 +564,9 @@ mod tests {
                 }
             }
         }
-        for quantity in [LimitQuantity::Position, LimitQuantity::Velocity] {
+        for quantity in LimitQuantity::ALL {
             let (quarter, sixteenth) = (gaps[&(quantity, 4)], gaps[&(quantity, 16)]);
+            eprintln!("{quantity:?}: gaps {} (h) {quarter} (h/4) {sixteenth} (h/16)", gaps[&(quantity, 1)]);
             assert!(sixteenth * 8.0 < quarter, "{quantity:?}: gaps {quarter} (h/4) vs {sixteenth} (h/16)");
         }
     }
@@ -596,10 +622,10 @@ mod tests {
     }
 
     #[test]
-    fn torque_estimate_is_below_the_dense_margin_and_a_crossing_is_found() {
+    fn torque_bound_is_below_the_dense_margin_and_a_crossing_is_found() {
         // Random paths: the torque part's worst margin (limits set to the sampled extremes plus
-        // 1 N m) is at most the least margin at 20 kHz; with the limit halfway to a peak between
-        // samples, the crossing is found, by the amount past the limit.
+        // 1 N m) is a lower bound of the least margin at 20 kHz; with the limit halfway to a peak
+        // between samples, the crossing is found, by the amount past the limit.
         for seed in 0..6 {
             let mut p = problem(12);
             let free = winding(&p, seed, 0.8);
@@ -610,7 +636,6 @@ mod tests {
             p.limits.torque = (0..3).map(|j| extreme(&sampled, j) + 1.0).collect();
             let least_dense = (0..3).map(|j| p.limits.torque[j] - extreme(&dense, j)).fold(f64::INFINITY, f64::min);
             let part = certify_limits(&p, &free, &LimitOptions::default()).parts.into_iter().find(|q| q.quantity == LimitQuantity::Torque).unwrap();
-            assert!(!part.rigorous);
             if least_dense > 0.0 {
                 assert!(part.held && part.worst <= least_dense + 1e-9, "seed {seed}: {part:?} vs dense {least_dense}");
             } else {
@@ -647,5 +672,28 @@ mod tests {
         assert!(peak(&held.free) <= 2.5, "peak {}", peak(&held.free));
         assert!(certify_limits(&p, &held.free, &LimitOptions::default()).held());
         assert!(!held.terms.as_ref().unwrap().limit_instants.is_empty());
+    }
+
+    #[test]
+    fn the_solve_holds_a_binding_torque_limit_between_samples_and_proves_it() {
+        // Joint 2's torque limit at 200 N m, sampled coarsely (l = 6): held at the samples only, the
+        // torque peaks past it between them (the samples' largest is 177 N m); the certified solve
+        // adds limit instants, binds the limit at 20 kHz, and the certificate proves it.
+        let mut p = problem(6);
+        p.limits.torque[1] = 200.0;
+        let options = OptimizerOptions { constrained_solver: ConstrainedSolver::Sqp, ..OptimizerOptions::default() };
+        let peak = |free: &[f64]| {
+            let mut e = Evaluator::new(&p, free);
+            (0..=20_000).map(|r| e.torques_at(r as f64 / 20_000.0)[1].abs()).fold(0.0, f64::max)
+        };
+        let sampled_only = crate::optimize::local_solve::solve_path(&p, &options);
+        assert!(sampled_only.converged && peak(&sampled_only.free) > 200.0 + 1.0, "the sampled solve must cut between samples: {}", peak(&sampled_only.free));
+        let held = solve_path_certified(&p, &options);
+        assert!(held.converged, "{}", held.message);
+        let reached = peak(&held.free);
+        assert!(reached <= 200.0 && reached > 199.9, "peak {reached}: the limit must bind and hold");
+        assert!(!held.terms.as_ref().unwrap().limit_instants.is_empty());
+        let part = certify_limits(&p, &held.free, &LimitOptions::default()).parts.into_iter().find(|q| q.quantity == LimitQuantity::Torque).unwrap();
+        assert!(part.held && part.undecided.is_none() && part.worst >= 0.0 && part.worst <= 200.0 - reached + 1e-9, "{part:?} vs the peak {reached}");
     }
 }
