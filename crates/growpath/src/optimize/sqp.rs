@@ -173,9 +173,15 @@ pub fn solve_path_sqp_with(problem: &PlanningProblem, start: &[f64], options: &O
 
 /// [`solve_path_sqp_with`] with the window check `check` (see [`CHECK_DECREASE`]).
 pub fn solve_path_sqp_checked_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, terms: Option<AugmentedTerms>, check: Option<&WindowCheck>) -> PathSolution {
-    let sqp = sqp_solve(problem, start, terms, check);
+    let (sqp, end) = sqp_solve(problem, start, terms, check);
     if sqp.converged {
         return sqp;
+    }
+    if let SqpEnd::Infeasible { violation } = end {
+        if violation >= LOCALLY_INFEASIBLE {
+            let message = format!("{}: locally infeasible (a stationary point of the l1 merit at the largest penalty, violated by more than {LOCALLY_INFEASIBLE:.0e}), the augmented Lagrangian not tried", sqp.message);
+            return PathSolution { message, ..sqp };
+        }
     }
     // With free postures, the augmented Lagrangian frees them again from where the SQP left them.
     let at_postures = sqp.problem_at_postures(problem);
@@ -190,13 +196,33 @@ pub fn solve_path_sqp_checked_with(problem: &PlanningProblem, start: &[f64], opt
     PathSolution { message, ..augmented.continuing(sqp) }
 }
 
+/// How [`sqp_solve`] ended where it did not converge.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum SqpEnd {
+    /// Converged, or stopped for another reason (the iteration limit, a QP failure).
+    Other,
+    /// Stationary for the l1 merit at [`MAX_PENALTY`] with the constraints violated by `violation`
+    /// (the largest scaled violation): a local minimiser of the violation, not a feasible point.
+    Infeasible { violation: f64 },
+}
+
+/// The largest scaled violation at which an SQP that is stationary at [`MAX_PENALTY`] is handed
+/// to the augmented Lagrangian; above it the solve stops there (see [`solve_path_sqp_checked_with`]).
+/// Measured over the automatic searches of the 12 cells of benchmarks/cells (2026-12-22, against
+/// the previous build): the same best J_d and classes on every cell, the searches 1.20x faster
+/// (geometric mean; panda_compartments 2.4x, panda_shelves 1.9x: its refinement "shelf left
+/// side" (-1, +1, -1) ended the SQP at 0.145 and then spent about 2 s of augmented Lagrangian to
+/// fail at 0.040); the augmented Lagrangian had turned three such ends of panda_compartments into
+/// local optima, none the best of its class. The one rescue seen below it ended at 3.3e-3.
+pub const LOCALLY_INFEASIBLE: f64 = 1e-2;
+
 /// The SQP over the variables `x` (the free coefficients `start`, then the free postures from
 /// the problem's boundary positions, `objective::pose_goal`): with free postures the pose
 /// equalities and the postures' own joint limits are rows of every QP
 /// (`linearize::posture_rows`), the trust region bounds the postures' steps as the
 /// coefficients', and the window check is left to `search::certify::hold_margin` (it certifies
 /// the problem's own boundary positions).
-fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>, check: Option<&WindowCheck>) -> PathSolution {
+fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>, check: Option<&WindowCheck>) -> (PathSolution, SqpEnd) {
     let mut check = if problem.has_free_postures() { None } else { check };
     let hard = problem.constraints.clone().unwrap_or_default();
     let warm = terms.is_some();
@@ -217,6 +243,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     let mut iterations = 0usize;
     let mut qp_iterations = 0u64;
     let mut failure: Option<String> = None;
+    let mut infeasible = false;
     let mut converged = false;
     let finish_round = |runs: &mut Vec<PenaltyRun>, history: &mut Vec<LineSearchRecord>, round_evaluations: &mut usize, x: &[f64], cost: CostValue, penalty: f64, status: BfgsStatus| {
         runs.push(PenaltyRun { obstacle_weight: penalty, augmented: true, bfgs: BfgsResult { x: x.to_vec(), cost, status, history: std::mem::take(history), evaluations: *round_evaluations } });
@@ -268,6 +295,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
             finish_round(&mut runs, &mut history, &mut round_evaluations, &x, cost, penalty, BfgsStatus::Converged);
             if penalty >= MAX_PENALTY {
                 failure = Some(format!("constraints violated at the largest penalty {MAX_PENALTY:.0e}"));
+                infeasible = true;
                 break;
             }
             penalty *= PENALTY_FACTOR;
@@ -317,7 +345,8 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     };
     let cost = CostValue { total: value.dynamic, dynamic: value.dynamic, obstacle: value.obstacle };
     x.truncate(problem.free_len());
-    PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(constraint_report), terms: Some(terms), postures: reached }
+    let end = if infeasible && !converged { SqpEnd::Infeasible { violation: worst } } else { SqpEnd::Other };
+    (PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(constraint_report), terms: Some(terms), postures: reached }, end)
 }
 
 #[cfg(test)]
@@ -432,5 +461,20 @@ mod tests {
         // The trust region binds: |d| <= 0.25.
         let qp = solve_qp(&hessian, &gradient, &[], 1.0, 0.25).unwrap();
         assert!(qp.step.iter().all(|d| (d - 0.25).abs() < 1e-6), "{qp:?}");
+    }
+
+    #[test]
+    fn a_locally_infeasible_problem_stops_in_the_sqp() {
+        // park3r's joint 2 needs about 177 N m against gravity at rest at the start: a 100 N m limit
+        // is violated there whatever the path. The SQP ends stationary at the largest penalty with
+        // the violation above LOCALLY_INFEASIBLE and says so; the augmented Lagrangian is not run.
+        let mut p = crate::optimize::augmented::tests::problem();
+        p.limits.torque[1] = 100.0;
+        let start = crate::path::spline::initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let solution = solve_path_sqp(&p, &start, &OptimizerOptions::default());
+        let report = solution.constraints.as_ref().unwrap();
+        assert!(!solution.converged && solution.message.contains("locally infeasible"), "{}", solution.message);
+        assert_eq!(report.solver, ConstrainedSolver::Sqp, "{}", solution.message);
+        assert!(report.max_violation.iter().cloned().fold(0.0, f64::max) >= LOCALLY_INFEASIBLE, "{report:?}");
     }
 }
