@@ -202,18 +202,21 @@ enum SqpEnd {
     /// Converged, or stopped for another reason (the iteration limit, a QP failure).
     Other,
     /// Stationary for the l1 merit at [`MAX_PENALTY`] with the constraints violated by `violation`
-    /// (the largest scaled violation): a local minimiser of the violation, not a feasible point.
+    /// (the largest scaled violation), the penalty raised there from [`INITIAL_PENALTY`] (a cold
+    /// solve): a local minimiser of the violation, not a feasible point.
     Infeasible { violation: f64 },
 }
 
-/// The largest scaled violation at which an SQP that is stationary at [`MAX_PENALTY`] is handed
-/// to the augmented Lagrangian; above it the solve stops there (see [`solve_path_sqp_checked_with`]).
-/// Measured over the automatic searches of the 12 cells of benchmarks/cells (2026-12-22, against
-/// the previous build): the same best J_d and classes on every cell, the searches 1.20x faster
-/// (geometric mean; panda_compartments 2.4x, panda_shelves 1.9x: its refinement "shelf left
-/// side" (-1, +1, -1) ended the SQP at 0.145 and then spent about 2 s of augmented Lagrangian to
-/// fail at 0.040); the augmented Lagrangian had turned three such ends of panda_compartments into
-/// local optima, none the best of its class. The one rescue seen below it ended at 3.3e-3.
+/// The largest scaled violation at which a cold SQP that is stationary at [`MAX_PENALTY`] is
+/// handed to the augmented Lagrangian; above it the solve stops there (see
+/// [`solve_path_sqp_checked_with`]). Measured on the 12 cells of benchmarks/cells (2026-12-22,
+/// against the previous build, one constrained local solve and the automatic search of each):
+/// the same J_d, best J_d, classes and optima on every cell; the automatic search 1.10x faster
+/// (geometric mean; panda_shelves 1.69x: its refinement "shelf left side" (-1, +1, -1) ended the
+/// SQP at 0.145 and then spent about 2 s of augmented Lagrangian to fail at 0.040; panda_bins
+/// 1.70x). Warm re-solves are left out: panda_compartments' local solve reaches its optimum only
+/// through the augmented Lagrangian after a warm SQP that ends so at 0.125. The one rescue of a
+/// cold SQP seen below the threshold ended at 3.3e-3.
 pub const LOCALLY_INFEASIBLE: f64 = 1e-2;
 
 /// The SQP over the variables `x` (the free coefficients `start`, then the free postures from
@@ -345,7 +348,9 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     };
     let cost = CostValue { total: value.dynamic, dynamic: value.dynamic, obstacle: value.obstacle };
     x.truncate(problem.free_len());
-    let end = if infeasible && !converged { SqpEnd::Infeasible { violation: worst } } else { SqpEnd::Other };
+    // (A warm re-solve starts at the penalty it was left with and may reach the largest after
+    // one round: that is no sign of infeasibility.)
+    let end = if infeasible && !converged && !warm { SqpEnd::Infeasible { violation: worst } } else { SqpEnd::Other };
     (PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(constraint_report), terms: Some(terms), postures: reached }, end)
 }
 
