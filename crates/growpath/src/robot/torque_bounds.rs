@@ -1,14 +1,16 @@
 //! Enclosures of the inverse dynamics over a box of states: for joint states whose positions and
-//! time derivatives up to the fourth lie in given intervals (a spline's hulls over a time
+//! time derivatives up to the fourth lie in given intervals (a spline's bounds over a time
 //! interval), intervals that hold every joint torque `tau(t)` (eq. (1)) and its first two time
 //! derivatives there. `search::limits` bounds the torque margin between two instants by them,
 //! `min(m(a), m(b)) - h^2/8 sup |tau''|`, as it bounds positions and velocities by the spline.
 //!
-//! The recursion is Newton-Euler in link frames (Craig, *Introduction to Robotics*, 3rd ed.,
-//! eqs. (6.45)-(6.53), prismatic joints by (6.47)-(6.48)), each quantity a [`Jet`] of
-//! intervals: in link frames every step turns a vector by one joint's rotation only (Rodrigues'
-//! formula with the interval sine and cosine of that joint's coordinate), which keeps the
-//! intervals' overestimation (the wrapping effect of a world-frame recursion) small. The
+//! The recursion is Newton-Euler in link frames (the iterative formulation of Craig,
+//! *Introduction to Robotics*, ch. 6, revolute and prismatic joints), each quantity a [`Jet`] of
+//! intervals. Each node's frame is its link's turned so that its joint turns it about `z`: a step
+//! between frames is a constant matrix (a signed permutation for the quarter-turn placements of
+//! real arms, which mixes no intervals) and one `Rz(q)` with the interval sine and cosine of the
+//! joint's coordinate, which keeps the intervals' overestimation (the wrapping effect of a
+//! world-frame recursion) small. The
 //! point-value recursion, [`crate::robot::dynamics::rnea`], is checked against Pinocchio; this
 //! one against it (at one-point boxes) and against dense evaluation (tests/dynamics.rs).
 //!
@@ -131,7 +133,7 @@ struct Motion {
     linear_acceleration: Vec3,
 }
 
-/// Craig's outward step (6.45)-(6.48) from the parent's motion through a joint at `(qd, qdd)`.
+/// The outward step from the parent's motion through a joint at `(qd, qdd)`.
 fn child_motion(parent: &Motion, placement: &Placement, qd: Jet, qdd: Jet) -> Motion {
     let a = Vec3::constant(&placement.axis);
     let (w, wd, o) = (&parent.angular_velocity, &parent.angular_acceleration, &placement.origin);
@@ -151,7 +153,7 @@ fn child_motion(parent: &Motion, placement: &Placement, qd: Jet, qdd: Jet) -> Mo
     }
 }
 
-/// The force and moment (about the node's origin) that its link needs, (6.49)-(6.51), in the
+/// The force and moment (about the node's origin) that its link needs, in the
 /// node's frame (`turn` its `U`).
 fn link_wrench(model: &RobotModel, link: usize, turn: &Matrix3<f64>, motion: &Motion) -> (Vec3, Vec3) {
     let inertia = &model.links[link].inertia;
@@ -192,7 +194,7 @@ pub fn torque_enclosures(model: &RobotModel, boxes: &[DerivativeBox]) -> Vec<Jet
         placements.push(placement);
         motions.push(motion);
     }
-    // Inward (6.52)-(6.53): children after their parents in the node order, so a reverse sweep
+    // Inward: children after their parents in the node order, so a reverse sweep
     // finishes each node's wrench before it is passed on.
     let mut tau = vec![Jet::ZERO; n];
     for node in (0..nodes.len()).rev() {

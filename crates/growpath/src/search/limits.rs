@@ -18,9 +18,11 @@
 //! are non-zero on `[a, b]`. The hull of `x` itself (`C`, or `beta Delta C` for `qd`) is a second
 //! bound; the larger of the two is taken. The bound converges as `h^2` under bisection.
 //!
-//! *Torques (rigorous in the same sense).* `tau_i(t)` is the RNEA torque of the spline's state;
-//! on `[a, b]` the hulls of the spline's derivatives `0..=4` (the snap a linear B-spline with
-//! coefficients `beta^4 Delta^4 C`) bound the state, and
+//! *Torques (rigorous in the same sense).* `tau_i(t)` is the RNEA torque of the spline's state.
+//! On `[a, b]` each joint's derivative of order `r = 0..=4` lies within its end values widened by
+//! `h^2/8` times the hull of the derivative of order `r + 2` (the snap, a linear B-spline: by
+//! `h/2` times the hull of the fifth, piecewise constant), and within the hull of its own
+//! coefficients (`Evaluator::derivative_box`: intervals that shrink with `h`);
 //! [`crate::robot::torque_bounds::torque_enclosures`] encloses `tau` and `tau''` over every state
 //! in that box by interval arithmetic. The bound is `max(min(m(a), m(b)) - h^2/8 sup|tau''|, the
 //! enclosure's margin)`, as for positions; the enclosure overestimates by `O(h)` (about 20x at a
@@ -566,7 +568,6 @@ mod tests {
         }
         for quantity in LimitQuantity::ALL {
             let (quarter, sixteenth) = (gaps[&(quantity, 4)], gaps[&(quantity, 16)]);
-            eprintln!("{quantity:?}: gaps {} (h) {quarter} (h/4) {sixteenth} (h/16)", gaps[&(quantity, 1)]);
             assert!(sixteenth * 8.0 < quarter, "{quantity:?}: gaps {quarter} (h/4) vs {sixteenth} (h/16)");
         }
     }
