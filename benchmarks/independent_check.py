@@ -283,10 +283,12 @@ def _distance(a, ra, pa, b, rb, pb) -> float:
 def _exact(robot: Robot, i: int, ri, pi, other, other_hull, ro, po, required: float) -> float:
     """Coal's distance of element ``i`` (at ``ri, pi``) to ``other`` (at ``ro, po``; its convex
     hull ``other_hull``): the hulls' distance, and the real meshes' where the hulls are closer
-    than ``required`` (a hull contains its mesh: its distance is a lower bound)."""
+    than ``required`` or touch (a hull contains its mesh: its distance is a lower bound; Coal
+    gives overlapping shapes the distance 0, so at ``required = 0``, the self pairs, a hull
+    distance of 0 says nothing of the meshes)."""
     hull = _distance(robot.hulls[i], ri, pi, other_hull, ro, po)
     mesh = robot.meshes[i]
-    if hull >= required or (mesh is robot.hulls[i] and other is other_hull):
+    if hull > required or (mesh is robot.hulls[i] and other is other_hull):
         return hull
     return _distance(mesh, ri, pi, other, ro, po)
 

@@ -86,6 +86,37 @@ def test_the_clearance_margin_is_measured_on_the_real_meshes(panda):
     assert found.obstacle.value <= 0.0 and found.obstacle.what.endswith("/cube") and not found.holds
 
 
+def test_self_pairs_whose_hulls_touch_are_measured_on_the_meshes(monkeypatch):
+    # An L-shaped mesh and a cube in its inner corner: their hulls overlap, the meshes are 3 cm
+    # apart. Coal gives overlapping convex shapes a distance of 0 or less (0 exactly where they
+    # just touch: seen on a UR5 forearm's hull and ee_link's box); at the self pairs' required 0 a
+    # hull distance of 0 must lead to the meshes' distance (it was taken as the pair's, a false
+    # "self-collision").
+    import coal
+    import trimesh
+
+    legs = [trimesh.creation.box(extents=(0.3, 0.05, 0.05)), trimesh.creation.box(extents=(0.05, 0.3, 0.05))]
+    legs[0].apply_translation((0.125, -0.125, 0.0))
+    legs[1].apply_translation((-0.125, 0.125, 0.0))
+    shape = trimesh.util.concatenate(legs + [trimesh.creation.box(extents=(0.05, 0.05, 0.05)).apply_translation((-0.125, -0.125, 0.0))])
+    mesh = coal.BVHModelOBBRSS()
+    mesh.beginModel(len(shape.faces), len(shape.vertices))
+    mesh.addVertices(np.asarray(shape.vertices, dtype=float))
+    mesh.addTriangles(np.asarray(shape.faces, dtype=np.int64))
+    mesh.endModel()
+    mesh.buildConvexHull(False, "Qt")
+    cube = coal.Box(0.04, 0.04, 0.04)
+    robot = type("Robot", (), {"hulls": [mesh.convex, cube], "meshes": [mesh, cube]})()
+    eye, at = np.eye(3), np.array([-0.05, -0.05, 0.0])
+    assert check._distance(mesh.convex, eye, np.zeros(3), cube, eye, at) <= 0.0
+    expected = np.hypot(0.03, 0.005)
+    assert check._exact(robot, 0, eye, np.zeros(3), cube, cube, eye, at, 0.0) == pytest.approx(expected, abs=1e-6)
+    # The hulls just touching (Coal's 0.0): the same.
+    distance = check._distance
+    monkeypatch.setattr(check, "_distance", lambda a, *rest: 0.0 if a is robot.hulls[0] else distance(a, *rest))
+    assert check._exact(robot, 0, eye, np.zeros(3), cube, cube, eye, at, 0.0) == pytest.approx(expected, abs=1e-6)
+
+
 def test_limits_and_ends(panda):
     past = list(CLEAR)
     past[3] = float(panda.upper[3]) + 1e-3
