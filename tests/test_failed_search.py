@@ -168,5 +168,6 @@ def test_limits_a_failed_candidate_exceeds_are_named_by_joint(tmp_path):
         assert v["excess"] == pytest.approx(abs(qd) - 2.0, rel=1e-9)
     # The candidate is the failed full solve of least scaled violation (as their messages give it, to 4 digits).
     worst = max(path.constraints["max_violation"].values())
-    others = [float(f[3].split("largest violation ")[1].split()[0]) for f in result.automatic["failures"] if f[1] == "refinement"]
+    # (The SQP's message has "largest violation 1.740e0, 42 QP iterations", the augmented Lagrangian's "... 4.0e-2 (clearance)".)
+    others = [float(re.search(r"largest violation ([-+0-9.e]+)", f[3]).group(1)) for f in result.automatic["failures"] if f[1] == "refinement"]
     assert len(others) >= 2 and all(worst <= other * (1 + 1e-3) for other in others), (worst, others)
