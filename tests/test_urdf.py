@@ -102,8 +102,8 @@ def test_panda_chain_limits_and_folded_links():
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_mesh_polytopes_contain_the_meshes(name, max_vertices):
     """Each moving link's own mesh (link frame = group frame, no collision origin in these
-    files) lies inside its polytope, which has at most max_vertices vertices and a seed strictly
-    inside. With the default budget (256) every hull of these robots is used exactly
+    files) lies inside its polytope (or the union of its pieces' polytopes, where it was cut),
+    each with at most max_vertices vertices and a seed strictly inside. With the default budget (256) every hull of these robots is used exactly
     (inflation 0); with 64 they are circumscribed, by less than 1 cm."""
     import trimesh
 
@@ -118,9 +118,11 @@ def test_mesh_polytopes_contain_the_meshes(name, max_vertices):
         assert all(i.method in ("exact", "convex hull") for link in arm.bodies_info for i in link)
     else:
         assert 0.0 < arm.max_inflation < 0.01
-    checked = 0
+    checked, cut = 0, set()
     for g, (bodies, infos) in enumerate(zip(arm.bodies, arm.bodies_info)):
         assert len(native[g]) == len(bodies)
+        # One collision element's polytopes (several where the mesh was cut into pieces).
+        elements: dict[str, list] = {}
         for body, info, spec in zip(bodies, infos, native[g]):
             assert body["type"] == spec["type"] == "polytope"
             vertices, seed = body["vertices"], body["seed"]
@@ -128,20 +130,28 @@ def test_mesh_polytopes_contain_the_meshes(name, max_vertices):
             assert len(vertices) <= budget and info.vertices == len(vertices)
             hull = ConvexHull(vertices)
             assert np.all(hull.equations[:, :3] @ seed + hull.equations[:, 3] < 0)
-            if info.kind != "mesh" or info.link != arm.group_links[g][0]:
-                continue
-            mesh_file = info.element.split("'")[1]
+            # the stated inflation is the Hausdorff distance: some vertex is that far from the hull
+            assert 0.0 <= info.inflation <= 0.01
+            if info.kind == "mesh" and info.link == arm.group_links[g][0]:
+                elements.setdefault(info.element.split(" piece ")[0], []).append((hull, info))
+        for element, polytopes in elements.items():
+            mesh_file = element.split("'")[1]
             folder = os.path.join(os.path.dirname(os.path.dirname(file)), "meshes")
             found = [os.path.join(r, mesh_file) for r, _, fs in os.walk(folder) if mesh_file in fs and "collision" in r]
             mesh = trimesh.load(found[0], force="mesh")
-            slack = np.asarray(mesh.vertices) @ hull.equations[:, :3].T + hull.equations[:, 3]
-            assert slack.max() <= 1e-12
-            # the stated inflation is the Hausdorff distance: some vertex is that far from the hull
-            assert 0.0 <= info.inflation <= 0.01
-            if info.method == "convex hull":
-                assert info.inflation == 0.0 and slack.max() >= -1e-12  # the hull itself: mesh vertices on it
+            slacks = [np.asarray(mesh.vertices) @ hull.equations[:, :3].T + hull.equations[:, 3] for hull, _ in polytopes]
+            # every mesh vertex inside one of the element's polytopes
+            assert np.all(np.min([s.max(axis=1) for s in slacks], axis=0) <= 1e-12), element
+            if len(polytopes) == 1 and polytopes[0][1].method == "convex hull":
+                assert polytopes[0][1].inflation == 0.0 and slacks[0].max() >= -1e-12  # the hull itself: mesh vertices on it
+            if len(polytopes) > 1:
+                cut.add(mesh_file)
+                assert len(polytopes) == 3 and all(" piece " in i.element for _, i in polytopes)
             checked += 1
     assert checked == arm.dof
+    # The meshes cut into pieces: the UR5's upper arm and forearm, whose hulls are 1.46 and 1.55
+    # times their volume; none of the Panda's.
+    assert cut == ({"upperarm.stl", "forearm.stl"} if name == "ur5" else set())
 
 
 # --------------------------------------------------------------------------------------------

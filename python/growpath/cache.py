@@ -28,7 +28,7 @@ from typing import Any, Callable, Sequence
 __all__ = ["cache_dir", "file_digest", "cached_import", "counts"]
 
 #: The entries' layout; an entry of another layout is unreadable (rewritten).
-ENTRY_FORMAT = 1
+ENTRY_FORMAT = 2
 #: "hit", "miss" (no entry), "stale" (a mesh changed), "unreadable" (a corrupt entry).
 counts: collections.Counter = collections.Counter()
 

@@ -55,7 +55,11 @@ Collision geometry -> convex bodies (the native core's polytopes, spheres and cy
       at most ``max_vertices`` vertices (default :data:`DEFAULT_MAX_VERTICES` = 256: every
       collision hull of the Panda and the UR5 of example-robot-data, 72 to 220 vertices, is
       then used exactly; the growth function's cost grows little with the vertex count), else a
-      circumscribed polytope of the hull.
+      circumscribed polytope of the hull. A closed mesh whose hull is more than
+      :data:`CUT_VOLUME_RATIO` times its volume (the UR5's upper arm and forearm, 1.46 and 1.55:
+      their hulls reach 37-38 mm outside them) is cut first by two planes across its longest
+      principal axis into three pieces, each body the hull of its piece
+      (:func:`growpath.link_cuts.cut_pieces`).
     The circumscribed polytope is the intersection of half-spaces ``d . x <= h(d) + 1e-9 m``,
     ``h`` the body's support function, for directions ``d`` chosen greedily: the 14 directions
     of a 14-DOP (axes and cube diagonals) first, then repeatedly the outward direction at the
@@ -96,6 +100,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from growpath.robot_files import UrdfError, parse_xml as _parse_xml, refuse_dtd as _refuse_dtd
+from growpath.link_cuts import cut_pieces
 from growpath.circumscribe import PLANE_MARGIN, Hull, circumscribe
 
 __all__ = ["UrdfError", "LockedJointError", "UrdfRobot", "BodyInfo", "load_urdf", "package_data_dir", "SUPPORTED_JOINTS"]
@@ -900,13 +905,19 @@ class _Loader:
                 yield spec, BodyInfo(link, f"collision[{c}] {label}", "cylinder", "exact cylinder", 0, 0.0)
                 continue
             elif geometry.mesh is not None:
-                hull = self.mesh_hull(geometry.mesh, where)
-                kind, label = "mesh", f"mesh {os.path.basename(geometry.mesh.filename or '')!r}"
-                if len(hull.vertices) <= self.max_vertices:
-                    local, inflation, planes = np.asarray(hull.vertices, dtype=float), 0.0, None
-                else:
-                    local, inflation, planes = circumscribe(Hull(hull), self.max_vertices)
-                method = "convex hull" if planes is None else None
+                pieces = cut_pieces(self.collision_mesh(geometry.mesh, where))
+                name = f"mesh {os.path.basename(geometry.mesh.filename or '')!r}"
+                for i, hull in enumerate(pieces):
+                    label = name if len(pieces) == 1 else f"{name} piece {i + 1} of {len(pieces)}"
+                    if len(hull.vertices) <= self.max_vertices:
+                        local, inflation, planes = np.asarray(hull.vertices, dtype=float), 0.0, None
+                    else:
+                        local, inflation, planes = circumscribe(Hull(hull), self.max_vertices)
+                    method = "convex hull" if planes is None else f"circumscribed polytope ({planes} support planes)"
+                    vertices = local @ x[:3, :3].T + x[:3, 3]
+                    info = BodyInfo(link, f"collision[{c}] {label}", "mesh", method, len(vertices), float(inflation))
+                    yield {"type": "polytope", "vertices": vertices, "seed": vertices.mean(axis=0)}, info
+                continue
             else:
                 raise self.fail(where, "<geometry> needs a box, sphere, cylinder or mesh")
             if planes is not None:
@@ -947,7 +958,8 @@ class _Loader:
                 return real
         raise self.fail(where, f"mesh path {filename!r} leaves the robot's folder {roots[0]} (resolves to {real}); refused")
 
-    def mesh_hull(self, mesh, where: str):
+    def collision_mesh(self, mesh, where: str):
+        """The collision mesh, scaled (its hull where it has no faces), checked to have a hull with volume."""
         import trimesh
 
         path = self.resolve(mesh.filename, where)
@@ -975,4 +987,5 @@ class _Loader:
             raise self.fail(where, f"mesh {mesh.filename!r} has no convex hull with volume: {exc}") from None
         if not hull.volume > 0:
             raise self.fail(where, f"mesh {mesh.filename!r} is flat (its convex hull has no volume)")
-        return hull
+        faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))), dtype=int)
+        return trimesh.Trimesh(vertices * scale, faces, process=False) if len(faces) else hull
