@@ -20,9 +20,10 @@ def cut_pieces(mesh) -> list:
     least total volume; or ``[hull]`` where the hull is within :data:`CUT_VOLUME_RATIO` of the
     mesh's volume, the mesh is not closed, or no cut gains a tenth of the hull's volume. Every
     piece keeps the vertices of its cross-sections, so the union of the hulls contains the mesh.
-    On the UR5's meshes (example-robot-data) the hulls then reach 9.5 mm (forearm) and 11.5 mm
-    (upper arm) outside the mesh instead of 38 and 37 mm; two cuts chosen by that distance itself
-    do little better (9.0, 11.4 mm), more pieces plateau near 8-10 mm (the meshes' small dents)."""
+    On the UR5's meshes (example-robot-data) the hulls then reach 9.8 mm (forearm) and 12.6 mm
+    (upper arm) outside the mesh instead of 38 and 37 mm (``growpath.problem.mesh.deviation``);
+    two cuts chosen by that distance itself do little better (about 0.5 mm, on fewer samples),
+    more pieces plateau near 8-10 mm (the meshes' small dents)."""
     import trimesh
 
     hull = trimesh.convex.convex_hull(mesh.vertices)

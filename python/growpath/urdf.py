@@ -56,10 +56,10 @@ Collision geometry -> convex bodies (the native core's polytopes, spheres and cy
       collision hull of the Panda and the UR5 of example-robot-data, 72 to 220 vertices, is
       then used exactly; the growth function's cost grows little with the vertex count), else a
       circumscribed polytope of the hull. A closed mesh whose hull is more than
-      :data:`CUT_VOLUME_RATIO` times its volume (the UR5's upper arm and forearm, 1.46 and 1.55:
-      their hulls reach 37-38 mm outside them) is cut first by two planes across its longest
-      principal axis into three pieces, each body the hull of its piece
-      (:func:`growpath.link_cuts.cut_pieces`).
+      :data:`growpath.link_cuts.CUT_VOLUME_RATIO` (1.3) times its volume (the UR5's upper arm
+      and forearm, 1.46 and 1.55: their hulls reach 37-38 mm outside them) is cut first by two
+      planes across its longest principal axis into three pieces, each body the hull of its
+      piece (:func:`growpath.link_cuts.cut_pieces`).
     The circumscribed polytope is the intersection of half-spaces ``d . x <= h(d) + 1e-9 m``,
     ``h`` the body's support function, for directions ``d`` chosen greedily: the 14 directions
     of a 14-DOP (axes and cube diagonals) first, then repeatedly the outward direction at the
