@@ -1,6 +1,7 @@
 //! Inverse dynamics and its derivatives checked against independent properties: finite differences
 //! of `rnea`, symmetry and definiteness of `M`, the gradient of the potential energy, the power
-//! balance of the kinetic energy, and forward kinematics against a direct product of matrices.
+//! balance of the kinetic energy, and forward kinematics against a direct product of matrices;
+//! the interval enclosures of the torques (`robot::torque_bounds`) against `rnea` itself.
 
 use growpath::robot::dynamics::{rnea, rnea_adjoint, rnea_derivatives, rnea_vjp, DynamicsData};
 use growpath::robot::kinematics::{forward_kinematics, KinematicsData};
