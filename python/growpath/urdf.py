@@ -905,7 +905,7 @@ class _Loader:
                 yield spec, BodyInfo(link, f"collision[{c}] {label}", "cylinder", "exact cylinder", 0, 0.0)
                 continue
             elif geometry.mesh is not None:
-                pieces = cut_pieces(self.collision_mesh(geometry.mesh, where))
+                pieces = cut_pieces(*self.collision_mesh(geometry.mesh, where))
                 name = f"mesh {os.path.basename(geometry.mesh.filename or '')!r}"
                 for i, hull in enumerate(pieces):
                     label = name if len(pieces) == 1 else f"{name} piece {i + 1} of {len(pieces)}"
@@ -959,7 +959,8 @@ class _Loader:
         raise self.fail(where, f"mesh path {filename!r} leaves the robot's folder {roots[0]} (resolves to {real}); refused")
 
     def collision_mesh(self, mesh, where: str):
-        """The collision mesh, scaled (its hull where it has no faces), checked to have a hull with volume."""
+        """The collision mesh, scaled (its hull where it has no faces), and its convex hull, checked
+        to have volume."""
         import trimesh
 
         path = self.resolve(mesh.filename, where)
@@ -988,4 +989,4 @@ class _Loader:
         if not hull.volume > 0:
             raise self.fail(where, f"mesh {mesh.filename!r} is flat (its convex hull has no volume)")
         faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))), dtype=int)
-        return trimesh.Trimesh(vertices * scale, faces, process=False) if len(faces) else hull
+        return (trimesh.Trimesh(vertices * scale, faces, process=False) if len(faces) else hull), hull

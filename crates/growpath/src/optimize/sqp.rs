@@ -350,7 +350,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     x.truncate(problem.free_len());
     // (A warm re-solve starts at the penalty it was left with and may reach the largest after
     // one round: that is no sign of infeasibility.)
-    let end = if infeasible && !converged && !warm { SqpEnd::Infeasible { violation: worst } } else { SqpEnd::Other };
+    let end = if infeasible && !warm { SqpEnd::Infeasible { violation: worst } } else { SqpEnd::Other };
     (PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(constraint_report), terms: Some(terms), postures: reached }, end)
 }
 
