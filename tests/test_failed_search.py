@@ -17,6 +17,7 @@ import pytest
 from scipy.interpolate import BSpline
 
 import growpath
+import growpath.results  # (growpath imports its modules on first use: this test reads one directly)
 from growpath import _core
 from growpath.planner import robot_model
 from growpath.problem import load_problem
