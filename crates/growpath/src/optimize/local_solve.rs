@@ -6,8 +6,9 @@
 
 use crate::objective::cost::ConstraintInstant;
 use crate::optimize::augmented::{solve_path_augmented, solve_path_augmented_with_instants};
-use crate::optimize::penalty::penalty_loop;
-use crate::optimize::solution::{ConstrainedSolver, OptimizerOptions, PathSolution};
+use crate::optimize::bfgs::{BfgsOptions, LineSearchMethod};
+use crate::optimize::penalty::{penalty_loop, penalty_loop_with};
+use crate::optimize::solution::{bfgs_options, ConstrainedSolver, Method, OptimizerOptions, PathSolution};
 use crate::optimize::sqp::{solve_path_sqp, solve_path_sqp_checked_with, WindowCheck};
 use crate::path::spline::initial_guess;
 use crate::problem::PlanningProblem;
@@ -55,11 +56,12 @@ pub fn solve_path_warm_started_with(problem: &PlanningProblem, start: &[f64], op
 
 /// The SQP of the constrained mode from `start`: with `penalty_warm_start`, first a short penalty
 /// loop (12) without the hard constraints (its BFGS runs stopped at the relative decrease
-/// [`SQP_WARM_START_DECREASE`] instead of `relative_decrease`), which moves the path out of the
-/// obstacles the way the paper's method does (the seed points' growth distances), then the SQP
-/// from its end. From the straight-line guess alone, the SQP's l1 merit stalled in the beam and
-/// pillar cells of `benchmarks/cells` (the clearance of deeply overlapping polytopes has kinks)
-/// and found worse optima in the shelf cells (+19 % and +22 % J_d).
+/// [`SQP_WARM_START_DECREASE`] instead of `relative_decrease`, with the line search of
+/// [`warm_start_bfgs_options`]), which moves the path out of the obstacles the way the paper's
+/// method does (the seed points' growth distances), then the SQP from its end. From the
+/// straight-line guess alone, the SQP's l1 merit stalled in the beam and pillar cells of
+/// `benchmarks/cells` (the clearance of deeply overlapping polytopes has kinks) and found worse
+/// optima in the shelf cells (+19 % and +22 % J_d).
 fn solve_path_sqp_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, check: Option<&WindowCheck>) -> PathSolution {
     let sqp = |start: &[f64]| solve_path_sqp_checked_with(problem, start, options, None, check);
     if !options.penalty_warm_start {
@@ -69,7 +71,8 @@ fn solve_path_sqp_warm_started(problem: &PlanningProblem, start: &[f64], options
     // frees them.)
     let mut unconstrained = problem.clone().with_constraints(None);
     unconstrained.free_postures = [None, None];
-    let warm = penalty_loop(&unconstrained, start, &OptimizerOptions { relative_decrease: SQP_WARM_START_DECREASE, ..*options });
+    let warm_options = OptimizerOptions { relative_decrease: SQP_WARM_START_DECREASE, ..*options };
+    let warm = penalty_loop_with(&unconstrained, start, &warm_options, warm_start_bfgs_options(&warm_options));
     let solution = sqp(&warm.free);
     let message = format!("{} (from a short penalty loop: {})", solution.message, warm.message);
     PathSolution { message, ..solution.continuing(warm) }
@@ -77,6 +80,27 @@ fn solve_path_sqp_warm_started(problem: &PlanningProblem, start: &[f64], options
 
 /// The stop rule (11)'s `epsilon` in the SQP's warm start ([`solve_path_sqp_warm_started`]).
 pub const SQP_WARM_START_DECREASE: f64 = 1e-3;
+
+/// The BFGS options of the SQP's warm start: with the `fast` method, its budgets but the strong
+/// Wolfe line search (curvature 0.9) instead of the line minimum (the `paper` method keeps its
+/// own). The warm start only has to bring the path out of the obstacles to a relative decrease
+/// of 1e-3, and the SQP finishes the optimum; the line minimum (Brent to 1e-3, 16-20 evaluations
+/// per line search) is what the paper's own loop needs to reach the paper's optima
+/// ([`bfgs_options`]), not this one.
+/// Measured on the 11 cells of `benchmarks/cells` but panda_compartments (2026-12-22, against
+/// the line minima, interleaved, idle): the warm start's evaluations fall from 84-193 to 18-64
+/// (panda_wall 84 -> 18, ur5_pillar 193 -> 50); one local solve 1.18x sooner (geometric mean;
+/// 0.89-1.51x, the three slower cells ending at other optima: panda_bins 1.1297 -> 1.0693,
+/// panda_shelves 1.2868 -> 1.2728, panda_cage +0.025 %), J_d otherwise within +0.07 % or lower;
+/// the automatic search 1.01x, with the same or a lower best J_d and the same classes on every
+/// cell. The curvature 0.9 was the best of 0.9, 0.5, 0.1, and line minima to 1e-2 or 3e-2
+/// instead lost the optimum of ur5_pillar (and at 3e-2 panda_beam's).
+pub fn warm_start_bfgs_options(options: &OptimizerOptions) -> BfgsOptions {
+    match options.method {
+        Method::Fast => BfgsOptions { line_search: LineSearchMethod::StrongWolfe, wolfe_curvature: 0.9, ..bfgs_options(options) },
+        Method::Paper => bfgs_options(options),
+    }
+}
 
 /// Optimises the path of one problem from the free coefficients `start`: the paper's penalty
 /// loop, or with hard constraints (`problem.constraints`) the augmented Lagrangian.
@@ -108,6 +132,31 @@ mod tests {
         let traj = crate::objective::cost::sample_trajectory(&p, &solution.free, &mut ws);
         let peak = traj.velocity.iter().map(|v| v[0].abs()).fold(0.0, f64::max);
         assert!(peak <= 2.5 && peak > 2.5 * (1.0 - 1e-4), "peak |qd_1| = {peak}");
+    }
+
+    #[test]
+    fn the_sqps_warm_start_reaches_the_same_optimum_with_wolfe_line_searches_in_fewer_evaluations() {
+        use crate::problem::{paper_example, HardConstraints};
+        let p = paper_example(8, 40).with_constraints(Some(HardConstraints { clearance: 0.01, ..HardConstraints::default() }));
+        let options = OptimizerOptions::default();
+        let start = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let unconstrained = p.clone().with_constraints(None);
+        let warm_options = OptimizerOptions { relative_decrease: SQP_WARM_START_DECREASE, ..options };
+        let wolfe = penalty_loop_with(&unconstrained, &start, &warm_options, warm_start_bfgs_options(&warm_options));
+        let minima = penalty_loop(&unconstrained, &start, &warm_options);
+        let evaluations = |s: &PathSolution| s.runs.iter().map(|r| r.bfgs.evaluations).sum::<usize>();
+        assert!(2 * evaluations(&wolfe) < evaluations(&minima), "warm start evaluations: Wolfe {}, line minima {}", evaluations(&wolfe), evaluations(&minima));
+        let (from_wolfe, from_minima) = (solve_path_sqp(&p, &wolfe.free, &options), solve_path_sqp(&p, &minima.free, &options));
+        assert!(from_wolfe.converged && from_minima.converged, "{} / {}", from_wolfe.message, from_minima.message);
+        let (a, b) = (from_wolfe.cost.dynamic, from_minima.cost.dynamic);
+        assert!((a - b).abs() <= 1e-3 * b, "J_d {a} (Wolfe warm start) vs {b} (line minima)");
+        // `solve_path` runs this warm start: its first runs are those of `wolfe`, bit for bit.
+        let solved = solve_path(&p, &options);
+        assert!(solved.converged, "{}", solved.message);
+        assert_eq!(solved.cost.dynamic.to_bits(), a.to_bits());
+        let first: Vec<usize> = solved.runs[..wolfe.runs.len()].iter().map(|r| r.bfgs.evaluations).collect();
+        assert_eq!(first, wolfe.runs.iter().map(|r| r.bfgs.evaluations).collect::<Vec<_>>());
+        println!("warm start evaluations: Wolfe {}, line minima {}; J_d {a:.6} vs {b:.6}", evaluations(&wolfe), evaluations(&minima));
     }
 
     #[test]

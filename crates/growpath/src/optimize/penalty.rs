@@ -2,7 +2,7 @@
 //! `J_o` exceeds its tolerance, multiply `w_o` and run BFGS again from the last optimum.
 
 use crate::objective::cost::{evaluate, evaluate_with_gradient, finite_difference_gradient, CostValue, CostWorkspace};
-use crate::optimize::bfgs::{minimize, BfgsStatus, Objective};
+use crate::optimize::bfgs::{minimize, BfgsOptions, BfgsStatus, Objective};
 use crate::optimize::solution::{bfgs_options, Method, OptimizerOptions, PathSolution, PenaltyRun};
 use crate::problem::PlanningProblem;
 
@@ -50,11 +50,16 @@ fn initial_obstacle_weight(initial: &CostValue, options: &OptimizerOptions) -> f
 /// The penalty loop (12) from the free coefficients `start` (the problem's hard constraints, if
 /// any, are not looked at: see [`crate::optimize::local_solve`]).
 pub fn penalty_loop(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    penalty_loop_with(problem, start, options, bfgs_options(options))
+}
+
+/// [`penalty_loop`] whose BFGS runs use `bfgs_options` (their line search, stop rule and
+/// budgets) instead of those `options` imply.
+pub fn penalty_loop_with(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions, bfgs_options: BfgsOptions) -> PathSolution {
     let mut objective = PenalisedCost { problem, workspace: CostWorkspace::new(problem), obstacle_weight: 0.0, method: options.method, finite_difference_step: options.finite_difference_step };
     let unweighted = evaluate(problem, start, 0.0, &mut objective.workspace);
     objective.obstacle_weight = initial_obstacle_weight(&unweighted, options);
     let initial_cost = CostValue { total: unweighted.dynamic + objective.obstacle_weight * unweighted.obstacle, ..unweighted };
-    let bfgs_options = bfgs_options(options);
     let mut x = start.to_vec();
     let mut runs = Vec::new();
     loop {
