@@ -20,10 +20,11 @@ from coal_clearance import min_distance
 from test_urdf import pinocchio_chain, pinocchio_q
 
 CELLS = sorted((Path(__file__).resolve().parents[1] / "benchmarks" / "cells").glob("*.toml"))
-#: Cells whose one local solve takes more than a few seconds: slow-marked here. panda_compartments
-#: (issue 22's enclosures): about 17 s on the 2-core machine, its SQP stopping at its iteration
-#: limit and the augmented Lagrangian and margin rounds finishing the solve (docs/benchmarks.md).
-SLOW_CELLS = {"panda_compartments"}
+#: Cells whose one local solve takes more than a few seconds: slow-marked here. None since the
+#: SQP's warm start makes Wolfe line searches: panda_compartments (issue 22's enclosures), 6-17 s
+#: before (its SQP stopped at its iteration limit, the augmented Lagrangian and margin rounds
+#: finished the solve), now converges in the SQP in about 0.3 s (docs/benchmarks.md).
+SLOW_CELLS: set[str] = set()
 RATE = 2000.0
 SLACK = 1e-4  # m: the certificate proves c - 0.1 mm
 

@@ -202,21 +202,26 @@ enum SqpEnd {
     /// Converged, or stopped for another reason (the iteration limit, a QP failure).
     Other,
     /// Stationary for the l1 merit at [`MAX_PENALTY`] with the constraints violated by `violation`
-    /// (the largest scaled violation), the penalty raised there from [`INITIAL_PENALTY`] (a cold
-    /// solve): a local minimiser of the violation, not a feasible point.
+    /// (the largest scaled violation): a local minimiser of the violation, not a feasible point.
     Infeasible { violation: f64 },
 }
 
-/// The largest scaled violation at which a cold SQP that is stationary at [`MAX_PENALTY`] is
-/// handed to the augmented Lagrangian; above it the solve stops there (see
-/// [`solve_path_sqp_checked_with`]). Measured on the 12 cells of benchmarks/cells (2026-12-22,
-/// against the previous build, one constrained local solve and the automatic search of each):
-/// the same J_d, best J_d, classes and optima on every cell; the automatic search 1.10x faster
-/// (geometric mean; panda_shelves 1.69x: its refinement "shelf left side" (-1, +1, -1) ended the
-/// SQP at 0.145 and then spent about 2 s of augmented Lagrangian to fail at 0.040; panda_bins
-/// 1.70x). Warm re-solves are left out: panda_compartments' local solve reaches its optimum only
-/// through the augmented Lagrangian after a warm SQP that ends so at 0.125. The one rescue of a
-/// cold SQP seen below the threshold ended at 3.3e-3.
+/// The largest scaled violation at which an SQP that is stationary at [`MAX_PENALTY`] is handed
+/// to the augmented Lagrangian; above it the solve stops there (see
+/// [`solve_path_sqp_checked_with`]), cold or warm (a re-solve of `search::certify::hold_margin`).
+/// Measured on the 12 cells of benchmarks/cells (2026-12-22, against the previous build, one
+/// constrained local solve and the automatic search of each): the same J_d, best J_d, classes and
+/// optima on every cell; the automatic search 1.10x faster (geometric mean; panda_shelves 1.69x:
+/// its refinement "shelf left side" (-1, +1, -1) ended the SQP at 0.145 and then spent about 2 s
+/// of augmented Lagrangian to fail at 0.040; panda_bins 1.70x). Warm re-solves were left out at
+/// first, as panda_compartments' local solve reached its optimum only through the augmented
+/// Lagrangian after a warm SQP that ended so at 0.125; since the warm start's Wolfe line searches
+/// (`optimize::local_solve::warm_start_bfgs_options`) that solve converges in the SQP (0.29 s, J_d
+/// 1.6189 instead of 1.6541 after 8 s), and stopping warm re-solves too takes its automatic search
+/// from 40 to 4.6 s (a refinement's hold round had run the augmented Lagrangian for some 35 s),
+/// the same best optimum, one fewer near-equal optimum of the same class; the 11 other cells give
+/// the same best J_d, classes, optima and full solves. The one rescue of a cold SQP seen below
+/// the threshold ended at 3.3e-3.
 pub const LOCALLY_INFEASIBLE: f64 = 1e-2;
 
 /// The SQP over the variables `x` (the free coefficients `start`, then the free postures from
@@ -348,9 +353,7 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     };
     let cost = CostValue { total: value.dynamic, dynamic: value.dynamic, obstacle: value.obstacle };
     x.truncate(problem.free_len());
-    // (A warm re-solve starts at the penalty it was left with and may reach the largest after
-    // one round: that is no sign of infeasibility.)
-    let end = if infeasible && !warm { SqpEnd::Infeasible { violation: worst } } else { SqpEnd::Other };
+    let end = if infeasible { SqpEnd::Infeasible { violation: worst } } else { SqpEnd::Other };
     (PathSolution { free: x, cost, initial_cost, runs, converged, message, constraints: Some(constraint_report), terms: Some(terms), postures: reached }, end)
 }
 
@@ -481,5 +484,9 @@ mod tests {
         assert!(!solution.converged && solution.message.contains("locally infeasible"), "{}", solution.message);
         assert_eq!(report.solver, ConstrainedSolver::Sqp, "{}", solution.message);
         assert!(report.max_violation.iter().cloned().fold(0.0, f64::max) >= LOCALLY_INFEASIBLE, "{report:?}");
+        // A warm re-solve from there (as `search::certify::hold_margin` makes) stops so as well.
+        let again = solve_path_sqp_with(&p, &solution.free, &OptimizerOptions::default(), solution.terms.clone());
+        assert!(!again.converged && again.message.contains("locally infeasible"), "{}", again.message);
+        assert_eq!(again.constraints.as_ref().unwrap().solver, ConstrainedSolver::Sqp, "{}", again.message);
     }
 }
