@@ -159,6 +159,13 @@ def _task_files(out: Path) -> set[str]:
     return {p.parent.name for p in (out / "tasks").glob("*/task.json")}
 
 
+def _terminal_ctrl_c() -> None:
+    """In the child before exec: SIGINT at its default, as under a terminal. A shell that starts
+    a job in the background without job control (`cmd &` in a script, as CI runners may) makes
+    its children ignore SIGINT, Python keeps it ignored, and the batch would never see Ctrl-C."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _wait_for_tasks(process, out: Path, count: int, timeout: float = 120.0) -> None:
     deadline = time.monotonic() + timeout
     while len(_task_files(out)) < count:
@@ -185,18 +192,15 @@ def _pool_workers(pid: int) -> list[int]:
 
 def test_resume_after_ctrl_c_redoes_only_the_missing_tasks(manifest, local_run, tmp_path):
     out = tmp_path / "out"
-    # One worker and the signal after 2 tasks: the other 18 take about 2 s, time enough for the
-    # signal to land on a loaded machine (with 2 workers and 5 tasks the whole batch had ended
-    # 0.5 s after the fifth, and on a loaded CI machine it once ended before the signal).
-    process = subprocess.Popen(CLI + [str(manifest), "--out", str(out), "--workers", "1"], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
-    _wait_for_tasks(process, out, 2)
+    process = subprocess.Popen(CLI + [str(manifest), "--out", str(out), "--workers", "2"], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, preexec_fn=_terminal_ctrl_c)
+    _wait_for_tasks(process, out, 5)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
     assert "Traceback" not in stderr and "--resume" in stderr
     finished = _task_files(out)
-    assert 2 <= len(finished) < 20, finished
+    assert 5 <= len(finished) < 20, finished
     rows = summary(out)
     assert len(rows) == 20
     interrupted = {r["id"] for r in rows if r["error"].startswith("interrupted")}
@@ -501,8 +505,9 @@ def test_ray_ctrl_c_keeps_the_finished_tasks_and_resumes(ray_cluster, manifest, 
     address, env = ray_cluster
     out = tmp_path / "out"
     process = subprocess.Popen(CLI + [str(manifest), "--out", str(out), "--ray", address], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
-    _wait_for_tasks(process, out, 2)  # early: the rest must still be running when the signal lands
+                               stderr=subprocess.PIPE, text=True, env=env, start_new_session=True,
+                               preexec_fn=_terminal_ctrl_c)
+    _wait_for_tasks(process, out, 4)
     os.killpg(process.pid, signal.SIGINT)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 130, stderr
