@@ -68,6 +68,9 @@ pub struct OptimizerOptions {
     pub penalty_warm_start: bool,
     /// The solver of the hard constraints (constrained mode only).
     pub constrained_solver: ConstrainedSolver,
+    /// Where the SQP does not converge, the augmented Lagrangian continues from its end
+    /// (`optimize::sqp::solve_path_sqp_with`); `false`: the solve ends with the SQP's result.
+    pub augmented_fallback: bool,
 }
 
 impl Default for OptimizerOptions {
@@ -84,6 +87,7 @@ impl Default for OptimizerOptions {
             max_outer_iterations: 40,
             penalty_warm_start: true,
             constrained_solver: ConstrainedSolver::Sqp,
+            augmented_fallback: true,
         }
     }
 }

@@ -177,6 +177,10 @@ pub fn solve_path_sqp_checked_with(problem: &PlanningProblem, start: &[f64], opt
     if sqp.converged {
         return sqp;
     }
+    if !options.augmented_fallback {
+        let message = format!("{}: the augmented Lagrangian not tried (no fallback asked for)", sqp.message);
+        return PathSolution { message, ..sqp };
+    }
     if let SqpEnd::Infeasible { violation } = end {
         if violation >= LOCALLY_INFEASIBLE {
             let message = format!("{}: locally infeasible (a stationary point of the l1 merit at the largest penalty, violated by more than {LOCALLY_INFEASIBLE:.0e}), the augmented Lagrangian not tried", sqp.message);
@@ -488,5 +492,27 @@ mod tests {
         let again = solve_path_sqp_with(&p, &solution.free, &OptimizerOptions::default(), solution.terms.clone());
         assert!(!again.converged && again.message.contains("locally infeasible"), "{}", again.message);
         assert_eq!(again.constraints.as_ref().unwrap().solver, ConstrainedSolver::Sqp, "{}", again.message);
+    }
+
+    #[test]
+    fn without_the_fallback_a_slightly_infeasible_sqp_is_not_handed_to_the_augmented_lagrangian() {
+        // A torque limit on park3r's joint 2 just under the ~177 N m it needs at rest at the
+        // start: the SQP ends stationary at the largest penalty with a violation below
+        // LOCALLY_INFEASIBLE, so by default the augmented Lagrangian continues; with
+        // `augmented_fallback: false` (polish restarts, `search::automatic`) the SQP's result stands.
+        let mut p = crate::optimize::augmented::tests::problem();
+        let start = crate::path::spline::initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let mut ws = CostWorkspace::new(&p);
+        let traj = crate::objective::cost::sample_trajectory(&p, &start, &mut ws);
+        let at_rest = traj.torque[0][1].abs();
+        p.limits.torque[1] = at_rest * (1.0 - 3e-3);
+        let with = solve_path_sqp(&p, &start, &OptimizerOptions::default());
+        let without = solve_path_sqp(&p, &start, &OptimizerOptions { augmented_fallback: false, ..OptimizerOptions::default() });
+        assert!(!with.converged && !without.converged, "{} / {}", with.message, without.message);
+        assert_eq!(with.constraints.as_ref().unwrap().solver, ConstrainedSolver::Augmented, "{}", with.message);
+        assert_eq!(without.constraints.as_ref().unwrap().solver, ConstrainedSolver::Sqp, "{}", without.message);
+        assert!(without.message.contains("the augmented Lagrangian not tried"), "{}", without.message);
+        let worst = without.constraints.as_ref().unwrap().max_violation.iter().cloned().fold(0.0, f64::max);
+        assert!(worst > 0.0 && worst < LOCALLY_INFEASIBLE, "largest violation {worst}");
     }
 }

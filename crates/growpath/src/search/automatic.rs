@@ -474,6 +474,16 @@ fn bumped(problem: &PlanningProblem, start: &[f64], joint: usize, sign: i8) -> V
 
 /// A full solve from the free coefficients `start`: the penalty loop and then the augmented
 /// Lagrangian, with the margin held at every instant ([`solve_path_certified_warm_started`]).
+/// The options of a polish restart: without the augmented Lagrangian's fallback where the SQP
+/// does not converge. A restart is a speculative perturbation of the best optimum; one the SQP
+/// cannot finish is a failed restart. Measured (2026-12-22, the 12 cells of benchmarks/cells, 6
+/// of them with a tool-pose goal and 4 robot examples): no optimum listed by any of these
+/// searches came from that fallback, and on panda_compartments one restart spent 4.2 s of its
+/// 7.4 s search there to end 4.9 % above the best.
+fn restart_options(options: &OptimizerOptions) -> OptimizerOptions {
+    OptimizerOptions { augmented_fallback: false, ..*options }
+}
+
 fn solve_from(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
     solve_path_certified_warm_started(problem, start, options)
 }
@@ -816,8 +826,9 @@ pub fn automatic_search(problem: &PlanningProblem, options: &OptimizerOptions, s
         };
         let restart_problems = jobs.iter().map(|&i| base_problem.with_obstacle_seeds(&restarts[i].seeds)).collect::<Result<Vec<_>, _>>()?;
         let slots: Vec<usize> = (0..jobs.len()).collect();
+        let restart_options = restart_options(options);
         let results = run_jobs(&pool, &slots, began, search.time_budget, &|&j| {
-            let solution = solve_from(&restart_problems[j], &restarts[jobs[j]].start, options);
+            let solution = solve_from(&restart_problems[j], &restarts[jobs[j]].start, &restart_options);
             report(on_solved, POLISH_RESTART, &format!("restart {} of the best class", jobs[j] + 1), slots.len(), solution)
         });
         full_solves += results.iter().filter(|r| r.is_some()).count();
