@@ -84,11 +84,11 @@ pub const SQP_WARM_START_DECREASE: f64 = 1e-3;
 /// The Wolfe curvature constant `c2` of the warm start's line searches. Measured on the 12 cells
 /// of `benchmarks/cells` and 6 of them with the goal as a tool pose (2026-12-22, one local solve
 /// each against the line minima): with 0.1 J_d is the same or lower on 13 of the 18 and at most
-/// +0.022 % higher on the others (panda_compartments 2.773 -> 1.575, panda_bins 1.1297 -> 1.0707, the UR5
-/// pillar's pose goal 0.7919 -> 0.5063), one solve 1.14x sooner (geometric mean over 17,
-/// 0.70-1.6x; panda_compartments 2.2x); 0.9 was faster still but ended panda_shelves' pose goal in another class (1.0094
-/// -> 1.3736) and panda_wall's +0.07 %; 0.5 no better; line minima to 1e-2 or 3e-2 instead lost
-/// ur5_pillar's optimum (and at 3e-2 panda_beam's).
+/// +0.022 % higher on the others (panda_compartments 2.773 -> 1.575, panda_bins 1.1297 ->
+/// 1.0707, the UR5 pillar's pose goal 0.7919 -> 0.5063), one solve 1.14x sooner (geometric mean
+/// over 17, 0.70-1.6x; panda_compartments 2.2x). 0.9 was faster still but ended panda_shelves'
+/// pose goal in another class (1.0094 -> 1.3736) and panda_wall's +0.07 %; 0.5 no better; line
+/// minima to 1e-2 or 3e-2 instead lost ur5_pillar's optimum (and at 3e-2 panda_beam's).
 pub const WARM_START_WOLFE_CURVATURE: f64 = 0.1;
 
 /// The BFGS options of the SQP's warm start: with the `fast` method, its budgets but the strong

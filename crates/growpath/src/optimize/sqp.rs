@@ -220,12 +220,12 @@ enum SqpEnd {
 /// of augmented Lagrangian to fail at 0.040; panda_bins 1.70x). Warm re-solves were left out at
 /// first, as panda_compartments' local solve reached its optimum only through the augmented
 /// Lagrangian after a warm SQP that ended so at 0.125; since the warm start's Wolfe line searches
-/// (`optimize::local_solve::warm_start_bfgs_options`) that solve converges in the SQP (0.29 s, J_d
-/// 1.6189 instead of 1.6541 after 8 s), and stopping warm re-solves too takes its automatic search
-/// from 40 to 4.6 s (a refinement's hold round had run the augmented Lagrangian for some 35 s),
-/// the same best optimum, one fewer near-equal optimum of the same class; the 11 other cells give
-/// the same best J_d, classes, optima and full solves. The one rescue of a cold SQP seen below
-/// the threshold ended at 3.3e-3.
+/// (`optimize::local_solve::warm_start_bfgs_options`) that solve converges in the SQP (0.3 s, J_d
+/// 1.575 instead of 1.654 after 5-8 s), and stopping warm re-solves too took its automatic search
+/// from 40 to 4.6 s when it was measured (with the curvature 0.9 then; a refinement's hold round
+/// had run the augmented Lagrangian for some 35 s), the same best optimum; the 11 other cells
+/// gave the same best J_d, classes, optima and full solves. The one rescue of a cold SQP seen
+/// below the threshold ended at 3.3e-3.
 pub const LOCALLY_INFEASIBLE: f64 = 1e-2;
 
 /// The SQP over the variables `x` (the free coefficients `start`, then the free postures from

@@ -472,8 +472,6 @@ fn bumped(problem: &PlanningProblem, start: &[f64], joint: usize, sign: i8) -> V
     x
 }
 
-/// A full solve from the free coefficients `start`: the penalty loop and then the augmented
-/// Lagrangian, with the margin held at every instant ([`solve_path_certified_warm_started`]).
 /// The options of a polish restart: without the augmented Lagrangian's fallback where the SQP
 /// does not converge. A restart is a speculative perturbation of the best optimum; one the SQP
 /// cannot finish is a failed restart. Measured (2026-12-22, the 12 cells of benchmarks/cells, 6
@@ -484,6 +482,8 @@ fn restart_options(options: &OptimizerOptions) -> OptimizerOptions {
     OptimizerOptions { augmented_fallback: false, ..*options }
 }
 
+/// A full solve from the free coefficients `start`: the penalty loop and then the augmented
+/// Lagrangian, with the margin held at every instant ([`solve_path_certified_warm_started`]).
 fn solve_from(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
     solve_path_certified_warm_started(problem, start, options)
 }
