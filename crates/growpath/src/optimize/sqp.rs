@@ -224,9 +224,13 @@ enum SqpEnd {
 /// 1.575 instead of 1.654 after 5-8 s), and stopping warm re-solves too took its automatic search
 /// from 40 to 4.6 s when it was measured (with the curvature 0.9 then; a refinement's hold round
 /// had run the augmented Lagrangian for some 35 s), the same best optimum; the 11 other cells
-/// gave the same best J_d, classes, optima and full solves. The one rescue of a cold SQP seen
-/// below the threshold ended at 3.3e-3.
-pub const LOCALLY_INFEASIBLE: f64 = 1e-2;
+/// gave the same best J_d, classes, optima and full solves. Why 3e-2 (it was 1e-2): the rescues
+/// by the augmented Lagrangian seen end the SQP at 3.3e-3, 9.5e-3 and 1.1e-2 (the paper's example
+/// at c = 1 mm and c = 0, combination local (3); the last one stopped at 1e-2 once the warm start
+/// changed), the locally infeasible ends seen at 4.4e-2 and above (panda_compartments'
+/// refinements and restarts 4.7e-2-0.14, panda_beam 0.41, panda_shelves 0.145); at 3e-2 the 12
+/// cells and 6 pose-goal cells give the same searches as at 1e-2.
+pub const LOCALLY_INFEASIBLE: f64 = 3e-2;
 
 /// The SQP over the variables `x` (the free coefficients `start`, then the free postures from
 /// the problem's boundary positions, `objective::pose_goal`): with free postures the pose
