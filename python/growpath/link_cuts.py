@@ -17,8 +17,9 @@ CUT_QUANTILES = np.linspace(0.05, 0.95, 19)
 def cut_pieces(mesh, hull=None) -> list:
     """The convex hulls of three pieces of a closed ``mesh`` (trimesh; ``hull`` its convex hull,
     where the caller has it), cut by two planes across its longest principal axis at the pair of
-    :data:`CUT_QUANTILES` whose pieces' hulls have the least total volume; or ``[hull]`` where the hull is within :data:`CUT_VOLUME_RATIO` of the
-    mesh's volume, the mesh is not closed, or no cut gains a tenth of the hull's volume. Every
+    :data:`CUT_QUANTILES` whose pieces' hulls have the least total volume; or ``[hull]`` where
+    the hull is within :data:`CUT_VOLUME_RATIO` of the mesh's volume, the mesh is not closed, or
+    no cut gains a tenth of the hull's volume. Every
     piece keeps the vertices of its cross-sections, so the union of the hulls contains the mesh.
     On the UR5's meshes (example-robot-data) the hulls then reach 9.8 mm (forearm) and 12.6 mm
     (upper arm) outside the mesh instead of 38 and 37 mm (``growpath.problem.mesh.deviation``);

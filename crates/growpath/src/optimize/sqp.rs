@@ -177,15 +177,15 @@ pub fn solve_path_sqp_checked_with(problem: &PlanningProblem, start: &[f64], opt
     if sqp.converged {
         return sqp;
     }
-    if !options.augmented_fallback {
-        let message = format!("{}: the augmented Lagrangian not tried (no fallback asked for)", sqp.message);
-        return PathSolution { message, ..sqp };
-    }
     if let SqpEnd::Infeasible { violation } = end {
         if violation >= LOCALLY_INFEASIBLE {
             let message = format!("{}: locally infeasible (a stationary point of the l1 merit at the largest penalty, violated by more than {LOCALLY_INFEASIBLE:.0e}), the augmented Lagrangian not tried", sqp.message);
             return PathSolution { message, ..sqp };
         }
+    }
+    if !options.augmented_fallback {
+        let message = format!("{}: the augmented Lagrangian not tried (no fallback asked for)", sqp.message);
+        return PathSolution { message, ..sqp };
     }
     // With free postures, the augmented Lagrangian frees them again from where the SQP left them.
     let at_postures = sqp.problem_at_postures(problem);
