@@ -15,7 +15,7 @@ use nalgebra::Isometry3;
 
 use crate::objective::cost::{accumulate_sample_gradient, add_pair_gradient, bounding_ball_distance, dynamic_integrands_side_by_side, expand_all, pair_bodies, pair_scale, pull_back, refresh_link_poses, take_lane, CostValue, CostWorkspace};
 use crate::objective::hard_constraints::{basis_at, least_clearance_instant, pair_clearance, place_at};
-use crate::objective::pose_goal::{add_posture_gradients, boundary_states, posture_constraints, posture_slots};
+use crate::objective::pose_goal::{add_posture_gradients, boundary_states, pose_constraint_count, posture_constraints, posture_slots};
 
 
 /// One constraint linearised at a path: its value `g` (scaled and tightened as in
@@ -420,6 +420,21 @@ pub fn posture_rows(problem: &PlanningProblem, x: &[f64], near_limits: f64, firs
 }
 
 /// The sampled trajectory of a path: for each sample `t`, `q`, `qd`, `qdd`, jerk and torques.
+/// The net multiplier of each constraint of `pose_goal::posture_constraints` from a QP's
+/// multipliers of the rows of [`posture_rows`] (`rows`, with `multipliers` in the same order; the
+/// posture rows are those with an index from `first_index`): an equality's two rows `-h <= 0`
+/// (first) and `h <= 0` give `mu_+ - mu_-` (`pose_goal::with_pose_curvature`'s multipliers).
+pub fn posture_multipliers(problem: &PlanningProblem, rows: &[ConstraintRow], multipliers: &[f64], first_index: usize) -> Vec<f64> {
+    let mut out = vec![0.0; pose_constraint_count(problem)];
+    let mut seen = vec![false; out.len()];
+    for (row, mu) in rows.iter().zip(multipliers) {
+        let Some(k) = row.index.checked_sub(first_index).filter(|k| *k < out.len()) else { continue };
+        out[k] += if seen[k] { *mu } else { -*mu };
+        seen[k] = true;
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

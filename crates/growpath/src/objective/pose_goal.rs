@@ -224,6 +224,76 @@ pub fn posture_slots(problem: &PlanningProblem) -> [Option<usize>; 2] {
     slots
 }
 
+/// Step (rad) of the central differences of the pose equalities' Jacobian rows.
+const CURVATURE_STEP: f64 = 1e-5;
+
+/// `hessian` (over every variable) plus the curvature of the free postures' pose equalities in
+/// the SQP's Lagrangian, `sum_k lambda_k d^2 h_k / dq^2` on each posture's block (central
+/// differences of the exact Jacobian rows of [`posture_constraints`]), symmetrised and made
+/// positive semidefinite (its negative eigenvalues dropped: the QP needs a convex model).
+/// `multipliers[k]`: the net multiplier of constraint `k` of [`posture_constraints`] (the
+/// inequalities, linear, add nothing). Without it the Gauss-Newton model of `J_d` misses how
+/// the pose bends a step along a posture's self-motion: on a Panda pose goal each step overshot
+/// by about 3/4 (the steps' signs alternating, the l1 merit's ratio 0.26).
+pub fn with_pose_curvature(problem: &PlanningProblem, x: &[f64], multipliers: &[f64], hessian: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = problem.dof();
+    let mut out = hessian.clone();
+    for first in posture_slots(problem).into_iter().flatten() {
+        let eigen = pose_curvature(problem, x, multipliers, first).symmetric_eigen();
+        let kept = DMatrix::from_diagonal(&eigen.eigenvalues.map(|v| v.max(0.0)));
+        let convex = &eigen.eigenvectors * kept * eigen.eigenvectors.transpose();
+        let mut block = out.view_mut((first, first), (n, n));
+        block += convex;
+    }
+    out
+}
+
+/// `sum_k lambda_k d^2 h_k / dq^2` over the pose equalities of the posture whose first joint is
+/// `x[first]` (central differences of their exact Jacobian rows), symmetrised.
+fn pose_curvature(problem: &PlanningProblem, x: &[f64], multipliers: &[f64], first: usize) -> DMatrix<f64> {
+    let n = problem.dof();
+    let base = posture_constraints(problem, x);
+    let mut block = DMatrix::<f64>::zeros(n, n);
+    for j in 0..n {
+        let shifted = |sign: f64| {
+            let mut y = x.to_vec();
+            y[first + j] += sign * CURVATURE_STEP;
+            posture_constraints(problem, &y)
+        };
+        let (plus, minus) = (shifted(1.0), shifted(-1.0));
+        for (k, c) in base.iter().enumerate() {
+            if !c.equality || c.variable != first || multipliers[k] == 0.0 {
+                continue;
+            }
+            for i in 0..n {
+                block[(i, j)] += multipliers[k] * (plus[k].gradient[i] - minus[k].gradient[i]) / (2.0 * CURVATURE_STEP);
+            }
+        }
+    }
+    0.5 * (&block + block.transpose())
+}
+
+/// Moves each free posture of `x` by the least-norm Gauss-Newton step of its pose error,
+/// `dq = -J^+ e(q)` (`J = de/dq`, 6 x n; `J^T (J J^T)^-1` where it has full row rank): the
+/// second-order correction of an SQP step (Nocedal and Wright, Numerical Optimization, 2nd ed.,
+/// sec. 18.3). The QP's step meets the linearised pose equalities, but where it moves a posture
+/// along its self-motion (a 7-joint arm's null space) the pose map's curvature leaves an error
+/// of the order of the step squared; without the correction each step removed only about 40 %
+/// of the error (a linear crawl, the l1 merit's ratio 0.44 step after step).
+pub fn correct_postures(problem: &PlanningProblem, x: &mut [f64]) {
+    let n = problem.dof();
+    for (slot, boundary) in posture_slots(problem).into_iter().zip(&problem.free_postures) {
+        let (Some(first), Some(boundary)) = (slot, boundary) else { continue };
+        let (error, jacobian) = pose_error_with_jacobian(&problem.model, boundary, &x[first..first + n]);
+        // The least-norm least-squares step (singular values below 1e-9 of the largest dropped:
+        // a frame whose pose fewer joints than six move, or a singular posture).
+        let svd = jacobian.svd(true, true);
+        let cutoff = 1e-9 * svd.singular_values.max();
+        let Ok(step) = svd.solve(&nalgebra::DVector::from_column_slice(error.as_slice()), cutoff) else { continue };
+        x[first..first + n].iter_mut().zip(step.iter()).for_each(|(q, d)| *q -= d);
+    }
+}
+
 /// The boundary states of the path at the variables `x`: the problem's, with the positions of
 /// the free postures from `x` (for `CostWorkspace::boundary`).
 pub fn boundary_states(problem: &PlanningProblem, x: &[f64]) -> [BoundaryState; 2] {
@@ -335,6 +405,69 @@ mod tests {
         // Joint 3's upper limit just above the goal (its limit constraint active at the goal).
         p.model.joints[2].upper = 0.5 + 1e-3;
         p.with_free_postures([start_free.then(|| boundary(&q_start)), Some(boundary(&q_goal))])
+    }
+
+    #[test]
+    fn the_pose_curvature_matches_second_differences_and_its_added_part_is_convex() {
+        // park3r's goal pose with random multipliers at postures off the goal: the curvature
+        // block equals the second differences of sum_k lambda_k h_k, and what is added to the
+        // Hessian is positive semidefinite and equals the block where the block is.
+        let p = problem(false);
+        let first = posture_slots(&p)[1].unwrap();
+        let coefficients = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let mut convex_blocks = 0;
+        for trial in 0..12 {
+            let mut x = initial_variables(&p, &coefficients);
+            (0..3).for_each(|j| x[first + j] += 0.2 * ((trial * 3 + j) as f64 * 1.7).sin());
+            let multipliers: Vec<f64> = (0..pose_constraint_count(&p)).map(|k| ((trial * 11 + k) as f64 * 0.9).cos()).collect();
+            let block = pose_curvature(&p, &x, &multipliers, first);
+            let lagrangian = |y: &[f64]| posture_constraints(&p, y).iter().zip(&multipliers).filter(|(c, _)| c.equality).map(|(c, m)| m * c.value).sum::<f64>();
+            let h = 1e-4;
+            for i in 0..3 {
+                for j in 0..3 {
+                    let at = |si: f64, sj: f64| {
+                        let mut y = x.clone();
+                        y[first + i] += si * h;
+                        y[first + j] += sj * h;
+                        lagrangian(&y)
+                    };
+                    let fd = (at(1.0, 1.0) - at(1.0, -1.0) - at(-1.0, 1.0) + at(-1.0, -1.0)) / (4.0 * h * h);
+                    assert!((fd - block[(i, j)]).abs() <= 1e-4 * (1.0 + fd.abs()), "trial {trial}, ({i}, {j}): {} vs {fd}", block[(i, j)]);
+                }
+            }
+            let zero = DMatrix::zeros(x.len(), x.len());
+            let added = with_pose_curvature(&p, &x, &multipliers, &zero);
+            let eigen = added.clone().symmetric_eigen();
+            assert!(eigen.eigenvalues.iter().all(|v| *v >= -1e-9 * (1.0 + block.norm())), "{:?}", eigen.eigenvalues);
+            if block.clone().symmetric_eigen().eigenvalues.iter().all(|v| *v >= 0.0) {
+                convex_blocks += 1;
+                assert!((added.view((first, first), (3, 3)) - &block).norm() <= 1e-9 * (1.0 + block.norm()));
+            }
+        }
+        assert!(convex_blocks > 0 && convex_blocks < 12, "{convex_blocks} of 12 blocks convex: both cases unmet");
+    }
+
+    #[test]
+    fn the_posture_correction_removes_a_small_pose_error_to_its_square() {
+        // park3r's goal posture moved by delta: one correction leaves a pose error of the order
+        // of delta^2 (Gauss-Newton on a pose that is reached: quadratic), so ten times smaller a
+        // move leaves at least fifty times smaller an error (three joints for six equalities: the
+        // least-squares step, exact where the pose is reached).
+        let p = problem(false);
+        let first = posture_slots(&p)[1].unwrap();
+        let boundary = p.free_postures[1].as_ref().unwrap();
+        let coefficients = initial_guess(p.space(), &p.start, &p.goal, p.samples());
+        let corrected_error = |delta: f64| {
+            let mut x = initial_variables(&p, &coefficients);
+            (0..3).for_each(|j| x[first + j] += delta * [0.8, -0.6, 0.5][j]);
+            let before = pose_error_with_jacobian(&p.model, boundary, &x[first..first + 3]).0.norm();
+            correct_postures(&p, &mut x);
+            (before, pose_error_with_jacobian(&p.model, boundary, &x[first..first + 3]).0.norm())
+        };
+        let (before_large, after_large) = corrected_error(1e-2);
+        let (before_small, after_small) = corrected_error(1e-3);
+        assert!(before_large > 1e-3 && after_large < 1e-2 * before_large, "{before_large} -> {after_large}");
+        assert!(after_small < after_large / 50.0, "{after_large} at 1e-2, {after_small} at 1e-3 (before: {before_small})");
     }
 
     #[test]

@@ -57,7 +57,17 @@
 //! of each free posture are rows `h + G d <= t`, `-h - G d <= t'` with the exact Jacobian `G`
 //! (`linearize::posture_rows`), so the merit's `mu sum max(0, g)` is `mu |h|` for them (the l1
 //! exact penalty of an equality), and the postures' own joint limits (without sampled joint
-//! limits) rows as well. Converged also needs each reached pose within its tolerances.
+//! limits) rows as well. Converged also needs each reached pose within its tolerances. The
+//! pose map is curved where a step moves a posture along its self-motion, so two terms of
+//! Nocedal and Wright's SQP (Numerical Optimization, 2nd ed., ch. 18) keep the convergence fast
+//! there: the QP's Hessian carries the pose equalities' curvature in the Lagrangian,
+//! `sum_k lambda_k d^2 h_k / dq^2` with the last QP's multipliers
+//! (`pose_goal::with_pose_curvature`), and each trial point's postures get the second-order
+//! correction back onto their poses (`pose_goal::correct_postures`, [`corrected_trial`]). Without
+//! them a Panda pose goal's SQP crawled (each step removed about 40 % of the pose error, then,
+//! with the correction alone, overshot along the self-motion by 3/4, the merit's ratio 0.26); over
+//! the automatic searches of the six pose-goal cells they cut the SQP iterations from 2,878 to
+//! 2,298, the best J_d the same or lower.
 //!
 //! The margin between the samples: `search::certify` passes a [`WindowCheck`] (its certificate),
 //! which the SQP runs once its steps have become small ([`CHECK_DECREASE`]), going on with the
@@ -67,9 +77,9 @@
 
 use crate::objective::cost::{AugmentedTerms, CostValue, CostWorkspace};
 use crate::objective::hard_constraints::evaluate_augmented;
-use crate::objective::linearize::{free_row, linearize_within, posture_rows, ConstraintRow, Linearization, NearActive};
+use crate::objective::linearize::{free_row, linearize_within, posture_multipliers, posture_rows, ConstraintRow, Linearization, NearActive};
 use crate::objective::limit_instants::{limit_instant_rows, row_joints, LimitPath};
-use crate::objective::pose_goal::{evaluate_with_free_postures, initial_variables};
+use crate::objective::pose_goal::{correct_postures, evaluate_with_free_postures, initial_variables, pose_constraint_count, with_pose_curvature};
 use crate::optimize::augmented::{describe_pose_errors, reached_postures, report, solve_path_augmented_with};
 use crate::optimize::bfgs::{BfgsResult, BfgsStatus, LineSearchRecord};
 use crate::optimize::qp::solve_qp;
@@ -152,6 +162,20 @@ fn linearize_terms(problem: &PlanningProblem, x: &[f64], terms: &AugmentedTerms,
         lin.rows.extend(posture_rows(problem, x, near.limits, terms.constraint_count()));
     }
     lin
+}
+
+/// The trial point `x + d` of a QP step of size `step_size` (`|d|_inf`), its free postures moved
+/// back onto their poses by the second-order correction (`pose_goal::correct_postures`) where
+/// that correction is at most half the step: a larger one means the pose's linearisation is far
+/// off (a singular posture), and the step is tried as it is.
+fn corrected_trial(problem: &PlanningProblem, trial: Vec<f64>, step_size: f64) -> Vec<f64> {
+    if !problem.has_free_postures() {
+        return trial;
+    }
+    let mut corrected = trial.clone();
+    correct_postures(problem, &mut corrected);
+    let correction = corrected.iter().zip(&trial).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    if correction <= 0.5 * step_size { corrected } else { trial }
 }
 
 fn merit(lin: &Linearization, penalty: f64) -> f64 {
@@ -261,6 +285,8 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
     let mut failure: Option<String> = None;
     let mut infeasible = false;
     let mut converged = false;
+    // The QP's last multipliers of the pose equalities (`objective::pose_goal::with_pose_curvature`).
+    let mut pose_multipliers = vec![0.0; pose_constraint_count(problem)];
     let finish_round = |runs: &mut Vec<PenaltyRun>, history: &mut Vec<LineSearchRecord>, round_evaluations: &mut usize, x: &[f64], cost: CostValue, penalty: f64, status: BfgsStatus| {
         runs.push(PenaltyRun { obstacle_weight: penalty, augmented: true, bfgs: BfgsResult { x: x.to_vec(), cost, status, history: std::mem::take(history), evaluations: *round_evaluations } });
         *round_evaluations = 0;
@@ -279,7 +305,14 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
             round_evaluations += 1;
         }
         let phi = merit(&lin, penalty);
-        let Some(qp) = solve_qp(&lin.gauss_newton, &lin.gradient, &lin.rows, penalty, trust) else {
+        let curved;
+        let hessian = if problem.has_free_postures() && pose_multipliers.iter().any(|m| *m != 0.0) {
+            curved = with_pose_curvature(problem, &x, &pose_multipliers, &lin.gauss_newton);
+            &curved
+        } else {
+            &lin.gauss_newton
+        };
+        let Some(qp) = solve_qp(hessian, &lin.gradient, &lin.rows, penalty, trust) else {
             trust *= SHRINK_RATIO;
             if trust < MIN_TRUST {
                 failure = Some("the QP solver failed at every trust region".to_string());
@@ -288,6 +321,9 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
             continue;
         };
         qp_iterations += qp.iterations as u64;
+        if problem.has_free_postures() {
+            pose_multipliers = posture_multipliers(problem, &lin.rows, &qp.multipliers, terms.constraint_count());
+        }
         let predicted = penalty * lin.violation() - qp.objective;
         if predicted <= CHECK_DECREASE * (1.0 + phi.abs()) && lin.max_value() <= hard.tolerance {
             if let Some(windows) = check.take() {
@@ -318,13 +354,13 @@ fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTe
             trust = trust.max(PENALTY_TRUST);
             continue;
         }
-        let trial: Vec<f64> = x.iter().zip(&qp.step).map(|(a, d)| a + d).collect();
+        let step_size = qp.step.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        let trial = corrected_trial(problem, x.iter().zip(&qp.step).map(|(a, d)| a + d).collect(), step_size);
         let next = linearize_terms(problem, &trial, &terms, near, rows_trust(trust), &mut ws);
         evaluations += 1;
         round_evaluations += 1;
         let actual = phi - merit(&next, penalty);
         let ratio = actual / predicted;
-        let step_size = qp.step.iter().fold(0.0f64, |m, d| m.max(d.abs()));
         if ratio >= ACCEPT_RATIO {
             x = trial;
             lin = next;
@@ -427,6 +463,49 @@ mod tests {
         let (one, two) = (solve_path_certified(&p, &options), solve_path_certified(&p, &options));
         assert_eq!(one.free, two.free);
         assert_eq!(one.cost, two.cost);
+    }
+
+    /// A 7-joint arm with the Panda's axes and offsets (z, y, z, -y, z, -y, z; boxes for links):
+    /// one joint of self-motion at a pose goal.
+    fn seven_joint_arm() -> crate::robot::model::RobotModel {
+        use crate::robot::model::{Inertia, Joint, JointType, Link, RobotModel};
+        use nalgebra::{Isometry3, Point3, Unit, Vector3};
+        let placements = [(0.0, 0.0, 0.333), (0.0, 0.0, 0.0), (0.0, 0.0, 0.316), (0.0825, 0.0, 0.0), (-0.0825, 0.0, 0.384), (0.0, 0.0, 0.0), (0.088, 0.0, 0.0)];
+        let axes = [Vector3::z(), Vector3::y(), Vector3::z(), -Vector3::y(), Vector3::z(), -Vector3::y(), Vector3::z()];
+        let joints = placements.iter().zip(axes).enumerate().map(|(i, (&(x, y, z), axis))| Joint { name: format!("joint{}", i + 1), joint_type: JointType::Revolute, placement: Isometry3::translation(x, y, z), axis: Unit::new_normalize(axis), lower: -2.8, upper: 2.8 }).collect();
+        let links = (0..7).map(|i| {
+            let (size, centre) = (Vector3::new(0.08, 0.08, 0.15), Vector3::new(0.0, 0.0, 0.075));
+            Link { name: format!("link{}", i + 1), inertia: Inertia::homogeneous_box(3.0 - 0.3 * i as f64, size, centre), bodies: vec![crate::geometry::convex::ConvexBody::cuboid(&Isometry3::translation(centre.x, centre.y, centre.z), &(size / 2.0), Point3::from(centre))] }
+        }).collect();
+        RobotModel { name: "seven".into(), joints, links, dependents: Vec::new(), gravity: Vector3::new(0.0, 0.0, -9.81) }
+    }
+
+    #[test]
+    fn a_redundant_pose_goal_converges_in_few_iterations() {
+        // The 7-joint arm from rest to a tool pose, its goal posture free along the self-motion:
+        // with the second-order correction of the posture the SQP meets the pose and stops in 10
+        // evaluations (without it, 51: each step removed about 40 % of the pose error).
+        use crate::path::spline::BoundaryState;
+        use crate::problem::{ActuatorLimits, PlanningProblem, PoseBoundary};
+        use crate::robot::inverse_kinematics::{frame_pose, PoseTarget};
+        let model = seven_joint_arm();
+        let q_start = vec![0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8];
+        let q_goal = vec![1.2, 0.3, -0.4, -1.5, 0.5, 1.9, 0.2];
+        let offset = nalgebra::Isometry3::translation(0.0, 0.0, 0.2);
+        let target = PoseTarget { link: 6, offset, pose: frame_pose(&model, 6, &offset, &q_goal) };
+        // The IK start of the goal posture: off the goal along every joint (as an IK branch is).
+        let guess: Vec<f64> = q_goal.iter().enumerate().map(|(j, q)| q + 0.05 * (j as f64 - 3.0)).collect();
+        let limits = ActuatorLimits { torque: vec![87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0], velocity: vec![2.0; 7], jerk: vec![5000.0; 7] };
+        let p = PlanningProblem::new(model, Vec::new(), BoundaryState::at_rest(q_start), BoundaryState::at_rest(guess), limits, 2.0, 6, 24)
+            .with_constraints(Some(HardConstraints::default()))
+            .with_free_postures([None, Some(PoseBoundary { target, position_tolerance: 1e-6, orientation_tolerance: 1e-6 })]);
+        let solution = solve_path_sqp(&p, &crate::path::spline::initial_guess(p.space(), &p.start, &p.goal, p.samples()), &OptimizerOptions::default());
+        assert!(solution.converged, "{}", solution.message);
+        assert_eq!(solution.constraints.as_ref().unwrap().solver, ConstrainedSolver::Sqp);
+        let (position, orientation) = solution.postures.as_ref().unwrap().pose_errors[1].unwrap();
+        assert!(position <= 1e-6 && orientation <= 1e-6, "{position} m, {orientation} rad");
+        let evaluations = solution.constraints.as_ref().unwrap().evaluations;
+        assert!(evaluations <= 20, "{evaluations} evaluations: {}", solution.message);
     }
 
     #[test]
