@@ -294,6 +294,17 @@ pub fn correct_postures(problem: &PlanningProblem, x: &mut [f64]) {
     }
 }
 
+/// The problem with its boundary positions where the variables `x` put the free postures (as
+/// `PathSolution::problem_at_postures` does with a solution's): the path whose certificate the
+/// SQP's window check takes; the problem itself without free postures.
+pub fn problem_at_variables<'a>(problem: &'a PlanningProblem, x: &[f64]) -> std::borrow::Cow<'a, PlanningProblem> {
+    if !problem.has_free_postures() {
+        return std::borrow::Cow::Borrowed(problem);
+    }
+    let [start, goal] = postures(problem, x);
+    std::borrow::Cow::Owned(problem.at_postures(&start, &goal))
+}
+
 /// The boundary states of the path at the variables `x`: the problem's, with the positions of
 /// the free postures from `x` (for `CostWorkspace::boundary`).
 pub fn boundary_states(problem: &PlanningProblem, x: &[f64]) -> [BoundaryState; 2] {

@@ -122,9 +122,9 @@ pub const NEAR_LIMITS: f64 = 0.1;
 /// QP iterations at most per solve.
 pub const MAX_ITERATIONS: usize = 150;
 
-/// Adds to `terms` the constraint windows a path `free` needs for the margin between the
-/// samples (`search::certify`: where its certificate finds a pair too close) and returns how
-/// many it added.
+/// Adds to `terms` the constraint windows a path needs for the margin between the samples
+/// (`search::certify`: where its certificate finds a pair too close) and returns how many it
+/// added; given the SQP's variables (the free coefficients, then any free postures).
 pub type WindowCheck<'a> = dyn Fn(&[f64], &mut AugmentedTerms) -> usize + 'a;
 
 /// At the first feasible point whose predicted decrease is below this (relative, as
@@ -260,10 +260,9 @@ pub const LOCALLY_INFEASIBLE: f64 = 3e-2;
 /// the problem's boundary positions, `objective::pose_goal`): with free postures the pose
 /// equalities and the postures' own joint limits are rows of every QP
 /// (`linearize::posture_rows`), the trust region bounds the postures' steps as the
-/// coefficients', and the window check is left to `search::hold_margin::hold_margin` (it certifies
-/// the problem's own boundary positions).
-fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>, check: Option<&WindowCheck>) -> (PathSolution, SqpEnd) {
-    let mut check = if problem.has_free_postures() { None } else { check };
+/// coefficients', and the window check is given the variables (it certifies the path at the
+/// postures they hold).
+fn sqp_solve(problem: &PlanningProblem, start: &[f64], terms: Option<AugmentedTerms>, mut check: Option<&WindowCheck>) -> (PathSolution, SqpEnd) {
     let hard = problem.constraints.clone().unwrap_or_default();
     let warm = terms.is_some();
     let mut terms = terms.unwrap_or_else(|| AugmentedTerms::new(problem, INITIAL_PENALTY));

@@ -5,6 +5,7 @@
 //! path is certified.
 
 use crate::objective::cost::{AugmentedTerms, ConstraintInstant};
+use crate::objective::pose_goal::problem_at_variables;
 use crate::optimize::augmented::solve_path_augmented_with;
 use crate::optimize::local_solve::{solve_path_from, solve_path_warm_started_with};
 use crate::optimize::solution::{ConstrainedSolver, OptimizerOptions, PathSolution};
@@ -41,7 +42,12 @@ pub fn solve_path_certified(problem: &PlanningProblem, options: &OptimizerOption
 /// (`optimize::local_solve::solve_path_warm_started`), the augmented Lagrangian with the
 /// constraint windows of [`windows_up_front`] from its start, and then [`hold_margin`].
 pub fn solve_path_certified_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
-    let check = |free: &[f64], terms: &mut AugmentedTerms| add_windows(problem, &certify(problem, free, &hold_margin_certificate(problem)), terms) + add_limit_instants(problem, &certify_limits(problem, free, &hold_limits_options()), terms);
+    // (With free postures, the path at the postures the solve has reached, as `hold_margin`'s.)
+    let check = |x: &[f64], terms: &mut AugmentedTerms| {
+        let at = problem_at_variables(problem, x);
+        let free = &x[..problem.free_len()];
+        add_windows(&at, &certify(&at, free, &hold_margin_certificate(&at)), terms) + add_limit_instants(&at, &certify_limits(&at, free, &hold_limits_options()), terms)
+    };
     hold_margin(problem, solve_path_warm_started_with(problem, start, options, &|warm| windows_up_front(problem, warm), Some(&check)), options)
 }
 
@@ -146,8 +152,32 @@ fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, opt
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::optimize::solution::OptimizerOptions;
     use crate::search::certify::tests::{plate, problem};
     use crate::problem::PairOther;
+
+    #[test]
+    fn a_free_goal_posture_gets_its_windows_inside_the_first_sqp() {
+        // park3r passing the thin plate with few samples (the path cuts it between them), its
+        // goal a pose of link 3's frame (the goal posture free): the SQP's window check certifies
+        // the path at the postures it has reached, so the solve holds the margin without a
+        // re-solve (before, free postures had no window check and every such solve took a hold
+        // round: a warm SQP from a small trust region).
+        use crate::problem::PoseBoundary;
+        use crate::robot::inverse_kinematics::{frame_pose, PoseTarget};
+        let margin = Some(crate::problem::HardConstraints { clearance: 0.01, ..crate::problem::HardConstraints::default() });
+        let fixed = problem(vec![plate(0.7)], 12).with_constraints(margin);
+        let offset = nalgebra::Isometry3::translation(0.5, 0.0, 0.0);
+        let target = PoseTarget { link: 2, offset, pose: frame_pose(&fixed.model, 2, &offset, &fixed.goal.position) };
+        let p = fixed.with_free_postures([None, Some(PoseBoundary { target, position_tolerance: 1e-6, orientation_tolerance: 1e-6 })]);
+        let solution = solve_path_certified(&p, &OptimizerOptions::default());
+        assert!(solution.converged, "{}", solution.message);
+        assert!(!solution.message.contains("after adding constraint instants"), "a hold round ran: {}", solution.message);
+        let at = solution.problem_at_postures(&p);
+        let certificate = certify(&at, &solution.free, &CertifyOptions::for_problem(&at));
+        assert!(certificate.certified, "{certificate:?}");
+        assert!(solution.constraints.as_ref().unwrap().instants > 0, "no window was needed: the test shows nothing");
+    }
 
     #[test]
     fn windows_are_placed_up_front_where_the_path_cuts_a_corner() {
