@@ -225,10 +225,12 @@ def test_with_the_augmented_lagrangian_the_polish_screens_its_restarts():
 @pytest.mark.parametrize("cell", ["panda_wall", "ur5_wall"])
 def test_a_cells_search_gives_the_same_bits_on_one_or_two_threads(cell):
     """The automatic search with hard constraints (SQP screenings, refinements and polish run
-    in parallel jobs): the same optima, bit for bit, and the same classes on 1 and 2 threads."""
+    in parallel jobs; the optima certified side by side on 2 threads, in turn on 1): the same
+    optima, bit for bit, the same classes, labels and certificates on 1 and 2 threads."""
     problem = load_problem(CELLS / f"{cell}.toml")
     one, two = growpath.global_search(problem, threads=1), growpath.global_search(problem, threads=2)
     assert len(one.paths) == len(two.paths) >= 2
     for a, b in zip(one.paths, two.paths):
         assert a.J_d == b.J_d and (a.free == b.free).all() and a.path_class == b.path_class and a.found_by == b.found_by
+        assert a.label == b.label and a.certificate == b.certificate and a.message == b.message
     assert one.best_index == two.best_index and one.best.certified_clearance >= problem.constraints.clearance - 1e-4

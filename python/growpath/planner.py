@@ -557,10 +557,7 @@ def automatic_search(problem: Problem, method: str | None = None, threads: int |
     if on_event is not None:
         on_event({"phase": "certification"})
     paths = []
-    for optimum in out["optima"]:
-        seeded = _with_seeds(problem, optimum["seeds"])
-        zero = seeded.combinations[0]
-        result = _finish(seeded, zero, build_planner(seeded, zero), optimum, method)
+    for optimum, result in zip(out["optima"], _finish_all(problem, out["optima"], method, threads)):
         label = f"class {optimum['class'] + 1}"
         same = sum(1 for p in paths if p.path_class == optimum["class"])
         paths.append(dataclasses.replace(result, label=label if same == 0 else f"{label} ({same + 1})",
@@ -580,6 +577,24 @@ def automatic_search(problem: Problem, method: str | None = None, threads: int |
         paths.append(_failed_candidate(problem, out["least_violating"], method))
     return SearchResult(problem, method or problem.optimizer.method, tuple(paths), best, _time.perf_counter() - began, info,
                         least_violating=least_violating(paths) if best is None else None)
+
+
+def _finish_all(problem: Problem, optima: list, method: str | None, threads: int) -> list:
+    """Each optimum of the native search certified and made a :class:`PathResult` (in order), on
+    up to ``threads`` Python threads (0: every core): the certificates run natively with the GIL
+    released, so the optima are certified side by side (5-8 ms each, serial before)."""
+    def finish(optimum: dict) -> PathResult:
+        seeded = _with_seeds(problem, optimum["seeds"])
+        zero = seeded.combinations[0]
+        return _finish(seeded, zero, build_planner(seeded, zero), optimum, method)
+
+    workers = min(len(optima), threads or _os.cpu_count() or 1)
+    if workers <= 1:
+        return [finish(optimum) for optimum in optima]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(finish, optima))
 
 
 def _failed_candidate(problem: Problem, candidate: dict, method: str | None) -> PathResult:

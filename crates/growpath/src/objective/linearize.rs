@@ -419,7 +419,6 @@ pub fn posture_rows(problem: &PlanningProblem, x: &[f64], near_limits: f64, firs
     rows
 }
 
-/// The sampled trajectory of a path: for each sample `t`, `q`, `qd`, `qdd`, jerk and torques.
 /// The net multiplier of each constraint of `pose_goal::posture_constraints` from a QP's
 /// multipliers of the rows of [`posture_rows`] (`rows`, with `multipliers` in the same order; the
 /// posture rows are those with an index from `first_index`): an equality's two rows `-h <= 0`
@@ -435,6 +434,7 @@ pub fn posture_multipliers(problem: &PlanningProblem, rows: &[ConstraintRow], mu
     out
 }
 
+/// The sampled trajectory of a path: for each sample `t`, `q`, `qd`, `qdd`, jerk and torques.
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -73,7 +73,10 @@
 //! which the SQP runs once its steps have become small ([`CHECK_DECREASE`]), going on with the
 //! constraint windows it adds (rows: each at its window's instant of least clearance); where the
 //! certificate of the converged path still finds a pair too close, `search::hold_margin::hold_margin`
-//! adds windows and calls [`solve_path_sqp_with`] again, warm.
+//! adds windows and calls [`solve_path_sqp_with`] again, warm. With free postures the check
+//! certifies the path at the postures reached (it was left out before, and nearly every pose-goal
+//! solve then took that warm re-solve: panda_wall_pose's automatic search ran 30 SQP solves of
+//! 415 iterations, 17 of 283 with the check).
 
 use crate::objective::cost::{AugmentedTerms, CostValue, CostWorkspace};
 use crate::objective::hard_constraints::evaluate_augmented;
