@@ -4,6 +4,8 @@ only and went past it between them; the solve now holds every limit between the 
 windows from ``growpath::search::limits``), checked at 2 kHz against the exact B-spline and
 Pinocchio's torques, and the certificate in results names each limit part with its worst margin."""
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -86,3 +88,25 @@ def test_the_certificate_parts_are_in_the_table_and_the_notes(tmp_path):
     assert "rad/s at t = " in cells["worst velocity limits margin"] and "(panda_joint1)" in cells["worst velocity limits margin"]
     notes = [n for n in results.part_lines(result.certificate) if "limits" in n]
     assert len(notes) == 3 and notes[1].startswith("velocity limits over [0, T]: held, worst margin ") and "(panda_joint1)" in notes[1], notes
+
+
+@pytest.mark.parametrize("file", ["benchmarks/cells/panda_wall.toml", "examples/panda_pose_goal.toml"])
+def test_the_solves_own_certificates_are_those_certify_gives(file):
+    """A local solve returns the certificates of its hold loop's last round (at the report's
+    precision), which the report takes instead of certifying again: they are exactly what
+    ``certify`` and ``certify_limits`` give for the path it returns (at the postures it reached,
+    for a pose goal), and what solve_seed reports."""
+    from growpath.planner import _planner_at_postures, build_planner, check_problem
+
+    problem = check_problem(load_problem(Path(__file__).resolve().parents[1] / file), threads=1, combinations=1)
+    combination = problem.combinations[0]
+    planner = build_planner(problem, combination)
+    solution = planner.solve()
+    assert solution["converged"] and "certificate" in solution and "limits" in solution, solution["message"]
+    at = _planner_at_postures(problem, combination, planner, solution, problem.samples)
+    free = np.asarray(solution["free"])
+    assert dict(at.certify(free)) == dict(solution["certificate"])
+    assert dict(at.certify_limits(free)) == dict(solution["limits"])
+    path = solve_seed(problem)
+    assert path.certificate["min_clearance"] == solution["certificate"]["min_clearance"]
+    assert path.certificate["certified"] and path.certificate["parts"][-1] == solution["limits"]["parts"][-1]

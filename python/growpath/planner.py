@@ -372,7 +372,9 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
     ``constraints.refine_samples`` times. With free boundary postures the path is certified (and
     re-solved) at the postures the solve chose. Returns (planner, solution, certificate, samples)."""
     planner = _planner_at_postures(problem, combination, planner, solution, samples)
-    certificate = _certify(problem, planner, solution)
+    # (the native solve's own certificates where it gives them: the same as certifying again)
+    certificate = _certify(problem, planner, solution, solution.get("certificate"))
+    limits = solution.get("limits")
     refinements = problem.constraints.refine_samples if problem.constraints is not None else 0
     while certificate["penetration"] is not None and refinements > 0 and solution["converged"]:
         refinements -= 1
@@ -380,10 +382,11 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
         planner = build_planner(at_postures(problem, solution), combination, samples=samples)
         solution = planner.solve(start=np.asarray(solution["free"]).tolist(), **_options(problem, method))
         planner = _planner_at_postures(problem, combination, planner, solution, samples)
-        certificate = _certify(problem, planner, solution)
+        certificate = _certify(problem, planner, solution, solution.get("certificate"))
+        limits = solution.get("limits")
     from growpath.violations import clearance_parts
 
-    limits = dict(planner.certify_limits(np.asarray(solution["free"])))
+    limits = dict(limits if limits is not None else planner.certify_limits(np.asarray(solution["free"])))
     # Every part it covers: the clearance's obstacle and self pairs, then the limits.
     certificate["parts"] = clearance_parts(problem, robot_model(problem), planner, certificate) + list(limits["parts"])
     if problem.constraints is not None and not limits["held"]:
@@ -403,11 +406,13 @@ def _certified(problem: Problem, combination, planner, solution: dict, method: s
     return planner, solution, certificate, samples
 
 
-def _certify(problem: Problem, planner, solution: dict) -> dict:
-    """The clearance certificate of a solution, its pairs named for the user."""
+def _certify(problem: Problem, planner, solution: dict, native: dict | None = None) -> dict:
+    """The clearance certificate of a solution (``native``: the one its solve gave, else
+    ``planner.certify``), its pairs named for the user."""
     from growpath.violations import name_certificate_pairs
 
-    return name_certificate_pairs(problem, robot_model(problem), planner, planner.certify(np.asarray(solution["free"])))
+    certificate = native if native is not None else planner.certify(np.asarray(solution["free"]))
+    return name_certificate_pairs(problem, robot_model(problem), planner, dict(certificate))
 
 
 def _limit_failure(limits: dict) -> str:

@@ -6,9 +6,9 @@ use growpath::search::automatic::{automatic_search, AutomaticSearchOptions, Budg
 use growpath::search::global_search::global_search_with_progress;
 use growpath::optimize::solution::{ConstrainedSolver, Method, OptimizerOptions, PathSolution};
 use growpath::search::admissible::{check_boundary_postures, check_memory, describe_pair, memory_available, PostureFault, ProblemSizes, SizeField};
-use growpath::search::certify::{certify, CertifyOptions};
-use growpath::search::hold_margin::{solve_path_certified, solve_path_certified_from};
-use growpath::search::limits::{certify_limits, part_name, unit, LimitOptions};
+use growpath::search::certify::{certify, Certificate, CertifyOptions};
+use growpath::search::hold_margin::{solve_path_certified_from, solve_path_certified_with_certificates};
+use growpath::search::limits::{certify_limits, part_name, unit, LimitCertificate, LimitOptions};
 use growpath::search::violations::pair_signed_distance;
 use growpath::problem::{ActuatorLimits, HardConstraints, LinkBody, Obstacle, PairOther, PairSelection, PlanningProblem, PoseBoundary};
 use growpath::robot::inverse_kinematics::PoseTarget;
@@ -118,6 +118,79 @@ fn status_name(status: BfgsStatus) -> &'static str {
 }
 
 impl PyPlanner {
+    /// `certify`'s dict of a clearance certificate of this planner's problem.
+    fn certificate_dict<'py>(&self, py: Python<'py>, cert: &Certificate) -> PyResult<Bound<'py, PyDict>> {
+        // (the native link's name; growpath.violations renames each side by the URDF link that
+        // holds the body, from the pair indices of "..._pair")
+        let describe = |p: usize| {
+            let pair = &self.problem.body_pairs()[p];
+            let first = &self.problem.model.links[pair.link].name;
+            match pair.other {
+                PairOther::Obstacle(j) => format!("{first} / obstacle {:?}", self.problem.obstacles[j].name),
+                PairOther::Body { link, .. } => format!("{first} / {} (self)", self.problem.model.links[link].name),
+            }
+        };
+        let d = PyDict::new(py);
+        d.set_item("certified", cert.certified)?;
+        d.set_item("min_clearance", cert.min_clearance)?;
+        d.set_item("sample_min_clearance", cert.sample_min_clearance)?;
+        d.set_item("penetration", cert.penetration.map(|(t, p)| (t, describe(p))))?;
+        d.set_item("undecided", cert.undecided.map(|(t, p)| (t, describe(p))))?;
+        d.set_item("penetration_pair", cert.penetration.map(|(_, p)| p))?;
+        d.set_item("undecided_pair", cert.undecided.map(|(_, p)| p))?;
+        d.set_item("violation_pair", cert.violations.first().map(|v| v.pair))?;
+        d.set_item("refinements", cert.refinements)?;
+        d.set_item("pairs", self.problem.body_pairs().len())?;
+        d.set_item("required", cert.required)?;
+        let parts = PyDict::new(py);
+        for (name, part) in ["obstacle pairs", "self pairs"].iter().zip(&cert.parts) {
+            let p = PyDict::new(py);
+            p.set_item("pairs", part.pairs)?;
+            p.set_item("min_clearance", part.min_clearance)?;
+            p.set_item("worst", part.worst)?;
+            p.set_item("required", part.required)?;
+            parts.set_item(*name, p)?;
+        }
+        d.set_item("clearance_parts", parts)?;
+        d.set_item("violations", cert.violations.len())?;
+        let margin = |p: usize| cert.parts[self.problem.is_self_pair(&self.problem.body_pairs()[p]) as usize].required;
+        d.set_item("violation", cert.violations.first().map(|v| (v.time, describe(v.pair), v.clearance, margin(v.pair))))?;
+        d.set_item("violation_list", cert.violations.iter().map(|v| (v.time, v.pair, v.clearance)).collect::<Vec<_>>())?;
+        Ok(d)
+    }
+
+    /// `certify_limits`'s dict of a limit certificate of this planner's problem.
+    fn limits_dict<'py>(&self, py: Python<'py>, certificate: &LimitCertificate) -> PyResult<Bound<'py, PyDict>> {
+        let joint_name = |j: usize| self.problem.model.joints[j].name.clone();
+        let (mut parts, mut violations) = (Vec::new(), Vec::new());
+        for part in &certificate.parts {
+            let name = part_name(part.quantity);
+            let d = PyDict::new(py);
+            d.set_item("part", name)?;
+            d.set_item("held", part.held)?;
+            d.set_item("worst", part.worst)?;
+            d.set_item("unit", unit(&self.problem, part.quantity))?;
+            d.set_item("instant", part.instant)?;
+            d.set_item("where", joint_name(part.joint))?;
+            d.set_item("refinements", part.refinements)?;
+            parts.push(d);
+            for v in &part.violations {
+                let d = PyDict::new(py);
+                d.set_item("part", name)?;
+                d.set_item("instant", v.time)?;
+                d.set_item("where", joint_name(v.joint))?;
+                d.set_item("side", if v.upper { "upper" } else { "lower" })?;
+                d.set_item("amount", v.amount)?;
+                violations.push(d);
+            }
+        }
+        let d = PyDict::new(py);
+        d.set_item("held", certificate.held())?;
+        d.set_item("parts", parts)?;
+        d.set_item("violations", violations)?;
+        Ok(d)
+    }
+
     fn solution_dict<'py>(&self, py: Python<'py>, solution: &PathSolution) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         d.set_item("free", solution.free.clone().into_pyarray(py))?;
@@ -353,43 +426,7 @@ impl PyPlanner {
             None => CertifyOptions::for_problem(&self.problem),
         };
         let cert = py.detach(|| certify(&self.problem, &free, &CertifyOptions { max_depth, tighten_depth, ..margins }));
-        // (the native link's name; growpath.violations renames each side by the URDF link that
-        // holds the body, from the pair indices of "..._pair")
-        let describe = |p: usize| {
-            let pair = &self.problem.body_pairs()[p];
-            let first = &self.problem.model.links[pair.link].name;
-            match pair.other {
-                PairOther::Obstacle(j) => format!("{first} / obstacle {:?}", self.problem.obstacles[j].name),
-                PairOther::Body { link, .. } => format!("{first} / {} (self)", self.problem.model.links[link].name),
-            }
-        };
-        let d = PyDict::new(py);
-        d.set_item("certified", cert.certified)?;
-        d.set_item("min_clearance", cert.min_clearance)?;
-        d.set_item("sample_min_clearance", cert.sample_min_clearance)?;
-        d.set_item("penetration", cert.penetration.map(|(t, p)| (t, describe(p))))?;
-        d.set_item("undecided", cert.undecided.map(|(t, p)| (t, describe(p))))?;
-        d.set_item("penetration_pair", cert.penetration.map(|(_, p)| p))?;
-        d.set_item("undecided_pair", cert.undecided.map(|(_, p)| p))?;
-        d.set_item("violation_pair", cert.violations.first().map(|v| v.pair))?;
-        d.set_item("refinements", cert.refinements)?;
-        d.set_item("pairs", self.problem.body_pairs().len())?;
-        d.set_item("required", cert.required)?;
-        let parts = PyDict::new(py);
-        for (name, part) in ["obstacle pairs", "self pairs"].iter().zip(&cert.parts) {
-            let p = PyDict::new(py);
-            p.set_item("pairs", part.pairs)?;
-            p.set_item("min_clearance", part.min_clearance)?;
-            p.set_item("worst", part.worst)?;
-            p.set_item("required", part.required)?;
-            parts.set_item(*name, p)?;
-        }
-        d.set_item("clearance_parts", parts)?;
-        d.set_item("violations", cert.violations.len())?;
-        let margin = |p: usize| cert.parts[self.problem.is_self_pair(&self.problem.body_pairs()[p]) as usize].required;
-        d.set_item("violation", cert.violations.first().map(|v| (v.time, describe(v.pair), v.clearance, margin(v.pair))))?;
-        d.set_item("violation_list", cert.violations.iter().map(|v| (v.time, v.pair, v.clearance)).collect::<Vec<_>>())?;
-        Ok(d)
+        self.certificate_dict(py, &cert)
     }
 
     /// The two sides of body pair `index` (of `certify`'s "violation_list"): ((link, body),
@@ -427,34 +464,7 @@ impl PyPlanner {
         let free = free.as_slice()?.to_vec();
         self.check_free(&free)?;
         let certificate = py.detach(|| certify_limits(&self.problem, &free, &LimitOptions { max_depth, tighten_depth, locate_worst: true }));
-        let joint_name = |j: usize| self.problem.model.joints[j].name.clone();
-        let (mut parts, mut violations) = (Vec::new(), Vec::new());
-        for part in &certificate.parts {
-            let name = part_name(part.quantity);
-            let d = PyDict::new(py);
-            d.set_item("part", name)?;
-            d.set_item("held", part.held)?;
-            d.set_item("worst", part.worst)?;
-            d.set_item("unit", unit(&self.problem, part.quantity))?;
-            d.set_item("instant", part.instant)?;
-            d.set_item("where", joint_name(part.joint))?;
-            d.set_item("refinements", part.refinements)?;
-            parts.push(d);
-            for v in &part.violations {
-                let d = PyDict::new(py);
-                d.set_item("part", name)?;
-                d.set_item("instant", v.time)?;
-                d.set_item("where", joint_name(v.joint))?;
-                d.set_item("side", if v.upper { "upper" } else { "lower" })?;
-                d.set_item("amount", v.amount)?;
-                violations.push(d);
-            }
-        }
-        let d = PyDict::new(py);
-        d.set_item("held", certificate.held())?;
-        d.set_item("parts", parts)?;
-        d.set_item("violations", violations)?;
-        Ok(d)
+        self.limits_dict(py, &certificate)
     }
 
     /// The start and goal postures against every checked body pair (growpath::search::admissible):
@@ -502,14 +512,22 @@ impl PyPlanner {
         // penalty loop first); from a given start (a re-solve): that start as it is.
         // Both hold the clearance margin between the samples (constraint instants where the
         // certificate finds the path closer: `solve_path_certified`).
-        let solution = match start {
-            None => py.detach(|| solve_path_certified(&self.problem, &options)),
+        // From the initial guess the dict also holds the path's certificates as `certify` and
+        // `certify_limits` give them ("certificate", "limits"; from the solve's last round, when
+        // it certified the path it returns), so that the caller need not certify it again.
+        let (solution, certificates) = match start {
+            None => py.detach(|| solve_path_certified_with_certificates(&self.problem, &options)),
             Some(start) => {
                 self.check_free(&start)?;
-                py.detach(|| solve_path_certified_from(&self.problem, &start, &options))
+                (py.detach(|| solve_path_certified_from(&self.problem, &start, &options)), None)
             }
         };
-        self.solution_dict(py, &solution)
+        let d = self.solution_dict(py, &solution)?;
+        if let Some(c) = certificates {
+            d.set_item("certificate", self.certificate_dict(py, &c.clearance)?)?;
+            d.set_item("limits", self.limits_dict(py, &c.limits)?)?;
+        }
+        Ok(d)
     }
 
     /// The global search: solves every combination (one seed index per obstacle into

@@ -13,7 +13,7 @@ use crate::optimize::sqp::solve_path_sqp_with;
 use crate::path::spline::initial_guess;
 use crate::problem::PlanningProblem;
 use crate::search::certify::{certify, Certificate, CertifyOptions, Violation};
-use crate::search::limits::{add_limit_instants, certify_limits, hold_limits_options};
+use crate::search::limits::{add_limit_instants, certify_limits, hold_limits_options, LimitCertificate, LimitOptions};
 
 /// Re-solves of [`solve_path_certified`] with added constraint instants, at most.
 pub const MAX_INSTANT_ROUNDS: usize = 8;
@@ -42,13 +42,18 @@ pub fn solve_path_certified(problem: &PlanningProblem, options: &OptimizerOption
 /// (`optimize::local_solve::solve_path_warm_started`), the augmented Lagrangian with the
 /// constraint windows of [`windows_up_front`] from its start, and then [`hold_margin`].
 pub fn solve_path_certified_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
-    // (With free postures, the path at the postures the solve has reached, as `hold_margin`'s.)
-    let check = |x: &[f64], terms: &mut AugmentedTerms| {
+    hold_margin(problem, solve_path_warm_started_with(problem, start, options, &|warm| windows_up_front(problem, warm), Some(&window_check(problem))), options)
+}
+
+/// The SQP's window check (`optimize::sqp::WindowCheck`): the windows of the certificate and the
+/// limit certificate of the path at the variables (with free postures, the path at the postures
+/// the solve has reached, as `hold_margin`'s).
+fn window_check(problem: &PlanningProblem) -> impl Fn(&[f64], &mut AugmentedTerms) -> usize + '_ {
+    move |x: &[f64], terms: &mut AugmentedTerms| {
         let at = problem_at_variables(problem, x);
         let free = &x[..problem.free_len()];
         add_windows(&at, &certify(&at, free, &hold_margin_certificate(&at)), terms) + add_limit_instants(&at, &certify_limits(&at, free, &hold_limits_options()), terms)
-    };
-    hold_margin(problem, solve_path_warm_started_with(problem, start, options, &|warm| windows_up_front(problem, warm), Some(&check)), options)
+    }
 }
 
 /// [`solve_path_certified`] from the free coefficients `start` ([`solve_path_from`]).
@@ -89,7 +94,40 @@ pub fn hold_margin(problem: &PlanningProblem, solution: PathSolution, options: &
     if problem.constraints.is_none() {
         return solution;
     }
-    refine_by_instants(problem, solution, options)
+    refine_by_instants(problem, solution, options, Rounds::Solve).0
+}
+
+/// A path's certificates as the report gives them: the clearance's (`search::certify` with
+/// [`CertifyOptions::for_problem`]) and the limits' ([`LimitOptions::default`]), of the path at
+/// the postures its solve reached.
+#[derive(Clone, Debug)]
+pub struct PathCertificates {
+    pub clearance: Certificate,
+    pub limits: LimitCertificate,
+}
+
+/// [`solve_path_certified`] with the certificates of the path it returns, at the report's
+/// precision (`None` in the penalty mode, or where the last round re-solved the path and left it
+/// uncertified): the hold loop's rounds run at that precision, whose extra bisections only
+/// tighten the reported minima (the violations, and so the rounds and the path, are the same),
+/// so that the caller need not certify the path again (Python's report did: 2.1 ms of a 28 ms
+/// solve on panda_wall).
+pub fn solve_path_certified_with_certificates(problem: &PlanningProblem, options: &OptimizerOptions) -> (PathSolution, Option<PathCertificates>) {
+    let start = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
+    let solution = solve_path_warm_started_with(problem, &start, options, &|warm| windows_up_front(problem, warm), Some(&window_check(problem)));
+    if problem.constraints.is_none() {
+        return (solution, None);
+    }
+    refine_by_instants(problem, solution, options, Rounds::Report)
+}
+
+/// The precision of [`hold_margin`]'s certificates.
+#[derive(Clone, Copy, PartialEq)]
+enum Rounds {
+    /// Enough to decide the rounds (no tightening of proven intervals, no located worst limit).
+    Solve,
+    /// The report's ([`PathCertificates`]).
+    Report,
 }
 
 /// The certificate of [`hold_margin`]'s rounds: without the extra bisections of proven
@@ -120,22 +158,26 @@ fn add_windows(problem: &PlanningProblem, certificate: &Certificate, terms: &mut
     added
 }
 
-fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, options: &OptimizerOptions) -> PathSolution {
-    let certify_options = hold_margin_certificate(problem);
+fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, options: &OptimizerOptions, rounds: Rounds) -> (PathSolution, Option<PathCertificates>) {
+    let (certify_options, limit_options) = match rounds {
+        Rounds::Solve => (hold_margin_certificate(problem), hold_limits_options()),
+        Rounds::Report => (CertifyOptions::for_problem(problem), LimitOptions::default()),
+    };
     for _ in 0..MAX_INSTANT_ROUNDS {
         // With free boundary postures, the path ends where the solve left them (and a re-solve
         // frees them again from there).
         let at_postures = solution.problem_at_postures(problem);
         let problem: &PlanningProblem = &at_postures;
         let certificate = certify(problem, &solution.free, &certify_options);
-        let limits = certify_limits(problem, &solution.free, &hold_limits_options());
+        let limits = certify_limits(problem, &solution.free, &limit_options);
+        let certified = |clearance: Certificate, limits: LimitCertificate| Some(PathCertificates { clearance, limits }).filter(|_| rounds == Rounds::Report);
         if ((certificate.certified || certificate.violations.is_empty()) && limits.held()) || !solution.converged {
-            break;
+            return (solution, certified(certificate, limits));
         }
-        let Some(mut terms) = solution.terms.take() else { break };
+        let Some(mut terms) = solution.terms.take() else { return (solution, certified(certificate, limits)) };
         if add_windows(problem, &certificate, &mut terms) + add_limit_instants(problem, &limits, &mut terms) == 0 {
             solution.terms = Some(terms);
-            break;
+            return (solution, certified(certificate, limits));
         }
         // (The re-solve without the SQP's window check: on panda_shelves, the one cell re-solved,
         // the check found nothing new and only cost a certificate.)
@@ -146,7 +188,7 @@ fn refine_by_instants(problem: &PlanningProblem, mut solution: PathSolution, opt
         let message = format!("{} (after adding constraint instants)", next.message);
         solution = PathSolution { message, ..next.continuing(solution) };
     }
-    solution
+    (solution, None)
 }
 
 #[cfg(test)]
