@@ -504,7 +504,10 @@ impl PyPlanner {
     }
 
     /// Optimises one path from `start` (free coefficients; default the paper's initial guess).
-    /// The optimiser options are keywords ([`options_from`]).
+    /// The optimiser options are keywords ([`options_from`]). From the initial guess, with hard
+    /// constraints, the dict also holds "certificate" and "limits", the returned path's
+    /// certificates as `certify` and `certify_limits` give them (none where the solve's last
+    /// round left the path uncertified).
     #[pyo3(signature = (start=None, **options))]
     fn solve<'py>(&self, py: Python<'py>, start: Option<Vec<f64>>, options: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
         let options = options_from(options)?;
@@ -512,9 +515,7 @@ impl PyPlanner {
         // penalty loop first); from a given start (a re-solve): that start as it is.
         // Both hold the clearance margin between the samples (constraint instants where the
         // certificate finds the path closer: `solve_path_certified`).
-        // From the initial guess the dict also holds the path's certificates as `certify` and
-        // `certify_limits` give them ("certificate", "limits"; from the solve's last round, when
-        // it certified the path it returns), so that the caller need not certify it again.
+        // (The certificates are the hold loop's last round's: the caller need not certify again.)
         let (solution, certificates) = match start {
             None => py.detach(|| solve_path_certified_with_certificates(&self.problem, &options)),
             Some(start) => {
