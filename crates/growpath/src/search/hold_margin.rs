@@ -42,7 +42,13 @@ pub fn solve_path_certified(problem: &PlanningProblem, options: &OptimizerOption
 /// (`optimize::local_solve::solve_path_warm_started`), the augmented Lagrangian with the
 /// constraint windows of [`windows_up_front`] from its start, and then [`hold_margin`].
 pub fn solve_path_certified_warm_started(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
-    hold_margin(problem, solve_path_warm_started_with(problem, start, options, &|warm| windows_up_front(problem, warm), Some(&window_check(problem))), options)
+    hold_margin(problem, first_solve(problem, start, options), options)
+}
+
+/// The solve before [`hold_margin`]'s rounds: from `start`, with the windows of
+/// [`windows_up_front`] and the SQP's [`window_check`].
+fn first_solve(problem: &PlanningProblem, start: &[f64], options: &OptimizerOptions) -> PathSolution {
+    solve_path_warm_started_with(problem, start, options, &|warm| windows_up_front(problem, warm), Some(&window_check(problem)))
 }
 
 /// The SQP's window check (`optimize::sqp::WindowCheck`): the windows of the certificate and the
@@ -91,10 +97,16 @@ pub fn windows_up_front(problem: &PlanningProblem, free: &[f64]) -> Vec<Constrai
 /// limit windows where `search::limits` finds it past a joint, velocity or torque limit
 /// (up to `MAX_INSTANT_ROUNDS` rounds). The penalty mode's solution is returned as it is.
 pub fn hold_margin(problem: &PlanningProblem, solution: PathSolution, options: &OptimizerOptions) -> PathSolution {
+    hold(problem, solution, options, Rounds::Solve).0
+}
+
+/// [`hold_margin`] with its certificates at the precision `rounds` (none at [`Rounds::Solve`],
+/// nor in the penalty mode).
+fn hold(problem: &PlanningProblem, solution: PathSolution, options: &OptimizerOptions, rounds: Rounds) -> (PathSolution, Option<PathCertificates>) {
     if problem.constraints.is_none() {
-        return solution;
+        return (solution, None);
     }
-    refine_by_instants(problem, solution, options, Rounds::Solve).0
+    refine_by_instants(problem, solution, options, rounds)
 }
 
 /// A path's certificates as the report gives them: the clearance's (`search::certify` with
@@ -114,11 +126,7 @@ pub struct PathCertificates {
 /// solve on panda_wall).
 pub fn solve_path_certified_with_certificates(problem: &PlanningProblem, options: &OptimizerOptions) -> (PathSolution, Option<PathCertificates>) {
     let start = initial_guess(problem.space(), &problem.start, &problem.goal, problem.samples());
-    let solution = solve_path_warm_started_with(problem, &start, options, &|warm| windows_up_front(problem, warm), Some(&window_check(problem)));
-    if problem.constraints.is_none() {
-        return (solution, None);
-    }
-    refine_by_instants(problem, solution, options, Rounds::Report)
+    hold(problem, first_solve(problem, &start, options), options, Rounds::Report)
 }
 
 /// The precision of [`hold_margin`]'s certificates.
